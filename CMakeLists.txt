@@ -1,0 +1,49 @@
+cmake_minimum_required(VERSION 3.25)
+project(quadnav VERSION 0.1.0 LANGUAGES C CXX)
+
+# quadnav: hierarchical vision navigation for a mini-cheetah class quadruped.
+# One folder per process; `services/` is the runtime they share, `idl/` the contract.
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo)
+endif()
+
+option(QUADNAV_WERROR "Treat compiler warnings as errors" OFF)
+option(QUADNAV_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(QUADNAV_BUILD_TESTS "Build the GoogleTest suites" ON)
+option(QUADNAV_BUILD_BENCH "Build the benchmarks under bench/" ON)
+
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+
+include(cmake/QuadnavOptions.cmake)
+
+find_package(CycloneDDS REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(fmt REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(Threads REQUIRED)
+
+add_subdirectory(idl)
+add_subdirectory(services)
+add_subdirectory(sim_service)
+add_subdirectory(controller_service)
+add_subdirectory(perception_service)
+add_subdirectory(orchestrator)
+
+if(QUADNAV_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+  add_subdirectory(tests)
+endif()
+
+if(QUADNAV_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,2 @@
+add_executable(controller_service src/main.cpp)
+target_link_libraries(controller_service PRIVATE quadnav_services quadnav_options)

@@ -1,0 +1,126 @@
+// quadnav: the orchestrator's command line.
+
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+
+#include <chrono>
+#include <ctime>
+#include <filesystem>
+#include <iostream>
+#include <optional>
+
+#include <fmt/chrono.h>
+#include <fmt/format.h>
+
+#include "quadnav/orchestrator/launch_set.hpp"
+#include "quadnav/orchestrator/supervisor.hpp"
+#include "quadnav/services/config.hpp"
+#include "quadnav/services/logging.hpp"
+#include "quadnav/services/service_app.hpp"
+#include "quadnav/services/shutdown.hpp"
+
+namespace {
+
+using namespace quadnav;
+namespace fs = std::filesystem;
+
+fs::path executable_dir() {
+  std::error_code ec;
+  const fs::path self = fs::read_symlink("/proc/self/exe", ec);
+  return ec ? fs::path() : self.parent_path();
+}
+
+std::string default_run_dir(const std::string& set_name) {
+  const std::time_t now = std::time(nullptr);
+  return fmt::format("runs/{:%Y%m%d-%H%M%S}-{}-{}", fmt::localtime(now), set_name, getpid());
+}
+
+struct LaunchOptions {
+  std::string file;
+  std::string run_dir;
+  double duration_s = 0.0;
+  int domain = -1;
+  std::string log_level = "info";
+};
+
+int launch(const LaunchOptions& opts, services::Shutdown& shutdown) {
+  orchestrator::LaunchSet set;
+  try {
+    if (opts.file.empty()) {
+      set = orchestrator::embedded_local_set(executable_dir());
+    } else {
+      const fs::path file = fs::absolute(opts.file);
+      const services::Config cfg = services::Config::load_file(file);
+      set = orchestrator::load_launch_set(cfg, file.parent_path(), executable_dir());
+    }
+  } catch (const std::exception& e) {
+    std::cerr << "quadnav launch: " << e.what() << "\n";
+    return services::kExitUsage;
+  }
+  if (opts.domain >= 0) {
+    for (auto& p : set.processes) p.domain = static_cast<uint32_t>(opts.domain);
+  }
+  const fs::path run_dir = opts.run_dir.empty() ? default_run_dir(set.name) : opts.run_dir;
+  try {
+    fs::create_directories(run_dir);
+  } catch (const std::exception& e) {
+    std::cerr << "quadnav launch: " << run_dir.string() << ": cannot create the run folder: "
+              << e.what() << "\n";
+    return services::kExitUsage;
+  }
+  auto log = services::make_logger("launch", services::parse_log_level(opts.log_level),
+                                   (run_dir / "launcher.log").string());
+  log->info("launch set '{}' from {}: {} processes, logs in {}", set.name, set.origin,
+            set.processes.size(), run_dir.string());
+  try {
+    orchestrator::Supervisor supervisor(std::move(set), run_dir, log);
+    std::optional<std::chrono::milliseconds> duration;
+    if (opts.duration_s > 0.0) {
+      duration = std::chrono::milliseconds(static_cast<int64_t>(opts.duration_s * 1000.0));
+    }
+    return supervisor.run(shutdown, duration);
+  } catch (const std::exception& e) {
+    log->error("{}", e.what());
+    return services::kExitFailure;
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  services::Shutdown& shutdown = services::Shutdown::install();
+
+  CLI::App app(
+      "quadnav: hierarchical vision navigation for a mini-cheetah class quadruped.\n"
+      "Runs process sets; episodes, training and benchmarks build on it.",
+      "quadnav");
+  app.require_subcommand(1);
+  app.set_version_flag("--version", std::string(QUADNAV_VERSION));
+
+  LaunchOptions launch_opts;
+  CLI::App* launch_cmd = app.add_subcommand(
+      "launch",
+      "Start the processes a launch file names, wait until each reports healthy over DDS, "
+      "supervise them (restart policy; each one's log in the run folder) and stop them all on "
+      "Ctrl-C, after --duration, or when a required one is gone. Without FILE, the embedded "
+      "deploy/local.yaml: every service on this machine over loopback DDS.");
+  launch_cmd->add_option("file", launch_opts.file, "launch file (YAML)")->check(CLI::ExistingFile);
+  launch_cmd->add_option("--run-dir", launch_opts.run_dir,
+                         "folder for logs and events (default: runs/<time>-<set>-<pid>)");
+  launch_cmd->add_option("--duration", launch_opts.duration_s,
+                         "stop after this many seconds (default: run until Ctrl-C)")
+      ->check(CLI::NonNegativeNumber);
+  launch_cmd->add_option("--domain", launch_opts.domain, "DDS domain for every process, overriding the file")
+      ->check(CLI::Range(0, 232));
+  launch_cmd->add_option("--log-level", launch_opts.log_level, "trace|debug|info|warn|error")
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error"}));
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? services::kExitOk : services::kExitUsage;
+  }
+  if (launch_cmd->parsed()) return launch(launch_opts, shutdown);
+  return services::kExitUsage;
+}

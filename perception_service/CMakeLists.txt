@@ -1,0 +1,2 @@
+add_executable(perception_service src/main.cpp)
+target_link_libraries(perception_service PRIVATE quadnav_services quadnav_options)

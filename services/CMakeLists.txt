@@ -1,0 +1,19 @@
+# The runtime every quadnav process shares.
+quadnav_embed_text(LOOPBACK_XML_SRC loopback_xml ${PROJECT_SOURCE_DIR}/deploy/cyclonedds/loopback.xml)
+
+add_library(quadnav_services STATIC
+  src/clock.cpp
+  src/config.cpp
+  src/dds.cpp
+  src/dds_config.cpp
+  src/health.cpp
+  src/logging.cpp
+  src/qos.cpp
+  src/service_app.cpp
+  src/shutdown.cpp
+  src/validate.cpp
+  ${LOOPBACK_XML_SRC})
+target_include_directories(quadnav_services PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(quadnav_services
+  PUBLIC quadnav_idl CycloneDDS::ddsc yaml-cpp spdlog::spdlog fmt::fmt CLI11::CLI11 Threads::Threads
+  PRIVATE quadnav_options)

@@ -1,0 +1,147 @@
+#include "quadnav/services/service_app.hpp"
+
+#include <cstdlib>
+#include <iostream>
+
+#include "quadnav/services/dds_config.hpp"
+
+namespace quadnav::services {
+namespace {
+
+std::string env_or(const char* name, const std::string& fallback) {
+  const char* value = std::getenv(name);
+  return value != nullptr && value[0] != '\0' ? value : fallback;
+}
+
+}  // namespace
+
+ServiceContext::ServiceContext(const ServiceOptions& options, const std::string& service,
+                               Clock::Kind clock, Logger logger, const std::string& dds_config,
+                               std::chrono::milliseconds health_period)
+    : options_(options),
+      logger_(std::move(logger)),
+      clock_(clock),
+      shutdown_(Shutdown::install()),
+      participant_(options.domain, dds_config),
+      rejects_(logger_),
+      shutdown_guard_(participant_) {
+  health_ = std::make_unique<HealthReporter>(participant_, options_.name, service, rejects_,
+                                             health_period);
+  shutdown_.on_request([this] { shutdown_guard_.trigger(); });
+}
+
+ServiceContext::~ServiceContext() { shutdown_.clear_wakeups(); }
+
+int run_service(int argc, char** argv, const ServiceInfo& info, ServiceBody& body) {
+  Shutdown& shutdown = Shutdown::install();
+
+  ServiceOptions options;
+  options.name = env_or("QUADNAV_NAME", info.executable);
+  const std::string domain_env = env_or("QUADNAV_DOMAIN", "0");
+
+  CLI::App app(info.description, info.executable);
+  app.get_formatter()->column_width(32);
+  int64_t domain = 0;
+  try {
+    domain = std::stoll(domain_env);
+  } catch (const std::exception&) {
+    std::cerr << info.executable << ": QUADNAV_DOMAIN='" << domain_env << "' is not a number\n";
+    return kExitUsage;
+  }
+  app.add_option("--config", options.config_path, "YAML config file (default: built-in values)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--domain", domain, "DDS domain id (default: $QUADNAV_DOMAIN or 0)")
+      ->check(CLI::Range(0, 232));
+  app.add_option("--name", options.name,
+                 "instance name in headers and health (default: $QUADNAV_NAME or the executable)");
+  app.add_option("--dds-config", options.dds_config,
+                 "Cyclone DDS XML file, 'loopback' or 'env' (default: $CYCLONEDDS_URI, else "
+                 "loopback)");
+  app.add_option("--log-level", options.log_level, "trace|debug|info|warn|error")
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}));
+  body.add_flags(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? kExitOk : kExitUsage;
+  }
+  if (domain < 0 || domain > 232) {
+    std::cerr << info.executable << ": domain " << domain << " is outside [0, 232]\n";
+    return kExitUsage;
+  }
+  options.domain = static_cast<uint32_t>(domain);
+  if (options.name.empty() || options.name.size() > 31) {
+    std::cerr << info.executable << ": --name must have 1 to 31 characters\n";
+    return kExitUsage;
+  }
+
+  // configuration: every problem is reported before anything starts
+  Clock::Kind clock_kind = Clock::Kind::kWall;
+  std::chrono::milliseconds health_period{200};
+  std::string dds_config;
+  try {
+    const Config config = options.config_path.empty() ? Config::empty("<built-in defaults>")
+                                                       : Config::load_file(options.config_path);
+    clock_kind = parse_clock_kind(config.get_choice("clock", "wall", {"sim", "wall"}));
+    health_period = std::chrono::milliseconds(
+        config.get<int>("health_period_ms", 200, Range<int>{20, 10000}));
+    body.configure(config);
+    config.finish();
+    dds_config = resolve_dds_config(options.dds_config);
+  } catch (const std::exception& e) {
+    std::cerr << info.executable << ": " << e.what() << "\n";
+    return kExitUsage;
+  }
+
+  Logger logger = make_logger(options.name, parse_log_level(options.log_level));
+  try {
+    ServiceContext ctx(options, info.executable, clock_kind, logger, dds_config, health_period);
+    logger->info("{} '{}' on DDS domain {} ({} clock)", info.executable, options.name,
+                 options.domain, clock_kind == Clock::Kind::kSim ? "sim" : "wall");
+    int code = kExitFailure;
+    try {
+      code = body.run(ctx);
+    } catch (const std::exception& e) {
+      logger->error("stopped by an error: {}", e.what());
+      ctx.health().set_state(quadnav_msg_HEALTH_FAILED, e.what());
+      return kExitFailure;
+    }
+    ctx.health().set_state(quadnav_msg_HEALTH_STOPPING, "shutting down");
+    if (shutdown.signal_number() != 0) {
+      logger->info("stopping on signal {}", shutdown.signal_number());
+    }
+    return code;
+  } catch (const DdsError& e) {
+    logger->error("{}", e.what());
+    return kExitDdsError;
+  }
+}
+
+}  // namespace quadnav::services
+
+namespace quadnav::services {
+namespace {
+
+class FrameOnlyBody final : public ServiceBody {
+ public:
+  explicit FrameOnlyBody(std::string message) : message_(std::move(message)) {}
+  void configure(const Config& config) override { (void)config; }
+  int run(ServiceContext& ctx) override {
+    ctx.health().set_state(quadnav_msg_HEALTH_READY, message_);
+    while (!ctx.shutdown().wait_for(std::chrono::seconds(1))) {
+    }
+    return kExitOk;
+  }
+
+ private:
+  std::string message_;
+};
+
+}  // namespace
+
+int run_frame_only(int argc, char** argv, const ServiceInfo& info, const std::string& ready_message) {
+  FrameOnlyBody body(ready_message);
+  return run_service(argc, argv, info, body);
+}
+
+}  // namespace quadnav::services
