@@ -1,1 +1,4 @@
-# benches
+# Benchmarks: each writes bench-results/<name>.json with ratios against a reference measured in
+# the same run. `make bench` runs them all (scripts/bench).
+add_executable(bench_dds_latency dds_latency/dds_latency.cpp)
+target_link_libraries(bench_dds_latency PRIVATE quadnav_services quadnav_options)

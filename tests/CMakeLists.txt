@@ -1,1 +1,45 @@
-# tests
+# GoogleTest suites, run by ctest. Each DDS test owns a domain id (support/test_support.hpp)
+# and runs on the loopback configuration, so suites can run in parallel.
+
+add_library(quadnav_test_support STATIC support/test_support.cpp)
+target_include_directories(quadnav_test_support PUBLIC support)
+target_link_libraries(quadnav_test_support PUBLIC quadnav_services GTest::gtest GTest::gmock
+  PRIVATE quadnav_options)
+
+add_executable(topic_echo support/topic_echo.cpp)
+target_link_libraries(topic_echo PRIVATE quadnav_services quadnav_test_support quadnav_options)
+
+set(QUADNAV_TEST_EXES
+  TOPIC_ECHO_EXE="$<TARGET_FILE:topic_echo>"
+  SIM_SERVICE_EXE="$<TARGET_FILE:sim_service>"
+  CONTROLLER_SERVICE_EXE="$<TARGET_FILE:controller_service>"
+  PERCEPTION_SERVICE_EXE="$<TARGET_FILE:perception_service>"
+  QUADNAV_EXE="$<TARGET_FILE:quadnav>")
+
+# quadnav_test(NAME SOURCES... [LIBS libs...] [DEPENDS targets...])
+function(quadnav_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS;DEPENDS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE quadnav_test_support GTest::gtest_main ${T_LIBS} quadnav_options)
+  target_compile_definitions(${name} PRIVATE ${QUADNAV_TEST_EXES})
+  if(T_DEPENDS)
+    add_dependencies(${name} ${T_DEPENDS})
+  endif()
+  gtest_discover_tests(${name}
+    PROPERTIES ENVIRONMENT "CYCLONEDDS_URI=file://${PROJECT_SOURCE_DIR}/deploy/cyclonedds/loopback.xml"
+    TIMEOUT 120
+    DISCOVERY_TIMEOUT 30)
+endfunction()
+
+quadnav_test(services_config_test SOURCES services/config_test.cpp)
+quadnav_test(services_validate_test SOURCES services/validate_test.cpp)
+quadnav_test(services_runtime_test SOURCES services/runtime_test.cpp)
+quadnav_test(services_dds_test SOURCES services/dds_test.cpp)
+quadnav_test(orchestrator_launch_set_test SOURCES orchestrator/launch_set_test.cpp
+  LIBS quadnav_orchestrator DEPENDS sim_service controller_service perception_service)
+quadnav_test(integration_roundtrip_test SOURCES integration/roundtrip_test.cpp DEPENDS topic_echo)
+quadnav_test(integration_isolation_test SOURCES integration/isolation_test.cpp DEPENDS topic_echo)
+quadnav_test(integration_service_lifecycle_test SOURCES integration/service_lifecycle_test.cpp
+  DEPENDS sim_service controller_service perception_service)
+quadnav_test(integration_launcher_test SOURCES integration/launcher_test.cpp
+  DEPENDS quadnav sim_service controller_service perception_service)

@@ -66,9 +66,12 @@ RestartPolicy parse_restart(const Config& cfg) {
 
 std::string_view to_string(RestartPolicy policy) {
   switch (policy) {
-    case RestartPolicy::kNever: return "never";
-    case RestartPolicy::kOnFailure: return "on-failure";
-    case RestartPolicy::kAlways: return "always";
+    case RestartPolicy::kNever:
+      return "never";
+    case RestartPolicy::kOnFailure:
+      return "on-failure";
+    case RestartPolicy::kAlways:
+      return "always";
   }
   return "unknown";
 }
@@ -104,7 +107,8 @@ LaunchSet load_launch_set(const Config& cfg, const std::filesystem::path& base_d
 
   std::set<std::string> names;
   const std::vector<Config> procs = cfg.sections("processes");
-  if (procs.empty()) throw ConfigError(cfg.where("processes") + ": a launch set needs at least one process");
+  if (procs.empty())
+    throw ConfigError(cfg.where("processes") + ": a launch set needs at least one process");
   for (const Config& p : procs) {
     ProcessSpec spec;
     spec.name = p.require<std::string>("name");
@@ -125,7 +129,8 @@ LaunchSet load_launch_set(const Config& cfg, const std::filesystem::path& base_d
     spec.health = p.get<bool>("health", true);
     spec.restart = parse_restart(p);
     spec.max_restarts = p.get<int>("max_restarts", 3, Range<int>{0, 1000});
-    spec.restart_delay = std::chrono::milliseconds(p.get<int>("restart_delay_ms", 500, Range<int>{0, 60000}));
+    spec.restart_delay =
+        std::chrono::milliseconds(p.get<int>("restart_delay_ms", 500, Range<int>{0, 60000}));
     set.processes.push_back(std::move(spec));
   }
   cfg.finish();
@@ -133,7 +138,8 @@ LaunchSet load_launch_set(const Config& cfg, const std::filesystem::path& base_d
 }
 
 LaunchSet embedded_local_set(const std::filesystem::path& exe_dir) {
-  const Config cfg = Config::from_string(std::string(embedded::local_yaml), "<embedded deploy/local.yaml>");
+  const Config cfg =
+      Config::from_string(std::string(embedded::local_yaml), "<embedded deploy/local.yaml>");
   return load_launch_set(cfg, std::filesystem::current_path(), exe_dir);
 }
 

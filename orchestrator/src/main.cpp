@@ -65,8 +65,8 @@ int launch(const LaunchOptions& opts, services::Shutdown& shutdown) {
   try {
     fs::create_directories(run_dir);
   } catch (const std::exception& e) {
-    std::cerr << "quadnav launch: " << run_dir.string() << ": cannot create the run folder: "
-              << e.what() << "\n";
+    std::cerr << "quadnav launch: " << run_dir.string()
+              << ": cannot create the run folder: " << e.what() << "\n";
     return services::kExitUsage;
   }
   auto log = services::make_logger("launch", services::parse_log_level(opts.log_level),
@@ -108,10 +108,13 @@ int main(int argc, char** argv) {
   launch_cmd->add_option("file", launch_opts.file, "launch file (YAML)")->check(CLI::ExistingFile);
   launch_cmd->add_option("--run-dir", launch_opts.run_dir,
                          "folder for logs and events (default: runs/<time>-<set>-<pid>)");
-  launch_cmd->add_option("--duration", launch_opts.duration_s,
-                         "stop after this many seconds (default: run until Ctrl-C)")
+  launch_cmd
+      ->add_option("--duration", launch_opts.duration_s,
+                   "stop after this many seconds (default: run until Ctrl-C)")
       ->check(CLI::NonNegativeNumber);
-  launch_cmd->add_option("--domain", launch_opts.domain, "DDS domain for every process, overriding the file")
+  launch_cmd
+      ->add_option("--domain", launch_opts.domain,
+                   "DDS domain for every process, overriding the file")
       ->check(CLI::Range(0, 232));
   launch_cmd->add_option("--log-level", launch_opts.log_level, "trace|debug|info|warn|error")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error"}));

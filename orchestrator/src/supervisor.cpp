@@ -98,9 +98,10 @@ services::Participant& Supervisor::participant_for(uint32_t domain) {
 
 void Supervisor::event(const std::string& kind, const Child* child, const std::string& detail) {
   const std::string line = fmt::format(
-      "{{\"wall_ns\": {}, \"event\": \"{}\", \"process\": \"{}\", \"pid\": {}, \"detail\": \"{}\"}}\n",
-      Clock::wall_ns(), kind, child != nullptr ? child->spec->name : "", child != nullptr ? child->pid : 0,
-      json_escape(detail));
+      "{{\"wall_ns\": {}, \"event\": \"{}\", \"process\": \"{}\", \"pid\": {}, \"detail\": "
+      "\"{}\"}}\n",
+      Clock::wall_ns(), kind, child != nullptr ? child->spec->name : "",
+      child != nullptr ? child->pid : 0, json_escape(detail));
   std::fputs(line.c_str(), events_);
   std::fflush(events_);
 }
@@ -127,8 +128,8 @@ void Supervisor::start(Child& child) {
   const pid_t pid = fork();
   if (pid < 0) {
     close(log_fd);
-    throw std::runtime_error(fmt::format("cannot start '{}': fork failed: {}", spec.name,
-                                         std::strerror(errno)));
+    throw std::runtime_error(
+        fmt::format("cannot start '{}': fork failed: {}", spec.name, std::strerror(errno)));
   }
   if (pid == 0) {
     services::Shutdown::restore_signal_mask();
@@ -179,9 +180,9 @@ void Supervisor::on_exit(Child& child, int status) {
     return;
   }
   child.gone = true;
-  const std::string why =
-      wants_restart ? fmt::format("no restarts left ({} used)", child.restarts)
-                    : fmt::format("restart policy '{}'", to_string(spec.restart));
+  const std::string why = wants_restart
+                              ? fmt::format("no restarts left ({} used)", child.restarts)
+                              : fmt::format("restart policy '{}'", to_string(spec.restart));
   if (spec.required) {
     failed_ = true;
     failure_ = fmt::format("required process {} {} after {:.1f} s; {}; see {}", spec.name, how,
@@ -209,11 +210,13 @@ void Supervisor::poll_health() {
     while (reader->take(h)) {
       const std::string_view name = services::field_view(h.name);
       for (auto& child : children_) {
-        if (child.spec->domain != domain || child.spec->name != name || child.pid != h.pid) continue;
+        if (child.spec->domain != domain || child.spec->name != name || child.pid != h.pid)
+          continue;
         child.last_health_ns = Clock::steady_ns();
         if (!child.ready && h.state == quadnav_msg_HEALTH_READY) {
           child.ready = true;
-          const double after_s = static_cast<double>(child.last_health_ns - child.started_ns) * 1e-9;
+          const double after_s =
+              static_cast<double>(child.last_health_ns - child.started_ns) * 1e-9;
           log_->info("{} is ready after {:.2f} s: {}", child.spec->name, after_s,
                      services::field_view(h.message));
           event("ready", &child, std::string(services::field_view(h.message)));
@@ -225,7 +228,8 @@ void Supervisor::poll_health() {
   }
 }
 
-int Supervisor::run(services::Shutdown& shutdown, std::optional<std::chrono::milliseconds> duration) {
+int Supervisor::run(services::Shutdown& shutdown,
+                    std::optional<std::chrono::milliseconds> duration) {
   const int64_t begin_ns = Clock::steady_ns();
   event("launch", nullptr, set_.name);
   for (auto& child : children_) start(child);
@@ -257,7 +261,8 @@ int Supervisor::run(services::Shutdown& shutdown, std::optional<std::chrono::mil
           event("ready_timeout", &child);
         }
       } else if (child.spec->health && child.last_health_ns != 0 &&
-                 now - child.last_health_ns > std::chrono::nanoseconds(set_.health_timeout).count()) {
+                 now - child.last_health_ns >
+                     std::chrono::nanoseconds(set_.health_timeout).count()) {
         log_->error("{} sent no health for {:.1f} s: killing it as hung", child.spec->name,
                     set_.health_timeout.count() / 1000.0);
         event("hung", &child);

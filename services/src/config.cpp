@@ -17,27 +17,37 @@ std::string join_path(const std::string& base, const std::string& key) {
 
 std::string kind_of(const YAML::Node& node) {
   switch (node.Type()) {
-    case YAML::NodeType::Null: return "null";
-    case YAML::NodeType::Scalar: return "'" + node.Scalar() + "'";
-    case YAML::NodeType::Sequence: return "a list";
-    case YAML::NodeType::Map: return "a mapping";
-    default: return "nothing";
+    case YAML::NodeType::Null:
+      return "null";
+    case YAML::NodeType::Scalar:
+      return "'" + node.Scalar() + "'";
+    case YAML::NodeType::Sequence:
+      return "a list";
+    case YAML::NodeType::Map:
+      return "a mapping";
+    default:
+      return "nothing";
   }
 }
 
 template <class T>
 const char* type_name() {
-  if constexpr (std::is_same_v<T, bool>) return "true or false";
-  else if constexpr (std::is_same_v<T, std::string>) return "a string";
-  else if constexpr (std::is_floating_point_v<T>) return "a number";
-  else if constexpr (std::is_unsigned_v<T>) return "a non-negative integer";
-  else return "an integer";
+  if constexpr (std::is_same_v<T, bool>)
+    return "true or false";
+  else if constexpr (std::is_same_v<T, std::string>)
+    return "a string";
+  else if constexpr (std::is_floating_point_v<T>)
+    return "a number";
+  else if constexpr (std::is_unsigned_v<T>)
+    return "a non-negative integer";
+  else
+    return "an integer";
 }
 
 }  // namespace
 
 std::shared_ptr<Config::State> Config::make_state(std::string origin, std::string path,
-                                                 YAML::Node node) {
+                                                  YAML::Node node) {
   auto state = std::make_shared<State>();
   state->origin = std::move(origin);
   state->path = std::move(path);
@@ -49,7 +59,8 @@ Config Config::load_file(const std::filesystem::path& path) {
   const std::string name = path.string();
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) throw ConfigError(name + ": config file not found");
-  if (std::filesystem::is_directory(path, ec)) throw ConfigError(name + ": is a directory, not a config file");
+  if (std::filesystem::is_directory(path, ec))
+    throw ConfigError(name + ": is a directory, not a config file");
   std::ifstream in(path);
   if (!in) throw ConfigError(name + ": cannot open the config file");
   std::stringstream text;
@@ -88,7 +99,8 @@ void Config::fail(const std::string& key, const std::string& what) const {
   const YAML::Node& map = state_->node;
   const YAML::Node node = map[key];
   std::string line;
-  if (node.IsDefined() && node.Mark().line >= 0) line = fmt::format(" (line {})", node.Mark().line + 1);
+  if (node.IsDefined() && node.Mark().line >= 0)
+    line = fmt::format(" (line {})", node.Mark().line + 1);
   throw ConfigError(where(key) + line + ": " + what);
 }
 
@@ -105,7 +117,8 @@ YAML::Node Config::node_at(const std::string& key) const {
 
 template <class T>
 T Config::convert(const std::string& key, const YAML::Node& node) const {
-  if (!node.IsScalar()) fail(key, fmt::format("expected {}, got {}", type_name<T>(), kind_of(node)));
+  if (!node.IsScalar())
+    fail(key, fmt::format("expected {}, got {}", type_name<T>(), kind_of(node)));
   try {
     if constexpr (std::is_unsigned_v<T> && !std::is_same_v<T, bool>) {
       // yaml-cpp wraps negative numbers into unsigned ones; refuse them first
@@ -236,19 +249,20 @@ void Config::finish() const {
     std::vector<std::string> known(state_->used.begin(), state_->used.end());
     fail(unknown.front(),
          fmt::format("unknown key{} ({}); known keys here: {}", unknown.size() > 1 ? "s" : "",
-                     fmt::join(unknown, ", "), known.empty() ? "none" : fmt::format("{}", fmt::join(known, ", "))));
+                     fmt::join(unknown, ", "),
+                     known.empty() ? "none" : fmt::format("{}", fmt::join(known, ", "))));
   }
   for (const auto& child : state_->children) Config(child).finish();
 }
 
-#define QUADNAV_CONFIG_DEFINE(T)                                                 \
-  template T Config::get<T>(const std::string&, T) const;                        \
-  template T Config::require<T>(const std::string&) const;                       \
+#define QUADNAV_CONFIG_DEFINE(T)                           \
+  template T Config::get<T>(const std::string&, T) const;  \
+  template T Config::require<T>(const std::string&) const; \
   template std::optional<T> Config::find<T>(const std::string&) const;
 QUADNAV_CONFIG_TYPES(QUADNAV_CONFIG_DEFINE)
 #undef QUADNAV_CONFIG_DEFINE
-#define QUADNAV_CONFIG_DEFINE_RANGE(T)                                           \
-  template T Config::get<T>(const std::string&, T, Range<T>) const;              \
+#define QUADNAV_CONFIG_DEFINE_RANGE(T)                              \
+  template T Config::get<T>(const std::string&, T, Range<T>) const; \
   template T Config::require<T>(const std::string&, Range<T>) const;
 QUADNAV_CONFIG_DEFINE_RANGE(int)
 QUADNAV_CONFIG_DEFINE_RANGE(int64_t)

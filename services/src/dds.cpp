@@ -22,7 +22,8 @@ std::shared_ptr<Entity> acquire_domain(uint32_t domain_id, const std::string& co
   std::lock_guard lock(domain_mutex());
   auto& slot = domains()[domain_id];
   if (auto existing = slot.lock()) return existing;
-  const dds_entity_t d = dds_create_domain(domain_id, config_xml.empty() ? nullptr : config_xml.c_str());
+  const dds_entity_t d =
+      dds_create_domain(domain_id, config_xml.empty() ? nullptr : config_xml.c_str());
   if (d < 0) {
     throw DdsError("cannot create DDS domain " + std::to_string(domain_id) +
                        " (Cyclone rejected its configuration; its own message is above)",

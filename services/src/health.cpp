@@ -6,11 +6,16 @@ namespace quadnav::services {
 
 std::string_view to_string(quadnav_msg_HealthState state) {
   switch (state) {
-    case quadnav_msg_HEALTH_STARTING: return "starting";
-    case quadnav_msg_HEALTH_READY: return "ready";
-    case quadnav_msg_HEALTH_DEGRADED: return "degraded";
-    case quadnav_msg_HEALTH_STOPPING: return "stopping";
-    case quadnav_msg_HEALTH_FAILED: return "failed";
+    case quadnav_msg_HEALTH_STARTING:
+      return "starting";
+    case quadnav_msg_HEALTH_READY:
+      return "ready";
+    case quadnav_msg_HEALTH_DEGRADED:
+      return "degraded";
+    case quadnav_msg_HEALTH_STOPPING:
+      return "stopping";
+    case quadnav_msg_HEALTH_FAILED:
+      return "failed";
   }
   return "unknown";
 }

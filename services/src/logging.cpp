@@ -23,13 +23,14 @@ Logger make_logger(const std::string& name, spdlog::level::level_enum level,
 }
 
 spdlog::level::level_enum parse_log_level(std::string_view text) {
-  static constexpr std::string_view kNames[] = {"trace", "debug", "info",    "warn",
+  static constexpr std::string_view kNames[] = {"trace", "debug",    "info", "warn",
                                                 "error", "critical", "off"};
   for (size_t i = 0; i < std::size(kNames); ++i) {
     if (text == kNames[i]) return static_cast<spdlog::level::level_enum>(i);
   }
-  throw std::invalid_argument("expected one of trace, debug, info, warn, error, critical, off; got '" +
-                              std::string(text) + "'");
+  throw std::invalid_argument(
+      "expected one of trace, debug, info, warn, error, critical, off; got '" + std::string(text) +
+      "'");
 }
 
 bool RateLimiter::allow(uint64_t* suppressed) {

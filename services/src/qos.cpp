@@ -4,10 +4,14 @@ namespace quadnav::services {
 
 std::string_view to_string(QosProfile profile) {
   switch (profile) {
-    case QosProfile::kSensor: return "sensor";
-    case QosProfile::kCommand: return "command";
-    case QosProfile::kState: return "state";
-    case QosProfile::kEvent: return "event";
+    case QosProfile::kSensor:
+      return "sensor";
+    case QosProfile::kCommand:
+      return "command";
+    case QosProfile::kState:
+      return "state";
+    case QosProfile::kEvent:
+      return "event";
   }
   return "unknown";
 }

@@ -81,10 +81,10 @@ int run_service(int argc, char** argv, const ServiceInfo& info, ServiceBody& bod
   std::string dds_config;
   try {
     const Config config = options.config_path.empty() ? Config::empty("<built-in defaults>")
-                                                       : Config::load_file(options.config_path);
+                                                      : Config::load_file(options.config_path);
     clock_kind = parse_clock_kind(config.get_choice("clock", "wall", {"sim", "wall"}));
-    health_period = std::chrono::milliseconds(
-        config.get<int>("health_period_ms", 200, Range<int>{20, 10000}));
+    health_period =
+        std::chrono::milliseconds(config.get<int>("health_period_ms", 200, Range<int>{20, 10000}));
     body.configure(config);
     config.finish();
     dds_config = resolve_dds_config(options.dds_config);
@@ -139,7 +139,8 @@ class FrameOnlyBody final : public ServiceBody {
 
 }  // namespace
 
-int run_frame_only(int argc, char** argv, const ServiceInfo& info, const std::string& ready_message) {
+int run_frame_only(int argc, char** argv, const ServiceInfo& info,
+                   const std::string& ready_message) {
   FrameOnlyBody body(ready_message);
   return run_service(argc, argv, info, body);
 }

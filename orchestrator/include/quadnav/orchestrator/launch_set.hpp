@@ -16,13 +16,13 @@ enum class RestartPolicy { kNever, kOnFailure, kAlways };
 
 /// One process of a set, with its executable already found on disk.
 struct ProcessSpec {
-  std::string name;                        ///< instance name (QUADNAV_NAME), log file name
-  std::filesystem::path executable;        ///< absolute path
+  std::string name;                  ///< instance name (QUADNAV_NAME), log file name
+  std::filesystem::path executable;  ///< absolute path
   std::vector<std::string> args;
   std::map<std::string, std::string> env;  ///< added to the launcher's environment
   uint32_t domain = 0;
-  bool required = true;   ///< when it is gone for good, the whole set stops
-  bool health = true;     ///< reports msg::Health; the launcher waits for it to be ready
+  bool required = true;  ///< when it is gone for good, the whole set stops
+  bool health = true;    ///< reports msg::Health; the launcher waits for it to be ready
   RestartPolicy restart = RestartPolicy::kNever;
   int max_restarts = 3;
   std::chrono::milliseconds restart_delay{500};
@@ -30,10 +30,10 @@ struct ProcessSpec {
 
 struct LaunchSet {
   std::string name;
-  std::string origin;               ///< the launch file, or "<embedded local.yaml>"
-  std::filesystem::path base_dir;   ///< children run here; relative paths resolve from here
-  std::string dds_config_uri;       ///< CYCLONEDDS_URI for children: file://... or inline XML
-  std::string dds_config_xml;       ///< the same configuration, for the launcher's own use
+  std::string origin;              ///< the launch file, or "<embedded local.yaml>"
+  std::filesystem::path base_dir;  ///< children run here; relative paths resolve from here
+  std::string dds_config_uri;      ///< CYCLONEDDS_URI for children: file://... or inline XML
+  std::string dds_config_xml;      ///< the same configuration, for the launcher's own use
   std::chrono::milliseconds ready_timeout{15000};
   std::chrono::milliseconds stop_timeout{3000};
   std::chrono::milliseconds health_timeout{3000};

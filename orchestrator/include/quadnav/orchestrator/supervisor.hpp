@@ -47,9 +47,9 @@ class Supervisor final {
     int restarts = 0;
     bool ready = false;
     int64_t started_ns = 0;
-    int64_t restart_at_ns = 0;   // when a pending restart is due; 0: none pending
+    int64_t restart_at_ns = 0;  // when a pending restart is due; 0: none pending
     int64_t last_health_ns = 0;
-    bool gone = false;           // exited and will not be restarted
+    bool gone = false;  // exited and will not be restarted
   };
 
   void start(Child& child);

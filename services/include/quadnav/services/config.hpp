@@ -107,14 +107,14 @@ struct Config::State {
 // explicit instantiations live in config.cpp
 #define QUADNAV_CONFIG_TYPES(X) \
   X(bool) X(int) X(int64_t) X(uint32_t) X(uint64_t) X(double) X(std::string)
-#define QUADNAV_CONFIG_DECLARE(T)                                                          \
-  extern template T Config::get<T>(const std::string&, T) const;                           \
-  extern template T Config::require<T>(const std::string&) const;                          \
+#define QUADNAV_CONFIG_DECLARE(T)                                 \
+  extern template T Config::get<T>(const std::string&, T) const;  \
+  extern template T Config::require<T>(const std::string&) const; \
   extern template std::optional<T> Config::find<T>(const std::string&) const;
 QUADNAV_CONFIG_TYPES(QUADNAV_CONFIG_DECLARE)
 #undef QUADNAV_CONFIG_DECLARE
-#define QUADNAV_CONFIG_DECLARE_RANGE(T)                                                    \
-  extern template T Config::get<T>(const std::string&, T, Range<T>) const;                 \
+#define QUADNAV_CONFIG_DECLARE_RANGE(T)                                    \
+  extern template T Config::get<T>(const std::string&, T, Range<T>) const; \
   extern template T Config::require<T>(const std::string&, Range<T>) const;
 QUADNAV_CONFIG_DECLARE_RANGE(int)
 QUADNAV_CONFIG_DECLARE_RANGE(int64_t)

@@ -118,8 +118,8 @@ class Writer final {
          QosProfile profile = TopicTraits<T>::kQos)
       : stamp_(std::move(stamp)), topic_name_(topic.name()) {
     QosPtr qos = make_qos(profile);
-    const dds_entity_t w = dds_create_writer(participant.handle(), topic.handle(), qos.get(),
-                                             nullptr);
+    const dds_entity_t w =
+        dds_create_writer(participant.handle(), topic.handle(), qos.get(), nullptr);
     if (w < 0) throw DdsError("cannot create writer on '" + topic.name() + "'", w);
     writer_ = Entity(w);
   }
@@ -158,8 +158,8 @@ class Reader final {
          QosProfile profile = TopicTraits<T>::kQos)
       : topic_name_(topic.name()), rejects_(rejects), scratch_(std::make_unique<T>()) {
     QosPtr qos = make_qos(profile);
-    const dds_entity_t r = dds_create_reader(participant.handle(), topic.handle(), qos.get(),
-                                             nullptr);
+    const dds_entity_t r =
+        dds_create_reader(participant.handle(), topic.handle(), qos.get(), nullptr);
     if (r < 0) throw DdsError("cannot create reader on '" + topic.name() + "'", r);
     reader_ = Entity(r);
   }

@@ -38,12 +38,12 @@ namespace quadnav::services {
 template <class T>
 struct TopicTraits;
 
-#define QUADNAV_TOPIC(TYPE, NAME, PROFILE)                                              \
-  template <>                                                                           \
-  struct TopicTraits<msg::TYPE> {                                                       \
-    static constexpr const char* kName = NAME;                                          \
-    static constexpr const char* kTypeName = #TYPE;                                     \
-    static constexpr QosProfile kQos = PROFILE;                                         \
+#define QUADNAV_TOPIC(TYPE, NAME, PROFILE)                                                   \
+  template <>                                                                                \
+  struct TopicTraits<msg::TYPE> {                                                            \
+    static constexpr const char* kName = NAME;                                               \
+    static constexpr const char* kTypeName = #TYPE;                                          \
+    static constexpr QosProfile kQos = PROFILE;                                              \
     static const dds_topic_descriptor_t* descriptor() { return &quadnav_msg_##TYPE##_desc; } \
   }
 

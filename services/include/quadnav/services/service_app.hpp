@@ -22,9 +22,9 @@ namespace quadnav::services {
 /// Exit codes shared by every quadnav executable.
 enum ExitCode : int {
   kExitOk = 0,
-  kExitFailure = 1,      ///< the service ran and failed
-  kExitUsage = 2,        ///< bad flags, bad config, missing file: nothing was started
-  kExitDdsError = 3,     ///< DDS could not be set up
+  kExitFailure = 1,   ///< the service ran and failed
+  kExitUsage = 2,     ///< bad flags, bad config, missing file: nothing was started
+  kExitDdsError = 3,  ///< DDS could not be set up
 };
 
 /// The flags every service takes. Defaults come from the environment a launcher sets
@@ -101,6 +101,7 @@ namespace quadnav::services {
 
 /// main() of a service whose real work has not been built yet: it runs the frame (flags,
 /// config, DDS, health) and reports READY with `ready_message` until asked to stop.
-int run_frame_only(int argc, char** argv, const ServiceInfo& info, const std::string& ready_message);
+int run_frame_only(int argc, char** argv, const ServiceInfo& info,
+                   const std::string& ready_message);
 
 }  // namespace quadnav::services

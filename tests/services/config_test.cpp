@@ -1,0 +1,131 @@
+// Typed config: defaults, types, ranges, unknown keys, nested sections, file errors.
+
+#include "quadnav/services/config.hpp"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include "test_support.hpp"
+
+namespace quadnav::services {
+namespace {
+
+using ::testing::HasSubstr;
+
+template <class F>
+std::string error_of(F&& f) {
+  try {
+    f();
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(Config, ReadsTypedValuesAndDefaults) {
+  const Config c = Config::from_string(
+      "rate_hz: 13\nname: front\nenabled: true\ngain: 0.5\nbig: 5000000000\n", "a.yaml");
+  EXPECT_EQ(c.get<int>("rate_hz", 1), 13);
+  EXPECT_EQ(c.get<std::string>("name", "x"), "front");
+  EXPECT_TRUE(c.get<bool>("enabled", false));
+  EXPECT_DOUBLE_EQ(c.get<double>("gain", 0.0), 0.5);
+  EXPECT_EQ(c.get<uint64_t>("big", 0), 5000000000ULL);
+  EXPECT_EQ(c.get<int>("absent", 7), 7);
+  EXPECT_NO_THROW(c.finish());
+}
+
+TEST(Config, WrongTypeNamesFileKeyAndLine) {
+  const Config c = Config::from_string("a: 1\nrate_hz: fast\n", "svc.yaml");
+  const std::string msg = error_of([&] { c.get<int>("rate_hz", 13); });
+  EXPECT_THAT(msg, HasSubstr("svc.yaml"));
+  EXPECT_THAT(msg, HasSubstr("'rate_hz'"));
+  EXPECT_THAT(msg, HasSubstr("line 2"));
+  EXPECT_THAT(msg, HasSubstr("expected an integer"));
+}
+
+TEST(Config, RejectsFractionsForIntegersAndNegativesForUnsigned) {
+  const Config c = Config::from_string("n: 1.5\nu: -3\n", "f.yaml");
+  EXPECT_THAT(error_of([&] { c.get<int>("n", 0); }), HasSubstr("expected an integer"));
+  EXPECT_THAT(error_of([&] { c.get<uint32_t>("u", 0); }), HasSubstr("non-negative"));
+}
+
+TEST(Config, RejectsNonFiniteNumbers) {
+  const Config c = Config::from_string("x: .nan\ny: .inf\n", "f.yaml");
+  EXPECT_THAT(error_of([&] { c.get<double>("x", 0); }), HasSubstr("finite"));
+  EXPECT_THAT(error_of([&] { c.get<double>("y", 0); }), HasSubstr("finite"));
+}
+
+TEST(Config, RangeIsChecked) {
+  const Config c = Config::from_string("swing_height_m: 0.5\n", "ctl.yaml");
+  const std::string msg = error_of([&] {
+    c.get<double>("swing_height_m", 0.06, Range<double>{0.0, 0.2});
+  });
+  EXPECT_THAT(msg, HasSubstr("ctl.yaml: key 'swing_height_m'"));
+  EXPECT_THAT(msg, HasSubstr("out of range [0, 0.2]"));
+  // the default is checked too, so a bad default cannot hide
+  EXPECT_NO_THROW(c.get<double>("other_m", 0.1, Range<double>{0.0, 0.2}));
+}
+
+TEST(Config, UnknownKeysAreErrorsAtEveryLevel) {
+  const Config top = Config::from_string("known: 1\ntypo_key: 2\n", "t.yaml");
+  top.get<int>("known", 0);
+  EXPECT_THAT(error_of([&] { top.finish(); }), HasSubstr("unknown key (typo_key)"));
+
+  const Config nested = Config::from_string("gait:\n  period_s: 0.26\n  duty: 0.5\n", "n.yaml");
+  nested.section("gait").get<double>("period_s", 0.3);
+  const std::string msg = error_of([&] { nested.finish(); });
+  EXPECT_THAT(msg, HasSubstr("n.yaml: key 'gait.duty'"));
+  EXPECT_THAT(msg, HasSubstr("known keys here: period_s"));
+}
+
+TEST(Config, RequiredKeyMissing) {
+  const Config c = Config::from_string("{}", "r.yaml");
+  EXPECT_THAT(error_of([&] { c.require<std::string>("name"); }),
+              HasSubstr("r.yaml: key 'name': is required"));
+}
+
+TEST(Config, ChoicesAndLists) {
+  const Config c = Config::from_string(
+      "mode: trot\nargs: [--a, b]\nenv: {A: '1'}\nitems:\n  - {x: 1}\n  - {x: 2}\n", "l.yaml");
+  EXPECT_EQ(c.get_choice("mode", "stand", {"stand", "trot"}), "trot");
+  EXPECT_EQ(c.strings("args"), (std::vector<std::string>{"--a", "b"}));
+  EXPECT_EQ(c.string_map("env").at("A"), "1");
+  const auto items = c.sections("items");
+  ASSERT_EQ(items.size(), 2u);
+  EXPECT_EQ(items[0].get<int>("x", 0), 1);
+  EXPECT_EQ(items[1].get<int>("x", 0), 2);
+  EXPECT_NO_THROW(c.finish());
+  const Config bad = Config::from_string("mode: gallop\n", "l.yaml");
+  EXPECT_THAT(error_of([&] {
+                bad.get_choice("mode", "stand", {"stand", "trot"});
+              }),
+              HasSubstr("'gallop' is not one of: stand, trot"));
+}
+
+TEST(Config, UnknownKeyInsideAListItemNamesItsIndex) {
+  const Config c = Config::from_string("items:\n  - {x: 1}\n  - {x: 2, y: 3}\n", "l.yaml");
+  for (const auto& item : c.sections("items")) item.get<int>("x", 0);
+  EXPECT_THAT(error_of([&] { c.finish(); }), HasSubstr("key 'items[1].y'"));
+}
+
+TEST(Config, FileErrors) {
+  EXPECT_THAT(error_of([] { Config::load_file("/nonexistent/q.yaml"); }),
+              HasSubstr("/nonexistent/q.yaml: config file not found"));
+  testing::TempDir dir;
+  const auto bad = dir.path() / "bad.yaml";
+  std::ofstream(bad) << "a: [1, 2\n";
+  EXPECT_THAT(error_of([&] { Config::load_file(bad); }), HasSubstr("not valid YAML"));
+  const auto list = dir.path() / "list.yaml";
+  std::ofstream(list) << "- 1\n- 2\n";
+  EXPECT_THAT(error_of([&] { Config::load_file(list); }), HasSubstr("top level must be a mapping"));
+}
+
+TEST(Config, WrongShapeForSection) {
+  const Config c = Config::from_string("gait: 3\n", "s.yaml");
+  EXPECT_THAT(error_of([&] { c.section("gait"); }), HasSubstr("expected a mapping"));
+}
+
+}  // namespace
+}  // namespace quadnav::services

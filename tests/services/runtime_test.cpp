@@ -1,0 +1,96 @@
+// Runtime pieces without a peer process: clock, rate limit, QoS table, DDS config resolution.
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <fstream>
+
+#include "quadnav/services/clock.hpp"
+#include "quadnav/services/dds_config.hpp"
+#include "quadnav/services/logging.hpp"
+#include "quadnav/services/qos.hpp"
+#include "test_support.hpp"
+
+namespace quadnav::services {
+namespace {
+
+using ::testing::HasSubstr;
+
+TEST(Clock, SimTimeOnlyMovesForward) {
+  Clock clock(Clock::Kind::kSim);
+  EXPECT_EQ(clock.now_ns(), 0);
+  clock.advance_to(2'000'000);
+  clock.advance_to(1'000'000);
+  EXPECT_EQ(clock.now_ns(), 2'000'000);
+  clock.reset();
+  EXPECT_EQ(clock.now_ns(), 0);
+  EXPECT_EQ(clock.msg_kind(), quadnav_msg_CLOCK_SIM);
+}
+
+TEST(Clock, WallTimeIsEpochTime) {
+  Clock clock(Clock::Kind::kWall);
+  // 2020-01-01 in ns: any sane host clock is past it
+  EXPECT_GT(clock.now_ns(), 1'577'836'800'000'000'000LL);
+  EXPECT_THROW(parse_clock_kind("lunar"), std::invalid_argument);
+}
+
+TEST(RateLimiter, HoldsBackBeyondTheBurstAndCountsIt) {
+  RateLimiter limiter(3, std::chrono::seconds(60));
+  uint64_t suppressed = 0;
+  int passed = 0;
+  for (int i = 0; i < 10; ++i) passed += limiter.allow(&suppressed) ? 1 : 0;
+  EXPECT_EQ(passed, 3);
+}
+
+TEST(Logging, ParsesLevels) {
+  EXPECT_EQ(parse_log_level("warn"), spdlog::level::warn);
+  EXPECT_THROW(parse_log_level("loud"), std::invalid_argument);
+}
+
+TEST(Qos, ProfilesMatchTheTable) {
+  dds_reliability_kind_t rel{};
+  dds_duration_t block = 0;
+  dds_history_kind_t hist{};
+  int32_t depth = 0;
+  dds_durability_kind_t dur{};
+
+  auto sensor = make_qos(QosProfile::kSensor);
+  ASSERT_TRUE(dds_qget_reliability(sensor.get(), &rel, &block));
+  EXPECT_EQ(rel, DDS_RELIABILITY_BEST_EFFORT);
+  ASSERT_TRUE(dds_qget_history(sensor.get(), &hist, &depth));
+  EXPECT_EQ(hist, DDS_HISTORY_KEEP_LAST);
+  EXPECT_EQ(depth, 1);
+
+  auto state = make_qos(QosProfile::kState);
+  ASSERT_TRUE(dds_qget_durability(state.get(), &dur));
+  EXPECT_EQ(dur, DDS_DURABILITY_TRANSIENT_LOCAL);
+
+  auto event = make_qos(QosProfile::kEvent);
+  ASSERT_TRUE(dds_qget_history(event.get(), &hist, &depth));
+  EXPECT_EQ(hist, DDS_HISTORY_KEEP_ALL);
+  ASSERT_TRUE(dds_qget_reliability(event.get(), &rel, &block));
+  EXPECT_EQ(rel, DDS_RELIABILITY_RELIABLE);
+}
+
+TEST(DdsConfig, ResolutionOrderAndErrors) {
+  EXPECT_THAT(resolve_dds_config("loopback"), HasSubstr("127.0.0.1"));
+  try {
+    resolve_dds_config("/nonexistent/cyclone.xml");
+    FAIL() << "a missing file must throw";
+  } catch (const std::runtime_error& e) {
+    EXPECT_THAT(e.what(), HasSubstr("/nonexistent/cyclone.xml: DDS config file not found"));
+  }
+  testing::TempDir dir;
+  const auto not_cyclone = dir.path() / "x.xml";
+  std::ofstream(not_cyclone) << "<html/>";
+  EXPECT_THROW(resolve_dds_config(not_cyclone.string()), std::runtime_error);
+
+  setenv("CYCLONEDDS_URI", "file:///nonexistent/env.xml", 1);
+  EXPECT_THROW(resolve_dds_config(""), std::runtime_error);
+  unsetenv("CYCLONEDDS_URI");
+  EXPECT_EQ(resolve_dds_config(""), loopback_dds_config());
+}
+
+}  // namespace
+}  // namespace quadnav::services

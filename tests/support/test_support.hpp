@@ -1,0 +1,101 @@
+#pragma once
+// Helpers shared by quadnav tests: child processes, waiting, random samples, domain ids.
+
+#include <signal.h>
+#include <sys/types.h>
+
+#include <chrono>
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <map>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "quadnav/services/messages.hpp"
+
+namespace quadnav::testing {
+
+/// DDS domain ids: each test that touches DDS owns one, so tests run in parallel without
+/// seeing each other. Keep them unique across the tree.
+namespace domains {
+inline constexpr uint32_t kDdsUnit = 101;
+inline constexpr uint32_t kRoundTrip = 102;
+inline constexpr uint32_t kIsolationA = 103;
+inline constexpr uint32_t kIsolationB = 104;
+inline constexpr uint32_t kLauncherKill = 106;
+inline constexpr uint32_t kLauncherRestart = 107;
+inline constexpr uint32_t kLauncherSignal = 108;
+inline constexpr uint32_t kRoundTripMalformed = 109;
+// one per service executable: sim, controller, perception
+inline constexpr uint32_t kServiceLifecycleBase = 110;
+}  // namespace domains
+
+/// The loopback DDS config every test uses.
+std::string loopback_config();
+
+/// A child process started with fork/exec; killed (SIGKILL) and reaped on destruction unless
+/// it already ended.
+class ChildProcess final {
+ public:
+  /// Starts `argv[0]` with its output appended to `log_path` (or inherited when empty) and
+  /// `env` added to this process's environment.
+  ChildProcess(std::vector<std::string> argv, const std::map<std::string, std::string>& env = {},
+               const std::string& log_path = {});
+  ~ChildProcess();
+  ChildProcess(const ChildProcess&) = delete;
+  ChildProcess& operator=(const ChildProcess&) = delete;
+
+  pid_t pid() const { return pid_; }
+  void signal(int sig) const;
+  /// Waits up to `timeout` for the process to end; true with `status` set when it did.
+  bool wait_exit(std::chrono::milliseconds timeout, int* status = nullptr);
+  bool running();
+
+ private:
+  pid_t pid_ = -1;
+  bool reaped_ = false;
+  int status_ = 0;
+};
+
+/// Runs a command to completion; returns its exit code (128 + signal when killed) and puts
+/// stdout and stderr together in `output`.
+int run_command(const std::vector<std::string>& argv, std::string* output,
+                const std::map<std::string, std::string>& env = {},
+                std::chrono::milliseconds timeout = std::chrono::seconds(30));
+
+/// Polls `condition` every 5 ms until it holds or `timeout` passes.
+bool wait_until(const std::function<bool()>& condition, std::chrono::milliseconds timeout);
+
+/// A fresh temporary folder, removed on destruction.
+class TempDir final {
+ public:
+  TempDir();
+  ~TempDir();
+  const std::filesystem::path& path() const { return path_; }
+
+ private:
+  std::filesystem::path path_;
+};
+
+/// True while a process with this pid exists (and is not a zombie of ours).
+bool process_alive(pid_t pid);
+
+// Valid samples with every field set from `rng`, for round trips.
+void fill_random(msg::Clock& s, std::mt19937_64& rng);
+void fill_random(msg::DepthFrame& s, std::mt19937_64& rng);
+void fill_random(msg::GrayFrame& s, std::mt19937_64& rng);
+void fill_random(msg::Imu& s, std::mt19937_64& rng);
+void fill_random(msg::JointState& s, std::mt19937_64& rng);
+void fill_random(msg::StateEstimate& s, std::mt19937_64& rng);
+void fill_random(msg::GroundTruth& s, std::mt19937_64& rng);
+void fill_random(msg::ComCommand& s, std::mt19937_64& rng);
+void fill_random(msg::FootholdOffset& s, std::mt19937_64& rng);
+void fill_random(msg::JointCommand& s, std::mt19937_64& rng);
+void fill_random(msg::EpisodeControl& s, std::mt19937_64& rng);
+void fill_random(msg::EpisodeStatus& s, std::mt19937_64& rng);
+void fill_random(msg::EpisodeEvent& s, std::mt19937_64& rng);
+void fill_random(msg::Health& s, std::mt19937_64& rng);
+
+}  // namespace quadnav::testing
