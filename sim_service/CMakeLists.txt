@@ -1,2 +1,32 @@
+# sim_service: Bullet physics of the robot in procedural indoor scenes, cameras through Embree.
+
+# Debian packages Bullet in single and double precision; quadnav uses double.
+find_package(Bullet CONFIG REQUIRED)
+add_library(quadnav_bullet INTERFACE)
+target_include_directories(quadnav_bullet SYSTEM INTERFACE ${BULLET_ROOT_DIR}/include/bullet)
+target_compile_definitions(quadnav_bullet INTERFACE BT_USE_DOUBLE_PRECISION)
+target_link_libraries(quadnav_bullet INTERFACE BulletDynamics-float64 BulletCollision-float64 LinearMath-float64)
+
+find_package(urdfdom REQUIRED)
+find_package(embree 3 REQUIRED)
+find_package(Eigen3 REQUIRED NO_MODULE)
+
+set(QUADNAV_SIM_SOURCES
+  src/robot_model.cpp
+  src/physics.cpp)
+foreach(optional src/occupancy.cpp src/scene_generator.cpp src/scene_io.cpp src/renderer.cpp)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${optional})
+    list(APPEND QUADNAV_SIM_SOURCES ${optional})
+  endif()
+endforeach()
+
+add_library(quadnav_sim STATIC ${QUADNAV_SIM_SOURCES})
+target_include_directories(quadnav_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${urdfdom_INCLUDE_DIRS})
+target_link_libraries(quadnav_sim
+  PUBLIC quadnav_services Eigen3::Eigen quadnav_bullet
+  PRIVATE ${urdfdom_LIBRARIES} embree quadnav_options)
+target_compile_definitions(quadnav_sim PUBLIC
+  QUADNAV_ROBOTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/robots")
+
 add_executable(sim_service src/main.cpp)
 target_link_libraries(sim_service PRIVATE quadnav_services quadnav_options)

@@ -43,3 +43,6 @@ quadnav_test(integration_service_lifecycle_test SOURCES integration/service_life
   DEPENDS sim_service controller_service perception_service)
 quadnav_test(integration_launcher_test SOURCES integration/launcher_test.cpp
   DEPENDS quadnav sim_service controller_service perception_service)
+
+quadnav_test(sim_robot_test SOURCES sim/robot_test.cpp LIBS quadnav_sim)
+target_compile_definitions(sim_robot_test PRIVATE QUADNAV_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/sim/data")

@@ -1,0 +1,213 @@
+#include "quadnav/sim/robot_model.hpp"
+
+#include <console_bridge/console.h>
+#include <urdf_parser/urdf_parser.h>
+
+#include <Eigen/Eigenvalues>
+
+#include <cmath>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <regex>
+#include <sstream>
+
+#include <fmt/format.h>
+
+namespace quadnav::sim {
+namespace {
+
+// urdfdom reports parse errors through console_bridge; collect them for our message
+class CollectingHandler final : public console_bridge::OutputHandler {
+ public:
+  void log(const std::string& text, console_bridge::LogLevel level, const char*, int) override {
+    if (level >= console_bridge::CONSOLE_BRIDGE_LOG_WARN) messages.push_back(text);
+  }
+  std::vector<std::string> messages;
+};
+
+Eigen::Isometry3d to_isometry(const urdf::Pose& pose) {
+  double x = 0, y = 0, z = 0, w = 1;
+  pose.rotation.getQuaternion(x, y, z, w);
+  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+  t.linear() = Eigen::Quaterniond(w, x, y, z).normalized().toRotationMatrix();
+  t.translation() = Eigen::Vector3d(pose.position.x, pose.position.y, pose.position.z);
+  return t;
+}
+
+CollisionShape to_collision(const urdf::Collision& c, const std::string& origin,
+                            const std::string& link, size_t index) {
+  CollisionShape shape;
+  shape.name = c.name.empty() ? fmt::format("{}_collision_{}", link, index) : c.name;
+  shape.link_from_shape = to_isometry(c.origin);
+  const auto where = [&] { return fmt::format("{}: link '{}', collision {}", origin, link, index); };
+  if (!c.geometry) throw UrdfError(where() + ": has no geometry");
+  switch (c.geometry->type) {
+    case urdf::Geometry::BOX: {
+      const auto& b = dynamic_cast<const urdf::Box&>(*c.geometry);
+      shape.shape = Shape::kBox;
+      shape.size_m = Eigen::Vector3d(b.dim.x, b.dim.y, b.dim.z);
+      break;
+    }
+    case urdf::Geometry::CYLINDER: {
+      const auto& cyl = dynamic_cast<const urdf::Cylinder&>(*c.geometry);
+      shape.shape = Shape::kCylinder;
+      shape.size_m = Eigen::Vector3d(2 * cyl.radius, 2 * cyl.radius, cyl.length);
+      break;
+    }
+    case urdf::Geometry::SPHERE: {
+      const auto& s = dynamic_cast<const urdf::Sphere&>(*c.geometry);
+      shape.shape = Shape::kSphere;
+      shape.size_m = Eigen::Vector3d::Constant(2 * s.radius);
+      break;
+    }
+    default:
+      throw UrdfError(where() + ": geometry is a mesh; only box, cylinder and sphere are supported");
+  }
+  if (!(shape.size_m.array() > 0.0).all() || !shape.size_m.allFinite()) {
+    throw UrdfError(where() + ": geometry sizes must be positive");
+  }
+  return shape;
+}
+
+// revolute/continuous joint names in the order the document lists them
+std::vector<std::string> joint_names_in_document_order(const std::string& xml) {
+  static const std::regex re(R"re(<joint\s[^>]*name\s*=\s*["']([^"']+)["'])re");
+  std::vector<std::string> names;
+  for (auto it = std::sregex_iterator(xml.begin(), xml.end(), re); it != std::sregex_iterator(); ++it) {
+    names.push_back((*it)[1]);
+  }
+  return names;
+}
+
+}  // namespace
+
+int RobotModel::link_index(const std::string& link_name) const {
+  for (size_t i = 0; i < links.size(); ++i) {
+    if (links[i].name == link_name) return static_cast<int>(i);
+  }
+  return -1;
+}
+
+double RobotModel::total_mass_kg() const {
+  double m = 0.0;
+  for (const auto& l : links) m += l.mass_kg;
+  return m;
+}
+
+RobotModel parse_urdf(const std::string& xml, const std::string& origin) {
+  urdf::ModelInterfaceSharedPtr urdf_model;
+  CollectingHandler handler;
+  {
+    static std::mutex mutex;  // console_bridge's handler is process-global
+    std::lock_guard lock(mutex);
+    console_bridge::useOutputHandler(&handler);
+    urdf_model = urdf::parseURDF(xml);
+    console_bridge::restorePreviousOutputHandler();
+  }
+  if (!urdf_model) {
+    std::string detail = handler.messages.empty() ? "not a valid URDF document"
+                                                  : fmt::format("{}", fmt::join(handler.messages, "; "));
+    throw UrdfError(fmt::format("{}: {}", origin, detail));
+  }
+  const urdf::LinkConstSharedPtr root = urdf_model->getRoot();
+  if (!root) throw UrdfError(origin + ": the URDF has no root link");
+
+  RobotModel model;
+  model.name = urdf_model->getName();
+  // depth-first, parents before children
+  std::vector<std::pair<urdf::LinkConstSharedPtr, int>> stack{{root, -1}};
+  while (!stack.empty()) {
+    auto [link, parent] = stack.back();
+    stack.pop_back();
+    LinkSpec spec;
+    spec.name = link->name;
+    spec.parent = parent;
+    const std::string where = fmt::format("{}: link '{}'", origin, link->name);
+    if (link->inertial) {
+      const urdf::Inertial& in = *link->inertial;
+      spec.mass_kg = in.mass;
+      spec.link_from_inertial = to_isometry(in.origin);
+      spec.inertia_kgm2 << in.ixx, in.ixy, in.ixz, in.ixy, in.iyy, in.iyz, in.ixz, in.iyz, in.izz;
+      if (!(in.mass > 0.0) || !std::isfinite(in.mass)) throw UrdfError(where + ": inertial mass must be positive");
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(spec.inertia_kgm2);
+      if (!spec.inertia_kgm2.allFinite() || eig.eigenvalues().minCoeff() <= 0.0) {
+        throw UrdfError(where + ": inertia must be positive definite");
+      }
+    }
+    for (size_t i = 0; i < link->collision_array.size(); ++i) {
+      spec.collisions.push_back(to_collision(*link->collision_array[i], origin, link->name, i));
+    }
+    if (parent >= 0) {
+      const urdf::Joint& j = *link->parent_joint;
+      spec.joint_name = j.name;
+      const std::string jwhere = fmt::format("{}: joint '{}'", origin, j.name);
+      spec.parent_from_joint = to_isometry(j.parent_to_joint_origin_transform);
+      switch (j.type) {
+        case urdf::Joint::REVOLUTE:
+        case urdf::Joint::CONTINUOUS: {
+          spec.joint_type = JointType::kRevolute;
+          const Eigen::Vector3d axis(j.axis.x, j.axis.y, j.axis.z);
+          if (!(axis.norm() > 1e-9)) throw UrdfError(jwhere + ": axis is zero");
+          spec.axis = axis.normalized();
+          if (j.type == urdf::Joint::REVOLUTE) {
+            if (!j.limits) throw UrdfError(jwhere + ": a revolute joint needs <limit>");
+            spec.lower_rad = j.limits->lower;
+            spec.upper_rad = j.limits->upper;
+            if (!(spec.lower_rad < spec.upper_rad)) throw UrdfError(jwhere + ": limit lower must be below upper");
+          } else {
+            spec.lower_rad = -INFINITY;
+            spec.upper_rad = INFINITY;
+          }
+          spec.effort_nm = j.limits ? j.limits->effort : 0.0;
+          spec.velocity_rad_s = j.limits ? j.limits->velocity : 0.0;
+          if (!(spec.effort_nm > 0.0)) throw UrdfError(jwhere + ": limit effort must be positive");
+          if (j.dynamics) {
+            spec.damping_nm_s_rad = j.dynamics->damping;
+            spec.friction_nm = j.dynamics->friction;
+            if (spec.damping_nm_s_rad < 0 || spec.friction_nm < 0) {
+              throw UrdfError(jwhere + ": dynamics damping and friction must not be negative");
+            }
+          }
+          if (!link->inertial) throw UrdfError(where + ": a link moved by a revolute joint needs <inertial>");
+          break;
+        }
+        case urdf::Joint::FIXED:
+          spec.joint_type = JointType::kFixed;
+          break;
+        default:
+          throw UrdfError(jwhere + ": only revolute, continuous and fixed joints are supported");
+      }
+    }
+    if (!link->inertial && !spec.collisions.empty() && parent < 0) {
+      throw UrdfError(where + ": the base link needs <inertial>");
+    }
+    const int index = static_cast<int>(model.links.size());
+    model.links.push_back(std::move(spec));
+    // push children in reverse so the first child is visited first
+    for (auto it = link->child_links.rbegin(); it != link->child_links.rend(); ++it) {
+      stack.emplace_back(*it, index);
+    }
+  }
+  if (model.links[0].mass_kg <= 0.0) throw UrdfError(origin + ": the base link '" + model.links[0].name + "' needs <inertial>");
+
+  std::map<std::string, int> by_joint;
+  for (size_t i = 1; i < model.links.size(); ++i) by_joint[model.links[i].joint_name] = static_cast<int>(i);
+  for (const std::string& name : joint_names_in_document_order(xml)) {
+    auto it = by_joint.find(name);
+    if (it != by_joint.end() && model.links[it->second].joint_type == JointType::kRevolute) {
+      model.actuated.push_back(it->second);
+    }
+  }
+  return model;
+}
+
+RobotModel load_urdf(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  if (!in) throw UrdfError(path.string() + ": URDF file not found or unreadable");
+  std::stringstream text;
+  text << in.rdbuf();
+  return parse_urdf(text.str(), path.string());
+}
+
+}  // namespace quadnav::sim

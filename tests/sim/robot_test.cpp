@@ -1,0 +1,186 @@
+// URDF loading and the Bullet robot: joint order, frames, standing under joint PD, a drop.
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "quadnav/sim/physics.hpp"
+#include "quadnav/sim/robot_model.hpp"
+
+namespace quadnav::sim {
+namespace {
+
+using ::testing::HasSubstr;
+
+const std::string kCheetah = std::string(QUADNAV_ROBOTS_DIR) + "/mini_cheetah.urdf";
+const std::string kArm = std::string(QUADNAV_TEST_DATA_DIR) + "/test_arm.urdf";
+
+std::string urdf_error(const std::string& xml) {
+  try {
+    parse_urdf(xml, "bad.urdf");
+  } catch (const UrdfError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+std::vector<double> stand_pose() {
+  std::vector<double> q;
+  for (int leg = 0; leg < 4; ++leg) q.insert(q.end(), {0.0, 0.8, -1.6});
+  return q;
+}
+
+JointTargets stand_targets(double kp, double kd) {
+  JointTargets t;
+  t.resize(12);
+  t.q_des_rad = stand_pose();
+  t.kp.assign(12, kp);
+  t.kd.assign(12, kd);
+  return t;
+}
+
+Eigen::Isometry3d at_height(double z) {
+  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+  t.translation() = Eigen::Vector3d(0, 0, z);
+  return t;
+}
+
+double tilt_rad(const Eigen::Isometry3d& pose) {
+  return std::acos(std::clamp(pose.linear()(2, 2), -1.0, 1.0));
+}
+
+TEST(Urdf, MiniCheetahHasTwelveJointsInContractOrder) {
+  const RobotModel m = load_urdf(kCheetah);
+  ASSERT_EQ(m.actuated.size(), 12u);
+  const char* legs[] = {"FR", "FL", "HR", "HL"};
+  const char* joints[] = {"abad", "hip", "knee"};
+  for (int i = 0; i < 12; ++i) {
+    EXPECT_EQ(m.links[m.actuated[i]].joint_name, std::string(legs[i / 3]) + "_" + joints[i % 3]);
+  }
+  EXPECT_NEAR(m.total_mass_kg(), 3.3 + 4 * (0.54 + 0.634 + 0.064 + 0.01), 1e-9);
+  EXPECT_EQ(m.links[m.actuated[2]].effort_nm, 26.0);
+  EXPECT_EQ(m.links[m.actuated[0]].effort_nm, 17.0);
+  EXPECT_GE(m.link_index("FR_foot"), 0);
+}
+
+TEST(Urdf, ASecondDifferentRobotLoadsWithFixedJointsAndOffDiagonalInertia) {
+  const RobotModel m = load_urdf(kArm);
+  EXPECT_EQ(m.name, "test_arm");
+  ASSERT_EQ(m.actuated.size(), 2u);
+  EXPECT_EQ(m.links[m.actuated[0]].joint_name, "shoulder");
+  EXPECT_EQ(m.links[m.actuated[1]].joint_name, "elbow");
+  EXPECT_EQ(m.links[m.link_index("mast")].collisions.size(), 2u);
+  EXPECT_EQ(m.links[m.link_index("mast")].joint_type, JointType::kFixed);
+}
+
+TEST(Urdf, BadUrdfNamesTheElement) {
+  EXPECT_THAT(urdf_error("<robot name='x'><link name='a'"), HasSubstr("bad.urdf"));
+  EXPECT_THAT(urdf_error("<robot name='r'><link name='base'><inertial><mass value='1'/>"
+                         "<inertia ixx='1' iyy='1' izz='1' ixy='0' ixz='0' iyz='0'/></inertial>"
+                         "<collision><geometry><mesh filename='a.stl'/></geometry></collision>"
+                         "</link></robot>"),
+              HasSubstr("link 'base', collision 0: geometry is a mesh"));
+  EXPECT_THAT(urdf_error("<robot name='r'><link name='base'><inertial><mass value='1'/>"
+                         "<inertia ixx='1' iyy='1' izz='1' ixy='0' ixz='0' iyz='0'/></inertial></link>"
+                         "<link name='c'><inertial><mass value='1'/>"
+                         "<inertia ixx='1' iyy='1' izz='1' ixy='0' ixz='0' iyz='0'/></inertial></link>"
+                         "<joint name='slide' type='prismatic'><parent link='base'/><child link='c'/>"
+                         "<limit lower='0' upper='1' effort='1' velocity='1'/></joint></robot>"),
+              HasSubstr("joint 'slide': only revolute, continuous and fixed"));
+  EXPECT_THAT(urdf_error("<robot name='r'><link name='base'><inertial><mass value='1'/>"
+                         "<inertia ixx='1' iyy='1' izz='1' ixy='0' ixz='0' iyz='0'/></inertial></link>"
+                         "<link name='c'/><joint name='j' type='revolute'><parent link='base'/>"
+                         "<child link='c'/><limit lower='0' upper='1' effort='1' velocity='1'/>"
+                         "</joint></robot>"),
+              HasSubstr("link 'c': a link moved by a revolute joint needs <inertial>"));
+  EXPECT_THAT(urdf_error("<robot name='r'><link name='base'><inertial><mass value='-1'/>"
+                         "<inertia ixx='1' iyy='1' izz='1' ixy='0' ixz='0' iyz='0'/></inertial></link></robot>"),
+              HasSubstr("link 'base'"));
+  EXPECT_THROW(load_urdf("/nonexistent/robot.urdf"), UrdfError);
+}
+
+TEST(Physics, LinkFramesFollowTheUrdfKinematics) {
+  const RobotModel m = load_urdf(kArm);
+  PhysicsConfig cfg;
+  cfg.gravity_mps2 = 0.0;
+  cfg.joint_armature_kgm2 = {0.0};
+  PhysicsWorld world(cfg);
+  Robot& arm = world.add_robot(m, at_height(1.0), {0.4, -0.7});
+  // expected: base at z 1; shoulder origin (0.1, 0, 0.1) rotated 90 deg about z, axis x
+  const auto rot = [](double a, const Eigen::Vector3d& axis) {
+    return Eigen::Isometry3d(Eigen::AngleAxisd(a, axis));
+  };
+  Eigen::Isometry3d expected = at_height(1.0);
+  expected = expected * Eigen::Translation3d(0.1, 0, 0.1) * rot(M_PI / 2, Eigen::Vector3d::UnitZ()) *
+             rot(0.4, Eigen::Vector3d::UnitX());
+  Eigen::Isometry3d fore = expected * Eigen::Translation3d(0, 0, 0.3) * rot(-0.7, Eigen::Vector3d::UnitX());
+  EXPECT_TRUE(arm.link_pose(m.link_index("upper_arm")).isApprox(expected, 1e-6));
+  EXPECT_TRUE(arm.link_pose(m.link_index("forearm")).isApprox(fore, 1e-6));
+  EXPECT_TRUE(arm.link_pose(m.link_index("mast")).isApprox(at_height(1.0) * Eigen::Translation3d(-0.15, 0, 0.1), 1e-6));
+  EXPECT_NEAR(arm.q(0), 0.4, 1e-12);
+  EXPECT_NEAR(arm.q(1), -0.7, 1e-12);
+}
+
+TEST(Physics, MiniCheetahStandsUnderJointPdForTenSeconds) {
+  const RobotModel m = load_urdf(kCheetah);
+  PhysicsWorld world(PhysicsConfig{});
+  world.add_floor();
+  Robot& robot = world.add_robot(m, at_height(0.30), stand_pose());
+  const JointTargets targets = stand_targets(40.0, 1.0);
+  double min_z = 1e9, max_z = -1e9, max_tilt = 0.0;
+  for (int k = 0; k < 5000; ++k) {
+    robot.apply(targets, nullptr);
+    world.step();
+    if (k > 500) {
+      min_z = std::min(min_z, robot.base_pose().translation().z());
+      max_z = std::max(max_z, robot.base_pose().translation().z());
+      max_tilt = std::max(max_tilt, tilt_rad(robot.base_pose()));
+    }
+  }
+  EXPECT_GT(min_z, 0.20) << "the trunk sagged";
+  EXPECT_LT(max_z - min_z, 0.01) << "the trunk kept moving";
+  EXPECT_LT(max_tilt, 0.05);
+  EXPECT_LT(robot.base_velocity_world().norm(), 0.01);
+  EXPECT_LT(robot.base_pose().translation().head<2>().norm(), 0.05) << "it slid away";
+}
+
+TEST(Physics, MiniCheetahDroppedFromFortyCentimetresSettles) {
+  const RobotModel m = load_urdf(kCheetah);
+  PhysicsWorld world(PhysicsConfig{});
+  world.add_floor();
+  Robot& robot = world.add_robot(m, at_height(0.40 + 0.28), stand_pose());
+  const JointTargets targets = stand_targets(40.0, 1.0);
+  for (int k = 0; k < 2000; ++k) {
+    robot.apply(targets, nullptr);
+    world.step();
+  }
+  EXPECT_GT(robot.base_pose().translation().z(), 0.15);
+  EXPECT_LT(tilt_rad(robot.base_pose()), 0.1);
+  EXPECT_LT(robot.base_velocity_world().norm(), 0.02);
+  int feet_on_floor = 0;
+  for (const Contact& c : world.contacts()) {
+    if (c.other == Contact::Other::kFloor && m.links[c.robot_link].name.find("_foot") != std::string::npos) {
+      ++feet_on_floor;
+    }
+  }
+  EXPECT_GE(feet_on_floor, 4);
+}
+
+TEST(Physics, TorquesAreClampedToTheEffortLimit) {
+  const RobotModel m = load_urdf(kCheetah);
+  PhysicsWorld world(PhysicsConfig{});
+  Robot& robot = world.add_robot(m, at_height(1.0), stand_pose());
+  JointTargets t = stand_targets(0.0, 0.0);
+  t.tau_ff_nm.assign(12, 1000.0);
+  t.tau_ff_nm[5] = std::nan("");
+  std::vector<double> applied;
+  robot.apply(t, &applied);
+  for (int j = 0; j < 12; ++j) {
+    EXPECT_LE(std::abs(applied[j]), robot.effort_limit(j) + 1e-12);
+  }
+  EXPECT_EQ(applied[5], 0.0);
+}
+
+}  // namespace
+}  // namespace quadnav::sim
