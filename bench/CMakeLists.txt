@@ -2,3 +2,7 @@
 # the same run. `make bench` runs them all (scripts/bench).
 add_executable(bench_dds_latency dds_latency/dds_latency.cpp)
 target_link_libraries(bench_dds_latency PRIVATE quadnav_services quadnav_options)
+
+add_executable(bench_sim sim/sim_bench.cpp)
+target_link_libraries(bench_sim PRIVATE quadnav_sim quadnav_services quadnav_options)
+add_dependencies(bench_sim sim_service stand_controller)

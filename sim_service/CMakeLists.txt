@@ -11,22 +11,28 @@ find_package(urdfdom REQUIRED)
 find_package(embree 3 REQUIRED)
 find_package(Eigen3 REQUIRED NO_MODULE)
 
-set(QUADNAV_SIM_SOURCES
+add_library(quadnav_sim STATIC
+  src/occupancy.cpp
+  src/physics.cpp
+  src/renderer.cpp
   src/robot_model.cpp
-  src/physics.cpp)
-foreach(optional src/occupancy.cpp src/scene_generator.cpp src/scene_io.cpp src/renderer.cpp)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${optional})
-    list(APPEND QUADNAV_SIM_SOURCES ${optional})
-  endif()
-endforeach()
-
-add_library(quadnav_sim STATIC ${QUADNAV_SIM_SOURCES})
+  src/scene_generator.cpp
+  src/scene_io.cpp
+  src/sim_config.cpp
+  src/sim_world.cpp)
 target_include_directories(quadnav_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${urdfdom_INCLUDE_DIRS})
 target_link_libraries(quadnav_sim
   PUBLIC quadnav_services Eigen3::Eigen quadnav_bullet
   PRIVATE ${urdfdom_LIBRARIES} embree quadnav_options)
-target_compile_definitions(quadnav_sim PUBLIC
-  QUADNAV_ROBOTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/robots")
+target_compile_definitions(quadnav_sim
+  PUBLIC QUADNAV_ROBOTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/robots"
+  PRIVATE QUADNAV_SOURCE_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+
+# robots ship next to the binaries, as an install would lay them out
+file(COPY robots DESTINATION ${CMAKE_BINARY_DIR}/share/quadnav)
 
 add_executable(sim_service src/main.cpp)
-target_link_libraries(sim_service PRIVATE quadnav_services quadnav_options)
+target_link_libraries(sim_service PRIVATE quadnav_sim quadnav_services quadnav_options)
+
+add_executable(stand_controller tools/stand_controller.cpp)
+target_link_libraries(stand_controller PRIVATE quadnav_services quadnav_options)

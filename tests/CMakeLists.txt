@@ -14,7 +14,8 @@ set(QUADNAV_TEST_EXES
   SIM_SERVICE_EXE="$<TARGET_FILE:sim_service>"
   CONTROLLER_SERVICE_EXE="$<TARGET_FILE:controller_service>"
   PERCEPTION_SERVICE_EXE="$<TARGET_FILE:perception_service>"
-  QUADNAV_EXE="$<TARGET_FILE:quadnav>")
+  QUADNAV_EXE="$<TARGET_FILE:quadnav>"
+  STAND_CONTROLLER_EXE="$<TARGET_FILE:stand_controller>")
 
 # quadnav_test(NAME SOURCES... [LIBS libs...] [DEPENDS targets...])
 function(quadnav_test name)
@@ -46,3 +47,8 @@ quadnav_test(integration_launcher_test SOURCES integration/launcher_test.cpp
 
 quadnav_test(sim_robot_test SOURCES sim/robot_test.cpp LIBS quadnav_sim)
 target_compile_definitions(sim_robot_test PRIVATE QUADNAV_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/sim/data")
+quadnav_test(sim_renderer_test SOURCES sim/renderer_test.cpp LIBS quadnav_sim)
+quadnav_test(sim_world_test SOURCES sim/sim_world_test.cpp LIBS quadnav_sim)
+quadnav_test(integration_sim_service_test SOURCES integration/sim_service_test.cpp
+  DEPENDS sim_service stand_controller)
+quadnav_test(sim_scene_test SOURCES sim/scene_test.cpp LIBS quadnav_sim)

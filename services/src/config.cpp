@@ -184,10 +184,11 @@ std::string Config::get_choice(const std::string& key, const std::string& fallba
 }
 
 Config Config::section(const std::string& key) const {
-  YAML::Node node = node_at(key);
-  if (!node.IsDefined() || node.IsNull()) node = YAML::Node(YAML::NodeType::Map);
-  if (!node.IsMap()) fail(key, "expected a mapping, got " + kind_of(node));
-  auto child = make_state(state_->origin, join_path(state_->path, key), node);
+  const YAML::Node found = node_at(key);
+  const bool absent = !found.IsDefined() || found.IsNull();
+  if (!absent && !found.IsMap()) fail(key, "expected a mapping, got " + kind_of(found));
+  auto child = make_state(state_->origin, join_path(state_->path, key),
+                          absent ? YAML::Node(YAML::NodeType::Map) : found);
   state_->children.push_back(child);
   return Config(child);
 }

@@ -1,13 +1,466 @@
-// sim_service: the simulated world; for now the service frame alone.
+// sim_service: the simulated world on DDS. Steps a SimWorld (Bullet physics of the robot in a
+// scene, Embree cameras) and publishes what a robot's drivers would: clock, joint state, IMU,
+// both cameras, ground truth, collision and fall events. Applies cmd/joint (concrete robot) or
+// cmd/com_velocity (abstract box); resets to a scene on episode/control.
+
+#include <algorithm>
+#include <cmath>
+#include <deque>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <thread>
 
 #include "quadnav/services/service_app.hpp"
+#include "quadnav/sim/scene_generator.hpp"
+#include "quadnav/sim/scene_io.hpp"
+#include "quadnav/sim/sim_config.hpp"
+#include "quadnav/sim/sim_world.hpp"
+
+namespace {
+
+using namespace quadnav;
+using namespace quadnav::services;
+using namespace quadnav::sim;
+
+// topics and their samples, allocated once
+struct Io {
+  explicit Io(ServiceContext& ctx)
+      : p(ctx.participant()),
+        clock_t(p),
+        joint_t(p),
+        imu_t(p),
+        depth_t(p),
+        gray_t(p),
+        truth_t(p),
+        status_t(p),
+        event_t(p),
+        jcmd_t(p),
+        com_t(p),
+        control_t(p),
+        clock_w(p, clock_t, ctx.stamp()),
+        joint_w(p, joint_t, ctx.stamp()),
+        imu_w(p, imu_t, ctx.stamp()),
+        depth_w(p, depth_t, ctx.stamp()),
+        gray_w(p, gray_t, ctx.stamp()),
+        truth_w(p, truth_t, ctx.stamp()),
+        status_w(p, status_t, ctx.stamp()),
+        event_w(p, event_t, ctx.stamp()),
+        jcmd_r(p, jcmd_t, &ctx.rejects()),
+        com_r(p, com_t, &ctx.rejects()),
+        control_r(p, control_t, &ctx.rejects()),
+        waitset(p),
+        depth(std::make_unique<msg::DepthFrame>()),
+        gray(std::make_unique<msg::GrayFrame>()) {
+    waitset.attach(jcmd_r);
+    waitset.attach(control_r);
+    waitset.attach(ctx.shutdown_guard());
+  }
+  Participant& p;
+  Topic<msg::Clock> clock_t;
+  Topic<msg::JointState> joint_t;
+  Topic<msg::Imu> imu_t;
+  Topic<msg::DepthFrame> depth_t;
+  Topic<msg::GrayFrame> gray_t;
+  Topic<msg::GroundTruth> truth_t;
+  Topic<msg::EpisodeStatus> status_t;
+  Topic<msg::EpisodeEvent> event_t;
+  Topic<msg::JointCommand> jcmd_t;
+  Topic<msg::ComCommand> com_t;
+  Topic<msg::EpisodeControl> control_t;
+  Writer<msg::Clock> clock_w;
+  Writer<msg::JointState> joint_w;
+  Writer<msg::Imu> imu_w;
+  Writer<msg::DepthFrame> depth_w;
+  Writer<msg::GrayFrame> gray_w;
+  Writer<msg::GroundTruth> truth_w;
+  Writer<msg::EpisodeStatus> status_w;
+  Writer<msg::EpisodeEvent> event_w;
+  Reader<msg::JointCommand> jcmd_r;
+  Reader<msg::ComCommand> com_r;
+  Reader<msg::EpisodeControl> control_r;
+  WaitSet waitset;
+  std::unique_ptr<msg::DepthFrame> depth;
+  std::unique_ptr<msg::GrayFrame> gray;
+};
+
+void copy_quat(const Eigen::Quaterniond& q, double (&out)[4]) {
+  out[0] = q.w();
+  out[1] = q.x();
+  out[2] = q.y();
+  out[3] = q.z();
+}
+
+class SimService final : public ServiceBody {
+ public:
+  void configure(const Config& config) override {
+    cfg_ = read_sim_config(config);
+    if (cfg_.world.robot == RobotKind::kConcrete) {
+      const std::string urdf =
+          cfg_.urdf_path.empty() ? find_data_file("robots/mini_cheetah.urdf") : cfg_.urdf_path;
+      try {
+        model_ = load_urdf(urdf);
+      } catch (const UrdfError& e) {
+        throw ConfigError(config.where("urdf") + ": " + e.what());
+      }
+    }
+    if (!cfg_.scene_path.empty()) default_scene_ = read_scene(cfg_.scene_path);
+  }
+
+  int run(ServiceContext& ctx) override {
+    ctx_ = &ctx;
+    io_ = std::make_unique<Io>(ctx);
+    world_ = std::make_unique<SimWorld>(cfg_.world, model_);
+    if (cfg_.autostart) {
+      if (!default_scene_) {
+        GeneratorOptions options;
+        options.seed = cfg_.scene_seed;
+        options.dynamic = cfg_.dynamic;
+        default_scene_ = generate_scene(options);
+      }
+      start_episode(*default_scene_, cfg_.episode_seed, 0);
+      running_ = true;
+      publish_status(quadnav_msg_EPISODE_RUNNING, "autostart");
+    }
+    ctx.health().set_state(quadnav_msg_HEALTH_READY,
+                           cfg_.mode == StepMode::kLockstep ? "lockstep" : "realtime");
+    auto next_tick = std::chrono::steady_clock::now();
+    while (!ctx.shutdown().requested()) {
+      handle_control();
+      if (!running_) {
+        io_->waitset.wait(std::chrono::milliseconds(50));
+        continue;
+      }
+      const bool lockstep =
+          cfg_.world.robot == RobotKind::kConcrete && cfg_.mode == StepMode::kLockstep;
+      // with a one-tick delay, state k goes out only once the answer to k - 1 is in, so the
+      // controller never has two states waiting (its reader keeps the last one only)
+      if (lockstep && cfg_.actuation_delay_ticks == 1) wait_for_command();
+      publish_sensors();
+      if (cfg_.world.robot == RobotKind::kConcrete) {
+        if (lockstep && cfg_.actuation_delay_ticks == 0) wait_for_command();
+        apply_joint_command();
+      } else {
+        msg::ComCommand c{};
+        if (io_->com_r.take_latest(c)) world_->set_com_command(c.v_forward_mps, c.yaw_rate_rad_s);
+      }
+      if (ctx.shutdown().requested()) break;
+      const StepResult r = world_->step();
+      ctx.clock().advance_to(static_cast<int64_t>(std::llround(world_->time_s() * 1e9)));
+      publish_events(r);
+      if (cfg_.mode == StepMode::kRealtime) {
+        next_tick +=
+            std::chrono::nanoseconds(static_cast<int64_t>(cfg_.world.physics.step_s * 1e9));
+        const auto now = std::chrono::steady_clock::now();
+        if (next_tick < now - std::chrono::milliseconds(100))
+          next_tick = now;  // fell behind: resync
+        std::this_thread::sleep_until(next_tick);
+      }
+    }
+    return kExitOk;
+  }
+
+ private:
+  void start_episode(const Scene& scene, uint64_t seed, uint64_t episode_id) {
+    world_->reset(scene, seed);
+    episode_id_ = episode_id;
+    next_front_s_ = 0.0;
+    next_foothold_s_ = 0.0;
+    next_imu_s_ = 0.0;
+    next_truth_s_ = 0.0;
+    next_clock_s_ = 0.0;
+    last_command_tick_ = UINT64_MAX;
+    inbox_.clear();
+    ctx_->clock().reset();
+    ctx_->log()->info(
+        "episode {}: scene seed {} ({} objects, {} movers), start ({:.2f}, {:.2f}), goal ({:.2f}, "
+        "{:.2f}), geodesic {:.2f} m",
+        episode_id, scene.seed, scene.objects.size(), scene.movers.size(), scene.start_m.x(),
+        scene.start_m.y(), scene.goal_m.x(), scene.goal_m.y(), scene.geodesic_m);
+  }
+
+  void handle_control() {
+    msg::EpisodeControl c{};
+    while (io_->control_r.take(c)) {
+      switch (c.command) {
+        case quadnav_msg_EPISODE_RESET:
+          reset_from(c);
+          break;
+        case quadnav_msg_EPISODE_START:
+          if (world_ready_) {
+            running_ = true;
+            publish_status(quadnav_msg_EPISODE_RUNNING, "started");
+          } else {
+            publish_status(quadnav_msg_EPISODE_FAILED, "start before a successful reset");
+          }
+          break;
+        case quadnav_msg_EPISODE_STOP:
+          running_ = false;
+          publish_status(quadnav_msg_EPISODE_IDLE, "stopped");
+          break;
+      }
+    }
+  }
+
+  void reset_from(const msg::EpisodeControl& c) {
+    running_ = false;
+    const RobotKind asked =
+        c.model == quadnav_msg_ROBOT_ABSTRACT ? RobotKind::kAbstract : RobotKind::kConcrete;
+    episode_id_ = c.episode_id;
+    if (asked != cfg_.world.robot) {
+      fail_reset(fmt::format("this sim_service runs the {} robot; restart it with robot: {}",
+                             cfg_.world.robot == RobotKind::kConcrete ? "concrete" : "abstract",
+                             asked == RobotKind::kConcrete ? "concrete" : "abstract"));
+      return;
+    }
+    try {
+      const Scene scene = read_scene(std::string(field_view(c.scene_path)));
+      start_episode(scene, c.seed, c.episode_id);
+      world_ready_ = true;
+      publish_status(quadnav_msg_EPISODE_READY, "reset");
+    } catch (const std::exception& e) {
+      fail_reset(e.what());
+    }
+  }
+
+  void fail_reset(const std::string& why) {
+    world_ready_ = false;
+    ctx_->log()->error("episode {}: reset failed: {}", episode_id_, why);
+    publish_status(quadnav_msg_EPISODE_FAILED, why);
+    msg::EpisodeEvent e{};
+    e.episode_id = episode_id_;
+    e.kind = quadnav_msg_EVENT_RESET_FAILED;
+    set_field(e.other, why);
+    io_->event_w.publish(e);
+  }
+
+  void publish_status(quadnav_msg_EpisodeState state, const std::string& reason) {
+    msg::EpisodeStatus s{};
+    s.episode_id = episode_id_;
+    s.state = state;
+    s.tick = world_ ? world_->tick() : 0;
+    set_field(s.reason, reason);
+    io_->status_w.publish(s);
+  }
+
+  void publish_sensors() {
+    const double t = world_->time_s();
+    const uint64_t tick = world_->tick();
+    if (t + 1e-9 >= next_clock_s_) {
+      next_clock_s_ += 1.0 / cfg_.clock_rate_hz;
+      msg::Clock clock{};
+      clock.tick = tick;
+      clock.sim_time_ns = static_cast<int64_t>(std::llround(t * 1e9));
+      clock.step_ns = static_cast<int64_t>(std::llround(cfg_.world.physics.step_s * 1e9));
+      io_->clock_w.publish(clock);
+    }
+    if (cfg_.world.robot == RobotKind::kConcrete) {
+      msg::JointState js{};
+      js.tick = tick;
+      js.joint_count = static_cast<uint8_t>(world_->joint_count());
+      const auto q = world_->joint_q();
+      const auto dq = world_->joint_dq();
+      for (int j = 0; j < world_->joint_count() && j < msg::kNumJoints; ++j) {
+        js.q_rad[j] = q[j];
+        js.dq_rad_s[j] = dq[j];
+        js.tau_nm[j] = world_->joint_tau()[j];
+      }
+      io_->joint_w.publish(js);
+    }
+    if (t + 1e-9 >= next_imu_s_) {
+      next_imu_s_ += 1.0 / cfg_.imu_rate_hz;
+      const ImuReading r = world_->imu();
+      msg::Imu imu{};
+      for (int i = 0; i < 3; ++i) {
+        imu.accel_body_mps2[i] = r.accel_body_mps2[i];
+        imu.gyro_body_rad_s[i] = r.gyro_body_rad_s[i];
+      }
+      copy_quat(r.orientation, imu.quat_world_body);
+      io_->imu_w.publish(imu);
+    }
+    if (t + 1e-9 >= next_truth_s_) {
+      next_truth_s_ += 1.0 / cfg_.ground_truth_rate_hz;
+      publish_truth();
+    }
+    if (t + 1e-9 >= next_front_s_) {
+      next_front_s_ += 1.0 / cfg_.world.front.rate_hz;
+      const CameraIntrinsics& in = cfg_.world.front.intrinsics;
+      msg::DepthFrame& d = *io_->depth;
+      d.frame_id = ++front_frames_;
+      d.width = static_cast<uint16_t>(in.width);
+      d.height = static_cast<uint16_t>(in.height);
+      d.fov_y_deg = static_cast<float>(in.fov_y_deg);
+      d.min_range_m = static_cast<float>(in.min_range_m);
+      d.max_range_m = static_cast<float>(in.max_range_m);
+      world_->render_front(d.depth_m);
+      io_->depth_w.publish(d);
+    }
+    if (t + 1e-9 >= next_foothold_s_) {
+      next_foothold_s_ += 1.0 / cfg_.world.foothold.rate_hz;
+      const CameraIntrinsics& in = cfg_.world.foothold.intrinsics;
+      msg::GrayFrame& g = *io_->gray;
+      g.frame_id = ++foothold_frames_;
+      g.width = static_cast<uint16_t>(in.width);
+      g.height = static_cast<uint16_t>(in.height);
+      g.fov_y_deg = static_cast<float>(in.fov_y_deg);
+      world_->render_foothold(g.pixels);
+      io_->gray_w.publish(g);
+    }
+  }
+
+  void publish_truth() {
+    const BodyState s = world_->ground_truth();
+    msg::GroundTruth gt{};
+    gt.tick = world_->tick();
+    for (int i = 0; i < 3; ++i) {
+      gt.p_world_m[i] = s.world_from_body.translation()[i];
+      gt.v_world_mps[i] = s.v_world_mps[i];
+      gt.omega_body_rad_s[i] = s.omega_body_rad_s[i];
+    }
+    copy_quat(Eigen::Quaterniond(s.world_from_body.linear()).normalized(), gt.quat_world_body);
+    for (size_t leg = 0; leg < s.feet_world_m.size() && leg < 4; ++leg) {
+      for (int i = 0; i < 3; ++i) gt.p_feet_world_m[3 * leg + i] = s.feet_world_m[leg][i];
+      gt.contact[leg] = s.foot_contact[leg];
+    }
+    io_->truth_w.publish(gt);
+  }
+
+  // the tick whose answer steps the current tick
+  std::optional<uint64_t> wanted_tick() const {
+    const uint64_t delay = static_cast<uint64_t>(cfg_.actuation_delay_ticks);
+    if (world_->tick() < delay) return std::nullopt;  // nothing answered yet: the hold pose applies
+    return world_->tick() - delay;
+  }
+
+  bool inbox_has(uint64_t tick) const {
+    return std::any_of(inbox_.begin(), inbox_.end(),
+                       [&](const msg::JointCommand& c) { return c.tick == tick; });
+  }
+
+  void drain_commands() {
+    msg::JointCommand c{};
+    while (io_->jcmd_r.take(c)) {
+      inbox_.push_back(c);
+      if (inbox_.size() > kInboxSize) inbox_.pop_front();
+    }
+  }
+
+  void wait_for_command() {
+    const std::optional<uint64_t> k = wanted_tick();
+    if (!k) return;
+    const auto deadline =
+        std::chrono::steady_clock::now() + std::chrono::milliseconds(cfg_.lockstep_timeout_ms);
+    for (;;) {
+      drain_commands();
+      if (inbox_has(*k) || ctx_->shutdown().requested()) return;
+      const auto now = std::chrono::steady_clock::now();
+      if (now >= deadline) break;
+      io_->waitset.wait(deadline - now);
+    }
+    ctx_->health().count_deadline_miss();
+    uint64_t suppressed = 0;
+    if (timeout_log_.allow(&suppressed)) {
+      ctx_->log()->warn(
+          "lockstep: no cmd/joint for tick {} within {} ms; stepping with the last command "
+          "({} similar not logged)",
+          *k, cfg_.lockstep_timeout_ms, suppressed);
+    }
+  }
+
+  // lockstep: the answer to the wanted tick (else the newest older one); realtime: the newest
+  void apply_joint_command() {
+    drain_commands();
+    const std::optional<uint64_t> k = wanted_tick();
+    const msg::JointCommand* chosen = nullptr;
+    for (const msg::JointCommand& c : inbox_) {
+      if (cfg_.mode == StepMode::kLockstep && (!k || c.tick > *k)) continue;
+      if (chosen == nullptr || c.tick >= chosen->tick) chosen = &c;
+    }
+    if (chosen == nullptr || chosen->tick == last_command_tick_) return;
+    last_command_tick_ = chosen->tick;
+    const int n = world_->joint_count();
+    JointTargets t;
+    t.resize(static_cast<size_t>(n));
+    for (int j = 0; j < n; ++j) {
+      t.tau_ff_nm[j] = chosen->tau_ff_nm[j];
+      t.q_des_rad[j] = chosen->q_des_rad[j];
+      t.dq_des_rad_s[j] = chosen->dq_des_rad_s[j];
+      t.kp[j] = chosen->kp_nm_rad[j];
+      t.kd[j] = chosen->kd_nm_s_rad[j];
+    }
+    world_->set_joint_targets(t);
+  }
+
+  void publish_events(const StepResult& r) {
+    for (const Collision& c : r.collisions) {
+      if (!c.started) continue;
+      msg::EpisodeEvent e{};
+      e.episode_id = episode_id_;
+      e.kind = quadnav_msg_EVENT_COLLISION;
+      e.tick = world_->tick();
+      for (int i = 0; i < 3; ++i) e.p_world_m[i] = c.point_world_m[i];
+      set_field(e.other, c.robot_link + ":" + c.other);
+      e.magnitude = c.impulse_ns;
+      io_->event_w.publish(e);
+    }
+    if (r.fell) {
+      msg::EpisodeEvent e{};
+      e.episode_id = episode_id_;
+      e.kind = quadnav_msg_EVENT_FALL;
+      e.tick = world_->tick();
+      const Eigen::Vector3d p = world_->ground_truth().world_from_body.translation();
+      for (int i = 0; i < 3; ++i) e.p_world_m[i] = p[i];
+      set_field(e.other, "trunk");
+      io_->event_w.publish(e);
+      ctx_->log()->warn("episode {}: the robot fell at tick {}", episode_id_, world_->tick());
+    }
+    if (r.target_moved) {
+      msg::EpisodeEvent e{};
+      e.episode_id = episode_id_;
+      e.kind = quadnav_msg_EVENT_TARGET_MOVED;
+      e.tick = world_->tick();
+      e.p_world_m[0] = world_->goal_m().x();
+      e.p_world_m[1] = world_->goal_m().y();
+      set_field(e.other, "goal");
+      io_->event_w.publish(e);
+    }
+  }
+
+  SimServiceConfig cfg_;
+  std::optional<RobotModel> model_;
+  std::optional<Scene> default_scene_;
+  ServiceContext* ctx_ = nullptr;
+  std::unique_ptr<Io> io_;
+  std::unique_ptr<SimWorld> world_;
+  bool running_ = false;
+  bool world_ready_ = false;
+  uint64_t episode_id_ = 0;
+  double next_front_s_ = 0, next_foothold_s_ = 0, next_imu_s_ = 0, next_truth_s_ = 0,
+         next_clock_s_ = 0;
+  uint64_t front_frames_ = 0, foothold_frames_ = 0;
+  static constexpr size_t kInboxSize = 8;
+  std::deque<msg::JointCommand> inbox_;
+  uint64_t last_command_tick_ = UINT64_MAX;
+  RateLimiter timeout_log_;
+};
+
+}  // namespace
 
 int main(int argc, char** argv) {
-  return quadnav::services::run_frame_only(
+  SimService body;
+  return run_service(
       argc, argv,
       {"sim_service",
-       "sim_service: the simulated world (Bullet physics, procedural scenes, both cameras).\n"
-       "This build runs the service frame only: it joins DDS, publishes health on 'health' and "
-       "stops cleanly on SIGINT/SIGTERM. It publishes no sensor data yet."},
-      "service frame only");
+       "sim_service: the simulated world. Bullet physics of the robot (the mini cheetah URDF, or "
+       "the paper's "
+       "abstract box) in a procedural indoor scene, both cameras ray cast with Embree.\n"
+       "Publishes sim/clock, sensor/joint_state, sensor/imu, sensor/front_depth, "
+       "sensor/foothold_gray, "
+       "state/ground_truth, episode/status, episode/event (collisions, falls, target moves) and "
+       "health; "
+       "applies cmd/joint (concrete) or cmd/com_velocity (abstract); resets on episode/control. "
+       "mode: lockstep waits for the cmd/joint answering each tick; realtime steps on the wall "
+       "clock. "
+       "Config keys: docs/sim.md."},
+      body);
 }

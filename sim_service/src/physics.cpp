@@ -30,10 +30,13 @@ constexpr const char* kFootSuffix = "_foot";
 btVector3 bt(const Eigen::Vector3d& v) { return btVector3(v.x(), v.y(), v.z()); }
 Eigen::Vector3d eig(const btVector3& v) { return Eigen::Vector3d(v.x(), v.y(), v.z()); }
 btQuaternion bt(const Eigen::Quaterniond& q) { return btQuaternion(q.x(), q.y(), q.z(), q.w()); }
-Eigen::Quaterniond eig(const btQuaternion& q) { return Eigen::Quaterniond(q.w(), q.x(), q.y(), q.z()); }
+Eigen::Quaterniond eig(const btQuaternion& q) {
+  return Eigen::Quaterniond(q.w(), q.x(), q.y(), q.z());
+}
 
 btTransform bt(const Eigen::Isometry3d& t) {
-  return btTransform(bt(Eigen::Quaterniond(t.linear()).normalized()), bt(Eigen::Vector3d(t.translation())));
+  return btTransform(bt(Eigen::Quaterniond(t.linear()).normalized()),
+                     bt(Eigen::Vector3d(t.translation())));
 }
 Eigen::Isometry3d eig(const btTransform& t) {
   Eigen::Isometry3d out = Eigen::Isometry3d::Identity();
@@ -43,7 +46,8 @@ Eigen::Isometry3d eig(const btTransform& t) {
 }
 
 bool ends_with(const std::string& s, const std::string& suffix) {
-  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+  return s.size() >= suffix.size() &&
+         s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
 // the COM frame of a link: at the inertial origin, along the principal axes
@@ -87,10 +91,13 @@ void JointTargets::resize(size_t n) {
 
 std::unique_ptr<btCollisionShape> make_shape(Shape shape, const Eigen::Vector3d& size_m) {
   switch (shape) {
-    case Shape::kBox: return std::make_unique<btBoxShape>(bt(size_m * 0.5));
+    case Shape::kBox:
+      return std::make_unique<btBoxShape>(bt(size_m * 0.5));
     case Shape::kCylinder:
-      return std::make_unique<btCylinderShapeZ>(btVector3(size_m.x() * 0.5, size_m.y() * 0.5, size_m.z() * 0.5));
-    case Shape::kSphere: return std::make_unique<btSphereShape>(size_m.x() * 0.5);
+      return std::make_unique<btCylinderShapeZ>(
+          btVector3(size_m.x() * 0.5, size_m.y() * 0.5, size_m.z() * 0.5));
+    case Shape::kSphere:
+      return std::make_unique<btSphereShape>(size_m.x() * 0.5);
   }
   throw std::invalid_argument("unknown shape");
 }
@@ -119,22 +126,24 @@ Robot::Robot(btMultiBodyDynamicsWorld* world, const RobotModel& model, const Phy
     const Eigen::Isometry3d& parent_from_pcom = frames[parent].link_from_com;
     const Eigen::Isometry3d& link_from_com = frames[i].link_from_com;
     // at q = 0 the link frame is the joint frame
-    const Eigen::Matrix3d com_from_pcom =
-        link_from_com.linear().transpose() * link.parent_from_joint.linear().transpose() *
-        parent_from_pcom.linear();
+    const Eigen::Matrix3d com_from_pcom = link_from_com.linear().transpose() *
+                                          link.parent_from_joint.linear().transpose() *
+                                          parent_from_pcom.linear();
     const Eigen::Quaterniond rot_parent_to_this(com_from_pcom);
     const Eigen::Vector3d parent_com_to_pivot =
         parent_from_pcom.linear().transpose() *
         (link.parent_from_joint.translation() - parent_from_pcom.translation());
-    const Eigen::Vector3d pivot_to_com = link_from_com.linear().transpose() * link_from_com.translation();
+    const Eigen::Vector3d pivot_to_com =
+        link_from_com.linear().transpose() * link_from_com.translation();
     if (link.joint_type == JointType::kRevolute) {
       const Eigen::Vector3d axis_com = link_from_com.linear().transpose() * link.axis;
       body_->setupRevolute(i - 1, frames[i].mass, bt(frames[i].principal), parent - 1,
-                           bt(rot_parent_to_this.normalized()), bt(axis_com), bt(parent_com_to_pivot),
-                           bt(pivot_to_com), true);
+                           bt(rot_parent_to_this.normalized()), bt(axis_com),
+                           bt(parent_com_to_pivot), bt(pivot_to_com), true);
     } else {
       body_->setupFixed(i - 1, frames[i].mass, bt(frames[i].principal), parent - 1,
-                        bt(rot_parent_to_this.normalized()), bt(parent_com_to_pivot), bt(pivot_to_com), true);
+                        bt(rot_parent_to_this.normalized()), bt(parent_com_to_pivot),
+                        bt(pivot_to_com), true);
     }
   }
   body_->finalizeMultiDof();
@@ -151,24 +160,30 @@ Robot::Robot(btMultiBodyDynamicsWorld* world, const RobotModel& model, const Phy
     auto compound = std::make_unique<btCompoundShape>();
     for (const CollisionShape& c : link.collisions) {
       shapes_.push_back(make_shape(c.shape, c.size_m));
-      compound->addChildShape(bt(frames[i].link_from_com.inverse() * c.link_from_shape), shapes_.back().get());
+      compound->addChildShape(bt(frames[i].link_from_com.inverse() * c.link_from_shape),
+                              shapes_.back().get());
     }
     auto* collider = new btMultiBodyLinkCollider(body_, static_cast<int>(i) - 1);
     collider->setCollisionShape(compound.get());
     shapes_.push_back(std::move(compound));
-    collider->setFriction(ends_with(link.name, kFootSuffix) ? config.foot_friction : config.link_friction);
+    collider->setFriction(ends_with(link.name, kFootSuffix) ? config.foot_friction
+                                                            : config.link_friction);
     collider->setRestitution(0.0);
     collider->setUserIndex(kKindRobot);
     collider->setUserIndex2(static_cast<int>(i));
-    world_->addCollisionObject(collider, btBroadphaseProxy::DefaultFilter, btBroadphaseProxy::AllFilter);
-    if (i == 0) body_->setBaseCollider(collider);
-    else body_->getLink(static_cast<int>(i) - 1).m_collider = collider;
+    world_->addCollisionObject(collider, btBroadphaseProxy::DefaultFilter,
+                               btBroadphaseProxy::AllFilter);
+    if (i == 0)
+      body_->setBaseCollider(collider);
+    else
+      body_->getLink(static_cast<int>(i) - 1).m_collider = collider;
     colliders_.push_back(collider);
   }
   for (int j = 0; j < joint_count(); ++j) {
     const LinkSpec& link = model_.links[model_.actuated[j]];
     if (std::isfinite(link.lower_rad) && std::isfinite(link.upper_rad)) {
-      auto* limit = new btMultiBodyJointLimitConstraint(body_, model_.actuated[j] - 1, link.lower_rad, link.upper_rad);
+      auto* limit = new btMultiBodyJointLimitConstraint(body_, model_.actuated[j] - 1,
+                                                        link.lower_rad, link.upper_rad);
       world_->addMultiBodyConstraint(limit);
       constraints_.push_back(limit);
     }
@@ -225,11 +240,13 @@ void Robot::apply(const JointTargets& t, std::vector<double>* applied) {
     const LinkSpec& link = model_.links[model_.actuated[j]];
     const double qj = q(j);
     const double dqj = dq(j);
-    double tau = t.tau_ff_nm[j] + t.kp[j] * (t.q_des_rad[j] - qj) + t.kd[j] * (t.dq_des_rad_s[j] - dqj);
+    double tau =
+        t.tau_ff_nm[j] + t.kp[j] * (t.q_des_rad[j] - qj) + t.kd[j] * (t.dq_des_rad_s[j] - dqj);
     if (!std::isfinite(tau)) tau = 0.0;
     tau = std::clamp(tau, -link.effort_nm, link.effort_nm);
     if (applied != nullptr) (*applied)[j] = tau;
-    const double passive = -link.damping_nm_s_rad * dqj - link.friction_nm * std::tanh(dqj / kFrictionSpeedRadS);
+    const double passive =
+        -link.damping_nm_s_rad * dqj - link.friction_nm * std::tanh(dqj / kFrictionSpeedRadS);
     body_->addJointTorque(model_.actuated[j] - 1, tau + passive);
   }
 }
@@ -238,7 +255,8 @@ Eigen::Isometry3d Robot::link_pose(int link) const {
   Eigen::Isometry3d world_from_com;
   if (link == 0) {
     world_from_com = Eigen::Isometry3d::Identity();
-    world_from_com.linear() = eig(body_->getWorldToBaseRot()).inverse().normalized().toRotationMatrix();
+    world_from_com.linear() =
+        eig(body_->getWorldToBaseRot()).inverse().normalized().toRotationMatrix();
     world_from_com.translation() = eig(body_->getBasePos());
   } else {
     world_from_com = eig(body_->getLink(link - 1).m_cachedWorldTransform);
@@ -259,9 +277,10 @@ struct PhysicsWorld::Impl {
   btMultiBodyConstraintSolver solver;
 };
 
-PhysicsWorld::PhysicsWorld(const PhysicsConfig& config) : config_(config), impl_(std::make_unique<Impl>()) {
-  world_ = std::make_unique<btMultiBodyDynamicsWorld>(&impl_->dispatcher, &impl_->broadphase, &impl_->solver,
-                                                      &impl_->collision_config);
+PhysicsWorld::PhysicsWorld(const PhysicsConfig& config)
+    : config_(config), impl_(std::make_unique<Impl>()) {
+  world_ = std::make_unique<btMultiBodyDynamicsWorld>(&impl_->dispatcher, &impl_->broadphase,
+                                                      &impl_->solver, &impl_->collision_config);
   world_->setGravity(btVector3(0, 0, -config_.gravity_mps2));
   world_->getSolverInfo().m_numIterations = config_.solver_iterations;
   world_->getDispatchInfo().m_deterministicOverlappingPairs = true;
@@ -304,7 +323,8 @@ int PhysicsWorld::add_object(const SceneObject& object) {
   return index;
 }
 
-int PhysicsWorld::add_mover(Shape shape, const Eigen::Vector3d& size_m, const Eigen::Isometry3d& pose) {
+int PhysicsWorld::add_mover(Shape shape, const Eigen::Vector3d& size_m,
+                            const Eigen::Isometry3d& pose) {
   shapes_.push_back(make_shape(shape, size_m));
   auto obj = std::make_unique<btCollisionObject>();
   obj->setCollisionShape(shapes_.back().get());
@@ -323,6 +343,10 @@ int PhysicsWorld::add_mover(Shape shape, const Eigen::Vector3d& size_m, const Ei
 
 void PhysicsWorld::set_mover_pose(int mover, const Eigen::Isometry3d& pose) {
   movers_.at(mover)->setWorldTransform(bt(pose));
+}
+
+Eigen::Isometry3d PhysicsWorld::mover_pose(int mover) const {
+  return eig(movers_.at(mover)->getWorldTransform());
 }
 
 void PhysicsWorld::set_object_pose(int object, const Eigen::Isometry3d& pose) {
@@ -347,6 +371,43 @@ void PhysicsWorld::step() {
   time_s_ += config_.step_s;
 }
 
+namespace {
+
+struct OverlapCallback final : btCollisionWorld::ContactResultCallback {
+  std::vector<Contact>* out;
+  explicit OverlapCallback(std::vector<Contact>* o) : out(o) {}
+  btScalar addSingleResult(btManifoldPoint& pt, const btCollisionObjectWrapper* a, int, int,
+                           const btCollisionObjectWrapper* b, int, int) override {
+    const btCollisionObject* other = b->getCollisionObject();
+    const bool a_is_probe = a->getCollisionObject()->getUserIndex() < 0;
+    if (!a_is_probe) other = a->getCollisionObject();
+    const int kind = other->getUserIndex();
+    if (kind != kKindObject && kind != kKindMover) return 0;
+    if (pt.getDistance() > 0) return 0;
+    Contact c;
+    c.other = kind == kKindObject ? Contact::Other::kObject : Contact::Other::kMover;
+    c.other_index = other->getUserIndex2();
+    c.point_world_m = eig(pt.getPositionWorldOnB());
+    out->push_back(c);
+    return 0;
+  }
+};
+
+}  // namespace
+
+std::vector<Contact> PhysicsWorld::overlaps(Shape shape, const Eigen::Vector3d& size_m,
+                                            const Eigen::Isometry3d& pose) const {
+  std::unique_ptr<btCollisionShape> probe_shape = make_shape(shape, size_m);
+  btCollisionObject probe;
+  probe.setCollisionShape(probe_shape.get());
+  probe.setWorldTransform(bt(pose));
+  probe.setUserIndex(-1);
+  std::vector<Contact> out;
+  OverlapCallback callback(&out);
+  world_->contactTest(&probe, callback);
+  return out;
+}
+
 std::vector<Contact> PhysicsWorld::contacts(double slop_m) const {
   std::vector<Contact> out;
   btCollisionDispatcher* dispatcher = &impl_->dispatcher;
@@ -363,10 +424,18 @@ std::vector<Contact> PhysicsWorld::contacts(double slop_m) const {
       const bool swapped = a != manifold->getBody0();
       c.robot_link = a->getUserIndex() == kKindRobot ? a->getUserIndex2() : -1;
       switch (b->getUserIndex()) {
-        case kKindFloor: c.other = Contact::Other::kFloor; break;
-        case kKindObject: c.other = Contact::Other::kObject; break;
-        case kKindMover: c.other = Contact::Other::kMover; break;
-        default: c.other = Contact::Other::kRobot; break;
+        case kKindFloor:
+          c.other = Contact::Other::kFloor;
+          break;
+        case kKindObject:
+          c.other = Contact::Other::kObject;
+          break;
+        case kKindMover:
+          c.other = Contact::Other::kMover;
+          break;
+        default:
+          c.other = Contact::Other::kRobot;
+          break;
       }
       c.other_index = b->getUserIndex2();
       c.point_world_m = eig(swapped ? pt.getPositionWorldOnB() : pt.getPositionWorldOnA());

@@ -110,8 +110,7 @@ TEST_F(RoundTrip, MalformedSampleIsRejectedCountedAndNotDelivered) {
                             testing::echo_in_topic(TopicTraits<msg::JointState>::kName));
   Topic<msg::JointState> out(participant_,
                              testing::echo_out_topic(TopicTraits<msg::JointState>::kName));
-  Writer<msg::JointState> writer(participant_, in, HeaderStamp{"test", nullptr},
-                                 QosProfile::kSensor);
+  Writer<msg::JointState> writer(participant_, in, HeaderStamp{"test", nullptr});
   Reader<msg::JointState> reader(participant_, out, &rejects_);
   ASSERT_TRUE(wait_until([&] { return writer.matched() >= 1 && reader.matched() >= 1; },
                          std::chrono::seconds(10)));
@@ -120,7 +119,7 @@ TEST_F(RoundTrip, MalformedSampleIsRejectedCountedAndNotDelivered) {
   msg::JointState bad{};
   testing::fill_random(bad, rng);
   bad.dq_rad_s[7] = std::nan("");
-  // sensor QoS is best effort: send until the echo's health counts a rejection
+  // send until the echo's health counts a rejection
   ASSERT_TRUE(wait_until(
       [&] {
         writer.write_raw(bad);

@@ -122,6 +122,14 @@ TEST(Config, FileErrors) {
   EXPECT_THAT(error_of([&] { Config::load_file(list); }), HasSubstr("top level must be a mapping"));
 }
 
+TEST(Config, AbsentSectionReadsDefaults) {
+  const Config c = Config::from_string("other: 1\n", "s.yaml");
+  c.get<int>("other", 0);
+  const Config gait = c.section("gait");
+  EXPECT_DOUBLE_EQ(gait.section("inner").get<double>("period_s", 0.26), 0.26);
+  EXPECT_NO_THROW(c.finish());
+}
+
 TEST(Config, WrongShapeForSection) {
   const Config c = Config::from_string("gait: 3\n", "s.yaml");
   EXPECT_THAT(error_of([&] { c.section("gait"); }), HasSubstr("expected a mapping"));

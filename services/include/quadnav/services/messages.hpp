@@ -51,7 +51,8 @@ QUADNAV_TOPIC(Clock, "sim/clock", QosProfile::kCommand);
 QUADNAV_TOPIC(DepthFrame, "sensor/front_depth", QosProfile::kSensor);
 QUADNAV_TOPIC(GrayFrame, "sensor/foothold_gray", QosProfile::kSensor);
 QUADNAV_TOPIC(Imu, "sensor/imu", QosProfile::kSensor);
-QUADNAV_TOPIC(JointState, "sensor/joint_state", QosProfile::kSensor);
+// reliable: in lockstep a lost joint state would stall the tick until the timeout
+QUADNAV_TOPIC(JointState, "sensor/joint_state", QosProfile::kCommand);
 QUADNAV_TOPIC(StateEstimate, "state/estimate", QosProfile::kSensor);
 QUADNAV_TOPIC(GroundTruth, "state/ground_truth", QosProfile::kSensor);
 QUADNAV_TOPIC(ComCommand, "cmd/com_velocity", QosProfile::kCommand);

@@ -19,11 +19,11 @@ class btCollisionShape;
 namespace quadnav::sim {
 
 struct PhysicsConfig {
-  double step_s = 0.002;           ///< 500 Hz, the controller's rate
+  double step_s = 0.002;  ///< 500 Hz, the controller's rate
   double gravity_mps2 = 9.81;
   double floor_friction = 1.0;
-  double foot_friction = 0.8;      ///< links whose name ends in "_foot"
-  double link_friction = 0.5;      ///< every other robot link and scene objects
+  double foot_friction = 0.8;  ///< links whose name ends in "_foot"
+  double link_friction = 0.5;  ///< every other robot link and scene objects
   int solver_iterations = 30;
   /// Rotor inertia reflected through the gear, added about each actuated joint's axis; one
   /// value for all joints, or a pattern repeated over them (abad, hip, knee for a leg).
@@ -33,9 +33,9 @@ struct PhysicsConfig {
 /// What touched what in the last step.
 struct Contact {
   enum class Other { kFloor, kObject, kMover, kRobot };
-  int robot_link = -1;     ///< index into RobotModel::links, -1 if the robot is not involved
+  int robot_link = -1;  ///< index into RobotModel::links, -1 if the robot is not involved
   Other other = Other::kFloor;
-  int other_index = -1;    ///< scene object or mover index
+  int other_index = -1;  ///< scene object or mover index
   Eigen::Vector3d point_world_m = Eigen::Vector3d::Zero();
   double impulse_ns = 0.0;
 };
@@ -104,6 +104,7 @@ class PhysicsWorld final {
   /// A kinematic primitive moved by set_mover_pose(); returns its index.
   int add_mover(Shape shape, const Eigen::Vector3d& size_m, const Eigen::Isometry3d& pose);
   void set_mover_pose(int mover, const Eigen::Isometry3d& pose);
+  Eigen::Isometry3d mover_pose(int mover) const;
   /// Moves a static object (dynamic mode relocates small objects between steps).
   void set_object_pose(int object, const Eigen::Isometry3d& pose);
   Robot& add_robot(const RobotModel& model, const Eigen::Isometry3d& world_from_base,
@@ -111,6 +112,10 @@ class PhysicsWorld final {
 
   void step();
   double time_s() const { return time_s_; }
+  /// Scene objects and movers a primitive at `pose` would touch (the floor is ignored), as
+  /// contacts with other_index set and robot_link -1.
+  std::vector<Contact> overlaps(Shape shape, const Eigen::Vector3d& size_m,
+                                const Eigen::Isometry3d& pose) const;
   /// Contacts of the last step with penetration or touch (distance <= `slop_m`).
   std::vector<Contact> contacts(double slop_m = 0.002) const;
 

@@ -1,0 +1,67 @@
+#pragma once
+// The procedural scene generator: indoor rooms, furniture, small YCB objects, a start and a goal
+// for one PointNav episode, the same for a seed on every machine.
+
+#include <cstdint>
+#include <random>
+
+#include "quadnav/sim/scene.hpp"
+
+namespace quadnav::sim {
+
+// Episode facts from Ren et al. 2023 (quadruped PointNav with adapted footholds).
+inline constexpr double kMinStartGoalDistanceM = 3.0;  ///< Euclidean, start to goal
+inline constexpr double kMaxStartGoalDistanceM = 7.0;
+inline constexpr int kSmallObjectsPerScene = 5;  ///< YCB-sized objects on the floor
+/// The feet swing about this high: an object no taller is passable with an adapted foothold.
+inline constexpr double kSteppableHeightM = 0.06;
+inline constexpr double kDefaultMoverSpeedMps = 0.3;  ///< a walking person; 0.5 m/s is the option
+/// Generated positions, sizes and yaws are multiples of 1/kStoredStepsPerUnit (0.1 mm, 0.1 mrad)
+/// so that files read well; the scene is built from the rounded values.
+inline constexpr double kStoredStepsPerUnit = 1e4;
+
+/// Random numbers that are the same with every standard library: std::mt19937_64's output is
+/// fixed by the standard, the std distributions are not, so the conversions are written here.
+class SceneRng final {
+ public:
+  explicit SceneRng(uint64_t seed) : engine_(seed) {}
+  /// Uniform in [lo, hi), from the top 53 bits of one draw.
+  double uniform(double lo, double hi);
+  /// Uniform in [lo, hi], both inclusive, unbiased (rejection sampling). Requires lo <= hi.
+  int uniform_int(int lo, int hi);
+  /// True with probability `p`.
+  bool chance(double p) { return uniform(0.0, 1.0) < p; }
+
+ private:
+  std::mt19937_64 engine_;
+};
+
+/// What to generate.
+struct GeneratorOptions {
+  uint64_t seed = 0;
+  /// Small objects relocate near the robot as it walks, and 1-2 people cross its path.
+  bool dynamic = false;
+  bool move_target = false;  ///< the goal moves too; needs `dynamic`
+  double mover_speed_mps = kDefaultMoverSpeedMps;
+  double grid_resolution_m = 0.05;
+  double robot_radius_m = kDefaultRobotRadiusM;  ///< occupancy inflation, see occupancy.hpp
+  /// Layouts tried before giving up; each retry draws on from the same random stream.
+  int max_attempts = 50;
+};
+
+/// Generates the scene for `options.seed`.
+///
+/// The floor is 7-10 m a side with outer walls, split into rooms by 1-3 interior walls, each
+/// with a doorway at least 0.9 m wide kept clear of furniture. Furniture (sofas, chairs with
+/// legs and a back, desks on four legs, cabinets) never overlaps. Five YCB-sized objects lie
+/// mostly along the start-goal corridor, some low enough to step on (steppable), some upright.
+/// Start and goal are 3-7 m apart (Euclidean), free for the robot (the start for any heading),
+/// and the goal is reachable; geodesic_m and shortest_path_m come from the OccupancyGrid. In
+/// dynamic mode, 1-2 people walk back and forth across the start-goal path.
+///
+/// The result depends only on `options`, identically across machines and standard libraries
+/// (given IEEE doubles without fused multiply-add contraction). Throws std::invalid_argument
+/// for bad options, std::runtime_error when no valid scene is found in max_attempts layouts.
+Scene generate_scene(const GeneratorOptions& options);
+
+}  // namespace quadnav::sim

@@ -1,0 +1,41 @@
+#pragma once
+// sim_service's configuration: the YAML keys, their defaults and their checks.
+
+#include <cstdint>
+#include <string>
+
+#include "quadnav/services/config.hpp"
+#include "quadnav/sim/sim_world.hpp"
+
+namespace quadnav::sim {
+
+enum class StepMode { kLockstep, kRealtime };
+
+struct SimServiceConfig {
+  SimConfig world;
+  StepMode mode = StepMode::kRealtime;
+  std::string urdf_path;   ///< empty: the packaged mini cheetah
+  std::string scene_path;  ///< empty: generate from scene_seed
+  uint64_t scene_seed = 1000;
+  bool dynamic = false;
+  uint64_t episode_seed = 1;
+  bool autostart = true;           ///< run the default scene at start-up
+  int lockstep_timeout_ms = 1000;  ///< wait for cmd/joint of tick k this long, then step anyway
+  /// Actuation delay in ticks: 0 steps tick k with the command answering state k; 1 steps it
+  /// with the answer to state k - 1, so the sim steps while the controller computes (a real
+  /// robot's one-cycle latency, and nearly twice the lockstep speed).
+  int actuation_delay_ticks = 0;
+  double clock_rate_hz = 100.0;  ///< sim/clock; JointState carries every tick anyway
+  double imu_rate_hz = 500.0;
+  double ground_truth_rate_hz = 100.0;
+};
+
+/// Reads every sim_service key from `config` (see docs/sim.md for the list).
+SimServiceConfig read_sim_config(const services::Config& config);
+
+/// Finds a file shipped with quadnav (robots/, scenes/): $QUADNAV_DATA_DIR, then
+/// <executable dir>/../share/quadnav, then the source tree it was built from. Throws
+/// std::runtime_error naming every place tried.
+std::string find_data_file(const std::string& relative);
+
+}  // namespace quadnav::sim

@@ -1,0 +1,390 @@
+#include "quadnav/sim/sim_world.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace quadnav::sim {
+namespace {
+
+// joint PD that holds the stand pose until the first command arrives
+constexpr double kHoldKp = 20.0;
+constexpr double kHoldKd = 0.5;
+// relocated objects keep this far from the trunk centre, so none appears under the robot
+constexpr double kRelocateClearanceM = 0.4;
+constexpr int kRelocateTries = 64;
+const char* const kFeet[] = {"FR_foot", "FL_foot", "HR_foot", "HL_foot"};
+
+// platform-independent uniform draws from raw generator bits
+double uniform01(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
+double uniform(std::mt19937_64& rng, double lo, double hi) {
+  return lo + (hi - lo) * uniform01(rng);
+}
+
+Eigen::Isometry3d planar_pose(double x, double y, double z, double yaw) {
+  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+  t.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  t.translation() = Eigen::Vector3d(x, y, z);
+  return t;
+}
+
+Eigen::Isometry3d object_pose(const SceneObject& o) {
+  return planar_pose(o.position_m.x(), o.position_m.y(), o.position_m.z(), o.yaw_rad);
+}
+
+}  // namespace
+
+SimWorld::SimWorld(SimConfig config, std::optional<RobotModel> model)
+    : config_(std::move(config)), model_(std::move(model)) {
+  if (config_.robot == RobotKind::kConcrete && !model_) {
+    throw std::invalid_argument("the concrete robot needs a robot model");
+  }
+  validate(config_.front.intrinsics);
+  validate(config_.foothold.intrinsics);
+  if (model_) {
+    for (const char* foot : kFeet) feet_links_.push_back(model_->link_index(foot));
+    if (config_.initial_q_rad.empty()) config_.initial_q_rad.assign(model_->actuated.size(), 0.0);
+    if (config_.initial_q_rad.size() != model_->actuated.size()) {
+      throw std::invalid_argument(
+          "initial_q_rad has " + std::to_string(config_.initial_q_rad.size()) +
+          " values; the robot has " + std::to_string(model_->actuated.size()) + " joints");
+    }
+  }
+}
+
+SimWorld::~SimWorld() = default;
+
+int SimWorld::joint_count() const {
+  return config_.robot == RobotKind::kConcrete ? static_cast<int>(model_->actuated.size()) : 0;
+}
+
+double SimWorld::time_s() const { return static_cast<double>(tick_) * config_.physics.step_s; }
+
+void SimWorld::reset(const Scene& scene, uint64_t seed) {
+  scene_ = scene;
+  goal_m_ = scene.goal_m;
+  rng_.seed(seed);
+  tick_ = 0;
+  fallen_ = false;
+  travelled_m_ = 0.0;
+  next_relocation_m_ = scene.dynamic.relocate_every_m;
+  touching_.clear();
+  grid_ = std::make_unique<OccupancyGrid>(scene_);
+
+  robot_ = nullptr;
+  physics_.reset();
+  physics_ = std::make_unique<PhysicsWorld>(config_.physics);
+  physics_->add_floor();
+  for (const SceneObject& o : scene_.objects) physics_->add_object(o);
+  mover_s_.assign(scene_.movers.size(), 0.0);
+  for (const MovingObstacle& m : scene_.movers) {
+    const Eigen::Vector2d p = m.waypoints_m.front();
+    physics_->add_mover(m.shape, m.size_m, planar_pose(p.x(), p.y(), m.size_m.z() / 2, 0.0));
+  }
+
+  const Eigen::Vector3d& start = scene_.start_m;
+  last_xy_ = start.head<2>();
+  if (config_.robot == RobotKind::kConcrete) {
+    robot_ = &physics_->add_robot(
+        *model_, planar_pose(start.x(), start.y(), config_.initial_height_m, start.z()),
+        config_.initial_q_rad);
+    targets_.resize(model_->actuated.size());
+    targets_.q_des_rad = config_.initial_q_rad;
+    targets_.kp.assign(model_->actuated.size(), kHoldKp);
+    targets_.kd.assign(model_->actuated.size(), kHoldKd);
+    applied_tau_.assign(model_->actuated.size(), 0.0);
+  } else {
+    abstract_xy_yaw_ = start;
+    command_v_mps_ = 0.0;
+    command_yaw_rate_ = 0.0;
+  }
+  last_v_world_.setZero();
+  accel_world_.setZero();
+  build_ray_scene();
+}
+
+void SimWorld::set_joint_targets(const JointTargets& targets) {
+  const size_t n = static_cast<size_t>(joint_count());
+  if (targets.tau_ff_nm.size() != n || targets.q_des_rad.size() != n ||
+      targets.dq_des_rad_s.size() != n || targets.kp.size() != n || targets.kd.size() != n) {
+    throw std::invalid_argument("joint targets must have one value per joint (" +
+                                std::to_string(n) + ")");
+  }
+  targets_ = targets;
+}
+
+void SimWorld::set_com_command(double v_forward_mps, double yaw_rate_rad_s) {
+  command_v_mps_ = std::isfinite(v_forward_mps) ? v_forward_mps : 0.0;
+  command_yaw_rate_ = std::isfinite(yaw_rate_rad_s) ? yaw_rate_rad_s : 0.0;
+}
+
+Eigen::Isometry3d SimWorld::abstract_pose() const {
+  return planar_pose(abstract_xy_yaw_.x(), abstract_xy_yaw_.y(), config_.abstract_height_m,
+                     abstract_xy_yaw_.z());
+}
+
+StepResult SimWorld::step() {
+  if (!physics_) throw std::logic_error("step() before reset()");
+  StepResult result;
+  const double dt = config_.physics.step_s;
+  move_movers();
+  if (config_.robot == RobotKind::kConcrete) {
+    robot_->apply(targets_, &applied_tau_);
+    physics_->step();
+    const Eigen::Vector3d v = robot_->base_velocity_world();
+    accel_world_ = (v - last_v_world_) / dt;
+    last_v_world_ = v;
+    result.collisions = collect_collisions();
+  } else {
+    const Eigen::Vector3d before = abstract_xy_yaw_;
+    abstract_xy_yaw_.z() += command_yaw_rate_ * dt;
+    abstract_xy_yaw_.x() += command_v_mps_ * dt * std::cos(abstract_xy_yaw_.z());
+    abstract_xy_yaw_.y() += command_v_mps_ * dt * std::sin(abstract_xy_yaw_.z());
+    physics_->step();
+    Eigen::Isometry3d box = abstract_pose();
+    box.translation().z() = config_.abstract_size_m.z() / 2 + 0.005;  // clear of the floor
+    const std::vector<Contact> hits = physics_->overlaps(Shape::kBox, config_.abstract_size_m, box);
+    if (!hits.empty()) abstract_xy_yaw_ = before;  // blocked: the box stays where it was
+    std::vector<std::pair<int, std::string>> now;
+    for (const Contact& c : hits) {
+      Collision col;
+      col.robot_link = "body";
+      col.other = c.other == Contact::Other::kObject ? scene_.objects[c.other_index].name
+                                                     : scene_.movers[c.other_index].name;
+      col.point_world_m = c.point_world_m;
+      const auto key = std::make_pair(0, col.other);
+      if (std::find(now.begin(), now.end(), key) != now.end()) continue;
+      now.push_back(key);
+      col.started = std::find(touching_.begin(), touching_.end(), key) == touching_.end();
+      result.collisions.push_back(col);
+    }
+    touching_ = now;
+  }
+  ++tick_;
+
+  const Eigen::Vector2d xy = ground_truth().world_from_body.translation().head<2>();
+  travelled_m_ += (xy - last_xy_).norm();
+  last_xy_ = xy;
+  if (scene_.dynamic.enabled && travelled_m_ >= next_relocation_m_) {
+    next_relocation_m_ += scene_.dynamic.relocate_every_m;
+    result.objects_moved = relocate_small_objects();
+    if (scene_.dynamic.move_target) result.target_moved = relocate_target();
+  }
+  check_fall(result);
+  return result;
+}
+
+std::vector<Collision> SimWorld::collect_collisions() {
+  std::vector<Collision> out;
+  std::vector<std::pair<int, std::string>> now;
+  for (const Contact& c : physics_->contacts()) {
+    if (c.robot_link < 0) continue;
+    const bool is_foot =
+        std::find(feet_links_.begin(), feet_links_.end(), c.robot_link) != feet_links_.end();
+    if (c.other == Contact::Other::kFloor && is_foot) continue;
+    Collision col;
+    col.robot_link = model_->links[c.robot_link].name;
+    switch (c.other) {
+      case Contact::Other::kFloor:
+        col.other = "floor";
+        break;
+      case Contact::Other::kObject:
+        col.other = scene_.objects[c.other_index].name;
+        break;
+      case Contact::Other::kMover:
+        col.other = scene_.movers[c.other_index].name;
+        break;
+      case Contact::Other::kRobot:
+        col.other = "self";
+        break;
+    }
+    const auto key = std::make_pair(c.robot_link, col.other);
+    if (std::find(now.begin(), now.end(), key) != now.end()) continue;
+    now.push_back(key);
+    col.point_world_m = c.point_world_m;
+    col.impulse_ns = c.impulse_ns;
+    col.started = std::find(touching_.begin(), touching_.end(), key) == touching_.end();
+    out.push_back(col);
+  }
+  touching_ = now;
+  return out;
+}
+
+void SimWorld::check_fall(StepResult& result) {
+  if (fallen_ || config_.robot != RobotKind::kConcrete) return;
+  const Eigen::Isometry3d pose = robot_->base_pose();
+  const double tilt = std::acos(std::clamp(pose.linear()(2, 2), -1.0, 1.0));
+  if (pose.translation().z() < config_.fall_height_m || tilt > config_.fall_tilt_rad) {
+    fallen_ = true;
+    result.fell = true;
+  }
+}
+
+void SimWorld::move_movers() {
+  const double dt = config_.physics.step_s;
+  for (size_t i = 0; i < scene_.movers.size(); ++i) {
+    const MovingObstacle& m = scene_.movers[i];
+    // there and back along the waypoints
+    double total = 0.0;
+    for (size_t k = 1; k < m.waypoints_m.size(); ++k)
+      total += (m.waypoints_m[k] - m.waypoints_m[k - 1]).norm();
+    if (total <= 0.0) continue;
+    mover_s_[i] = std::fmod(mover_s_[i] + m.speed_mps * dt, 2.0 * total);
+    double s = mover_s_[i] <= total ? mover_s_[i] : 2.0 * total - mover_s_[i];
+    Eigen::Vector2d p = m.waypoints_m.back();
+    for (size_t k = 1; k < m.waypoints_m.size(); ++k) {
+      const double len = (m.waypoints_m[k] - m.waypoints_m[k - 1]).norm();
+      if (s <= len && len > 0.0) {
+        p = m.waypoints_m[k - 1] + (m.waypoints_m[k] - m.waypoints_m[k - 1]) * (s / len);
+        break;
+      }
+      s -= len;
+    }
+    physics_->set_mover_pose(static_cast<int>(i), planar_pose(p.x(), p.y(), m.size_m.z() / 2, 0.0));
+  }
+}
+
+bool SimWorld::relocate_small_objects() {
+  const Eigen::Vector2d robot_xy = last_xy_;
+  bool moved = false;
+  for (size_t i = 0; i < scene_.objects.size(); ++i) {
+    SceneObject& o = scene_.objects[i];
+    if (!o.movable) continue;
+    for (int attempt = 0; attempt < kRelocateTries; ++attempt) {
+      const double r = scene_.dynamic.relocate_radius_m * std::sqrt(uniform01(rng_));
+      const double a = uniform(rng_, -M_PI, M_PI);
+      const Eigen::Vector2d p = robot_xy + r * Eigen::Vector2d(std::cos(a), std::sin(a));
+      if ((p - robot_xy).norm() < kRelocateClearanceM || !grid_->free_at(p)) continue;
+      o.position_m.head<2>() = p;
+      o.yaw_rad = uniform(rng_, -M_PI, M_PI);
+      physics_->set_object_pose(static_cast<int>(i), object_pose(o));
+      rays_->set_pose(ray_objects_[i], object_pose(o));
+      moved = true;
+      break;
+    }
+  }
+  return moved;
+}
+
+bool SimWorld::relocate_target() {
+  for (int attempt = 0; attempt < kRelocateTries; ++attempt) {
+    const double r = scene_.dynamic.relocate_radius_m * std::sqrt(uniform01(rng_));
+    const double a = uniform(rng_, -M_PI, M_PI);
+    const Eigen::Vector2d p = goal_m_ + r * Eigen::Vector2d(std::cos(a), std::sin(a));
+    if (grid_->free_at(p)) {
+      goal_m_ = p;
+      return true;
+    }
+  }
+  return false;
+}
+
+std::vector<double> SimWorld::joint_q() const {
+  std::vector<double> q;
+  for (int j = 0; j < joint_count(); ++j) q.push_back(robot_->q(j));
+  return q;
+}
+
+std::vector<double> SimWorld::joint_dq() const {
+  std::vector<double> dq;
+  for (int j = 0; j < joint_count(); ++j) dq.push_back(robot_->dq(j));
+  return dq;
+}
+
+BodyState SimWorld::ground_truth() const {
+  BodyState s;
+  if (config_.robot == RobotKind::kConcrete) {
+    s.world_from_body = robot_->base_pose();
+    s.v_world_mps = robot_->base_velocity_world();
+    s.omega_body_rad_s = s.world_from_body.linear().transpose() * robot_->base_omega_world();
+    for (int link : feet_links_) {
+      s.feet_world_m.push_back(link >= 0 ? Eigen::Vector3d(robot_->link_pose(link).translation())
+                                         : Eigen::Vector3d::Zero());
+      bool contact = false;
+      for (const auto& [touching_link, other] : touching_) contact |= touching_link == link;
+      s.foot_contact.push_back(contact);
+    }
+  } else {
+    s.world_from_body = abstract_pose();
+    s.v_world_mps =
+        Eigen::Vector3d(std::cos(abstract_xy_yaw_.z()), std::sin(abstract_xy_yaw_.z()), 0) *
+        command_v_mps_;
+    s.omega_body_rad_s = Eigen::Vector3d(0, 0, command_yaw_rate_);
+  }
+  return s;
+}
+
+ImuReading SimWorld::imu() const {
+  const BodyState s = ground_truth();
+  ImuReading r;
+  const Eigen::Matrix3d body_from_world = s.world_from_body.linear().transpose();
+  const Eigen::Vector3d gravity(0, 0, -config_.physics.gravity_mps2);
+  r.accel_body_mps2 = body_from_world * (accel_world_ - gravity);
+  r.gyro_body_rad_s = s.omega_body_rad_s;
+  r.orientation = Eigen::Quaterniond(s.world_from_body.linear()).normalized();
+  return r;
+}
+
+Eigen::Isometry3d SimWorld::camera_pose(const CameraMount& mount) const {
+  const Eigen::Isometry3d body = ground_truth().world_from_body;
+  Eigen::Isometry3d mount_pose = Eigen::Isometry3d::Identity();
+  mount_pose.translation() = mount.position_body_m;
+  mount_pose.linear() =
+      Eigen::AngleAxisd(mount.pitch_down_deg * M_PI / 180.0, Eigen::Vector3d::UnitY())
+          .toRotationMatrix();
+  return body * mount_pose;
+}
+
+void SimWorld::build_ray_scene() {
+  rays_ = std::make_unique<RayScene>();
+  ray_links_.clear();
+  ray_objects_.clear();
+  ray_movers_.clear();
+  rays_->add_floor(0.0, config_.floor_albedo);
+  for (const SceneObject& o : scene_.objects) {
+    const int id = rays_->add_primitive(o.shape, o.size_m, o.albedo);
+    rays_->set_pose(id, object_pose(o));
+    ray_objects_.push_back(id);
+  }
+  for (const MovingObstacle& m : scene_.movers)
+    ray_movers_.push_back(rays_->add_primitive(m.shape, m.size_m, m.albedo));
+  if (config_.robot == RobotKind::kConcrete) {
+    for (size_t link = 0; link < model_->links.size(); ++link) {
+      for (const CollisionShape& c : model_->links[link].collisions) {
+        const int id = rays_->add_primitive(c.shape, c.size_m, config_.robot_albedo);
+        ray_links_.push_back({id, static_cast<int>(link), c.link_from_shape});
+      }
+    }
+  }
+  update_ray_poses();
+}
+
+void SimWorld::update_ray_poses() {
+  for (const RayLink& r : ray_links_)
+    rays_->set_pose(r.ray_id, robot_->link_pose(r.link) * r.link_from_shape);
+  for (size_t i = 0; i < ray_movers_.size(); ++i) {
+    rays_->set_pose(ray_movers_[i], physics_->mover_pose(static_cast<int>(i)));
+  }
+  rays_->commit();
+}
+
+void SimWorld::render_front(float* depth_m) {
+  update_ray_poses();
+  const CameraIntrinsics& in = config_.front.intrinsics;
+  render_depth(*rays_, camera_pose(config_.front), in, depth_m);
+  if (config_.front.noise_sigma > 0.0) {
+    add_gaussian_noise(depth_m, in.width * in.height, config_.front.noise_sigma, in.min_range_m,
+                       in.max_range_m, rng_);
+  }
+}
+
+void SimWorld::render_foothold(uint8_t* pixels) {
+  update_ray_poses();
+  const CameraIntrinsics& in = config_.foothold.intrinsics;
+  render_gray(*rays_, camera_pose(config_.foothold), in, pixels);
+  if (config_.foothold.noise_sigma > 0.0) {
+    add_gaussian_noise(pixels, in.width * in.height, config_.foothold.noise_sigma, rng_);
+  }
+}
+
+}  // namespace quadnav::sim

@@ -1,0 +1,110 @@
+// sim_service over DDS with a small controller process in lockstep: the robot stands, time
+// advances, a reset to a missing scene fails cleanly, bad joint commands are refused.
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+
+#include "quadnav/services/dds.hpp"
+#include "quadnav/services/logging.hpp"
+#include "test_support.hpp"
+
+namespace quadnav {
+namespace {
+
+using namespace services;
+using ::testing::HasSubstr;
+using testing::wait_until;
+
+constexpr uint32_t kDomain = testing::domains::kSimService;
+
+TEST(SimService, StandsInLockstepWithAControllerAndSurvivesBadInput) {
+  testing::TempDir dir;
+  const auto config = dir.path() / "sim.yaml";
+  std::ofstream(config)
+      << "mode: lockstep\nclock: sim\nscene_seed: 1000\nlockstep_timeout_ms: 200\n";
+  const std::string dom = std::to_string(kDomain);
+  testing::ChildProcess controller(
+      {STAND_CONTROLLER_EXE, "--domain", dom, "--dds-config", "loopback", "--log-level", "warn"},
+      {}, (dir.path() / "controller.log").string());
+  testing::ChildProcess sim({SIM_SERVICE_EXE, "--domain", dom, "--dds-config", "loopback",
+                             "--config", config.string(), "--log-level", "warn"},
+                            {}, (dir.path() / "sim.log").string());
+
+  Logger log = make_logger("sim_service_test", spdlog::level::warn);
+  RejectLog rejects(log);
+  Participant p(kDomain, testing::loopback_config());
+  Topic<msg::GroundTruth> truth_t(p);
+  Topic<msg::Health> health_t(p);
+  Topic<msg::EpisodeControl> control_t(p);
+  Topic<msg::EpisodeStatus> status_t(p);
+  Topic<msg::EpisodeEvent> event_t(p);
+  Topic<msg::JointCommand> cmd_t(p);
+  Topic<msg::DepthFrame> depth_t(p);
+  Reader<msg::GroundTruth> truth(p, truth_t, &rejects);
+  Reader<msg::Health> health(p, health_t, &rejects);
+  Reader<msg::EpisodeStatus> status(p, status_t, &rejects);
+  Reader<msg::EpisodeEvent> events(p, event_t, &rejects);
+  Reader<msg::DepthFrame> depth(p, depth_t, &rejects);
+  Writer<msg::EpisodeControl> control(p, control_t, HeaderStamp{"test", nullptr});
+  Writer<msg::JointCommand> bad_cmd(p, cmd_t, HeaderStamp{"intruder", nullptr});
+
+  msg::GroundTruth gt{};
+  ASSERT_TRUE(
+      wait_until([&] { return truth.take_latest(gt) && gt.tick > 2500; }, std::chrono::seconds(60)))
+      << "sim time did not reach 5 s";
+  EXPECT_GT(gt.p_world_m[2], 0.2) << "the robot is not standing";
+  auto frame = std::make_unique<msg::DepthFrame>();
+  ASSERT_TRUE(wait_until([&] { return depth.take(*frame); }, std::chrono::seconds(10)));
+  EXPECT_EQ(frame->width, 128);
+  EXPECT_EQ(frame->height, 128);
+
+  // a malformed joint command is refused and counted; the sim keeps stepping
+  msg::JointCommand c{};
+  c.joint_count = 12;
+  c.tau_ff_nm[3] = std::nan("");
+  bad_cmd.publish(c);
+  msg::Health h{};
+  EXPECT_TRUE(wait_until(
+      [&] {
+        while (health.take(h)) {
+          if (field_view(h.name) == "sim_service" && h.samples_rejected >= 1) return true;
+        }
+        return false;
+      },
+      std::chrono::seconds(10)));
+
+  // a reset to a missing scene fails with a reason and the sim stays up
+  msg::EpisodeControl reset{};
+  reset.episode_id = 7;
+  reset.command = quadnav_msg_EPISODE_RESET;
+  reset.model = quadnav_msg_ROBOT_CONCRETE;
+  set_field(reset.scene_path, "/nonexistent/scene.yaml");
+  control.publish(reset);
+  msg::EpisodeStatus s{};
+  ASSERT_TRUE(wait_until(
+      [&] {
+        while (status.take(s)) {
+          if (s.episode_id == 7) return true;
+        }
+        return false;
+      },
+      std::chrono::seconds(10)));
+  EXPECT_EQ(s.state, quadnav_msg_EPISODE_FAILED);
+  EXPECT_THAT(std::string(field_view(s.reason)), HasSubstr("/nonexistent/scene.yaml"));
+  msg::EpisodeEvent e{};
+  EXPECT_TRUE(wait_until(
+      [&] {
+        while (events.take(e)) {
+          if (e.kind == quadnav_msg_EVENT_RESET_FAILED && e.episode_id == 7) return true;
+        }
+        return false;
+      },
+      std::chrono::seconds(5)));
+  EXPECT_TRUE(sim.running());
+}
+
+}  // namespace
+}  // namespace quadnav

@@ -1,0 +1,202 @@
+// SimWorld: cameras through the whole world, lockstep determinism, collisions, falls, the
+// abstract box, dynamic mode.
+
+#include "quadnav/sim/sim_world.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+
+namespace quadnav::sim {
+namespace {
+
+const std::string kCheetah = std::string(QUADNAV_ROBOTS_DIR) + "/mini_cheetah.urdf";
+
+Scene empty_room() {
+  Scene s;
+  s.seed = 1;
+  s.bounds_min_m = Eigen::Vector2d(-5, -5);
+  s.bounds_max_m = Eigen::Vector2d(5, 5);
+  s.start_m = Eigen::Vector3d(0, 0, 0);
+  s.goal_m = Eigen::Vector2d(4, 0);
+  return s;
+}
+
+SceneObject box(const std::string& name, const Eigen::Vector3d& size,
+                const Eigen::Vector3d& centre) {
+  SceneObject o;
+  o.name = name;
+  o.group = name;
+  o.kind = "cabinet";
+  o.shape = Shape::kBox;
+  o.size_m = size;
+  o.position_m = centre;
+  o.albedo = 0.8f;
+  return o;
+}
+
+SimConfig concrete_config() {
+  SimConfig c;
+  for (int leg = 0; leg < 4; ++leg) c.initial_q_rad.insert(c.initial_q_rad.end(), {0.0, 0.8, -1.6});
+  return c;
+}
+
+JointTargets stand(double kp, double kd, double wobble_rad = 0.0) {
+  JointTargets t;
+  t.resize(12);
+  for (int leg = 0; leg < 4; ++leg) {
+    t.q_des_rad[3 * leg + 1] = 0.8 + wobble_rad;
+    t.q_des_rad[3 * leg + 2] = -1.6 - 2 * wobble_rad;
+  }
+  t.kp.assign(12, kp);
+  t.kd.assign(12, kd);
+  return t;
+}
+
+TEST(SimWorld, FrontCameraSeesABoxAtItsDistance) {
+  SimConfig cfg;
+  cfg.robot = RobotKind::kAbstract;
+  SimWorld world(cfg, std::nullopt);
+  Scene scene = empty_room();
+  scene.objects.push_back(box("cabinet_0", {0.4, 2.0, 1.0}, {2.5, 0.0, 0.5}));
+  world.reset(scene, 3);
+  std::vector<float> depth(128 * 128);
+  world.render_front(depth.data());
+  // camera 0.23 m ahead of the box centre line; the cabinet's face at x = 2.3
+  const float centre = depth[64 * 128 + 64];
+  EXPECT_NEAR(centre, 2.3 - 0.23, 0.02);
+  // the top rows look over the 1 m cabinet (camera at 0.32 m, 30 deg up): max range
+  EXPECT_FLOAT_EQ(depth[0 * 128 + 64], 5.0f);
+  for (float d : depth) {
+    EXPECT_GE(d, 0.5f);
+    EXPECT_LE(d, 5.0f);
+  }
+}
+
+TEST(SimWorld, FootholdCameraSeesTheFrontFeet) {
+  SimWorld world(concrete_config(), load_urdf(kCheetah));
+  world.reset(empty_room(), 1);
+  for (int k = 0; k < 200; ++k) {
+    world.set_joint_targets(stand(40, 1));
+    world.step();
+  }
+  std::vector<uint8_t> gray(64 * 64);
+  world.render_foothold(gray.data());
+  // the floor (albedo 0.35) and the dark legs (0.12) both appear: two clearly different levels
+  int dark = 0, floor = 0;
+  for (uint8_t g : gray) {
+    if (g < 45) ++dark;
+    if (g > 60) ++floor;
+  }
+  EXPECT_GT(dark, 20) << "no leg in view";
+  EXPECT_GT(floor, 1000) << "no floor in view";
+}
+
+TEST(SimWorld, LockstepRunsWithTheSameSeedAreBitIdentical) {
+  Scene scene = empty_room();
+  scene.objects.push_back(box("brick", {0.05, 0.075, 0.05}, {0.25, -0.12, 0.025}));
+  const auto run = [&] {
+    SimWorld world(concrete_config(), load_urdf(kCheetah));
+    world.reset(scene, 42);
+    std::vector<double> trace;
+    for (int k = 0; k < 2500; ++k) {  // 5 s
+      world.set_joint_targets(stand(40, 1, 0.2 * std::sin(k * 0.01)));
+      world.step();
+      const BodyState s = world.ground_truth();
+      for (int i = 0; i < 3; ++i) trace.push_back(s.world_from_body.translation()[i]);
+      for (double q : world.joint_q()) trace.push_back(q);
+    }
+    return trace;
+  };
+  const std::vector<double> a = run();
+  const std::vector<double> b = run();
+  ASSERT_EQ(a.size(), b.size());
+  EXPECT_EQ(std::memcmp(a.data(), b.data(), a.size() * sizeof(double)), 0);
+}
+
+TEST(SimWorld, AbstractBoxIsBlockedByAWallAndCountsTheCollision) {
+  SimConfig cfg;
+  cfg.robot = RobotKind::kAbstract;
+  SimWorld world(cfg, std::nullopt);
+  Scene scene = empty_room();
+  scene.objects.push_back(box("wall_0", {0.1, 4.0, 1.0}, {1.0, 0.0, 0.5}));
+  world.reset(scene, 1);
+  world.set_com_command(0.3, 0.0);
+  int collision_steps = 0, started = 0;
+  for (int k = 0; k < 2500; ++k) {  // 5 s at 0.3 m/s would be 1.5 m
+    const StepResult r = world.step();
+    collision_steps += r.collisions.empty() ? 0 : 1;
+    for (const auto& c : r.collisions) started += c.started ? 1 : 0;
+  }
+  const double x = world.ground_truth().world_from_body.translation().x();
+  EXPECT_LT(x, 1.0 - 0.05 - 0.2425 + 0.01) << "the box went through the wall";
+  EXPECT_GT(x, 0.6);
+  EXPECT_GT(collision_steps, 100);
+  EXPECT_EQ(started, 1);
+}
+
+TEST(SimWorld, AFootOnAnObjectIsACollisionAndOnTheFloorIsNot) {
+  SimWorld world(concrete_config(), load_urdf(kCheetah));
+  Scene scene = empty_room();
+  world.reset(scene, 1);
+  for (int k = 0; k < 500; ++k) {
+    world.set_joint_targets(stand(40, 1));
+    EXPECT_TRUE(world.step().collisions.empty()) << "standing on the floor is not a collision";
+  }
+  const Eigen::Vector3d foot = world.ground_truth().feet_world_m[0];
+  scene.objects.push_back(box("ycb_foam_brick", {0.075, 0.05, 0.05}, {foot.x(), foot.y(), 0.025}));
+  world.reset(scene, 1);  // the FR foot now comes down on the brick
+  bool hit = false;
+  for (int k = 0; k < 500 && !hit; ++k) {
+    world.set_joint_targets(stand(40, 1));
+    for (const auto& c : world.step().collisions) hit |= c.other == "ycb_foam_brick";
+  }
+  EXPECT_TRUE(hit);
+}
+
+TEST(SimWorld, ALimpRobotFallsAndIsDetected) {
+  SimWorld world(concrete_config(), load_urdf(kCheetah));
+  world.reset(empty_room(), 1);
+  bool fell = false;
+  for (int k = 0; k < 1500 && !fell; ++k) {
+    world.set_joint_targets(stand(0, 0));
+    fell = world.step().fell;
+  }
+  EXPECT_TRUE(fell);
+  EXPECT_TRUE(world.fallen());
+}
+
+TEST(SimWorld, DynamicModeRelocatesSmallObjectsEveryMetreAndMoversWalk) {
+  SimConfig cfg;
+  cfg.robot = RobotKind::kAbstract;
+  SimWorld world(cfg, std::nullopt);
+  Scene scene = empty_room();
+  scene.dynamic.enabled = true;
+  SceneObject can = box("ycb_soup_can", {0.066, 0.066, 0.101}, {-3, 3, 0.05});
+  can.shape = Shape::kCylinder;
+  can.movable = true;
+  scene.objects.push_back(can);
+  MovingObstacle person;
+  person.name = "person_0";
+  person.waypoints_m = {Eigen::Vector2d(-4, -4), Eigen::Vector2d(-4, 4)};
+  person.speed_mps = 0.3;
+  scene.movers.push_back(person);
+  world.reset(scene, 9);
+  world.set_com_command(0.3, 0.0);
+  int relocations = 0;
+  for (int k = 0; k < 2500; ++k) {  // 1.5 m of travel
+    const StepResult r = world.step();
+    if (r.objects_moved) {
+      ++relocations;
+      const Eigen::Vector2d robot = world.ground_truth().world_from_body.translation().head<2>();
+      EXPECT_LE((world.scene().objects[0].position_m.head<2>() - robot).norm(), 1.0 + 1e-9);
+    }
+  }
+  // one relocation after the first metre (the can may then land in the box's way and stop it)
+  EXPECT_GT(world.travelled_m(), 1.0);
+  EXPECT_EQ(relocations, 1);
+}
+
+}  // namespace
+}  // namespace quadnav::sim
