@@ -10,8 +10,10 @@ target_link_libraries(quadnav_bullet INTERFACE BulletDynamics-float64 BulletColl
 find_package(urdfdom REQUIRED)
 find_package(embree 3 REQUIRED)
 find_package(Eigen3 REQUIRED NO_MODULE)
+find_package(PNG REQUIRED)
 
 add_library(quadnav_sim STATIC
+  src/image_io.cpp
   src/occupancy.cpp
   src/physics.cpp
   src/renderer.cpp
@@ -23,7 +25,7 @@ add_library(quadnav_sim STATIC
 target_include_directories(quadnav_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${urdfdom_INCLUDE_DIRS})
 target_link_libraries(quadnav_sim
   PUBLIC quadnav_services Eigen3::Eigen quadnav_bullet
-  PRIVATE ${urdfdom_LIBRARIES} embree quadnav_options)
+  PRIVATE ${urdfdom_LIBRARIES} embree PNG::PNG quadnav_options)
 target_compile_definitions(quadnav_sim
   PUBLIC QUADNAV_ROBOTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/robots"
   PRIVATE QUADNAV_SOURCE_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}")

@@ -14,6 +14,7 @@
 #include <fmt/format.h>
 
 #include "quadnav/orchestrator/launch_set.hpp"
+#include "quadnav/orchestrator/scene_commands.hpp"
 #include "quadnav/orchestrator/supervisor.hpp"
 #include "quadnav/services/config.hpp"
 #include "quadnav/services/logging.hpp"
@@ -93,7 +94,9 @@ int main(int argc, char** argv) {
 
   CLI::App app(
       "quadnav: hierarchical vision navigation for a mini-cheetah class quadruped.\n"
-      "Runs process sets; episodes, training and benchmarks build on it.",
+      "Runs process sets, generates scenes and looks through the cameras; episodes, training and "
+      "benchmarks "
+      "build on it.",
       "quadnav");
   app.require_subcommand(1);
   app.set_version_flag("--version", std::string(QUADNAV_VERSION));
@@ -119,11 +122,14 @@ int main(int argc, char** argv) {
   launch_cmd->add_option("--log-level", launch_opts.log_level, "trace|debug|info|warn|error")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error"}));
 
+  orchestrator::SceneCommands scene_commands(app);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? services::kExitOk : services::kExitUsage;
   }
   if (launch_cmd->parsed()) return launch(launch_opts, shutdown);
+  if (const int code = scene_commands.run(); code >= 0) return code;
   return services::kExitUsage;
 }

@@ -144,7 +144,11 @@ StepResult SimWorld::step() {
     Eigen::Isometry3d box = abstract_pose();
     box.translation().z() = config_.abstract_size_m.z() / 2 + 0.005;  // clear of the floor
     const std::vector<Contact> hits = physics_->overlaps(Shape::kBox, config_.abstract_size_m, box);
-    if (!hits.empty()) abstract_xy_yaw_ = before;  // blocked: the box stays where it was
+    // everything touched counts as a collision; what it could not step over also stops it
+    const bool blocked = std::any_of(hits.begin(), hits.end(), [&](const Contact& c) {
+      return c.other == Contact::Other::kMover || !scene_.objects[c.other_index].steppable;
+    });
+    if (blocked) abstract_xy_yaw_ = before;  // the box stays where it was
     std::vector<std::pair<int, std::string>> now;
     for (const Contact& c : hits) {
       Collision col;

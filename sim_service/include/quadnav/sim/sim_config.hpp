@@ -24,7 +24,7 @@ struct SimServiceConfig {
   /// Actuation delay in ticks: 0 steps tick k with the command answering state k; 1 steps it
   /// with the answer to state k - 1, so the sim steps while the controller computes (a real
   /// robot's one-cycle latency, and nearly twice the lockstep speed).
-  int actuation_delay_ticks = 0;
+  int actuation_delay_ticks = 1;
   double clock_rate_hz = 100.0;  ///< sim/clock; JointState carries every tick anyway
   double imu_rate_hz = 500.0;
   double ground_truth_rate_hz = 100.0;

@@ -94,8 +94,9 @@ class SimWorld final {
   /// Abstract box: the COM command it follows.
   void set_com_command(double v_forward_mps, double yaw_rate_rad_s);
 
-  /// One physics step (config.physics.step_s). The abstract box moves kinematically and stops
-  /// short of obstacles it would enter.
+  /// One physics step (config.physics.step_s). The abstract box moves kinematically; touching
+  /// anything is a collision, and it stops short of what it could not step over (anything
+  /// but a steppable object).
   StepResult step();
 
   int joint_count() const;
