@@ -65,16 +65,22 @@ TEST(SimService, StandsInLockstepWithAControllerAndSurvivesBadInput) {
   msg::JointCommand c{};
   c.joint_count = 12;
   c.tau_ff_nm[3] = std::nan("");
-  bad_cmd.publish(c);
+  // keep-last-1: the controller's next command can replace ours before the sim takes it, so
+  // send until the sim's health counts a rejection
   msg::Health h{};
   EXPECT_TRUE(wait_until(
       [&] {
-        while (health.take(h)) {
-          if (field_view(h.name) == "sim_service" && h.samples_rejected >= 1) return true;
-        }
-        return false;
+        bad_cmd.publish(c);
+        return wait_until(
+            [&] {
+              while (health.take(h)) {
+                if (field_view(h.name) == "sim_service" && h.samples_rejected >= 1) return true;
+              }
+              return false;
+            },
+            std::chrono::milliseconds(300));
       },
-      std::chrono::seconds(10)));
+      std::chrono::seconds(20)));
 
   // a reset to a missing scene fails with a reason and the sim stays up
   msg::EpisodeControl reset{};
