@@ -6,3 +6,7 @@ target_link_libraries(bench_dds_latency PRIVATE quadnav_services quadnav_options
 add_executable(bench_sim sim/sim_bench.cpp)
 target_link_libraries(bench_sim PRIVATE quadnav_sim quadnav_services quadnav_options)
 add_dependencies(bench_sim sim_service stand_controller)
+
+add_executable(bench_controller controller/controller_bench.cpp)
+target_link_libraries(bench_controller PRIVATE quadnav_controller quadnav_sim quadnav_services quadnav_options)
+add_dependencies(bench_controller sim_service controller_service)

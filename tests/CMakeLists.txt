@@ -53,3 +53,11 @@ quadnav_test(integration_sim_service_test SOURCES integration/sim_service_test.c
   DEPENDS sim_service stand_controller)
 quadnav_test(sim_scene_test SOURCES sim/scene_test.cpp LIBS quadnav_sim)
 quadnav_test(integration_scene_cli_test SOURCES integration/scene_cli_test.cpp DEPENDS quadnav)
+
+quadnav_test(controller_parts_test SOURCES controller/locomotion_parts_test.cpp LIBS quadnav_controller)
+quadnav_test(controller_estimator_test SOURCES controller/estimator_test.cpp LIBS quadnav_controller)
+quadnav_test(controller_mpc_test SOURCES controller/mpc_test.cpp LIBS quadnav_controller alglib)
+target_include_directories(controller_mpc_test PRIVATE /usr/include/libalglib)
+quadnav_test(controller_walking_test SOURCES controller/walking_test.cpp LIBS quadnav_controller quadnav_sim)
+quadnav_test(integration_controller_service_test SOURCES integration/controller_service_test.cpp
+  DEPENDS sim_service controller_service)

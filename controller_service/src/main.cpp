@@ -1,14 +1,248 @@
-// controller_service: the locomotion controller; for now the service frame alone.
+// controller_service: the locomotion controller on DDS. Answers every sensor/joint_state with a
+// cmd/joint for the same tick: gait, footholds with the foothold policy's offsets (eq. 4), convex
+// MPC stance forces, foot-space leg control; estimates the trunk state with a linear Kalman
+// filter (or passes the simulator's ground truth through); smooths cmd/com_velocity and stops
+// the robot safely when commands or joint states stop arriving.
 
+#include <cmath>
+#include <memory>
+
+#include "quadnav/controller/locomotion_controller.hpp"
+#include "quadnav/controller/state_estimator.hpp"
 #include "quadnav/services/service_app.hpp"
 
+namespace {
+
+using namespace quadnav;
+using namespace quadnav::services;
+using namespace quadnav::controller;
+
+struct Settings {
+  ControllerConfig control;
+  EstimatorConfig estimator;
+  bool ground_truth = false;  ///< estimator: ground_truth passes state/ground_truth through
+  int stale_state_ms = 50;    ///< no joint state for this long: damping mode
+  double estimate_rate_hz = 100.0;
+};
+
+Settings read_settings(const Config& c) {
+  Settings s;
+  ControllerConfig& k = s.control;
+  k.gait = c.get_choice("gait", "trot", {"trot", "stand"});
+  k.trot = GaitPattern::trot(c.get<double>("gait_period_s", 0.26, Range<double>{0.1, 1.0}),
+                             c.get<double>("gait_duty", 0.5, Range<double>{0.3, 0.8}));
+  k.gains = JointGains::named(c.get_choice("joint_gains", "sim", {"sim", "real", "none"}));
+  k.body_height_m = c.get<double>("body_height_m", k.body_height_m, Range<double>{0.15, 0.4});
+  k.swing_height_m = c.get<double>("swing_height_m", k.swing_height_m, Range<double>{0.0, 0.15});
+  k.foothold.hind_imitate_front = c.get<bool>("hind_imitate_front", true);
+  k.foothold.max_offset_xy_m = c.get<double>("max_offset_xy_m", 0.1, Range<double>{0.0, 0.2});
+  k.foothold.max_offset_z_m = c.get<double>("max_offset_z_m", 0.03, Range<double>{0.0, 0.1});
+  k.smoother.deadline_s =
+      c.get<double>("command_deadline_s", k.smoother.deadline_s, Range<double>{0.05, 10.0});
+  k.smoother.max_forward_mps =
+      c.get<double>("max_forward_mps", k.smoother.max_forward_mps, Range<double>{0.0, 2.0});
+  k.smoother.max_lateral_mps =
+      c.get<double>("max_lateral_mps", k.smoother.max_lateral_mps, Range<double>{0.0, 2.0});
+  k.smoother.max_yaw_rate_rad_s =
+      c.get<double>("max_yaw_rate_rad_s", k.smoother.max_yaw_rate_rad_s, Range<double>{0.0, 4.0});
+  k.smoother.accel_mps2 =
+      c.get<double>("accel_mps2", k.smoother.accel_mps2, Range<double>{0.05, 10.0});
+  k.mpc.horizon = c.get<int>("mpc_horizon", k.mpc.horizon, Range<int>{2, 30});
+  s.ground_truth =
+      c.get_choice("estimator", "kalman", {"kalman", "ground_truth"}) == "ground_truth";
+  s.stale_state_ms = c.get<int>("stale_state_ms", s.stale_state_ms, Range<int>{5, 5000});
+  s.estimate_rate_hz =
+      c.get<double>("estimate_rate_hz", s.estimate_rate_hz, Range<double>{1.0, 500.0});
+  return s;
+}
+
+Eigen::Quaterniond quat(const double (&q)[4]) {
+  return Eigen::Quaterniond(q[0], q[1], q[2], q[3]).normalized();
+}
+
+class ControllerService final : public ServiceBody {
+ public:
+  void configure(const Config& config) override { settings_ = read_settings(config); }
+
+  int run(ServiceContext& ctx) override {
+    Participant& p = ctx.participant();
+    Topic<msg::JointState> js_t(p);
+    Topic<msg::Imu> imu_t(p);
+    Topic<msg::GroundTruth> gt_t(p);
+    Topic<msg::ComCommand> com_t(p);
+    Topic<msg::FootholdOffset> off_t(p);
+    Topic<msg::JointCommand> cmd_t(p);
+    Topic<msg::StateEstimate> est_t(p);
+    Reader<msg::JointState> js_r(p, js_t, &ctx.rejects());
+    Reader<msg::Imu> imu_r(p, imu_t, &ctx.rejects());
+    Reader<msg::GroundTruth> gt_r(p, gt_t, &ctx.rejects());
+    Reader<msg::ComCommand> com_r(p, com_t, &ctx.rejects());
+    Reader<msg::FootholdOffset> off_r(p, off_t, &ctx.rejects());
+    Writer<msg::JointCommand> cmd_w(p, cmd_t, ctx.stamp());
+    Writer<msg::StateEstimate> est_w(p, est_t, ctx.stamp());
+    WaitSet ws(p);
+    ws.attach(js_r);
+    ws.attach(ctx.shutdown_guard());
+
+    LocomotionController controller(settings_.control);
+    LinearKalmanEstimator kalman(settings_.estimator);
+    GroundTruthEstimator passthrough;
+    bool estimator_started = false;
+    msg::JointState js{};
+    msg::Imu imu{};
+    bool have_imu = false;
+    msg::GroundTruth gt{};
+    bool have_gt = false;
+    msg::ComCommand com{};
+    msg::FootholdOffset off{};
+    msg::JointCommand out{};
+    out.joint_count = msg::kNumJoints;
+    double next_estimate_s = 0.0;
+    bool stale = false;
+    uint64_t last_tick = 0;
+    ctx.health().set_state(quadnav_msg_HEALTH_READY,
+                           settings_.ground_truth ? "ground-truth state" : "kalman state");
+
+    while (!ctx.shutdown().requested()) {
+      if (ws.wait(std::chrono::milliseconds(settings_.stale_state_ms)) == 0 ||
+          !js_r.take_latest(js)) {
+        if (ctx.shutdown().requested()) break;
+        if (!stale && last_tick > 0) {
+          // no joint state: the robot's joints are only damped until states come back
+          stale = true;
+          ctx.health().set_state(quadnav_msg_HEALTH_DEGRADED, "no joint state: damping mode");
+          ctx.log()->warn("no sensor/joint_state for {} ms: damping mode",
+                          settings_.stale_state_ms);
+          ControllerInput hold;
+          for (int leg = 0; leg < kLegs; ++leg) {
+            hold.q_rad[leg] =
+                Eigen::Vector3d(js.q_rad[3 * leg], js.q_rad[3 * leg + 1], js.q_rad[3 * leg + 2]);
+          }
+          publish(cmd_w, out, controller.damping(hold), last_tick);
+        }
+        continue;
+      }
+      if (stale) {
+        stale = false;
+        ctx.health().set_state(quadnav_msg_HEALTH_READY, "joint states back");
+        ctx.log()->info("sensor/joint_state is back");
+      }
+      last_tick = js.tick;
+      const double now_s = static_cast<double>(js.header.stamp_ns) * 1e-9;
+      have_imu |= imu_r.take_latest(imu);
+      have_gt |= gt_r.take_latest(gt);
+      if (com_r.take_latest(com)) {
+        if (!controller.set_com_command({com.v_forward_mps, com.v_lateral_mps, com.yaw_rate_rad_s},
+                                        now_s)) {
+          ctx.rejects().reject("cmd/com_velocity", field_view(com.header.source),
+                               "outside the controller's limits");
+        }
+      }
+      if (off_r.take_latest(off)) {
+        std::array<Eigen::Vector3d, kLegs> a{};
+        for (int leg = 0; leg < kLegs; ++leg) {
+          a[leg] = Eigen::Vector3d(off.offset_m[3 * leg], off.offset_m[3 * leg + 1],
+                                   off.offset_m[3 * leg + 2]);
+        }
+        controller.set_foothold_offsets(a);
+      }
+
+      ControllerInput in;
+      in.time_s = now_s;
+      for (int leg = 0; leg < kLegs; ++leg) {
+        in.q_rad[leg] =
+            Eigen::Vector3d(js.q_rad[3 * leg], js.q_rad[3 * leg + 1], js.q_rad[3 * leg + 2]);
+        in.dq_rad_s[leg] = Eigen::Vector3d(js.dq_rad_s[3 * leg], js.dq_rad_s[3 * leg + 1],
+                                           js.dq_rad_s[3 * leg + 2]);
+      }
+      if (settings_.ground_truth) {
+        if (!have_gt) continue;  // nothing to stand on yet
+        EstimatorOutput truth;
+        truth.p_world_m = Eigen::Vector3d(gt.p_world_m[0], gt.p_world_m[1], gt.p_world_m[2]);
+        truth.v_world_mps =
+            Eigen::Vector3d(gt.v_world_mps[0], gt.v_world_mps[1], gt.v_world_mps[2]);
+        truth.orientation = quat(gt.quat_world_body);
+        truth.omega_body_rad_s =
+            Eigen::Vector3d(gt.omega_body_rad_s[0], gt.omega_body_rad_s[1], gt.omega_body_rad_s[2]);
+        in.state = passthrough.update(truth);
+      } else {
+        if (!have_imu) continue;
+        const EstimatorInput e = controller.estimator_input(
+            in, quat(imu.quat_world_body),
+            Eigen::Vector3d(imu.accel_body_mps2[0], imu.accel_body_mps2[1], imu.accel_body_mps2[2]),
+            Eigen::Vector3d(imu.gyro_body_rad_s[0], imu.gyro_body_rad_s[1],
+                            imu.gyro_body_rad_s[2]));
+        if (!estimator_started) {
+          kalman.reset(Eigen::Vector3d(0, 0, settings_.control.body_height_m), e);
+          estimator_started = true;
+        }
+        in.state = kalman.update(e);
+      }
+      publish(cmd_w, out, controller.update(in), js.tick);
+      if (now_s + 1e-9 >= next_estimate_s) {
+        next_estimate_s = now_s + 1.0 / settings_.estimate_rate_hz;
+        publish_estimate(est_w, in.state, controller);
+      }
+    }
+    return kExitOk;
+  }
+
+ private:
+  static void publish(Writer<msg::JointCommand>& w, msg::JointCommand& out,
+                      const ControllerOutput& c, uint64_t tick) {
+    out.tick = tick;
+    for (int k = 0; k < 12; ++k) {
+      out.tau_ff_nm[k] = c.tau_ff_nm[k];
+      out.q_des_rad[k] = c.q_des_rad[k];
+      out.dq_des_rad_s[k] = c.dq_des_rad_s[k];
+      out.kp_nm_rad[k] = c.kp_nm_rad[k];
+      out.kd_nm_s_rad[k] = c.kd_nm_s_rad[k];
+    }
+    w.publish(out);
+  }
+
+  static void publish_estimate(Writer<msg::StateEstimate>& w, const EstimatorOutput& s,
+                               const LocomotionController& c) {
+    msg::StateEstimate e{};
+    for (int i = 0; i < 3; ++i) {
+      e.p_world_m[i] = s.p_world_m[i];
+      e.v_world_mps[i] = s.v_world_mps[i];
+      e.omega_body_rad_s[i] = s.omega_body_rad_s[i];
+    }
+    const Eigen::Quaterniond q = s.orientation.normalized();
+    e.quat_world_body[0] = q.w();
+    e.quat_world_body[1] = q.x();
+    e.quat_world_body[2] = q.y();
+    e.quat_world_body[3] = q.z();
+    const auto phases = c.gait().phases();
+    for (int leg = 0; leg < kLegs; ++leg) {
+      for (int i = 0; i < 3; ++i) e.p_feet_world_m[3 * leg + i] = s.p_feet_world_m[leg][i];
+      e.contact[leg] = phases[leg].stance;
+    }
+    w.publish(e);
+  }
+
+  Settings settings_;
+};
+
+}  // namespace
+
 int main(int argc, char** argv) {
-  return quadnav::services::run_frame_only(
-      argc, argv,
-      {"controller_service",
-       "controller_service: gait, foothold planning (eq. 4), convex MPC stance, leg control and "
-       "state estimation.\n"
-       "This build runs the service frame only: it joins DDS, publishes health on 'health' and "
-       "stops cleanly on SIGINT/SIGTERM. It sends no joint commands yet."},
-      "service frame only");
+  ControllerService body;
+  return run_service(argc, argv,
+                     {"controller_service",
+                      "controller_service: the 500 Hz locomotion controller. Answers each "
+                      "sensor/joint_state with cmd/joint "
+                      "(trot or stand gait, Raibert footholds plus the foothold policy's offsets "
+                      "A_t from cmd/foothold_offset "
+                      "(eq. 4), convex MPC stance forces, foot-space swing control), estimates the "
+                      "trunk state with a linear "
+                      "Kalman filter over sensor/imu and leg kinematics (or passes "
+                      "state/ground_truth through) and publishes "
+                      "state/estimate. Smooths cmd/com_velocity; without a command for "
+                      "command_deadline_s it decelerates and "
+                      "stands; without joint states for stale_state_ms it only damps the joints. "
+                      "Publishes health. "
+                      "Config keys: docs/controller.md."},
+                     body);
 }

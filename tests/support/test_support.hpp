@@ -31,6 +31,7 @@ inline constexpr uint32_t kRoundTripMalformed = 109;
 // one per service executable: sim, controller, perception
 inline constexpr uint32_t kServiceLifecycleBase = 110;
 inline constexpr uint32_t kSimService = 113;
+inline constexpr uint32_t kControllerService = 114;
 }  // namespace domains
 
 /// The loopback DDS config every test uses.

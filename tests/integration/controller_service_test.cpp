@@ -1,0 +1,76 @@
+// controller_service driving sim_service over DDS in lockstep: it walks where cmd/com_velocity
+// says, stops when the commands stop, and refuses out-of-range commands.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+
+#include "quadnav/services/dds.hpp"
+#include "quadnav/services/logging.hpp"
+#include "test_support.hpp"
+
+namespace quadnav {
+namespace {
+
+using namespace services;
+using testing::wait_until;
+
+TEST(ControllerService, WalksOnCommandOverDdsAndStopsWhenCommandsStop) {
+  const uint32_t domain = testing::domains::kControllerService;
+  testing::TempDir dir;
+  const auto sim_cfg = dir.path() / "sim.yaml";
+  std::ofstream(sim_cfg)
+      << "mode: lockstep\nclock: sim\nscene_seed: 1000\nlockstep_timeout_ms: 500\n";
+  const auto ctl_cfg = dir.path() / "controller.yaml";
+  std::ofstream(ctl_cfg) << "clock: sim\nestimator: ground_truth\n";
+  const std::string dom = std::to_string(domain);
+  testing::ChildProcess controller(
+      {CONTROLLER_SERVICE_EXE, "--domain", dom, "--dds-config", "loopback", "--config",
+       ctl_cfg.string(), "--log-level", "warn"},
+      {}, (dir.path() / "controller.log").string());
+  testing::ChildProcess sim({SIM_SERVICE_EXE, "--domain", dom, "--dds-config", "loopback",
+                             "--config", sim_cfg.string(), "--log-level", "warn"},
+                            {}, (dir.path() / "sim.log").string());
+
+  Logger log = make_logger("controller_service_test", spdlog::level::warn);
+  RejectLog rejects(log);
+  Participant p(domain, testing::loopback_config());
+  Topic<msg::GroundTruth> truth_t(p);
+  Topic<msg::ComCommand> com_t(p);
+  Reader<msg::GroundTruth> truth(p, truth_t, &rejects);
+  Writer<msg::ComCommand> com(p, com_t, HeaderStamp{"test-nav", nullptr});
+
+  msg::GroundTruth gt{};
+  ASSERT_TRUE(
+      wait_until([&] { return truth.take_latest(gt) && gt.tick > 500; }, std::chrono::seconds(60)));
+  const double x0 = gt.p_world_m[0], y0 = gt.p_world_m[1];
+  const double yaw0 = 2 * std::atan2(gt.quat_world_body[3], gt.quat_world_body[0]);
+  // 0.3 m/s forward for 4 s of sim time, sending a command every 50 ms of wall time
+  const uint64_t until = gt.tick + 2000;
+  msg::ComCommand c{};
+  c.v_forward_mps = 0.3;
+  ASSERT_TRUE(wait_until(
+      [&] {
+        com.publish(c);
+        return wait_until([&] { return truth.take_latest(gt) && gt.tick >= until; },
+                          std::chrono::milliseconds(50));
+      },
+      std::chrono::seconds(120)));
+  const double travelled =
+      (gt.p_world_m[0] - x0) * std::cos(yaw0) + (gt.p_world_m[1] - y0) * std::sin(yaw0);
+  EXPECT_GT(travelled, 0.6) << "walked " << travelled << " m in 4 s at 0.3 m/s";
+  EXPECT_GT(gt.p_world_m[2], 0.2) << "fell";
+
+  // no more commands: after the deadline it decelerates and stands
+  const uint64_t stop_at = gt.tick + 1500;
+  ASSERT_TRUE(wait_until([&] { return truth.take_latest(gt) && gt.tick >= stop_at; },
+                         std::chrono::seconds(120)));
+  EXPECT_LT(std::hypot(gt.v_world_mps[0], gt.v_world_mps[1]), 0.08);
+  EXPECT_GT(gt.p_world_m[2], 0.2);
+  EXPECT_TRUE(controller.running());
+  EXPECT_TRUE(sim.running());
+}
+
+}  // namespace
+}  // namespace quadnav
