@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <csignal>
 #include <fstream>
 
 #include "quadnav/services/dds.hpp"
@@ -46,7 +47,8 @@ TEST(ControllerService, WalksOnCommandOverDdsAndStopsWhenCommandsStop) {
       wait_until([&] { return truth.take_latest(gt) && gt.tick > 500; }, std::chrono::seconds(60)));
   const double x0 = gt.p_world_m[0], y0 = gt.p_world_m[1];
   const double yaw0 = 2 * std::atan2(gt.quat_world_body[3], gt.quat_world_body[0]);
-  // 0.3 m/s forward for 4 s of sim time, sending a command every 50 ms of wall time
+  // 0.3 m/s forward for 4 s of sim time; lockstep runs ~10x faster than real time, so a command
+  // goes out every 2 ms of wall time to stay well inside the 0.5 s (sim time) deadline
   const uint64_t until = gt.tick + 2000;
   msg::ComCommand c{};
   c.v_forward_mps = 0.3;
@@ -70,6 +72,38 @@ TEST(ControllerService, WalksOnCommandOverDdsAndStopsWhenCommandsStop) {
   EXPECT_GT(gt.p_world_m[2], 0.2);
   EXPECT_TRUE(controller.running());
   EXPECT_TRUE(sim.running());
+
+  // joint states stop (the sim is paused): the controller only damps the joints and says so
+  Topic<msg::Health> health_t(p);
+  Topic<msg::JointCommand> cmd_t(p);
+  Reader<msg::Health> health(p, health_t, &rejects);
+  Reader<msg::JointCommand> cmds(p, cmd_t, &rejects);
+  sim.signal(SIGSTOP);
+  msg::Health h{};
+  const auto controller_health_is = [&](quadnav_msg_HealthState state) {
+    return wait_until(
+        [&] {
+          while (health.take(h)) {
+            if (field_view(h.name) == "controller_service" && h.state == state) return true;
+          }
+          return false;
+        },
+        std::chrono::seconds(10));
+  };
+  EXPECT_TRUE(controller_health_is(quadnav_msg_HEALTH_DEGRADED));
+  msg::JointCommand last{};
+  bool damping = false;
+  wait_until(
+      [&] {
+        while (cmds.take(last))
+          damping =
+              last.kp_nm_rad[0] == 0.0 && last.kd_nm_s_rad[0] > 0.0 && last.tau_ff_nm[0] == 0.0;
+        return damping;
+      },
+      std::chrono::seconds(5));
+  EXPECT_TRUE(damping) << "no damping command after the joint states stopped";
+  sim.signal(SIGCONT);
+  EXPECT_TRUE(controller_health_is(quadnav_msg_HEALTH_READY));
 }
 
 }  // namespace
