@@ -15,7 +15,7 @@ int FootholdOffsets::set(const std::array<Eigen::Vector3d, kLegs>& offsets_m) {
     if (std::abs(v) > limit) ++clamped;
     return std::clamp(v, -limit, limit);
   };
-  std::array<Eigen::Vector3d, kLegs> limited{};
+  LegVectors limited = zero_leg_vectors();
   const int used = config_.hind_imitate_front ? 2 : kLegs;  // the hind offsets are ignored then
   for (int leg = 0; leg < used; ++leg) {
     const Eigen::Vector3d& o = offsets_m[leg];

@@ -139,7 +139,7 @@ class ControllerService final : public ServiceBody {
         }
       }
       if (off_r.take_latest(off)) {
-        std::array<Eigen::Vector3d, kLegs> a{};
+        std::array<Eigen::Vector3d, kLegs> a = zero_leg_vectors();
         for (int leg = 0; leg < kLegs; ++leg) {
           a[leg] = Eigen::Vector3d(off.offset_m[3 * leg], off.offset_m[3 * leg + 1],
                                    off.offset_m[3 * leg + 2]);

@@ -76,7 +76,7 @@ TEST(Gait, TrotAlternatesDiagonalPairs) {
 TEST(Foothold, OffsetsAreClampedAndHindFeetImitateFrontFeet) {
   FootholdConfig cfg;
   FootholdOffsets offsets(cfg);
-  std::array<Eigen::Vector3d, kLegs> a{};
+  std::array<Eigen::Vector3d, kLegs> a = zero_leg_vectors();
   a[kFR] = {0.3, -0.05, 0.1};
   a[kFL] = {0.02, 0.04, 0.0};
   a[kHR] = {9, 9, 9};  // ignored: the hind feet copy the front ones

@@ -50,7 +50,7 @@ struct MpcInput {
   /// Targets for the states after steps 1..horizon (reference[k] is the state after step k+1).
   std::vector<MpcStateVector> reference;
   /// Foot minus COM in the world frame, held over the horizon.
-  std::array<Eigen::Vector3d, kLegCount> r_feet_world_m;
+  std::array<Eigen::Vector3d, kLegCount> r_feet_world_m = zero_leg_vectors();
   /// contact[k][leg]: the leg is in stance during step k (k = 0..horizon-1).
   std::vector<std::array<bool, kLegCount>> contact;
 };
@@ -77,7 +77,7 @@ enum class MpcStatus {
 
 struct MpcOutput {
   /// Force on the ground at each foot for the first step, world frame (zero for swing legs).
-  std::array<Eigen::Vector3d, kLegCount> f_world_n;
+  std::array<Eigen::Vector3d, kLegCount> f_world_n = zero_leg_vectors();
   MpcStatus status = MpcStatus::kInvalidInput;
   QpStatus qp_status = QpStatus::kInvalidInput;
   int qp_iterations = 0;
@@ -174,7 +174,7 @@ class ConvexMpc final {
   std::vector<QpActiveConstraint> guess_;
   int previous_active_size_ = 0;
   bool has_previous_qp_ = false;
-  std::array<Eigen::Vector3d, kLegCount> previous_f_world_n_;
+  std::array<Eigen::Vector3d, kLegCount> previous_f_world_n_ = zero_leg_vectors();
   bool has_previous_f_ = false;
   int64_t failures_ = 0;
 };

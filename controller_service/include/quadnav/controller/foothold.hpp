@@ -30,7 +30,7 @@ class FootholdOffsets final {
 
  private:
   FootholdConfig config_;
-  std::array<Eigen::Vector3d, kLegs> offsets_{};
+  std::array<Eigen::Vector3d, kLegs> offsets_ = zero_leg_vectors();
 };
 
 /// Eq. 4 of the paper: x_f = x_pre + v dt + R_z(psi) (A_t + d_l).

@@ -47,8 +47,8 @@ struct ControllerConfig {
 /// What the controller reads each tick.
 struct ControllerInput {
   double time_s = 0.0;
-  std::array<Eigen::Vector3d, kLegs> q_rad{};
-  std::array<Eigen::Vector3d, kLegs> dq_rad_s{};
+  std::array<Eigen::Vector3d, kLegs> q_rad = zero_leg_vectors();
+  std::array<Eigen::Vector3d, kLegs> dq_rad_s = zero_leg_vectors();
   EstimatorOutput state;  ///< trunk pose and velocity (from the estimator or ground truth)
 };
 
@@ -99,8 +99,8 @@ class LocomotionController final {
   VelocitySmoother smoother_;
   FootholdOffsets offsets_;
   ConvexMpc mpc_;
-  std::array<Eigen::Vector3d, kLegs> forces_world_n_{};
-  std::array<Eigen::Vector3d, kLegs> footholds_{};
+  std::array<Eigen::Vector3d, kLegs> forces_world_n_ = zero_leg_vectors();
+  std::array<Eigen::Vector3d, kLegs> footholds_ = zero_leg_vectors();
   std::array<SwingTrajectory, kLegs> swings_{};
   std::array<bool, kLegs> was_stance_{true, true, true, true};
   uint64_t tick_ = 0;
