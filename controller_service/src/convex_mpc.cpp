@@ -122,9 +122,6 @@ ConvexMpc::ConvexMpc(const MpcConfig& config)
   const int n = config_.horizon;
   weights_.head<12>() = Eigen::Map<const MpcStateVector>(config_.state_weights.data());
   weights_[kGravity] = 0.0;
-  a_pow_b_.resize(n);
-  l_a_pow_b_.resize(n);
-  gram_.resize(n * (n + 1) / 2);
   grad_full_.resize(n);
   l_error_.resize(n);
   block_step_.resize(kLegCount * n);
@@ -138,14 +135,6 @@ ConvexMpc::ConvexMpc(const MpcConfig& config)
   previous_active_.resize(kForces * n);
   guess_.resize(kForces * n);
   for (auto& f : previous_f_world_n_) f.setZero();
-}
-
-// Q(d, M) = sum_{s=0..M} (A^{s+d} B)' L (A^s B), stored for d = 0..N-1, M = 0..N-1-d; the Hessian
-// block of steps j1 <= j2 is Q(j2 - j1, N - 1 - j2)
-int ConvexMpc::hessian_block_index(int step_lo, int step_hi) const {
-  const int n = config_.horizon;
-  const int d = step_hi - step_lo;
-  return d * n - d * (d - 1) / 2 + (n - 1 - step_hi);
 }
 
 bool ConvexMpc::input_ok(const MpcInput& input) const {
@@ -183,25 +172,20 @@ void ConvexMpc::build_dynamics(const MpcInput& input) {
 
   // exact because a_c^3 = 0 and a_c^2 b_c = 0 (see the header)
   a_d_ = StateMatrix::Identity() + dt * a_c + (0.5 * dt * dt) * (a_c * a_c);
-  a_pow_b_[0] = dt * b_c + (0.5 * dt * dt) * (a_c * b_c);
-  for (int i = 1; i < config_.horizon; ++i) a_pow_b_[i].noalias() = a_d_ * a_pow_b_[i - 1];
-  for (int i = 0; i < config_.horizon; ++i) {
-    l_a_pow_b_[i].noalias() = weights_.asDiagonal() * a_pow_b_[i];
-  }
+  v_.noalias() = (dt * dt) * (a_c * b_c);
+  u_ = dt * b_c + 0.5 * v_;
 }
 
 void ConvexMpc::build_condensed(const MpcInput& input) {
   const int n = config_.horizon;
-  // running sums of the Gram blocks
-  for (int d = 0; d < n; ++d) {
-    BlockMatrix sum = BlockMatrix::Zero();
-    for (int m = 0; m + d < n; ++m) {
-      sum.noalias() += a_pow_b_[m + d].transpose() * l_a_pow_b_[m];
-      gram_[hessian_block_index(n - 1 - m - d, n - 1 - m)] = sum;
-    }
-  }
+  // the three Gram blocks every Hessian block is made of
+  const InputMatrix l_u = weights_.asDiagonal() * u_;
+  const InputMatrix l_v = weights_.asDiagonal() * v_;
+  uu_.noalias() = u_.transpose() * l_u;
+  uv_.noalias() = u_.transpose() * l_v;
+  vv_.noalias() = v_.transpose() * l_v;
 
-  // free response error and the gradient for all 12 forces of each step
+  // weighted free-response error L (A_d^{k+1} x_0 - x_ref,k)
   StateVector x;
   x << input.state.rpy_rad, input.state.p_world_m, input.state.omega_world_rad_s,
       input.state.v_world_mps, -config_.gravity_mps2;
@@ -211,10 +195,14 @@ void ConvexMpc::build_condensed(const MpcInput& input) {
     error.head<12>() -= input.reference[k];
     l_error_[k] = weights_.cwiseProduct(error);
   }
-  for (int j = 0; j < n; ++j) {
-    ForceVector grad = ForceVector::Zero();
-    for (int k = j; k < n; ++k) grad.noalias() += a_pow_b_[k - j].transpose() * l_error_[k];
-    grad_full_[j] = 2.0 * grad;
+  // gradient for all 12 forces of step j: 2 sum_{k>=j} (U + (k-j) V)' L e_k, by suffix sums
+  StateVector sum = StateVector::Zero();
+  StateVector step_weighted_sum = StateVector::Zero();
+  for (int j = n - 1; j >= 0; --j) {
+    sum += l_error_[j];
+    step_weighted_sum += j * l_error_[j];
+    const StateVector lag_weighted_sum = step_weighted_sum - j * sum;
+    grad_full_[j].noalias() = 2.0 * (u_.transpose() * sum + v_.transpose() * lag_weighted_sum);
   }
 
   // decision blocks: the stance legs of each step, in step then leg order
@@ -227,14 +215,24 @@ void ConvexMpc::build_condensed(const MpcInput& input) {
       ++blocks_;
     }
   }
+  // block (j1 <= j2) of B_qp' L B_qp: sum_{s=0..M} (U + (s+d) V)' L (U + s V) with d = j2 - j1,
+  // M = N-1-j2, = (M+1) U'LU + S1 U'LV + (S1 + (M+1) d) V'LU + (S2 + d S1) V'LV
   const double diagonal = 2.0 * config_.force_weight;
   for (int b1 = 0; b1 < blocks_; ++b1) {
     const int step1 = block_step_[b1];
-    const int leg1 = block_leg_[b1];
-    g_.segment<3>(3 * b1) = grad_full_[step1].segment<3>(3 * leg1);
+    const int row = 3 * block_leg_[b1];
+    g_.segment<3>(3 * b1) = grad_full_[step1].segment<3>(row);
     for (int b2 = b1; b2 < blocks_; ++b2) {
-      const BlockMatrix& gram = gram_[hessian_block_index(step1, block_step_[b2])];
-      const Eigen::Matrix3d block = 2.0 * gram.block<3, 3>(3 * leg1, 3 * block_leg_[b2]);
+      const int col = 3 * block_leg_[b2];
+      const double d = block_step_[b2] - step1;
+      const double last = n - 1 - block_step_[b2];
+      const double count = last + 1.0;
+      const double s1 = last * (last + 1.0) / 2.0;
+      const double s2 = last * (last + 1.0) * (2.0 * last + 1.0) / 6.0;
+      const Eigen::Matrix3d block =
+          2.0 * (count * uu_.block<3, 3>(row, col) + s1 * uv_.block<3, 3>(row, col) +
+                 (s1 + count * d) * uv_.block<3, 3>(col, row).transpose() +
+                 (s2 + d * s1) * vv_.block<3, 3>(row, col));
       h_.block<3, 3>(3 * b1, 3 * b2) = block;
       h_.block<3, 3>(3 * b2, 3 * b1) = block.transpose();
     }
@@ -270,9 +268,9 @@ void ConvexMpc::build_constraints(int blocks) {
 }
 
 // the previous active set when the schedule is unchanged, shifted by one step's rows when the
-// schedule moved on by one step; 0 (cold) otherwise
+// schedule moved on by one step: its size (which may be 0); -1 (cold) otherwise
 int ConvexMpc::warm_start_guess(const MpcInput& input) {
-  if (!has_previous_qp_) return 0;
+  if (!has_previous_qp_) return -1;
   int shift_rows = -1;
   if (std::equal(input.contact.begin(), input.contact.end(), previous_contact_.begin())) {
     shift_rows = 0;
@@ -281,7 +279,7 @@ int ConvexMpc::warm_start_guess(const MpcInput& input) {
     const auto& first = previous_contact_[0];
     shift_rows = kRowsPerFoot * static_cast<int>(std::count(first.begin(), first.end(), true));
   }
-  if (shift_rows < 0) return 0;
+  if (shift_rows < 0) return -1;
   int size = 0;
   for (int k = 0; k < previous_active_size_; ++k) {
     QpActiveConstraint c = previous_active_[k];
@@ -363,14 +361,15 @@ MpcOutput ConvexMpc::solve(const MpcInput& input) {
     return output;
   }
   const int guess_size = warm_start_guess(input);
-  output.warm_started = guess_size > 0;
+  output.warm_started = guess_size >= 0;
   const auto built = Clock::now();
   output.build_us = elapsed_us(start, built);
 
   const QpProblem problem{h_.topLeftCorner(variables, variables), g_.head(variables),
                           a_.topLeftCorner(rows, variables), lb_.head(rows), ub_.head(rows)};
   const QpResult& result =
-      qp_.solve(problem, std::span<const QpActiveConstraint>(guess_.data(), guess_size));
+      qp_.solve(problem, std::span<const QpActiveConstraint>(guess_.data(),
+                                                             std::max(guess_size, 0)));
   output.solve_us = elapsed_us(built, Clock::now());
   output.qp_status = result.status;
   output.qp_iterations = result.iterations;

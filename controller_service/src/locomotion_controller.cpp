@@ -52,8 +52,7 @@ int LocomotionController::set_foothold_offsets(
   return n;
 }
 
-void LocomotionController::run_mpc(const ControllerInput& in, const Eigen::Matrix3d& r,
-                                   double yaw) {
+void LocomotionController::run_mpc(const ControllerInput& in, const Eigen::Matrix3d& r) {
   const auto t0 = std::chrono::steady_clock::now();
   const ComVelocity& cmd = smoother_.output();
   const MpcConfig& m = config_.mpc;
@@ -68,7 +67,6 @@ void LocomotionController::run_mpc(const ControllerInput& in, const Eigen::Matri
   }
   set_velocity_reference(
       m, {cmd.v_forward_mps, cmd.v_lateral_mps, cmd.yaw_rate_rad_s, config_.body_height_m}, mi);
-  (void)yaw;
   const MpcOutput out = mpc_.solve(mi);
   if (out.status != MpcStatus::kOptimal) ++mpc_failures_;
   forces_world_n_ = out.f_world_n;
@@ -102,7 +100,7 @@ ControllerOutput LocomotionController::update(const ControllerInput& in) {
     standing_ = false;
   }
 
-  if (tick_ % static_cast<uint64_t>(config_.mpc_every_ticks) == 0) run_mpc(in, r, yaw);
+  if (tick_ % static_cast<uint64_t>(config_.mpc_every_ticks) == 0) run_mpc(in, r);
   const auto phases = gait_.phases();
   const Eigen::Vector3d v_des_world(
       std::cos(yaw) * cmd.v_forward_mps - std::sin(yaw) * cmd.v_lateral_mps,

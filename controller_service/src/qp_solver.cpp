@@ -2,8 +2,6 @@
 
 #include "quadnav/controller/qp_solver.hpp"
 
-#include <Eigen/Cholesky>
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -18,6 +16,8 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kDependenceTol = 1e-10;
 // H is treated as singular when min_i L_ii^2 < kMinPivotRatio * max_i H_ii (condition ~1e13)
 constexpr double kMinPivotRatio = 1e-13;
+// below this size the triangular inverse is a plain substitution
+constexpr Eigen::Index kInverseLeafSize = 16;
 
 // rotates (a, b) so that b becomes 0: returns c, s with [c s; -s c] [a; b] = [h; 0]
 struct Givens {
@@ -46,6 +46,54 @@ void rotate_columns(Matrix& m, int i, int k, const Givens& g) {
   }
 }
 
+// L L' = a in place (lower triangle; the upper one is not touched), left-looking as in Eigen's
+// unblocked LLT, which at these sizes is about twice as fast as the blocked one. False when a
+// pivot is not positive.
+bool cholesky_in_place(Eigen::Ref<Eigen::MatrixXd> a) {
+  const auto n = a.rows();
+  for (Eigen::Index k = 0; k < n; ++k) {
+    const Eigen::Index rest = n - k - 1;
+    const double pivot = a(k, k) - a.row(k).head(k).squaredNorm();
+    if (!(pivot > 0.0)) return false;
+    const double l_kk = std::sqrt(pivot);
+    a(k, k) = l_kk;
+    if (rest == 0) continue;
+    auto below = a.col(k).tail(rest);
+    if (k > 0) below.noalias() -= a.bottomLeftCorner(rest, k) * a.row(k).head(k).transpose();
+    below /= l_kk;
+  }
+  return true;
+}
+
+// x = l^-1 for lower-triangular l by recursive halving: two half-size inverses and two
+// triangular products, X21 = -X22 L21 X11. About 2.5x faster than solving against the identity.
+// scratch must hold l.rows() / 2 + 1 rows and l.rows() / 2 columns.
+void invert_lower(const Eigen::Ref<const Eigen::MatrixXd>& l, Eigen::Ref<Eigen::MatrixXd> x,
+                  Eigen::Ref<Eigen::MatrixXd> scratch) {
+  const auto n = l.rows();
+  if (n <= kInverseLeafSize) {
+    x.setZero();
+    for (Eigen::Index j = 0; j < n; ++j) {
+      auto col = x.col(j);
+      col[j] = 1.0;
+      for (Eigen::Index k = j; k < n; ++k) {
+        col[k] /= l(k, k);
+        col.tail(n - k - 1) -= col[k] * l.col(k).tail(n - k - 1);
+      }
+    }
+    return;
+  }
+  const auto h = n / 2;
+  invert_lower(l.topLeftCorner(h, h), x.topLeftCorner(h, h), scratch);
+  invert_lower(l.bottomRightCorner(n - h, n - h), x.bottomRightCorner(n - h, n - h), scratch);
+  auto l21_x11 = scratch.topLeftCorner(n - h, h);
+  l21_x11.noalias() = l.bottomLeftCorner(n - h, h) * x.topLeftCorner(h, h).triangularView<Eigen::Lower>();
+  auto x21 = x.bottomLeftCorner(n - h, h);
+  x21.noalias() = x.bottomRightCorner(n - h, n - h).triangularView<Eigen::Lower>() * l21_x11;
+  x21 = -x21;
+  x.topRightCorner(h, n - h).setZero();
+}
+
 }  // namespace
 
 QpSolver::QpSolver(int max_variables, int max_constraints, const QpSettings& settings)
@@ -59,6 +107,7 @@ void QpSolver::reserve(int max_variables, int max_constraints) {
   if (n > capacity_n_) {
     chol_.resize(n, n);
     j_.resize(n, n);
+    scratch_.resize(n / 2 + 1, n / 2);
     r_.resize(n, n);
     x_.resize(n);
     u_.resize(n);
@@ -118,17 +167,22 @@ QpStatus QpSolver::check_input(const QpProblem& problem) const {
 QpStatus QpSolver::factorize(const QpProblem& problem) {
   auto chol = chol_.topLeftCorner(n_, n_);
   chol.triangularView<Eigen::Lower>() = problem.h;
-  Eigen::Ref<Eigen::MatrixXd> chol_ref(chol);
-  const Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>> llt(chol_ref);  // in place: no copy
-  if (llt.info() != Eigen::Success) return QpStatus::kNotPositiveDefinite;
+  if (!cholesky_in_place(chol)) return QpStatus::kNotPositiveDefinite;
   const double min_pivot = chol.diagonal().minCoeff();
   if (min_pivot * min_pivot < kMinPivotRatio * problem.h.diagonal().maxCoeff()) {
     return QpStatus::kNotPositiveDefinite;
   }
-  auto j = j_.topLeftCorner(n_, n_);
-  j.setIdentity();
-  chol.triangularView<Eigen::Lower>().transpose().solveInPlace(j);  // J = L^-T
+  j_ready_ = false;
   return QpStatus::kOptimal;
+}
+
+// J = L^-T, formed on first use: a solve that adds no constraint never needs it
+void QpSolver::ensure_j() {
+  if (j_ready_) return;
+  auto j = j_.topLeftCorner(n_, n_);
+  invert_lower(chol_.topLeftCorner(n_, n_), j, scratch_);
+  j.transposeInPlace();
+  j_ready_ = true;
 }
 
 double QpSolver::load_normal(const QpProblem& problem, const QpActiveConstraint& c) {
@@ -236,6 +290,7 @@ QpStatus QpSolver::run(const QpProblem& problem, int guess_size) {
   for (int i = 0; i < m_; ++i) {
     if (problem.lb[i] != problem.ub[i] || row_norm[i] == 0.0) continue;
     const QpActiveConstraint c{i, QpBound::kEquality};
+    ensure_j();
     const double rhs = load_normal(problem, c);
     d.noalias() = j.transpose() * np_.head(n_);
     add_by_qr(c, rhs, 0.0);
@@ -247,6 +302,7 @@ QpStatus QpSolver::run(const QpProblem& problem, int guess_size) {
     if (c.bound == QpBound::kEquality) continue;
     const double bound = c.bound == QpBound::kLower ? problem.lb[c.row] : problem.ub[c.row];
     if (!std::isfinite(bound)) continue;
+    ensure_j();
     const double rhs = load_normal(problem, c);
     d.noalias() = j.transpose() * np_.head(n_);
     add_by_qr(c, rhs, 0.0);
@@ -265,9 +321,11 @@ QpStatus QpSolver::run(const QpProblem& problem, int guess_size) {
       solve_on_active_set(problem);
     }
   } else {
-    d.noalias() = j.transpose() * problem.g;
-    x.noalias() = j * d;
-    x = -x;
+    // x = -H^-1 g from the factor alone
+    const auto chol = chol_.topLeftCorner(n_, n_).triangularView<Eigen::Lower>();
+    x = -problem.g;
+    chol.solveInPlace(x);
+    chol.transpose().solveInPlace(x);
   }
 
   auto ax = ax_.head(m_);
@@ -294,6 +352,7 @@ QpStatus QpSolver::run(const QpProblem& problem, int guess_size) {
     if (p < 0) break;
 
     const QpActiveConstraint c{p, side};
+    ensure_j();
     const double rhs = load_normal(problem, c);
     const auto np = np_.head(n_);
     double u_p = 0.0;

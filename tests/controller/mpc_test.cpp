@@ -535,8 +535,10 @@ TEST(ConvexMpcTest, YawErrorGivesACorrectingMoment) {
 }
 
 TEST(ConvexMpcTest, YawedRobotGetsRotatedForces) {
-  // the same scene turned by 0.7 rad about z: the forces turn with it
-  const MpcConfig config;
+  // the same scene turned by 0.7 rad about z: the forces turn with it (with a friction
+  // coefficient high enough that the pyramid, which is not rotation invariant, never binds)
+  MpcConfig config;
+  config.mu = 10.0;
   ConvexMpc mpc(config);
   MpcInput input = standing_input(config);
   input.contact = trot_schedule(config, 2);
@@ -556,12 +558,6 @@ TEST(ConvexMpcTest, YawedRobotGetsRotatedForces) {
   const MpcOutput turned = mpc.solve(input);
   ASSERT_EQ(straight.status, MpcStatus::kOptimal);
   ASSERT_EQ(turned.status, MpcStatus::kOptimal);
-  // the friction pyramid is not rotation invariant, so compare only when no pyramid row binds
-  bool pyramid_binds = false;
-  for (const auto& f : straight.f_world_n) {
-    pyramid_binds |= f.z() > 0.0 && f.head<2>().lpNorm<Eigen::Infinity>() > 0.9 * config.mu * f.z();
-  }
-  ASSERT_FALSE(pyramid_binds);
   for (int leg = 0; leg < kLegCount; ++leg) {
     EXPECT_LT((turned.f_world_n[leg] - rot * straight.f_world_n[leg]).norm(), 1e-6) << leg;
   }

@@ -83,7 +83,7 @@ struct MpcOutput {
   int qp_iterations = 0;
   int qp_variables = 0;
   int qp_constraints = 0;
-  bool warm_started = false;
+  bool warm_started = false;  ///< the QP started from the previous call's active set
   double build_us = 0.0;  ///< input checks, dynamics, condensing
   double solve_us = 0.0;  ///< the QP
 };
@@ -101,10 +101,14 @@ struct MpcOutput {
 /// Condensing: x_{k+1} = A_d^{k+1} x_0 + sum_{j<=k} A_d^{k-j} B_d f_j. Only stance-leg forces are
 /// variables (a trot: 2 legs x 3 x 10 = 60), so the QP is 1/2 U'HU + g'U with
 /// H = 2 (B_qp' L B_qp + alpha I), g = 2 B_qp' L (A_qp x_0 - x_ref), L diagonal. B_qp is block
-/// Toeplitz, so each 12x12 block pair of B_qp' L B_qp is a running sum of
-/// (A_d^{s+d} B_d)' L (A_d^s B_d): 55 small products for a 10-step horizon, then a gather of the
-/// stance 3x3 blocks. Rows per stance foot and step: f_x -+ mu f_z, f_y -+ mu f_z against 0, and
-/// f_min <= f_z <= f_max (5 rows; a trot has 100).
+/// Toeplitz in the powers A_d^i B_d, and with A nilpotent those are affine in i:
+/// A_d^i = I + i dt A + (i dt)^2/2 A^2 and A^2 B_d = 0 give A_d^i B_d = U + i V, U = B_d,
+/// V = dt A B_d. So every 12x12 block of B_qp' L B_qp is a combination of U'LU, U'LV, V'LV with
+/// sums of s and s^2 as coefficients: three small products per call, then a gather of the stance
+/// 3x3 blocks, and the gradient from two suffix sums. This relies on B being the same at every
+/// step (the feet and the yaw held over the horizon, as in the paper). Rows per stance foot and
+/// step: f_x -+ mu f_z, f_y -+ mu f_z against 0, and f_min <= f_z <= f_max (5 rows; a trot has
+/// 100).
 ///
 /// The QP is warm-started from the previous optimal active set when the contact schedule is
 /// unchanged, or from it shifted by one step when the schedule moved on by one step (the usual
@@ -139,7 +143,6 @@ class ConvexMpc final {
   int warm_start_guess(const MpcInput& input);
   void remember(const MpcInput& input, const MpcOutput& output);
   MpcOutput fail(MpcOutput output, MpcStatus status, const std::array<bool, kLegCount>& stance);
-  int hessian_block_index(int step_lo, int step_hi) const;
 
   using StateMatrix = Eigen::Matrix<double, 13, 13>;
   using InputMatrix = Eigen::Matrix<double, 13, 12>;
@@ -153,9 +156,11 @@ class ConvexMpc final {
   QpSolver qp_;
 
   StateMatrix a_d_;
-  std::vector<InputMatrix> a_pow_b_;    // A_d^i B_d, i = 0..N-1
-  std::vector<InputMatrix> l_a_pow_b_;  // L A_d^i B_d
-  std::vector<BlockMatrix> gram_;       // running sums, indexed by hessian_block_index
+  InputMatrix u_;  // B_d
+  InputMatrix v_;  // dt A B_d, so that A_d^i B_d = U + i V
+  BlockMatrix uu_;  // U'LU
+  BlockMatrix uv_;  // U'LV
+  BlockMatrix vv_;  // V'LV
   std::vector<ForceVector> grad_full_;  // gradient per step, all 12 forces
   std::vector<StateVector> l_error_;    // L (A_d^{k+1} x_0 - x_ref,k)
   std::vector<int> block_step_;         // per decision block (3 forces): its step

@@ -91,7 +91,7 @@ class LocomotionController final {
   double last_mpc_us() const { return last_mpc_us_; }
 
  private:
-  void run_mpc(const ControllerInput& in, const Eigen::Matrix3d& r, double yaw);
+  void run_mpc(const ControllerInput& in, const Eigen::Matrix3d& r);
   void finish(ControllerOutput& out);
 
   ControllerConfig config_;

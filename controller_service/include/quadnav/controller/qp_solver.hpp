@@ -70,7 +70,8 @@ enum class QpStart {
 /// unconstrained minimiser, add the most violated row, drop rows whose multiplier would turn
 /// negative, until no row is violated. H = L L' is factorised once per solve; the active set is
 /// kept as J = L^-T Q and the triangular R of the QR factorisation of L^-1 N (N the active
-/// normals), updated by Givens rotations. A warm start adds a guessed active set by QR updates
+/// normals), updated by Givens rotations. J is formed only when a first row is added, so a solve
+/// whose unconstrained minimiser is feasible costs one Cholesky factorisation. A warm start adds a guessed active set by QR updates
 /// alone, solves for x and the multipliers on it, drops rows with negative multipliers, and then
 /// iterates as usual, so any guess is safe: rows already satisfied and linearly dependent ones
 /// cost nothing.
@@ -106,6 +107,7 @@ class QpSolver final {
  private:
   QpStatus run(const QpProblem& problem, int guess_size);
   QpStatus factorize(const QpProblem& problem);
+  void ensure_j();
   QpStatus check_input(const QpProblem& problem) const;
   // normal and right-hand side of a constraint as n'x >= b (for kEquality: n'x = b)
   double load_normal(const QpProblem& problem, const QpActiveConstraint& c);
@@ -126,6 +128,8 @@ class QpSolver final {
 
   Eigen::MatrixXd chol_;  // L in the lower triangle
   Eigen::MatrixXd j_;     // J = L^-T Q
+  Eigen::MatrixXd scratch_;  // for forming L^-1
+  bool j_ready_ = false;
   Eigen::MatrixXd r_;     // R, upper triangular, q x q used
   Eigen::VectorXd x_;     // primal iterate
   Eigen::VectorXd u_;     // multipliers of the active set
