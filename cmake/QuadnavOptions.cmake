@@ -10,6 +10,9 @@ if(QUADNAV_SANITIZE)
   target_compile_options(quadnav_options INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
     -fno-sanitize-recover=undefined)
   target_link_options(quadnav_options INTERFACE -fsanitize=address,undefined)
+  # GCC 12's sanitizer instrumentation makes -Wmaybe-uninitialized misfire inside libstdc++
+  # (std::regex, std::function); the plain build keeps the warning
+  target_compile_options(quadnav_options INTERFACE -Wno-maybe-uninitialized)
 endif()
 
 # Embeds a text file into a generated C++ source as a std::string_view named NAME in

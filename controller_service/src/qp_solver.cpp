@@ -2,6 +2,9 @@
 
 #include "quadnav/controller/qp_solver.hpp"
 
+#include <Eigen/Householder>
+#include <Eigen/Jacobi>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -16,34 +19,20 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kDependenceTol = 1e-10;
 // H is treated as singular when min_i L_ii^2 < kMinPivotRatio * max_i H_ii (condition ~1e13)
 constexpr double kMinPivotRatio = 1e-13;
+// rows are handled as sparse when at most this share of A is nonzero
+constexpr double kSparseShare = 0.25;
 // below this size the triangular inverse is a plain substitution
 constexpr Eigen::Index kInverseLeafSize = 16;
 
-// rotates (a, b) so that b becomes 0: returns c, s with [c s; -s c] [a; b] = [h; 0]
-struct Givens {
-  double c = 1.0;
-  double s = 0.0;
-  double h = 0.0;
-};
-
-Givens make_givens(double a, double b) {
-  const double h = std::hypot(a, b);
-  if (h == 0.0) return {1.0, 0.0, 0.0};
-  return {a / h, b / h, h};
-}
-
-// applies the rotation to columns i (first) and k (second) of m
-template <typename Matrix>
-void rotate_columns(Matrix& m, int i, int k, const Givens& g) {
-  double* ci = m.col(i).data();
-  double* ck = m.col(k).data();
-  const int rows = static_cast<int>(m.rows());
-  for (int r = 0; r < rows; ++r) {
-    const double a = ci[r];
-    const double b = ck[r];
-    ci[r] = g.c * a + g.s * b;
-    ck[r] = g.c * b - g.s * a;
+// the plane rotation G with G [a; b] = [h; 0]; returns h
+double make_rotation(double a, double b, Eigen::JacobiRotation<double>& rotation) {
+  const double h = std::sqrt(a * a + b * b);
+  if (h == 0.0) {
+    rotation = Eigen::JacobiRotation<double>(1.0, 0.0);
+  } else {
+    rotation = Eigen::JacobiRotation<double>(a / h, b / h);
   }
+  return h;
 }
 
 // L L' = a in place (lower triangle; the upper one is not touched), left-looking as in Eigen's
@@ -116,6 +105,8 @@ void QpSolver::reserve(int max_variables, int max_constraints) {
     d_.resize(n);
     z_.resize(n);
     dual_.resize(n);
+    reflector_.resize(n);
+    work_.resize(n);
     active_.resize(n);
     guess_.resize(n);
     capacity_n_ = n;
@@ -125,8 +116,10 @@ void QpSolver::reserve(int max_variables, int max_constraints) {
     row_norm_.resize(m);
     y_.resize(m);
     row_active_.resize(m);
+    row_nonzeros_.resize(m);
     capacity_m_ = m;
   }
+  nonzero_cols_.resize(static_cast<size_t>(capacity_n_) * capacity_m_);
 }
 
 const QpResult& QpSolver::solve(const QpProblem& problem, QpStart start) {
@@ -157,32 +150,78 @@ QpStatus QpSolver::check_input(const QpProblem& problem) const {
   if (n < 1 || problem.h.cols() != n || problem.g.size() != n) return QpStatus::kInvalidInput;
   if (m > 0 && problem.a.cols() != n) return QpStatus::kInvalidInput;
   if (problem.lb.size() != m || problem.ub.size() != m) return QpStatus::kInvalidInput;
-  if (!problem.h.allFinite() || !problem.g.allFinite() || !problem.a.allFinite()) {
+  // H is checked by its factorisation and A by its row norms, which are computed anyway
+  if (!problem.g.allFinite() || problem.lb.hasNaN() || problem.ub.hasNaN()) {
     return QpStatus::kInvalidInput;
   }
-  if (problem.lb.hasNaN() || problem.ub.hasNaN()) return QpStatus::kInvalidInput;
   return QpStatus::kOptimal;
 }
 
 QpStatus QpSolver::factorize(const QpProblem& problem) {
   auto chol = chol_.topLeftCorner(n_, n_);
   chol.triangularView<Eigen::Lower>() = problem.h;
-  if (!cholesky_in_place(chol)) return QpStatus::kNotPositiveDefinite;
+  // NaN or inf in the lower triangle always reaches a pivot or the pivot ratio
+  const bool factored = cholesky_in_place(chol);
   const double min_pivot = chol.diagonal().minCoeff();
-  if (min_pivot * min_pivot < kMinPivotRatio * problem.h.diagonal().maxCoeff()) {
-    return QpStatus::kNotPositiveDefinite;
+  if (!factored || min_pivot * min_pivot < kMinPivotRatio * problem.h.diagonal().maxCoeff()) {
+    return problem.h.allFinite() ? QpStatus::kNotPositiveDefinite : QpStatus::kInvalidInput;
   }
   j_ready_ = false;
   return QpStatus::kOptimal;
 }
 
-// J = L^-T, formed on first use: a solve that adds no constraint never needs it
-void QpSolver::ensure_j() {
+// J = L^-T and the row pattern, formed on first use: a solve that adds no row needs neither
+void QpSolver::prepare_updates(const QpProblem& problem) {
   if (j_ready_) return;
   auto j = j_.topLeftCorner(n_, n_);
   invert_lower(chol_.topLeftCorner(n_, n_), j, scratch_);
   j.transposeInPlace();
+  analyze_rows(problem);
   j_ready_ = true;
+}
+
+// each row's nonzero columns, used when few of A's entries are nonzero
+void QpSolver::analyze_rows(const QpProblem& problem) {
+  std::fill_n(row_nonzeros_.begin(), m_, 0);
+  int nonzeros = 0;
+  for (int col = 0; col < n_; ++col) {
+    const auto a_col = problem.a.col(col);
+    for (int i = 0; i < m_; ++i) {
+      if (a_col[i] == 0.0) continue;
+      nonzero_cols_[static_cast<size_t>(i) * n_ + row_nonzeros_[i]++] = col;
+      ++nonzeros;
+    }
+  }
+  sparse_rows_ = nonzeros <= kSparseShare * m_ * n_;
+}
+
+void QpSolver::compute_ax(const QpProblem& problem) {
+  auto ax = ax_.head(m_);
+  const auto x = x_.head(n_);
+  if (!sparse_rows_) {
+    compute_ax(problem);
+    return;
+  }
+  for (int i = 0; i < m_; ++i) {
+    const int* cols = &nonzero_cols_[static_cast<size_t>(i) * n_];
+    double sum = 0.0;
+    for (int k = 0; k < row_nonzeros_[i]; ++k) sum += problem.a(i, cols[k]) * x[cols[k]];
+    ax[i] = sum;
+  }
+}
+
+// d_ = J' np_ for the normal of row `row`
+void QpSolver::compute_d(int row) {
+  auto d = d_.head(n_);
+  const auto j = j_.topLeftCorner(n_, n_);
+  const auto np = np_.head(n_);
+  if (!sparse_rows_) {
+    d.noalias() = j.transpose() * np;
+    return;
+  }
+  d.setZero();
+  const int* cols = &nonzero_cols_[static_cast<size_t>(row) * n_];
+  for (int k = 0; k < row_nonzeros_[row]; ++k) d.noalias() += np[cols[k]] * j.row(cols[k]).transpose();
 }
 
 double QpSolver::load_normal(const QpProblem& problem, const QpActiveConstraint& c) {
@@ -198,15 +237,18 @@ double QpSolver::load_normal(const QpProblem& problem, const QpActiveConstraint&
 // d_ must hold J' np for the constraint's normal; returns false when it depends on the active set
 bool QpSolver::add_by_qr(const QpActiveConstraint& c, double rhs, double multiplier) {
   auto d = d_.head(n_);
-  const double free_norm2 = d.tail(n_ - q_).squaredNorm();
+  const int free = n_ - q_;
+  const double free_norm2 = d.tail(free).squaredNorm();
   if (free_norm2 <= kDependenceTol * kDependenceTol * d.squaredNorm()) return false;
-  auto j = j_.topLeftCorner(n_, n_);
-  // zero d[q+1..n-1] from the bottom, rotating the same columns of J (J2 stays orthogonal)
-  for (int k = n_ - 1; k > q_; --k) {
-    const Givens rot = make_givens(d[k - 1], d[k]);
-    d[k - 1] = rot.h;
-    d[k] = 0.0;
-    rotate_columns(j, k - 1, k, rot);
+  if (free > 1) {
+    // one Householder reflection P with P d2 = (beta, 0, ..., 0); J2 <- J2 P keeps J2 orthogonal
+    auto d2 = d.tail(free);
+    auto essential = reflector_.head(free - 1);
+    double tau = 0.0;
+    double beta = 0.0;
+    d2.makeHouseholder(essential, tau, beta);
+    j_.block(0, q_, n_, free).applyHouseholderOnTheRight(essential, tau, work_.data());
+    d[q_] = beta;
   }
   r_.col(q_).head(q_ + 1) = d.head(q_ + 1);
   active_[q_] = c;
@@ -226,19 +268,15 @@ void QpSolver::drop(int k) {
     r_.col(i).head(i + 2) = r_.col(i + 1).head(i + 2);
   }
   --q_;
-  // R is upper Hessenberg from column k on: rotate rows i, i+1 (and columns i, i+1 of J)
+  // R is upper Hessenberg from column k on: rotate rows i, i+1 of R and columns i, i+1 of J
   auto j = j_.topLeftCorner(n_, n_);
+  Eigen::JacobiRotation<double> rotation;
   for (int i = k; i < q_; ++i) {
-    const Givens rot = make_givens(r_(i, i), r_(i + 1, i));
-    r_(i, i) = rot.h;
+    r_(i, i) = make_rotation(r_(i, i), r_(i + 1, i), rotation);
     r_(i + 1, i) = 0.0;
-    for (int col = i + 1; col < q_; ++col) {
-      const double a = r_(i, col);
-      const double b = r_(i + 1, col);
-      r_(i, col) = rot.c * a + rot.s * b;
-      r_(i + 1, col) = rot.c * b - rot.s * a;
-    }
-    rotate_columns(j, i, i + 1, rot);
+    if (i + 1 < q_) r_.block(i, i + 1, 2, q_ - i - 1).applyOnTheLeft(0, 1, rotation);
+    // applyOnTheRight(p, q, G) rotates by G', so pass G' to rotate the columns by G
+    j.applyOnTheRight(i, i + 1, rotation.transpose());
   }
 }
 
@@ -273,6 +311,8 @@ QpStatus QpSolver::run(const QpProblem& problem, int guess_size) {
 
   auto row_norm = row_norm_.head(m_);
   row_norm = problem.a.rowwise().norm();
+  if (!row_norm.allFinite()) return QpStatus::kInvalidInput;
+  sparse_rows_ = false;
   std::fill_n(row_active_.begin(), m_, uint8_t{0});
   for (int i = 0; i < m_; ++i) {
     const double lb = problem.lb[i];
@@ -290,9 +330,9 @@ QpStatus QpSolver::run(const QpProblem& problem, int guess_size) {
   for (int i = 0; i < m_; ++i) {
     if (problem.lb[i] != problem.ub[i] || row_norm[i] == 0.0) continue;
     const QpActiveConstraint c{i, QpBound::kEquality};
-    ensure_j();
+    prepare_updates(problem);
     const double rhs = load_normal(problem, c);
-    d.noalias() = j.transpose() * np_.head(n_);
+    compute_d(c.row);
     add_by_qr(c, rhs, 0.0);
   }
   const int equalities = q_;
@@ -302,9 +342,9 @@ QpStatus QpSolver::run(const QpProblem& problem, int guess_size) {
     if (c.bound == QpBound::kEquality) continue;
     const double bound = c.bound == QpBound::kLower ? problem.lb[c.row] : problem.ub[c.row];
     if (!std::isfinite(bound)) continue;
-    ensure_j();
+    prepare_updates(problem);
     const double rhs = load_normal(problem, c);
-    d.noalias() = j.transpose() * np_.head(n_);
+    compute_d(c.row);
     add_by_qr(c, rhs, 0.0);
   }
   if (q_ > 0) {
@@ -331,7 +371,7 @@ QpStatus QpSolver::run(const QpProblem& problem, int guess_size) {
   auto ax = ax_.head(m_);
   for (;;) {
     // the most violated row, measured as a distance in x
-    ax.noalias() = problem.a * x;
+    compute_ax(problem);
     int p = -1;
     QpBound side = QpBound::kLower;
     double worst = tol;
@@ -352,14 +392,14 @@ QpStatus QpSolver::run(const QpProblem& problem, int guess_size) {
     if (p < 0) break;
 
     const QpActiveConstraint c{p, side};
-    ensure_j();
+    prepare_updates(problem);
     const double rhs = load_normal(problem, c);
     const auto np = np_.head(n_);
     double u_p = 0.0;
     for (;;) {
       if (iterations_ >= settings_.max_iterations) return QpStatus::kMaxIterations;
       ++iterations_;
-      d.noalias() = j.transpose() * np;
+      compute_d(p);
       auto z = z_.head(n_);
       z.noalias() = j.rightCols(n_ - q_) * d.tail(n_ - q_);
       auto dual = dual_.head(q_);

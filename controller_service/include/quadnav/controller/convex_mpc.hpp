@@ -99,7 +99,7 @@ struct MpcOutput {
 /// exact gravity drop that a first-order (Euler) A_d = I + A dt would lose.
 ///
 /// Condensing: x_{k+1} = A_d^{k+1} x_0 + sum_{j<=k} A_d^{k-j} B_d f_j. Only stance-leg forces are
-/// variables (a trot: 2 legs x 3 x 10 = 60), so the QP is 1/2 U'HU + g'U with
+/// variables (a trot: 2 legs x 3 x 10 = 60), so the QP is 1/2 F'HF + g'F with
 /// H = 2 (B_qp' L B_qp + alpha I), g = 2 B_qp' L (A_qp x_0 - x_ref), L diagonal. B_qp is block
 /// Toeplitz in the powers A_d^i B_d, and with A nilpotent those are affine in i:
 /// A_d^i = I + i dt A + (i dt)^2/2 A^2 and A^2 B_d = 0 give A_d^i B_d = U + i V, U = B_d,

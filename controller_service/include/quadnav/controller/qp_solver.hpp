@@ -70,8 +70,9 @@ enum class QpStart {
 /// unconstrained minimiser, add the most violated row, drop rows whose multiplier would turn
 /// negative, until no row is violated. H = L L' is factorised once per solve; the active set is
 /// kept as J = L^-T Q and the triangular R of the QR factorisation of L^-1 N (N the active
-/// normals), updated by Givens rotations. J is formed only when a first row is added, so a solve
-/// whose unconstrained minimiser is feasible costs one Cholesky factorisation. A warm start adds a guessed active set by QR updates
+/// normals), updated by a Householder reflection per added row and Givens rotations per dropped
+/// row. J is formed only when a first row is added, so a solve whose unconstrained minimiser is
+/// feasible costs one Cholesky factorisation. A warm start adds a guessed active set by QR updates
 /// alone, solves for x and the multipliers on it, drops rows with negative multipliers, and then
 /// iterates as usual, so any guess is safe: rows already satisfied and linearly dependent ones
 /// cost nothing.
@@ -107,9 +108,12 @@ class QpSolver final {
  private:
   QpStatus run(const QpProblem& problem, int guess_size);
   QpStatus factorize(const QpProblem& problem);
-  void ensure_j();
+  void prepare_updates(const QpProblem& problem);
   QpStatus check_input(const QpProblem& problem) const;
   // normal and right-hand side of a constraint as n'x >= b (for kEquality: n'x = b)
+  void analyze_rows(const QpProblem& problem);
+  void compute_ax(const QpProblem& problem);
+  void compute_d(int row);
   double load_normal(const QpProblem& problem, const QpActiveConstraint& c);
   bool add_by_qr(const QpActiveConstraint& c, double rhs, double multiplier);
   void drop(int k);
@@ -129,7 +133,7 @@ class QpSolver final {
   Eigen::MatrixXd chol_;  // L in the lower triangle
   Eigen::MatrixXd j_;     // J = L^-T Q
   Eigen::MatrixXd scratch_;  // for forming L^-1
-  bool j_ready_ = false;
+  bool j_ready_ = false;  // J and the row pattern are formed
   Eigen::MatrixXd r_;     // R, upper triangular, q x q used
   Eigen::VectorXd x_;     // primal iterate
   Eigen::VectorXd u_;     // multipliers of the active set
@@ -138,10 +142,15 @@ class QpSolver final {
   Eigen::VectorXd d_;     // J' np
   Eigen::VectorXd z_;     // primal step direction
   Eigen::VectorXd dual_;  // dual step direction R^-1 d1
+  Eigen::VectorXd reflector_;  // essential part of a Householder vector
+  Eigen::VectorXd work_;       // for applying it
   Eigen::VectorXd ax_;    // A x
   Eigen::VectorXd row_norm_;
   Eigen::VectorXd y_;  // multipliers per row
   std::vector<uint8_t> row_active_;
+  std::vector<int> row_nonzeros_;  // per row
+  std::vector<int> nonzero_cols_;  // row i's nonzero columns start at i * n
+  bool sparse_rows_ = false;
   std::vector<QpActiveConstraint> active_;
   std::vector<QpActiveConstraint> guess_;
   QpResult result_;
