@@ -76,7 +76,8 @@ void invert_lower(const Eigen::Ref<const Eigen::MatrixXd>& l, Eigen::Ref<Eigen::
   invert_lower(l.topLeftCorner(h, h), x.topLeftCorner(h, h), scratch);
   invert_lower(l.bottomRightCorner(n - h, n - h), x.bottomRightCorner(n - h, n - h), scratch);
   auto l21_x11 = scratch.topLeftCorner(n - h, h);
-  l21_x11.noalias() = l.bottomLeftCorner(n - h, h) * x.topLeftCorner(h, h).triangularView<Eigen::Lower>();
+  l21_x11.noalias() =
+      l.bottomLeftCorner(n - h, h) * x.topLeftCorner(h, h).triangularView<Eigen::Lower>();
   auto x21 = x.bottomLeftCorner(n - h, h);
   x21.noalias() = x.bottomRightCorner(n - h, n - h).triangularView<Eigen::Lower>() * l21_x11;
   x21 = -x21;
@@ -199,7 +200,7 @@ void QpSolver::compute_ax(const QpProblem& problem) {
   auto ax = ax_.head(m_);
   const auto x = x_.head(n_);
   if (!sparse_rows_) {
-    compute_ax(problem);
+    ax.noalias() = problem.a * x;
     return;
   }
   for (int i = 0; i < m_; ++i) {
@@ -221,7 +222,8 @@ void QpSolver::compute_d(int row) {
   }
   d.setZero();
   const int* cols = &nonzero_cols_[static_cast<size_t>(row) * n_];
-  for (int k = 0; k < row_nonzeros_[row]; ++k) d.noalias() += np[cols[k]] * j.row(cols[k]).transpose();
+  for (int k = 0; k < row_nonzeros_[row]; ++k)
+    d.noalias() += np[cols[k]] * j.row(cols[k]).transpose();
 }
 
 double QpSolver::load_normal(const QpProblem& problem, const QpActiveConstraint& c) {

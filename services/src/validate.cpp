@@ -59,9 +59,13 @@ Rejection check_quat(const double (&q)[4], const char* field) {
   return std::nullopt;
 }
 
+// reads the enum's bytes as an integer: a sample off the wire may hold any value, and loading
+// one outside the enumerators through the enum type is undefined behaviour
 template <class E>
-Rejection check_enum(E value, int count, const char* field) {
-  const int v = static_cast<int>(value);
+Rejection check_enum(const E& value, int count, const char* field) {
+  static_assert(sizeof(E) == sizeof(int32_t), "IDL enums are 32-bit");
+  int32_t v = 0;
+  std::memcpy(&v, &value, sizeof v);
   if (v < 0 || v >= count) return fmt::format("{} = {} is not a known value", field, v);
   return std::nullopt;
 }

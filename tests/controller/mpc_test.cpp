@@ -6,6 +6,7 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Geometry>
+#include <unsupported/Eigen/MatrixFunctions>
 
 #include <algorithm>
 #include <atomic>
@@ -423,7 +424,135 @@ double percentile(std::vector<double> v, double q) {
   return v[static_cast<size_t>(q * (v.size() - 1))];
 }
 
+// The textbook construction, independent of ConvexMpc's closed forms: A_d, B_d from the matrix
+// exponential of [A B; 0 0] dt, B_qp from explicit powers of A_d, all 12 forces per step with the
+// swing columns then removed, solved by ALGLIB. Returns the first step's forces.
+std::array<Eigen::Vector3d, kLegCount> reference_mpc_forces(const MpcConfig& config,
+                                                            const MpcInput& input) {
+  constexpr int kStates = 13;
+  const int horizon = config.horizon;
+  const double yaw_rad = input.state.rpy_rad.z();
+  const Eigen::Matrix3d rz = Eigen::AngleAxisd(yaw_rad, Eigen::Vector3d::UnitZ()).matrix();
+  const Eigen::Matrix3d inertia_world = rz * config.inertia_body_kgm2 * rz.transpose();
+  Eigen::MatrixXd continuous = Eigen::MatrixXd::Zero(kStates + 12, kStates + 12);
+  continuous.block(0, 6, 3, 3) = rz.transpose();
+  continuous.block(3, 9, 3, 3).setIdentity();
+  continuous(11, 12) = 1.0;
+  for (int leg = 0; leg < kLegCount; ++leg) {
+    const Eigen::Vector3d& r = input.r_feet_world_m[leg];
+    Eigen::Matrix3d r_cross;
+    r_cross << 0, -r.z(), r.y(), r.z(), 0, -r.x(), -r.y(), r.x(), 0;
+    continuous.block(6, kStates + 3 * leg, 3, 3) = inertia_world.inverse() * r_cross;
+    continuous.block(9, kStates + 3 * leg, 3, 3) = Eigen::Matrix3d::Identity() / config.mass_kg;
+  }
+  const Eigen::MatrixXd discrete = (continuous * config.dt_s).exp();
+  const Eigen::MatrixXd a_d = discrete.topLeftCorner(kStates, kStates);
+  const Eigen::MatrixXd b_d = discrete.topRightCorner(kStates, 12);
+
+  Eigen::VectorXd x0(kStates);
+  x0 << input.state.rpy_rad, input.state.p_world_m, input.state.omega_world_rad_s,
+      input.state.v_world_mps, -config.gravity_mps2;
+  Eigen::MatrixXd a_qp(kStates * horizon, kStates);
+  Eigen::MatrixXd b_qp = Eigen::MatrixXd::Zero(kStates * horizon, 12 * horizon);
+  Eigen::MatrixXd power = Eigen::MatrixXd::Identity(kStates, kStates);
+  for (int k = 0; k < horizon; ++k) {
+    power = a_d * power;
+    a_qp.middleRows(kStates * k, kStates) = power;
+  }
+  for (int k = 0; k < horizon; ++k) {
+    Eigen::MatrixXd block = b_d;
+    for (int j = k; j >= 0; --j) {
+      b_qp.block(kStates * k, 12 * j, kStates, 12) = block;
+      block = a_d * block;
+    }
+  }
+  Eigen::VectorXd x_ref = Eigen::VectorXd::Zero(kStates * horizon);
+  Eigen::VectorXd weights(kStates * horizon);
+  for (int k = 0; k < horizon; ++k) {
+    x_ref.segment(kStates * k, 12) = input.reference[k];
+    x_ref[kStates * k + 12] = -config.gravity_mps2;
+    for (int i = 0; i < 12; ++i) weights[kStates * k + i] = config.state_weights[i];
+    weights[kStates * k + 12] = 0.0;
+  }
+  std::vector<int> columns;
+  for (int k = 0; k < horizon; ++k) {
+    for (int leg = 0; leg < kLegCount; ++leg) {
+      if (!input.contact[k][leg]) continue;
+      for (int axis = 0; axis < 3; ++axis) columns.push_back(12 * k + 3 * leg + axis);
+    }
+  }
+  const int n = static_cast<int>(columns.size());
+  Eigen::MatrixXd b_stance(kStates * horizon, n);
+  for (int c = 0; c < n; ++c) b_stance.col(c) = b_qp.col(columns[c]);
+
+  DenseQp qp;
+  qp.h = 2.0 * (b_stance.transpose() * weights.asDiagonal() * b_stance +
+                config.force_weight * Eigen::MatrixXd::Identity(n, n));
+  qp.g = 2.0 * b_stance.transpose() * weights.asDiagonal() * (a_qp * x0 - x_ref);
+  const int feet = n / 3;
+  qp.a = Eigen::MatrixXd::Zero(5 * feet, n);
+  qp.lb.resize(5 * feet);
+  qp.ub.resize(5 * feet);
+  for (int f = 0; f < feet; ++f) {
+    for (int axis = 0; axis < 2; ++axis) {
+      qp.a(5 * f + 2 * axis, 3 * f + axis) = 1.0;
+      qp.a(5 * f + 2 * axis, 3 * f + 2) = -config.mu;
+      qp.lb[5 * f + 2 * axis] = -kInf;
+      qp.ub[5 * f + 2 * axis] = 0.0;
+      qp.a(5 * f + 2 * axis + 1, 3 * f + axis) = 1.0;
+      qp.a(5 * f + 2 * axis + 1, 3 * f + 2) = config.mu;
+      qp.lb[5 * f + 2 * axis + 1] = 0.0;
+      qp.ub[5 * f + 2 * axis + 1] = kInf;
+    }
+    qp.a(5 * f + 4, 3 * f + 2) = 1.0;
+    qp.lb[5 * f + 4] = config.f_min_n;
+    qp.ub[5 * f + 4] = config.f_max_n;
+  }
+  const Eigen::VectorXd solution = alglib_solve(qp);
+  std::array<Eigen::Vector3d, kLegCount> forces = zero_leg_vectors();
+  for (int c = 0; c < n; c += 3) {
+    if (columns[c] >= 12) break;
+    forces[columns[c] / 3] = solution.segment<3>(c);
+  }
+  return forces;
+}
+
 // --- MPC tests ----------------------------------------------------------------------------------
+
+TEST(ConvexMpcTest, MatchesTheTextbookCondensingSolvedByAlglib) {
+  const MpcConfig config;
+  std::mt19937 rng(26);
+  std::normal_distribution<double> noise(0.0, 1.0);
+  const double weight_n = config.mass_kg * config.gravity_mps2;
+  int binding = 0;
+  for (int trial = 0; trial < 12; ++trial) {
+    ConvexMpc mpc(config);
+    MpcInput input = standing_input(config);
+    input.state.rpy_rad = Eigen::Vector3d(0.05 * noise(rng), 0.05 * noise(rng), noise(rng));
+    input.state.omega_world_rad_s = 0.3 * Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+    input.state.v_world_mps = 0.3 * Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+    const Eigen::Matrix3d rz =
+        Eigen::AngleAxisd(input.state.rpy_rad.z(), Eigen::Vector3d::UnitZ()).matrix();
+    for (auto& r : input.r_feet_world_m) r = rz * r + 0.03 * Eigen::Vector3d(noise(rng), noise(rng), 0);
+    if (trial % 3 != 0) input.contact = trot_schedule(config, trial);
+    // up to hard sideways commands, where the friction pyramid binds
+    const MpcVelocityCommand command{.v_forward_mps = 0.5 * noise(rng),
+                                     .v_lateral_mps = 0.4 * trial * noise(rng),
+                                     .yaw_rate_rad_s = 0.5 * noise(rng),
+                                     .height_m = kStandHeightM + 0.02 * noise(rng)};
+    set_velocity_reference(config, command, input);
+    const MpcOutput out = mpc.solve(input);
+    ASSERT_EQ(out.status, MpcStatus::kOptimal) << "trial " << trial;
+    binding += out.qp_iterations > 0 ? 1 : 0;
+    const auto expected = reference_mpc_forces(config, input);
+    for (int leg = 0; leg < kLegCount; ++leg) {
+      EXPECT_LT((out.f_world_n[leg] - expected[leg]).norm(), 1e-5 * weight_n)
+          << "trial " << trial << " leg " << leg;
+    }
+  }
+  EXPECT_GT(binding, 3);  // the comparison covers solves with active rows
+}
+
 
 TEST(ConvexMpcTest, ConfigValidationNamesTheField) {
   auto message = [](MpcConfig config) -> std::string {

@@ -86,7 +86,8 @@ TEST(Launcher, KilledRequiredProcessIsNoticedWithinOneSecondAndStopsTheSet) {
   ASSERT_TRUE(launcher.wait_exit(std::chrono::seconds(5), &status)) << "the launcher kept running";
   EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 1) << "status " << status;
 
-  const Event* exited = last(read_events(run), "exited", "controller");
+  const std::vector<Event> after = read_events(run);
+  const Event* exited = last(after, "exited", "controller");
   ASSERT_NE(exited, nullptr);
   const double noticed_s = static_cast<double>(exited->wall_ns - killed_at) * 1e-9;
   EXPECT_LT(noticed_s, 1.0) << "noticed after " << noticed_s << " s";
@@ -136,7 +137,8 @@ TEST(Launcher, ProcessThatNeverBecomesHealthyFailsTheSet) {
   EXPECT_EQ(code, 1);
   EXPECT_THAT(out, HasSubstr("mute did not report healthy within 1.0 s"));
   EXPECT_LT(static_cast<double>(services::Clock::steady_ns() - t0) * 1e-9, 10.0);
-  const Event* started = last(read_events(dir.path() / "run"), "started", "mute");
+  const std::vector<Event> events = read_events(dir.path() / "run");
+  const Event* started = last(events, "started", "mute");
   ASSERT_NE(started, nullptr);
   EXPECT_FALSE(testing::process_alive(started->pid)) << "the silent process was left running";
 }

@@ -105,7 +105,8 @@ TEST(Validate, EnumOutOfRangeIsRefused) {
   std::mt19937_64 rng(8);
   msg::EpisodeEvent e{};
   testing::fill_random(e, rng);
-  e.kind = static_cast<quadnav_msg_EventKind>(42);
+  const int32_t off_the_wire = 42;  // bytes, as a peer could send them
+  std::memcpy(&e.kind, &off_the_wire, sizeof off_the_wire);
   EXPECT_THAT(validate(e).value_or(""), HasSubstr("kind = 42"));
 }
 
