@@ -40,9 +40,12 @@ Eigen::Matrix3d yaw_rotation(double yaw_rad) {
   return Eigen::AngleAxisd(yaw_rad, Eigen::Vector3d::UnitZ()).toRotationMatrix();
 }
 
+[[noreturn]] void reject(const std::string& field, const std::string& rule) {
+  throw std::invalid_argument("MpcConfig." + field + " must be " + rule);
+}
+
 [[noreturn]] void reject(const std::string& field, const std::string& rule, double value) {
-  throw std::invalid_argument("MpcConfig." + field + " must be " + rule + ", got " +
-                              std::to_string(value));
+  reject(field, rule + ", got " + std::to_string(value));
 }
 
 const MpcConfig& validated(const MpcConfig& config) {
@@ -75,15 +78,16 @@ void validate(const MpcConfig& config) {
   const Eigen::Matrix3d& inertia = config.inertia_body_kgm2;
   if (!inertia.allFinite() ||
       (inertia - inertia.transpose()).cwiseAbs().maxCoeff() > kSymmetryTol * inertia.norm()) {
-    reject("inertia_body_kgm2", "finite and symmetric", inertia(0, 1));
+    reject("inertia_body_kgm2", "finite and symmetric");
   }
   if (Eigen::LLT<Eigen::Matrix3d>(inertia).info() != Eigen::Success) {
-    reject("inertia_body_kgm2", "positive definite", inertia.determinant());
+    reject("inertia_body_kgm2", "positive definite");
   }
   for (size_t i = 0; i < config.state_weights.size(); ++i) {
     const double w = config.state_weights[i];
-    if (!(w >= 0.0) || !std::isfinite(w))
+    if (!(w >= 0.0) || !std::isfinite(w)) {
       reject("state_weights[" + std::to_string(i) + "]", ">= 0", w);
+    }
   }
   if (!(config.force_weight > 0.0) || !std::isfinite(config.force_weight)) {
     reject("force_weight", "> 0", config.force_weight);
@@ -134,7 +138,6 @@ ConvexMpc::ConvexMpc(const MpcConfig& config)
   previous_contact_.resize(n);
   previous_active_.resize(kForces * n);
   guess_.resize(kForces * n);
-  for (auto& f : previous_f_world_n_) f.setZero();
 }
 
 bool ConvexMpc::input_ok(const MpcInput& input) const {
@@ -301,8 +304,7 @@ void ConvexMpc::remember(const MpcInput& input, const MpcOutput& output) {
 
 std::array<Eigen::Vector3d, kLegCount> ConvexMpc::fallback(
     const std::array<bool, kLegCount>& stance) const {
-  std::array<Eigen::Vector3d, kLegCount> f;
-  for (auto& leg_f : f) leg_f.setZero();
+  std::array<Eigen::Vector3d, kLegCount> f = zero_leg_vectors();
   const int stance_legs = static_cast<int>(std::count(stance.begin(), stance.end(), true));
   if (stance_legs == 0) return f;
   const double weight_n = config_.mass_kg * config_.gravity_mps2;
@@ -337,7 +339,6 @@ MpcOutput ConvexMpc::solve(const MpcInput& input) {
   using Clock = std::chrono::steady_clock;
   const auto start = Clock::now();
   MpcOutput output;
-  for (auto& f : output.f_world_n) f.setZero();
   if (!input_ok(input)) {
     // without a usable schedule, assume all feet are down
     std::array<bool, kLegCount> stance;
@@ -367,9 +368,8 @@ MpcOutput ConvexMpc::solve(const MpcInput& input) {
 
   const QpProblem problem{h_.topLeftCorner(variables, variables), g_.head(variables),
                           a_.topLeftCorner(rows, variables), lb_.head(rows), ub_.head(rows)};
-  const QpResult& result =
-      qp_.solve(problem, std::span<const QpActiveConstraint>(guess_.data(),
-                                                             std::max(guess_size, 0)));
+  const QpResult& result = qp_.solve(
+      problem, std::span<const QpActiveConstraint>(guess_.data(), std::max(guess_size, 0)));
   output.solve_us = elapsed_us(built, Clock::now());
   output.qp_status = result.status;
   output.qp_iterations = result.iterations;

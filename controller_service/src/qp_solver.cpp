@@ -149,7 +149,7 @@ QpStatus QpSolver::check_input(const QpProblem& problem) const {
   const auto n = problem.h.rows();
   const auto m = problem.a.rows();
   if (n < 1 || problem.h.cols() != n || problem.g.size() != n) return QpStatus::kInvalidInput;
-  if (m > 0 && problem.a.cols() != n) return QpStatus::kInvalidInput;
+  if (problem.a.cols() != n) return QpStatus::kInvalidInput;
   if (problem.lb.size() != m || problem.ub.size() != m) return QpStatus::kInvalidInput;
   // H is checked by its factorisation and A by its row norms, which are computed anyway
   if (!problem.g.allFinite() || problem.lb.hasNaN() || problem.ub.hasNaN()) {
@@ -222,8 +222,9 @@ void QpSolver::compute_d(int row) {
   }
   d.setZero();
   const int* cols = &nonzero_cols_[static_cast<size_t>(row) * n_];
-  for (int k = 0; k < row_nonzeros_[row]; ++k)
+  for (int k = 0; k < row_nonzeros_[row]; ++k) {
     d.noalias() += np[cols[k]] * j.row(cols[k]).transpose();
+  }
 }
 
 double QpSolver::load_normal(const QpProblem& problem, const QpActiveConstraint& c) {
@@ -277,7 +278,7 @@ void QpSolver::drop(int k) {
     r_(i, i) = make_rotation(r_(i, i), r_(i + 1, i), rotation);
     r_(i + 1, i) = 0.0;
     if (i + 1 < q_) r_.block(i, i + 1, 2, q_ - i - 1).applyOnTheLeft(0, 1, rotation);
-    // applyOnTheRight(p, q, G) rotates by G', so pass G' to rotate the columns by G
+    // applyOnTheRight(p, q, G) combines the columns by G', so pass G' to combine them by G
     j.applyOnTheRight(i, i + 1, rotation.transpose());
   }
 }

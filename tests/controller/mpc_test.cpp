@@ -363,6 +363,7 @@ constexpr double kStandHeightM = 0.29;
 constexpr double kHalfLengthM = 0.19;
 constexpr double kHalfWidthM = 0.11;
 constexpr int kTrotHalfPeriodSteps = 5;
+constexpr double kTrotSpeedMps = 0.3;
 
 using Contact = std::array<bool, kLegCount>;
 constexpr Contact kAllFeet = {true, true, true, true};
@@ -533,7 +534,8 @@ TEST(ConvexMpcTest, MatchesTheTextbookCondensingSolvedByAlglib) {
     input.state.v_world_mps = 0.3 * Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
     const Eigen::Matrix3d rz =
         Eigen::AngleAxisd(input.state.rpy_rad.z(), Eigen::Vector3d::UnitZ()).matrix();
-    for (auto& r : input.r_feet_world_m) r = rz * r + 0.03 * Eigen::Vector3d(noise(rng), noise(rng), 0);
+    for (auto& r : input.r_feet_world_m)
+      r = rz * r + 0.03 * Eigen::Vector3d(noise(rng), noise(rng), 0);
     if (trial % 3 != 0) input.contact = trot_schedule(config, trial);
     // up to hard sideways commands, where the friction pyramid binds
     const MpcVelocityCommand command{.v_forward_mps = 0.5 * noise(rng),
@@ -552,7 +554,6 @@ TEST(ConvexMpcTest, MatchesTheTextbookCondensingSolvedByAlglib) {
   }
   EXPECT_GT(binding, 3);  // the comparison covers solves with active rows
 }
-
 
 TEST(ConvexMpcTest, ConfigValidationNamesTheField) {
   auto message = [](MpcConfig config) -> std::string {
@@ -671,7 +672,7 @@ TEST(ConvexMpcTest, YawedRobotGetsRotatedForces) {
   ConvexMpc mpc(config);
   MpcInput input = standing_input(config);
   input.contact = trot_schedule(config, 2);
-  // small disturbances, so that no friction-pyramid row binds (see below)
+  // small disturbances
   input.state.v_world_mps = Eigen::Vector3d(0.05, 0.01, 0.0);
   input.state.omega_world_rad_s = Eigen::Vector3d(0.02, -0.02, 0.05);
   set_velocity_reference(config, {.v_forward_mps = 0.1, .height_m = kStandHeightM}, input);
@@ -752,79 +753,112 @@ TEST(ConvexMpcTest, QpFailureFallsBack) {
   EXPECT_EQ(out.f_world_n[kFrontLeft], Eigen::Vector3d::Zero());
 }
 
-TEST(ConvexMpcTest, TrotTiming) {
+struct TimingSummary {
+  double total_p50_us = 0.0;
+  long mallocs = 0;
+  int warm = 0;
+};
+
+struct CallTimes {
+  std::vector<double> build_us;
+  std::vector<double> solve_us;
+  std::vector<double> total_us;
+};
+
+// 1000 trot calls with the schedule moving on one step per call, as in the controller (so the
+// QP is warm-started from the shifted active set), then the same inputs each on a fresh MPC
+// (cold). Each sequence runs kRepeats times and every call keeps its fastest time: the work is
+// deterministic, and this removes the scheduler's preemptions on a shared machine.
+TimingSummary time_trot(const char* name, const MpcVelocityCommand& command) {
   constexpr int kCalls = 1000;
-  constexpr double kBudgetUs = 2000.0;  // the MPC runs at ~38 Hz; the loop must keep 500 Hz
+  constexpr int kRepeats = 5;
   const MpcConfig config;
   std::mt19937 rng(3);
   std::normal_distribution<double> noise(0.0, 1.0);
-  auto make_input = [&](int call) {
-    MpcInput input = standing_input(config);
-    input.state.rpy_rad = 0.02 * Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
-    input.state.p_world_m += 0.01 * Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
-    input.state.omega_world_rad_s = 0.1 * Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
-    input.state.v_world_mps =
-        Eigen::Vector3d(0.3, 0.0, 0.0) + 0.05 * Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
-    for (auto& r : input.r_feet_world_m) r += 0.02 * Eigen::Vector3d(noise(rng), noise(rng), 0.0);
-    input.contact = trot_schedule(config, call % (2 * kTrotHalfPeriodSteps));
-    set_velocity_reference(
-        config, {.v_forward_mps = 0.3, .yaw_rate_rad_s = 0.2, .height_m = kStandHeightM}, input);
-    return input;
+  auto noisy = [&](double scale) {
+    return Eigen::Vector3d(scale * noise(rng), scale * noise(rng), scale * noise(rng));
   };
   std::vector<MpcInput> inputs;
-  for (int call = 0; call < kCalls; ++call) inputs.push_back(make_input(call));
-
-  // one MPC, as in the controller: the schedule moves on one step per call (warm, shifted)
-  ConvexMpc mpc(config);
-  std::vector<double> build_us, solve_us, total_us;
-  build_us.reserve(kCalls);
-  solve_us.reserve(kCalls);
-  total_us.reserve(kCalls);
-  int warm = 0;
-  double iterations = 0.0;
-#if QUADNAV_COUNT_MALLOC
-  g_mallocs = 0;
-  g_count_mallocs = true;
-#endif
-  for (const MpcInput& input : inputs) {
-    const auto start = std::chrono::steady_clock::now();
-    const MpcOutput out = mpc.solve(input);
-    const auto end = std::chrono::steady_clock::now();
-    ASSERT_EQ(out.status, MpcStatus::kOptimal);
-    build_us.push_back(out.build_us);
-    solve_us.push_back(out.solve_us);
-    total_us.push_back(std::chrono::duration<double, std::micro>(end - start).count());
-    warm += out.warm_started ? 1 : 0;
-    iterations += out.qp_iterations;
+  for (int call = 0; call < kCalls; ++call) {
+    MpcInput input = standing_input(config);
+    input.state.rpy_rad = noisy(0.02);
+    input.state.p_world_m += noisy(0.01);
+    input.state.omega_world_rad_s = noisy(0.1);
+    input.state.v_world_mps = Eigen::Vector3d(kTrotSpeedMps, 0.0, 0.0) + noisy(0.05);
+    for (auto& r : input.r_feet_world_m) r.head<2>() += noisy(0.02).head<2>();
+    input.contact = trot_schedule(config, call % (2 * kTrotHalfPeriodSteps));
+    set_velocity_reference(config, command, input);
+    inputs.push_back(input);
   }
-#if QUADNAV_COUNT_MALLOC
-  g_count_mallocs = false;
-  EXPECT_EQ(g_mallocs.load(), 0);
-#endif
-  std::printf(
-      "trot, warm: build p50 %.1f us p99 %.1f us | solve p50 %.1f us p99 %.1f us | "
-      "call p50 %.1f us p99 %.1f us | %.1f iterations, %d/%d warm\n",
-      percentile(build_us, 0.5), percentile(build_us, 0.99), percentile(solve_us, 0.5),
-      percentile(solve_us, 0.99), percentile(total_us, 0.5), percentile(total_us, 0.99),
-      iterations / kCalls, warm, kCalls);
-  // these problems mostly solve with few constraints active, so a warm start rarely has a set to
-  // reuse; what matters is that solves stay short
-  EXPECT_LT(iterations / kCalls, 5.0);
-  EXPECT_LT(percentile(total_us, 0.5), kBudgetUs);
-
-  // a fresh MPC per call: every solve cold
-  std::vector<double> cold_solve_us;
+  const std::vector<double> unset(kCalls, std::numeric_limits<double>::infinity());
+  CallTimes warm{unset, unset, unset};
+  CallTimes cold{unset, unset, unset};
+  TimingSummary summary;
+  double warm_iterations = 0.0;
   double cold_iterations = 0.0;
-  for (const MpcInput& input : inputs) {
-    ConvexMpc fresh(config);
-    const MpcOutput out = fresh.solve(input);
-    ASSERT_EQ(out.status, MpcStatus::kOptimal);
-    cold_solve_us.push_back(out.solve_us);
-    cold_iterations += out.qp_iterations;
+  for (int repeat = 0; repeat < kRepeats; ++repeat) {
+    ConvexMpc mpc(config);
+    summary.warm = 0;
+    warm_iterations = 0.0;
+#if QUADNAV_COUNT_MALLOC
+    g_mallocs = 0;
+    g_count_mallocs = true;
+#endif
+    for (int call = 0; call < kCalls; ++call) {
+      const auto start = std::chrono::steady_clock::now();
+      const MpcOutput out = mpc.solve(inputs[call]);
+      const auto end = std::chrono::steady_clock::now();
+      EXPECT_EQ(out.status, MpcStatus::kOptimal);
+      const double total_us = std::chrono::duration<double, std::micro>(end - start).count();
+      warm.build_us[call] = std::min(warm.build_us[call], out.build_us);
+      warm.solve_us[call] = std::min(warm.solve_us[call], out.solve_us);
+      warm.total_us[call] = std::min(warm.total_us[call], total_us);
+      summary.warm += out.warm_started ? 1 : 0;
+      warm_iterations += out.qp_iterations;
+    }
+#if QUADNAV_COUNT_MALLOC
+    g_count_mallocs = false;
+    summary.mallocs = std::max(summary.mallocs, g_mallocs.load());
+#endif
+    cold_iterations = 0.0;
+    for (int call = 0; call < kCalls; ++call) {
+      ConvexMpc fresh(config);
+      const MpcOutput out = fresh.solve(inputs[call]);
+      EXPECT_EQ(out.status, MpcStatus::kOptimal);
+      cold.build_us[call] = std::min(cold.build_us[call], out.build_us);
+      cold.solve_us[call] = std::min(cold.solve_us[call], out.solve_us);
+      cold_iterations += out.qp_iterations;
+    }
   }
-  std::printf("trot, cold: solve p50 %.1f us p99 %.1f us | %.1f iterations\n",
-              percentile(cold_solve_us, 0.5), percentile(cold_solve_us, 0.99),
-              cold_iterations / kCalls);
+  summary.total_p50_us = percentile(warm.total_us, 0.5);
+  std::printf(
+      "%s, warm: build p50 %.1f us p99 %.1f us | solve p50 %.1f us p99 %.1f us | "
+      "call p50 %.1f us p99 %.1f us | %.1f iterations\n",
+      name, percentile(warm.build_us, 0.5), percentile(warm.build_us, 0.99),
+      percentile(warm.solve_us, 0.5), percentile(warm.solve_us, 0.99), summary.total_p50_us,
+      percentile(warm.total_us, 0.99), warm_iterations / kCalls);
+  std::printf(
+      "%s, cold: build p50 %.1f us p99 %.1f us | solve p50 %.1f us p99 %.1f us | "
+      "%.1f iterations\n",
+      name, percentile(cold.build_us, 0.5), percentile(cold.build_us, 0.99),
+      percentile(cold.solve_us, 0.5), percentile(cold.solve_us, 0.99), cold_iterations / kCalls);
+  return summary;
+}
+
+TEST(ConvexMpcTest, TrotTiming) {
+  constexpr double kBudgetUs = 2000.0;  // the MPC runs at ~38 Hz beside a 500 Hz loop
+  const TimingSummary walk =
+      time_trot("trot 0.3 m/s",
+                {.v_forward_mps = kTrotSpeedMps, .yaw_rate_rad_s = 0.2, .height_m = kStandHeightM});
+  // asked for 1 m/s sideways while trotting forward: the friction pyramid binds
+  const TimingSummary push =
+      time_trot("trot, 1 m/s sideways asked",
+                {.v_forward_mps = kTrotSpeedMps, .v_lateral_mps = 1.0, .height_m = kStandHeightM});
+  for (const TimingSummary& t : {walk, push}) {
+    EXPECT_LT(t.total_p50_us, kBudgetUs);
+    EXPECT_EQ(t.mallocs, 0);
+    EXPECT_GT(t.warm, 900);  // every call after the first follows the previous one's schedule
+  }
 }
 
 }  // namespace

@@ -84,8 +84,8 @@ struct MpcOutput {
   int qp_variables = 0;
   int qp_constraints = 0;
   bool warm_started = false;  ///< the QP started from the previous call's active set
-  double build_us = 0.0;  ///< input checks, dynamics, condensing
-  double solve_us = 0.0;  ///< the QP
+  double build_us = 0.0;      ///< input checks, dynamics, condensing
+  double solve_us = 0.0;      ///< the QP
 };
 
 /// State x = [rpy, p, omega_world, v, -g] (13). With roll and pitch small, rpy' = R_z(yaw)'
@@ -156,11 +156,11 @@ class ConvexMpc final {
   QpSolver qp_;
 
   StateMatrix a_d_;
-  InputMatrix u_;  // B_d
-  InputMatrix v_;  // dt A B_d, so that A_d^i B_d = U + i V
-  BlockMatrix uu_;  // U'LU
-  BlockMatrix uv_;  // U'LV
-  BlockMatrix vv_;  // V'LV
+  InputMatrix u_;                       // B_d
+  InputMatrix v_;                       // dt A B_d, so that A_d^i B_d = U + i V
+  BlockMatrix uu_;                      // U'LU
+  BlockMatrix uv_;                      // U'LV
+  BlockMatrix vv_;                      // V'LV
   std::vector<ForceVector> grad_full_;  // gradient per step, all 12 forces
   std::vector<StateVector> l_error_;    // L (A_d^{k+1} x_0 - x_ref,k)
   std::vector<int> block_step_;         // per decision block (3 forces): its step

@@ -130,21 +130,21 @@ class QpSolver final {
   int previous_n_ = -1;  // size of the last problem solved to optimality (for kWarm)
   int previous_m_ = -1;
 
-  Eigen::MatrixXd chol_;  // L in the lower triangle
-  Eigen::MatrixXd j_;     // J = L^-T Q
-  Eigen::MatrixXd scratch_;  // for forming L^-1
-  bool j_ready_ = false;  // J and the row pattern are formed
-  Eigen::MatrixXd r_;     // R, upper triangular, q x q used
-  Eigen::VectorXd x_;     // primal iterate
-  Eigen::VectorXd u_;     // multipliers of the active set
-  Eigen::VectorXd rhs_;   // right-hand sides of the active set
-  Eigen::VectorXd np_;    // normal of the constraint being added
-  Eigen::VectorXd d_;     // J' np
-  Eigen::VectorXd z_;     // primal step direction
-  Eigen::VectorXd dual_;  // dual step direction R^-1 d1
+  Eigen::MatrixXd chol_;       // L in the lower triangle
+  Eigen::MatrixXd j_;          // J = L^-T Q
+  Eigen::MatrixXd scratch_;    // for forming L^-1
+  bool j_ready_ = false;       // J and the row pattern are formed
+  Eigen::MatrixXd r_;          // R, upper triangular, q x q used
+  Eigen::VectorXd x_;          // primal iterate
+  Eigen::VectorXd u_;          // multipliers of the active set
+  Eigen::VectorXd rhs_;        // right-hand sides of the active set
+  Eigen::VectorXd np_;         // normal of the constraint being added
+  Eigen::VectorXd d_;          // J' np
+  Eigen::VectorXd z_;          // primal step direction
+  Eigen::VectorXd dual_;       // dual step direction R^-1 d1
   Eigen::VectorXd reflector_;  // essential part of a Householder vector
   Eigen::VectorXd work_;       // for applying it
-  Eigen::VectorXd ax_;    // A x
+  Eigen::VectorXd ax_;         // A x
   Eigen::VectorXd row_norm_;
   Eigen::VectorXd y_;  // multipliers per row
   std::vector<uint8_t> row_active_;
