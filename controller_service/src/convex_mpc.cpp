@@ -15,7 +15,6 @@
 namespace quadnav::controller {
 namespace {
 
-constexpr int kStates = 13;
 constexpr int kForces = 3 * kLegCount;
 // offsets in the state vector
 constexpr int kRpy = 0;

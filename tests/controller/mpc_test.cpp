@@ -267,6 +267,7 @@ TEST(QpSolverTest, MatchesAlglibOnRandomMpcSizedProblems) {
   std::mt19937 rng(2018);
   QpSolver solver(kMpcVariables, kMpcConstraints);
   int total_iterations = 0;
+  double worst_x_error = 0.0;
   for (int trial = 0; trial < kRandomProblems; ++trial) {
     const DenseQp qp = random_qp(rng, kMpcVariables, kMpcConstraints);
     const QpResult& result = solver.solve(qp.view());
@@ -277,6 +278,7 @@ TEST(QpSolverTest, MatchesAlglibOnRandomMpcSizedProblems) {
     const double x_error = (x - reference).lpNorm<Eigen::Infinity>() /
                            std::max(1.0, reference.lpNorm<Eigen::Infinity>());
     EXPECT_LT(x_error, kMatchTol) << "trial " << trial;
+    worst_x_error = std::max(worst_x_error, x_error);
     const double f = qp.objective(x);
     const double f_reference = qp.objective(reference);
     EXPECT_LT(std::abs(f - f_reference) / std::max(1.0, std::abs(f_reference)), kMatchTol)
@@ -284,8 +286,8 @@ TEST(QpSolverTest, MatchesAlglibOnRandomMpcSizedProblems) {
     EXPECT_LE(f, f_reference + 1e-9 * std::max(1.0, std::abs(f_reference))) << "trial " << trial;
     expect_kkt(qp, result);
   }
-  std::printf("random 60x100 QPs: %.1f iterations on average\n",
-              static_cast<double>(total_iterations) / kRandomProblems);
+  std::printf("random 60x100 QPs: %.1f iterations on average, largest |x - x_alglib| %.1e\n",
+              static_cast<double>(total_iterations) / kRandomProblems, worst_x_error);
 }
 
 TEST(QpSolverTest, WarmStartGivesTheSameAnswerInFewerIterations) {

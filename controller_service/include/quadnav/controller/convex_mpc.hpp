@@ -89,7 +89,7 @@ struct MpcOutput {
 };
 
 /// State x = [rpy, p, omega_world, v, -g] (13). With roll and pitch small, rpy' = R_z(yaw)'
-/// omega, and the dynamics are linear in x and the foot forces f (Di Carlo eq. 16):
+/// omega, and the dynamics are linear in x and the foot forces f (Di Carlo et al.):
 ///   x' = A x + B f,  omega' = I_w^-1 sum r_i x f_i,  v' = sum f_i / m - g e_z,
 /// with I_w = R_z I_body R_z' at the current yaw and r_i the feet relative to the COM.
 /// A is nilpotent (A^3 = 0: omega -> rpy, v -> p, g -> v_z -> p_z, nothing feeds omega or g),

@@ -13,9 +13,9 @@ namespace quadnav::controller {
 enum class QpStatus {
   kOptimal,              ///< x is the minimiser; every row holds to the feasibility tolerance
   kInfeasible,           ///< no x satisfies lb <= A x <= ub (a row with lb > ub counts too)
-  kMaxIterations,        ///< the iteration cap was hit; x is not feasible
+  kMaxIterations,        ///< the iteration cap was hit; x may still violate rows
   kNotPositiveDefinite,  ///< the Cholesky factorisation of H failed or is numerically singular
-  kInvalidInput,         ///< sizes disagree, or H, g, A hold NaN/inf, or a bound is NaN
+  kInvalidInput,         ///< sizes disagree, NaN/inf in g, A or H's lower triangle, NaN bound
 };
 
 /// Which side of a row an active constraint holds.
