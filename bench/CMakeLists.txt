@@ -10,3 +10,8 @@ add_dependencies(bench_sim sim_service stand_controller)
 add_executable(bench_controller controller/controller_bench.cpp)
 target_link_libraries(bench_controller PRIVATE quadnav_controller quadnav_sim quadnav_services quadnav_options)
 add_dependencies(bench_controller sim_service controller_service)
+
+add_executable(bench_perception perception/perception_bench.cpp)
+target_link_libraries(bench_perception PRIVATE quadnav_learning quadnav_services quadnav_options)
+# GCC 12 reports a false -Wnull-dereference inside CLI11's string split when inlined here
+set_source_files_properties(perception/perception_bench.cpp PROPERTIES COMPILE_OPTIONS -Wno-null-dereference)

@@ -1,2 +1,28 @@
+# perception_service: the learned half. `quadnav_nets` holds libtorch behind a torch-free header
+# (nets.hpp), so only nets.cpp pays libtorch's compile time.
+find_package(Torch REQUIRED)
+
+add_library(quadnav_nets STATIC src/nets.cpp src/checkpoint_meta.cpp)
+target_include_directories(quadnav_nets PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(quadnav_nets SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})
+target_link_libraries(quadnav_nets PUBLIC fmt::fmt PRIVATE torch quadnav_options)
+target_compile_definitions(quadnav_nets PRIVATE QUADNAV_GIT_COMMIT="${QUADNAV_GIT_COMMIT}")
+
+
+# What trains the policies in-process: the navigation environment and PPO, the foothold data
+# collection (Algorithm 1). Torch-free apart from linking quadnav_nets.
+add_library(quadnav_learning STATIC src/foothold_learning.cpp src/nav_env.cpp src/nav_training.cpp
+  src/policies.cpp
+  src/walking_rig.cpp)
+target_include_directories(quadnav_learning PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(quadnav_learning PUBLIC quadnav_nets quadnav_sim quadnav_controller quadnav_records
+  PRIVATE quadnav_options)
+
 add_executable(perception_service src/main.cpp)
-target_link_libraries(perception_service PRIVATE quadnav_services quadnav_options)
+target_link_libraries(perception_service PRIVATE quadnav_learning quadnav_services quadnav_options)
+
+# the shipped policies (models/README.md says how each was trained) sit next to the binaries,
+# as an install lays them out; copied on every build so a retrained model is picked up
+add_custom_target(quadnav_models ALL
+  COMMAND ${CMAKE_COMMAND} -E copy_directory ${CMAKE_CURRENT_SOURCE_DIR}/models
+          ${CMAKE_BINARY_DIR}/share/quadnav/models)

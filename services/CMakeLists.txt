@@ -17,3 +17,11 @@ target_include_directories(quadnav_services PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/i
 target_link_libraries(quadnav_services
   PUBLIC quadnav_idl CycloneDDS::ddsc yaml-cpp spdlog::spdlog fmt::fmt CLI11::CLI11 Threads::Threads
   PRIVATE quadnav_options)
+
+# Crash-safe files of Protobuf records (experience buffers, episode results). Kept apart from
+# quadnav_services so that tools reading records need neither DDS nor the service frame.
+add_library(quadnav_records STATIC src/record_file.cpp)
+target_include_directories(quadnav_records PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(quadnav_records
+  PUBLIC quadnav_records_proto
+  PRIVATE fmt::fmt quadnav_options)

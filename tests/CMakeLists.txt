@@ -36,8 +36,10 @@ quadnav_test(services_config_test SOURCES services/config_test.cpp)
 quadnav_test(services_validate_test SOURCES services/validate_test.cpp)
 quadnav_test(services_runtime_test SOURCES services/runtime_test.cpp)
 quadnav_test(services_dds_test SOURCES services/dds_test.cpp)
+quadnav_test(services_record_file_test SOURCES services/record_file_test.cpp LIBS quadnav_records)
 quadnav_test(orchestrator_launch_set_test SOURCES orchestrator/launch_set_test.cpp
   LIBS quadnav_orchestrator DEPENDS sim_service controller_service perception_service)
+quadnav_test(orchestrator_plot_test SOURCES orchestrator/plot_test.cpp LIBS quadnav_orchestrator)
 quadnav_test(integration_roundtrip_test SOURCES integration/roundtrip_test.cpp DEPENDS topic_echo)
 quadnav_test(integration_isolation_test SOURCES integration/isolation_test.cpp DEPENDS topic_echo)
 quadnav_test(integration_service_lifecycle_test SOURCES integration/service_lifecycle_test.cpp
@@ -61,3 +63,8 @@ target_include_directories(controller_mpc_test PRIVATE /usr/include/libalglib)
 quadnav_test(controller_walking_test SOURCES controller/walking_test.cpp LIBS quadnav_controller quadnav_sim)
 quadnav_test(integration_controller_service_test SOURCES integration/controller_service_test.cpp
   DEPENDS sim_service controller_service)
+
+quadnav_test(perception_nets_test SOURCES perception/nets_test.cpp LIBS quadnav_learning)
+quadnav_test(perception_learning_test SOURCES perception/learning_test.cpp LIBS quadnav_learning)
+quadnav_test(integration_perception_service_test SOURCES integration/perception_service_test.cpp
+  LIBS quadnav_learning DEPENDS perception_service)

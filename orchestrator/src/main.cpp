@@ -16,6 +16,7 @@
 #include "quadnav/orchestrator/launch_set.hpp"
 #include "quadnav/orchestrator/scene_commands.hpp"
 #include "quadnav/orchestrator/supervisor.hpp"
+#include "quadnav/orchestrator/train_commands.hpp"
 #include "quadnav/services/config.hpp"
 #include "quadnav/services/logging.hpp"
 #include "quadnav/services/service_app.hpp"
@@ -123,6 +124,7 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error"}));
 
   orchestrator::SceneCommands scene_commands(app);
+  orchestrator::TrainCommands train_commands(app);
 
   try {
     app.parse(argc, argv);
@@ -131,5 +133,8 @@ int main(int argc, char** argv) {
   }
   if (launch_cmd->parsed()) return launch(launch_opts, shutdown);
   if (const int code = scene_commands.run(); code >= 0) return code;
+  std::string command_line = "quadnav";
+  for (int i = 1; i < argc; ++i) command_line += std::string(" ") + argv[i];
+  if (const int code = train_commands.run(command_line); code >= 0) return code;
   return services::kExitUsage;
 }

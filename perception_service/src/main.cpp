@@ -1,14 +1,264 @@
-// perception_service: the learned policies; for now the service frame alone.
+// perception_service: the learned half on DDS. The navigation policy turns each front depth
+// frame (with the goal and the state estimate) into a COM command; the foothold policy turns
+// each foothold gray frame into front-foot offsets A_t. They run in parallel, one thread each,
+// at up to rate_hz, and stamp every output with the frame it came from.
 
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <thread>
+#include <vector>
+
+#include "quadnav/perception/nets.hpp"
+#include "quadnav/perception/policies.hpp"
 #include "quadnav/services/service_app.hpp"
+#include "quadnav/sim/sim_config.hpp"
+
+namespace {
+
+using namespace quadnav;
+using namespace quadnav::services;
+using namespace quadnav::perception;
+
+struct Settings {
+  std::string nav_model;       ///< checkpoint path; empty: the shipped models/nav_policy.pt
+  std::string foothold_model;  ///< checkpoint path; empty: models/foothold_policy.pt
+  bool foothold_enabled = true;  ///< false: Front-Only / Base-Nav, no offsets published
+  double rate_hz = 13.0;
+  double input_noise = 0.0;
+  double output_noise = 0.0;
+  int threads_per_net = 1;
+  double stats_period_s = 10.0;
+};
+
+std::string model_path(const std::string& configured, const std::string& shipped) {
+  return configured.empty() ? sim::find_data_file("models/" + shipped) : configured;
+}
+
+// inference times of one net, reported as percentiles every stats period
+class LatencyLog final {
+ public:
+  explicit LatencyLog(std::string name) : name_(std::move(name)) {}
+  void add(double ms) {
+    std::lock_guard lock(mutex_);
+    samples_.push_back(ms);
+  }
+  void report(const Logger& log) {
+    std::vector<double> v;
+    {
+      std::lock_guard lock(mutex_);
+      v.swap(samples_);
+    }
+    if (v.empty()) return;
+    std::sort(v.begin(), v.end());
+    auto q = [&](double f) { return v[std::min(v.size() - 1, static_cast<size_t>(f * v.size()))]; };
+    log->info("{} inference: {} calls, p50 {:.2f} ms, p99 {:.2f} ms, max {:.2f} ms", name_, v.size(),
+              q(0.5), q(0.99), v.back());
+  }
+
+ private:
+  std::string name_;
+  std::mutex mutex_;
+  std::vector<double> samples_;
+};
+
+double yaw_of(const double (&q)[4]) {
+  const double w = q[0], x = q[1], y = q[2], z = q[3];
+  return std::atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z));
+}
+
+class PerceptionService final : public ServiceBody {
+ public:
+  void configure(const Config& c) override {
+    s_.nav_model = c.get<std::string>("nav_model", "");
+    s_.foothold_model = c.get<std::string>("foothold_model", "");
+    s_.foothold_enabled = c.get<bool>("foothold_enabled", true);
+    s_.rate_hz = c.get<double>("rate_hz", s_.rate_hz, Range<double>{0.5, 200.0});
+    s_.input_noise = c.get<double>("input_noise", 0.0, Range<double>{0.0, 0.5});
+    s_.output_noise = c.get<double>("output_noise", 0.0, Range<double>{0.0, 0.5});
+    s_.threads_per_net = c.get<int>("threads_per_net", 1, Range<int>{1, 16});
+    s_.stats_period_s = c.get<double>("stats_period_s", 10.0, Range<double>{0.5, 3600.0});
+    c.finish();  // unknown keys first: they may be a misspelt model key
+    // a missing or mismatched checkpoint is a configuration error: nothing starts
+    try {
+      const std::string nav = model_path(s_.nav_model, "nav_policy.pt");
+      nav_ = std::make_unique<NavigationPolicy>(nav, PolicyNoise{s_.input_noise, s_.output_noise, 1});
+    } catch (const std::exception& e) {
+      throw ConfigError(c.where("nav_model") + ": " + e.what());
+    }
+    if (s_.foothold_enabled) {
+      try {
+        const std::string foot = model_path(s_.foothold_model, "foothold_policy.pt");
+        foothold_ = std::make_unique<FootholdPolicy>(foot, PolicyNoise{s_.input_noise, s_.output_noise, 2});
+      } catch (const std::exception& e) {
+        throw ConfigError(c.where("foothold_model") + ": " + e.what());
+      }
+    }
+  }
+
+  int run(ServiceContext& ctx) override {
+    set_torch_threads(s_.threads_per_net);
+    Participant& p = ctx.participant();
+    Topic<msg::DepthFrame> depth_t(p);
+    Topic<msg::GrayFrame> gray_t(p);
+    Topic<msg::StateEstimate> est_t(p);
+    Topic<msg::NavGoal> goal_t(p);
+    Topic<msg::ComCommand> com_t(p);
+    Topic<msg::FootholdOffset> off_t(p);
+    Reader<msg::DepthFrame> depth_r(p, depth_t, &ctx.rejects());
+    Reader<msg::GrayFrame> gray_r(p, gray_t, &ctx.rejects());
+    Reader<msg::StateEstimate> est_r(p, est_t, &ctx.rejects());
+    Reader<msg::NavGoal> goal_r(p, goal_t, &ctx.rejects());
+    Writer<msg::ComCommand> com_w(p, com_t, ctx.stamp());
+    Writer<msg::FootholdOffset> off_w(p, off_t, ctx.stamp());
+
+    LatencyLog nav_latency("navigation");
+    LatencyLog foot_latency("foothold");
+    std::atomic<uint64_t> bad_frames{0};
+    std::atomic<bool> waiting_for_goal{true};
+    const double period_s = 1.0 / s_.rate_hz;
+    const auto wait = std::chrono::milliseconds(100);
+    RateLimiter bad_frame_log;
+
+    auto nav_loop = [&] {
+      WaitSet ws(p);
+      ws.attach(depth_r);
+      ws.attach(ctx.shutdown_guard());
+      auto frame = std::make_unique<msg::DepthFrame>();
+      msg::StateEstimate est{};
+      msg::NavGoal goal{};
+      bool have_est = false;
+      bool have_goal = false;
+      double last_s = -1e9;
+      while (!ctx.shutdown().requested()) {
+        ws.wait(wait);
+        have_est |= est_r.take_latest(est);
+        have_goal |= goal_r.take_latest(goal);
+        if (!depth_r.take_latest(*frame)) continue;
+        const double t = static_cast<double>(frame->header.stamp_ns) * 1e-9;
+        if (t - last_s < period_s * 0.999 && t >= last_s) continue;  // the policy's rate
+        last_s = t;
+        if (!have_goal || !have_est) {
+          // idle, not a fault: nothing to navigate to yet
+          if (!waiting_for_goal.exchange(true)) {
+            ctx.health().set_state(quadnav_msg_HEALTH_READY,
+                                   have_goal ? "waiting for state/estimate" : "waiting for task/goal");
+          }
+          continue;
+        }
+        if (waiting_for_goal.exchange(false)) {
+          ctx.health().set_state(quadnav_msg_HEALTH_READY, "navigating");
+        }
+        const Eigen::Vector2d p_xy(est.p_world_m[0], est.p_world_m[1]);
+        const double yaw = yaw_of(est.quat_world_body);
+        const double v_fwd = std::cos(yaw) * est.v_world_mps[0] + std::sin(yaw) * est.v_world_mps[1];
+        const Eigen::Vector2d g(goal.goal_world_m[0], goal.goal_world_m[1]);
+        try {
+          const NavDecision d = nav_->decide(frame->depth_m, frame->width, frame->height,
+                                             goal_in_body(g, p_xy, yaw), v_fwd);
+          nav_latency.add(d.inference_ms);
+          msg::ComCommand c{};
+          c.source_frame_id = frame->frame_id;
+          c.v_forward_mps = d.v_forward_mps;
+          c.yaw_rate_rad_s = d.yaw_rate_rad_s;
+          com_w.publish(c);
+        } catch (const InputError& e) {
+          ++bad_frames;
+          if (uint64_t held = 0; bad_frame_log.allow(&held)) {
+            ctx.log()->error("depth frame {} refused: {} ({} bad frames so far, {} not logged)",
+                             frame->frame_id, e.what(), bad_frames.load(), held);
+          }
+        }
+      }
+    };
+
+    auto foothold_loop = [&] {
+      WaitSet ws(p);
+      ws.attach(gray_r);
+      ws.attach(ctx.shutdown_guard());
+      auto frame = std::make_unique<msg::GrayFrame>();
+      double last_s = -1e9;
+      while (!ctx.shutdown().requested()) {
+        ws.wait(wait);
+        if (!gray_r.take_latest(*frame)) continue;
+        const double t = static_cast<double>(frame->header.stamp_ns) * 1e-9;
+        if (t - last_s < period_s * 0.999 && t >= last_s) continue;
+        last_s = t;
+        try {
+          const FootholdDecision d = foothold_->decide(frame->pixels, frame->width, frame->height);
+          foot_latency.add(d.inference_ms);
+          msg::FootholdOffset o{};
+          o.source_frame_id = frame->frame_id;
+          // FR, FL from the policy; the hind feet imitate them (section 4.1)
+          for (int i = 0; i < 3; ++i) {
+            o.offset_m[0 + i] = d.offsets[i];
+            o.offset_m[3 + i] = d.offsets[3 + i];
+            o.offset_m[6 + i] = d.offsets[i];
+            o.offset_m[9 + i] = d.offsets[3 + i];
+          }
+          for (auto& l : o.label) l = static_cast<int16_t>(d.label);
+          off_w.publish(o);
+        } catch (const InputError& e) {
+          ++bad_frames;
+          if (uint64_t held = 0; bad_frame_log.allow(&held)) {
+            ctx.log()->error("gray frame {} refused: {} ({} bad frames so far, {} not logged)",
+                             frame->frame_id, e.what(), bad_frames.load(), held);
+          }
+        }
+      }
+    };
+
+    ctx.health().set_state(quadnav_msg_HEALTH_READY, "policies loaded; waiting for task/goal");
+    ctx.log()->info("navigation policy {} ({} px, {} actions, profile {}, commit {}); foothold "
+                    "policy {}; {} Hz",
+                    nav_->meta().command.empty() ? "(no command)" : nav_->meta().profile,
+                    nav_->meta().input_width, nav_->meta().classes, nav_->meta().profile,
+                    nav_->meta().git_commit,
+                    foothold_ ? foothold_->meta().backbone + " " + foothold_->meta().profile
+                              : std::string("off"),
+                    s_.rate_hz);
+    std::thread nav_thread(nav_loop);
+    std::optional<std::thread> foot_thread;
+    if (foothold_) foot_thread.emplace(foothold_loop);
+    auto next_report = std::chrono::steady_clock::now() +
+                       std::chrono::milliseconds(static_cast<int64_t>(s_.stats_period_s * 1000));
+    while (!ctx.shutdown().requested()) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      if (std::chrono::steady_clock::now() >= next_report) {
+        nav_latency.report(ctx.log());
+        foot_latency.report(ctx.log());
+        next_report += std::chrono::milliseconds(static_cast<int64_t>(s_.stats_period_s * 1000));
+      }
+    }
+    nav_thread.join();
+    if (foot_thread) foot_thread->join();
+    nav_latency.report(ctx.log());
+    foot_latency.report(ctx.log());
+    return kExitOk;
+  }
+
+ private:
+  Settings s_;
+  std::unique_ptr<NavigationPolicy> nav_;
+  std::unique_ptr<FootholdPolicy> foothold_;
+};
+
+}  // namespace
 
 int main(int argc, char** argv) {
-  return quadnav::services::run_frame_only(
+  PerceptionService body;
+  return run_service(
       argc, argv,
       {"perception_service",
-       "perception_service: navigation policy (front depth -> COM command) and foothold policy "
-       "(foothold gray -> offset).\n"
-       "This build runs the service frame only: it joins DDS, publishes health on 'health' and "
-       "stops cleanly on SIGINT/SIGTERM. It publishes no commands yet."},
-      "service frame only");
+       "perception_service: the navigation policy (sensor/front_depth + state/estimate + "
+       "task/goal -> cmd/com_velocity) and the foothold policy (sensor/foothold_gray -> "
+       "cmd/foothold_offset), in parallel at up to rate_hz (13). Outputs carry the frame id they "
+       "came from. Config keys: nav_model, foothold_model (checkpoints; default the shipped "
+       "models/), foothold_enabled, rate_hz, input_noise, output_noise (the paper's 0.01), "
+       "threads_per_net, stats_period_s. See docs/perception.md."},
+      body);
 }

@@ -14,6 +14,13 @@ sigset_t shutdown_signals() {
   return set;
 }
 
+pthread_t g_watcher;
+
+// A thread that was started before install() (a library's static initialiser, libtorch's pool
+// among them) does not block the signals; the kernel may hand SIGTERM to it, where the default
+// action would end the process without a clean stop. This handler passes it on to the watcher.
+void forward_to_watcher(int sig) { pthread_kill(g_watcher, sig); }
+
 }  // namespace
 
 Shutdown& Shutdown::install() {
@@ -28,13 +35,24 @@ Shutdown& Shutdown::install() {
 void Shutdown::start_watcher() {
   sigset_t set = shutdown_signals();
   pthread_sigmask(SIG_BLOCK, &set, nullptr);
-  std::thread([this, set] {
-    int sig = 0;
-    if (sigwait(&set, &sig) == 0) {
-      signal_.store(sig);
-      request();
+  std::thread watcher([this, set] {
+    // the first signal asks for the stop; later ones are swallowed while it runs, and the
+    // thread stays alive so that forward_to_watcher() always has a target
+    for (;;) {
+      int sig = 0;
+      if (sigwait(&set, &sig) == 0 && !requested_.load()) {
+        signal_.store(sig);
+        request();
+      }
     }
-  }).detach();
+  });
+  g_watcher = watcher.native_handle();
+  watcher.detach();
+  struct sigaction action {};
+  action.sa_handler = forward_to_watcher;
+  sigemptyset(&action.sa_mask);
+  sigaction(SIGINT, &action, nullptr);
+  sigaction(SIGTERM, &action, nullptr);
 }
 
 void Shutdown::request() {

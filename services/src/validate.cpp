@@ -186,6 +186,11 @@ Rejection validate(const msg::FootholdOffset& s) {
   return std::nullopt;
 }
 
+Rejection validate(const msg::NavGoal& s) {
+  if (auto r = validate(s.header)) return r;
+  return check_finite(s.goal_world_m, "goal_world_m", kMaxPositionM);
+}
+
 Rejection validate(const msg::JointCommand& s) {
   if (auto r = validate(s.header)) return r;
   if (auto r = check_joint_count(s.joint_count)) return r;

@@ -11,9 +11,11 @@
 #include <vector>
 
 namespace quadnav::sim {
+namespace {
 
-void write_gray_png(const std::filesystem::path& path, const uint8_t* pixels, int width,
-                    int height) {
+// gray and RGB differ only in the colour type and the bytes a pixel takes
+void write_png(const std::filesystem::path& path, const uint8_t* pixels, int width, int height,
+               int color_type, size_t channels) {
   std::FILE* file = std::fopen(path.c_str(), "wb");
   if (file == nullptr)
     throw std::runtime_error(path.string() + ": cannot write: " + std::strerror(errno));
@@ -26,14 +28,26 @@ void write_gray_png(const std::filesystem::path& path, const uint8_t* pixels, in
   }
   png_init_io(png, file);
   png_set_IHDR(png, info, static_cast<png_uint_32>(width), static_cast<png_uint_32>(height), 8,
-               PNG_COLOR_TYPE_GRAY, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT,
+               color_type, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT,
                PNG_FILTER_TYPE_DEFAULT);
   png_write_info(png, info);
   for (int r = 0; r < height; ++r)
-    png_write_row(png, pixels + static_cast<size_t>(r) * static_cast<size_t>(width));
+    png_write_row(png, pixels + static_cast<size_t>(r) * static_cast<size_t>(width) * channels);
   png_write_end(png, nullptr);
   png_destroy_write_struct(&png, &info);
   if (std::fclose(file) != 0) throw std::runtime_error(path.string() + ": cannot finish writing");
+}
+
+}  // namespace
+
+void write_gray_png(const std::filesystem::path& path, const uint8_t* pixels, int width,
+                    int height) {
+  write_png(path, pixels, width, height, PNG_COLOR_TYPE_GRAY, 1);
+}
+
+void write_rgb_png(const std::filesystem::path& path, const uint8_t* pixels, int width,
+                   int height) {
+  write_png(path, pixels, width, height, PNG_COLOR_TYPE_RGB, 3);
 }
 
 void write_depth_png(const std::filesystem::path& path, const float* depth_m, int width, int height,

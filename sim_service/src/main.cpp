@@ -35,6 +35,7 @@ struct Io {
         truth_t(p),
         status_t(p),
         event_t(p),
+        goal_t(p),
         jcmd_t(p),
         com_t(p),
         control_t(p),
@@ -46,6 +47,7 @@ struct Io {
         truth_w(p, truth_t, ctx.stamp()),
         status_w(p, status_t, ctx.stamp()),
         event_w(p, event_t, ctx.stamp()),
+        goal_w(p, goal_t, ctx.stamp()),
         jcmd_r(p, jcmd_t, &ctx.rejects()),
         com_r(p, com_t, &ctx.rejects()),
         control_r(p, control_t, &ctx.rejects()),
@@ -65,6 +67,7 @@ struct Io {
   Topic<msg::GroundTruth> truth_t;
   Topic<msg::EpisodeStatus> status_t;
   Topic<msg::EpisodeEvent> event_t;
+  Topic<msg::NavGoal> goal_t;
   Topic<msg::JointCommand> jcmd_t;
   Topic<msg::ComCommand> com_t;
   Topic<msg::EpisodeControl> control_t;
@@ -76,6 +79,7 @@ struct Io {
   Writer<msg::GroundTruth> truth_w;
   Writer<msg::EpisodeStatus> status_w;
   Writer<msg::EpisodeEvent> event_w;
+  Writer<msg::NavGoal> goal_w;
   Reader<msg::JointCommand> jcmd_r;
   Reader<msg::ComCommand> com_r;
   Reader<msg::EpisodeControl> control_r;
@@ -172,6 +176,7 @@ class SimService final : public ServiceBody {
     last_command_tick_ = UINT64_MAX;
     inbox_.clear();
     ctx_->clock().reset();
+    publish_goal();
     ctx_->log()->info(
         "episode {}: scene seed {} ({} objects, {} movers), start ({:.2f}, {:.2f}), goal ({:.2f}, "
         "{:.2f}), geodesic {:.2f} m",
@@ -232,6 +237,14 @@ class SimService final : public ServiceBody {
     e.kind = quadnav_msg_EVENT_RESET_FAILED;
     set_field(e.other, why);
     io_->event_w.publish(e);
+  }
+
+  void publish_goal() {
+    msg::NavGoal g{};
+    g.episode_id = episode_id_;
+    g.goal_world_m[0] = world_->goal_m().x();
+    g.goal_world_m[1] = world_->goal_m().y();
+    io_->goal_w.publish(g);
   }
 
   void publish_status(quadnav_msg_EpisodeState state, const std::string& reason) {
@@ -423,6 +436,7 @@ class SimService final : public ServiceBody {
       e.p_world_m[1] = world_->goal_m().y();
       set_field(e.other, "goal");
       io_->event_w.publish(e);
+      publish_goal();
     }
   }
 

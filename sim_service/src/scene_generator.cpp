@@ -729,6 +729,60 @@ std::optional<Scene> try_generate(SceneRng& rng, const GeneratorOptions& options
 
 }  // namespace
 
+Scene generate_straight_path_scene(const StraightPathOptions& options) {
+  if (!(options.length_m >= 1.0) || !(options.corridor_half_width_m >= 0.0)) {
+    throw std::invalid_argument("generate_straight_path_scene: length_m >= 1 and a corridor "
+                                "half width >= 0 are needed");
+  }
+  SceneRng rng(options.seed ^ 0x5712a16e7ULL);
+  Scene scene;
+  scene.seed = options.seed;
+  scene.bounds_min_m = Eigen::Vector2d(-1.0, -1.5);
+  scene.bounds_max_m = Eigen::Vector2d(options.length_m + 2.0, 1.5);
+  scene.start_m = Eigen::Vector3d(0.0, 0.0, 0.0);
+  scene.goal_m = Eigen::Vector2d(options.length_m, 0.0);
+  AlbedoPicker albedos(scene.floor_albedo);
+  // the five models that can lie flat: every object is low enough to step over
+  std::vector<size_t> models;
+  for (size_t i = 0; i < kSmallObjectModels.size(); ++i) {
+    if (kSmallObjectModels[i].lying_size_m[2] > 0.0 &&
+        kSmallObjectModels[i].lying_size_m[2] <= kSteppableHeightM) {
+      models.push_back(i);
+    }
+  }
+  std::vector<Eigen::Vector2d> placed;
+  for (int i = 0; i < options.objects; ++i) {
+    const SmallObjectModel& m = kSmallObjectModels[models[static_cast<size_t>(i) % models.size()]];
+    const Eigen::Vector3d size_m = to_vector(m.lying_size_m);
+    Eigen::Vector2d xy;
+    for (int attempt = 0; attempt < 100; ++attempt) {
+      xy = Eigen::Vector2d(stored(rng.uniform(0.8, options.length_m - 0.3)),
+                           stored(rng.uniform(-options.corridor_half_width_m,
+                                              options.corridor_half_width_m)));
+      const bool clear = std::none_of(placed.begin(), placed.end(), [&](const Eigen::Vector2d& p) {
+        return (p - xy).norm() < 0.3;
+      });
+      if (clear) break;
+    }
+    placed.push_back(xy);
+    const std::string name = fmt::format("{}_{}", m.name, i);
+    SceneObject object = make_object(name, name, fmt::format("ycb_{}", m.name), m.shape, size_m,
+                                     {xy.x(), xy.y(), 0.5 * size_m.z()},
+                                     stored(rng.uniform(-M_PI, M_PI)), albedos.pick(rng, m.albedo));
+    object.movable = true;
+    object.steppable = true;
+    scene.objects.push_back(std::move(object));
+  }
+  scene.geodesic_m = options.length_m;
+  scene.shortest_path_m = {scene.start_m.head<2>(), scene.goal_m};
+  if (options.dynamic) {
+    scene.dynamic.enabled = true;
+    scene.dynamic.relocate_every_m = 1.0;
+    scene.dynamic.relocate_radius_m = 1.0;
+  }
+  return scene;
+}
+
 double SceneRng::uniform(double lo, double hi) {
   constexpr int kMantissaBits = 53;
   constexpr double kUnit = 1.0 / static_cast<double>(uint64_t{1} << kMantissaBits);

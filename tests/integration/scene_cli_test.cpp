@@ -13,12 +13,7 @@ namespace {
 
 using ::testing::HasSubstr;
 
-std::string slurp(const std::filesystem::path& p) {
-  std::ifstream in(p);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+std::string slurp(const std::filesystem::path& p) { return testing::read_text(p); }
 
 TEST(SceneCli, GenerateIsDeterministicPerSeedAndFramesWritesPngs) {
   testing::TempDir dir;

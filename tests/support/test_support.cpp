@@ -261,6 +261,12 @@ void fill_random(msg::FootholdOffset& s, std::mt19937_64& rng) {
   for (auto& l : s.label) l = static_cast<int16_t>(static_cast<int>(rng() % 9) - 1);
 }
 
+void fill_random(msg::NavGoal& s, std::mt19937_64& rng) {
+  fill_header(s.header, rng);
+  s.episode_id = rng();
+  fill(s.goal_world_m, rng, -20.0, 20.0);
+}
+
 void fill_random(msg::JointCommand& s, std::mt19937_64& rng) {
   fill_header(s.header, rng);
   s.tick = rng();
@@ -310,6 +316,13 @@ void fill_random(msg::Health& s, std::mt19937_64& rng) {
   s.samples_rejected = rng();
   s.deadline_misses = rng();
   services::set_field(s.message, "message " + std::to_string(rng()));
+}
+
+std::string read_text(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
 }
 
 }  // namespace quadnav::testing

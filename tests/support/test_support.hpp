@@ -32,6 +32,7 @@ inline constexpr uint32_t kRoundTripMalformed = 109;
 inline constexpr uint32_t kServiceLifecycleBase = 110;
 inline constexpr uint32_t kSimService = 113;
 inline constexpr uint32_t kControllerService = 114;
+inline constexpr uint32_t kPerceptionService = 115;
 }  // namespace domains
 
 /// The loopback DDS config every test uses.
@@ -70,6 +71,9 @@ int run_command(const std::vector<std::string>& argv, std::string* output,
 /// Polls `condition` every 5 ms until it holds or `timeout` passes.
 bool wait_until(const std::function<bool()>& condition, std::chrono::milliseconds timeout);
 
+/// The whole file as a string (empty when it cannot be read).
+std::string read_text(const std::filesystem::path& path);
+
 /// A fresh temporary folder, removed on destruction.
 class TempDir final {
  public:
@@ -94,6 +98,7 @@ void fill_random(msg::StateEstimate& s, std::mt19937_64& rng);
 void fill_random(msg::GroundTruth& s, std::mt19937_64& rng);
 void fill_random(msg::ComCommand& s, std::mt19937_64& rng);
 void fill_random(msg::FootholdOffset& s, std::mt19937_64& rng);
+void fill_random(msg::NavGoal& s, std::mt19937_64& rng);
 void fill_random(msg::JointCommand& s, std::mt19937_64& rng);
 void fill_random(msg::EpisodeControl& s, std::mt19937_64& rng);
 void fill_random(msg::EpisodeStatus& s, std::mt19937_64& rng);

@@ -28,6 +28,7 @@ Rejection validate(const msg::StateEstimate& sample);
 Rejection validate(const msg::GroundTruth& sample);
 Rejection validate(const msg::ComCommand& sample);
 Rejection validate(const msg::FootholdOffset& sample);
+Rejection validate(const msg::NavGoal& sample);
 Rejection validate(const msg::JointCommand& sample);
 Rejection validate(const msg::EpisodeControl& sample);
 Rejection validate(const msg::EpisodeStatus& sample);

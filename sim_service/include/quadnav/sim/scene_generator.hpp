@@ -64,4 +64,19 @@ struct GeneratorOptions {
 /// for bad options, std::runtime_error when no valid scene is found in max_attempts layouts.
 Scene generate_scene(const GeneratorOptions& options);
 
+/// The paper's foothold study (section 5.3.2, Table 4): a straight path along +x on an open
+/// floor, with small objects lying on it.
+struct StraightPathOptions {
+  uint64_t seed = 0;
+  double length_m = 5.0;       ///< start (0, 0) facing +x, goal (length, 0)
+  int objects = kSmallObjectsPerScene;
+  double corridor_half_width_m = 0.2;  ///< objects lie within this of the path: under the feet
+  bool dynamic = false;  ///< the objects relocate within 1 m of the robot every metre it walks
+};
+
+/// The straight-path scene for `options.seed`: every object is a YCB model lying flat, low
+/// enough to step over (kSteppableHeightM), so what decides a collision is where the feet land.
+/// Throws std::invalid_argument for a path under 1 m or a negative corridor.
+Scene generate_straight_path_scene(const StraightPathOptions& options);
+
 }  // namespace quadnav::sim

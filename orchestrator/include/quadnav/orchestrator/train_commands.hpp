@@ -1,0 +1,54 @@
+#pragma once
+// `quadnav train nav` and `quadnav train foothold`: the training drivers, with progress, logs,
+// learning curves and resumable checkpoints in one output folder.
+
+#include <CLI/CLI.hpp>
+
+#include <cstdint>
+#include <string>
+
+namespace quadnav::orchestrator {
+
+struct TrainOptions {
+  std::string profile = "quick";
+  std::string out;
+  double minutes = 0.0;  ///< time budget (0: the profile's iteration counts decide)
+  int envs = 0;          ///< 0: the profile's
+  int threads = 2;
+  uint64_t seed = 1;
+  int iterations = -1;   ///< nav: PPO iterations; -1: the profile's
+  int bc_rounds = -1;
+  std::string backbone;  ///< foothold: override the profile's backbone
+  int samples = 0;       ///< foothold: stop at this many buffer samples (0: the profile's)
+  int epochs = -1;       ///< foothold: epochs per update (-1: the profile's)
+};
+
+struct EvalNavOptions {
+  std::string model;  ///< empty: the privileged planner
+  int episodes = 20;
+  uint64_t first_seed = 900000;
+  bool sample = false;
+  bool dynamic = false;
+  int threads = 1;
+};
+
+class TrainCommands final {
+ public:
+  explicit TrainCommands(CLI::App& app);
+  /// Runs the parsed subcommand and returns its exit code, or -1 when none was parsed.
+  int run(const std::string& command_line) const;
+
+ private:
+  CLI::App* nav_ = nullptr;
+  CLI::App* foothold_ = nullptr;
+  TrainOptions nav_opts_;
+  TrainOptions foothold_opts_;
+  CLI::App* eval_nav_ = nullptr;
+  EvalNavOptions eval_opts_;
+};
+
+int eval_nav_command(const EvalNavOptions& options);
+int train_nav_command(const TrainOptions& options, const std::string& command_line);
+int train_foothold_command(const TrainOptions& options, const std::string& command_line);
+
+}  // namespace quadnav::orchestrator

@@ -1,0 +1,207 @@
+#include "quadnav/orchestrator/train_commands.hpp"
+
+#include <filesystem>
+#include <iostream>
+
+#include <fmt/format.h>
+
+#include "quadnav/orchestrator/progress.hpp"
+#include "quadnav/perception/foothold_learning.hpp"
+#include "quadnav/perception/nav_training.hpp"
+#include "quadnav/perception/nets.hpp"
+#include "quadnav/services/service_app.hpp"
+#include "quadnav/sim/sim_config.hpp"
+
+namespace quadnav::orchestrator {
+namespace fs = std::filesystem;
+
+TrainCommands::TrainCommands(CLI::App& app) {
+  CLI::App* train = app.add_subcommand(
+      "train", "Train the policies in-process on generated scenes (never the held-out test seeds).");
+  train->require_subcommand(1);
+
+  nav_ = train->add_subcommand(
+      "nav",
+      "Navigation policy: behaviour cloning from a privileged planner on the global map (DAgger), "
+      "then PPO with the rewards of eq. 1-3, in N in-process abstract-model environments. Writes "
+      "OUT/nav_policy.pt, OUT/nav_latest.pt (resume point), OUT/nav_log.csv and "
+      "OUT/nav_curve.png; rerun on the same OUT to continue.");
+  CLI::App* eval = app.add_subcommand(
+      "eval", "Quick in-process checks of a trained policy on generated scenes (the full "
+              "benchmarks over DDS are `quadnav bench`).");
+  eval->require_subcommand(1);
+  eval_nav_ = eval->add_subcommand(
+      "nav", "PointNav episodes of the navigation policy on the abstract robot; prints success, "
+             "SPL and collisions per step. Without --model, the privileged planner.");
+  eval_nav_->add_option("--model", eval_opts_.model, "navigation checkpoint")->check(CLI::ExistingFile);
+  eval_nav_->add_option("--episodes", eval_opts_.episodes, "episodes (one scene each)")->check(CLI::Range(1, 100000));
+  eval_nav_->add_option("--first-seed", eval_opts_.first_seed, "scene seed of the first episode");
+  eval_nav_->add_flag("--sample", eval_opts_.sample, "sample actions instead of the most likely");
+  eval_nav_->add_option("--threads", eval_opts_.threads, "libtorch threads")->check(CLI::Range(1, 64));
+
+  foothold_ = train->add_subcommand(
+      "foothold",
+      "Foothold adaptation classifier by auto-annotated supervised learning (Algorithm 1): the "
+      "concrete robot walks 5 m straight paths with small objects at 0.3 m/s; A_t is random with "
+      "probability epsilon (0.75) or the classifier's; collision-free steps go to "
+      "OUT/foothold_buffer.qnrec; after the first 1000 samples the 4 most frequent label pairs "
+      "become the classes, then the net is updated every 100 samples until 2000. Writes "
+      "OUT/foothold_policy.pt, OUT/foothold_n<N>.pt (Table 4's n-step snapshots) and "
+      "OUT/foothold_log.csv; rerun on the same OUT to continue.");
+  foothold_->add_option("--backbone", foothold_opts_.backbone, "resnet34 | resnet18 | small (default: the profile's)")
+      ->check(CLI::IsMember({"resnet34", "resnet18", "small"}));
+  foothold_->add_option("--samples", foothold_opts_.samples, "stop at this many buffer samples")
+      ->check(CLI::Range(1, 1000000));
+  foothold_->add_option("--epochs", foothold_opts_.epochs, "epochs per update")->check(CLI::Range(1, 10000));
+  for (auto [cmd, o] : {std::pair{nav_, &nav_opts_}, std::pair{foothold_, &foothold_opts_}}) {
+    cmd->add_option("--profile", o->profile, "paper | quick | test")
+        ->check(CLI::IsMember({"paper", "quick", "test"}));
+    cmd->add_option("--out", o->out, "output folder")->required();
+    cmd->add_option("--threads", o->threads, "libtorch threads")->check(CLI::Range(1, 64));
+    cmd->add_option("--seed", o->seed, "seed of weights, scenes and sampling");
+  }
+  nav_->add_option("--minutes", nav_opts_.minutes, "stop PPO after this much wall time (0: no limit)")
+      ->check(CLI::NonNegativeNumber);
+  nav_->add_option("--envs", nav_opts_.envs, "parallel environments (default: the profile's)")
+      ->check(CLI::Range(1, 64));
+  nav_->add_option("--iterations", nav_opts_.iterations, "PPO iterations (default: the profile's)")
+      ->check(CLI::NonNegativeNumber);
+  nav_->add_option("--bc-rounds", nav_opts_.bc_rounds, "DAgger rounds (default: the profile's)")
+      ->check(CLI::NonNegativeNumber);
+}
+
+int TrainCommands::run(const std::string& command_line) const {
+  if (nav_->parsed()) return train_nav_command(nav_opts_, command_line);
+  if (foothold_->parsed()) return train_foothold_command(foothold_opts_, command_line);
+  if (eval_nav_->parsed()) return eval_nav_command(eval_opts_);
+  return -1;
+}
+
+int eval_nav_command(const EvalNavOptions& o) {
+  try {
+    perception::set_torch_threads(o.threads);
+    std::unique_ptr<perception::NavNet> net;
+    perception::NavEnvConfig env;
+    perception::NavActionGrid actions;
+    if (!o.model.empty()) {
+      net = std::make_unique<perception::NavNet>(perception::NavNet::load(o.model));
+      env.depth_size = net->spec().depth_size;
+      actions = perception::NavActionGrid::from_labels(net->meta().label_positions);
+    }
+    const auto ev = perception::evaluate_nav(net.get(), actions, env, o.episodes, o.first_seed, o.sample);
+    std::cout << fmt::format("{}: {} episodes (scene seeds {}..{}): success {:.3f}, SPL {:.3f}, "
+                             "collisions/step {:.3f}, mean steps {:.0f}\n",
+                             o.model.empty() ? "planner" : o.model, ev.episodes, o.first_seed,
+                             o.first_seed + o.episodes - 1, ev.success, ev.spl,
+                             ev.collisions_per_step, ev.mean_steps);
+  } catch (const std::exception& e) {
+    std::cerr << "quadnav eval nav: " << e.what() << "\n";
+    return services::kExitFailure;
+  }
+  return services::kExitOk;
+}
+
+int train_nav_command(const TrainOptions& o, const std::string& command_line) {
+  perception::NavTrainConfig c;
+  try {
+    c = perception::nav_profile(o.profile);
+  } catch (const std::exception& e) {
+    std::cerr << "quadnav train nav: " << e.what() << "\n";
+    return services::kExitUsage;
+  }
+  if (o.envs > 0) c.envs = o.envs;
+  if (o.iterations >= 0) c.ppo_iterations = o.iterations;
+  if (o.bc_rounds >= 0) c.bc_rounds = o.bc_rounds;
+  c.threads = o.threads;
+  c.seed = o.seed;
+  c.time_budget_s = o.minutes * 60.0;
+  ProgressBar bar;
+  std::string phase;
+  auto progress = [&](const std::string& p, int done, int total) {
+    if (p != phase) {
+      if (!phase.empty()) bar.finish();
+      phase = p;
+      bar.begin(p, total);
+    }
+    bar.update(done);
+  };
+  auto on_row = [&](const perception::NavLogRow& r) {
+    if (!phase.empty()) bar.finish();
+    phase.clear();
+    std::cerr << fmt::format(
+        "{} {}: {} steps, {} episodes, success {:.2f}, return {:.2f}, collisions/step {:.3f}{}, "
+        "{:.0f} s\n",
+        r.phase, r.iteration, r.env_steps, r.episodes, r.success, r.mean_return,
+        r.collisions_per_step,
+        r.phase == "bc" ? fmt::format(", accuracy {:.2f}", r.update.accuracy)
+        : r.phase == "ppo"
+            ? fmt::format(", entropy {:.2f}, kl {:.4f}", r.update.entropy, r.update.approx_kl)
+            : fmt::format(", SPL {:.2f}", r.spl),
+        r.elapsed_s);
+  };
+  try {
+    const std::string path = perception::train_nav(c, o.out, command_line, progress, on_row);
+    std::cout << "navigation policy: " << path << "\n"
+              << "log: " << (fs::path(o.out) / "nav_log.csv").string() << "\n";
+  } catch (const std::exception& e) {
+    std::cerr << "quadnav train nav: " << e.what() << "\n";
+    return services::kExitFailure;
+  }
+  return services::kExitOk;
+}
+
+int train_foothold_command(const TrainOptions& o, const std::string& command_line) {
+  perception::FootholdTrainConfig c;
+  std::string urdf;
+  try {
+    c = perception::foothold_profile(o.profile);
+    urdf = sim::find_data_file("robots/mini_cheetah.urdf");
+  } catch (const std::exception& e) {
+    std::cerr << "quadnav train foothold: " << e.what() << "\n";
+    return services::kExitUsage;
+  }
+  if (!o.backbone.empty()) c.net.backbone = o.backbone;
+  if (o.samples > 0) {
+    c.total_samples = o.samples;
+    c.warmup_samples = std::min(c.warmup_samples, o.samples);
+  }
+  if (o.epochs > 0) c.train.epochs = o.epochs;
+  c.threads = o.threads;
+  c.seed = o.seed;
+  ProgressBar bar;
+  std::string phase;
+  auto progress = [&](const std::string& p, int done, int total) {
+    if (p != phase) {
+      if (!phase.empty()) bar.finish();
+      phase = p;
+      bar.begin(p, total);
+    }
+    bar.update(done);
+  };
+  auto on_row = [&](const perception::FootholdLogRow& r) {
+    if (!phase.empty()) bar.finish();
+    phase.clear();
+    if (r.event == "classes") {
+      std::cerr << fmt::format("classes from the first {} samples: {}\n", r.samples, r.path);
+    } else if (r.event == "update" || r.event == "snapshot") {
+      std::cerr << fmt::format("{} at {} samples: loss {:.3f}, training accuracy {:.2f}, "
+                               "collision-free steps {:.2f}, {:.0f} s -> {}\n",
+                               r.event, r.samples, r.loss, r.accuracy, r.success_share,
+                               r.elapsed_s, r.path);
+    } else {
+      std::cerr << r.event << "\n";
+    }
+  };
+  try {
+    const std::string path =
+        perception::train_foothold(c, o.out, urdf, command_line, progress, on_row);
+    std::cout << "foothold policy: " << path << "\n"
+              << "log: " << (fs::path(o.out) / "foothold_log.csv").string() << "\n";
+  } catch (const std::exception& e) {
+    std::cerr << "quadnav train foothold: " << e.what() << "\n";
+    return services::kExitFailure;
+  }
+  return services::kExitOk;
+}
+
+}  // namespace quadnav::orchestrator

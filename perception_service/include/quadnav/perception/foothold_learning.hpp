@@ -1,0 +1,128 @@
+#pragma once
+// `quadnav train foothold`: the paper's Algorithm 1. The concrete robot walks straight-path
+// scenes with small objects under its feet; at each front-foot lift-off it takes a foothold
+// image and picks A_t (random with probability epsilon, else the classifier's); a step that
+// ends without a collision is an auto-annotated sample (image, A_t) in the experience buffer.
+
+#include <Eigen/Core>
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "quadnav/perception/nets.hpp"
+#include "quadnav/perception/walking_rig.hpp"
+#include "records.pb.h"
+
+namespace quadnav::perception {
+
+/// The 8 label positions per front foot: the centres of a uniform 4 x 2 split of the area
+/// A_t is drawn from, [-0.1, 0.1] m in x and y (section 4.2), so that a uniformly random A_t
+/// falls on each with the same probability and label frequencies measure only success.
+const std::array<Eigen::Vector2d, 8>& foothold_label_positions();
+/// The label position nearest to `a_xy_m` (nearest neighbour, section 4.2).
+int nearest_label(const Eigen::Vector2d& a_xy_m);
+/// Both front feet's labels as one of 64 pairs: right (FR) * 8 + left (FL).
+int label_pair(const float* offset6_m);
+
+/// The `k` label pairs seen most often among `samples` (ties to the lower pair index), as a
+/// class table of k x 6 values (FR xyz, FL xyz at the label positions, z = 0). Throws
+/// std::invalid_argument when fewer than k distinct pairs occur.
+std::vector<double> choose_classes(const std::vector<records::FootholdSample>& samples, int k);
+/// The class whose offsets are nearest to `offset6_m` (Euclidean over both feet's xy).
+int nearest_class(const std::vector<double>& classes, const float* offset6_m);
+
+/// One step's outcome, as Algorithm 1 sees it. A step is one swing of a front foot.
+struct FootholdStep {
+  std::vector<uint8_t> gray;  ///< the foothold image at lift-off
+  FrontOffsets offsets{};     ///< A_t applied during the step
+  bool greedy = false;        ///< A_t came from the policy
+  bool collided = false;      ///< a robot link touched an obstacle during the step
+  bool fell = false;
+};
+
+/// Auto-annotation (lines 10-13): a sample only for a step without collision.
+std::optional<records::FootholdSample> annotate(const FootholdStep& step, uint64_t scene_seed,
+                                                uint64_t episode, uint64_t step_index);
+
+struct FootholdTrainConfig {
+  std::string profile = "quick";
+  FootholdNetSpec net;  ///< backbone, input size (the foothold camera's), 4 classes
+  double epsilon = 0.75;  ///< the paper's greedy factor
+  int warmup_samples = 1000;  ///< collected before the first update; classes chosen from them
+  int update_every = 100;     ///< new samples between updates
+  int total_samples = 2000;
+  ClassifierTrainConfig train;  ///< epochs per update, batch 32, lr 1e-4
+  /// Buffer sizes at which a policy trained on that many samples is kept (Table 4's n-step).
+  std::vector<int> snapshots{100, 300, 500, 900, 1500};
+  double speed_mps = 0.3;
+  double path_length_m = 5.0;
+  double dynamic_share = 0.5;   ///< of the scenes, with objects relocating as the robot walks
+  double episode_timeout_s = 30.0;
+  int threads = 2;
+  uint64_t seed = 1;
+};
+
+/// Profiles: `paper` (ResNet34, 100 epochs per update), `quick` (small CNN, 15 epochs),
+/// `test` (small CNN, a few dozen samples). Throws std::invalid_argument for another name.
+FootholdTrainConfig foothold_profile(const std::string& name);
+
+/// Walks episodes and yields steps (Algorithm 1, lines 3-9).
+class FootholdCollector final {
+ public:
+  FootholdCollector(const FootholdTrainConfig& config, const sim::RobotModel& model,
+                    uint64_t seed);
+  /// Runs the robot to the end of its next front-foot step. `policy` and `classes` may be null
+  /// (the warm-up): then A_t is always random.
+  FootholdStep next_step(const FootholdNet* policy, const std::vector<double>* classes);
+  uint64_t episode() const { return episode_; }
+  uint64_t scene_seed() const { return scene_seed_; }
+  uint64_t steps() const { return steps_; }
+  uint64_t collisions() const { return collided_steps_; }
+  uint64_t falls() const { return falls_; }
+
+ private:
+  void new_episode();
+  void drive();  // the heading command that keeps the robot on the straight path
+
+  FootholdTrainConfig config_;
+  WalkingRig rig_;
+  std::mt19937_64 rng_;
+  uint64_t episode_ = 0;
+  uint64_t scene_seed_ = 0;
+  uint64_t steps_ = 0;
+  uint64_t collided_steps_ = 0;
+  uint64_t falls_ = 0;
+  double episode_start_s_ = 0.0;
+  std::array<bool, 2> was_stance_{true, true};
+  bool need_episode_ = true;
+};
+
+/// Seeds of the straight-path scenes the trainer walks (Table 4 evaluates on others).
+inline constexpr uint64_t kFootholdTrainSeed = 300000;
+
+struct FootholdLogRow {
+  std::string event;  ///< update | snapshot | classes
+  int samples = 0;
+  uint64_t steps = 0;
+  double success_share = 0.0;  ///< collision-free steps / steps so far
+  double loss = 0.0;
+  double accuracy = 0.0;
+  double elapsed_s = 0.0;
+  std::string path;
+};
+
+/// Runs (or resumes) Algorithm 1 into `out_dir`: foothold_buffer.qnrec (the experience buffer,
+/// appended as it grows), foothold_latest.pt after each update, foothold_policy.pt at the end,
+/// foothold_n<N>.pt for each snapshot size, foothold_log.csv. Returns the final policy's path.
+std::string train_foothold(const FootholdTrainConfig& config, const std::string& out_dir,
+                           const std::string& robot_urdf, const std::string& command_line,
+                           const std::function<void(const std::string&, int, int)>& progress,
+                           const std::function<void(const FootholdLogRow&)>& on_row);
+
+}  // namespace quadnav::perception

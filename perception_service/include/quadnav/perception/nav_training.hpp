@@ -1,0 +1,94 @@
+#pragma once
+// `quadnav train nav`: the navigation policy, first cloned from the privileged planner (the
+// paper's "pretrained" start, done as DAgger so the policy also learns to recover from its own
+// mistakes), then improved by PPO on the rewards of eq. 1-3, in N in-process environments.
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "quadnav/perception/nav_env.hpp"
+#include "quadnav/perception/nets.hpp"
+
+namespace quadnav::perception {
+
+struct NavTrainConfig {
+  std::string profile = "quick";
+  NavEnvConfig env;
+  int envs = 8;  ///< parallel environments (the paper: 8 processes)
+  int threads = 2;
+  uint64_t seed = 1;
+  // behaviour cloning (DAgger): round k executes the planner with probability beta0 * decay^k
+  int bc_rounds = 6;
+  int bc_steps = 4096;  ///< environment steps per round, over all environments
+  int bc_epochs = 3;    ///< passes over the aggregated data per round
+  int bc_minibatch = 256;
+  double bc_learning_rate = 3e-4;
+  double bc_beta0 = 1.0;
+  double bc_beta_decay = 0.6;
+  // PPO
+  int ppo_iterations = 20;
+  int rollout_steps = 256;  ///< per environment per iteration: a batch of envs * rollout_steps
+  double gamma = 0.99;      ///< the paper's
+  double gae_lambda = 0.9;  ///< the paper's
+  PpoConfig ppo;
+  /// Stop PPO once the whole run has taken this long (0: no limit); the run stays resumable.
+  double time_budget_s = 0.0;
+  int eval_episodes = 16;  ///< greedy episodes on validation scenes after each phase
+};
+
+/// Named profiles: `paper` (Table 1: batch 4096, lr 1e-4, gamma 0.99, GAE 0.9, 128 px depth),
+/// `quick` (64 px depth, short DAgger and PPO: minutes on 2 cores) and `test` (seconds).
+/// Throws std::invalid_argument naming the profile when it is unknown.
+NavTrainConfig nav_profile(const std::string& name);
+
+/// Generalised advantage estimates for one environment's rollout. `dones[t]` is true when the
+/// episode ended at step t; `last_value` bootstraps the step after the rollout.
+void compute_gae(const std::vector<float>& rewards, const std::vector<float>& values,
+                 const std::vector<uint8_t>& dones, float last_value, double gamma, double lambda,
+                 std::vector<float>* advantages, std::vector<float>* returns);
+
+/// Greedy episodes of a policy (or of the planner when `net` is null) on scenes from seeds
+/// first_seed, first_seed + 1, ...
+struct NavEvaluation {
+  int episodes = 0;
+  double success = 0.0;
+  double spl = 0.0;
+  double collisions_per_step = 0.0;
+  double mean_steps = 0.0;
+};
+/// `sample`: draw actions from the policy's distribution instead of taking the most likely.
+NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
+                           const NavEnvConfig& env, int episodes, uint64_t first_seed,
+                           bool sample = false);
+
+/// Scene seeds the trainer evaluates on while it runs: disjoint from training draws and from
+/// the held-out test seeds.
+inline constexpr uint64_t kNavValidationSeed = 900000;
+
+/// One line of the training log (nav_log.csv).
+struct NavLogRow {
+  std::string phase;  ///< bc | ppo | eval-bc | eval-ppo
+  int iteration = 0;
+  uint64_t env_steps = 0;
+  int episodes = 0;  ///< finished in this iteration
+  double success = 0.0;
+  double mean_return = 0.0;
+  double collisions_per_step = 0.0;
+  double spl = 0.0;
+  UpdateStats update;
+  double elapsed_s = 0.0;
+};
+
+/// Progress of a long run: (phase, done, total) in the phase's units.
+using TrainProgress = std::function<void(const std::string& phase, int done, int total)>;
+
+/// Runs (or resumes) the training into `out_dir`: nav_latest.pt after every round and
+/// iteration, nav_log.csv, and nav_policy.pt at the end. A rerun on the same folder continues
+/// from nav_latest.pt (its profile must match). Returns the final checkpoint's path.
+std::string train_nav(const NavTrainConfig& config, const std::string& out_dir,
+                      const std::string& command_line, const TrainProgress& progress,
+                      const std::function<void(const NavLogRow&)>& on_row);
+
+}  // namespace quadnav::perception

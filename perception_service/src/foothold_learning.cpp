@@ -1,0 +1,434 @@
+#include "quadnav/perception/foothold_learning.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <map>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+#include "quadnav/perception/checkpoint_meta.hpp"
+#include "quadnav/perception/nav_env.hpp"
+#include "quadnav/services/record_file.hpp"
+#include "quadnav/sim/scene_generator.hpp"
+
+namespace quadnav::perception {
+namespace fs = std::filesystem;
+using controller::kFL;
+using controller::kFR;
+using controller::kHL;
+using controller::kHR;
+
+// ---- labels ---------------------------------------------------------------------------------
+
+const std::array<Eigen::Vector2d, 8>& foothold_label_positions() {
+  static const std::array<Eigen::Vector2d, 8> positions = [] {
+    std::array<Eigen::Vector2d, 8> p;
+    int k = 0;
+    for (double y : {-0.05, 0.05}) {
+      for (double x : {-0.075, -0.025, 0.025, 0.075}) p[k++] = Eigen::Vector2d(x, y);
+    }
+    return p;
+  }();
+  return positions;
+}
+
+int nearest_label(const Eigen::Vector2d& a) {
+  const auto& p = foothold_label_positions();
+  int best = 0;
+  for (int i = 1; i < 8; ++i) {
+    if ((p[i] - a).squaredNorm() < (p[best] - a).squaredNorm() - 1e-15) best = i;
+  }
+  return best;
+}
+
+int label_pair(const float* o) {
+  return nearest_label(Eigen::Vector2d(o[0], o[1])) * 8 + nearest_label(Eigen::Vector2d(o[3], o[4]));
+}
+
+std::vector<double> choose_classes(const std::vector<records::FootholdSample>& samples, int k) {
+  std::map<int, int> counts;
+  for (const auto& s : samples) {
+    if (s.offset_m_size() != 6) continue;
+    ++counts[label_pair(s.offset_m().data())];
+  }
+  if (static_cast<int>(counts.size()) < k) {
+    throw std::invalid_argument(fmt::format(
+        "choose_classes: only {} distinct label pairs among {} samples, {} classes wanted",
+        counts.size(), samples.size(), k));
+  }
+  std::vector<std::pair<int, int>> order(counts.begin(), counts.end());
+  std::stable_sort(order.begin(), order.end(),
+                   [](const auto& a, const auto& b) { return a.second > b.second; });
+  std::vector<double> classes;
+  const auto& p = foothold_label_positions();
+  for (int i = 0; i < k; ++i) {
+    const int pair = order[static_cast<size_t>(i)].first;
+    const Eigen::Vector2d r = p[pair / 8];
+    const Eigen::Vector2d l = p[pair % 8];
+    classes.insert(classes.end(), {r.x(), r.y(), 0.0, l.x(), l.y(), 0.0});
+  }
+  return classes;
+}
+
+int nearest_class(const std::vector<double>& classes, const float* o) {
+  int best = 0;
+  double best_d = std::numeric_limits<double>::infinity();
+  for (size_t c = 0; c * 6 + 5 < classes.size(); ++c) {
+    const double* q = &classes[c * 6];
+    const double d = std::pow(q[0] - o[0], 2) + std::pow(q[1] - o[1], 2) +
+                     std::pow(q[3] - o[3], 2) + std::pow(q[4] - o[4], 2);
+    if (d < best_d - 1e-15) {
+      best_d = d;
+      best = static_cast<int>(c);
+    }
+  }
+  return best;
+}
+
+std::optional<records::FootholdSample> annotate(const FootholdStep& step, uint64_t scene_seed,
+                                                uint64_t episode, uint64_t step_index) {
+  if (step.collided || step.fell || step.gray.empty()) return std::nullopt;
+  records::FootholdSample s;
+  const int side = static_cast<int>(std::lround(std::sqrt(static_cast<double>(step.gray.size()))));
+  s.set_width(static_cast<uint32_t>(side));
+  s.set_height(static_cast<uint32_t>(side));
+  s.set_gray(step.gray.data(), step.gray.size());
+  for (float v : step.offsets) s.add_offset_m(v);
+  s.set_label(label_pair(step.offsets.data()));
+  s.set_scene_seed(scene_seed);
+  s.set_episode(episode);
+  s.set_step(step_index);
+  s.set_greedy(step.greedy);
+  return s;
+}
+
+// ---- profiles -------------------------------------------------------------------------------
+
+FootholdTrainConfig foothold_profile(const std::string& name) {
+  FootholdTrainConfig c;
+  c.profile = name;
+  if (name == "paper") {
+    c.net.backbone = "resnet34";
+    c.train.epochs = 100;
+  } else if (name == "quick") {
+    c.net.backbone = "small";
+    c.train.epochs = 15;
+  } else if (name == "test") {
+    c.net.backbone = "small";
+    c.train.epochs = 2;
+    c.warmup_samples = 24;
+    c.update_every = 8;
+    c.total_samples = 40;
+    c.snapshots = {16, 32};
+  } else {
+    throw std::invalid_argument(
+        fmt::format("unknown training profile '{}' (paper, quick, test)", name));
+  }
+  c.net.classes = 4;
+  return c;
+}
+
+// ---- collector ------------------------------------------------------------------------------
+
+FootholdCollector::FootholdCollector(const FootholdTrainConfig& config, const sim::RobotModel& model,
+                                     uint64_t seed)
+    : config_(config), rig_(controller::ControllerConfig{}, model), rng_(seed) {
+  const auto& in = rig_.world().config().foothold.intrinsics;
+  if (in.width != config.net.input_size || in.height != config.net.input_size) {
+    throw std::invalid_argument(fmt::format("foothold net input {} px, but the camera gives {}x{}",
+                                            config.net.input_size, in.width, in.height));
+  }
+}
+
+void FootholdCollector::new_episode() {
+  sim::StraightPathOptions opt;
+  opt.seed = kFootholdTrainSeed + (rng_() % 1000000ULL);
+  opt.length_m = config_.path_length_m;
+  opt.dynamic = std::uniform_real_distribution<double>(0, 1)(rng_) < config_.dynamic_share;
+  scene_seed_ = opt.seed;
+  rig_.reset(sim::generate_straight_path_scene(opt), rng_());
+  episode_start_s_ = rig_.world().time_s();
+  was_stance_ = {true, true};
+  ++episode_;
+  need_episode_ = false;
+  // let it stand up and start trotting before the first recorded step
+  for (int k = 0; k < 150; ++k) {
+    drive();
+    rig_.tick();
+  }
+}
+
+void FootholdCollector::drive() {
+  const Eigen::Vector3d p = rig_.pose();
+  // hold the line y = 0 heading +x: the controller has no lateral feedback of its own
+  const double yaw_rate = std::clamp(-1.5 * p.y() - 2.0 * p.z(), -kMaxNavYawRateRadS, kMaxNavYawRateRadS);
+  rig_.controller().set_com_command({config_.speed_mps, 0.0, yaw_rate}, rig_.world().time_s());
+}
+
+FootholdStep FootholdCollector::next_step(const FootholdNet* policy,
+                                          const std::vector<double>* classes) {
+  if (need_episode_) new_episode();
+  FootholdStep step;
+  const auto& in = rig_.world().config().foothold.intrinsics;
+  step.gray.resize(static_cast<size_t>(in.width) * in.height);
+  rig_.world().render_foothold(step.gray.data());
+  // A_t: random in the area of section 4.2 with probability epsilon, else the policy's class
+  const bool explore = policy == nullptr || classes == nullptr ||
+                       std::uniform_real_distribution<double>(0, 1)(rng_) < config_.epsilon;
+  if (explore) {
+    std::uniform_real_distribution<float> u(-0.1f, 0.1f);
+    for (int foot = 0; foot < 2; ++foot) {
+      Eigen::Vector2f a(u(rng_), u(rng_));
+      if (a.norm() > 0.1f) a *= 0.1f / a.norm();  // what the controller would clamp it to
+      step.offsets[3 * foot] = a.x();
+      step.offsets[3 * foot + 1] = a.y();
+      step.offsets[3 * foot + 2] = 0.0f;
+    }
+  } else {
+    const std::vector<float> logits = policy->logits(step.gray.data(), 1);
+    const int c = static_cast<int>(std::max_element(logits.begin(), logits.end()) - logits.begin());
+    for (int i = 0; i < 6; ++i) step.offsets[i] = static_cast<float>((*classes)[c * 6 + i]);
+    step.greedy = true;
+  }
+  std::array<Eigen::Vector3d, controller::kLegs> offsets = controller::zero_leg_vectors();
+  offsets[kFR] = Eigen::Vector3d(step.offsets[0], step.offsets[1], step.offsets[2]);
+  offsets[kFL] = Eigen::Vector3d(step.offsets[3], step.offsets[4], step.offsets[5]);
+  offsets[kHR] = offsets[kFR];
+  offsets[kHL] = offsets[kFL];
+  rig_.controller().set_foothold_offsets(offsets);
+
+  // run to the next lift-off of a front foot: that ends this step
+  const int max_ticks = 2 * static_cast<int>(rig_.controller().gait().pattern().period_s / 0.002);
+  for (int k = 0; k < max_ticks; ++k) {
+    drive();
+    const sim::StepResult r = rig_.tick();
+    for (const auto& c : r.collisions) {
+      if (c.other != "floor") step.collided = true;
+    }
+    if (r.fell) step.fell = true;
+    const auto phases = rig_.controller().gait().phases();
+    bool lift_off = false;
+    for (int foot = 0; foot < 2; ++foot) {
+      const int leg = foot == 0 ? kFR : kFL;
+      if (was_stance_[foot] && !phases[leg].stance) lift_off = true;
+      was_stance_[foot] = phases[leg].stance;
+    }
+    if (lift_off && k > 5) break;
+  }
+  ++steps_;
+  if (step.collided) ++collided_steps_;
+  const Eigen::Vector3d p = rig_.pose();
+  if (step.fell) ++falls_;
+  if (step.fell || p.x() > config_.path_length_m + 0.5 ||
+      rig_.world().time_s() - episode_start_s_ > config_.episode_timeout_s) {
+    need_episode_ = true;
+  }
+  return step;
+}
+
+// ---- Algorithm 1 ----------------------------------------------------------------------------
+
+namespace {
+
+void append_csv(const fs::path& file, const FootholdLogRow& r) {
+  const bool fresh = !fs::exists(file);
+  std::ofstream out(file, std::ios::app);
+  if (!out) throw std::runtime_error(fmt::format("{}: cannot append to the training log", file.string()));
+  if (fresh) out << "event,samples,steps,success_share,loss,accuracy,elapsed_s,path\n";
+  out << fmt::format("{},{},{},{:.4f},{:.5f},{:.4f},{:.1f},{}\n", r.event, r.samples, r.steps,
+                     r.success_share, r.loss, r.accuracy, r.elapsed_s, r.path);
+}
+
+// images and class labels of the first n samples
+void training_set(const std::vector<records::FootholdSample>& buffer, size_t n,
+                  const std::vector<double>& classes, int side, std::vector<uint8_t>* gray,
+                  std::vector<int64_t>* labels) {
+  gray->clear();
+  labels->clear();
+  for (size_t i = 0; i < n && i < buffer.size(); ++i) {
+    const auto& s = buffer[i];
+    if (static_cast<int>(s.width()) != side || static_cast<int>(s.height()) != side ||
+        s.gray().size() != static_cast<size_t>(side) * side || s.offset_m_size() != 6) {
+      throw std::runtime_error(fmt::format(
+          "experience buffer record {}: a {}x{} image with {} offsets, but the net takes {}x{} "
+          "and 6",
+          i, s.width(), s.height(), s.offset_m_size(), side, side));
+    }
+    gray->insert(gray->end(), s.gray().begin(), s.gray().end());
+    labels->push_back(nearest_class(classes, s.offset_m().data()));
+  }
+}
+
+}  // namespace
+
+std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_dir_s,
+                           const std::string& robot_urdf, const std::string& command_line,
+                           const std::function<void(const std::string&, int, int)>& progress,
+                           const std::function<void(const FootholdLogRow&)>& on_row) {
+  if (c.warmup_samples < 1 || c.update_every < 1 || c.total_samples < c.warmup_samples) {
+    throw std::invalid_argument("foothold training: warm-up, update interval and total samples "
+                                "must be positive, total >= warm-up");
+  }
+  const fs::path out_dir(out_dir_s);
+  fs::create_directories(out_dir);
+  const fs::path buffer_path = out_dir / "foothold_buffer.qnrec";
+  const fs::path latest = out_dir / "foothold_latest.pt";
+  const fs::path log_file = out_dir / "foothold_log.csv";
+  set_torch_threads(c.threads);
+  const auto t0 = std::chrono::steady_clock::now();
+  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+
+  // the buffer so far: a crash or a kill loses at most the record being written
+  std::vector<records::FootholdSample> buffer;
+  if (fs::exists(buffer_path)) {
+    records::ReadResult rr;
+    buffer = records::read_all<records::FootholdSample>(buffer_path.string(),
+                                                        records::kFootholdSamples, &rr);
+    if (!rr.problem.empty()) {
+      FootholdLogRow row;
+      row.event = fmt::format("recovered: kept {} intact samples, dropped {} bytes ({})",
+                              rr.records, rr.dropped_bytes, rr.problem);
+      row.samples = static_cast<int>(buffer.size());
+      if (on_row) on_row(row);
+    }
+  }
+  records::RecordWriter writer = records::RecordWriter::open(buffer_path.string(), records::kFootholdSamples);
+
+  const sim::RobotModel model = sim::load_urdf(robot_urdf);
+  FootholdCollector collector(c, model, c.seed * 7919ULL + buffer.size());
+  const int side = c.net.input_size;
+  std::unique_ptr<FootholdNet> net;
+  std::vector<double> classes;
+  CheckpointMeta meta;
+  meta.profile = c.profile;
+  meta.git_commit = build_git_commit();
+  meta.command = command_line;
+  auto save = [&](FootholdNet& n, const fs::path& path, size_t samples, bool with_optimizer) {
+    meta.created_utc = utc_now();
+    meta.label_positions = classes;
+    meta.trained_samples = samples;
+    meta.extra["epsilon"] = fmt::format("{}", c.epsilon);
+    meta.extra["epochs_per_update"] = std::to_string(c.train.epochs);
+    meta.extra["classes_from_first_samples"] = std::to_string(c.warmup_samples);
+    n.save(path.string(), meta, with_optimizer);
+  };
+  auto update = [&](size_t n_samples) {
+    std::vector<uint8_t> gray;
+    std::vector<int64_t> labels;
+    training_set(buffer, n_samples, classes, side, &gray, &labels);
+    const UpdateStats st = net->train(gray, labels, c.train, c.seed + n_samples,
+                                      [&](int epoch, double, double) {
+                                        if (progress) progress(fmt::format("update at {}", n_samples), epoch, c.train.epochs);
+                                        return true;
+                                      });
+    ++meta.updates;
+    save(*net, latest, n_samples, true);
+    FootholdLogRow row;
+    row.event = "update";
+    row.samples = static_cast<int>(n_samples);
+    row.steps = collector.steps();
+    row.success_share = collector.steps() ? 1.0 - static_cast<double>(collector.collisions()) / collector.steps() : 0.0;
+    row.loss = st.policy_loss;
+    row.accuracy = st.accuracy;
+    row.elapsed_s = elapsed();
+    row.path = latest.string();
+    append_csv(log_file, row);
+    if (on_row) on_row(row);
+  };
+  auto pick_classes = [&] {
+    const std::vector<records::FootholdSample> first(buffer.begin(), buffer.begin() + c.warmup_samples);
+    classes = choose_classes(first, c.net.classes);
+    FootholdLogRow row;
+    row.event = "classes";
+    row.samples = c.warmup_samples;
+    for (int k = 0; k < c.net.classes; ++k) {
+      row.path += fmt::format("{}({:+.3f} {:+.3f} | {:+.3f} {:+.3f})", k ? " " : "", classes[k * 6],
+                              classes[k * 6 + 1], classes[k * 6 + 3], classes[k * 6 + 4]);
+    }
+    append_csv(log_file, row);
+    if (on_row) on_row(row);
+  };
+
+  if (static_cast<int>(buffer.size()) >= c.warmup_samples) {
+    pick_classes();
+    if (fs::exists(latest)) {
+      net = std::make_unique<FootholdNet>(FootholdNet::load(latest.string()));
+      if (net->meta().profile != c.profile || net->spec().backbone != c.net.backbone) {
+        throw std::runtime_error(fmt::format("{}: holds a '{}' {} run; this is a '{}' {} run: use "
+                                             "another --out folder",
+                                             latest.string(), net->meta().profile,
+                                             net->spec().backbone, c.profile, c.net.backbone));
+      }
+      meta.updates = net->meta().updates;
+    } else {
+      net = std::make_unique<FootholdNet>(c.net, c.seed);
+      update(buffer.size());
+    }
+  }
+
+  // lines 2-17: collect, and update every `update_every` new samples after the warm-up
+  size_t since_update = 0;
+  while (static_cast<int>(buffer.size()) < c.total_samples) {
+    const FootholdStep step = collector.next_step(net.get(), classes.empty() ? nullptr : &classes);
+    auto sample = annotate(step, collector.scene_seed(), collector.episode(), collector.steps());
+    if (!sample) continue;
+    writer.append(*sample);
+    buffer.push_back(std::move(*sample));
+    ++since_update;
+    if (progress) progress("collect", static_cast<int>(buffer.size()), c.total_samples);
+    if (static_cast<int>(buffer.size()) == c.warmup_samples && classes.empty()) {
+      pick_classes();
+      net = std::make_unique<FootholdNet>(c.net, c.seed);
+      update(buffer.size());
+      since_update = 0;
+    } else if (net && since_update >= static_cast<size_t>(c.update_every)) {
+      update(buffer.size());
+      since_update = 0;
+    }
+  }
+  writer.close();
+  if (classes.empty()) pick_classes();
+  if (!net) {
+    net = std::make_unique<FootholdNet>(c.net, c.seed);
+    update(buffer.size());
+  }
+  const fs::path final_path = out_dir / "foothold_policy.pt";
+  save(*net, final_path, buffer.size(), false);
+
+  // Table 4's n-step study: a policy trained on only the first n successful steps
+  for (int n : c.snapshots) {
+    if (n > static_cast<int>(buffer.size())) continue;
+    const fs::path path = out_dir / fmt::format("foothold_n{}.pt", n);
+    if (fs::exists(path)) continue;
+    FootholdNet snap(c.net, c.seed + static_cast<uint64_t>(n));
+    std::vector<uint8_t> gray;
+    std::vector<int64_t> labels;
+    training_set(buffer, static_cast<size_t>(n), classes, side, &gray, &labels);
+    // as many optimiser steps as the main run spent on its updates, at least one pass a round
+    ClassifierTrainConfig tc = c.train;
+    tc.epochs = std::max(c.train.epochs, c.train.epochs * c.total_samples / std::max(1, n) / 4);
+    const UpdateStats st = snap.train(gray, labels, tc, c.seed + static_cast<uint64_t>(n),
+                                      [&](int epoch, double, double) {
+                                        if (progress) progress(fmt::format("snapshot n={}", n), epoch, tc.epochs);
+                                        return true;
+                                      });
+    save(snap, path, static_cast<size_t>(n), false);
+    FootholdLogRow row;
+    row.event = "snapshot";
+    row.samples = n;
+    row.loss = st.policy_loss;
+    row.accuracy = st.accuracy;
+    row.elapsed_s = elapsed();
+    row.path = path.string();
+    append_csv(log_file, row);
+    if (on_row) on_row(row);
+  }
+  return final_path.string();
+}
+
+}  // namespace quadnav::perception

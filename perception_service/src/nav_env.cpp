@@ -1,0 +1,328 @@
+#include "quadnav/perception/nav_env.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+#include "quadnav/sim/scene_generator.hpp"
+#include "quadnav/sim/scene_split.hpp"
+
+namespace quadnav::perception {
+namespace {
+
+double wrap(double a) { return std::atan2(std::sin(a), std::cos(a)); }
+
+uint64_t splitmix(uint64_t& s) {
+  uint64_t z = (s += 0x9e3779b97f4a7c15ULL);
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+  return z ^ (z >> 31);
+}
+
+double unit(uint64_t& s) { return static_cast<double>(splitmix(s) >> 11) * 0x1.0p-53; }
+
+}  // namespace
+
+// ---- actions --------------------------------------------------------------------------------
+
+NavActionGrid::NavActionGrid()
+    : NavActionGrid({-0.15, 0.0, 0.1, 0.2, 0.3},
+                    {-kMaxNavYawRateRadS, -kMaxNavYawRateRadS / 2, 0.0, kMaxNavYawRateRadS / 2,
+                     kMaxNavYawRateRadS}) {}
+
+NavActionGrid::NavActionGrid(std::vector<double> v_mps, std::vector<double> yaw_rad_s)
+    : v_(std::move(v_mps)), yaw_(std::move(yaw_rad_s)) {
+  if (v_.empty() || yaw_.empty() || size() < 2) {
+    throw std::invalid_argument("NavActionGrid: needs at least two actions");
+  }
+  for (double v : v_) {
+    if (!(std::abs(v) <= kMaxNavSpeedMps + 1e-9)) {
+      throw std::invalid_argument(fmt::format("NavActionGrid: speed {} outside [-0.3, 0.3] m/s", v));
+    }
+  }
+  for (double w : yaw_) {
+    if (!(std::abs(w) <= kMaxNavYawRateRadS + 1e-9)) {
+      throw std::invalid_argument(fmt::format("NavActionGrid: yaw rate {} outside [-pi/6, pi/6]", w));
+    }
+  }
+}
+
+NavActionGrid NavActionGrid::from_labels(const std::vector<double>& labels) {
+  // labels are (v, yaw) for v-major, yaw-minor order: recover the two axes
+  std::vector<double> v;
+  std::vector<double> yaw;
+  for (size_t i = 0; i + 1 < labels.size(); i += 2) {
+    if (std::find(v.begin(), v.end(), labels[i]) == v.end()) v.push_back(labels[i]);
+    if (std::find(yaw.begin(), yaw.end(), labels[i + 1]) == yaw.end()) yaw.push_back(labels[i + 1]);
+  }
+  NavActionGrid grid(v, yaw);
+  if (grid.labels() != labels) {
+    throw std::invalid_argument("navigation checkpoint: its actions are not a (v, yaw) grid");
+  }
+  return grid;
+}
+
+int NavActionGrid::nearest(double v_mps, double yaw_rad_s) const {
+  int best = 0;
+  double best_d = std::numeric_limits<double>::infinity();
+  for (int a = 0; a < size(); ++a) {
+    const double dv = (this->v_mps(a) - v_mps) / kMaxNavSpeedMps;
+    const double dw = (this->yaw_rad_s(a) - yaw_rad_s) / kMaxNavYawRateRadS;
+    const double d = dv * dv + dw * dw;
+    if (d < best_d - 1e-12) {
+      best_d = d;
+      best = a;
+    }
+  }
+  return best;
+}
+
+std::vector<double> NavActionGrid::labels() const {
+  std::vector<double> out;
+  for (int a = 0; a < size(); ++a) {
+    out.push_back(v_mps(a));
+    out.push_back(yaw_rad_s(a));
+  }
+  return out;
+}
+
+// ---- observations ---------------------------------------------------------------------------
+
+std::array<float, 3> task_observation(const Eigen::Vector2d& goal_body_m, double v_forward_mps) {
+  auto clip = [](double x) { return static_cast<float>(std::clamp(x, -2.0, 2.0)); };
+  return {clip(goal_body_m.x() / kGoalScaleM), clip(goal_body_m.y() / kGoalScaleM),
+          clip(v_forward_mps / kMaxNavSpeedMps)};
+}
+
+void depth_observation(const float* frame, int side_in, int side_out, float* out) {
+  if (side_out <= 0 || side_in % side_out != 0) {
+    throw std::invalid_argument(
+        fmt::format("depth frame {} px cannot be averaged down to {} px", side_in, side_out));
+  }
+  const int k = side_in / side_out;
+  const float inv = 1.0f / static_cast<float>(k * k * kDepthFarM);
+  for (int r = 0; r < side_out; ++r) {
+    for (int c = 0; c < side_out; ++c) {
+      float sum = 0.0f;
+      for (int i = 0; i < k; ++i) {
+        const float* row = frame + static_cast<size_t>(r * k + i) * side_in + c * k;
+        for (int j = 0; j < k; ++j) {
+          const float d = row[j];
+          sum += std::isfinite(d) ? std::clamp(d, 0.0f, static_cast<float>(kDepthFarM))
+                                  : static_cast<float>(kDepthFarM);
+        }
+      }
+      out[r * side_out + c] = sum * inv;
+    }
+  }
+}
+
+double geodesic_distance(const sim::GeodesicField& field, const sim::OccupancyGrid& grid,
+                         const Eigen::Vector2d& p_m) {
+  const double d = field.distance_m(p_m);
+  if (std::isfinite(d)) return d;
+  const auto cell = grid.cell_at(p_m);
+  if (!cell) return std::numeric_limits<double>::infinity();
+  const double res = grid.resolution_m();
+  const int reach = static_cast<int>(std::ceil(0.5 / res));
+  double best = std::numeric_limits<double>::infinity();
+  for (int dy = -reach; dy <= reach; ++dy) {
+    for (int dx = -reach; dx <= reach; ++dx) {
+      const Eigen::Vector2i c = *cell + Eigen::Vector2i(dx, dy);
+      if (!grid.free_cell(c)) continue;
+      const Eigen::Vector2d q = grid.cell_centre_m(c);
+      const double dq = field.distance_m(q);
+      if (std::isfinite(dq)) best = std::min(best, dq + (q - p_m).norm());
+    }
+  }
+  return best;
+}
+
+int expert_action(const sim::GeodesicField& field, const sim::OccupancyGrid& grid,
+                  const Eigen::Vector2d& p_m, double yaw_rad, const NavActionGrid& actions) {
+  const Eigen::Vector2d to_goal = field.goal_m() - p_m;
+  double heading = std::atan2(to_goal.y(), to_goal.x());
+  if (to_goal.norm() > 0.6) {
+    // the free point 0.6 m away, on 48 bearings, with the smallest geodesic distance
+    double best = std::numeric_limits<double>::infinity();
+    for (int k = 0; k < 48; ++k) {
+      const double a = 2.0 * M_PI * k / 48.0;
+      const Eigen::Vector2d dir(std::cos(a), std::sin(a));
+      bool clear = true;
+      for (double r = 0.15; r <= 0.6 + 1e-9; r += 0.15) {
+        if (!grid.free_at(p_m + r * dir) && grid.free_at(p_m)) clear = false;
+      }
+      if (!clear) continue;
+      const double d = field.distance_m(p_m + 0.6 * dir);
+      // prefer the current heading among near ties, so the planner does not dither
+      const double cost = d + 0.02 * std::abs(wrap(a - yaw_rad));
+      if (cost < best) {
+        best = cost;
+        heading = a;
+      }
+    }
+  }
+  const double err = wrap(heading - yaw_rad);
+  const double yaw_rate = std::clamp(2.0 * err, -kMaxNavYawRateRadS, kMaxNavYawRateRadS);
+  const double v = std::abs(err) < 0.3 ? kMaxNavSpeedMps : std::abs(err) < 0.7 ? 0.1 : 0.0;
+  return actions.nearest(v, yaw_rate);
+}
+
+double spl(bool success, double shortest_m, double taken_m) {
+  if (!success) return 0.0;
+  return shortest_m / std::max(shortest_m, taken_m);
+}
+
+// ---- environment ----------------------------------------------------------------------------
+
+NavEnv::NavEnv(const NavEnvConfig& config, uint64_t seed, uint64_t first_scene_seed,
+               uint64_t scene_seed_count)
+    : config_(config),
+      rng_state_(seed),
+      first_scene_seed_(first_scene_seed),
+      scene_seed_count_(std::max<uint64_t>(1, scene_seed_count)) {
+  if (config.substeps < 1 || !(config.action_period_s > 0.0) || config.max_steps < 1) {
+    throw std::invalid_argument("NavEnvConfig: substeps, action_period_s and max_steps must be > 0");
+  }
+  sim::SimConfig sc;
+  sc.robot = sim::RobotKind::kAbstract;
+  sc.physics.step_s = config.action_period_s / config.substeps;
+  sc.front.noise_sigma = config.depth_noise;
+  world_ = std::make_unique<sim::SimWorld>(sc, std::nullopt);
+  const auto& in = sc.front.intrinsics;
+  if (in.width != in.height || in.width % config.depth_size != 0) {
+    throw std::invalid_argument(fmt::format("NavEnvConfig: depth_size {} must divide the {}x{} "
+                                            "front frame",
+                                            config.depth_size, in.width, in.height));
+  }
+  frame_.resize(static_cast<size_t>(in.width) * in.height);
+}
+
+NavEnv::~NavEnv() = default;
+
+void NavEnv::reset(const std::optional<sim::Scene>& scene) {
+  sim::Scene s;
+  if (scene) {
+    s = *scene;
+    scene_seed_ = s.seed;
+  } else {
+    for (;;) {
+      scene_seed_ = first_scene_seed_ + splitmix(rng_state_) % scene_seed_count_;
+      const bool is_test = std::find(sim::kTestSeeds.begin(), sim::kTestSeeds.end(), scene_seed_) !=
+                           sim::kTestSeeds.end();
+      if (!is_test) break;
+    }
+    sim::GeneratorOptions opt;
+    opt.seed = scene_seed_;
+    opt.dynamic = unit(rng_state_) < config_.dynamic_share;
+    opt.move_target = opt.dynamic && unit(rng_state_) < config_.moving_target_share;
+    s = sim::generate_scene(opt);
+  }
+  world_->reset(s, splitmix(rng_state_));
+  goal_m_ = world_->goal_m();
+  rebuild_field();
+  steps_ = 0;
+  path_m_ = 0.0;
+  v_now_mps_ = 0.0;
+  const Eigen::Vector2d p = world_->ground_truth().world_from_body.translation().head<2>();
+  d_prev_m_ = geodesic_distance(*field_, world_->occupancy(), p);
+  d_start_m_ = s.geodesic_m > 0.0 ? s.geodesic_m : d_prev_m_;
+}
+
+void NavEnv::rebuild_field() {
+  field_ = std::make_unique<sim::GeodesicField>(world_->occupancy().geodesic_field(goal_m_));
+  rebuild_expert_field();
+}
+
+void NavEnv::rebuild_expert_field() {
+  sim::Scene s = world_->scene();
+  for (auto& o : s.objects) o.steppable = false;
+  expert_grid_ = std::make_unique<sim::OccupancyGrid>(s);
+  expert_field_ = std::make_unique<sim::GeodesicField>(expert_grid_->geodesic_field(goal_m_));
+  const Eigen::Vector2d p = pose().head<2>();
+  if (!std::isfinite(geodesic_distance(*expert_field_, *expert_grid_, p))) {
+    expert_grid_.reset();  // the small objects close the way: the planner steps over them
+    expert_field_.reset();
+  }
+}
+
+Eigen::Vector3d NavEnv::pose() const {
+  const auto t = world_->ground_truth().world_from_body;
+  return {t.translation().x(), t.translation().y(), std::atan2(t.linear()(1, 0), t.linear()(0, 0))};
+}
+
+NavStep NavEnv::step(int action, const NavActionGrid& actions) {
+  if (action < 0 || action >= actions.size()) {
+    throw std::out_of_range(fmt::format("navigation action {} outside 0..{}", action,
+                                        actions.size() - 1));
+  }
+  const double v = actions.v_mps(action);
+  world_->set_com_command(v, actions.yaw_rad_s(action));
+  NavStep out;
+  std::vector<std::string> touched;
+  const Eigen::Vector2d before = pose().head<2>();
+  for (int k = 0; k < config_.substeps; ++k) {
+    const sim::StepResult r = world_->step();
+    for (const auto& c : r.collisions) {
+      if (std::find(touched.begin(), touched.end(), c.other) == touched.end()) {
+        touched.push_back(c.other);
+      }
+    }
+    if (r.target_moved) {
+      goal_m_ = world_->goal_m();
+      rebuild_field();
+      d_prev_m_ = geodesic_distance(*field_, world_->occupancy(), pose().head<2>());
+    } else if (r.objects_moved) {
+      rebuild_expert_field();
+    }
+  }
+  const Eigen::Vector2d after = pose().head<2>();
+  const double moved = (after - before).norm();
+  path_m_ += moved;
+  v_now_mps_ = moved / config_.action_period_s * (v < 0 ? -1.0 : 1.0);
+  out.collisions = static_cast<int>(touched.size());
+  out.blocked = std::abs(v) > 1e-6 && moved < 0.25 * std::abs(v) * config_.action_period_s;
+  ++steps_;
+
+  double d = geodesic_distance(*field_, world_->occupancy(), after);
+  if (!std::isfinite(d)) d = d_prev_m_ + (after - before).norm();  // off the map: no gain
+  const auto& w = config_.reward;
+  double r = w.potential_weight * (d - d_prev_m_) + w.collision_weight * out.collisions;
+  if (out.blocked) r += w.blocked_penalty;
+  d_prev_m_ = d;
+  if ((after - goal_m_).norm() <= kSuccessRadiusM) {
+    out.success = true;
+    out.done = true;
+    r += w.success_reward;
+  } else if (steps_ >= config_.max_steps) {
+    out.timeout = true;
+    out.done = true;
+  }
+  out.reward = static_cast<float>(r);
+  return out;
+}
+
+void NavEnv::observe(float* depth, float* task) {
+  world_->render_front(frame_.data());
+  const int side = world_->config().front.intrinsics.width;
+  depth_observation(frame_.data(), side, config_.depth_size, depth);
+  const Eigen::Vector3d p = pose();
+  const Eigen::Vector2d rel = goal_m_ - p.head<2>();
+  const Eigen::Vector2d body(std::cos(p.z()) * rel.x() + std::sin(p.z()) * rel.y(),
+                             -std::sin(p.z()) * rel.x() + std::cos(p.z()) * rel.y());
+  const auto t = task_observation(body, v_now_mps_);
+  std::copy(t.begin(), t.end(), task);
+}
+
+int NavEnv::expert(const NavActionGrid& actions) const {
+  const Eigen::Vector3d p = pose();
+  if (expert_field_) return expert_action(*expert_field_, *expert_grid_, p.head<2>(), p.z(), actions);
+  return expert_action(*field_, world_->occupancy(), p.head<2>(), p.z(), actions);
+}
+
+const sim::Scene& NavEnv::scene() const { return world_->scene(); }
+
+}  // namespace quadnav::perception

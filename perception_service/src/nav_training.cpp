@@ -1,0 +1,444 @@
+#include "quadnav/perception/nav_training.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <random>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+#include "quadnav/perception/checkpoint_meta.hpp"
+#include "quadnav/sim/scene_generator.hpp"
+
+namespace quadnav::perception {
+namespace fs = std::filesystem;
+
+NavTrainConfig nav_profile(const std::string& name) {
+  NavTrainConfig c;
+  c.profile = name;
+  if (name == "paper") {
+    // Table 1: gamma 0.99, lr 1e-4, batch 4096, GAE 0.9, 500 steps per iteration, pretrained;
+    // 8 parallel environments, 1200 episodes
+    c.env.depth_size = 128;
+    c.envs = 8;
+    c.bc_rounds = 8;
+    c.bc_steps = 8192;
+    c.ppo_iterations = 150;  // 150 x 4096 steps: about 1200 episodes of ~500 steps
+    c.rollout_steps = 512;
+    c.ppo.learning_rate = 1e-4;
+    c.ppo.minibatch = 512;
+    c.ppo.epochs = 4;
+    c.eval_episodes = 40;
+  } else if (name == "quick") {
+    c.env.depth_size = 64;
+    c.envs = 8;
+    c.bc_rounds = 10;
+    c.bc_steps = 8192;
+    c.bc_epochs = 4;
+    c.ppo_iterations = 400;  // about 800k steps; --minutes caps it
+    c.rollout_steps = 256;
+    c.ppo.learning_rate = 1e-4;
+    c.ppo.minibatch = 256;
+    c.ppo.epochs = 4;
+    c.eval_episodes = 24;
+  } else if (name == "test") {
+    c.env.depth_size = 64;
+    c.env.max_steps = 40;
+    c.envs = 2;
+    c.bc_rounds = 1;
+    c.bc_steps = 64;
+    c.bc_epochs = 1;
+    c.bc_minibatch = 32;
+    c.ppo_iterations = 1;
+    c.rollout_steps = 32;
+    c.ppo.minibatch = 32;
+    c.ppo.epochs = 1;
+    c.eval_episodes = 1;
+  } else {
+    throw std::invalid_argument(
+        fmt::format("unknown training profile '{}' (paper, quick, test)", name));
+  }
+  return c;
+}
+
+void compute_gae(const std::vector<float>& rewards, const std::vector<float>& values,
+                 const std::vector<uint8_t>& dones, float last_value, double gamma, double lambda,
+                 std::vector<float>* advantages, std::vector<float>* returns) {
+  const size_t n = rewards.size();
+  if (values.size() != n || dones.size() != n) {
+    throw std::invalid_argument("compute_gae: rewards, values and dones differ in length");
+  }
+  advantages->assign(n, 0.0f);
+  returns->assign(n, 0.0f);
+  double gae = 0.0;
+  for (size_t i = n; i-- > 0;) {
+    const double next_value = i + 1 < n ? values[i + 1] : last_value;
+    const double live = dones[i] ? 0.0 : 1.0;
+    const double delta = rewards[i] + gamma * next_value * live - values[i];
+    gae = delta + gamma * lambda * live * gae;
+    (*advantages)[i] = static_cast<float>(gae);
+    (*returns)[i] = static_cast<float>(gae + values[i]);
+  }
+}
+
+namespace {
+
+int sample(const float* logits, int n, std::mt19937_64& rng, float* log_prob) {
+  const float top = *std::max_element(logits, logits + n);
+  double z = 0.0;
+  for (int i = 0; i < n; ++i) z += std::exp(static_cast<double>(logits[i] - top));
+  double u = std::uniform_real_distribution<double>(0.0, 1.0)(rng) * z;
+  int a = n - 1;
+  for (int i = 0; i < n; ++i) {
+    u -= std::exp(static_cast<double>(logits[i] - top));
+    if (u <= 0.0) {
+      a = i;
+      break;
+    }
+  }
+  if (log_prob) *log_prob = static_cast<float>(logits[a] - top - std::log(z));
+  return a;
+}
+
+int argmax(const float* v, int n) { return static_cast<int>(std::max_element(v, v + n) - v); }
+
+// all environments observed into one batch
+struct Batch {
+  std::vector<float> depth;
+  std::vector<float> task;
+};
+
+void observe_all(std::vector<std::unique_ptr<NavEnv>>& envs, int side, Batch* b) {
+  const size_t px = static_cast<size_t>(side) * side;
+  b->depth.resize(envs.size() * px);
+  b->task.resize(envs.size() * 3);
+  for (size_t e = 0; e < envs.size(); ++e) envs[e]->observe(&b->depth[e * px], &b->task[e * 3]);
+}
+
+std::string csv_header() {
+  return "phase,iteration,env_steps,episodes,success,mean_return,collisions_per_step,spl,"
+         "policy_loss,value_loss,entropy,approx_kl,clip_fraction,bc_accuracy,elapsed_s\n";
+}
+
+void append_csv(const fs::path& file, const NavLogRow& r) {
+  const bool fresh = !fs::exists(file);
+  std::ofstream out(file, std::ios::app);
+  if (!out) throw std::runtime_error(fmt::format("{}: cannot append to the training log", file.string()));
+  if (fresh) out << csv_header();
+  out << fmt::format("{},{},{},{},{:.4f},{:.4f},{:.5f},{:.4f},{:.5f},{:.5f},{:.4f},{:.5f},{:.4f},"
+                     "{:.4f},{:.1f}\n",
+                     r.phase, r.iteration, r.env_steps, r.episodes, r.success, r.mean_return,
+                     r.collisions_per_step, r.spl, r.update.policy_loss, r.update.value_loss,
+                     r.update.entropy, r.update.approx_kl, r.update.clip_fraction,
+                     r.update.accuracy, r.elapsed_s);
+}
+
+uint64_t extra_u64(const CheckpointMeta& m, const std::string& key) {
+  const auto it = m.extra.find(key);
+  return it == m.extra.end() ? 0 : std::stoull(it->second);
+}
+
+}  // namespace
+
+NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
+                           const NavEnvConfig& env_config, int episodes, uint64_t first_seed,
+                           bool sample_actions) {
+  std::mt19937_64 rng(first_seed * 31 + 7);
+  NavEvaluation ev;
+  NavEnv env(env_config, first_seed ^ 0x5eedULL, first_seed, 1);
+  const int side = env_config.depth_size;
+  std::vector<float> depth(static_cast<size_t>(side) * side);
+  std::vector<float> task(3);
+  std::vector<float> logits;
+  uint64_t steps = 0;
+  uint64_t collisions = 0;
+  for (int k = 0; k < episodes; ++k) {
+    sim::GeneratorOptions opt;
+    opt.seed = first_seed + static_cast<uint64_t>(k);
+    env.reset(sim::generate_scene(opt));
+    for (;;) {
+      int a = 0;
+      if (net) {
+        env.observe(depth.data(), task.data());
+        net->forward(depth.data(), task.data(), 1, &logits, nullptr);
+        a = sample_actions ? sample(logits.data(), actions.size(), rng, nullptr)
+                           : argmax(logits.data(), actions.size());
+      } else {
+        a = env.expert(actions);
+      }
+      const NavStep s = env.step(a, actions);
+      collisions += static_cast<uint64_t>(s.collisions);
+      if (s.done) {
+        ev.success += s.success ? 1.0 : 0.0;
+        ev.spl += spl(s.success, env.geodesic_start_m(), env.path_length_m());
+        steps += static_cast<uint64_t>(env.steps());
+        break;
+      }
+    }
+  }
+  ev.episodes = episodes;
+  if (episodes > 0) {
+    ev.success /= episodes;
+    ev.spl /= episodes;
+    ev.mean_steps = static_cast<double>(steps) / episodes;
+    ev.collisions_per_step = steps ? static_cast<double>(collisions) / steps : 0.0;
+  }
+  return ev;
+}
+
+std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
+                      const std::string& command_line, const TrainProgress& progress,
+                      const std::function<void(const NavLogRow&)>& on_row) {
+  const fs::path out_dir(out_dir_s);
+  fs::create_directories(out_dir);
+  const fs::path latest = out_dir / "nav_latest.pt";
+  const fs::path log_file = out_dir / "nav_log.csv";
+  set_torch_threads(c.threads);
+  const NavActionGrid actions;
+  const int side = c.env.depth_size;
+  const size_t px = static_cast<size_t>(side) * side;
+
+  NavNetSpec spec;
+  spec.depth_size = side;
+  spec.actions = actions.size();
+  std::unique_ptr<NavNet> net;
+  int bc_done = 0;
+  int ppo_done = 0;
+  uint64_t env_steps = 0;
+  double elapsed_before = 0.0;
+  if (fs::exists(latest)) {
+    net = std::make_unique<NavNet>(NavNet::load(latest.string()));
+    const CheckpointMeta& m = net->meta();
+    if (m.profile != c.profile || m.input_width != side) {
+      throw std::runtime_error(fmt::format(
+          "{}: holds a '{}' run at {} px; this is a '{}' run at {} px: use another --out folder",
+          latest.string(), m.profile, m.input_width, c.profile, side));
+    }
+    bc_done = static_cast<int>(extra_u64(m, "bc_rounds_done"));
+    ppo_done = static_cast<int>(extra_u64(m, "ppo_iterations_done"));
+    env_steps = m.trained_samples;
+    elapsed_before = static_cast<double>(extra_u64(m, "elapsed_s"));
+  } else {
+    net = std::make_unique<NavNet>(spec, c.seed);
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  auto elapsed = [&] {
+    return elapsed_before + std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  };
+  CheckpointMeta meta;
+  meta.profile = c.profile;
+  meta.git_commit = build_git_commit();
+  meta.command = command_line;
+  meta.label_positions = actions.labels();
+  meta.input_offset = 0.0;
+  meta.input_scale = 1.0 / kDepthFarM;
+  auto checkpoint = [&](const fs::path& path, bool with_optimizer = true) {
+    meta.created_utc = utc_now();
+    meta.trained_samples = env_steps;
+    meta.updates = static_cast<uint64_t>(bc_done + ppo_done);
+    meta.extra["bc_rounds_done"] = std::to_string(bc_done);
+    meta.extra["ppo_iterations_done"] = std::to_string(ppo_done);
+    meta.extra["elapsed_s"] = std::to_string(static_cast<uint64_t>(elapsed()));
+    meta.extra["task_observation"] = "goal_x_body/5, goal_y_body/5, v_forward/0.3";
+    net->save(path.string(), meta, with_optimizer);
+  };
+  auto emit = [&](NavLogRow row) {
+    row.elapsed_s = elapsed();
+    append_csv(log_file, row);
+    if (on_row) on_row(row);
+  };
+  auto evaluate = [&](const std::string& phase, int iteration) {
+    // sampled actions: how the policy is deployed (the most likely action alone can loop
+    // forever in front of an obstacle it cannot see past)
+    const NavEvaluation ev =
+        evaluate_nav(net.get(), actions, c.env, c.eval_episodes, kNavValidationSeed, true);
+    NavLogRow row;
+    row.phase = phase;
+    row.iteration = iteration;
+    row.env_steps = env_steps;
+    row.episodes = ev.episodes;
+    row.success = ev.success;
+    row.spl = ev.spl;
+    row.collisions_per_step = ev.collisions_per_step;
+    emit(row);
+    meta.extra["eval_" + phase + "_success"] = fmt::format("{:.3f}", ev.success);
+    meta.extra["eval_" + phase + "_spl"] = fmt::format("{:.3f}", ev.spl);
+  };
+
+  if (bc_done == 0 && ppo_done == 0) {
+    // the planner's own score on the validation scenes: the reference the policy is cloned from
+    const NavEvaluation ev = evaluate_nav(nullptr, actions, c.env, c.eval_episodes, kNavValidationSeed);
+    NavLogRow row;
+    row.phase = "eval-planner";
+    row.episodes = ev.episodes;
+    row.success = ev.success;
+    row.spl = ev.spl;
+    row.collisions_per_step = ev.collisions_per_step;
+    emit(row);
+    meta.extra["eval_planner_success"] = fmt::format("{:.3f}", ev.success);
+  }
+
+  std::vector<std::unique_ptr<NavEnv>> envs;
+  for (int e = 0; e < c.envs; ++e) {
+    envs.push_back(std::make_unique<NavEnv>(c.env, c.seed * 1000003ULL + 7919ULL * e +
+                                                       static_cast<uint64_t>(bc_done + ppo_done) * 104729ULL));
+    envs.back()->reset();
+  }
+  std::mt19937_64 rng(c.seed + static_cast<uint64_t>(bc_done + ppo_done));
+  Batch obs;
+  std::vector<float> logits;
+  std::vector<float> values;
+  const int n_actions = actions.size();
+
+  // ---- behaviour cloning with DAgger ----
+  std::vector<float> bc_depth;
+  std::vector<float> bc_task;
+  std::vector<int64_t> bc_actions;
+  std::vector<float> bc_returns;
+  for (; bc_done < c.bc_rounds; ++bc_done) {
+    const double beta = c.bc_beta0 * std::pow(c.bc_beta_decay, bc_done);
+    const int per_env = std::max(1, c.bc_steps / c.envs);
+    std::vector<std::vector<float>> rewards(envs.size());
+    std::vector<std::vector<uint8_t>> dones(envs.size());
+    const size_t first = bc_actions.size();
+    NavLogRow row;
+    row.phase = "bc";
+    row.iteration = bc_done;
+    double ret_sum = 0.0;
+    int collisions = 0;
+    std::vector<double> ep_return(envs.size(), 0.0);
+    for (int t = 0; t < per_env; ++t) {
+      observe_all(envs, side, &obs);
+      net->forward(obs.depth.data(), obs.task.data(), c.envs, &logits, nullptr);
+      for (size_t e = 0; e < envs.size(); ++e) {
+        const int expert = envs[e]->expert(actions);
+        const bool use_expert = std::uniform_real_distribution<double>(0, 1)(rng) < beta;
+        const int a = use_expert ? expert : sample(&logits[e * n_actions], n_actions, rng, nullptr);
+        bc_depth.insert(bc_depth.end(), &obs.depth[e * px], &obs.depth[e * px] + px);
+        bc_task.insert(bc_task.end(), &obs.task[e * 3], &obs.task[e * 3] + 3);
+        bc_actions.push_back(expert);
+        const NavStep s = envs[e]->step(a, actions);
+        rewards[e].push_back(s.reward);
+        dones[e].push_back(s.done ? 1 : 0);
+        collisions += s.collisions;
+        ep_return[e] += s.reward;
+        ++env_steps;
+        if (s.done) {
+          ++row.episodes;
+          row.success += s.success ? 1.0 : 0.0;
+          ret_sum += ep_return[e];
+          ep_return[e] = 0.0;
+          envs[e]->reset();
+        }
+      }
+      if (progress) progress(fmt::format("bc round {}/{}", bc_done + 1, c.bc_rounds), t + 1, per_env);
+    }
+    // Monte-Carlo returns of what was executed, for the value head (samples are env-interleaved)
+    bc_returns.resize(bc_actions.size());
+    for (size_t e = 0; e < envs.size(); ++e) {
+      std::vector<float> adv;
+      std::vector<float> ret;
+      std::vector<float> zeros(rewards[e].size(), 0.0f);
+      compute_gae(rewards[e], zeros, dones[e], 0.0f, c.gamma, 1.0, &adv, &ret);
+      for (size_t t = 0; t < ret.size(); ++t) bc_returns[first + t * envs.size() + e] = ret[t];
+    }
+    for (int epoch = 0; epoch < c.bc_epochs; ++epoch) {
+      row.update = net->bc_update(bc_depth, bc_task, bc_actions, bc_returns, c.bc_minibatch,
+                                  c.bc_learning_rate, c.seed + 31ULL * bc_done + epoch);
+      if (progress) progress(fmt::format("bc fit {}/{}", bc_done + 1, c.bc_rounds), epoch + 1, c.bc_epochs);
+    }
+    row.env_steps = env_steps;
+    row.mean_return = row.episodes ? ret_sum / row.episodes : 0.0;
+    row.success = row.episodes ? row.success / row.episodes : 0.0;
+    row.collisions_per_step = static_cast<double>(collisions) / (per_env * c.envs);
+    emit(row);
+    checkpoint(latest);
+    if (bc_done + 1 == c.bc_rounds) {
+      evaluate("eval-bc", bc_done);
+      checkpoint(latest);
+    }
+  }
+  bc_depth = {};
+  bc_task = {};
+
+  // ---- PPO ----
+  std::vector<double> ep_return(envs.size(), 0.0);
+  for (; ppo_done < c.ppo_iterations; ++ppo_done) {
+    if (c.time_budget_s > 0.0 && elapsed() > c.time_budget_s) break;
+    const int T = c.rollout_steps;
+    PpoBatch b;
+    std::vector<std::vector<float>> rew(envs.size());
+    std::vector<std::vector<float>> val(envs.size());
+    std::vector<std::vector<uint8_t>> done(envs.size());
+    std::vector<std::vector<int64_t>> act(envs.size());
+    std::vector<std::vector<float>> logp(envs.size());
+    std::vector<std::vector<float>> dep(envs.size());
+    std::vector<std::vector<float>> tsk(envs.size());
+    NavLogRow row;
+    row.phase = "ppo";
+    row.iteration = ppo_done;
+    double ret_sum = 0.0;
+    int collisions = 0;
+    for (int t = 0; t < T; ++t) {
+      observe_all(envs, side, &obs);
+      net->forward(obs.depth.data(), obs.task.data(), c.envs, &logits, &values);
+      for (size_t e = 0; e < envs.size(); ++e) {
+        float lp = 0.0f;
+        const int a = sample(&logits[e * n_actions], n_actions, rng, &lp);
+        dep[e].insert(dep[e].end(), &obs.depth[e * px], &obs.depth[e * px] + px);
+        tsk[e].insert(tsk[e].end(), &obs.task[e * 3], &obs.task[e * 3] + 3);
+        const NavStep s = envs[e]->step(a, actions);
+        act[e].push_back(a);
+        logp[e].push_back(lp);
+        val[e].push_back(values[e]);
+        rew[e].push_back(s.reward);
+        done[e].push_back(s.done ? 1 : 0);
+        collisions += s.collisions;
+        ep_return[e] += s.reward;
+        ++env_steps;
+        if (s.done) {
+          ++row.episodes;
+          row.success += s.success ? 1.0 : 0.0;
+          ret_sum += ep_return[e];
+          ep_return[e] = 0.0;
+          envs[e]->reset();
+        }
+      }
+      if (progress) progress(fmt::format("ppo {}/{} rollout", ppo_done + 1, c.ppo_iterations), t + 1, T);
+    }
+    observe_all(envs, side, &obs);
+    net->forward(obs.depth.data(), obs.task.data(), c.envs, nullptr, &values);
+    for (size_t e = 0; e < envs.size(); ++e) {
+      std::vector<float> adv;
+      std::vector<float> ret;
+      compute_gae(rew[e], val[e], done[e], values[e], c.gamma, c.gae_lambda, &adv, &ret);
+      b.depth.insert(b.depth.end(), dep[e].begin(), dep[e].end());
+      b.task.insert(b.task.end(), tsk[e].begin(), tsk[e].end());
+      b.actions.insert(b.actions.end(), act[e].begin(), act[e].end());
+      b.log_prob.insert(b.log_prob.end(), logp[e].begin(), logp[e].end());
+      b.advantages.insert(b.advantages.end(), adv.begin(), adv.end());
+      b.returns.insert(b.returns.end(), ret.begin(), ret.end());
+      b.old_values.insert(b.old_values.end(), val[e].begin(), val[e].end());
+    }
+    b.n = static_cast<int>(b.actions.size());
+    if (progress) progress(fmt::format("ppo {}/{} update", ppo_done + 1, c.ppo_iterations), 0, 1);
+    row.update = net->ppo_update(b, c.ppo, c.seed + 7ULL * ppo_done);
+    row.env_steps = env_steps;
+    row.mean_return = row.episodes ? ret_sum / row.episodes : 0.0;
+    row.success = row.episodes ? row.success / row.episodes : 0.0;
+    row.collisions_per_step = static_cast<double>(collisions) / (static_cast<double>(T) * c.envs);
+    emit(row);
+    checkpoint(latest);
+  }
+  evaluate("eval-ppo", ppo_done);
+  const fs::path final_path = out_dir / "nav_policy.pt";
+  checkpoint(latest);
+  checkpoint(final_path, false);  // weights only: what perception_service loads
+  return final_path.string();
+}
+
+}  // namespace quadnav::perception

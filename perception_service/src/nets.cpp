@@ -1,0 +1,558 @@
+// The only translation unit that includes libtorch (about 40 s to compile): the navigation
+// policy, the foothold classifier, their updates and their checkpoint files.
+
+#include "quadnav/perception/nets.hpp"
+
+#include <malloc.h>
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <mutex>
+#include <numeric>
+#include <random>
+
+#include <fmt/format.h>
+
+#include "quadnav/perception/checkpoint_meta.hpp"
+
+namespace quadnav::perception {
+namespace {
+
+namespace nn = torch::nn;
+namespace F = torch::nn::functional;
+
+// glibc returns big tensor buffers to the OS on every free and faults them back in on the next
+// pass; keeping them in the heap makes training steps several times steadier.
+void tune_malloc_once() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    mallopt(M_MMAP_THRESHOLD, 256 << 20);
+    mallopt(M_TRIM_THRESHOLD, 512 << 20);
+  });
+}
+
+std::vector<int64_t> shuffled(int n, uint64_t seed) {
+  std::vector<int64_t> idx(static_cast<size_t>(n));
+  std::iota(idx.begin(), idx.end(), 0);
+  std::mt19937_64 rng(seed);
+  for (int i = n - 1; i > 0; --i) {  // Fisher-Yates with our own draw: the same everywhere
+    const auto j = static_cast<int>(rng() % static_cast<uint64_t>(i + 1));
+    std::swap(idx[i], idx[j]);
+  }
+  return idx;
+}
+
+torch::Tensor rows(const torch::Tensor& all, const std::vector<int64_t>& idx, size_t from,
+                   size_t to) {
+  const std::vector<int64_t> part(idx.begin() + static_cast<long>(from),
+                                  idx.begin() + static_cast<long>(to));
+  return all.index_select(0, torch::tensor(part, torch::kLong));
+}
+
+void set_lr(torch::optim::Adam& opt, double lr) {
+  for (auto& group : opt.param_groups()) {
+    static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
+  }
+}
+
+void save_archive(const std::string& path, const nn::Module& module,
+                  const torch::optim::Optimizer* opt, const CheckpointMeta& meta) {
+  torch::serialize::OutputArchive archive;
+  archive.write("meta", c10::IValue(encode_meta(meta)));
+  torch::serialize::OutputArchive net;
+  module.save(net);
+  archive.write("net", net);
+  if (opt) {
+    torch::serialize::OutputArchive optim;
+    opt->save(optim);
+    archive.write("optim", optim);
+  }
+  const std::string tmp = path + ".tmp";
+  try {
+    archive.save_to(tmp);
+  } catch (const c10::Error& e) {
+    throw CheckpointError(fmt::format("{}: cannot write the checkpoint: {}", path,
+                                      e.what_without_backtrace()));
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) throw CheckpointError(fmt::format("{}: cannot write the checkpoint: {}", path, ec.message()));
+}
+
+// Opens `path` and returns its metadata; `archive` stays open for the weights.
+CheckpointMeta open_archive(const std::string& path, const std::string& model,
+                            torch::serialize::InputArchive& archive) {
+  if (!std::filesystem::is_regular_file(path)) {
+    throw CheckpointError(fmt::format("{}: no such checkpoint file", path));
+  }
+  try {
+    archive.load_from(path);
+    c10::IValue text;
+    archive.read("meta", text);
+    CheckpointMeta meta = decode_meta(text.toStringRef(), path);
+    require_meta(meta, path, model);
+    return meta;
+  } catch (const c10::Error& e) {
+    throw CheckpointError(fmt::format("{}: not a readable checkpoint (corrupt or truncated?): {}",
+                                      path, e.what_without_backtrace()));
+  }
+}
+
+void load_weights(const std::string& path, torch::serialize::InputArchive& archive,
+                  nn::Module& module, torch::optim::Optimizer& opt) {
+  try {
+    torch::serialize::InputArchive net;
+    archive.read("net", net);
+    module.load(net);
+    torch::serialize::InputArchive optim;
+    if (archive.try_read("optim", optim)) opt.load(optim);
+  } catch (const c10::Error& e) {
+    throw CheckpointError(fmt::format("{}: weights do not match the network its metadata "
+                                      "describes: {}",
+                                      path, e.what_without_backtrace()));
+  }
+}
+
+// ---- navigation policy ----------------------------------------------------------------------
+
+int conv_out(int in, int kernel, int stride, int pad) { return (in + 2 * pad - kernel) / stride + 1; }
+
+struct NavModuleImpl : nn::Module {
+  explicit NavModuleImpl(const NavNetSpec& s) {
+    conv1 = register_module("conv1", nn::Conv2d(nn::Conv2dOptions(1, 32, 8).stride(4).padding(2)));
+    conv2 = register_module("conv2", nn::Conv2d(nn::Conv2dOptions(32, 64, 4).stride(2).padding(1)));
+    conv3 = register_module("conv3", nn::Conv2d(nn::Conv2dOptions(64, 64, 3).stride(1)));
+    const int side = conv_out(conv_out(conv_out(s.depth_size, 8, 4, 2), 4, 2, 1), 3, 1, 0);
+    if (side < 1) throw std::invalid_argument("depth_size too small for the conv encoder");
+    task1 = register_module("task1", nn::Linear(s.task_dims, 256));
+    task2 = register_module("task2", nn::Linear(256, 256));
+    merge1 = register_module("merge1", nn::Linear(64 * side * side + 256, 128));
+    merge2 = register_module("merge2", nn::Linear(128, 128));
+    pi = register_module("pi", nn::Linear(128, s.actions));
+    v = register_module("v", nn::Linear(128, 1));
+    for (auto& p : named_parameters()) {
+      if (p.key().find("weight") != std::string::npos) {
+        nn::init::orthogonal_(p.value(), std::sqrt(2.0));
+      } else {
+        nn::init::zeros_(p.value());
+      }
+    }
+    // small initial logits: the fresh policy is near uniform (standard PPO practice)
+    torch::NoGradGuard guard;
+    pi->weight.mul_(0.005);
+    v->weight.mul_(0.5);
+  }
+  std::pair<torch::Tensor, torch::Tensor> forward(torch::Tensor depth, torch::Tensor task) {
+    auto x = torch::relu(conv1(depth));
+    x = torch::relu(conv2(x));
+    x = torch::relu(conv3(x)).flatten(1);
+    auto t = torch::relu(task2(torch::relu(task1(task))));
+    auto h = torch::relu(merge2(torch::relu(merge1(torch::cat({x, t}, 1)))));
+    return {pi(h), v(h).squeeze(1)};
+  }
+  nn::Conv2d conv1{nullptr}, conv2{nullptr}, conv3{nullptr};
+  nn::Linear task1{nullptr}, task2{nullptr}, merge1{nullptr}, merge2{nullptr}, pi{nullptr}, v{nullptr};
+};
+TORCH_MODULE(NavModule);
+
+// ---- foothold classifier --------------------------------------------------------------------
+
+struct BasicBlockImpl : nn::Module {
+  BasicBlockImpl(int in, int out, int stride) {
+    conv1 = register_module("conv1", nn::Conv2d(nn::Conv2dOptions(in, out, 3).stride(stride).padding(1).bias(false)));
+    bn1 = register_module("bn1", nn::BatchNorm2d(out));
+    conv2 = register_module("conv2", nn::Conv2d(nn::Conv2dOptions(out, out, 3).padding(1).bias(false)));
+    bn2 = register_module("bn2", nn::BatchNorm2d(out));
+    if (stride != 1 || in != out) {
+      down = register_module("down", nn::Sequential(
+          nn::Conv2d(nn::Conv2dOptions(in, out, 1).stride(stride).bias(false)), nn::BatchNorm2d(out)));
+    }
+  }
+  torch::Tensor forward(torch::Tensor x) {
+    auto y = torch::relu(bn1(conv1(x)));
+    y = bn2(conv2(y));
+    return torch::relu(y + (down ? down->forward(x) : x));
+  }
+  nn::Conv2d conv1{nullptr}, conv2{nullptr};
+  nn::BatchNorm2d bn1{nullptr}, bn2{nullptr};
+  nn::Sequential down{nullptr};
+};
+TORCH_MODULE(BasicBlock);
+
+struct FootholdModuleImpl : nn::Module {
+  explicit FootholdModuleImpl(const FootholdNetSpec& s) {
+    nn::Sequential f;
+    int width = 0;
+    if (s.backbone == "small") {
+      int in = 1;
+      for (int out : {16, 32, 64, 64}) {
+        f->push_back(nn::Conv2d(nn::Conv2dOptions(in, out, 3).stride(2).padding(1).bias(false)));
+        f->push_back(nn::BatchNorm2d(out));
+        f->push_back(nn::ReLU());
+        in = out;
+      }
+      width = 64;
+    } else {
+      // ResNet (He et al. 2016): the 7x7 stem, then stages of basic blocks
+      const std::vector<int> blocks = s.backbone == "resnet34" ? std::vector<int>{3, 4, 6, 3}
+                                                                : std::vector<int>{2, 2, 2, 2};
+      f->push_back(nn::Conv2d(nn::Conv2dOptions(1, 64, 7).stride(2).padding(3).bias(false)));
+      f->push_back(nn::BatchNorm2d(64));
+      f->push_back(nn::ReLU());
+      f->push_back(nn::MaxPool2d(nn::MaxPool2dOptions(3).stride(2).padding(1)));
+      int in = 64;
+      const int outs[4] = {64, 128, 256, 512};
+      for (int stage = 0; stage < 4; ++stage) {
+        for (int b = 0; b < blocks[stage]; ++b) {
+          f->push_back(BasicBlock(in, outs[stage], b == 0 && stage > 0 ? 2 : 1));
+          in = outs[stage];
+        }
+      }
+      width = 512;
+    }
+    f->push_back(nn::AdaptiveAvgPool2d(nn::AdaptiveAvgPool2dOptions(1)));
+    f->push_back(nn::Flatten());
+    features = register_module("features", f);
+    fc = register_module("fc", nn::Linear(width, s.classes));
+  }
+  torch::Tensor forward(torch::Tensor x) { return fc(features->forward(x)); }
+  nn::Sequential features{nullptr};
+  nn::Linear fc{nullptr};
+};
+TORCH_MODULE(FootholdModule);
+
+}  // namespace
+
+void set_torch_threads(int threads) {
+  torch::set_num_threads(std::max(1, threads));
+}
+int torch_threads() { return torch::get_num_threads(); }
+
+// ---- NavNet -----------------------------------------------------------------------------------
+
+struct NavNet::Impl {
+  Impl(const NavNetSpec& s, uint64_t seed)
+      : spec(s),
+        net((tune_malloc_once(), torch::manual_seed(seed), NavModule(s))),
+        opt(net->parameters(), torch::optim::AdamOptions(1e-4).eps(1e-5)) {}
+  NavNetSpec spec;
+  NavModule net;
+  torch::optim::Adam opt;
+  CheckpointMeta meta;
+  mutable std::mutex forward_mutex;  // forward() is const but torch modules are not reentrant-safe
+};
+
+namespace {
+void check_nav_spec(const NavNetSpec& spec) {
+  if (spec.depth_size < 36 || spec.task_dims < 1 || spec.actions < 2) {
+    throw std::invalid_argument(fmt::format("NavNetSpec: depth_size {} (>= 36), task_dims {} "
+                                            "(>= 1), actions {} (>= 2)",
+                                            spec.depth_size, spec.task_dims, spec.actions));
+  }
+}
+}  // namespace
+
+NavNet::NavNet(const NavNetSpec& spec, uint64_t seed)
+    : impl_((check_nav_spec(spec), std::make_unique<Impl>(spec, seed))) {}
+NavNet::NavNet(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+NavNet::~NavNet() = default;
+NavNet::NavNet(NavNet&&) noexcept = default;
+NavNet& NavNet::operator=(NavNet&&) noexcept = default;
+
+NavNet NavNet::load(const std::string& path) {
+  torch::serialize::InputArchive archive;
+  CheckpointMeta meta = open_archive(path, "nav", archive);
+  if (meta.input_width != meta.input_height || meta.input_width < 36) {
+    throw CheckpointError(fmt::format("{}: a navigation policy needs a square depth input of at "
+                                      "least 36, not {}x{}",
+                                      path, meta.input_width, meta.input_height));
+  }
+  NavNetSpec spec;
+  spec.depth_size = meta.input_width;
+  spec.actions = meta.classes;
+  auto impl = std::make_unique<Impl>(spec, 0);
+  load_weights(path, archive, *impl->net, impl->opt);
+  impl->meta = std::move(meta);
+  return NavNet(std::move(impl));
+}
+
+void NavNet::save(const std::string& path, CheckpointMeta meta, bool with_optimizer) const {
+  meta.model = "nav";
+  meta.backbone = "depth-cnn";
+  meta.input_width = meta.input_height = impl_->spec.depth_size;
+  meta.classes = impl_->spec.actions;
+  save_archive(path, *impl_->net, with_optimizer ? &impl_->opt : nullptr, meta);
+  impl_->meta = meta;
+}
+
+const NavNetSpec& NavNet::spec() const { return impl_->spec; }
+const CheckpointMeta& NavNet::meta() const { return impl_->meta; }
+
+void NavNet::forward(const float* depth, const float* task, int n, std::vector<float>* logits,
+                     std::vector<float>* values) const {
+  const int s = impl_->spec.depth_size;
+  std::lock_guard lock(impl_->forward_mutex);
+  torch::NoGradGuard guard;
+  auto d = torch::from_blob(const_cast<float*>(depth), {n, 1, s, s});
+  auto t = torch::from_blob(const_cast<float*>(task), {n, impl_->spec.task_dims});
+  auto [lg, v] = impl_->net->forward(d, t);
+  lg = lg.contiguous();
+  v = v.contiguous();
+  if (logits) logits->assign(lg.data_ptr<float>(), lg.data_ptr<float>() + lg.numel());
+  if (values) values->assign(v.data_ptr<float>(), v.data_ptr<float>() + v.numel());
+}
+
+UpdateStats NavNet::ppo_update(const PpoBatch& b, const PpoConfig& c, uint64_t seed) {
+  const int s = impl_->spec.depth_size;
+  const int n = b.n;
+  if (n <= 0 || b.depth.size() != static_cast<size_t>(n) * s * s ||
+      b.task.size() != static_cast<size_t>(n) * impl_->spec.task_dims ||
+      b.actions.size() != static_cast<size_t>(n) || b.log_prob.size() != b.actions.size() ||
+      b.advantages.size() != b.actions.size() || b.returns.size() != b.actions.size() ||
+      b.old_values.size() != b.actions.size()) {
+    throw std::invalid_argument("ppo_update: batch arrays do not match n");
+  }
+  std::lock_guard lock(impl_->forward_mutex);
+  set_lr(impl_->opt, c.learning_rate);
+  auto depth = torch::from_blob(const_cast<float*>(b.depth.data()), {n, 1, s, s});
+  auto task = torch::from_blob(const_cast<float*>(b.task.data()), {n, impl_->spec.task_dims});
+  auto actions = torch::from_blob(const_cast<int64_t*>(b.actions.data()), {n}, torch::kLong);
+  auto old_logp = torch::from_blob(const_cast<float*>(b.log_prob.data()), {n});
+  auto adv_all = torch::from_blob(const_cast<float*>(b.advantages.data()), {n});
+  auto ret_all = torch::from_blob(const_cast<float*>(b.returns.data()), {n});
+  UpdateStats st;
+  const int mb = std::max(1, std::min(c.minibatch, n));
+  for (int epoch = 0; epoch < c.epochs; ++epoch) {
+    const auto idx = shuffled(n, seed + static_cast<uint64_t>(epoch) * 7919);
+    for (size_t from = 0; from + mb <= static_cast<size_t>(n); from += mb) {
+      const size_t to = from + mb;
+      auto [logits, value] = impl_->net->forward(rows(depth, idx, from, to), rows(task, idx, from, to));
+      auto logp_all = torch::log_softmax(logits, 1);
+      auto a = rows(actions, idx, from, to);
+      auto logp = logp_all.gather(1, a.unsqueeze(1)).squeeze(1);
+      auto adv = rows(adv_all, idx, from, to);
+      adv = (adv - adv.mean()) / (adv.std() + 1e-8);
+      auto ratio = torch::exp(logp - rows(old_logp, idx, from, to));
+      auto surrogate = torch::min(ratio * adv, torch::clamp(ratio, 1.0 - c.clip, 1.0 + c.clip) * adv);
+      auto policy_loss = -surrogate.mean();
+      auto value_loss = 0.5 * (value - rows(ret_all, idx, from, to)).pow(2).mean();
+      auto entropy = -(logp_all.exp() * logp_all).sum(1).mean();
+      auto loss = policy_loss + c.value_coef * value_loss - c.entropy_coef * entropy;
+      impl_->opt.zero_grad();
+      loss.backward();
+      nn::utils::clip_grad_norm_(impl_->net->parameters(), c.max_grad_norm);
+      impl_->opt.step();
+      torch::NoGradGuard guard;
+      st.policy_loss += policy_loss.item<double>();
+      st.value_loss += value_loss.item<double>();
+      st.entropy += entropy.item<double>();
+      st.approx_kl += (rows(old_logp, idx, from, to) - logp).mean().item<double>();
+      st.clip_fraction += ((ratio - 1.0).abs() > c.clip).to(torch::kFloat).mean().item<double>();
+      ++st.minibatches;
+    }
+  }
+  if (st.minibatches > 0) {
+    const double k = 1.0 / st.minibatches;
+    st.policy_loss *= k;
+    st.value_loss *= k;
+    st.entropy *= k;
+    st.approx_kl *= k;
+    st.clip_fraction *= k;
+  }
+  return st;
+}
+
+UpdateStats NavNet::bc_update(const std::vector<float>& depth_v, const std::vector<float>& task_v,
+                              const std::vector<int64_t>& expert, const std::vector<float>& returns,
+                              int minibatch, double learning_rate, uint64_t seed) {
+  const int s = impl_->spec.depth_size;
+  const int n = static_cast<int>(expert.size());
+  if (n == 0 || depth_v.size() != static_cast<size_t>(n) * s * s ||
+      task_v.size() != static_cast<size_t>(n) * impl_->spec.task_dims ||
+      (!returns.empty() && returns.size() != expert.size())) {
+    throw std::invalid_argument("bc_update: arrays do not match the number of expert actions");
+  }
+  std::lock_guard lock(impl_->forward_mutex);
+  set_lr(impl_->opt, learning_rate);
+  auto depth = torch::from_blob(const_cast<float*>(depth_v.data()), {n, 1, s, s});
+  auto task = torch::from_blob(const_cast<float*>(task_v.data()), {n, impl_->spec.task_dims});
+  auto actions = torch::from_blob(const_cast<int64_t*>(expert.data()), {n}, torch::kLong);
+  torch::Tensor ret_all;
+  if (!returns.empty()) ret_all = torch::from_blob(const_cast<float*>(returns.data()), {n});
+  UpdateStats st;
+  const int mb = std::max(1, std::min(minibatch, n));
+  const auto idx = shuffled(n, seed);
+  for (size_t from = 0; from < static_cast<size_t>(n); from += mb) {
+    const size_t to = std::min(from + mb, static_cast<size_t>(n));
+    auto [logits, value] = impl_->net->forward(rows(depth, idx, from, to), rows(task, idx, from, to));
+    auto a = rows(actions, idx, from, to);
+    auto loss = F::cross_entropy(logits, a);
+    torch::Tensor value_loss;
+    if (ret_all.defined()) {
+      value_loss = 0.5 * (value - rows(ret_all, idx, from, to)).pow(2).mean();
+      loss = loss + 0.5 * value_loss;
+    }
+    impl_->opt.zero_grad();
+    loss.backward();
+    nn::utils::clip_grad_norm_(impl_->net->parameters(), 1.0);
+    impl_->opt.step();
+    torch::NoGradGuard guard;
+    st.policy_loss += loss.item<double>();
+    if (value_loss.defined()) st.value_loss += value_loss.item<double>();
+    st.accuracy += (logits.argmax(1) == a).to(torch::kFloat).mean().item<double>();
+    ++st.minibatches;
+  }
+  if (st.minibatches > 0) {
+    st.policy_loss /= st.minibatches;
+    st.value_loss /= st.minibatches;
+    st.accuracy /= st.minibatches;
+  }
+  return st;
+}
+
+// ---- FootholdNet ------------------------------------------------------------------------------
+
+const std::vector<std::string>& foothold_backbones() {
+  static const std::vector<std::string> names{"resnet34", "resnet18", "small"};
+  return names;
+}
+
+struct FootholdNet::Impl {
+  Impl(const FootholdNetSpec& s, uint64_t seed)
+      : spec(s),
+        net((tune_malloc_once(), torch::manual_seed(seed), FootholdModule(s))),
+        opt(net->parameters(), torch::optim::AdamOptions(1e-4)) {}
+  FootholdNetSpec spec;
+  FootholdModule net;
+  torch::optim::Adam opt;
+  CheckpointMeta meta;
+  mutable std::mutex mutex;
+};
+
+namespace {
+void check_foothold_spec(const FootholdNetSpec& s) {
+  const auto& names = foothold_backbones();
+  if (std::find(names.begin(), names.end(), s.backbone) == names.end()) {
+    throw std::invalid_argument(fmt::format("unknown foothold backbone '{}' (resnet34, resnet18, "
+                                            "small)",
+                                            s.backbone));
+  }
+  if (s.input_size < 16 || s.classes < 2) {
+    throw std::invalid_argument(fmt::format("foothold net: input_size {} (>= 16), classes {} (>= 2)",
+                                            s.input_size, s.classes));
+  }
+}
+
+torch::Tensor gray_tensor(const uint8_t* gray, int n, int size) {
+  auto t = torch::from_blob(const_cast<uint8_t*>(gray), {n, 1, size, size}, torch::kUInt8);
+  return (t.to(torch::kFloat) - kGrayOffset) * kGrayScale;
+}
+}  // namespace
+
+FootholdNet::FootholdNet(const FootholdNetSpec& spec, uint64_t seed)
+    : impl_((check_foothold_spec(spec), std::make_unique<Impl>(spec, seed))) {}
+FootholdNet::FootholdNet(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+FootholdNet::~FootholdNet() = default;
+FootholdNet::FootholdNet(FootholdNet&&) noexcept = default;
+FootholdNet& FootholdNet::operator=(FootholdNet&&) noexcept = default;
+
+FootholdNet FootholdNet::load(const std::string& path) {
+  torch::serialize::InputArchive archive;
+  CheckpointMeta meta = open_archive(path, "foothold", archive);
+  FootholdNetSpec spec;
+  spec.backbone = meta.backbone;
+  spec.input_size = meta.input_width;
+  spec.classes = meta.classes;
+  if (meta.input_width != meta.input_height) {
+    throw CheckpointError(fmt::format("{}: foothold input must be square, not {}x{}", path,
+                                      meta.input_width, meta.input_height));
+  }
+  try {
+    check_foothold_spec(spec);
+  } catch (const std::invalid_argument& e) {
+    throw CheckpointError(fmt::format("{}: {}", path, e.what()));
+  }
+  auto impl = std::make_unique<Impl>(spec, 0);
+  load_weights(path, archive, *impl->net, impl->opt);
+  impl->meta = std::move(meta);
+  return FootholdNet(std::move(impl));
+}
+
+void FootholdNet::save(const std::string& path, CheckpointMeta meta, bool with_optimizer) const {
+  meta.model = "foothold";
+  meta.backbone = impl_->spec.backbone;
+  meta.input_width = meta.input_height = impl_->spec.input_size;
+  meta.classes = impl_->spec.classes;
+  meta.input_offset = kGrayOffset;
+  meta.input_scale = kGrayScale;
+  std::lock_guard lock(impl_->mutex);
+  save_archive(path, *impl_->net, with_optimizer ? &impl_->opt : nullptr, meta);
+  impl_->meta = meta;
+}
+
+const FootholdNetSpec& FootholdNet::spec() const { return impl_->spec; }
+const CheckpointMeta& FootholdNet::meta() const { return impl_->meta; }
+
+std::vector<float> FootholdNet::logits(const uint8_t* gray, int n) const {
+  std::lock_guard lock(impl_->mutex);
+  torch::NoGradGuard guard;
+  impl_->net->eval();
+  auto out = impl_->net->forward(gray_tensor(gray, n, impl_->spec.input_size)).contiguous();
+  return {out.data_ptr<float>(), out.data_ptr<float>() + out.numel()};
+}
+
+UpdateStats FootholdNet::train(const std::vector<uint8_t>& gray, const std::vector<int64_t>& labels,
+                               const ClassifierTrainConfig& c, uint64_t seed,
+                               const std::function<bool(int, double, double)>& progress) {
+  const int size = impl_->spec.input_size;
+  const int n = static_cast<int>(labels.size());
+  if (n == 0 || gray.size() != static_cast<size_t>(n) * size * size) {
+    throw std::invalid_argument(fmt::format("foothold train: {} labels but {} pixels ({}x{} each)",
+                                            n, gray.size(), size, size));
+  }
+  for (int64_t l : labels) {
+    if (l < 0 || l >= impl_->spec.classes) {
+      throw std::invalid_argument(fmt::format("foothold train: label {} outside 0..{}", l,
+                                              impl_->spec.classes - 1));
+    }
+  }
+  std::lock_guard lock(impl_->mutex);
+  set_lr(impl_->opt, c.learning_rate);
+  impl_->net->train();
+  auto x_all = gray_tensor(gray.data(), n, size);
+  auto y_all = torch::from_blob(const_cast<int64_t*>(labels.data()), {n}, torch::kLong);
+  UpdateStats st;
+  const int mb = std::max(2, std::min(c.batch, n));  // batch norm needs two samples
+  for (int epoch = 0; epoch < c.epochs; ++epoch) {
+    const auto idx = shuffled(n, seed + static_cast<uint64_t>(epoch) * 104729);
+    double loss_sum = 0.0;
+    double correct = 0.0;
+    int seen = 0;
+    for (size_t from = 0; from + mb <= static_cast<size_t>(n) || from == 0; from += mb) {
+      const size_t to = std::min(from + mb, static_cast<size_t>(n));
+      if (to - from < 2) break;
+      auto logits = impl_->net->forward(rows(x_all, idx, from, to));
+      auto y = rows(y_all, idx, from, to);
+      auto loss = F::cross_entropy(logits, y);
+      impl_->opt.zero_grad();
+      loss.backward();
+      impl_->opt.step();
+      torch::NoGradGuard guard;
+      const auto k = static_cast<double>(to - from);
+      loss_sum += loss.item<double>() * k;
+      correct += (logits.argmax(1) == y).to(torch::kFloat).sum().item<double>();
+      seen += static_cast<int>(to - from);
+      ++st.minibatches;
+      if (to == static_cast<size_t>(n)) break;
+    }
+    st.policy_loss = seen ? loss_sum / seen : 0.0;
+    st.accuracy = seen ? correct / seen : 0.0;
+    if (progress && !progress(epoch + 1, st.policy_loss, st.accuracy)) break;
+  }
+  impl_->net->eval();
+  return st;
+}
+
+}  // namespace quadnav::perception

@@ -1,0 +1,117 @@
+#include "quadnav/perception/policies.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include <fmt/format.h>
+
+#include "quadnav/perception/checkpoint_meta.hpp"
+
+namespace quadnav::perception {
+namespace {
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+int argmax(const std::vector<float>& v) {
+  return static_cast<int>(std::max_element(v.begin(), v.end()) - v.begin());
+}
+
+}  // namespace
+
+Eigen::Vector2d goal_in_body(const Eigen::Vector2d& goal_world_m, const Eigen::Vector2d& p_world_m,
+                             double yaw_rad) {
+  const Eigen::Vector2d rel = goal_world_m - p_world_m;
+  return {std::cos(yaw_rad) * rel.x() + std::sin(yaw_rad) * rel.y(),
+          -std::sin(yaw_rad) * rel.x() + std::cos(yaw_rad) * rel.y()};
+}
+
+NavigationPolicy::NavigationPolicy(const std::string& checkpoint, PolicyNoise noise)
+    : net_(NavNet::load(checkpoint)), noise_(noise), rng_(noise.seed) {
+  try {
+    actions_ = NavActionGrid::from_labels(net_.meta().label_positions);
+  } catch (const std::invalid_argument& e) {
+    throw CheckpointError(fmt::format("{}: {}", checkpoint, e.what()));
+  }
+  if (actions_.size() != net_.spec().actions) {
+    throw CheckpointError(fmt::format("{}: {} actions in the label table, {} in the net",
+                                      checkpoint, actions_.size(), net_.spec().actions));
+  }
+}
+
+NavDecision NavigationPolicy::decide(const float* depth_m, int width, int height,
+                                     const Eigen::Vector2d& goal_body_m, double v_forward_mps) {
+  const int side = net_.spec().depth_size;
+  if (width != height || width < side || width % side != 0) {
+    throw InputError(fmt::format("depth frame is {}x{}; the navigation policy takes square frames "
+                                 "of {} px or a multiple of it",
+                                 width, height, side));
+  }
+  const size_t n = static_cast<size_t>(width) * height;
+  frame_.assign(depth_m, depth_m + n);
+  for (size_t i = 0; i < n; ++i) {
+    if (!std::isfinite(frame_[i]) || frame_[i] < 0.0f) {
+      throw InputError(fmt::format("depth frame pixel {} is {}: not a finite depth", i, frame_[i]));
+    }
+  }
+  if (!goal_body_m.allFinite() || !std::isfinite(v_forward_mps)) {
+    throw InputError("goal or speed is not finite");
+  }
+  if (noise_.input > 0.0) {
+    std::normal_distribution<float> g(0.0f, static_cast<float>(noise_.input));
+    for (float& d : frame_) d *= 1.0f + g(rng_);
+  }
+  input_.resize(static_cast<size_t>(side) * side);
+  depth_observation(frame_.data(), width, side, input_.data());
+  const auto task = task_observation(goal_body_m, v_forward_mps);
+  std::vector<float> logits;
+  const auto t0 = std::chrono::steady_clock::now();
+  net_.forward(input_.data(), task.data(), 1, &logits, nullptr);
+  NavDecision d;
+  d.inference_ms = ms_since(t0);
+  d.action = argmax(logits);
+  d.v_forward_mps = actions_.v_mps(d.action);
+  d.yaw_rate_rad_s = actions_.yaw_rad_s(d.action);
+  if (noise_.output > 0.0) {
+    std::normal_distribution<double> g(0.0, noise_.output);
+    d.v_forward_mps = std::clamp(d.v_forward_mps + g(rng_) * kMaxNavSpeedMps, -kMaxNavSpeedMps,
+                                 kMaxNavSpeedMps);
+    d.yaw_rate_rad_s = std::clamp(d.yaw_rate_rad_s + g(rng_) * kMaxNavYawRateRadS,
+                                  -kMaxNavYawRateRadS, kMaxNavYawRateRadS);
+  }
+  return d;
+}
+
+FootholdPolicy::FootholdPolicy(const std::string& checkpoint, PolicyNoise noise)
+    : net_(FootholdNet::load(checkpoint)), noise_(noise), rng_(noise.seed ^ 0xf007ULL) {}
+
+FootholdDecision FootholdPolicy::decide(const uint8_t* gray, int width, int height) {
+  const int side = net_.spec().input_size;
+  if (width != side || height != side) {
+    throw InputError(fmt::format("gray frame is {}x{}; the foothold policy takes {}x{}", width,
+                                 height, side, side));
+  }
+  input_.assign(gray, gray + static_cast<size_t>(side) * side);
+  if (noise_.input > 0.0) {
+    std::normal_distribution<double> g(0.0, noise_.input * 255.0);
+    for (uint8_t& p : input_) p = static_cast<uint8_t>(std::clamp(p + g(rng_), 0.0, 255.0));
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::vector<float> logits = net_.logits(input_.data(), 1);
+  FootholdDecision d;
+  d.inference_ms = ms_since(t0);
+  d.label = argmax(logits);
+  const auto& table = net_.meta().label_positions;
+  for (int i = 0; i < 6; ++i) d.offsets[i] = static_cast<float>(table[d.label * 6 + i]);
+  if (noise_.output > 0.0) {
+    std::normal_distribution<double> g(0.0, noise_.output * 0.1);
+    for (int i = 0; i < 6; ++i) {
+      if (i % 3 != 2) d.offsets[i] = static_cast<float>(d.offsets[i] + g(rng_));
+    }
+  }
+  return d;
+}
+
+}  // namespace quadnav::perception

@@ -1,0 +1,186 @@
+// perception_service over DDS: a depth frame with a goal and a state estimate becomes a COM
+// command, a gray frame becomes foothold offsets, each stamped with its frame; frames it cannot
+// take are refused without stopping it; a missing checkpoint stops it before it starts.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <csignal>
+#include <fstream>
+
+#include "quadnav/perception/nav_env.hpp"
+#include "quadnav/perception/nets.hpp"
+#include "quadnav/services/dds.hpp"
+#include "quadnav/services/logging.hpp"
+#include "test_support.hpp"
+
+namespace quadnav {
+namespace {
+
+using namespace services;
+using testing::wait_until;
+
+// fresh (untrained) checkpoints: what is tested is the wiring, not the policy
+void write_models(const std::filesystem::path& dir) {
+  perception::NavNetSpec nav_spec;
+  nav_spec.depth_size = 64;
+  perception::NavNet nav(nav_spec, 1);
+  perception::CheckpointMeta meta;
+  meta.profile = "test";
+  meta.label_positions = perception::NavActionGrid().labels();
+  nav.save((dir / "nav.pt").string(), meta, false);
+  perception::FootholdNetSpec foot_spec;
+  foot_spec.backbone = "small";
+  perception::FootholdNet foot(foot_spec, 2);
+  perception::CheckpointMeta fm;
+  fm.profile = "test";
+  for (int c = 0; c < 4; ++c) fm.label_positions.insert(fm.label_positions.end(), {0.025 * c, 0.05, 0, -0.025 * c, -0.05, 0});
+  foot.save((dir / "foot.pt").string(), fm, false);
+}
+
+TEST(PerceptionService, TurnsFramesIntoCommandsStampedWithTheirFrame) {
+  const uint32_t domain = testing::domains::kPerceptionService;
+  testing::TempDir dir;
+  write_models(dir.path());
+  const auto cfg = dir.path() / "perception.yaml";
+  std::ofstream(cfg) << "nav_model: " << (dir.path() / "nav.pt").string()
+                     << "\nfoothold_model: " << (dir.path() / "foot.pt").string()
+                     << "\nrate_hz: 50\nstats_period_s: 1\n";
+  testing::ChildProcess service(
+      {PERCEPTION_SERVICE_EXE, "--domain", std::to_string(domain), "--dds-config", "loopback",
+       "--config", cfg.string(), "--log-level", "info"},
+      {}, (dir.path() / "perception.log").string());
+
+  Logger log = make_logger("perception_service_test", spdlog::level::warn);
+  RejectLog rejects(log);
+  Participant p(domain, testing::loopback_config());
+  Topic<msg::DepthFrame> depth_t(p);
+  Topic<msg::GrayFrame> gray_t(p);
+  Topic<msg::StateEstimate> est_t(p);
+  Topic<msg::NavGoal> goal_t(p);
+  Topic<msg::ComCommand> com_t(p);
+  Topic<msg::FootholdOffset> off_t(p);
+  Topic<msg::Health> health_t(p);
+  const HeaderStamp stamp{"test-sim", nullptr};
+  Writer<msg::DepthFrame> depth_w(p, depth_t, stamp);
+  Writer<msg::GrayFrame> gray_w(p, gray_t, stamp);
+  Writer<msg::StateEstimate> est_w(p, est_t, stamp);
+  Writer<msg::NavGoal> goal_w(p, goal_t, stamp);
+  Reader<msg::ComCommand> com_r(p, com_t, &rejects);
+  Reader<msg::FootholdOffset> off_r(p, off_t, &rejects);
+  Reader<msg::Health> health_r(p, health_t, &rejects);
+
+  msg::Health h{};
+  ASSERT_TRUE(wait_until(
+      [&] {
+        while (health_r.take(h)) {
+          if (field_view(h.name) == "perception_service") return true;
+        }
+        return false;
+      },
+      std::chrono::seconds(30)))
+      << "perception_service never reported health";
+
+  msg::NavGoal goal{};
+  goal.goal_world_m[0] = 3.0;
+  goal_w.publish(goal);
+  msg::StateEstimate est{};
+  est.quat_world_body[0] = 1.0;
+  est.p_world_m[2] = 0.29;
+  est_w.publish(est);
+
+  auto depth = std::make_unique<msg::DepthFrame>();
+  auto send_depth = [&](uint64_t id, int side, float value) {
+    *depth = msg::DepthFrame{};
+    depth->frame_id = id;
+    depth->width = depth->height = static_cast<uint16_t>(side);
+    depth->fov_y_deg = 60;
+    depth->min_range_m = 0.5f;
+    depth->max_range_m = 5.0f;
+    for (int i = 0; i < side * side; ++i) depth->depth_m[i] = value;
+    depth_w.publish(*depth);
+  };
+  msg::ComCommand c{};
+  auto command_for = [&](uint64_t id, std::chrono::milliseconds within) {
+    return wait_until(
+        [&] {
+          est_w.publish(est);
+          while (com_r.take(c)) {
+            if (c.source_frame_id == id) return true;
+          }
+          return false;
+        },
+        within);
+  };
+  // the first frames may go before the service's readers are matched: resend until answered
+  uint64_t id = 100;
+  ASSERT_TRUE(wait_until(
+      [&] {
+        send_depth(++id, 128, 3.0f);
+        return command_for(id, std::chrono::milliseconds(300));
+      },
+      std::chrono::seconds(20)))
+      << "no cmd/com_velocity for a depth frame";
+  EXPECT_LE(std::abs(c.v_forward_mps), perception::kMaxNavSpeedMps + 1e-9);
+  EXPECT_LE(std::abs(c.yaw_rate_rad_s), perception::kMaxNavYawRateRadS + 1e-9);
+  EXPECT_EQ(c.v_lateral_mps, 0.0);
+
+  // a frame the net cannot take: refused, no command; the next good frame is answered
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  send_depth(500, 96, 3.0f);
+  EXPECT_FALSE(command_for(500, std::chrono::milliseconds(800)));
+  send_depth(501, 128, 2.0f);
+  EXPECT_TRUE(command_for(501, std::chrono::seconds(5)));
+  EXPECT_TRUE(service.running());
+
+  auto gray = std::make_unique<msg::GrayFrame>();
+  msg::FootholdOffset o{};
+  uint64_t gid = 0;
+  ASSERT_TRUE(wait_until(
+      [&] {
+        *gray = msg::GrayFrame{};
+        gray->frame_id = ++gid;
+        gray->width = gray->height = 64;
+        gray->fov_y_deg = 80;
+        for (int i = 0; i < 64 * 64; ++i) gray->pixels[i] = static_cast<uint8_t>(i % 251);
+        gray_w.publish(*gray);
+        return wait_until(
+            [&] {
+              while (off_r.take(o)) {
+                if (o.source_frame_id == gid) return true;
+              }
+              return false;
+            },
+            std::chrono::milliseconds(300));
+      },
+      std::chrono::seconds(20)))
+      << "no cmd/foothold_offset for a gray frame";
+  ASSERT_GE(o.label[0], 0);
+  ASSERT_LT(o.label[0], 4);
+  EXPECT_NEAR(o.offset_m[0], 0.025 * o.label[0], 1e-6);
+  for (int i = 0; i < 6; ++i) EXPECT_DOUBLE_EQ(o.offset_m[6 + i], o.offset_m[i]) << "hind imitate front";
+
+  service.signal(SIGTERM);
+  int status = 0;
+  ASSERT_TRUE(service.wait_exit(std::chrono::seconds(5), &status));
+  const std::string text = testing::read_text(dir.path() / "perception.log");
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << "status " << status << "\n" << text;
+  EXPECT_NE(text.find("depth frame 500 refused"), std::string::npos) << text;
+  EXPECT_NE(text.find("navigation inference:"), std::string::npos) << text;
+}
+
+TEST(PerceptionService, AMissingOrWrongCheckpointIsAUsageError) {
+  testing::TempDir dir;
+  write_models(dir.path());
+  const auto cfg = dir.path() / "p.yaml";
+  std::ofstream(cfg) << "nav_model: " << (dir.path() / "missing.pt").string() << "\n";
+  std::string out;
+  EXPECT_EQ(testing::run_command({PERCEPTION_SERVICE_EXE, "--config", cfg.string()}, &out), 2);
+  EXPECT_NE(out.find("missing.pt: no such checkpoint file"), std::string::npos) << out;
+  std::ofstream(cfg) << "nav_model: " << (dir.path() / "foot.pt").string() << "\n";
+  EXPECT_EQ(testing::run_command({PERCEPTION_SERVICE_EXE, "--config", cfg.string()}, &out), 2);
+  EXPECT_NE(out.find("a 'foothold' checkpoint, but a 'nav' one is needed"), std::string::npos) << out;
+}
+
+}  // namespace
+}  // namespace quadnav

@@ -1,0 +1,200 @@
+// What the trainers are built from: auto-annotation and labels (Algorithm 1), the navigation
+// environment's rewards (eq. 1-3) and planner, and the checks the policies make on frames.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+
+#include "quadnav/perception/foothold_learning.hpp"
+#include "quadnav/perception/nav_env.hpp"
+#include "quadnav/perception/nav_training.hpp"
+#include "quadnav/perception/policies.hpp"
+#include "quadnav/sim/scene_generator.hpp"
+#include "test_support.hpp"
+
+namespace {
+
+using namespace quadnav;
+using namespace quadnav::perception;
+
+FootholdStep step_with(float rx, float ry, float lx, float ly, bool collided) {
+  FootholdStep s;
+  s.gray.assign(64 * 64, 100);
+  s.offsets = {rx, ry, 0.0f, lx, ly, 0.0f};
+  s.collided = collided;
+  return s;
+}
+
+TEST(Annotation, KeepsOnlyCollisionFreeSteps) {
+  EXPECT_FALSE(annotate(step_with(0, 0, 0, 0, true), 1, 1, 1).has_value());
+  FootholdStep fell = step_with(0, 0, 0, 0, false);
+  fell.fell = true;
+  EXPECT_FALSE(annotate(fell, 1, 1, 1).has_value());
+  const auto kept = annotate(step_with(0.07f, 0.04f, -0.09f, -0.06f, false), 5, 6, 7);
+  ASSERT_TRUE(kept.has_value());
+  EXPECT_EQ(kept->width(), 64u);
+  EXPECT_EQ(kept->gray().size(), 64u * 64u);
+  EXPECT_EQ(kept->scene_seed(), 5u);
+  EXPECT_EQ(kept->offset_m_size(), 6);
+  // nearest neighbours: (0.075, 0.05) is label 7, (-0.075, -0.05) is label 0
+  EXPECT_EQ(kept->label(), 7 * 8 + 0);
+}
+
+TEST(Annotation, LabelPositionsSplitTheAreaUniformly) {
+  const auto& p = foothold_label_positions();
+  // each label owns a 5 x 10 cm cell of [-0.1, 0.1]^2: its nearest points are inside it
+  for (int i = 0; i < 8; ++i) {
+    EXPECT_EQ(nearest_label(p[i]), i);
+    EXPECT_EQ(nearest_label(p[i] + Eigen::Vector2d(0.024, 0.049)), i);
+    EXPECT_EQ(nearest_label(p[i] + Eigen::Vector2d(-0.024, -0.049)), i);
+  }
+  EXPECT_EQ(nearest_label({-0.1, -0.1}), 0);
+  EXPECT_EQ(nearest_label({0.1, 0.1}), 7);
+}
+
+TEST(Annotation, ClassesAreTheMostFrequentPairsAndSamplesMapToTheNearest) {
+  std::vector<records::FootholdSample> samples;
+  auto add = [&](float rx, float ry, float lx, float ly, int times) {
+    for (int i = 0; i < times; ++i) samples.push_back(*annotate(step_with(rx, ry, lx, ly, false), 0, 0, 0));
+  };
+  add(0.075f, 0.05f, 0.075f, 0.05f, 9);
+  add(-0.075f, -0.05f, -0.075f, -0.05f, 7);
+  add(0.025f, 0.05f, -0.025f, -0.05f, 5);
+  add(-0.025f, 0.05f, 0.025f, -0.05f, 3);
+  add(0.075f, -0.05f, 0.075f, -0.05f, 1);
+  const auto classes = choose_classes(samples, 4);
+  ASSERT_EQ(classes.size(), 24u);
+  EXPECT_DOUBLE_EQ(classes[0], 0.075);  // the 9-times pair first
+  EXPECT_DOUBLE_EQ(classes[6], -0.075);
+  const float o[6] = {0.07f, 0.04f, 0.0f, 0.06f, 0.05f, 0.0f};
+  EXPECT_EQ(nearest_class(classes, o), 0);
+  EXPECT_THROW(choose_classes(samples, 6), std::invalid_argument);
+}
+
+sim::Scene open_room(const Eigen::Vector2d& goal) {
+  sim::Scene s;
+  s.seed = 1;
+  s.bounds_min_m = Eigen::Vector2d(-1, -3);
+  s.bounds_max_m = Eigen::Vector2d(8, 3);
+  s.start_m = Eigen::Vector3d(0, 0, 0);
+  s.goal_m = goal;
+  s.geodesic_m = goal.norm();
+  return s;
+}
+
+TEST(NavEnv, PotentialRewardIsPositiveTowardsTheGoalAndSuccessEndsTheEpisode) {
+  NavEnvConfig cfg;
+  cfg.depth_size = 64;
+  NavEnv env(cfg, 1);
+  env.reset(open_room({4, 0}));
+  const NavActionGrid actions;
+  const int forward = actions.nearest(0.3, 0.0);
+  const int backward = actions.nearest(-0.15, 0.0);
+  const NavStep ahead = env.step(forward, actions);
+  EXPECT_GT(ahead.reward, 0.0f);
+  // eq. 2 with omega_0 = -5: 0.3 m/s for 1/13 s is 0.023 m nearer
+  EXPECT_NEAR(ahead.reward, 5.0 * 0.3 / 13.0, 0.02);
+  EXPECT_LT(env.step(backward, actions).reward, 0.0f);
+  NavStep s;
+  int steps = 0;
+  while (!s.done && steps < 400) {
+    s = env.step(forward, actions);
+    ++steps;
+  }
+  EXPECT_TRUE(s.success);
+  EXPECT_GT(s.reward, 9.0f);  // the success reward
+  EXPECT_NEAR(env.pose().x(), 4.0 - kSuccessRadiusM, 0.05);
+}
+
+TEST(NavEnv, CollisionsArePenalised) {
+  sim::Scene scene = open_room({6, 0});
+  sim::SceneObject wall;
+  wall.name = "wall";
+  wall.group = "wall";
+  wall.kind = "wall";
+  wall.size_m = Eigen::Vector3d(0.2, 4.0, 1.0);
+  wall.position_m = Eigen::Vector3d(0.5, 0, 0.5);
+  scene.objects.push_back(wall);
+  NavEnvConfig cfg;
+  cfg.depth_size = 64;
+  NavEnv env(cfg, 1);
+  env.reset(scene);
+  const NavActionGrid actions;
+  NavStep s;
+  for (int k = 0; k < 40; ++k) s = env.step(actions.nearest(0.3, 0), actions);
+  EXPECT_TRUE(s.blocked);
+  EXPECT_EQ(s.collisions, 1);
+  EXPECT_LT(s.reward, 0.0f);
+}
+
+TEST(NavEnv, ThePlannerReachesGoalsInGeneratedScenes) {
+  NavEnvConfig cfg;
+  cfg.depth_size = 64;
+  const NavEvaluation ev = evaluate_nav(nullptr, NavActionGrid(), cfg, 6, kNavValidationSeed);
+  EXPECT_GE(ev.success, 0.5) << "the planner BC clones from fails in most scenes";
+}
+
+TEST(NavEnv, DepthObservationAveragesAndScales) {
+  std::vector<float> frame(128 * 128, 2.5f);
+  frame[0] = NAN;  // counts as far
+  std::vector<float> out(64 * 64);
+  depth_observation(frame.data(), 128, 64, out.data());
+  EXPECT_NEAR(out[1], 0.5f, 1e-6);
+  EXPECT_NEAR(out[0], (3 * 2.5f + 5.0f) / 4 / 5.0f, 1e-6);
+  EXPECT_THROW(depth_observation(frame.data(), 128, 48, out.data()), std::invalid_argument);
+}
+
+TEST(NavActionGrid, RoundTripsThroughCheckpointLabels) {
+  const NavActionGrid grid;
+  EXPECT_EQ(grid.size(), 25);
+  const NavActionGrid back = NavActionGrid::from_labels(grid.labels());
+  EXPECT_EQ(back.labels(), grid.labels());
+  EXPECT_DOUBLE_EQ(grid.v_mps(grid.nearest(0.29, 0.51)), 0.3);
+  EXPECT_THROW(NavActionGrid({0.5}, {0.0, 0.1}), std::invalid_argument);
+}
+
+TEST(Policies, RefuseFramesOfTheWrongSizeOrWithNan) {
+  quadnav::testing::TempDir dir;
+  NavNetSpec spec;
+  spec.depth_size = 64;
+  NavNet net(spec, 1);
+  CheckpointMeta meta;
+  meta.profile = "test";
+  meta.label_positions = NavActionGrid().labels();
+  const std::string path = (std::filesystem::path(dir.path()) / "nav.pt").string();
+  net.save(path, meta);
+  NavigationPolicy policy(path);
+  std::vector<float> frame(128 * 128, 3.0f);
+  const NavDecision d = policy.decide(frame.data(), 128, 128, {2, 0}, 0.0);
+  EXPECT_LE(std::abs(d.v_forward_mps), kMaxNavSpeedMps);
+  EXPECT_THROW(policy.decide(frame.data(), 96, 96, {2, 0}, 0.0), InputError);
+  EXPECT_THROW(policy.decide(frame.data(), 128, 64, {2, 0}, 0.0), InputError);
+  frame[77] = NAN;
+  EXPECT_THROW(policy.decide(frame.data(), 128, 128, {2, 0}, 0.0), InputError);
+}
+
+TEST(FootholdCollector, StepsEndAtFrontFootLiftOffAndObjectsUnderFootCollide) {
+  const sim::RobotModel model = sim::load_urdf(std::string(QUADNAV_ROBOTS_DIR) + "/mini_cheetah.urdf");
+  FootholdTrainConfig cfg = foothold_profile("test");
+  FootholdCollector collector(cfg, model, 3);
+  int collided = 0;
+  int kept = 0;
+  for (int k = 0; k < 200; ++k) {
+    const FootholdStep s = collector.next_step(nullptr, nullptr);
+    EXPECT_EQ(s.gray.size(), 64u * 64u);
+    for (int i = 0; i < 6; i += 3) EXPECT_LE(std::hypot(s.offsets[i], s.offsets[i + 1]), 0.1f + 1e-6f);
+    collided += s.collided ? 1 : 0;
+    kept += annotate(s, 0, 0, 0).has_value() ? 1 : 0;
+  }
+  std::printf("200 steps: %d collided, %d kept, %llu falls, %llu episodes\n", collided, kept,
+              static_cast<unsigned long long>(collector.falls()),
+              static_cast<unsigned long long>(collector.episode()));
+  EXPECT_EQ(collided + kept, 200);  // no falls: a fall would also count as collided
+  EXPECT_EQ(collector.falls(), 0u);
+  EXPECT_GT(collided, 0) << "the straight-path objects never touched the robot";
+  EXPECT_GT(kept, 100);
+  EXPECT_EQ(collector.steps(), 200u);
+}
+
+}  // namespace

@@ -1,0 +1,287 @@
+// The networks: shapes, learning on a tiny batch, PPO on a toy task, checkpoints.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <numeric>
+#include <random>
+
+#include "quadnav/perception/checkpoint_meta.hpp"
+#include "quadnav/perception/nav_training.hpp"
+#include "quadnav/perception/nets.hpp"
+#include "test_support.hpp"
+
+namespace {
+
+using namespace quadnav::perception;
+using quadnav::testing::TempDir;
+
+std::vector<float> random_floats(size_t n, uint64_t seed, float lo = 0.1f, float hi = 1.0f) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<float> u(lo, hi);
+  std::vector<float> v(n);
+  for (float& x : v) x = u(rng);
+  return v;
+}
+
+TEST(NavNet, OutputsOneLogitPerActionAndOneValueAtBothInputSizes) {
+  for (int side : {128, 64}) {
+    NavNetSpec spec;
+    spec.depth_size = side;
+    spec.actions = 25;
+    NavNet net(spec, 1);
+    const auto depth = random_floats(3 * side * side, 2);
+    const auto task = random_floats(3 * 3, 3);
+    std::vector<float> logits;
+    std::vector<float> values;
+    net.forward(depth.data(), task.data(), 3, &logits, &values);
+    EXPECT_EQ(logits.size(), 75u);
+    EXPECT_EQ(values.size(), 3u);
+    for (float x : logits) EXPECT_TRUE(std::isfinite(x));
+  }
+}
+
+TEST(NavNet, RejectsAnInputTooSmallForTheEncoder) {
+  NavNetSpec spec;
+  spec.depth_size = 16;
+  EXPECT_THROW(NavNet(spec, 1), std::invalid_argument);
+}
+
+TEST(FootholdNet, EveryBackboneGivesOneLogitPerClass) {
+  for (const std::string& backbone : foothold_backbones()) {
+    FootholdNetSpec spec;
+    spec.backbone = backbone;
+    spec.classes = 4;
+    FootholdNet net(spec, 1);
+    std::vector<uint8_t> gray(2 * 64 * 64, 90);
+    EXPECT_EQ(net.logits(gray.data(), 2).size(), 8u) << backbone;
+  }
+  FootholdNetSpec bad;
+  bad.backbone = "vgg";
+  EXPECT_THROW(FootholdNet(bad, 1), std::invalid_argument);
+}
+
+TEST(FootholdNet, OverfitsATinyBatch) {
+  FootholdNetSpec spec;
+  spec.backbone = "small";
+  FootholdNet net(spec, 3);
+  // four classes, each a bright square in another quadrant
+  std::vector<uint8_t> gray;
+  std::vector<int64_t> labels;
+  for (int i = 0; i < 16; ++i) {
+    const int c = i % 4;
+    std::vector<uint8_t> img(64 * 64, 40);
+    for (int r = 0; r < 32; ++r)
+      for (int k = 0; k < 32; ++k) img[(r + 32 * (c / 2)) * 64 + k + 32 * (c % 2)] = 200;
+    img[i] = 0;  // no two images alike
+    gray.insert(gray.end(), img.begin(), img.end());
+    labels.push_back(c);
+  }
+  ClassifierTrainConfig tc;
+  tc.epochs = 60;
+  tc.batch = 8;
+  tc.learning_rate = 3e-3;
+  const UpdateStats st = net.train(gray, labels, tc, 1);
+  EXPECT_GT(st.accuracy, 0.99);
+  const auto logits = net.logits(gray.data(), 16);
+  int right = 0;
+  for (int i = 0; i < 16; ++i) {
+    const auto* row = &logits[i * 4];
+    right += std::max_element(row, row + 4) - row == labels[i] ? 1 : 0;
+  }
+  EXPECT_EQ(right, 16) << "eval-mode predictions disagree with training";
+}
+
+TEST(NavNet, BehaviourCloningOverfitsATinyBatch) {
+  NavNetSpec spec;
+  spec.depth_size = 64;
+  spec.actions = 5;
+  NavNet net(spec, 4);
+  const int n = 20;
+  const auto depth = random_floats(static_cast<size_t>(n) * 64 * 64, 5);
+  const auto task = random_floats(n * 3, 6, -1.0f, 1.0f);
+  std::vector<int64_t> actions(n);
+  for (int i = 0; i < n; ++i) actions[i] = i % 5;
+  UpdateStats st;
+  for (int epoch = 0; epoch < 150 && st.accuracy < 1.0; ++epoch) {
+    st = net.bc_update(depth, task, actions, {}, 20, 1e-3, epoch);
+  }
+  EXPECT_GT(st.accuracy, 0.99);
+}
+
+// a contextual bandit: the task input says which of 4 actions pays 1
+TEST(NavNet, PpoRaisesTheReturnOnAToyTask) {
+  NavNetSpec spec;
+  spec.depth_size = 36;
+  spec.actions = 4;
+  NavNet net(spec, 7);
+  std::mt19937_64 rng(8);
+  const int n = 256;
+  const size_t px = 36 * 36;
+  auto mean_reward = [&](PpoBatch* out) {
+    PpoBatch b;
+    b.n = n;
+    b.depth.assign(n * px, 0.5f);
+    double total = 0.0;
+    for (int i = 0; i < n; ++i) {
+      const int good = static_cast<int>(rng() % 4);
+      const float t[3] = {good == 0 || good == 2 ? 1.0f : -1.0f, good < 2 ? 1.0f : -1.0f, 0.0f};
+      b.task.insert(b.task.end(), t, t + 3);
+    }
+    std::vector<float> logits;
+    std::vector<float> values;
+    net.forward(b.depth.data(), b.task.data(), n, &logits, &values);
+    for (int i = 0; i < n; ++i) {
+      const float* row = &logits[i * 4];
+      const float top = *std::max_element(row, row + 4);
+      double z = 0;
+      for (int a = 0; a < 4; ++a) z += std::exp(row[a] - top);
+      double u = std::uniform_real_distribution<double>(0, z)(rng);
+      int a = 3;
+      for (int k = 0; k < 4; ++k) {
+        u -= std::exp(row[k] - top);
+        if (u <= 0) {
+          a = k;
+          break;
+        }
+      }
+      const float* t = &b.task[i * 3];
+      const int good = (t[0] > 0 ? (t[1] > 0 ? 0 : 2) : (t[1] > 0 ? 1 : 3));
+      const float r = a == good ? 1.0f : 0.0f;
+      total += r;
+      b.actions.push_back(a);
+      b.log_prob.push_back(static_cast<float>(row[a] - top - std::log(z)));
+      b.old_values.push_back(values[i]);
+      b.advantages.push_back(r - values[i]);
+      b.returns.push_back(r);
+    }
+    if (out) *out = std::move(b);
+    return total / n;
+  };
+  const double before = mean_reward(nullptr);
+  PpoConfig pc;
+  pc.epochs = 4;
+  pc.minibatch = 64;
+  pc.learning_rate = 1e-3;
+  for (int it = 0; it < 25; ++it) {
+    PpoBatch b;
+    mean_reward(&b);
+    net.ppo_update(b, pc, it);
+  }
+  const double after = mean_reward(nullptr);
+  std::printf("toy task mean reward: %.3f before, %.3f after\n", before, after);
+  EXPECT_LT(before, 0.45);
+  EXPECT_GT(after, 0.8);
+}
+
+TEST(Gae, MatchesAHandComputedRollout) {
+  // rewards 1, 0, 2; values 0.5, 0.4, 0.3; the episode ends after step 1; bootstrap 1.0
+  std::vector<float> adv;
+  std::vector<float> ret;
+  compute_gae({1, 0, 2}, {0.5f, 0.4f, 0.3f}, {0, 1, 0}, 1.0f, 0.9, 0.5, &adv, &ret);
+  const double d2 = 2 + 0.9 * 1.0 - 0.3;  // step 2 bootstraps
+  const double d1 = 0 - 0.4;              // step 1 ends the episode
+  const double d0 = 1 + 0.9 * 0.4 - 0.5;
+  EXPECT_NEAR(adv[2], d2, 1e-6);
+  EXPECT_NEAR(adv[1], d1, 1e-6);
+  EXPECT_NEAR(adv[0], d0 + 0.9 * 0.5 * d1, 1e-6);
+  EXPECT_NEAR(ret[0], adv[0] + 0.5, 1e-6);
+}
+
+CheckpointMeta nav_meta() {
+  CheckpointMeta m;
+  m.profile = "test";
+  m.git_commit = "abc";
+  m.command = "quadnav train nav --profile test";
+  const NavActionGrid grid;
+  m.label_positions = grid.labels();
+  m.extra["note"] = "a\ttab and\na newline";
+  return m;
+}
+
+TEST(Checkpoint, RoundTripKeepsWeightsAndMetadata) {
+  TempDir dir;
+  NavNetSpec spec;
+  spec.depth_size = 64;
+  NavNet net(spec, 11);
+  const std::string path = (std::filesystem::path(dir.path()) / "nav.pt").string();
+  net.save(path, nav_meta());
+  NavNet back = NavNet::load(path);
+  EXPECT_EQ(back.meta().profile, "test");
+  EXPECT_EQ(back.meta().input_width, 64);
+  EXPECT_EQ(back.meta().classes, 25);
+  EXPECT_EQ(back.meta().extra.at("note"), "a\ttab and\na newline");
+  EXPECT_EQ(back.meta().label_positions, NavActionGrid().labels());
+  const auto depth = random_floats(64 * 64, 12);
+  const auto task = random_floats(3, 13);
+  std::vector<float> a;
+  std::vector<float> b;
+  net.forward(depth.data(), task.data(), 1, &a, nullptr);
+  back.forward(depth.data(), task.data(), 1, &b, nullptr);
+  EXPECT_EQ(a, b);
+
+  FootholdNetSpec fs;
+  fs.backbone = "small";
+  FootholdNet foot(fs, 3);
+  CheckpointMeta fm;
+  fm.profile = "test";
+  fm.label_positions.assign(24, 0.025);
+  const std::string fpath = (std::filesystem::path(dir.path()) / "foot.pt").string();
+  foot.save(fpath, fm, false);
+  FootholdNet fback = FootholdNet::load(fpath);
+  std::vector<uint8_t> gray(64 * 64, 77);
+  EXPECT_EQ(foot.logits(gray.data(), 1), fback.logits(gray.data(), 1));
+  EXPECT_EQ(fback.meta().backbone, "small");
+}
+
+TEST(Checkpoint, MissingCorruptOrWrongKindIsAClearError) {
+  TempDir dir;
+  const std::filesystem::path d(dir.path());
+  auto message = [](auto&& f) {
+    try {
+      f();
+    } catch (const CheckpointError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(message([&] { NavNet::load((d / "none.pt").string()); }).find("no such checkpoint"),
+            std::string::npos);
+
+  NavNetSpec spec;
+  spec.depth_size = 64;
+  NavNet net(spec, 1);
+  const std::string path = (d / "nav.pt").string();
+  net.save(path, nav_meta());
+  // truncated: what a kill during a copy leaves
+  std::filesystem::copy_file(path, d / "cut.pt");
+  std::filesystem::resize_file(d / "cut.pt", std::filesystem::file_size(path) / 2);
+  const std::string cut = message([&] { NavNet::load((d / "cut.pt").string()); });
+  EXPECT_NE(cut.find("cut.pt"), std::string::npos) << cut;
+  EXPECT_NE(cut.find("corrupt"), std::string::npos) << cut;
+  // a navigation checkpoint where a foothold one is needed
+  const std::string kind = message([&] { FootholdNet::load(path); });
+  EXPECT_NE(kind.find("'nav' checkpoint, but a 'foothold' one"), std::string::npos) << kind;
+  // not a checkpoint at all
+  std::ofstream(d / "text.pt") << "hello";
+  EXPECT_NE(message([&] { NavNet::load((d / "text.pt").string()); }).find("text.pt"),
+            std::string::npos);
+}
+
+TEST(CheckpointMeta, DecodeRejectsUnknownKeysAndOtherVersions) {
+  CheckpointMeta m = nav_meta();
+  m.model = "nav";
+  m.classes = 25;
+  const std::string text = encode_meta(m);
+  EXPECT_EQ(decode_meta(text, "x").command, m.command);
+  EXPECT_THROW(decode_meta(text + "surprise\t1\n", "x"), CheckpointError);
+  EXPECT_THROW(decode_meta("meta_version\t99\n", "x"), CheckpointError);
+  EXPECT_THROW(decode_meta("model\tnav\n", "x"), CheckpointError);
+  CheckpointMeta short_table = m;
+  short_table.label_positions.resize(10);
+  EXPECT_THROW(require_meta(short_table, "x", "nav"), CheckpointError);
+}
+
+}  // namespace
