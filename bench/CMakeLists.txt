@@ -13,5 +13,6 @@ add_dependencies(bench_controller sim_service controller_service)
 
 add_executable(bench_perception perception/perception_bench.cpp)
 target_link_libraries(bench_perception PRIVATE quadnav_learning quadnav_services quadnav_options)
+add_dependencies(bench_perception perception_service)
 # GCC 12 reports a false -Wnull-dereference inside CLI11's string split when inlined here
 set_source_files_properties(perception/perception_bench.cpp PROPERTIES COMPILE_OPTIONS -Wno-null-dereference)

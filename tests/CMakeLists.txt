@@ -17,9 +17,12 @@ set(QUADNAV_TEST_EXES
   QUADNAV_EXE="$<TARGET_FILE:quadnav>"
   STAND_CONTROLLER_EXE="$<TARGET_FILE:stand_controller>")
 
-# quadnav_test(NAME SOURCES... [LIBS libs...] [DEPENDS targets...])
+# quadnav_test(NAME SOURCES... [LIBS libs...] [DEPENDS targets...] [TIMEOUT seconds])
 function(quadnav_test name)
-  cmake_parse_arguments(T "" "" "SOURCES;LIBS;DEPENDS" ${ARGN})
+  cmake_parse_arguments(T "" "TIMEOUT" "SOURCES;LIBS;DEPENDS" ${ARGN})
+  if(NOT T_TIMEOUT)
+    set(T_TIMEOUT 120)
+  endif()
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE quadnav_test_support GTest::gtest_main ${T_LIBS} quadnav_options)
   target_compile_definitions(${name} PRIVATE ${QUADNAV_TEST_EXES})
@@ -28,7 +31,7 @@ function(quadnav_test name)
   endif()
   gtest_discover_tests(${name}
     PROPERTIES ENVIRONMENT "CYCLONEDDS_URI=file://${PROJECT_SOURCE_DIR}/deploy/cyclonedds/loopback.xml"
-    TIMEOUT 120
+    TIMEOUT ${T_TIMEOUT}
     DISCOVERY_TIMEOUT 30)
 endfunction()
 
@@ -40,6 +43,7 @@ quadnav_test(services_record_file_test SOURCES services/record_file_test.cpp LIB
 quadnav_test(orchestrator_launch_set_test SOURCES orchestrator/launch_set_test.cpp
   LIBS quadnav_orchestrator DEPENDS sim_service controller_service perception_service)
 quadnav_test(orchestrator_plot_test SOURCES orchestrator/plot_test.cpp LIBS quadnav_orchestrator)
+quadnav_test(orchestrator_metrics_test SOURCES orchestrator/metrics_test.cpp LIBS quadnav_orchestrator)
 quadnav_test(integration_roundtrip_test SOURCES integration/roundtrip_test.cpp DEPENDS topic_echo)
 quadnav_test(integration_isolation_test SOURCES integration/isolation_test.cpp DEPENDS topic_echo)
 quadnav_test(integration_service_lifecycle_test SOURCES integration/service_lifecycle_test.cpp
@@ -68,3 +72,7 @@ quadnav_test(perception_nets_test SOURCES perception/nets_test.cpp LIBS quadnav_
 quadnav_test(perception_learning_test SOURCES perception/learning_test.cpp LIBS quadnav_learning)
 quadnav_test(integration_perception_service_test SOURCES integration/perception_service_test.cpp
   LIBS quadnav_learning DEPENDS perception_service)
+quadnav_test(integration_train_cli_test SOURCES integration/train_cli_test.cpp
+  LIBS quadnav_records DEPENDS quadnav)
+quadnav_test(integration_bench_test SOURCES integration/bench_test.cpp TIMEOUT 600
+  LIBS quadnav_records DEPENDS quadnav sim_service controller_service perception_service quadnav_models)

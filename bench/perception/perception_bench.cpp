@@ -1,71 +1,296 @@
-// bench_perception: inference speed of both networks. For now: a bare forward at batch 1 (the
-// service's case) and at the training batch sizes, and the training environment's step costs.
+// bench_perception: inference latency of both networks, as a bare forward in this process and
+// through perception_service over loopback DDS (frame published -> command received), in the
+// same run, with 1 and 2 libtorch threads. Writes bench-results/perception.json.
+//
+// Pairs measured: the paper's nets (the 128 px depth policy and ResNet34) and the quick
+// profile's (64 px depth policy and the small CNN). Weights are freshly initialised: latency
+// does not depend on training.
+
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <CLI/CLI.hpp>
 
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <thread>
 #include <vector>
+
+#include <fmt/chrono.h>
+#include <fmt/format.h>
 
 #include "quadnav/perception/nav_env.hpp"
 #include "quadnav/perception/nets.hpp"
+#include "quadnav/services/dds.hpp"
+#include "quadnav/services/dds_config.hpp"
+#include "quadnav/services/logging.hpp"
+#include "quadnav/services/shutdown.hpp"
 
 namespace {
 using namespace quadnav;
+namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
+
 double ms_since(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
+
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0.0;
+  const size_t k = std::min(v.size() - 1, static_cast<size_t>(q * static_cast<double>(v.size())));
+  std::nth_element(v.begin(), v.begin() + static_cast<long>(k), v.end());
+  return v[k];
+}
+
+struct Pair {
+  std::string name;
+  int depth_size;
+  std::string backbone;
+};
+
+void write_models(const Pair& pair, const fs::path& dir) {
+  perception::NavNetSpec ns;
+  ns.depth_size = pair.depth_size;
+  perception::NavNet nav(ns, 1);
+  perception::CheckpointMeta m;
+  m.profile = "bench";
+  m.label_positions = perception::NavActionGrid().labels();
+  nav.save((dir / "nav.pt").string(), m, false);
+  perception::FootholdNetSpec fs_;
+  fs_.backbone = pair.backbone;
+  perception::FootholdNet foot(fs_, 2);
+  perception::CheckpointMeta fm;
+  fm.profile = "bench";
+  fm.label_positions.assign(24, 0.0);
+  foot.save((dir / "foot.pt").string(), fm, false);
+}
+
+struct Raw {
+  double nav_p50 = 0, foot_p50 = 0;
+};
+
+Raw raw_forward(const fs::path& dir, int threads, int iterations) {
+  perception::set_torch_threads(threads);
+  perception::NavNet nav = perception::NavNet::load((dir / "nav.pt").string());
+  perception::FootholdNet foot = perception::FootholdNet::load((dir / "foot.pt").string());
+  const int s = nav.spec().depth_size;
+  std::vector<float> depth(static_cast<size_t>(s) * s, 0.6f);
+  std::vector<float> task{0.4f, 0.1f, 0.0f};
+  std::vector<uint8_t> gray(64 * 64, 100);
+  std::vector<float> logits;
+  std::vector<double> a, b;
+  for (int i = 0; i < iterations + 5; ++i) {
+    auto t0 = Clock::now();
+    nav.forward(depth.data(), task.data(), 1, &logits, nullptr);
+    if (i >= 5) a.push_back(ms_since(t0));
+    t0 = Clock::now();
+    foot.logits(gray.data(), 1);
+    if (i >= 5) b.push_back(ms_since(t0));
+  }
+  return {percentile(a, 0.5), percentile(b, 0.5)};
+}
+
+struct Service {
+  double nav_p50 = 0, nav_p99 = 0, foot_p50 = 0, foot_p99 = 0;
+  int answered_nav = 0, answered_foot = 0, sent = 0;
+};
+
+// publishes both frames together at `rate_hz` and times each answer, as the robot's cameras would
+Service through_service(const fs::path& bin, const fs::path& dir, int threads, uint32_t domain,
+                        int frames, double rate_hz) {
+  const auto cfg = dir / fmt::format("perception-{}.yaml", threads);
+  std::ofstream(cfg) << "nav_model: " << (dir / "nav.pt").string()
+                     << "\nfoothold_model: " << (dir / "foot.pt").string()
+                     << "\nrate_hz: 200\nthreads_per_net: " << threads << "\n";
+  const std::string log = (dir / fmt::format("perception-{}.log", threads)).string();
+  const pid_t pid = fork();
+  if (pid == 0) {
+    services::Shutdown::restore_signal_mask();
+    std::FILE* out = std::fopen(log.c_str(), "w");
+    if (out != nullptr) {
+      dup2(fileno(out), STDOUT_FILENO);
+      dup2(fileno(out), STDERR_FILENO);
+    }
+    const std::string exe = (bin / "perception_service").string();
+    const std::string dom = std::to_string(domain);
+    const std::string c = cfg.string();
+    execl(exe.c_str(), exe.c_str(), "--domain", dom.c_str(), "--dds-config", "loopback",
+          "--config", c.c_str(), "--log-level", "warn", static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  services::Logger logger = services::make_logger("bench_perception", spdlog::level::warn);
+  services::RejectLog rejects(logger);
+  services::Participant p(domain, services::resolve_dds_config("loopback"));
+  services::Topic<msg::DepthFrame> depth_t(p);
+  services::Topic<msg::GrayFrame> gray_t(p);
+  services::Topic<msg::StateEstimate> est_t(p);
+  services::Topic<msg::NavGoal> goal_t(p);
+  services::Topic<msg::ComCommand> com_t(p);
+  services::Topic<msg::FootholdOffset> off_t(p);
+  const services::HeaderStamp stamp{"bench", nullptr};
+  services::Writer<msg::DepthFrame> depth_w(p, depth_t, stamp);
+  services::Writer<msg::GrayFrame> gray_w(p, gray_t, stamp);
+  services::Writer<msg::StateEstimate> est_w(p, est_t, stamp);
+  services::Writer<msg::NavGoal> goal_w(p, goal_t, stamp);
+  services::Reader<msg::ComCommand> com_r(p, com_t, &rejects);
+  services::Reader<msg::FootholdOffset> off_r(p, off_t, &rejects);
+  msg::NavGoal goal{};
+  goal.goal_world_m[0] = 3.0;
+  msg::StateEstimate est{};
+  est.quat_world_body[0] = 1.0;
+  auto depth = std::make_unique<msg::DepthFrame>();
+  depth->width = depth->height = 128;
+  depth->fov_y_deg = 60;
+  depth->min_range_m = 0.5f;
+  depth->max_range_m = 5.0f;
+  std::fill(depth->depth_m, depth->depth_m + 128 * 128, 2.0f);
+  auto gray = std::make_unique<msg::GrayFrame>();
+  gray->width = gray->height = 64;
+  gray->fov_y_deg = 80;
+  std::fill(gray->pixels, gray->pixels + 64 * 64, uint8_t{100});
+
+  Service r;
+  std::vector<double> nav_ms, foot_ms;
+  msg::ComCommand c{};
+  msg::FootholdOffset o{};
+  // warm-up until both answer (the service may still be loading and matching)
+  uint64_t id = 0;
+  const auto deadline = Clock::now() + std::chrono::seconds(30);
+  bool warm = false;
+  while (!warm && Clock::now() < deadline) {
+    goal_w.publish(goal);
+    est_w.publish(est);
+    depth->frame_id = gray->frame_id = ++id;
+    depth_w.publish(*depth);
+    gray_w.publish(*gray);
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    bool a = false, b = false;
+    while (com_r.take(c)) a |= c.source_frame_id == id;
+    while (off_r.take(o)) b |= o.source_frame_id == id;
+    warm = a && b;
+  }
+  if (!warm) {
+    kill(pid, SIGTERM);
+    waitpid(pid, nullptr, 0);
+    throw std::runtime_error("perception_service did not answer within 30 s; see " + log);
+  }
+  const auto period = std::chrono::duration<double>(1.0 / rate_hz);
+  for (int k = 0; k < frames; ++k) {
+    const auto start = Clock::now();
+    ++id;
+    depth->frame_id = gray->frame_id = id;
+    est_w.publish(est);
+    depth_w.publish(*depth);
+    gray_w.publish(*gray);
+    ++r.sent;
+    bool got_nav = false, got_foot = false;
+    while ((!got_nav || !got_foot) && Clock::now() - start < period) {
+      while (com_r.take(c)) {
+        if (c.source_frame_id == id && !got_nav) {
+          got_nav = true;
+          nav_ms.push_back(ms_since(start));
+        }
+      }
+      while (off_r.take(o)) {
+        if (o.source_frame_id == id && !got_foot) {
+          got_foot = true;
+          foot_ms.push_back(ms_since(start));
+        }
+      }
+      std::this_thread::sleep_for(std::chrono::microseconds(50));
+    }
+    std::this_thread::sleep_until(start + period);
+  }
+  kill(pid, SIGTERM);
+  waitpid(pid, nullptr, 0);
+  r.answered_nav = static_cast<int>(nav_ms.size());
+  r.answered_foot = static_cast<int>(foot_ms.size());
+  r.nav_p50 = percentile(nav_ms, 0.5);
+  r.nav_p99 = percentile(nav_ms, 0.99);
+  r.foot_p50 = percentile(foot_ms, 0.5);
+  r.foot_p99 = percentile(foot_ms, 0.99);
+  return r;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app("bench_perception: network inference latency");
-  int threads = 2;
-  app.add_option("--threads", threads);
-  CLI11_PARSE(app, argc, argv);
-  perception::set_torch_threads(threads);
-  for (int side : {64, 128}) {
-    perception::NavNetSpec s;
-    s.depth_size = side;
-    perception::NavNet net(s, 1);
-    for (int b : {1, 8, 64}) {
-      std::vector<float> d(static_cast<size_t>(b) * side * side, 0.5f), t(b * 3, 0.1f), lg, v;
-      net.forward(d.data(), t.data(), b, &lg, &v);
-      const auto t0 = Clock::now();
-      for (int i = 0; i < 20; ++i) net.forward(d.data(), t.data(), b, &lg, &v);
-      std::printf("nav side %d batch %d: %.3f ms/forward\n", side, b, ms_since(t0) / 20);
+  CLI::App app("bench_perception: network latency bare and through perception_service; writes JSON.",
+               "bench_perception");
+  std::string out_path = "bench-results/perception.json";
+  int frames = 100;
+  double rate_hz = 10.0;
+  uint32_t domain = 208;
+  bool quick_only = false;
+  app.add_option("--out", out_path, "JSON result file");
+  app.add_option("--frames", frames, "frame pairs per service run")->check(CLI::Range(10, 100000));
+  app.add_option("--rate", rate_hz, "frame pairs per second")->check(CLI::Range(1.0, 100.0));
+  app.add_option("--domain", domain, "DDS domain of the service runs")->check(CLI::Range(0, 232));
+  app.add_flag("--quick-only", quick_only, "skip the paper's nets (ResNet34 is slow)");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+  services::Shutdown::install();
+  try {
+    std::error_code ec;
+    const auto bin = fs::read_symlink("/proc/self/exe", ec).parent_path();
+    const auto work = fs::temp_directory_path() / fmt::format("quadnav-bench-perception-{}", getpid());
+    std::vector<Pair> pairs{{"quick", 64, "small"}};
+    if (!quick_only) pairs.insert(pairs.begin(), Pair{"paper", 128, "resnet34"});
+    std::string rows;
+    double worst_ratio = 0.0;
+    for (const Pair& pair : pairs) {
+      const fs::path dir = work / pair.name;
+      fs::create_directories(dir);
+      write_models(pair, dir);
+      for (int threads : {1, 2}) {
+        std::cerr << fmt::format("bench_perception: {} nets, {} thread(s): bare forward\n", pair.name, threads);
+        const Raw raw = raw_forward(dir, threads, frames);
+        std::cerr << fmt::format("bench_perception: {} nets, {} thread(s): through the service\n", pair.name, threads);
+        const Service s = through_service(bin, dir, threads, domain, frames, rate_hz);
+        const double nav_ratio = raw.nav_p50 > 0 ? s.nav_p50 / raw.nav_p50 : 0.0;
+        const double foot_ratio = raw.foot_p50 > 0 ? s.foot_p50 / raw.foot_p50 : 0.0;
+        if (pair.name == "paper") worst_ratio = std::max({worst_ratio, nav_ratio, foot_ratio});
+        rows += fmt::format(
+            "{}    {{\"nets\": \"{}\", \"depth_px\": {}, \"foothold_backbone\": \"{}\", \"threads\": {},\n"
+            "     \"nav_raw_p50_ms\": {:.3f}, \"nav_service_p50_ms\": {:.3f}, \"nav_service_p99_ms\": {:.3f}, "
+            "\"nav_service_over_raw\": {:.2f},\n"
+            "     \"foothold_raw_p50_ms\": {:.3f}, \"foothold_service_p50_ms\": {:.3f}, "
+            "\"foothold_service_p99_ms\": {:.3f}, \"foothold_service_over_raw\": {:.2f},\n"
+            "     \"frames_sent\": {}, \"nav_answered\": {}, \"foothold_answered\": {}}}",
+            rows.empty() ? "" : ",\n", pair.name, pair.depth_size, pair.backbone, threads, raw.nav_p50,
+            s.nav_p50, s.nav_p99, nav_ratio, raw.foot_p50, s.foot_p50, s.foot_p99, foot_ratio,
+            s.sent, s.answered_nav, s.answered_foot);
+      }
     }
+    fs::remove_all(work, ec);
+    const std::string json = fmt::format(
+        "{{\n  \"bench\": \"perception\",\n  \"date\": \"{:%Y-%m-%dT%H:%M:%SZ}\",\n"
+        "  \"command\": \"build/bin/bench_perception --frames {} --rate {}{}\",\n"
+        "  \"service_over_raw\": {:.2f},\n"
+        "  \"service_over_raw_means\": \"worst p50 ratio of the paper's nets: time from publishing a "
+        "frame to receiving its command, over the bare forward pass in this process\",\n"
+        "  \"runs\": [\n{}\n  ],\n"
+        "  \"reference\": \"Ren et al. 2023: 12 ms (navigation) and 8 ms (foothold) on a TITAN X, 47 ms "
+        "and 36 ms on a Jetson TX2\",\n"
+        "  \"target\": \"service_over_raw <= 1.2\"\n}}\n",
+        fmt::gmtime(std::time(nullptr)), frames, rate_hz, quick_only ? " --quick-only" : "",
+        worst_ratio, rows);
+    const fs::path out(out_path);
+    if (out.has_parent_path()) fs::create_directories(out.parent_path());
+    std::ofstream(out) << json;
+    std::cout << json;
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << "bench_perception: " << e.what() << "\n";
+    return 1;
   }
-  for (const char* bb : {"resnet34", "resnet18", "small"}) {
-    perception::FootholdNetSpec s;
-    s.backbone = bb;
-    perception::FootholdNet net(s, 1);
-    std::vector<uint8_t> g(64 * 64, 100);
-    net.logits(g.data(), 1);
-    const auto t0 = Clock::now();
-    for (int i = 0; i < 20; ++i) net.logits(g.data(), 1);
-    std::printf("foothold %s: %.3f ms/forward\n", bb, ms_since(t0) / 20);
-  }
-  perception::NavEnvConfig ec;
-  ec.depth_size = 64;
-  perception::NavEnv env(ec, 1);
-  auto t0 = Clock::now();
-  env.reset();
-  std::printf("env reset %.1f ms\n", ms_since(t0));
-  perception::NavActionGrid g;
-  std::vector<float> d(64 * 64), t(3);
-  t0 = Clock::now();
-  for (int i = 0; i < 200; ++i) env.observe(d.data(), t.data());
-  std::printf("observe %.3f ms\n", ms_since(t0) / 200);
-  t0 = Clock::now();
-  for (int i = 0; i < 200; ++i) env.step(g.nearest(0.3, 0.1), g);
-  std::printf("step %.3f ms\n", ms_since(t0) / 200);
-  t0 = Clock::now();
-  for (int i = 0; i < 200; ++i) env.expert(g);
-  std::printf("expert %.3f ms\n", ms_since(t0) / 200);
-  t0 = Clock::now();
-  for (int i = 0; i < 5; ++i) env.reset();
-  std::printf("reset %.1f ms\n", ms_since(t0) / 5);
-  return 0;
 }

@@ -84,7 +84,7 @@ class ControllerService final : public ServiceBody {
     ws.attach(js_r);
     ws.attach(ctx.shutdown_guard());
 
-    LocomotionController controller(settings_.control);
+    auto controller = std::make_unique<LocomotionController>(settings_.control);
     LinearKalmanEstimator kalman(settings_.estimator);
     GroundTruthEstimator passthrough;
     bool estimator_started = false;
@@ -118,7 +118,7 @@ class ControllerService final : public ServiceBody {
             hold.q_rad[leg] =
                 Eigen::Vector3d(js.q_rad[3 * leg], js.q_rad[3 * leg + 1], js.q_rad[3 * leg + 2]);
           }
-          publish(cmd_w, out, controller.damping(hold), last_tick);
+          publish(cmd_w, out, controller->damping(hold), last_tick);
         }
         continue;
       }
@@ -127,12 +127,23 @@ class ControllerService final : public ServiceBody {
         ctx.health().set_state(quadnav_msg_HEALTH_READY, "joint states back");
         ctx.log()->info("sensor/joint_state is back");
       }
+      if (js.tick < last_tick) {
+        // the sim started a new episode (its ticks and clock restart): so does the controller,
+        // else it would carry a gait phase, a command and an estimate over from the last one
+        controller = std::make_unique<LocomotionController>(settings_.control);
+        estimator_started = false;
+        have_gt = false;
+        next_estimate_s = 0.0;
+        com = msg::ComCommand{};
+        ctx.log()->info("joint-state ticks restarted at {}: a new episode, controller reset",
+                        js.tick);
+      }
       last_tick = js.tick;
       const double now_s = static_cast<double>(js.header.stamp_ns) * 1e-9;
       have_imu |= imu_r.take_latest(imu);
       have_gt |= gt_r.take_latest(gt);
       if (com_r.take_latest(com)) {
-        if (!controller.set_com_command({com.v_forward_mps, com.v_lateral_mps, com.yaw_rate_rad_s},
+        if (!controller->set_com_command({com.v_forward_mps, com.v_lateral_mps, com.yaw_rate_rad_s},
                                         now_s)) {
           ctx.rejects().reject("cmd/com_velocity", field_view(com.header.source),
                                "outside the controller's limits");
@@ -144,7 +155,7 @@ class ControllerService final : public ServiceBody {
           a[leg] = Eigen::Vector3d(off.offset_m[3 * leg], off.offset_m[3 * leg + 1],
                                    off.offset_m[3 * leg + 2]);
         }
-        controller.set_foothold_offsets(a);
+        controller->set_foothold_offsets(a);
       }
 
       ControllerInput in;
@@ -167,7 +178,7 @@ class ControllerService final : public ServiceBody {
         in.state = passthrough.update(truth);
       } else {
         if (!have_imu) continue;
-        const EstimatorInput e = controller.estimator_input(
+        const EstimatorInput e = controller->estimator_input(
             in, quat(imu.quat_world_body),
             Eigen::Vector3d(imu.accel_body_mps2[0], imu.accel_body_mps2[1], imu.accel_body_mps2[2]),
             Eigen::Vector3d(imu.gyro_body_rad_s[0], imu.gyro_body_rad_s[1],
@@ -178,10 +189,10 @@ class ControllerService final : public ServiceBody {
         }
         in.state = kalman.update(e);
       }
-      publish(cmd_w, out, controller.update(in), js.tick);
+      publish(cmd_w, out, controller->update(in), js.tick);
       if (now_s + 1e-9 >= next_estimate_s) {
         next_estimate_s = now_s + 1.0 / settings_.estimate_rate_hz;
-        publish_estimate(est_w, in.state, controller);
+        publish_estimate(est_w, in.state, *controller);
       }
     }
     return kExitOk;

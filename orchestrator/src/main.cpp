@@ -13,6 +13,7 @@
 #include <fmt/chrono.h>
 #include <fmt/format.h>
 
+#include "quadnav/orchestrator/benchmark.hpp"
 #include "quadnav/orchestrator/launch_set.hpp"
 #include "quadnav/orchestrator/scene_commands.hpp"
 #include "quadnav/orchestrator/supervisor.hpp"
@@ -126,6 +127,41 @@ int main(int argc, char** argv) {
   orchestrator::SceneCommands scene_commands(app);
   orchestrator::TrainCommands train_commands(app);
 
+  orchestrator::BenchOptions bench_opts;
+  std::vector<std::string> bench_scenes;
+  std::string models_dir;
+  CLI::App* bench_cmd = app.add_subcommand(
+      "bench",
+      "Run one of the paper's evaluation suites as PointNav episodes over DDS: table2 (static "
+      "targets), table3 (dynamic targets), table4 (the n-step foothold study on a 5 m straight "
+      "path), ablation-cameras (Front-Only against Foothold-Front). Each of W workers is a "
+      "sim_service + controller_service + perception_service set on its own DDS domain. Every "
+      "finished episode is recorded in OUT/episodes.qnrec; a rerun on the same OUT continues. "
+      "Writes OUT/results.json, OUT/report.md and PNG plots.");
+  bench_cmd->add_option("--suite", bench_opts.suite, "table2 | table3 | table4 | ablation-cameras")
+      ->required();
+  bench_cmd->add_option("--episodes", bench_opts.episodes,
+                        "episodes per policy and scene type (default: the suite's; the paper: 500)")
+      ->check(CLI::Range(1, 1000000));
+  bench_cmd->add_option("--workers", bench_opts.workers, "parallel process sets")
+      ->check(CLI::Range(1, 64));
+  bench_cmd->add_option("--scenes", bench_scenes, "scene files to use instead of the test seeds")
+      ->check(CLI::ExistingFile);
+  bench_cmd->add_option("--seeds", bench_opts.seeds,
+                        "scene seeds (default: the held-out test seeds 2000-2004)");
+  bench_cmd->add_option("--out", bench_opts.out, "output folder")->required();
+  bench_cmd->add_option("--models", models_dir,
+                        "folder with nav_policy.pt, foothold_policy.pt and foothold_n<N>.pt "
+                        "(default: the shipped models)");
+  bench_cmd->add_option("--first-domain", bench_opts.first_domain,
+                        "DDS domain of worker 0; worker k uses this + k")
+      ->check(CLI::Range(0, 200));
+  bench_cmd->add_option("--log-level", bench_opts.log_level, "the services' log level")
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error"}));
+  bench_cmd->add_option("--kill-worker-after", bench_opts.kill_worker_after,
+                        "testing: SIGKILL worker 0's sim_service after this many episodes")
+      ->group("");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -136,5 +172,16 @@ int main(int argc, char** argv) {
   std::string command_line = "quadnav";
   for (int i = 1; i < argc; ++i) command_line += std::string(" ") + argv[i];
   if (const int code = train_commands.run(command_line); code >= 0) return code;
+  if (bench_cmd->parsed()) {
+    bench_opts.bin_dir = executable_dir();
+    for (const auto& f : bench_scenes) bench_opts.scene_files.emplace_back(f);
+    if (!models_dir.empty()) {
+      bench_opts.models_dir = fs::absolute(models_dir);
+    } else {
+      bench_opts.models_dir = executable_dir().parent_path() / "share" / "quadnav" / "models";
+    }
+    bench_opts.command_line = command_line;
+    return orchestrator::run_benchmark(bench_opts, shutdown);
+  }
   return services::kExitUsage;
 }

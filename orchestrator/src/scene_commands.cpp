@@ -63,8 +63,13 @@ SceneCommands::SceneCommands(CLI::App& app) {
       "generate",
       "Write the scene spec (YAML) for a seed: rooms, walls with doorways, furniture, YCB-sized "
       "small objects, "
-      "start and goal 3-7 m apart with the geodesic shortest path. Deterministic per seed.");
+      "start and goal 3-7 m apart with the geodesic shortest path. Deterministic per seed and "
+      "task.");
   generate_->add_option("--seed", generate_opts_.seed, "scene seed")->required();
+  generate_->add_option("--task", generate_opts_.task,
+                        "PointNav task of the seed (default 0, the seed's own scene): task N > 0 "
+                        "keeps task 0's walls, doorways and furniture and draws another start, "
+                        "goal, small objects and movers");
   generate_->add_flag(
       "--dynamic", generate_opts_.dynamic,
       "small objects relocate near the robot every metre it walks; people cross its path");
@@ -106,6 +111,7 @@ int generate_scene_file(const SceneGenerateOptions& options) {
   try {
     GeneratorOptions g;
     g.seed = options.seed;
+    g.task = options.task;
     g.dynamic = options.dynamic;
     g.move_target = options.move_target;
     g.mover_speed_mps = options.mover_speed_mps;
@@ -114,10 +120,10 @@ int generate_scene_file(const SceneGenerateOptions& options) {
     if (out.has_parent_path()) fs::create_directories(out.parent_path());
     write_scene(scene, out);
     std::cout << fmt::format(
-        "wrote {}: seed {}, {} objects, {} movers, start ({:.2f}, {:.2f}) goal ({:.2f}, {:.2f}), "
-        "geodesic {:.2f} m\n",
-        out.string(), scene.seed, scene.objects.size(), scene.movers.size(), scene.start_m.x(),
-        scene.start_m.y(), scene.goal_m.x(), scene.goal_m.y(), scene.geodesic_m);
+        "wrote {}: seed {} task {}, {} objects, {} movers, start ({:.2f}, {:.2f}) goal ({:.2f}, "
+        "{:.2f}), geodesic {:.2f} m\n",
+        out.string(), scene.seed, scene.task, scene.objects.size(), scene.movers.size(),
+        scene.start_m.x(), scene.start_m.y(), scene.goal_m.x(), scene.goal_m.y(), scene.geodesic_m);
     return services::kExitOk;
   } catch (const std::exception& e) {
     std::cerr << "quadnav scenes generate: " << e.what() << "\n";

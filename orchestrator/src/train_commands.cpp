@@ -1,10 +1,16 @@
 #include "quadnav/orchestrator/train_commands.hpp"
 
+#include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <functional>
 #include <iostream>
+#include <map>
+#include <sstream>
 
 #include <fmt/format.h>
 
+#include "quadnav/orchestrator/plot.hpp"
 #include "quadnav/orchestrator/progress.hpp"
 #include "quadnav/perception/foothold_learning.hpp"
 #include "quadnav/perception/nav_training.hpp"
@@ -14,6 +20,78 @@
 
 namespace quadnav::orchestrator {
 namespace fs = std::filesystem;
+
+namespace {
+
+// a training log as columns: header name -> values, rows filtered by `keep`
+std::map<std::string, std::vector<std::string>> read_csv(
+    const fs::path& file, const std::function<bool(const std::map<std::string, std::string>&)>& keep) {
+  std::ifstream in(file);
+  std::string line;
+  std::vector<std::string> header;
+  std::map<std::string, std::vector<std::string>> cols;
+  auto split = [](const std::string& s) {
+    std::vector<std::string> out;
+    std::stringstream ss(s);
+    std::string item;
+    while (std::getline(ss, item, ',')) out.push_back(item);
+    return out;
+  };
+  if (std::getline(in, line)) header = split(line);
+  while (std::getline(in, line)) {
+    const auto cells = split(line);
+    std::map<std::string, std::string> row;
+    for (size_t i = 0; i < header.size() && i < cells.size(); ++i) row[header[i]] = cells[i];
+    if (!keep(row)) continue;
+    for (const auto& [k, v] : row) cols[k].push_back(v);
+  }
+  return cols;
+}
+
+std::vector<double> numbers(const std::vector<std::string>& v) {
+  std::vector<double> out;
+  for (const auto& s : v) out.push_back(std::strtod(s.c_str(), nullptr));
+  return out;
+}
+
+// nav_curve.png: success of the training rollouts and of the validation episodes by env steps
+void plot_nav_curve(const fs::path& out_dir) {
+  const fs::path log = out_dir / "nav_log.csv";
+  auto phase_is = [](std::initializer_list<const char*> names) {
+    return [names](const std::map<std::string, std::string>& r) {
+      const auto it = r.find("phase");
+      if (it == r.end()) return false;
+      for (const char* n : names) {
+        if (it->second == n) return true;
+      }
+      return false;
+    };
+  };
+  auto train = read_csv(log, phase_is({"bc", "ppo"}));
+  auto eval = read_csv(log, phase_is({"eval-bc", "eval-ppo"}));
+  std::vector<plot::Series> series;
+  series.push_back({"rollout success", numbers(train["env_steps"]), numbers(train["success"]), plot::palette(0)});
+  series.push_back({"rollout collisions/step", numbers(train["env_steps"]), numbers(train["collisions_per_step"]), plot::palette(1)});
+  series.push_back({"validation success", numbers(eval["env_steps"]), numbers(eval["success"]), plot::palette(2)});
+  plot::line_chart((out_dir / "nav_curve.png").string(), "navigation policy: DAgger then PPO",
+                   "environment steps", "share", series);
+}
+
+void plot_foothold_curve(const fs::path& out_dir) {
+  auto rows = read_csv(out_dir / "foothold_log.csv", [](const std::map<std::string, std::string>& r) {
+    const auto it = r.find("event");
+    return it != r.end() && it->second == "update";
+  });
+  std::vector<plot::Series> series;
+  series.push_back({"training accuracy", numbers(rows["samples"]), numbers(rows["accuracy"]), plot::palette(0)});
+  series.push_back({"collision-free steps", numbers(rows["samples"]), numbers(rows["success_share"]), plot::palette(2)});
+  series.push_back({"loss", numbers(rows["samples"]), numbers(rows["loss"]), plot::palette(1)});
+  plot::line_chart((out_dir / "foothold_curve.png").string(),
+                   "foothold policy: auto-annotated supervised learning", "buffer samples", "value",
+                   series);
+}
+
+}  // namespace
 
 TrainCommands::TrainCommands(CLI::App& app) {
   CLI::App* train = app.add_subcommand(
@@ -141,7 +219,9 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
   };
   try {
     const std::string path = perception::train_nav(c, o.out, command_line, progress, on_row);
+    plot_nav_curve(o.out);
     std::cout << "navigation policy: " << path << "\n"
+              << "learning curve: " << (fs::path(o.out) / "nav_curve.png").string() << "\n"
               << "log: " << (fs::path(o.out) / "nav_log.csv").string() << "\n";
   } catch (const std::exception& e) {
     std::cerr << "quadnav train nav: " << e.what() << "\n";
@@ -195,7 +275,9 @@ int train_foothold_command(const TrainOptions& o, const std::string& command_lin
   try {
     const std::string path =
         perception::train_foothold(c, o.out, urdf, command_line, progress, on_row);
+    plot_foothold_curve(o.out);
     std::cout << "foothold policy: " << path << "\n"
+              << "learning curve: " << (fs::path(o.out) / "foothold_curve.png").string() << "\n"
               << "log: " << (fs::path(o.out) / "foothold_log.csv").string() << "\n";
   } catch (const std::exception& e) {
     std::cerr << "quadnav train foothold: " << e.what() << "\n";

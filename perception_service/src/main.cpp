@@ -13,9 +13,13 @@
 #include <thread>
 #include <vector>
 
+#include <fmt/format.h>
+
+#include "quadnav/perception/heuristic_foothold.hpp"
 #include "quadnav/perception/nets.hpp"
 #include "quadnav/perception/policies.hpp"
 #include "quadnav/services/service_app.hpp"
+#include "quadnav/sim/scene_io.hpp"
 #include "quadnav/sim/sim_config.hpp"
 
 namespace {
@@ -28,6 +32,8 @@ struct Settings {
   std::string nav_model;       ///< checkpoint path; empty: the shipped models/nav_policy.pt
   std::string foothold_model;  ///< checkpoint path; empty: models/foothold_policy.pt
   bool foothold_enabled = true;  ///< false: Front-Only / Base-Nav, no offsets published
+  bool nav_enabled = true;
+  std::string foothold_mode = "policy";  ///< policy | heuristic (the baseline: a heightmap)       ///< false: the COM command comes from elsewhere (Table 4's drive)
   double rate_hz = 13.0;
   double input_noise = 0.0;
   double output_noise = 0.0;
@@ -77,6 +83,11 @@ class PerceptionService final : public ServiceBody {
     s_.nav_model = c.get<std::string>("nav_model", "");
     s_.foothold_model = c.get<std::string>("foothold_model", "");
     s_.foothold_enabled = c.get<bool>("foothold_enabled", true);
+    s_.nav_enabled = c.get<bool>("nav_enabled", true);
+    s_.foothold_mode = c.get_choice("foothold_mode", "policy", {"policy", "heuristic"});
+    if (!s_.nav_enabled && !s_.foothold_enabled) {
+      throw ConfigError(c.where("nav_enabled") + ": both policies are off: nothing to run");
+    }
     s_.rate_hz = c.get<double>("rate_hz", s_.rate_hz, Range<double>{0.5, 200.0});
     s_.input_noise = c.get<double>("input_noise", 0.0, Range<double>{0.0, 0.5});
     s_.output_noise = c.get<double>("output_noise", 0.0, Range<double>{0.0, 0.5});
@@ -84,13 +95,15 @@ class PerceptionService final : public ServiceBody {
     s_.stats_period_s = c.get<double>("stats_period_s", 10.0, Range<double>{0.5, 3600.0});
     c.finish();  // unknown keys first: they may be a misspelt model key
     // a missing or mismatched checkpoint is a configuration error: nothing starts
-    try {
-      const std::string nav = model_path(s_.nav_model, "nav_policy.pt");
-      nav_ = std::make_unique<NavigationPolicy>(nav, PolicyNoise{s_.input_noise, s_.output_noise, 1});
-    } catch (const std::exception& e) {
-      throw ConfigError(c.where("nav_model") + ": " + e.what());
+    if (s_.nav_enabled) {
+      try {
+        const std::string nav = model_path(s_.nav_model, "nav_policy.pt");
+        nav_ = std::make_unique<NavigationPolicy>(nav, PolicyNoise{s_.input_noise, s_.output_noise, 1});
+      } catch (const std::exception& e) {
+        throw ConfigError(c.where("nav_model") + ": " + e.what());
+      }
     }
-    if (s_.foothold_enabled) {
+    if (s_.foothold_enabled && s_.foothold_mode == "policy") {
       try {
         const std::string foot = model_path(s_.foothold_model, "foothold_policy.pt");
         foothold_ = std::make_unique<FootholdPolicy>(foot, PolicyNoise{s_.input_noise, s_.output_noise, 2});
@@ -113,6 +126,9 @@ class PerceptionService final : public ServiceBody {
     Reader<msg::GrayFrame> gray_r(p, gray_t, &ctx.rejects());
     Reader<msg::StateEstimate> est_r(p, est_t, &ctx.rejects());
     Reader<msg::NavGoal> goal_r(p, goal_t, &ctx.rejects());
+    Reader<msg::StateEstimate> est_foot_r(p, est_t, &ctx.rejects());
+    Topic<msg::EpisodeControl> control_t(p);
+    Reader<msg::EpisodeControl> control_r(p, control_t, &ctx.rejects());
     Writer<msg::ComCommand> com_w(p, com_t, ctx.stamp());
     Writer<msg::FootholdOffset> off_w(p, off_t, ctx.stamp());
 
@@ -123,6 +139,53 @@ class PerceptionService final : public ServiceBody {
     const double period_s = 1.0 / s_.rate_hz;
     const auto wait = std::chrono::milliseconds(100);
     RateLimiter bad_frame_log;
+
+    // the Heuristic baseline: the heightmap of each episode's scene at its start, from the
+    // scene file episode/control names
+    auto heuristic_loop = [&] {
+      WaitSet ws(p);
+      ws.attach(gray_r);
+      ws.attach(control_r);
+      ws.attach(ctx.shutdown_guard());
+      auto frame = std::make_unique<msg::GrayFrame>();
+      msg::EpisodeControl control{};
+      msg::StateEstimate est{};
+      bool have_est = false;
+      std::unique_ptr<HeightMap> map;
+      double last_s = -1e9;
+      while (!ctx.shutdown().requested()) {
+        ws.wait(wait);
+        while (control_r.take(control)) {
+          if (control.command != quadnav_msg_EPISODE_RESET) continue;
+          const std::string path(field_view(control.scene_path));
+          try {
+            map = std::make_unique<HeightMap>(sim::read_scene(path));
+          } catch (const std::exception& e) {
+            map.reset();
+            ctx.log()->error("heuristic footholds: cannot read the scene {}: {}", path, e.what());
+          }
+        }
+        have_est |= est_foot_r.take_latest(est);
+        if (!gray_r.take_latest(*frame)) continue;
+        const double t = static_cast<double>(frame->header.stamp_ns) * 1e-9;
+        if (t - last_s < period_s * 0.9 && t >= last_s) continue;
+        last_s = t;
+        if (!map || !have_est) continue;
+        const auto t0 = std::chrono::steady_clock::now();
+        const FrontOffsets a = heuristic_offsets(
+            *map, {est.p_world_m[0], est.p_world_m[1]}, yaw_of(est.quat_world_body),
+            {est.v_world_mps[0], est.v_world_mps[1]});
+        foot_latency.add(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+        msg::FootholdOffset o{};
+        o.source_frame_id = frame->frame_id;
+        for (int i = 0; i < 3; ++i) {
+          o.offset_m[0 + i] = o.offset_m[6 + i] = a[i];
+          o.offset_m[3 + i] = o.offset_m[9 + i] = a[3 + i];
+        }
+        for (auto& l : o.label) l = -1;
+        off_w.publish(o);
+      }
+    };
 
     auto nav_loop = [&] {
       WaitSet ws(p);
@@ -140,7 +203,8 @@ class PerceptionService final : public ServiceBody {
         have_goal |= goal_r.take_latest(goal);
         if (!depth_r.take_latest(*frame)) continue;
         const double t = static_cast<double>(frame->header.stamp_ns) * 1e-9;
-        if (t - last_s < period_s * 0.999 && t >= last_s) continue;  // the policy's rate
+        // the policy rate, with slack: sim frames land on 2 ms ticks, 76 or 78 ms apart at 13 Hz
+        if (t - last_s < period_s * 0.9 && t >= last_s) continue;
         last_s = t;
         if (!have_goal || !have_est) {
           // idle, not a fault: nothing to navigate to yet
@@ -186,7 +250,7 @@ class PerceptionService final : public ServiceBody {
         ws.wait(wait);
         if (!gray_r.take_latest(*frame)) continue;
         const double t = static_cast<double>(frame->header.stamp_ns) * 1e-9;
-        if (t - last_s < period_s * 0.999 && t >= last_s) continue;
+        if (t - last_s < period_s * 0.9 && t >= last_s) continue;
         last_s = t;
         try {
           const FootholdDecision d = foothold_->decide(frame->pixels, frame->width, frame->height);
@@ -213,17 +277,19 @@ class PerceptionService final : public ServiceBody {
     };
 
     ctx.health().set_state(quadnav_msg_HEALTH_READY, "policies loaded; waiting for task/goal");
-    ctx.log()->info("navigation policy {} ({} px, {} actions, profile {}, commit {}); foothold "
-                    "policy {}; {} Hz",
-                    nav_->meta().command.empty() ? "(no command)" : nav_->meta().profile,
-                    nav_->meta().input_width, nav_->meta().classes, nav_->meta().profile,
-                    nav_->meta().git_commit,
-                    foothold_ ? foothold_->meta().backbone + " " + foothold_->meta().profile
-                              : std::string("off"),
-                    s_.rate_hz);
-    std::thread nav_thread(nav_loop);
+    ctx.log()->info(
+        "navigation policy {}; foothold policy {}; {} Hz",
+        nav_ ? fmt::format("{} px, {} actions, profile {}, commit {}", nav_->meta().input_width,
+                           nav_->meta().classes, nav_->meta().profile, nav_->meta().git_commit)
+             : std::string("off"),
+        foothold_ ? foothold_->meta().backbone + " " + foothold_->meta().profile
+                  : s_.foothold_enabled ? std::string("heuristic (heightmap)") : std::string("off"),
+        s_.rate_hz);
+    std::optional<std::thread> nav_thread;
+    if (nav_) nav_thread.emplace(nav_loop);
     std::optional<std::thread> foot_thread;
     if (foothold_) foot_thread.emplace(foothold_loop);
+    if (s_.foothold_enabled && s_.foothold_mode == "heuristic") foot_thread.emplace(heuristic_loop);
     auto next_report = std::chrono::steady_clock::now() +
                        std::chrono::milliseconds(static_cast<int64_t>(s_.stats_period_s * 1000));
     while (!ctx.shutdown().requested()) {
@@ -234,7 +300,7 @@ class PerceptionService final : public ServiceBody {
         next_report += std::chrono::milliseconds(static_cast<int64_t>(s_.stats_period_s * 1000));
       }
     }
-    nav_thread.join();
+    if (nav_thread) nav_thread->join();
     if (foot_thread) foot_thread->join();
     nav_latency.report(ctx.log());
     foot_latency.report(ctx.log());
@@ -258,7 +324,7 @@ int main(int argc, char** argv) {
        "task/goal -> cmd/com_velocity) and the foothold policy (sensor/foothold_gray -> "
        "cmd/foothold_offset), in parallel at up to rate_hz (13). Outputs carry the frame id they "
        "came from. Config keys: nav_model, foothold_model (checkpoints; default the shipped "
-       "models/), foothold_enabled, rate_hz, input_noise, output_noise (the paper's 0.01), "
+       "models/), foothold_enabled, foothold_mode (policy | heuristic), nav_enabled, rate_hz, input_noise, output_noise (the paper's 0.01), "
        "threads_per_net, stats_period_s. See docs/perception.md."},
       body);
 }

@@ -32,18 +32,21 @@ NavTrainConfig nav_profile(const std::string& name) {
     c.ppo.learning_rate = 1e-4;
     c.ppo.minibatch = 512;
     c.ppo.epochs = 4;
+    c.ppo.entropy_coef = 0.002;
     c.eval_episodes = 40;
   } else if (name == "quick") {
     c.env.depth_size = 64;
     c.envs = 8;
-    c.bc_rounds = 10;
+    c.bc_rounds = 14;
     c.bc_steps = 8192;
     c.bc_epochs = 4;
+    c.bc_beta_decay = 0.7;
     c.ppo_iterations = 400;  // about 800k steps; --minutes caps it
     c.rollout_steps = 256;
     c.ppo.learning_rate = 1e-4;
     c.ppo.minibatch = 256;
     c.ppo.epochs = 4;
+    c.ppo.entropy_coef = 0.002;
     c.eval_episodes = 24;
   } else if (name == "test") {
     c.env.depth_size = 64;
@@ -58,6 +61,7 @@ NavTrainConfig nav_profile(const std::string& name) {
     c.ppo.minibatch = 32;
     c.ppo.epochs = 1;
     c.eval_episodes = 1;
+    c.eval_every = 1;
   } else {
     throw std::invalid_argument(
         fmt::format("unknown training profile '{}' (paper, quick, test)", name));
@@ -251,6 +255,13 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
     append_csv(log_file, row);
     if (on_row) on_row(row);
   };
+  const fs::path best_path = out_dir / "nav_best.pt";
+  double best_success = -1.0;
+  if (fs::exists(best_path)) {
+    const CheckpointMeta bm = NavNet::load(best_path.string()).meta();
+    const auto it = bm.extra.find("validation_success");
+    if (it != bm.extra.end()) best_success = std::stod(it->second);
+  }
   auto evaluate = [&](const std::string& phase, int iteration) {
     // sampled actions: how the policy is deployed (the most likely action alone can loop
     // forever in front of an obstacle it cannot see past)
@@ -267,6 +278,14 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
     emit(row);
     meta.extra["eval_" + phase + "_success"] = fmt::format("{:.3f}", ev.success);
     meta.extra["eval_" + phase + "_spl"] = fmt::format("{:.3f}", ev.spl);
+    if (ev.success > best_success) {
+      best_success = ev.success;
+      meta.extra["validation_success"] = fmt::format("{:.4f}", ev.success);
+      meta.extra["validation_spl"] = fmt::format("{:.4f}", ev.spl);
+      meta.extra["validation_episodes"] = std::to_string(ev.episodes);
+      meta.extra["best_from"] = fmt::format("{} {}", phase, iteration);
+      checkpoint(best_path);
+    }
   };
 
   if (bc_done == 0 && ppo_done == 0) {
@@ -433,11 +452,16 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
     row.collisions_per_step = static_cast<double>(collisions) / (static_cast<double>(T) * c.envs);
     emit(row);
     checkpoint(latest);
+    if ((ppo_done + 1) % c.eval_every == 0) evaluate("eval-ppo", ppo_done + 1);
   }
-  evaluate("eval-ppo", ppo_done);
-  const fs::path final_path = out_dir / "nav_policy.pt";
+  if (ppo_done % c.eval_every != 0 || ppo_done == 0) evaluate("eval-ppo", ppo_done);
   checkpoint(latest);
-  checkpoint(final_path, false);  // weights only: what perception_service loads
+  // the shipped policy: the best one on the validation scenes, weights only
+  NavNet best = NavNet::load(best_path.string());
+  const fs::path final_path = out_dir / "nav_policy.pt";
+  CheckpointMeta best_meta = best.meta();
+  best_meta.created_utc = utc_now();
+  best.save(final_path.string(), best_meta, false);
   return final_path.string();
 }
 

@@ -38,6 +38,7 @@ struct Io {
         goal_t(p),
         jcmd_t(p),
         com_t(p),
+        offset_t(p),
         control_t(p),
         clock_w(p, clock_t, ctx.stamp()),
         joint_w(p, joint_t, ctx.stamp()),
@@ -50,6 +51,7 @@ struct Io {
         goal_w(p, goal_t, ctx.stamp()),
         jcmd_r(p, jcmd_t, &ctx.rejects()),
         com_r(p, com_t, &ctx.rejects()),
+        offset_r(p, offset_t, &ctx.rejects()),
         control_r(p, control_t, &ctx.rejects()),
         waitset(p),
         depth(std::make_unique<msg::DepthFrame>()),
@@ -70,6 +72,7 @@ struct Io {
   Topic<msg::NavGoal> goal_t;
   Topic<msg::JointCommand> jcmd_t;
   Topic<msg::ComCommand> com_t;
+  Topic<msg::FootholdOffset> offset_t;
   Topic<msg::EpisodeControl> control_t;
   Writer<msg::Clock> clock_w;
   Writer<msg::JointState> joint_w;
@@ -82,6 +85,7 @@ struct Io {
   Writer<msg::NavGoal> goal_w;
   Reader<msg::JointCommand> jcmd_r;
   Reader<msg::ComCommand> com_r;
+  Reader<msg::FootholdOffset> offset_r;
   Reader<msg::EpisodeControl> control_r;
   WaitSet waitset;
   std::unique_ptr<msg::DepthFrame> depth;
@@ -144,10 +148,9 @@ class SimService final : public ServiceBody {
       if (cfg_.world.robot == RobotKind::kConcrete) {
         if (lockstep && cfg_.actuation_delay_ticks == 0) wait_for_command();
         apply_joint_command();
-      } else {
-        msg::ComCommand c{};
-        if (io_->com_r.take_latest(c)) world_->set_com_command(c.v_forward_mps, c.yaw_rate_rad_s);
       }
+      drain_perception();
+      if (cfg_.mode == StepMode::kLockstep) wait_for_perception();
       if (ctx.shutdown().requested()) break;
       const StepResult r = world_->step();
       ctx.clock().advance_to(static_cast<int64_t>(std::llround(world_->time_s() * 1e9)));
@@ -300,6 +303,7 @@ class SimService final : public ServiceBody {
       const CameraIntrinsics& in = cfg_.world.front.intrinsics;
       msg::DepthFrame& d = *io_->depth;
       d.frame_id = ++front_frames_;
+      front_frame_tick_ = tick;
       d.width = static_cast<uint16_t>(in.width);
       d.height = static_cast<uint16_t>(in.height);
       d.fov_y_deg = static_cast<float>(in.fov_y_deg);
@@ -313,6 +317,7 @@ class SimService final : public ServiceBody {
       const CameraIntrinsics& in = cfg_.world.foothold.intrinsics;
       msg::GrayFrame& g = *io_->gray;
       g.frame_id = ++foothold_frames_;
+      foothold_frame_tick_ = tick;
       g.width = static_cast<uint16_t>(in.width);
       g.height = static_cast<uint16_t>(in.height);
       g.fov_y_deg = static_cast<float>(in.fov_y_deg);
@@ -336,6 +341,55 @@ class SimService final : public ServiceBody {
       gt.contact[leg] = s.foot_contact[leg];
     }
     io_->truth_w.publish(gt);
+  }
+
+  // perception's answers: the newest frame each policy has answered; the abstract box follows
+  // the COM command itself
+  void drain_perception() {
+    msg::ComCommand c{};
+    while (io_->com_r.take(c)) {
+      nav_answered_ = std::max(nav_answered_, c.source_frame_id);
+      if (cfg_.world.robot == RobotKind::kAbstract) {
+        world_->set_com_command(c.v_forward_mps, c.yaw_rate_rad_s);
+      }
+    }
+    msg::FootholdOffset o{};
+    while (io_->offset_r.take(o)) foothold_answered_ = std::max(foothold_answered_, o.source_frame_id);
+  }
+
+  // lockstep with perception: hold sim time at frame tick + latency until its answer is in
+  void wait_for_perception() {
+    auto due = [&](double latency_ms, uint64_t frame, uint64_t frame_tick, uint64_t answered) {
+      if (latency_ms <= 0.0 || frame == 0 || answered >= frame) return false;
+      const auto latency_ticks =
+          static_cast<uint64_t>(std::llround(latency_ms * 1e-3 / cfg_.world.physics.step_s));
+      return world_->tick() >= frame_tick + latency_ticks;
+    };
+    auto waiting = [&] {
+      return due(cfg_.nav_latency_ms, front_frames_, front_frame_tick_, nav_answered_) ||
+             due(cfg_.foothold_latency_ms, foothold_frames_, foothold_frame_tick_,
+                 foothold_answered_);
+    };
+    if (!waiting()) return;
+    const auto deadline =
+        std::chrono::steady_clock::now() + std::chrono::milliseconds(cfg_.lockstep_timeout_ms);
+    while (waiting() && !ctx_->shutdown().requested()) {
+      const auto now = std::chrono::steady_clock::now();
+      if (now >= deadline) {
+        ctx_->health().count_deadline_miss();
+        uint64_t suppressed = 0;
+        if (perception_log_.allow(&suppressed)) {
+          ctx_->log()->warn("lockstep: no perception answer to frame {} within {} ms; stepping on "
+                            "({} similar not logged)",
+                            front_frames_, cfg_.lockstep_timeout_ms, suppressed);
+        }
+        nav_answered_ = front_frames_;  // give up on these frames
+        foothold_answered_ = foothold_frames_;
+        return;
+      }
+      std::this_thread::sleep_for(std::chrono::microseconds(100));
+      drain_perception();
+    }
   }
 
   // the tick whose answer steps the current tick
@@ -452,10 +506,13 @@ class SimService final : public ServiceBody {
   double next_front_s_ = 0, next_foothold_s_ = 0, next_imu_s_ = 0, next_truth_s_ = 0,
          next_clock_s_ = 0;
   uint64_t front_frames_ = 0, foothold_frames_ = 0;
+  uint64_t front_frame_tick_ = 0, foothold_frame_tick_ = 0;  // the tick each frame was taken at
+  uint64_t nav_answered_ = 0, foothold_answered_ = 0;        // newest frame ids answered
   static constexpr size_t kInboxSize = 8;
   std::deque<msg::JointCommand> inbox_;
   uint64_t last_command_tick_ = UINT64_MAX;
   RateLimiter timeout_log_;
+  RateLimiter perception_log_;
 };
 
 }  // namespace

@@ -675,8 +675,16 @@ std::vector<Eigen::Vector2d> stored(const std::vector<Eigen::Vector2d>& points) 
   return out;
 }
 
-/// One layout and everything in it; nothing when some step finds no valid choice.
-std::optional<Scene> try_generate(SceneRng& rng, const GeneratorOptions& options) {
+/// A layout and its furniture: what every task of a seed shares.
+struct Furnished {
+  Scene scene;  // walls and furniture; no start, goal, small objects or movers yet
+  Layout layout;
+  AlbedoPicker albedos;  // the walls' and the pieces' albedos taken
+  OccupancyGrid grid;    // of the walls and furniture
+};
+
+/// One layout with its furniture; nothing when the layout finds no doorway.
+std::optional<Furnished> try_furnish(SceneRng& rng, const GeneratorOptions& options) {
   Scene scene;
   scene.seed = options.seed;
   scene.grid_resolution_m = options.grid_resolution_m;
@@ -690,14 +698,25 @@ std::optional<Scene> try_generate(SceneRng& rng, const GeneratorOptions& options
   for (SceneObject& piece : place_furniture(rng, albedos, *layout)) {
     scene.objects.push_back(std::move(piece));
   }
+  OccupancyGrid grid(scene);
+  return Furnished{std::move(scene), std::move(*layout), std::move(albedos), std::move(grid)};
+}
 
-  const OccupancyGrid furnished(scene);
-  const std::optional<StartGoal> ends = sample_start_goal(rng, scene, furnished, layout->interior);
+/// The episode in `furnished`: start, goal, small objects and movers, all drawn from `rng`;
+/// nothing when some step finds no valid choice.
+std::optional<Scene> try_populate(SceneRng& rng, const Furnished& furnished,
+                                  const GeneratorOptions& options) {
+  Scene scene = furnished.scene;
+  AlbedoPicker albedos = furnished.albedos;
+  const Layout& layout = furnished.layout;
+  const OccupancyGrid& grid = furnished.grid;
+
+  const std::optional<StartGoal> ends = sample_start_goal(rng, scene, grid, layout.interior);
   if (!ends) return std::nullopt;
   scene.start_m = ends->start_m;
   scene.goal_m = ends->goal_m;
   const std::optional<GridPath> corridor =
-      furnished.shortest_path(ends->start_m.head<2>(), ends->goal_m);
+      grid.shortest_path(ends->start_m.head<2>(), ends->goal_m);
   if (!corridor) return std::nullopt;
 
   // the small objects may close the way (upright ones block): then a new set goes elsewhere,
@@ -707,7 +726,7 @@ std::optional<Scene> try_generate(SceneRng& rng, const GeneratorOptions& options
   for (int attempt = 0; attempt < kSmallObjectSetTries && !path; ++attempt) {
     AlbedoPicker trial_albedos = albedos;
     std::vector<SceneObject> small = small_object_set(rng, trial_albedos);
-    if (!place_small_objects(rng, small, *layout, furnished, *ends, *corridor)) continue;
+    if (!place_small_objects(rng, small, layout, grid, *ends, *corridor)) continue;
     scene.objects.resize(furnished_count);
     scene.objects.insert(scene.objects.end(), small.begin(), small.end());
     path = OccupancyGrid(scene).shortest_path(ends->start_m.head<2>(), ends->goal_m);
@@ -725,6 +744,37 @@ std::optional<Scene> try_generate(SceneRng& rng, const GeneratorOptions& options
     if (scene.movers.empty()) return std::nullopt;
   }
   return scene;
+}
+
+/// Task `options.task` (> 0) in task 0's rooms: episodes drawn from the task's own stream
+/// until one is valid.
+Scene populate_task(const Furnished& furnished, const GeneratorOptions& options) {
+  SceneRng rng(task_stream_seed(options.seed, options.task));
+  for (int draw = 0; draw < options.max_attempts; ++draw) {
+    if (std::optional<Scene> scene = try_populate(rng, furnished, options)) {
+      scene->task = options.task;
+      return std::move(*scene);
+    }
+  }
+  throw std::runtime_error(fmt::format(
+      "generate_scene: seed {} task {}: no valid episode in {} draws in the seed's layout (each "
+      "needs a start and a reachable goal {}-{} m apart, and small objects that leave the goal "
+      "reachable)",
+      options.seed, options.task, options.max_attempts, kMinStartGoalDistanceM,
+      kMaxStartGoalDistanceM));
+}
+
+/// The output of a SplitMix64 generator (Steele, Lea and Flood 2014, as in
+/// java.util.SplittableRandom) whose state is `z`: a step by the golden-ratio gamma, then
+/// Stafford's variant-13 finalizer.
+uint64_t splitmix64(uint64_t z) {
+  constexpr uint64_t kGamma = 0x9e3779b97f4a7c15ULL;
+  constexpr uint64_t kMul1 = 0xbf58476d1ce4e5b9ULL;
+  constexpr uint64_t kMul2 = 0x94d049bb133111ebULL;
+  z += kGamma;
+  z = (z ^ (z >> 30)) * kMul1;
+  z = (z ^ (z >> 27)) * kMul2;
+  return z ^ (z >> 31);
 }
 
 }  // namespace
@@ -817,14 +867,27 @@ Scene generate_scene(const GeneratorOptions& options) {
   if (options.max_attempts < 1) {
     throw std::invalid_argument("generate_scene: max_attempts must be at least 1");
   }
+  // task 0 draws layouts and their episodes from the seed's stream until one is valid; the
+  // first layout that holds a valid task 0 is every task's
   SceneRng rng(options.seed);
   for (int attempt = 0; attempt < options.max_attempts; ++attempt) {
-    if (std::optional<Scene> scene = try_generate(rng, options)) return std::move(*scene);
+    const std::optional<Furnished> furnished = try_furnish(rng, options);
+    if (!furnished) continue;
+    std::optional<Scene> scene = try_populate(rng, *furnished, options);
+    if (!scene) continue;
+    if (options.task == 0) return std::move(*scene);
+    return populate_task(*furnished, options);
   }
   throw std::runtime_error(fmt::format(
-      "generate_scene: seed {}: no valid scene in {} layouts (each needs doorways, a start and "
-      "a reachable goal {}-{} m apart, and small objects that leave the goal reachable)",
-      options.seed, options.max_attempts, kMinStartGoalDistanceM, kMaxStartGoalDistanceM));
+      "generate_scene: seed {} task {}: no valid scene in {} layouts (each needs doorways, a "
+      "start and a reachable goal {}-{} m apart, and small objects that leave the goal "
+      "reachable)",
+      options.seed, options.task, options.max_attempts, kMinStartGoalDistanceM,
+      kMaxStartGoalDistanceM));
+}
+
+uint64_t task_stream_seed(uint64_t seed, uint32_t task) {
+  return splitmix64(splitmix64(seed) ^ task);
 }
 
 }  // namespace quadnav::sim

@@ -276,6 +276,7 @@ Scene scene_from(const Config& c) {
   }
   Scene scene;
   scene.seed = c.get<uint64_t>("seed", scene.seed);
+  scene.task = c.get<uint32_t>("task", scene.task);
   scene.bounds_min_m = read_xy(c, "bounds_min_m");
   scene.bounds_max_m = read_xy(c, "bounds_max_m");
   for (int axis = 0; axis < 2; ++axis) {
@@ -323,6 +324,8 @@ std::string scene_to_yaml(const Scene& scene) {
   out << YAML::BeginMap;
   out << YAML::Key << "format" << YAML::Value << std::string(kSceneFormat);
   out << YAML::Key << "seed" << YAML::Value << fmt::format("{}", scene.seed);
+  // only when nonzero, so that a task 0 file reads as it did before tasks
+  if (scene.task != 0) out << YAML::Key << "task" << YAML::Value << fmt::format("{}", scene.task);
   emit_xy(out, "bounds_min_m", scene.bounds_min_m);
   emit_xy(out, "bounds_max_m", scene.bounds_max_m);
   out << YAML::Key << "floor_albedo" << YAML::Value << number(scene.floor_albedo);

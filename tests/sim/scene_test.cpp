@@ -1,5 +1,5 @@
-// Scenes: generator determinism and validity, occupancy grid and geodesics, YAML round trip,
-// rejection of malformed specs, and the seed split.
+// Scenes: generator determinism and validity, tasks in one seed's rooms, occupancy grid and
+// geodesics, YAML round trip, rejection of malformed specs, and the seed split.
 
 #include <fmt/format.h>
 #include <gmock/gmock.h>
@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -15,6 +16,7 @@
 #include <set>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "quadnav/services/config.hpp"
@@ -281,6 +283,127 @@ TEST(SceneGenerator, RejectsBadOptions) {
   EXPECT_THROW(generate_scene(options), std::invalid_argument);
 }
 
+// ---- tasks: several episodes in one seed's rooms
+
+GeneratorOptions task_options(uint64_t seed, uint32_t task, bool dynamic = false) {
+  GeneratorOptions options = options_for(seed, dynamic);
+  options.task = task;
+  return options;
+}
+
+bool is_small_object(const SceneObject& o) { return o.kind.rfind("ycb_", 0) == 0; }
+
+// the walls and furniture, in order
+std::vector<SceneObject> rooms_of(const Scene& scene) {
+  std::vector<SceneObject> out;
+  for (const SceneObject& o : scene.objects) {
+    if (!is_small_object(o)) out.push_back(o);
+  }
+  return out;
+}
+
+TEST(SceneTasks, TaskStreamSeedIsPinnedAndSpreads) {
+  // splitmix64(splitmix64(seed) ^ task), the values from an independent implementation
+  EXPECT_EQ(task_stream_seed(0, 0), 12035550249420947055u);
+  EXPECT_EQ(task_stream_seed(0, 1), 627405149472732430u);
+  EXPECT_EQ(task_stream_seed(1000, 1), 3695020153802490243u);
+  EXPECT_EQ(task_stream_seed(2000, 7), 10816181968791765557u);
+  EXPECT_EQ(task_stream_seed(UINT64_MAX, UINT32_MAX), 16813757279435679236u);
+  std::set<uint64_t> streams;
+  for (uint64_t seed = 0; seed < 10; ++seed) {
+    for (uint32_t task = 0; task < 1000; ++task) streams.insert(task_stream_seed(seed, task));
+  }
+  EXPECT_EQ(streams.size(), 10u * 1000u);
+}
+
+TEST(SceneTasks, TasksShareTheRoomsOfTaskZeroWithOtherEpisodes) {
+  for (const bool dynamic : {false, true}) {
+    for (const uint64_t seed : {kTrainSeeds[0], kTrainSeeds[3], uint64_t{7}}) {
+      const Scene base = generate_scene(task_options(seed, 0, dynamic));
+      EXPECT_EQ(base.task, 0u);
+      const std::vector<SceneObject> rooms = rooms_of(base);
+      for (uint32_t task = 1; task <= 3; ++task) {
+        SCOPED_TRACE(fmt::format("seed {} task {} dynamic {}", seed, task, dynamic));
+        const Scene scene = generate_scene(task_options(seed, task, dynamic));
+        EXPECT_EQ(scene.seed, seed);
+        EXPECT_EQ(scene.task, task);
+        EXPECT_EQ(scene.bounds_min_m, base.bounds_min_m);
+        EXPECT_EQ(scene.bounds_max_m, base.bounds_max_m);
+        const std::vector<SceneObject> same_rooms = rooms_of(scene);
+        ASSERT_EQ(same_rooms.size(), rooms.size());
+        for (size_t i = 0; i < rooms.size(); ++i) {
+          SCOPED_TRACE(rooms[i].name);
+          EXPECT_EQ(same_rooms[i].name, rooms[i].name);
+          EXPECT_EQ(same_rooms[i].group, rooms[i].group);
+          EXPECT_EQ(same_rooms[i].kind, rooms[i].kind);
+          EXPECT_EQ(same_rooms[i].shape, rooms[i].shape);
+          EXPECT_EQ(same_rooms[i].size_m, rooms[i].size_m);
+          EXPECT_EQ(same_rooms[i].position_m, rooms[i].position_m);
+          EXPECT_EQ(same_rooms[i].yaw_rad, rooms[i].yaw_rad);
+          EXPECT_EQ(same_rooms[i].albedo, rooms[i].albedo);
+        }
+        EXPECT_TRUE(scene.start_m != base.start_m || scene.goal_m != base.goal_m);
+        EXPECT_EQ(scene.dynamic.enabled, dynamic);
+        expect_valid_scene(scene);
+      }
+    }
+  }
+}
+
+TEST(SceneTasks, TaskSceneIsTheSameEveryTime) {
+  for (const bool dynamic : {false, true}) {
+    SCOPED_TRACE(fmt::format("dynamic {}", dynamic));
+    const std::string first =
+        scene_to_yaml(generate_scene(task_options(kTrainSeeds[0], 2, dynamic)));
+    const std::string second =
+        scene_to_yaml(generate_scene(task_options(kTrainSeeds[0], 2, dynamic)));
+    EXPECT_EQ(first, second);
+    EXPECT_THAT(first, HasSubstr("\ntask: 2\n"));
+    EXPECT_NE(first, scene_to_yaml(generate_scene(task_options(kTrainSeeds[0], 3, dynamic))));
+    const std::string base =
+        scene_to_yaml(generate_scene(task_options(kTrainSeeds[0], 0, dynamic)));
+    EXPECT_EQ(base.find("\ntask:"), std::string::npos);  // task 0 files are as before tasks
+  }
+}
+
+TEST(SceneTasks, TaskScenesArePinnedAcrossMachines) {
+  // as ScenesArePinnedAcrossMachines, for a task's own stream in the seed's rooms
+  const std::string still = scene_to_yaml(generate_scene(task_options(kTrainSeeds[0], 1)));
+  const std::string dynamic = scene_to_yaml(generate_scene(task_options(kTrainSeeds[0], 1, true)));
+  EXPECT_EQ(fnv1a(still), 13550406253385362813u);
+  EXPECT_EQ(fnv1a(dynamic), 14327348220265895454u);
+}
+
+TEST(SceneTasks, TasksGiveValidEpisodes) {
+  constexpr uint32_t kTasks = 20;
+  for (const uint64_t seed : {uint64_t{1}, uint64_t{42}, kTrainSeeds[5]}) {
+    std::set<std::pair<double, double>> starts;
+    for (uint32_t task = 1; task <= kTasks; ++task) {
+      SCOPED_TRACE(fmt::format("seed {} task {}", seed, task));
+      const Scene scene = generate_scene(task_options(seed, task, seed == 42));
+      const double euclidean_m = (scene.goal_m - scene.start_m.head<2>()).norm();
+      EXPECT_GE(euclidean_m, kMinStartGoalDistanceM);
+      EXPECT_LE(euclidean_m, kMaxStartGoalDistanceM);
+      expect_valid_scene(scene);
+      starts.emplace(scene.start_m.x(), scene.start_m.y());
+    }
+    EXPECT_EQ(starts.size(), kTasks) << "seed " << seed << ": tasks repeat a start";
+  }
+}
+
+TEST(SceneTasks, FailureNamesSeedAndTask) {
+  // a robot too wide for any room: task 0's layouts all fail, so task 5 does too
+  GeneratorOptions options = task_options(7, 5);
+  options.robot_radius_m = 3.0;
+  options.max_attempts = 2;
+  try {
+    generate_scene(options);
+    ADD_FAILURE() << "no error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_THAT(std::string(e.what()), HasSubstr("seed 7 task 5"));
+  }
+}
+
 // ---- occupancy grid
 
 Scene empty_floor(double x_m, double y_m) {
@@ -443,6 +566,7 @@ TEST(OccupancyGrid, FieldAgreesWithShortestPathAndTimings) {
 
 void expect_same_scene(const Scene& a, const Scene& b) {
   EXPECT_EQ(a.seed, b.seed);
+  EXPECT_EQ(a.task, b.task);
   EXPECT_EQ(a.bounds_min_m, b.bounds_min_m);
   EXPECT_EQ(a.bounds_max_m, b.bounds_max_m);
   EXPECT_EQ(a.start_m, b.start_m);
@@ -630,6 +754,29 @@ TEST(SceneIo, MalformedSpecsAreRejectedNamingFileAndKey) {
     const std::string message = config_error_of([&] { parse_scene(spec, "bad.yaml"); });
     EXPECT_THAT(message, AllOf(HasSubstr("bad.yaml"), HasSubstr(c.key), HasSubstr(c.message)));
   }
+}
+
+TEST(SceneIo, TaskSceneRoundTripsWithItsTask) {
+  const Scene scene = generate_scene(task_options(kTrainSeeds[2], 4, true));
+  ASSERT_EQ(scene.task, 4u);
+  const std::filesystem::path path = temp_file("round_trip_task.yaml");
+  write_scene(scene, path);
+  const Scene back = read_scene(path);
+  EXPECT_EQ(back.seed, kTrainSeeds[2]);
+  EXPECT_EQ(back.task, 4u);
+  expect_same_scene(scene, back);
+  EXPECT_EQ(scene_to_yaml(back), file_bytes(path));
+
+  // the key is optional, and a task is a non-negative 32-bit integer
+  EXPECT_EQ(parse_scene(kValidSpec, "spec.yaml").task, 0u);
+  std::string spec = kValidSpec;
+  spec.replace(spec.find("seed: 7\n"), 8, "seed: 7\ntask: 4294967295\n");
+  EXPECT_EQ(parse_scene(spec, "spec.yaml").task, UINT32_MAX);
+  spec = kValidSpec;
+  spec.replace(spec.find("seed: 7\n"), 8, "seed: 7\ntask: -1\n");
+  EXPECT_THAT(config_error_of([&] { parse_scene(spec, "bad.yaml"); }),
+              AllOf(HasSubstr("bad.yaml"), HasSubstr("'task'"),
+                    HasSubstr("expected a non-negative integer")));
 }
 
 TEST(SceneIo, MissingFileIsAConfigError) {

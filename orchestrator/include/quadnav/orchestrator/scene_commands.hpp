@@ -10,6 +10,7 @@ namespace quadnav::orchestrator {
 
 struct SceneGenerateOptions {
   uint64_t seed = 0;
+  uint32_t task = 0;  ///< episode in the seed's rooms; see sim::GeneratorOptions::task
   bool dynamic = false;
   bool move_target = false;
   double mover_speed_mps = 0.3;

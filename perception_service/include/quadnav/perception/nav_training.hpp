@@ -35,7 +35,8 @@ struct NavTrainConfig {
   PpoConfig ppo;
   /// Stop PPO once the whole run has taken this long (0: no limit); the run stays resumable.
   double time_budget_s = 0.0;
-  int eval_episodes = 16;  ///< greedy episodes on validation scenes after each phase
+  int eval_episodes = 16;  ///< episodes on validation scenes after BC and every eval_every
+  int eval_every = 20;     ///< PPO iterations between validations; the best policy is kept
 };
 
 /// Named profiles: `paper` (Table 1: batch 4096, lr 1e-4, gamma 0.99, GAE 0.9, 128 px depth),
@@ -85,7 +86,9 @@ struct NavLogRow {
 using TrainProgress = std::function<void(const std::string& phase, int done, int total)>;
 
 /// Runs (or resumes) the training into `out_dir`: nav_latest.pt after every round and
-/// iteration, nav_log.csv, and nav_policy.pt at the end. A rerun on the same folder continues
+/// iteration, nav_log.csv, nav_best.pt (the policy with the best validation success so far:
+/// after behaviour cloning, then every eval_every PPO iterations) and, at the end,
+/// nav_policy.pt, the best one without optimiser state. A rerun on the same folder continues
 /// from nav_latest.pt (its profile must match). Returns the final checkpoint's path.
 std::string train_nav(const NavTrainConfig& config, const std::string& out_dir,
                       const std::string& command_line, const TrainProgress& progress,

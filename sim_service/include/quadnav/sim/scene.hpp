@@ -55,6 +55,7 @@ struct DynamicRules {
 /// The whole scene spec. Positions are metres in the world frame, z up, floor at z = 0.
 struct Scene {
   uint64_t seed = 0;
+  uint32_t task = 0;  ///< which episode in the seed's rooms (GeneratorOptions::task)
   Eigen::Vector2d bounds_min_m = Eigen::Vector2d::Zero();  ///< floor rectangle
   Eigen::Vector2d bounds_max_m = Eigen::Vector2d::Zero();
   std::vector<SceneObject> objects;

@@ -39,17 +39,28 @@ class SceneRng final {
 /// What to generate.
 struct GeneratorOptions {
   uint64_t seed = 0;
+  /// Which PointNav episode of the seed's rooms. Task 0 is the seed's own scene (the output
+  /// before tasks existed, byte for byte). Task k > 0 keeps the walls, doorways and furniture
+  /// of task 0 with the same options and draws the start, goal, small objects and movers from
+  /// its own stream, SceneRng(task_stream_seed(seed, k)): another episode in the same rooms.
+  uint32_t task = 0;
   /// Small objects relocate near the robot as it walks, and 1-2 people cross its path.
   bool dynamic = false;
   bool move_target = false;  ///< the goal moves too; needs `dynamic`
   double mover_speed_mps = kDefaultMoverSpeedMps;
   double grid_resolution_m = 0.05;
   double robot_radius_m = kDefaultRobotRadiusM;  ///< occupancy inflation, see occupancy.hpp
-  /// Layouts tried before giving up; each retry draws on from the same random stream.
+  /// Layouts tried before giving up; each retry draws on from the same random stream. For a
+  /// task k > 0 also the episodes drawn in task 0's layout, each from where the last stopped.
   int max_attempts = 50;
 };
 
-/// Generates the scene for `options.seed`.
+/// The seed of task `task`'s random stream: splitmix64(splitmix64(seed) xor task), where
+/// splitmix64(z) is the output of a SplitMix64 generator in state z, so that neighbouring seeds
+/// and tasks get unrelated streams. Fixed: a change here changes every task k > 0 of every seed.
+uint64_t task_stream_seed(uint64_t seed, uint32_t task);
+
+/// Generates the scene for `options.seed` and `options.task`.
 ///
 /// The floor is 7-10 m a side with outer walls, split into rooms by 1-3 interior walls, each
 /// with a doorway at least 0.9 m wide kept clear of furniture. Furniture (sofas, chairs with
@@ -60,8 +71,10 @@ struct GeneratorOptions {
 /// dynamic mode, 1-2 people walk back and forth across the start-goal path.
 ///
 /// The result depends only on `options`, identically across machines and standard libraries
-/// (given IEEE doubles without fused multiply-add contraction). Throws std::invalid_argument
-/// for bad options, std::runtime_error when no valid scene is found in max_attempts layouts.
+/// (given IEEE doubles without fused multiply-add contraction). A task k > 0 costs a task 0
+/// generation and then its own draws. Throws std::invalid_argument for bad options,
+/// std::runtime_error (naming seed and task) when no valid scene is found in max_attempts
+/// layouts, or for a task k > 0 no valid episode in max_attempts draws in task 0's layout.
 Scene generate_scene(const GeneratorOptions& options);
 
 /// The paper's foothold study (section 5.3.2, Table 4): a straight path along +x on an open

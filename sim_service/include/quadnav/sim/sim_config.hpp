@@ -25,6 +25,12 @@ struct SimServiceConfig {
   /// with the answer to state k - 1, so the sim steps while the controller computes (a real
   /// robot's one-cycle latency, and nearly twice the lockstep speed).
   int actuation_delay_ticks = 1;
+  /// Lockstep with perception: after a front depth frame, sim time does not pass this many ms
+  /// until a cmd/com_velocity computed from that frame (its source_frame_id) is in; 0: no wait.
+  /// The paper's navigation policy takes 12 ms.
+  double nav_latency_ms = 0.0;
+  /// The same for foothold gray frames and cmd/foothold_offset (the paper: 8 ms); 0: no wait.
+  double foothold_latency_ms = 0.0;
   double clock_rate_hz = 100.0;  ///< sim/clock; JointState carries every tick anyway
   double imu_rate_hz = 500.0;
   double ground_truth_rate_hz = 100.0;

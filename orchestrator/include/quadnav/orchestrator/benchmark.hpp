@@ -1,0 +1,91 @@
+#pragma once
+// `quadnav bench`: the paper's evaluation suites as PointNav episodes over DDS, on W worker
+// process sets (sim_service + controller_service + perception_service, each set on its own DDS
+// domain), recorded episode by episode so that a rerun resumes and a dead worker loses nothing.
+
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "quadnav/services/shutdown.hpp"
+#include "quadnav/sim/scene.hpp"
+#include "records.pb.h"
+
+namespace quadnav::orchestrator {
+
+/// One foothold/navigation combination under test.
+struct PolicySpec {
+  std::string name;             ///< ours | base-nav | heuristic | n100 | front-only | ...
+  bool foothold = true;         ///< perception publishes foothold offsets
+  std::string foothold_model;   ///< checkpoint; empty: the shipped one
+  std::string foothold_mode = "policy";  ///< policy | heuristic
+  bool nav_policy = true;       ///< false: the orchestrator drives straight at 0.3 m/s (Table 4)
+};
+
+/// How the scenes of one row of a table are made.
+struct SceneType {
+  std::string name;        ///< static | dynamic
+  bool straight = false;   ///< the 5 m straight path of Table 4 instead of a PointNav room
+  bool dynamic = false;    ///< small objects relocate, people walk
+  bool move_target = false;
+  bool movers = true;      ///< keep the walking people of dynamic scenes
+};
+
+struct SuiteSpec {
+  std::string name;
+  std::string description;
+  std::vector<PolicySpec> policies;
+  std::vector<SceneType> scene_types;
+  int default_episodes = 20;  ///< per (policy, scene type); the paper: 500
+  double max_duration_s = 90.0;  ///< sim time before an episode is a timeout
+};
+
+/// The named suites: table2, table3, table4, ablation-cameras. `models_dir` holds the
+/// foothold snapshots table4 uses (foothold_n<N>.pt). Throws std::invalid_argument naming the
+/// known suites for any other name.
+SuiteSpec suite_named(const std::string& name, const std::filesystem::path& models_dir);
+std::vector<std::string> suite_names();
+
+/// One episode to run.
+struct EpisodeJob {
+  size_t index = 0;  ///< position in the suite's job list: the resume key with policy and type
+  PolicySpec policy;
+  SceneType scene_type;
+  sim::Scene scene;
+  uint64_t seed = 0;  ///< the episode's noise seed
+};
+
+/// The episodes of a suite: for each policy and scene type, episodes 0..n-1 on the scene seeds
+/// `seeds` in turn (task k of a seed on its k-th visit), or on the given scene files.
+std::vector<EpisodeJob> suite_jobs(const SuiteSpec& suite, int episodes,
+                                   const std::vector<uint64_t>& seeds,
+                                   const std::vector<std::filesystem::path>& scene_files);
+
+struct BenchOptions {
+  std::string suite;
+  int episodes = -1;  ///< per cell; -1: the suite's default
+  int workers = 1;
+  std::filesystem::path out;
+  std::vector<std::filesystem::path> scene_files;
+  std::vector<uint64_t> seeds;  ///< empty: the held-out test seeds
+  std::filesystem::path bin_dir;  ///< where the service executables are
+  std::filesystem::path models_dir;
+  uint32_t first_domain = 40;     ///< worker k uses first_domain + k
+  std::string log_level = "warn";
+  std::string command_line;
+  bool progress = true;
+  /// Test hook: after this many finished episodes, SIGKILL worker 0's sim_service once.
+  int kill_worker_after = -1;
+};
+
+/// Runs the suite into options.out: episodes.qnrec (one EpisodeRecord per finished episode),
+/// scenes/, workers/<k>/ (process logs), results.json, report.md, plots. Resumes when out
+/// already holds this suite. Returns the exit code: 0 done, 1 failed, 2 bad input.
+int run_benchmark(const BenchOptions& options, services::Shutdown& shutdown);
+
+/// Success: within 2 x 0.4875 m of the goal (Ren et al. 2023, section 5.1.3).
+inline constexpr double kBenchSuccessRadiusM = 2 * 0.4875;
+
+}  // namespace quadnav::orchestrator

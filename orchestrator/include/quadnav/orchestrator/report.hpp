@@ -1,0 +1,100 @@
+#pragma once
+// The benchmark report: results.json, a report.md with tables laid out like the paper's (our
+// numbers beside the paper's) and PNG charts of the metrics and of trajectories. Pure
+// computation and files, free of DDS.
+
+#include <functional>
+#include <map>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "quadnav/orchestrator/metrics.hpp"
+#include "quadnav/sim/scene.hpp"
+#include "records.pb.h"
+
+namespace quadnav::orchestrator {
+
+/// A metric of CellMetrics a table column shows.
+enum class Metric { kSpl, kSuccess, kCrashRate, kCollisions };
+
+/// The interval of `metric` in `cell`.
+const Interval& metric_of(const CellMetrics& cell, Metric metric);
+
+/// One column of a report table.
+struct TableColumn {
+  std::string heading;  ///< "SPL", "Static Success"
+  Metric metric = Metric::kSuccess;
+  /// The scene type the column reads; empty: the row's.
+  std::string scene_type;
+};
+
+/// One row of the paper's table.
+struct PaperRow {
+  /// The scene type of the row; empty when the columns name it (Table 4).
+  std::string scene_type;
+  std::string policy;
+  /// The paper's number per column, NaN where our copy of the paper gives none.
+  std::vector<double> values;
+};
+
+/// How a suite's table is laid out, with the paper's numbers where it has them.
+struct PaperTable {
+  std::string suite;  ///< "table2", "table3", "table4", "ablation-cameras"
+  std::string title;
+  std::vector<TableColumn> columns;
+  /// Scene types of rows, in the paper's order; empty when the columns name them.
+  std::vector<std::string> scene_types;
+  /// Policies in the paper's order.
+  std::vector<std::string> policies;
+  /// The paper's rows; empty when it gives no numbers.
+  std::vector<PaperRow> paper;
+  /// Said under the table, e.g. where the paper's numbers are when the table has none.
+  std::string note;
+};
+
+/// The paper's tables (Ren et al. 2023): Table 2 (static targets), Table 3 (dynamic targets),
+/// Table 4 (foothold policy trained on n samples) and the Fig. 7 camera ablation, which has no
+/// numbers. Table 4's n = 900 row is NaN: our copy of the paper does not give it.
+const std::vector<PaperTable>& paper_tables();
+
+/// The table of `suite`, or nullptr for a suite the paper has no table for.
+const PaperTable* paper_table(std::string_view suite);
+
+/// The paper's number for (scene type, policy, column) of `table`; NaN when it has none.
+double paper_value(const PaperTable& table, std::string_view scene_type, std::string_view policy,
+                   size_t column);
+
+/// What a report is made of.
+struct ReportInput {
+  std::string suite;
+  /// The command line that reruns the benchmark.
+  std::string command;
+  std::string date_utc;
+  Results results;
+  /// The records the results came from, for trajectory plots.
+  std::vector<records::EpisodeRecord> episodes;
+  std::string out_dir;
+  /// Remarks listed at the end of report.md as "key: value".
+  std::map<std::string, std::string> notes;
+  /// The scene an episode ran in, for the trajectory plots; nothing (or no callback) skips
+  /// the plot of that scene type.
+  std::function<std::optional<sim::Scene>(const records::EpisodeRecord&)> scene_of;
+};
+
+/// Writes into `input.out_dir` (created when missing):
+///   results.json              results_json()
+///   report.md                 title, date, the command to rerun, the suite's table laid out
+///                             like the paper's with "ours +- half the 95% interval (paper)"
+///                             per cell (a table of every metric for a suite the paper has no
+///                             table for), the episodes and failed counts per cell, the notes
+///                             and links to the plots
+///   metrics.png               success and SPL (and crash rate for table3) per scene type,
+///                             one bar per policy with its 95% whisker
+///   trajectories_<type>.png   per scene type, a top view of the first (scene seed, task) that
+///                             every policy of that type ran, one COM path per policy
+/// Throws std::runtime_error naming the path that could not be written.
+void write_report(const ReportInput& input);
+
+}  // namespace quadnav::orchestrator

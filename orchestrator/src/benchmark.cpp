@@ -1,0 +1,677 @@
+#include "quadnav/orchestrator/benchmark.hpp"
+
+#include <signal.h>
+#include <sys/prctl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <ctime>
+#include <deque>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <mutex>
+#include <set>
+#include <sstream>
+#include <stdexcept>
+#include <thread>
+
+#include <fmt/chrono.h>
+#include <fmt/format.h>
+
+#include "quadnav/orchestrator/metrics.hpp"
+#include "quadnav/orchestrator/progress.hpp"
+#include "quadnav/orchestrator/report.hpp"
+#include "quadnav/services/dds.hpp"
+#include "quadnav/services/dds_config.hpp"
+#include "quadnav/services/logging.hpp"
+#include "quadnav/services/record_file.hpp"
+#include "quadnav/services/service_app.hpp"
+#include "quadnav/sim/scene_generator.hpp"
+#include "quadnav/sim/scene_io.hpp"
+#include "quadnav/sim/scene_split.hpp"
+
+namespace quadnav::orchestrator {
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+// ---- suites -----------------------------------------------------------------------------------
+
+std::vector<std::string> suite_names() { return {"table2", "table3", "table4", "ablation-cameras"}; }
+
+SuiteSpec suite_named(const std::string& name, const fs::path& models_dir) {
+  SuiteSpec s;
+  s.name = name;
+  const PolicySpec ours{"ours", true, "", "policy", true};
+  const PolicySpec base{"base-nav", false, "", "policy", true};
+  const PolicySpec heuristic{"heuristic", true, "", "heuristic", true};
+  const SceneType static_type{"static", false, false, false, true};
+  const SceneType dynamic_type{"dynamic", false, true, false, true};
+  if (name == "table2") {
+    s.description = "Table 2: PointNav with static targets, static and dynamic obstacles";
+    s.policies = {base, heuristic, ours};
+    s.scene_types = {static_type, dynamic_type};
+  } else if (name == "table3") {
+    s.description = "Table 3: PointNav with dynamic targets, static and dynamic obstacles";
+    s.policies = {base, heuristic, ours};
+    // the goal moves in both rows; in the static row nobody walks through the scene
+    s.scene_types = {{"static", false, true, true, false}, {"dynamic", false, true, true, true}};
+  } else if (name == "table4") {
+    s.description = "Table 4: foothold policies trained on n successful steps, 5 m straight path at "
+                    "0.3 m/s";
+    for (int n : {100, 300, 500, 900, 1500}) {
+      s.policies.push_back({fmt::format("n{}", n), true,
+                            (models_dir / fmt::format("foothold_n{}.pt", n)).string(), "policy",
+                            false});
+    }
+    s.scene_types = {{"static", true, false, false, false}, {"dynamic", true, true, false, false}};
+    s.max_duration_s = 40.0;
+  } else if (name == "ablation-cameras") {
+    s.description = "Fig. 7: Front-Only (no foothold camera) against Foothold-Front";
+    s.policies = {{"front-only", false, "", "policy", true}, {"foothold-front", true, "", "policy", true}};
+    s.scene_types = {static_type};
+  } else {
+    std::string known;
+    for (const auto& n : suite_names()) known += (known.empty() ? "" : ", ") + n;
+    throw std::invalid_argument(fmt::format("unknown suite '{}' (known: {})", name, known));
+  }
+  return s;
+}
+
+std::vector<EpisodeJob> suite_jobs(const SuiteSpec& suite, int episodes,
+                                   const std::vector<uint64_t>& seeds,
+                                   const std::vector<fs::path>& scene_files) {
+  std::vector<sim::Scene> files;
+  for (const auto& f : scene_files) files.push_back(sim::read_scene(f));  // throws naming the file
+  std::vector<EpisodeJob> jobs;
+  std::map<std::string, sim::Scene> cache;
+  for (const auto& type : suite.scene_types) {
+    for (int i = 0; i < episodes; ++i) {
+      sim::Scene scene;
+      if (!files.empty()) {
+        scene = files[static_cast<size_t>(i) % files.size()];
+      } else {
+        const uint64_t seed = seeds[static_cast<size_t>(i) % seeds.size()];
+        const auto task = static_cast<uint32_t>(static_cast<size_t>(i) / seeds.size());
+        const std::string key = fmt::format("{}/{}/{}", type.name, seed, task);
+        if (!cache.count(key)) {
+          if (type.straight) {
+            sim::StraightPathOptions o;
+            o.seed = seed * 1000 + task;
+            o.dynamic = type.dynamic;
+            cache[key] = sim::generate_straight_path_scene(o);
+          } else {
+            sim::GeneratorOptions o;
+            o.seed = seed;
+            o.task = task;
+            o.dynamic = type.dynamic;
+            o.move_target = type.move_target;
+            sim::Scene sc = sim::generate_scene(o);
+            if (!type.movers) sc.movers.clear();
+            cache[key] = sc;
+          }
+        }
+        scene = cache[key];
+      }
+      for (const auto& policy : suite.policies) {
+        EpisodeJob job;
+        job.policy = policy;
+        job.scene_type = type;
+        job.scene = scene;
+        job.seed = 7919ULL * static_cast<uint64_t>(i) + 1;
+        jobs.push_back(std::move(job));
+      }
+    }
+  }
+  // by policy, so that a worker restarts its processes as rarely as possible
+  std::stable_sort(jobs.begin(), jobs.end(), [&](const EpisodeJob& a, const EpisodeJob& b) {
+    auto rank = [&](const std::string& p) {
+      for (size_t k = 0; k < suite.policies.size(); ++k) {
+        if (suite.policies[k].name == p) return k;
+      }
+      return suite.policies.size();
+    };
+    return rank(a.policy.name) < rank(b.policy.name);
+  });
+  for (size_t k = 0; k < jobs.size(); ++k) jobs[k].index = k;
+  return jobs;
+}
+
+// ---- worker process sets ----------------------------------------------------------------------
+
+namespace {
+
+struct WorkerFailure : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+std::string tail_of(const fs::path& log, size_t bytes = 600) {
+  std::ifstream in(log);
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  const std::string text = buffer.str();
+  return text.size() > bytes ? text.substr(text.size() - bytes) : text;
+}
+
+class WorkerSet final {
+ public:
+  WorkerSet(int id, uint32_t domain, fs::path dir, fs::path bin, std::string log_level)
+      : id_(id), domain_(domain), dir_(std::move(dir)), bin_(std::move(bin)), level_(std::move(log_level)) {
+    fs::create_directories(dir_);
+  }
+  ~WorkerSet() { stop(); }
+
+  const PolicySpec* running_policy() const { return running_ ? &policy_ : nullptr; }
+  uint32_t domain() const { return domain_; }
+  int id() const { return id_; }
+
+  void start(const PolicySpec& policy, const BenchOptions& o, services::Participant& p) {
+    stop();
+    policy_ = policy;
+    std::ofstream(dir_ / "sim.yaml") << "mode: lockstep\nclock: sim\nautostart: false\n"
+                                     << "lockstep_timeout_ms: 3000\n"
+                                     << "nav_latency_ms: " << (policy.nav_policy ? 12 : 0) << "\n"
+                                     << "foothold_latency_ms: " << (policy.foothold ? 8 : 0) << "\n";
+    std::ofstream(dir_ / "controller.yaml") << "clock: sim\nestimator: ground_truth\n";
+    std::ofstream perception(dir_ / "perception.yaml");
+    perception << "clock: sim\nnav_enabled: " << (policy.nav_policy ? "true" : "false")
+               << "\nfoothold_enabled: " << (policy.foothold ? "true" : "false")
+               << "\nfoothold_mode: " << policy.foothold_mode << "\n";
+    if (policy.foothold && !policy.foothold_model.empty()) {
+      perception << "foothold_model: " << policy.foothold_model << "\n";
+    }
+    if (!o.models_dir.empty() && policy.nav_policy) {
+      perception << "nav_model: " << (o.models_dir / "nav_policy.pt").string() << "\n";
+    }
+    if (policy.foothold && policy.foothold_mode == "policy" && policy.foothold_model.empty() &&
+        !o.models_dir.empty()) {
+      perception << "foothold_model: " << (o.models_dir / "foothold_policy.pt").string() << "\n";
+    }
+    perception.close();
+    for (const char* name : {"sim_service", "controller_service", "perception_service"}) {
+      spawn(name);
+    }
+    wait_ready(p);
+    running_ = true;
+  }
+
+  void stop() {
+    for (auto& [name, pid] : pids_) {
+      if (pid > 0) kill(-pid, SIGTERM);
+    }
+    const auto deadline = Clock::now() + std::chrono::seconds(3);
+    for (auto& [name, pid] : pids_) {
+      if (pid <= 0) continue;
+      int status = 0;
+      while (waitpid(pid, &status, WNOHANG) == 0) {
+        if (Clock::now() > deadline) {
+          kill(-pid, SIGKILL);
+          waitpid(pid, &status, 0);
+          break;
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(10));
+      }
+      pid = -1;
+    }
+    pids_.clear();
+    running_ = false;
+  }
+
+  /// The first process found dead, with how it ended; empty when all run.
+  std::string dead() {
+    for (auto& [name, pid] : pids_) {
+      int status = 0;
+      if (pid > 0 && waitpid(pid, &status, WNOHANG) == pid) {
+        pid = -1;
+        return fmt::format("{} {} (log: {})", name,
+                           WIFSIGNALED(status) ? fmt::format("was killed by signal {}", WTERMSIG(status))
+                                               : fmt::format("exited with {}", WEXITSTATUS(status)),
+                           (dir_ / (name + ".log")).string());
+      }
+    }
+    return {};
+  }
+
+  void kill_sim() {
+    if (pids_.count("sim_service") && pids_["sim_service"] > 0) kill(pids_["sim_service"], SIGKILL);
+  }
+
+ private:
+  void spawn(const std::string& name) {
+    const std::string exe = (bin_ / name).string();
+    const std::string cfg = (dir_ / (name.substr(0, name.find('_')) + ".yaml")).string();
+    const std::string log = (dir_ / (name + ".log")).string();
+    const std::string dom = std::to_string(domain_);
+    const pid_t pid = fork();
+    if (pid < 0) throw WorkerFailure(fmt::format("worker {}: cannot fork {}", id_, name));
+    if (pid == 0) {
+      setpgid(0, 0);
+      prctl(PR_SET_PDEATHSIG, SIGKILL);
+      services::Shutdown::restore_signal_mask();
+      std::FILE* out = std::fopen(log.c_str(), "a");
+      if (out != nullptr) {
+        dup2(fileno(out), STDOUT_FILENO);
+        dup2(fileno(out), STDERR_FILENO);
+      }
+      execl(exe.c_str(), exe.c_str(), "--domain", dom.c_str(), "--dds-config", "loopback",
+            "--config", cfg.c_str(), "--log-level", level_.c_str(), static_cast<char*>(nullptr));
+      std::fprintf(stderr, "cannot run %s\n", exe.c_str());
+      _exit(127);
+    }
+    setpgid(pid, pid);
+    pids_[name] = pid;
+  }
+
+  void wait_ready(services::Participant& p) {
+    services::Logger log = services::make_logger("bench", spdlog::level::warn);
+    services::RejectLog rejects(log);
+    services::Topic<msg::Health> t(p);
+    services::Reader<msg::Health> r(p, t, &rejects);
+    std::set<std::string> ready;
+    const auto deadline = Clock::now() + std::chrono::seconds(60);
+    msg::Health h{};
+    while (ready.size() < pids_.size()) {
+      if (const std::string d = dead(); !d.empty()) {
+        throw WorkerFailure(fmt::format("worker {}: {} while starting", id_, d));
+      }
+      if (Clock::now() > deadline) {
+        std::string missing;
+        std::string tails;
+        for (const auto& [name, pid] : pids_) {
+          if (ready.count(name)) continue;
+          missing += (missing.empty() ? "" : ", ") + name;
+          tails += fmt::format("\n--- {} log ends:\n{}", name, tail_of(dir_ / (name + ".log")));
+        }
+        throw WorkerFailure(fmt::format("worker {}: {} never became healthy within 60 s{}", id_,
+                                        missing, tails));
+      }
+      while (r.take(h)) {
+        const std::string name(services::field_view(h.name));
+        if (pids_.count(name) && h.pid == pids_[name] && h.state == quadnav_msg_HEALTH_READY) {
+          ready.insert(name);
+        }
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+  }
+
+  int id_;
+  uint32_t domain_;
+  fs::path dir_;
+  fs::path bin_;
+  std::string level_;
+  std::map<std::string, pid_t> pids_;
+  PolicySpec policy_;
+  bool running_ = false;
+};
+
+double yaw_of(const double (&q)[4]) {
+  return std::atan2(2.0 * (q[0] * q[3] + q[1] * q[2]), 1.0 - 2.0 * (q[2] * q[2] + q[3] * q[3]));
+}
+
+// one episode over DDS on a running worker; throws WorkerFailure when the worker stops answering
+records::EpisodeRecord run_episode(WorkerSet& w, services::Participant& p, const EpisodeJob& job,
+                                   const fs::path& scene_path, const SuiteSpec& suite,
+                                   uint64_t episode_id, const services::Shutdown& shutdown) {
+  services::Logger log = services::make_logger("bench", spdlog::level::warn);
+  services::RejectLog rejects(log);
+  services::Topic<msg::EpisodeControl> control_t(p);
+  services::Topic<msg::EpisodeStatus> status_t(p);
+  services::Topic<msg::EpisodeEvent> event_t(p);
+  services::Topic<msg::GroundTruth> truth_t(p);
+  services::Topic<msg::NavGoal> goal_t(p);
+  services::Topic<msg::ComCommand> com_t(p);
+  const services::HeaderStamp stamp{"quadnav-bench", nullptr};
+  services::Writer<msg::EpisodeControl> control_w(p, control_t, stamp);
+  services::Writer<msg::ComCommand> com_w(p, com_t, stamp);
+  services::Reader<msg::EpisodeStatus> status_r(p, status_t, &rejects);
+  services::Reader<msg::EpisodeEvent> event_r(p, event_t, &rejects);
+  services::Reader<msg::GroundTruth> truth_r(p, truth_t, &rejects);
+  services::Reader<msg::NavGoal> goal_r(p, goal_t, &rejects);
+  services::Reader<msg::ComCommand> com_r(p, com_t, &rejects);
+
+  auto send = [&](quadnav_msg_EpisodeCommand cmd) {
+    msg::EpisodeControl c{};
+    c.episode_id = episode_id;
+    c.command = cmd;
+    c.model = quadnav_msg_ROBOT_CONCRETE;
+    services::set_field(c.scene_path, scene_path.string());
+    c.seed = job.seed;
+    c.max_duration_s = suite.max_duration_s;
+    control_w.publish(c);
+  };
+  auto wait_state = [&](quadnav_msg_EpisodeState want, std::string* why) {
+    msg::EpisodeStatus s{};
+    const auto deadline = Clock::now() + std::chrono::seconds(30);
+    while (Clock::now() < deadline && !shutdown.requested()) {
+      while (status_r.take(s)) {
+        if (s.episode_id != episode_id) continue;
+        if (s.state == want) return true;
+        if (s.state == quadnav_msg_EPISODE_FAILED) {
+          *why = std::string(services::field_view(s.reason));
+          return false;
+        }
+      }
+      if (const std::string d = w.dead(); !d.empty()) throw WorkerFailure(d);
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+    throw WorkerFailure(fmt::format("sim_service on domain {} did not report episode {} within "
+                                    "30 s",
+                                    w.domain(), episode_id));
+  };
+
+  records::EpisodeRecord rec;
+  rec.set_episode(job.index);
+  rec.set_scene_seed(job.scene.seed);
+  rec.set_task(job.scene.task);
+  rec.set_policy(job.policy.name);
+  rec.set_suite(suite.name);
+  rec.set_scene_type(job.scene_type.name);
+  rec.set_geodesic_m(job.scene.geodesic_m);
+  rec.set_start_x(job.scene.start_m.x());
+  rec.set_start_y(job.scene.start_m.y());
+  rec.set_worker(static_cast<uint32_t>(w.id()));
+  const auto wall0 = Clock::now();
+  std::string why;
+  send(quadnav_msg_EPISODE_RESET);
+  if (!wait_state(quadnav_msg_EPISODE_READY, &why)) {
+    rec.set_outcome("failed");
+    rec.set_reason("reset failed: " + why);
+    return rec;
+  }
+  msg::GroundTruth gt{};
+  while (truth_r.take(gt)) {
+  }
+  msg::EpisodeEvent ev{};
+  while (event_r.take(ev)) {
+  }
+  send(quadnav_msg_EPISODE_START);
+  Eigen::Vector2d goal = job.scene.goal_m;
+  std::vector<Eigen::Vector2d> path{job.scene.start_m.head<2>()};
+  std::deque<std::pair<double, Eigen::Vector2d>> recent;  // for the stuck detector
+  double path_m = 0.0;
+  double t = 0.0;
+  uint32_t collisions = 0;
+  uint32_t falls = 0;
+  std::deque<double> collision_times;
+  std::string outcome;
+  auto last_truth = Clock::now();
+  msg::NavGoal g{};
+  msg::ComCommand cmd{};
+  while (outcome.empty()) {
+    if (shutdown.requested()) throw WorkerFailure("interrupted");
+    bool any = false;
+    while (goal_r.take(g)) {
+      if (g.episode_id == episode_id) goal = Eigen::Vector2d(g.goal_world_m[0], g.goal_world_m[1]);
+    }
+    while (event_r.take(ev)) {
+      if (ev.episode_id != episode_id) continue;
+      if (ev.kind == quadnav_msg_EVENT_COLLISION) {
+        ++collisions;
+        collision_times.push_back(t);
+      } else if (ev.kind == quadnav_msg_EVENT_FALL) {
+        ++falls;
+      }
+    }
+    while (com_r.take(cmd)) {
+      if (job.policy.nav_policy) {
+        rec.add_commands(static_cast<float>(cmd.v_forward_mps));
+        rec.add_commands(static_cast<float>(cmd.yaw_rate_rad_s));
+      }
+    }
+    while (truth_r.take(gt)) {
+      any = true;
+      t = static_cast<double>(gt.header.stamp_ns) * 1e-9;
+      const Eigen::Vector2d xy(gt.p_world_m[0], gt.p_world_m[1]);
+      if ((xy - path.back()).norm() > 0.02) {
+        path_m += (xy - path.back()).norm();
+        path.push_back(xy);
+      }
+      recent.emplace_back(t, xy);
+      while (!recent.empty() && recent.front().first < t - 15.0) recent.pop_front();
+      if (!job.policy.nav_policy) {
+        // Table 4: straight ahead at 0.3 m/s, holding the line y = 0
+        msg::ComCommand c{};
+        c.v_forward_mps = 0.3;
+        c.yaw_rate_rad_s = std::clamp(-1.5 * xy.y() - 2.0 * yaw_of(gt.quat_world_body), -0.5, 0.5);
+        com_w.publish(c);
+      }
+      if ((xy - goal).norm() <= kBenchSuccessRadiusM) {
+        outcome = "success";
+        rec.set_reason("reached the goal");
+      } else if (falls > 0) {
+        outcome = "crash";
+        rec.set_reason("fell");
+      } else if (t > 20.0 && (recent.back().second - recent.front().second).norm() < 0.15 &&
+                 !collision_times.empty() && collision_times.back() > t - 15.0) {
+        outcome = "crash";
+        rec.set_reason("stuck against an obstacle for 15 s");
+      } else if (t >= suite.max_duration_s) {
+        outcome = "timeout";
+        rec.set_reason(fmt::format("no goal within {} s", suite.max_duration_s));
+      }
+      if (!outcome.empty()) break;
+    }
+    if (any) {
+      last_truth = Clock::now();
+    } else {
+      if (const std::string d = w.dead(); !d.empty()) throw WorkerFailure(d);
+      if (Clock::now() - last_truth > std::chrono::seconds(15)) {
+        throw WorkerFailure(fmt::format("no state/ground_truth from domain {} for 15 s", w.domain()));
+      }
+      std::this_thread::sleep_for(std::chrono::microseconds(500));
+    }
+  }
+  send(quadnav_msg_EPISODE_STOP);
+  rec.set_outcome(outcome);
+  rec.set_path_m(path_m);
+  rec.set_duration_s(t);
+  rec.set_steps(static_cast<uint32_t>(std::lround(t * 13.0)));
+  rec.set_collisions(collisions);
+  rec.set_falls(falls);
+  rec.set_goal_x(goal.x());
+  rec.set_goal_y(goal.y());
+  rec.set_spl(spl(outcome == "success", std::max(1e-6, job.scene.geodesic_m), path_m));
+  for (const auto& q : path) {
+    rec.add_trajectory_xy(static_cast<float>(q.x()));
+    rec.add_trajectory_xy(static_cast<float>(q.y()));
+  }
+  rec.set_wall_s(std::chrono::duration<double>(Clock::now() - wall0).count());
+  return rec;
+}
+
+// the results as a plain table for the terminal
+std::string summary_table(const Results& results) {
+  std::string out = fmt::format("{:<16} {:<8} {:>8} {:>8} {:>8} {:>11} {:>9}\n", "policy", "scenes",
+                                "SPL", "success", "crash", "collisions", "episodes");
+  for (const auto& [policy, types] : results) {
+    for (const auto& [type, m] : types) {
+      out += fmt::format("{:<16} {:<8} {:>8.3f} {:>8.3f} {:>8.3f} {:>11.3f} {:>9}\n", policy, type,
+                         m.spl.value, m.success.value, m.crash_rate.value,
+                         m.collisions_per_step.value, m.episodes);
+    }
+  }
+  return out;
+}
+
+std::string job_key(const std::string& policy, const std::string& type, uint64_t index) {
+  return fmt::format("{}/{}/{}", policy, type, index);
+}
+
+}  // namespace
+
+// ---- the run ------------------------------------------------------------------------------------
+
+int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
+  SuiteSpec suite;
+  std::vector<EpisodeJob> jobs;
+  try {
+    suite = suite_named(o.suite, o.models_dir);
+    const int episodes = o.episodes > 0 ? o.episodes : suite.default_episodes;
+    std::vector<uint64_t> seeds = o.seeds;
+    if (seeds.empty()) seeds.assign(sim::kTestSeeds.begin(), sim::kTestSeeds.end());
+    jobs = suite_jobs(suite, episodes, seeds, o.scene_files);
+    for (const auto& pol : suite.policies) {
+      if (!pol.foothold_model.empty() && !fs::exists(pol.foothold_model)) {
+        throw std::invalid_argument(fmt::format(
+            "policy '{}' needs {}: train it with `quadnav train foothold` (the n-step snapshots) "
+            "or pass --models DIR",
+            pol.name, pol.foothold_model));
+      }
+    }
+  } catch (const std::exception& e) {
+    std::cerr << "quadnav bench: " << e.what() << "\n";
+    return services::kExitUsage;
+  }
+  if (o.workers < 1) {
+    std::cerr << "quadnav bench: --workers must be at least 1\n";
+    return services::kExitUsage;
+  }
+  fs::create_directories(o.out);
+  const fs::path marker = o.out / "suite.txt";
+  if (fs::exists(marker)) {
+    std::ifstream in(marker);
+    std::string held;
+    std::getline(in, held);
+    if (held != suite.name) {
+      std::cerr << fmt::format("quadnav bench: {} holds results of suite '{}', not '{}': use another "
+                               "--out folder\n",
+                               o.out.string(), held, suite.name);
+      return services::kExitUsage;
+    }
+  } else {
+    std::ofstream(marker) << suite.name << "\n";
+  }
+  // what is already recorded is kept and skipped
+  const fs::path episodes_file = o.out / "episodes.qnrec";
+  std::vector<records::EpisodeRecord> done;
+  if (fs::exists(episodes_file)) {
+    records::ReadResult rr;
+    done = records::read_all<records::EpisodeRecord>(episodes_file.string(), records::kEpisodes, &rr);
+    if (!rr.problem.empty()) {
+      std::cerr << fmt::format("quadnav bench: {}: kept {} intact episodes ({})\n",
+                               episodes_file.string(), rr.records, rr.problem);
+    }
+  }
+  std::set<std::string> recorded;
+  for (const auto& r : done) recorded.insert(job_key(r.policy(), r.scene_type(), r.episode()));
+  std::deque<const EpisodeJob*> queue;
+  for (const auto& j : jobs) {
+    if (!recorded.count(job_key(j.policy.name, j.scene_type.name, j.index))) queue.push_back(&j);
+  }
+  fs::create_directories(o.out / "scenes");
+  std::map<size_t, fs::path> scene_paths;
+  for (const auto& j : jobs) {
+    const fs::path p = o.out / "scenes" /
+                       fmt::format("{}_{}_{}.yaml", j.scene_type.name, j.scene.seed, j.scene.task);
+    if (!fs::exists(p)) sim::write_scene(j.scene, p);
+    scene_paths[j.index] = fs::absolute(p);
+  }
+  std::cerr << fmt::format("quadnav bench {}: {} episodes ({} recorded, {} to run) on {} worker(s); "
+                           "results in {}\n",
+                           suite.name, jobs.size(), jobs.size() - queue.size(), queue.size(),
+                           o.workers, o.out.string());
+
+  records::RecordWriter writer = records::RecordWriter::open(episodes_file.string(), records::kEpisodes);
+  std::mutex mutex;
+  std::atomic<int> finished{0};
+  std::atomic<int> failures{0};
+  std::atomic<bool> killed_once{false};
+  ProgressBar bar;
+  bar.begin("bench " + suite.name, static_cast<long>(jobs.size()));
+  bar.update(static_cast<long>(jobs.size() - queue.size()));
+  std::vector<records::EpisodeRecord> new_records;
+  auto worker_main = [&](int k) {
+    const uint32_t domain = o.first_domain + static_cast<uint32_t>(k);
+    services::Participant p(domain, services::resolve_dds_config("loopback"));
+    WorkerSet w(k, domain, o.out / "workers" / std::to_string(k), o.bin_dir, o.log_level);
+    for (;;) {
+      const EpisodeJob* job = nullptr;
+      {
+        std::lock_guard lock(mutex);
+        if (queue.empty() || shutdown.requested()) return;
+        job = queue.front();
+        queue.pop_front();
+      }
+      records::EpisodeRecord rec;
+      for (int attempt = 1; attempt <= 2; ++attempt) {
+        try {
+          if (!w.running_policy() || w.running_policy()->name != job->policy.name) {
+            w.start(job->policy, o, p);
+          }
+          if (o.kill_worker_after >= 0 && k == 0 && finished.load() >= o.kill_worker_after &&
+              !killed_once.exchange(true)) {
+            w.kill_sim();  // the test hook: this episode's worker dies under it
+          }
+          rec = run_episode(w, p, *job, scene_paths[job->index], suite,
+                            job->index * 10 + static_cast<uint64_t>(attempt), shutdown);
+          rec.set_attempt(static_cast<uint32_t>(attempt));
+          break;
+        } catch (const WorkerFailure& e) {
+          w.stop();
+          if (shutdown.requested()) return;  // not recorded: a rerun runs it
+          rec = records::EpisodeRecord{};
+          rec.set_episode(job->index);
+          rec.set_policy(job->policy.name);
+          rec.set_scene_type(job->scene_type.name);
+          rec.set_suite(suite.name);
+          rec.set_scene_seed(job->scene.seed);
+          rec.set_task(job->scene.task);
+          rec.set_outcome("failed");
+          rec.set_attempt(static_cast<uint32_t>(attempt));
+          rec.set_reason(fmt::format("worker {} failed (attempt {}): {}", k, attempt, e.what()));
+          std::lock_guard lock(mutex);
+          std::cerr << "\n" << rec.reason() << (attempt == 1 ? "; retrying once\n" : "; marked failed\n");
+        }
+      }
+      std::lock_guard lock(mutex);
+      writer.append(rec);
+      new_records.push_back(rec);
+      if (rec.outcome() == "failed") ++failures;
+      ++finished;
+      bar.update(static_cast<long>(jobs.size() - queue.size()),
+                 fmt::format("{} {}: {}", rec.policy(), rec.scene_type(), rec.outcome()));
+    }
+  };
+  std::vector<std::thread> threads;
+  for (int k = 0; k < o.workers; ++k) threads.emplace_back(worker_main, k);
+  for (auto& th : threads) th.join();
+  bar.finish();
+  writer.close();
+  if (shutdown.requested()) {
+    std::cerr << fmt::format("quadnav bench: interrupted; {} episodes recorded in {}; rerun the same "
+                             "command to continue\n",
+                             done.size() + new_records.size(), episodes_file.string());
+    return services::kExitFailure;
+  }
+
+  std::vector<records::EpisodeRecord> all = done;
+  all.insert(all.end(), new_records.begin(), new_records.end());
+  try {
+    ReportInput in;
+    in.suite = suite.name;
+    in.command = o.command_line;
+    in.date_utc = fmt::format("{:%Y-%m-%d %H:%M UTC}", fmt::gmtime(std::time(nullptr)));
+    in.results = aggregate(all);
+    in.episodes = all;
+    in.out_dir = o.out.string();
+    in.notes["description"] = suite.description;
+    in.notes["machine"] = fmt::format("{} worker(s) on this machine", o.workers);
+    in.scene_of = [&](const records::EpisodeRecord& r) -> std::optional<sim::Scene> {
+      if (r.episode() < jobs.size()) return jobs[r.episode()].scene;
+      return std::nullopt;
+    };
+    write_report(in);
+  } catch (const std::exception& e) {
+    std::cerr << "quadnav bench: writing the report: " << e.what() << "\n";
+    return services::kExitFailure;
+  }
+  std::cout << summary_table(aggregate(all)) << "report: " << (o.out / "report.md").string() << "\n";
+  return failures.load() > 0 ? services::kExitFailure : services::kExitOk;
+}
+
+}  // namespace quadnav::orchestrator

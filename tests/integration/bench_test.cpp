@@ -1,0 +1,106 @@
+// `quadnav bench` end to end over loopback DDS: real sim, controller and perception processes,
+// episodes recorded, a report written; a killed worker costs a retry, not an episode; a rerun
+// resumes; bad input is refused with nothing lost.
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "quadnav/services/record_file.hpp"
+#include "records.pb.h"
+#include "test_support.hpp"
+
+namespace quadnav {
+namespace {
+
+namespace fs = std::filesystem;
+using testing::run_command;
+
+std::vector<records::EpisodeRecord> episodes_in(const fs::path& out) {
+  return records::read_all<records::EpisodeRecord>((out / "episodes.qnrec").string(),
+                                                   records::kEpisodes);
+}
+
+std::vector<std::string> bench_args(const fs::path& out, uint32_t first_domain, int episodes) {
+  // scene 2001 task 0: a short, reachable goal keeps the episodes to seconds
+  return {QUADNAV_EXE, "bench", "--suite", "ablation-cameras", "--episodes",
+          std::to_string(episodes), "--seeds", "1003", "--out", out.string(), "--first-domain",
+          std::to_string(first_domain)};
+}
+
+TEST(Bench, TwoEpisodesEndToEndWriteRecordsAndAReport) {
+  testing::TempDir dir;
+  const fs::path out = dir.path() / "bench";
+  std::string output;
+  const int code = run_command(bench_args(out, testing::domains::kBenchFirst, 1), &output, {},
+                               std::chrono::seconds(300));
+  ASSERT_EQ(code, 0) << output;
+  const auto eps = episodes_in(out);
+  ASSERT_EQ(eps.size(), 2u);
+  for (const auto& e : eps) {
+    EXPECT_NE(e.outcome(), "failed") << e.reason();
+    EXPECT_GT(e.steps(), 0u);
+    EXPECT_GT(e.trajectory_xy_size(), 2);
+    EXPECT_GT(e.geodesic_m(), 0.0);
+  }
+  const std::string json = testing::read_text(out / "results.json");
+  EXPECT_NE(json.find("\"front-only\""), std::string::npos) << json;
+  EXPECT_NE(json.find("\"foothold-front\""), std::string::npos) << json;
+  EXPECT_NE(json.find("\"static\""), std::string::npos) << json;
+  EXPECT_TRUE(fs::exists(out / "report.md"));
+  EXPECT_TRUE(fs::exists(out / "metrics.png"));
+  EXPECT_NE(output.find("report:"), std::string::npos) << output;
+}
+
+TEST(Bench, AKilledWorkerCostsARetryAndARerunResumes) {
+  testing::TempDir dir;
+  const fs::path out = dir.path() / "bench";
+  std::string output;
+  auto args = bench_args(out, testing::domains::kBenchFirst + 4, 2);
+  auto killing = args;
+  killing.insert(killing.end(), {"--kill-worker-after", "1"});
+  ASSERT_EQ(run_command(killing, &output, {}, std::chrono::seconds(400)), 0) << output;
+  const auto eps = episodes_in(out);
+  ASSERT_EQ(eps.size(), 4u) << output;
+  int retried = 0;
+  for (const auto& e : eps) {
+    EXPECT_NE(e.outcome(), "failed") << e.reason();
+    retried += e.attempt() == 2 ? 1 : 0;
+  }
+  EXPECT_EQ(retried, 1) << output;
+  EXPECT_NE(output.find("retrying once"), std::string::npos) << output;
+  // everything recorded: a rerun has nothing to do and keeps the records
+  ASSERT_EQ(run_command(args, &output, {}, std::chrono::seconds(120)), 0) << output;
+  EXPECT_NE(output.find("(4 recorded, 0 to run)"), std::string::npos) << output;
+  EXPECT_EQ(episodes_in(out).size(), 4u);
+}
+
+TEST(Bench, BadInputIsRefusedAndKeepsWhatIsRecorded) {
+  testing::TempDir dir;
+  std::string output;
+  EXPECT_EQ(run_command({QUADNAV_EXE, "bench", "--suite", "table9", "--out",
+                         (dir.path() / "x").string()},
+                        &output),
+            2);
+  EXPECT_NE(output.find("unknown suite 'table9'"), std::string::npos) << output;
+  const fs::path scene = dir.path() / "bad.yaml";
+  std::ofstream(scene) << "format: quadnav-scene-1\nseed: [oops\n";
+  EXPECT_EQ(run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--scenes", scene.string(),
+                         "--out", (dir.path() / "y").string()},
+                        &output),
+            2);
+  EXPECT_NE(output.find("bad.yaml"), std::string::npos) << output;
+  // a folder that holds another suite's results
+  fs::create_directories(dir.path() / "z");
+  std::ofstream(dir.path() / "z" / "suite.txt") << "table3\n";
+  EXPECT_EQ(run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--out",
+                         (dir.path() / "z").string()},
+                        &output),
+            2);
+  EXPECT_NE(output.find("holds results of suite 'table3'"), std::string::npos) << output;
+  EXPECT_EQ(testing::read_text(dir.path() / "z" / "suite.txt"), "table3\n");
+}
+
+}  // namespace
+}  // namespace quadnav

@@ -1,0 +1,94 @@
+// `quadnav train`: runs end to end on the test profile, resumes after a kill and after a torn
+// experience buffer, and refuses to mix runs in one folder.
+
+#include <gtest/gtest.h>
+
+#include <csignal>
+#include <filesystem>
+
+#include "quadnav/services/record_file.hpp"
+#include "records.pb.h"
+#include "test_support.hpp"
+
+namespace quadnav {
+namespace {
+
+namespace fs = std::filesystem;
+using testing::run_command;
+
+size_t buffer_samples(const fs::path& file, records::ReadResult* rr = nullptr) {
+  return records::read_all<records::FootholdSample>(file.string(), records::kFootholdSamples, rr).size();
+}
+
+TEST(TrainFoothold, ResumesAfterAKillAndKeepsEveryIntactSampleOfATornBuffer) {
+  testing::TempDir dir;
+  const fs::path out = dir.path() / "foot";
+  const fs::path buffer = out / "foothold_buffer.qnrec";
+  // killed half way: SIGKILL once the buffer holds a few samples
+  {
+    testing::ChildProcess run({QUADNAV_EXE, "train", "foothold", "--profile", "test", "--samples",
+                               "400", "--out", out.string(), "--threads", "1"},
+                              {}, (dir.path() / "killed.log").string());
+    ASSERT_TRUE(testing::wait_until(
+        [&] { return fs::exists(buffer) && fs::file_size(buffer) > 20 * 4200; },
+        std::chrono::seconds(60)));
+    run.signal(SIGKILL);
+    run.wait_exit(std::chrono::seconds(5));
+  }
+  records::ReadResult rr;
+  const size_t after_kill = buffer_samples(buffer, &rr);
+  EXPECT_GE(after_kill, 20u);
+  // tear the last record, as a power cut would
+  fs::resize_file(buffer, fs::file_size(buffer) - 100);
+  std::string output;
+  ASSERT_EQ(run_command({QUADNAV_EXE, "train", "foothold", "--profile", "test", "--samples", "60",
+                         "--out", out.string(), "--threads", "1"},
+                        &output, {}, std::chrono::seconds(120)),
+            0)
+      << output;
+  EXPECT_NE(output.find("recovered: kept " + std::to_string(after_kill - 1) + " intact samples"),
+            std::string::npos)
+      << output;
+  EXPECT_EQ(buffer_samples(buffer, &rr), after_kill > 60 ? after_kill - 1 : 60u);
+  EXPECT_TRUE(rr.clean()) << rr.problem;
+  EXPECT_TRUE(fs::exists(out / "foothold_policy.pt"));
+  EXPECT_TRUE(fs::exists(out / "foothold_curve.png"));
+  EXPECT_TRUE(fs::exists(out / "foothold_n16.pt"));
+}
+
+TEST(TrainNav, ResumesFromItsLatestCheckpointAndRefusesAnotherProfilesFolder) {
+  testing::TempDir dir;
+  const fs::path out = dir.path() / "nav";
+  std::string output;
+  ASSERT_EQ(run_command({QUADNAV_EXE, "train", "nav", "--profile", "test", "--out", out.string(),
+                         "--threads", "1"},
+                        &output, {}, std::chrono::seconds(120)),
+            0)
+      << output;
+  for (const char* f : {"nav_policy.pt", "nav_latest.pt", "nav_log.csv", "nav_curve.png"}) {
+    EXPECT_TRUE(fs::exists(out / f)) << f;
+  }
+  const std::string log = testing::read_text(out / "nav_log.csv");
+  EXPECT_NE(log.find("\nbc,0,"), std::string::npos) << log;
+  EXPECT_NE(log.find("\nppo,0,"), std::string::npos) << log;
+  // a rerun continues where the run stopped: nothing is trained twice
+  ASSERT_EQ(run_command({QUADNAV_EXE, "train", "nav", "--profile", "test", "--out", out.string(),
+                         "--threads", "1"},
+                        &output, {}, std::chrono::seconds(120)),
+            0)
+      << output;
+  const std::string again = testing::read_text(out / "nav_log.csv");
+  EXPECT_EQ(again.find("\nbc,0,", log.find("\nbc,0,") + 1), std::string::npos) << again;
+  EXPECT_EQ(again.find("\nppo,0,", log.find("\nppo,0,") + 1), std::string::npos) << again;
+  EXPECT_EQ(run_command({QUADNAV_EXE, "train", "nav", "--profile", "quick", "--out", out.string(),
+                         "--threads", "1", "--bc-rounds", "0", "--iterations", "0"},
+                        &output, {}, std::chrono::seconds(60)),
+            1);
+  EXPECT_NE(output.find("holds a 'test' run"), std::string::npos) << output;
+  EXPECT_EQ(run_command({QUADNAV_EXE, "train", "nav", "--profile", "huge", "--out", out.string()},
+                        &output),
+            2);
+}
+
+}  // namespace
+}  // namespace quadnav

@@ -1,0 +1,472 @@
+// Benchmark metrics and the report: SPL and the intervals against hand values, one cell's
+// metrics from hand-made records, the shape of results.json, and the files write_report() leaves.
+
+#include "quadnav/orchestrator/metrics.hpp"
+#include "quadnav/orchestrator/report.hpp"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <optional>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "test_support.hpp"
+
+namespace quadnav::orchestrator {
+namespace {
+
+namespace fs = std::filesystem;
+using quadnav::testing::read_text;
+using quadnav::testing::TempDir;
+using ::testing::HasSubstr;
+using ::testing::Not;
+
+records::EpisodeRecord episode(const std::string& policy, const std::string& scene_type,
+                               const std::string& outcome, double geodesic_m, double path_m,
+                               uint32_t steps, uint32_t collisions) {
+  records::EpisodeRecord r;
+  r.set_policy(policy);
+  r.set_scene_type(scene_type);
+  r.set_outcome(outcome);
+  r.set_geodesic_m(geodesic_m);
+  r.set_path_m(path_m);
+  r.set_steps(steps);
+  r.set_collisions(collisions);
+  // deliberately wrong: the metrics recompute SPL
+  r.set_spl(0.99);
+  return r;
+}
+
+// the lines of `text`
+std::vector<std::string> lines_of(const std::string& text) {
+  std::vector<std::string> out;
+  std::istringstream in(text);
+  for (std::string line; std::getline(in, line);) out.push_back(line);
+  return out;
+}
+
+// the line that starts with `prefix`, or "" when there is none
+std::string line_starting(const std::string& text, const std::string& prefix) {
+  for (const std::string& line : lines_of(text))
+    if (line.starts_with(prefix)) return line;
+  return {};
+}
+
+// the cells of a markdown table row, trimmed: "| a | b |" -> {"a", "b"}
+std::vector<std::string> cells_of(const std::string& row) {
+  std::vector<std::string> out;
+  std::istringstream in(row);
+  std::string cell;
+  std::getline(in, cell, '|');  // before the first bar
+  while (std::getline(in, cell, '|')) {
+    const auto first = cell.find_first_not_of(' ');
+    const auto last = cell.find_last_not_of(' ');
+    out.push_back(first == std::string::npos ? "" : cell.substr(first, last - first + 1));
+  }
+  return out;
+}
+
+bool is_png(const fs::path& path) {
+  const std::string bytes = read_text(path);
+  return bytes.size() > 8 && bytes.compare(0, 8, "\x89PNG\r\n\x1a\n") == 0;
+}
+
+size_t count(const std::string& text, char c) { return std::count(text.begin(), text.end(), c); }
+
+// ---------------------------------------------------------------------------------------------
+
+TEST(Spl, MatchesHandCases) {
+  EXPECT_NEAR(spl(true, 2.0, 3.0), 0.6667, 1e-4);
+  EXPECT_EQ(spl(false, 2.0, 3.0), 0.0);
+  EXPECT_EQ(spl(true, 2.0, 1.5), 1.0);
+  EXPECT_EQ(spl(true, 2.0, 2.0), 1.0);
+}
+
+TEST(Spl, RejectsLengthsThatAreNoLengths) {
+  EXPECT_THROW(spl(true, 0.0, 1.0), std::invalid_argument);
+  EXPECT_THROW(spl(false, -1.0, 1.0), std::invalid_argument);
+  EXPECT_THROW(spl(true, std::nan(""), 1.0), std::invalid_argument);
+  EXPECT_THROW(spl(true, 1.0, -0.5), std::invalid_argument);
+}
+
+TEST(ProportionCi, WilsonIntervalMatchesHandValues) {
+  const Interval seven = proportion_ci95(7, 10);
+  EXPECT_DOUBLE_EQ(seven.value, 0.7);
+  EXPECT_NEAR(seven.lo, 0.3968, 1e-4);
+  EXPECT_NEAR(seven.hi, 0.8922, 1e-4);
+
+  // z^2 / (n + z^2) at both ends for n = 5
+  const double edge = 1.96 * 1.96 / (5.0 + 1.96 * 1.96);
+  const Interval none = proportion_ci95(0, 5);
+  EXPECT_EQ(none.value, 0.0);
+  EXPECT_EQ(none.lo, 0.0);
+  EXPECT_NEAR(none.hi, edge, 1e-12);
+  const Interval all = proportion_ci95(5, 5);
+  EXPECT_EQ(all.value, 1.0);
+  EXPECT_NEAR(all.lo, 1.0 - edge, 1e-12);
+  EXPECT_EQ(all.hi, 1.0);
+}
+
+TEST(ProportionCi, NothingToEstimateIsNaNAndNonsenseThrows) {
+  const Interval empty = proportion_ci95(0, 0);
+  EXPECT_TRUE(std::isnan(empty.value));
+  EXPECT_TRUE(std::isnan(empty.lo));
+  EXPECT_TRUE(std::isnan(empty.hi));
+  EXPECT_THROW(proportion_ci95(6, 5), std::invalid_argument);
+  EXPECT_THROW(proportion_ci95(-1, 5), std::invalid_argument);
+  EXPECT_THROW(proportion_ci95(0, -1), std::invalid_argument);
+}
+
+TEST(MeanCi, NormalApproximation) {
+  const Interval i = mean_ci95({1.0, 2.0, 3.0, 4.0});
+  const double half = 1.96 * std::sqrt(5.0 / 3.0) / 2.0;  // sample sd 1.291, sqrt(4) = 2
+  EXPECT_DOUBLE_EQ(i.value, 2.5);
+  EXPECT_NEAR(i.lo, 2.5 - half, 1e-12);
+  EXPECT_NEAR(i.hi, 2.5 + half, 1e-12);
+  EXPECT_NEAR(half, 1.2652, 1e-4);
+
+  const Interval one = mean_ci95({0.4});
+  EXPECT_EQ(one.value, 0.4);
+  EXPECT_EQ(one.lo, 0.4);
+  EXPECT_EQ(one.hi, 0.4);
+
+  const Interval none = mean_ci95({});
+  EXPECT_TRUE(std::isnan(none.value));
+  EXPECT_TRUE(std::isnan(none.lo));
+  EXPECT_TRUE(std::isnan(none.hi));
+}
+
+// ---------------------------------------------------------------------------------------------
+
+TEST(CellMetrics, FromHandMadeRecords) {
+  const std::vector<records::EpisodeRecord> cell{
+      episode("ours", "static", "success", 2.0, 3.0, 100, 5),  // spl 2/3, 0.05 per step
+      episode("ours", "static", "success", 4.0, 4.0, 50, 0),   // spl 1, 0 per step
+      episode("ours", "static", "crash", 3.0, 1.0, 50, 15),    // spl 0, 0.3 per step
+      // could not be run: no geodesic, and it would count against every metric if measured
+      episode("ours", "static", "failed", 0.0, 0.0, 0, 0),
+  };
+  const CellMetrics m = cell_metrics(cell);
+  EXPECT_EQ(m.episodes, 3);
+  EXPECT_EQ(m.failed, 1);
+
+  EXPECT_NEAR(m.success.value, 2.0 / 3.0, 1e-12);
+  EXPECT_DOUBLE_EQ(m.success.lo, proportion_ci95(2, 3).lo);
+  EXPECT_DOUBLE_EQ(m.success.hi, proportion_ci95(2, 3).hi);
+  EXPECT_NEAR(m.crash_rate.value, 1.0 / 3.0, 1e-12);
+
+  // recomputed from the lengths, not the record's spl field (0.99)
+  const Interval spl_expected = mean_ci95({2.0 / 3.0, 1.0, 0.0});
+  EXPECT_NEAR(m.spl.value, (2.0 / 3.0 + 1.0) / 3.0, 1e-12);
+  EXPECT_NEAR(m.spl.lo, spl_expected.lo, 1e-12);
+  EXPECT_NEAR(m.spl.hi, spl_expected.hi, 1e-12);
+
+  // pooled 20 / 200, the interval's width from the per-episode ratios
+  EXPECT_EQ(m.total_steps, 200);
+  EXPECT_EQ(m.total_collisions, 20);
+  const Interval ratios = mean_ci95({0.05, 0.0, 0.3});
+  const double half = (ratios.hi - ratios.lo) / 2.0;
+  EXPECT_NEAR(m.collisions_per_step.value, 0.1, 1e-12);
+  EXPECT_NEAR(m.collisions_per_step.lo, 0.1 - half, 1e-12);
+  EXPECT_NEAR(m.collisions_per_step.hi, 0.1 + half, 1e-12);
+}
+
+TEST(CellMetrics, OnlyFailedEpisodesGiveNaN) {
+  const CellMetrics m = cell_metrics({episode("rl", "dynamic", "failed", 0.0, 0.0, 0, 0)});
+  EXPECT_EQ(m.episodes, 0);
+  EXPECT_EQ(m.failed, 1);
+  EXPECT_TRUE(std::isnan(m.spl.value));
+  EXPECT_TRUE(std::isnan(m.success.value));
+  EXPECT_TRUE(std::isnan(m.crash_rate.value));
+  EXPECT_TRUE(std::isnan(m.collisions_per_step.value));
+}
+
+TEST(CellMetrics, ZeroStepEpisodesStayOutOfTheRatioSpread) {
+  const CellMetrics m = cell_metrics({episode("rl", "static", "timeout", 2.0, 0.0, 0, 0),
+                                      episode("rl", "static", "success", 2.0, 2.0, 40, 4)});
+  EXPECT_EQ(m.episodes, 2);
+  EXPECT_NEAR(m.success.value, 0.5, 1e-12);
+  EXPECT_EQ(m.crash_rate.value, 0.0);
+  // one ratio left: no spread
+  EXPECT_NEAR(m.collisions_per_step.value, 0.1, 1e-12);
+  EXPECT_NEAR(m.collisions_per_step.lo, 0.1, 1e-12);
+  EXPECT_NEAR(m.collisions_per_step.hi, 0.1, 1e-12);
+}
+
+TEST(CellMetrics, NamesTheEpisodeWithoutAGeodesic) {
+  records::EpisodeRecord bad = episode("heuristic", "static", "success", 0.0, 2.0, 10, 0);
+  bad.set_episode(42);
+  try {
+    cell_metrics({bad});
+    FAIL() << "no exception";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_THAT(e.what(), HasSubstr("episode 42"));
+    EXPECT_THAT(e.what(), HasSubstr("heuristic"));
+  }
+}
+
+TEST(Aggregate, GroupsByPolicyAndSceneType) {
+  const Results r = aggregate({episode("ours", "static", "success", 2.0, 2.0, 10, 0),
+                               episode("rl", "static", "crash", 2.0, 1.0, 10, 2),
+                               episode("ours", "dynamic", "success", 2.0, 4.0, 10, 1),
+                               episode("ours", "static", "crash", 2.0, 1.0, 10, 3)});
+  ASSERT_EQ(r.size(), 2u);
+  ASSERT_EQ(r.at("ours").size(), 2u);
+  ASSERT_EQ(r.at("rl").size(), 1u);
+  EXPECT_EQ(r.at("ours").at("static").episodes, 2);
+  EXPECT_NEAR(r.at("ours").at("static").success.value, 0.5, 1e-12);
+  EXPECT_NEAR(r.at("ours").at("dynamic").spl.value, 0.5, 1e-12);
+  EXPECT_EQ(r.at("rl").at("static").crash_rate.value, 1.0);
+}
+
+// ---------------------------------------------------------------------------------------------
+
+TEST(ResultsJson, HasTheShapeAndWritesNaNAsNull) {
+  Results results;
+  CellMetrics measured;
+  measured.episodes = 4;
+  measured.spl = {0.5, 0.25, 0.75};
+  measured.success = {0.75, 0.3, 0.95};
+  measured.crash_rate = {0.0, 0.0, 0.49};
+  measured.collisions_per_step = {0.125, 0.0625, 0.1875};
+  results["ours"]["static"] = measured;
+  results["ours"]["dynamic"] = cell_metrics({episode("ours", "dynamic", "failed", 0, 0, 0, 0),
+                                             episode("ours", "dynamic", "failed", 0, 0, 0, 0)});
+  results["base-nav"]["static"] = measured;
+
+  const std::string json = results_json(results, "table2", "quadnav bench \"table2\"\t-j2");
+  EXPECT_TRUE(json.starts_with("{"));
+  EXPECT_THAT(json, HasSubstr("\"suite\": \"table2\""));
+  EXPECT_THAT(json, HasSubstr(R"("command": "quadnav bench \"table2\"\t-j2")"));
+  EXPECT_THAT(json, HasSubstr("\"policies\": {"));
+  EXPECT_THAT(json, HasSubstr("\"spl\": 0.5, \"spl_ci95\": [0.25, 0.75]"));
+  EXPECT_THAT(json, HasSubstr("\"success\": 0.75, \"success_ci95\": [0.3, 0.95]"));
+  EXPECT_THAT(json, HasSubstr("\"crash_rate\": 0, \"crash_rate_ci95\": [0, 0.49]"));
+  EXPECT_THAT(json, HasSubstr("\"collisions\": 0.125, \"collisions_ci95\": [0.0625, 0.1875]"));
+  EXPECT_THAT(json, HasSubstr("\"episodes\": 4, \"failed\": 0"));
+  // the all-failed cell
+  EXPECT_THAT(json, HasSubstr("\"spl\": null, \"spl_ci95\": [null, null]"));
+  EXPECT_THAT(json, HasSubstr("\"collisions\": null, \"collisions_ci95\": [null, null]"));
+  EXPECT_THAT(json, HasSubstr("\"episodes\": 0, \"failed\": 2"));
+  EXPECT_THAT(json, Not(HasSubstr("nan")));
+
+  // keys in map order: base-nav before ours, dynamic before static
+  EXPECT_LT(json.find("\"base-nav\": {"), json.find("\"ours\": {"));
+  const auto ours = json.find("\"ours\": {");
+  EXPECT_LT(json.find("\"dynamic\": {", ours), json.find("\"static\": {", ours));
+  EXPECT_EQ(count(json, '{'), count(json, '}'));
+  EXPECT_EQ(count(json, '['), count(json, ']'));
+  // no trailing commas
+  EXPECT_THAT(json, Not(HasSubstr(",\n}")));
+  EXPECT_THAT(json, Not(HasSubstr(",\n  }")));
+}
+
+TEST(ResultsJson, EmptyResultsAreAnEmptyObject) {
+  const std::string json = results_json({}, "x", "y");
+  EXPECT_THAT(json, HasSubstr("\"policies\": {}"));
+  EXPECT_EQ(count(json, '{'), count(json, '}'));
+}
+
+TEST(JsonString, EscapesQuotesBackslashesAndControls) {
+  EXPECT_EQ(json_string("plain"), "\"plain\"");
+  EXPECT_EQ(json_string("a\"b\\c"), R"("a\"b\\c")");
+  EXPECT_EQ(json_string("l1\nl2\r\t"), R"("l1\nl2\r\t")");
+  EXPECT_EQ(json_string(std::string("\x01", 1)), R"("\u0001")");
+  EXPECT_EQ(json_string("\xc2\xb1"), "\"\xc2\xb1\"");  // UTF-8 as it is
+}
+
+// ---------------------------------------------------------------------------------------------
+
+TEST(PaperTables, HoldThePapersNumbers) {
+  const PaperTable* t2 = paper_table("table2");
+  ASSERT_NE(t2, nullptr);
+  EXPECT_EQ(paper_value(*t2, "static", "ours", 0), 0.65);
+  EXPECT_EQ(paper_value(*t2, "dynamic", "heuristic", 2), 0.51);
+  const PaperTable* t3 = paper_table("table3");
+  ASSERT_NE(t3, nullptr);
+  EXPECT_EQ(paper_value(*t3, "dynamic", "base-nav", 2), 0.6);
+  EXPECT_EQ(t3->columns[1].metric, Metric::kCrashRate);
+  const PaperTable* t4 = paper_table("table4");
+  ASSERT_NE(t4, nullptr);
+  EXPECT_EQ(paper_value(*t4, "", "n1500", 2), 0.79);
+  EXPECT_TRUE(std::isnan(paper_value(*t4, "", "n900", 0)));
+  const PaperTable* ablation = paper_table("ablation-cameras");
+  ASSERT_NE(ablation, nullptr);
+  EXPECT_TRUE(ablation->paper.empty());
+  EXPECT_EQ(paper_table("nonsense"), nullptr);
+}
+
+// ---------------------------------------------------------------------------------------------
+
+// a 6 x 4 m room with a wall, a chair leg and a YCB object
+sim::Scene small_scene() {
+  sim::Scene s;
+  s.bounds_min_m = {0.0, 0.0};
+  s.bounds_max_m = {6.0, 4.0};
+  sim::SceneObject wall;
+  wall.name = "wall_0";
+  wall.kind = "wall";
+  wall.size_m = {6.0, 0.1, 1.0};
+  wall.position_m = {3.0, 0.05, 0.5};
+  sim::SceneObject chair;
+  chair.name = "chair_0_seat";
+  chair.kind = "chair";
+  chair.size_m = {0.5, 0.5, 0.45};
+  chair.position_m = {2.0, 2.5, 0.4};
+  chair.yaw_rad = 0.4;
+  sim::SceneObject can;
+  can.name = "ycb_can_0";
+  can.kind = "ycb_tomato_soup_can";
+  can.shape = sim::Shape::kCylinder;
+  can.size_m = {0.07, 0.07, 0.1};
+  can.position_m = {3.5, 1.5, 0.05};
+  s.objects = {wall, chair, can};
+  return s;
+}
+
+// runs of `policies` in both scene types, seeds 7 and 8, with a straight trajectory each
+std::vector<records::EpisodeRecord> benchmark_episodes(const std::vector<std::string>& policies,
+                                                       const std::vector<std::string>& scenes) {
+  std::vector<records::EpisodeRecord> out;
+  uint64_t id = 0;
+  for (uint64_t seed : {7u, 8u})
+    for (const std::string& scene : scenes)
+      for (size_t p = 0; p < policies.size(); ++p) {
+        const bool ok = (seed + p) % 2 == 0;
+        records::EpisodeRecord r =
+            episode(policies[p], scene, ok ? "success" : "crash", 4.0, 5.0, 60, 3);
+        r.set_episode(id++);
+        r.set_scene_seed(seed);
+        r.set_task(0);
+        r.set_start_x(1.0);
+        r.set_start_y(1.0);
+        r.set_goal_x(5.0);
+        r.set_goal_y(3.0);
+        for (int k = 0; k <= 10; ++k) {
+          r.add_trajectory_xy(static_cast<float>(1.0 + 0.4 * k));
+          r.add_trajectory_xy(static_cast<float>(1.0 + 0.2 * k + 0.1 * static_cast<double>(p)));
+        }
+        out.push_back(r);
+      }
+  return out;
+}
+
+ReportInput report_input(const std::string& suite, const std::vector<std::string>& policies,
+                         const std::vector<std::string>& scenes, const fs::path& dir) {
+  ReportInput in;
+  in.suite = suite;
+  in.command = "quadnav bench " + suite;
+  in.date_utc = "2026-12-20T10:00:00Z";
+  in.episodes = benchmark_episodes(policies, scenes);
+  in.results = aggregate(in.episodes);
+  in.out_dir = dir.string();
+  in.notes = {{"scenes", "held-out test seeds"}};
+  in.scene_of = [](const records::EpisodeRecord&) { return std::optional(small_scene()); };
+  return in;
+}
+
+TEST(WriteReport, Table2FilesAndPaperNumbers) {
+  TempDir tmp;
+  const fs::path dir = tmp.path() / "report";
+  ReportInput in = report_input("table2", {"ours", "base-nav"}, {"static", "dynamic"}, dir);
+  in.episodes.push_back(episode("ours", "static", "failed", 0.0, 0.0, 0, 0));
+  in.results = aggregate(in.episodes);
+  write_report(in);
+
+  for (const char* name : {"results.json", "report.md", "metrics.png", "trajectories_static.png",
+                           "trajectories_dynamic.png"})
+    EXPECT_TRUE(fs::exists(dir / name)) << name;
+  EXPECT_EQ(read_text(dir / "results.json"), results_json(in.results, in.suite, in.command));
+  EXPECT_TRUE(is_png(dir / "metrics.png"));
+  EXPECT_TRUE(is_png(dir / "trajectories_static.png"));
+  EXPECT_TRUE(is_png(dir / "trajectories_dynamic.png"));
+
+  const std::string md = read_text(dir / "report.md");
+  EXPECT_THAT(md, HasSubstr("2026-12-20T10:00:00Z"));
+  EXPECT_THAT(md, HasSubstr("quadnav bench table2"));
+  EXPECT_THAT(md, HasSubstr("| Obstacles | Policy | SPL | Success | Collisions |"));
+  const std::string ours_static = line_starting(md, "| static | ours |");
+  ASSERT_FALSE(ours_static.empty()) << md;
+  const std::vector<std::string> cells = cells_of(ours_static);
+  ASSERT_EQ(cells.size(), 5u) << ours_static;
+  EXPECT_THAT(cells[2], HasSubstr("(0.65)"));  // SPL
+  EXPECT_THAT(cells[2], HasSubstr(" ± "));
+  EXPECT_THAT(cells[3], HasSubstr("(0.72)"));  // Success
+  EXPECT_THAT(cells[4], HasSubstr("(0.35)"));  // Collisions
+  EXPECT_THAT(line_starting(md, "| dynamic | base-nav |"), HasSubstr("(0.26)"));
+  // the paper's order: base-nav before ours, static before dynamic; absent policies left out
+  EXPECT_LT(md.find("| static | base-nav |"), md.find("| static | ours |"));
+  EXPECT_LT(md.find("| static | ours |"), md.find("| dynamic | base-nav |"));
+  EXPECT_THAT(md, Not(HasSubstr("| heuristic |")));
+  EXPECT_THAT(md, HasSubstr("ours, static obstacles: 2 episodes run, 1 could not be run"));
+  EXPECT_THAT(md, HasSubstr("- scenes: held-out test seeds"));
+  EXPECT_THAT(md, HasSubstr("(trajectories_static.png)"));
+}
+
+TEST(WriteReport, Table4RowsPerPolicyAndTheMissingRow) {
+  TempDir tmp;
+  write_report(report_input("table4", {"n100", "n900"}, {"static", "dynamic"}, tmp.path()));
+  const std::string md = read_text(tmp.path() / "report.md");
+  EXPECT_THAT(md, HasSubstr("| Policy | Static Success | Static Collisions | Dynamic Success | "
+                            "Dynamic Collisions |"));
+  const std::vector<std::string> n100 = cells_of(line_starting(md, "| n100 |"));
+  ASSERT_EQ(n100.size(), 5u);
+  EXPECT_THAT(n100[1], HasSubstr("(0.19)"));
+  EXPECT_THAT(n100[2], HasSubstr("(0.66)"));
+  EXPECT_THAT(n100[4], HasSubstr("(0.59)"));
+  EXPECT_THAT(line_starting(md, "| n900 |"), HasSubstr("(n/a)"));
+  EXPECT_TRUE(is_png(tmp.path() / "metrics.png"));
+}
+
+TEST(WriteReport, AblationHasNoPaperNumbers) {
+  TempDir tmp;
+  write_report(
+      report_input("ablation-cameras", {"front-only", "foothold-front"}, {"static"}, tmp.path()));
+  const std::string md = read_text(tmp.path() / "report.md");
+  const std::string row = line_starting(md, "| static | front-only |");
+  ASSERT_FALSE(row.empty()) << md;
+  EXPECT_THAT(row, Not(HasSubstr("(")));
+  EXPECT_THAT(md, HasSubstr("bar chart"));
+  EXPECT_LT(md.find("| static | front-only |"), md.find("| static | foothold-front |"));
+}
+
+TEST(WriteReport, UnknownSuiteGetsEveryMetric) {
+  TempDir tmp;
+  write_report(report_input("smoke", {"ours"}, {"static"}, tmp.path()));
+  const std::string md = read_text(tmp.path() / "report.md");
+  EXPECT_THAT(md, HasSubstr("| Obstacles | Policy | SPL | Success | Crashes | Collisions |"));
+  EXPECT_EQ(cells_of(line_starting(md, "| static | ours |")).size(), 6u);
+}
+
+TEST(WriteReport, NoSceneNoTrajectoryPlot) {
+  TempDir tmp;
+  ReportInput in = report_input("table3", {"ours", "rl"}, {"static"}, tmp.path());
+  in.scene_of = [](const records::EpisodeRecord&) { return std::optional<sim::Scene>(); };
+  write_report(in);
+  EXPECT_TRUE(is_png(tmp.path() / "metrics.png"));
+  EXPECT_FALSE(fs::exists(tmp.path() / "trajectories_static.png"));
+  EXPECT_THAT(read_text(tmp.path() / "report.md"), HasSubstr("| Success | Crashes | Collisions |"));
+}
+
+TEST(WriteReport, NamesThePathItCannotWrite) {
+  TempDir tmp;
+  const fs::path blocker = tmp.path() / "a_file";
+  { std::ofstream(blocker) << "x"; }
+  const fs::path dir = blocker / "report";
+  try {
+    write_report(report_input("table2", {"ours"}, {"static"}, dir));
+    FAIL() << "no exception";
+  } catch (const std::runtime_error& e) {
+    EXPECT_THAT(e.what(), HasSubstr(dir.string()));
+  }
+}
+
+}  // namespace
+}  // namespace quadnav::orchestrator
