@@ -25,7 +25,7 @@ bench: build
 
 sanitize:
 	@QUADNAV_BUILD_DIR=build-asan QUADNAV_CMAKE_ARGS="-DQUADNAV_SANITIZE=ON -DQUADNAV_BUILD_BENCH=OFF" scripts/bootstrap
-	@cd build-asan && ctest -j2 --output-on-failure --timeout 600
+	@cd build-asan && ctest -j2 --output-on-failure --timeout 600 --label-exclude torch
 
 format:
 	@git ls-files '*.cpp' '*.hpp' | xargs clang-format -i

@@ -17,9 +17,15 @@ set(QUADNAV_TEST_EXES
   QUADNAV_EXE="$<TARGET_FILE:quadnav>"
   STAND_CONTROLLER_EXE="$<TARGET_FILE:stand_controller>")
 
-# quadnav_test(NAME SOURCES... [LIBS libs...] [DEPENDS targets...] [TIMEOUT seconds])
+# quadnav_test(NAME SOURCES... [LIBS libs...] [DEPENDS targets...] [TIMEOUT seconds] [TORCH])
+# TORCH: the suite runs libtorch (labelled `torch`; `make sanitize` leaves those out, as
+# libtorch itself is not built with the sanitizers)
 function(quadnav_test name)
-  cmake_parse_arguments(T "" "TIMEOUT" "SOURCES;LIBS;DEPENDS" ${ARGN})
+  cmake_parse_arguments(T "TORCH" "TIMEOUT" "SOURCES;LIBS;DEPENDS" ${ARGN})
+  set(labels "")
+  if(T_TORCH)
+    set(labels torch)
+  endif()
   if(NOT T_TIMEOUT)
     set(T_TIMEOUT 120)
   endif()
@@ -32,6 +38,7 @@ function(quadnav_test name)
   gtest_discover_tests(${name}
     PROPERTIES ENVIRONMENT "CYCLONEDDS_URI=file://${PROJECT_SOURCE_DIR}/deploy/cyclonedds/loopback.xml"
     TIMEOUT ${T_TIMEOUT}
+    LABELS "${labels}"
     DISCOVERY_TIMEOUT 30)
 endfunction()
 
@@ -68,11 +75,11 @@ quadnav_test(controller_walking_test SOURCES controller/walking_test.cpp LIBS qu
 quadnav_test(integration_controller_service_test SOURCES integration/controller_service_test.cpp
   DEPENDS sim_service controller_service)
 
-quadnav_test(perception_nets_test SOURCES perception/nets_test.cpp LIBS quadnav_learning)
-quadnav_test(perception_learning_test SOURCES perception/learning_test.cpp LIBS quadnav_learning)
+quadnav_test(perception_nets_test SOURCES perception/nets_test.cpp LIBS quadnav_learning TORCH)
+quadnav_test(perception_learning_test SOURCES perception/learning_test.cpp LIBS quadnav_learning TORCH)
 quadnav_test(integration_perception_service_test SOURCES integration/perception_service_test.cpp
-  LIBS quadnav_learning DEPENDS perception_service)
+  LIBS quadnav_learning DEPENDS perception_service TORCH)
 quadnav_test(integration_train_cli_test SOURCES integration/train_cli_test.cpp
-  LIBS quadnav_records DEPENDS quadnav)
-quadnav_test(integration_bench_test SOURCES integration/bench_test.cpp TIMEOUT 600
+  LIBS quadnav_records DEPENDS quadnav TORCH)
+quadnav_test(integration_bench_test SOURCES integration/bench_test.cpp TIMEOUT 600 TORCH
   LIBS quadnav_records DEPENDS quadnav sim_service controller_service perception_service quadnav_models)
