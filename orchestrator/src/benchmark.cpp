@@ -585,6 +585,7 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
   bar.begin("bench " + suite.name, static_cast<long>(jobs.size()));
   bar.update(static_cast<long>(jobs.size() - queue.size()));
   std::vector<records::EpisodeRecord> new_records;
+  std::vector<std::string> worker_errors;
   auto worker_main = [&](int k) {
     const uint32_t domain = o.first_domain + static_cast<uint32_t>(k);
     services::Participant p(domain, services::resolve_dds_config("loopback"));
@@ -598,10 +599,24 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
         queue.pop_front();
       }
       records::EpisodeRecord rec;
+      bool cannot_start = false;
       for (int attempt = 1; attempt <= 2; ++attempt) {
         try {
           if (!w.running_policy() || w.running_policy()->name != job->policy.name) {
-            w.start(job->policy, o, p);
+            try {
+              w.start(job->policy, o, p);
+            } catch (const WorkerFailure& e) {
+              // twice in a row: this worker cannot run; its job goes back for the others and a
+              // rerun, and is not recorded as the episode's failure
+              if (attempt == 2) {
+                cannot_start = true;
+                std::lock_guard lock(mutex);
+                worker_errors.push_back(e.what());
+                queue.push_front(job);
+                break;
+              }
+              throw;
+            }
           }
           if (o.kill_worker_after >= 0 && k == 0 && finished.load() >= o.kill_worker_after &&
               !killed_once.exchange(true)) {
@@ -628,6 +643,11 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
           std::cerr << "\n" << rec.reason() << (attempt == 1 ? "; retrying once\n" : "; marked failed\n");
         }
       }
+      if (cannot_start) {
+        std::lock_guard lock(mutex);
+        std::cerr << fmt::format("\nworker {} stops: its processes did not start twice\n", k);
+        return;
+      }
       std::lock_guard lock(mutex);
       writer.append(rec);
       new_records.push_back(rec);
@@ -642,6 +662,14 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
   for (auto& th : threads) th.join();
   bar.finish();
   writer.close();
+  if (!queue.empty() && !shutdown.requested()) {
+    std::cerr << fmt::format("quadnav bench: no worker could run the remaining {} episodes; {} "
+                             "recorded in {} are kept. Why:\n",
+                             queue.size(), done.size() + new_records.size(),
+                             episodes_file.string());
+    for (const auto& e : worker_errors) std::cerr << "  " << e << "\n";
+    return services::kExitFailure;
+  }
   if (shutdown.requested()) {
     std::cerr << fmt::format("quadnav bench: interrupted; {} episodes recorded in {}; rerun the same "
                              "command to continue\n",

@@ -102,5 +102,19 @@ TEST(Bench, BadInputIsRefusedAndKeepsWhatIsRecorded) {
   EXPECT_EQ(testing::read_text(dir.path() / "z" / "suite.txt"), "table3\n");
 }
 
+TEST(Bench, AWorkerThatNeverBecomesHealthyEndsTheRunWithItsReason) {
+  testing::TempDir dir;
+  const fs::path models = dir.path() / "models";
+  fs::create_directories(models);
+  std::ofstream(models / "nav_policy.pt") << "not a checkpoint";
+  std::ofstream(models / "foothold_policy.pt") << "not a checkpoint";
+  std::string output;
+  auto args = bench_args(dir.path() / "out", testing::domains::kBenchFirst + 8, 1);
+  args.insert(args.end(), {"--models", models.string()});
+  EXPECT_EQ(run_command(args, &output, {}, std::chrono::seconds(120)), 1);
+  EXPECT_NE(output.find("no worker could run the remaining 2 episodes"), std::string::npos) << output;
+  EXPECT_NE(output.find("perception_service exited with 2"), std::string::npos) << output;
+}
+
 }  // namespace
 }  // namespace quadnav
