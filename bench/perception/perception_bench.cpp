@@ -103,11 +103,12 @@ struct Service {
 
 // publishes both frames together at `rate_hz` and times each answer, as the robot's cameras would
 Service through_service(const fs::path& bin, const fs::path& dir, int threads, uint32_t domain,
-                        int frames, double rate_hz) {
+                        int frames, double rate_hz, bool nav_only = false) {
   const auto cfg = dir / fmt::format("perception-{}.yaml", threads);
   std::ofstream(cfg) << "nav_model: " << (dir / "nav.pt").string()
                      << "\nfoothold_model: " << (dir / "foot.pt").string()
-                     << "\nrate_hz: 200\nthreads_per_net: " << threads << "\n";
+                     << "\nrate_hz: 200\nthreads_per_net: " << threads
+                     << "\nfoothold_enabled: " << (nav_only ? "false" : "true") << "\n";
   const std::string log = (dir / fmt::format("perception-{}.log", threads)).string();
   const pid_t pid = fork();
   if (pid == 0) {
@@ -170,7 +171,7 @@ Service through_service(const fs::path& bin, const fs::path& dir, int threads, u
     depth_w.publish(*depth);
     gray_w.publish(*gray);
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
-    bool a = false, b = false;
+    bool a = false, b = nav_only;
     while (com_r.take(c)) a |= c.source_frame_id == id;
     while (off_r.take(o)) b |= o.source_frame_id == id;
     warm = a && b;
@@ -189,7 +190,7 @@ Service through_service(const fs::path& bin, const fs::path& dir, int threads, u
     depth_w.publish(*depth);
     gray_w.publish(*gray);
     ++r.sent;
-    bool got_nav = false, got_foot = false;
+    bool got_nav = false, got_foot = nav_only;
     while ((!got_nav || !got_foot) && Clock::now() - start < period) {
       while (com_r.take(c)) {
         if (c.source_frame_id == id && !got_nav) {
@@ -271,6 +272,20 @@ int main(int argc, char** argv) {
             s.sent, s.answered_nav, s.answered_foot);
       }
     }
+    // the navigation net alone in the service: what the second policy's thread costs the first
+    std::string alone;
+    {
+      const Pair quick{"quick", 64, "small"};
+      const fs::path dir = work / "alone";
+      fs::create_directories(dir);
+      write_models(quick, dir);
+      std::cerr << "bench_perception: quick navigation net alone through the service\n";
+      const Raw raw = raw_forward(dir, 1, frames);
+      const Service s = through_service(bin, dir, 1, domain, frames, rate_hz, true);
+      alone = fmt::format("{{\"nav_raw_p50_ms\": {:.3f}, \"nav_service_p50_ms\": {:.3f}, "
+                          "\"nav_service_p99_ms\": {:.3f}, \"nav_service_over_raw\": {:.2f}}}",
+                          raw.nav_p50, s.nav_p50, s.nav_p99, raw.nav_p50 > 0 ? s.nav_p50 / raw.nav_p50 : 0.0);
+    }
     fs::remove_all(work, ec);
     const std::string json = fmt::format(
         "{{\n  \"bench\": \"perception\",\n  \"date\": \"{:%Y-%m-%dT%H:%M:%SZ}\",\n"
@@ -279,11 +294,12 @@ int main(int argc, char** argv) {
         "  \"service_over_raw_means\": \"worst p50 ratio of the paper's nets: time from publishing a "
         "frame to receiving its command, over the bare forward pass in this process\",\n"
         "  \"runs\": [\n{}\n  ],\n"
+        "  \"quick_nav_alone\": {},\n"
         "  \"reference\": \"Ren et al. 2023: 12 ms (navigation) and 8 ms (foothold) on a TITAN X, 47 ms "
         "and 36 ms on a Jetson TX2\",\n"
         "  \"target\": \"service_over_raw <= 1.2\"\n}}\n",
         fmt::gmtime(std::time(nullptr)), frames, rate_hz, quick_only ? " --quick-only" : "",
-        worst_ratio, rows);
+        worst_ratio, rows, alone);
     const fs::path out(out_path);
     if (out.has_parent_path()) fs::create_directories(out.parent_path());
     std::ofstream(out) << json;
