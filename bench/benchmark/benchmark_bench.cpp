@@ -39,9 +39,12 @@ struct Run {
 Run bench(const fs::path& quadnav, const fs::path& out, int workers, int episodes,
           const std::string& seeds, const fs::path& models, uint32_t domain) {
   fs::remove_all(out);
-  std::vector<std::string> args{quadnav.string(), "bench", "--suite", "ablation-cameras",
-                                "--episodes", std::to_string(episodes), "--workers",
-                                std::to_string(workers), "--seeds", seeds, "--out", out.string(),
+  std::vector<std::string> args{quadnav.string(), "bench",
+                                "--suite",        "ablation-cameras",
+                                "--episodes",     std::to_string(episodes),
+                                "--workers",      std::to_string(workers),
+                                "--seeds",        seeds,
+                                "--out",          out.string(),
                                 "--first-domain", std::to_string(domain)};
   if (!models.empty()) args.insert(args.end(), {"--models", models.string()});
   std::vector<char*> argv;
@@ -64,8 +67,9 @@ Run bench(const fs::path& quadnav, const fs::path& out, int workers, int episode
   Run r;
   r.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-    throw std::runtime_error(fmt::format("quadnav bench with {} worker(s) failed (exit {}); see {}.log",
-                                         workers, WEXITSTATUS(status), out.string()));
+    throw std::runtime_error(
+        fmt::format("quadnav bench with {} worker(s) failed (exit {}); see {}.log", workers,
+                    WEXITSTATUS(status), out.string()));
   }
   for (const auto& e : records::read_all<records::EpisodeRecord>((out / "episodes.qnrec").string(),
                                                                  records::kEpisodes)) {
@@ -87,7 +91,8 @@ int main(int argc, char** argv) {
   std::string seeds = "1003";
   uint32_t domain = 120;
   app.add_option("--out", out_path, "JSON result file");
-  app.add_option("--episodes", episodes, "episodes per policy (2 policies)")->check(CLI::Range(1, 1000));
+  app.add_option("--episodes", episodes, "episodes per policy (2 policies)")
+      ->check(CLI::Range(1, 1000));
   app.add_option("--seeds", seeds, "scene seed of the episodes (a training seed)");
   app.add_option("--domain", domain, "first DDS domain")->check(CLI::Range(0, 200));
   try {
@@ -99,7 +104,8 @@ int main(int argc, char** argv) {
     std::error_code ec;
     const fs::path bin = fs::read_symlink("/proc/self/exe", ec).parent_path();
     const fs::path quadnav = bin / "quadnav";
-    const fs::path work = fs::temp_directory_path() / fmt::format("quadnav-bench-episodes-{}", getpid());
+    const fs::path work =
+        fs::temp_directory_path() / fmt::format("quadnav-bench-episodes-{}", getpid());
     fs::create_directories(work);
     std::cerr << "bench_benchmark: 1 worker\n";
     const Run one = bench(quadnav, work / "w1", 1, episodes, seeds, {}, domain);

@@ -121,8 +121,8 @@ Service through_service(const fs::path& bin, const fs::path& dir, int threads, u
     const std::string exe = (bin / "perception_service").string();
     const std::string dom = std::to_string(domain);
     const std::string c = cfg.string();
-    execl(exe.c_str(), exe.c_str(), "--domain", dom.c_str(), "--dds-config", "loopback",
-          "--config", c.c_str(), "--log-level", "warn", static_cast<char*>(nullptr));
+    execl(exe.c_str(), exe.c_str(), "--domain", dom.c_str(), "--dds-config", "loopback", "--config",
+          c.c_str(), "--log-level", "warn", static_cast<char*>(nullptr));
     _exit(127);
   }
   services::Logger logger = services::make_logger("bench_perception", spdlog::level::warn);
@@ -222,8 +222,9 @@ Service through_service(const fs::path& bin, const fs::path& dir, int threads, u
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app("bench_perception: network latency bare and through perception_service; writes JSON.",
-               "bench_perception");
+  CLI::App app(
+      "bench_perception: network latency bare and through perception_service; writes JSON.",
+      "bench_perception");
   std::string out_path = "bench-results/perception.json";
   int frames = 100;
   double rate_hz = 10.0;
@@ -243,7 +244,8 @@ int main(int argc, char** argv) {
   try {
     std::error_code ec;
     const auto bin = fs::read_symlink("/proc/self/exe", ec).parent_path();
-    const auto work = fs::temp_directory_path() / fmt::format("quadnav-bench-perception-{}", getpid());
+    const auto work =
+        fs::temp_directory_path() / fmt::format("quadnav-bench-perception-{}", getpid());
     std::vector<Pair> pairs{{"quick", 64, "small"}};
     if (!quick_only) pairs.insert(pairs.begin(), Pair{"paper", 128, "resnet34"});
     std::string rows;
@@ -253,23 +255,27 @@ int main(int argc, char** argv) {
       fs::create_directories(dir);
       write_models(pair, dir);
       for (int threads : {1, 2}) {
-        std::cerr << fmt::format("bench_perception: {} nets, {} thread(s): bare forward\n", pair.name, threads);
+        std::cerr << fmt::format("bench_perception: {} nets, {} thread(s): bare forward\n",
+                                 pair.name, threads);
         const Raw raw = raw_forward(dir, threads, frames);
-        std::cerr << fmt::format("bench_perception: {} nets, {} thread(s): through the service\n", pair.name, threads);
+        std::cerr << fmt::format("bench_perception: {} nets, {} thread(s): through the service\n",
+                                 pair.name, threads);
         const Service s = through_service(bin, dir, threads, domain, frames, rate_hz);
         const double nav_ratio = raw.nav_p50 > 0 ? s.nav_p50 / raw.nav_p50 : 0.0;
         const double foot_ratio = raw.foot_p50 > 0 ? s.foot_p50 / raw.foot_p50 : 0.0;
         if (pair.name == "paper") worst_ratio = std::max({worst_ratio, nav_ratio, foot_ratio});
         rows += fmt::format(
-            "{}    {{\"nets\": \"{}\", \"depth_px\": {}, \"foothold_backbone\": \"{}\", \"threads\": {},\n"
-            "     \"nav_raw_p50_ms\": {:.3f}, \"nav_service_p50_ms\": {:.3f}, \"nav_service_p99_ms\": {:.3f}, "
+            "{}    {{\"nets\": \"{}\", \"depth_px\": {}, \"foothold_backbone\": \"{}\", "
+            "\"threads\": {},\n"
+            "     \"nav_raw_p50_ms\": {:.3f}, \"nav_service_p50_ms\": {:.3f}, "
+            "\"nav_service_p99_ms\": {:.3f}, "
             "\"nav_service_over_raw\": {:.2f},\n"
             "     \"foothold_raw_p50_ms\": {:.3f}, \"foothold_service_p50_ms\": {:.3f}, "
             "\"foothold_service_p99_ms\": {:.3f}, \"foothold_service_over_raw\": {:.2f},\n"
             "     \"frames_sent\": {}, \"nav_answered\": {}, \"foothold_answered\": {}}}",
-            rows.empty() ? "" : ",\n", pair.name, pair.depth_size, pair.backbone, threads, raw.nav_p50,
-            s.nav_p50, s.nav_p99, nav_ratio, raw.foot_p50, s.foot_p50, s.foot_p99, foot_ratio,
-            s.sent, s.answered_nav, s.answered_foot);
+            rows.empty() ? "" : ",\n", pair.name, pair.depth_size, pair.backbone, threads,
+            raw.nav_p50, s.nav_p50, s.nav_p99, nav_ratio, raw.foot_p50, s.foot_p50, s.foot_p99,
+            foot_ratio, s.sent, s.answered_nav, s.answered_foot);
       }
     }
     // the navigation net alone in the service: what the second policy's thread costs the first
@@ -282,20 +288,23 @@ int main(int argc, char** argv) {
       std::cerr << "bench_perception: quick navigation net alone through the service\n";
       const Raw raw = raw_forward(dir, 1, frames);
       const Service s = through_service(bin, dir, 1, domain, frames, rate_hz, true);
-      alone = fmt::format("{{\"nav_raw_p50_ms\": {:.3f}, \"nav_service_p50_ms\": {:.3f}, "
-                          "\"nav_service_p99_ms\": {:.3f}, \"nav_service_over_raw\": {:.2f}}}",
-                          raw.nav_p50, s.nav_p50, s.nav_p99, raw.nav_p50 > 0 ? s.nav_p50 / raw.nav_p50 : 0.0);
+      alone = fmt::format(
+          "{{\"nav_raw_p50_ms\": {:.3f}, \"nav_service_p50_ms\": {:.3f}, "
+          "\"nav_service_p99_ms\": {:.3f}, \"nav_service_over_raw\": {:.2f}}}",
+          raw.nav_p50, s.nav_p50, s.nav_p99, raw.nav_p50 > 0 ? s.nav_p50 / raw.nav_p50 : 0.0);
     }
     fs::remove_all(work, ec);
     const std::string json = fmt::format(
         "{{\n  \"bench\": \"perception\",\n  \"date\": \"{:%Y-%m-%dT%H:%M:%SZ}\",\n"
         "  \"command\": \"build/bin/bench_perception --frames {} --rate {}{}\",\n"
         "  \"service_over_raw\": {:.2f},\n"
-        "  \"service_over_raw_means\": \"worst p50 ratio of the paper's nets: time from publishing a "
+        "  \"service_over_raw_means\": \"worst p50 ratio of the paper's nets: time from publishing "
+        "a "
         "frame to receiving its command, over the bare forward pass in this process\",\n"
         "  \"runs\": [\n{}\n  ],\n"
         "  \"quick_nav_alone\": {},\n"
-        "  \"reference\": \"Ren et al. 2023: 12 ms (navigation) and 8 ms (foothold) on a TITAN X, 47 ms "
+        "  \"reference\": \"Ren et al. 2023: 12 ms (navigation) and 8 ms (foothold) on a TITAN X, "
+        "47 ms "
         "and 36 ms on a Jetson TX2\",\n"
         "  \"target\": \"service_over_raw <= 1.2\"\n}}\n",
         fmt::gmtime(std::time(nullptr)), frames, rate_hz, quick_only ? " --quick-only" : "",

@@ -144,7 +144,7 @@ class ControllerService final : public ServiceBody {
       have_gt |= gt_r.take_latest(gt);
       if (com_r.take_latest(com)) {
         if (!controller->set_com_command({com.v_forward_mps, com.v_lateral_mps, com.yaw_rate_rad_s},
-                                        now_s)) {
+                                         now_s)) {
           ctx.rejects().reject("cmd/com_velocity", field_view(com.header.source),
                                "outside the controller's limits");
         }

@@ -41,7 +41,9 @@ using Clock = std::chrono::steady_clock;
 
 // ---- suites -----------------------------------------------------------------------------------
 
-std::vector<std::string> suite_names() { return {"table2", "table3", "table4", "ablation-cameras"}; }
+std::vector<std::string> suite_names() {
+  return {"table2", "table3", "table4", "ablation-cameras"};
+}
 
 SuiteSpec suite_named(const std::string& name, const fs::path& models_dir) {
   SuiteSpec s;
@@ -61,8 +63,9 @@ SuiteSpec suite_named(const std::string& name, const fs::path& models_dir) {
     // the goal moves in both rows; in the static row nobody walks through the scene
     s.scene_types = {{"static", false, true, true, false}, {"dynamic", false, true, true, true}};
   } else if (name == "table4") {
-    s.description = "Table 4: foothold policies trained on n successful steps, 5 m straight path at "
-                    "0.3 m/s";
+    s.description =
+        "Table 4: foothold policies trained on n successful steps, 5 m straight path at "
+        "0.3 m/s";
     for (int n : {100, 300, 500, 900, 1500}) {
       s.policies.push_back({fmt::format("n{}", n), true,
                             (models_dir / fmt::format("foothold_n{}.pt", n)).string(), "policy",
@@ -72,7 +75,8 @@ SuiteSpec suite_named(const std::string& name, const fs::path& models_dir) {
     s.max_duration_s = 40.0;
   } else if (name == "ablation-cameras") {
     s.description = "Fig. 7: Front-Only (no foothold camera) against Foothold-Front";
-    s.policies = {{"front-only", false, "", "policy", true}, {"foothold-front", true, "", "policy", true}};
+    s.policies = {{"front-only", false, "", "policy", true},
+                  {"foothold-front", true, "", "policy", true}};
     s.scene_types = {static_type};
   } else {
     std::string known;
@@ -160,7 +164,11 @@ std::string tail_of(const fs::path& log, size_t bytes = 600) {
 class WorkerSet final {
  public:
   WorkerSet(int id, uint32_t domain, fs::path dir, fs::path bin, std::string log_level)
-      : id_(id), domain_(domain), dir_(std::move(dir)), bin_(std::move(bin)), level_(std::move(log_level)) {
+      : id_(id),
+        domain_(domain),
+        dir_(std::move(dir)),
+        bin_(std::move(bin)),
+        level_(std::move(log_level)) {
     fs::create_directories(dir_);
   }
   ~WorkerSet() { stop(); }
@@ -172,10 +180,11 @@ class WorkerSet final {
   void start(const PolicySpec& policy, const BenchOptions& o, services::Participant& p) {
     stop();
     policy_ = policy;
-    std::ofstream(dir_ / "sim.yaml") << "mode: lockstep\nclock: sim\nautostart: false\n"
-                                     << "lockstep_timeout_ms: 3000\n"
-                                     << "nav_latency_ms: " << (policy.nav_policy ? 12 : 0) << "\n"
-                                     << "foothold_latency_ms: " << (policy.foothold ? 8 : 0) << "\n";
+    std::ofstream(dir_ / "sim.yaml")
+        << "mode: lockstep\nclock: sim\nautostart: false\n"
+        << "lockstep_timeout_ms: 3000\n"
+        << "nav_latency_ms: " << (policy.nav_policy ? 12 : 0) << "\n"
+        << "foothold_latency_ms: " << (policy.foothold ? 8 : 0) << "\n";
     std::ofstream(dir_ / "controller.yaml") << "clock: sim\nestimator: ground_truth\n";
     std::ofstream perception(dir_ / "perception.yaml");
     perception << "clock: sim\nnav_enabled: " << (policy.nav_policy ? "true" : "false")
@@ -228,8 +237,9 @@ class WorkerSet final {
       if (pid > 0 && waitpid(pid, &status, WNOHANG) == pid) {
         pid = -1;
         return fmt::format("{} {} (log: {})", name,
-                           WIFSIGNALED(status) ? fmt::format("was killed by signal {}", WTERMSIG(status))
-                                               : fmt::format("exited with {}", WEXITSTATUS(status)),
+                           WIFSIGNALED(status)
+                               ? fmt::format("was killed by signal {}", WTERMSIG(status))
+                               : fmt::format("exited with {}", WEXITSTATUS(status)),
                            (dir_ / (name + ".log")).string());
       }
     }
@@ -286,8 +296,8 @@ class WorkerSet final {
           missing += (missing.empty() ? "" : ", ") + name;
           tails += fmt::format("\n--- {} log ends:\n{}", name, tail_of(dir_ / (name + ".log")));
         }
-        throw WorkerFailure(fmt::format("worker {}: {} never became healthy within 60 s{}", id_,
-                                        missing, tails));
+        throw WorkerFailure(
+            fmt::format("worker {}: {} never became healthy within 60 s{}", id_, missing, tails));
       }
       while (r.take(h)) {
         const std::string name(services::field_view(h.name));
@@ -359,9 +369,10 @@ records::EpisodeRecord run_episode(WorkerSet& w, services::Participant& p, const
       if (const std::string d = w.dead(); !d.empty()) throw WorkerFailure(d);
       std::this_thread::sleep_for(std::chrono::milliseconds(2));
     }
-    throw WorkerFailure(fmt::format("sim_service on domain {} did not report episode {} within "
-                                    "30 s",
-                                    w.domain(), episode_id));
+    throw WorkerFailure(
+        fmt::format("sim_service on domain {} did not report episode {} within "
+                    "30 s",
+                    w.domain(), episode_id));
   };
 
   records::EpisodeRecord rec;
@@ -461,7 +472,8 @@ records::EpisodeRecord run_episode(WorkerSet& w, services::Participant& p, const
     } else {
       if (const std::string d = w.dead(); !d.empty()) throw WorkerFailure(d);
       if (Clock::now() - last_truth > std::chrono::seconds(15)) {
-        throw WorkerFailure(fmt::format("no state/ground_truth from domain {} for 15 s", w.domain()));
+        throw WorkerFailure(
+            fmt::format("no state/ground_truth from domain {} for 15 s", w.domain()));
       }
       std::this_thread::sleep_for(std::chrono::microseconds(500));
     }
@@ -538,9 +550,10 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
     std::string held;
     std::getline(in, held);
     if (held != suite.name) {
-      std::cerr << fmt::format("quadnav bench: {} holds results of suite '{}', not '{}': use another "
-                               "--out folder\n",
-                               o.out.string(), held, suite.name);
+      std::cerr << fmt::format(
+          "quadnav bench: {} holds results of suite '{}', not '{}': use another "
+          "--out folder\n",
+          o.out.string(), held, suite.name);
       return services::kExitUsage;
     }
   } else {
@@ -551,7 +564,8 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
   std::vector<records::EpisodeRecord> done;
   if (fs::exists(episodes_file)) {
     records::ReadResult rr;
-    done = records::read_all<records::EpisodeRecord>(episodes_file.string(), records::kEpisodes, &rr);
+    done =
+        records::read_all<records::EpisodeRecord>(episodes_file.string(), records::kEpisodes, &rr);
     if (!rr.problem.empty()) {
       std::cerr << fmt::format("quadnav bench: {}: kept {} intact episodes ({})\n",
                                episodes_file.string(), rr.records, rr.problem);
@@ -571,12 +585,13 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
     if (!fs::exists(p)) sim::write_scene(j.scene, p);
     scene_paths[j.index] = fs::absolute(p);
   }
-  std::cerr << fmt::format("quadnav bench {}: {} episodes ({} recorded, {} to run) on {} worker(s); "
-                           "results in {}\n",
-                           suite.name, jobs.size(), jobs.size() - queue.size(), queue.size(),
-                           o.workers, o.out.string());
+  std::cerr << fmt::format(
+      "quadnav bench {}: {} episodes ({} recorded, {} to run) on {} worker(s); "
+      "results in {}\n",
+      suite.name, jobs.size(), jobs.size() - queue.size(), queue.size(), o.workers, o.out.string());
 
-  records::RecordWriter writer = records::RecordWriter::open(episodes_file.string(), records::kEpisodes);
+  records::RecordWriter writer =
+      records::RecordWriter::open(episodes_file.string(), records::kEpisodes);
   std::mutex mutex;
   std::atomic<int> finished{0};
   std::atomic<int> failures{0};
@@ -640,7 +655,8 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
           rec.set_attempt(static_cast<uint32_t>(attempt));
           rec.set_reason(fmt::format("worker {} failed (attempt {}): {}", k, attempt, e.what()));
           std::lock_guard lock(mutex);
-          std::cerr << "\n" << rec.reason() << (attempt == 1 ? "; retrying once\n" : "; marked failed\n");
+          std::cerr << "\n"
+                    << rec.reason() << (attempt == 1 ? "; retrying once\n" : "; marked failed\n");
         }
       }
       if (cannot_start) {
@@ -663,17 +679,18 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
   bar.finish();
   writer.close();
   if (!queue.empty() && !shutdown.requested()) {
-    std::cerr << fmt::format("quadnav bench: no worker could run the remaining {} episodes; {} "
-                             "recorded in {} are kept. Why:\n",
-                             queue.size(), done.size() + new_records.size(),
-                             episodes_file.string());
+    std::cerr << fmt::format(
+        "quadnav bench: no worker could run the remaining {} episodes; {} "
+        "recorded in {} are kept. Why:\n",
+        queue.size(), done.size() + new_records.size(), episodes_file.string());
     for (const auto& e : worker_errors) std::cerr << "  " << e << "\n";
     return services::kExitFailure;
   }
   if (shutdown.requested()) {
-    std::cerr << fmt::format("quadnav bench: interrupted; {} episodes recorded in {}; rerun the same "
-                             "command to continue\n",
-                             done.size() + new_records.size(), episodes_file.string());
+    std::cerr << fmt::format(
+        "quadnav bench: interrupted; {} episodes recorded in {}; rerun the same "
+        "command to continue\n",
+        done.size() + new_records.size(), episodes_file.string());
     return services::kExitFailure;
   }
 
@@ -698,7 +715,8 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
     std::cerr << "quadnav bench: writing the report: " << e.what() << "\n";
     return services::kExitFailure;
   }
-  std::cout << summary_table(aggregate(all)) << "report: " << (o.out / "report.md").string() << "\n";
+  std::cout << summary_table(aggregate(all)) << "report: " << (o.out / "report.md").string()
+            << "\n";
   return failures.load() > 0 ? services::kExitFailure : services::kExitOk;
 }
 

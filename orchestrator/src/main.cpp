@@ -140,8 +140,9 @@ int main(int argc, char** argv) {
       "Writes OUT/results.json, OUT/report.md and PNG plots.");
   bench_cmd->add_option("--suite", bench_opts.suite, "table2 | table3 | table4 | ablation-cameras")
       ->required();
-  bench_cmd->add_option("--episodes", bench_opts.episodes,
-                        "episodes per policy and scene type (default: the suite's; the paper: 500)")
+  bench_cmd
+      ->add_option("--episodes", bench_opts.episodes,
+                   "episodes per policy and scene type (default: the suite's; the paper: 500)")
       ->check(CLI::Range(1, 1000000));
   bench_cmd->add_option("--workers", bench_opts.workers, "parallel process sets")
       ->check(CLI::Range(1, 64));
@@ -153,13 +154,15 @@ int main(int argc, char** argv) {
   bench_cmd->add_option("--models", models_dir,
                         "folder with nav_policy.pt, foothold_policy.pt and foothold_n<N>.pt "
                         "(default: the shipped models)");
-  bench_cmd->add_option("--first-domain", bench_opts.first_domain,
-                        "DDS domain of worker 0; worker k uses this + k")
+  bench_cmd
+      ->add_option("--first-domain", bench_opts.first_domain,
+                   "DDS domain of worker 0; worker k uses this + k")
       ->check(CLI::Range(0, 200));
   bench_cmd->add_option("--log-level", bench_opts.log_level, "the services' log level")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error"}));
-  bench_cmd->add_option("--kill-worker-after", bench_opts.kill_worker_after,
-                        "testing: SIGKILL worker 0's sim_service after this many episodes")
+  bench_cmd
+      ->add_option("--kill-worker-after", bench_opts.kill_worker_after,
+                   "testing: SIGKILL worker 0's sim_service after this many episodes")
       ->group("");
 
   try {

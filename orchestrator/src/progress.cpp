@@ -23,7 +23,8 @@ void ProgressBar::begin(const std::string& label, long total) {
 std::string ProgressBar::format_duration(double s) {
   if (!std::isfinite(s) || s < 0) return "?";
   if (s < 60) return fmt::format("{:.0f} s", s);
-  if (s < 3600) return fmt::format("{} min {:02d} s", static_cast<int>(s / 60), static_cast<int>(s) % 60);
+  if (s < 3600)
+    return fmt::format("{} min {:02d} s", static_cast<int>(s / 60), static_cast<int>(s) % 60);
   return fmt::format("{} h {:02d} min", static_cast<int>(s / 3600), static_cast<int>(s / 60) % 60);
 }
 
@@ -47,7 +48,8 @@ void ProgressBar::finish(const std::string& note) {
 }
 
 void ProgressBar::draw(bool final_line, const std::string& note) {
-  const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+  const double elapsed =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
   const double frac = static_cast<double>(done_) / static_cast<double>(total_);
   const double eta = done_ > 0 ? elapsed * (1.0 - frac) / frac : NAN;
   constexpr int kWidth = 24;
@@ -55,7 +57,8 @@ void ProgressBar::draw(bool final_line, const std::string& note) {
   const std::string bar = std::string(filled, '#') + std::string(kWidth - filled, '.');
   const std::string tail = final_line ? fmt::format("done in {}", format_duration(elapsed))
                                       : fmt::format("ETA {}", format_duration(eta));
-  const std::string text = fmt::format("{} [{}] {}/{} {} {}", label_, bar, done_, total_, tail, note);
+  const std::string text =
+      fmt::format("{} [{}] {}/{} {} {}", label_, bar, done_, total_, tail, note);
   if (tty_) {
     std::fprintf(out_, "\r\033[K%s%s", text.c_str(), final_line ? "\n" : "");
     open_line_ = !final_line;

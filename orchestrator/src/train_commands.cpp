@@ -25,7 +25,8 @@ namespace {
 
 // a training log as columns: header name -> values, rows filtered by `keep`
 std::map<std::string, std::vector<std::string>> read_csv(
-    const fs::path& file, const std::function<bool(const std::map<std::string, std::string>&)>& keep) {
+    const fs::path& file,
+    const std::function<bool(const std::map<std::string, std::string>&)>& keep) {
   std::ifstream in(file);
   std::string line;
   std::vector<std::string> header;
@@ -70,21 +71,27 @@ void plot_nav_curve(const fs::path& out_dir) {
   auto train = read_csv(log, phase_is({"bc", "ppo"}));
   auto eval = read_csv(log, phase_is({"eval-bc", "eval-ppo"}));
   std::vector<plot::Series> series;
-  series.push_back({"rollout success", numbers(train["env_steps"]), numbers(train["success"]), plot::palette(0)});
-  series.push_back({"rollout collisions/step", numbers(train["env_steps"]), numbers(train["collisions_per_step"]), plot::palette(1)});
-  series.push_back({"validation success", numbers(eval["env_steps"]), numbers(eval["success"]), plot::palette(2)});
+  series.push_back({"rollout success", numbers(train["env_steps"]), numbers(train["success"]),
+                    plot::palette(0)});
+  series.push_back({"rollout collisions/step", numbers(train["env_steps"]),
+                    numbers(train["collisions_per_step"]), plot::palette(1)});
+  series.push_back({"validation success", numbers(eval["env_steps"]), numbers(eval["success"]),
+                    plot::palette(2)});
   plot::line_chart((out_dir / "nav_curve.png").string(), "navigation policy: DAgger then PPO",
                    "environment steps", "share", series);
 }
 
 void plot_foothold_curve(const fs::path& out_dir) {
-  auto rows = read_csv(out_dir / "foothold_log.csv", [](const std::map<std::string, std::string>& r) {
-    const auto it = r.find("event");
-    return it != r.end() && it->second == "update";
-  });
+  auto rows =
+      read_csv(out_dir / "foothold_log.csv", [](const std::map<std::string, std::string>& r) {
+        const auto it = r.find("event");
+        return it != r.end() && it->second == "update";
+      });
   std::vector<plot::Series> series;
-  series.push_back({"training accuracy", numbers(rows["samples"]), numbers(rows["accuracy"]), plot::palette(0)});
-  series.push_back({"collision-free steps", numbers(rows["samples"]), numbers(rows["success_share"]), plot::palette(2)});
+  series.push_back(
+      {"training accuracy", numbers(rows["samples"]), numbers(rows["accuracy"]), plot::palette(0)});
+  series.push_back({"collision-free steps", numbers(rows["samples"]),
+                    numbers(rows["success_share"]), plot::palette(2)});
   series.push_back({"loss", numbers(rows["samples"]), numbers(rows["loss"]), plot::palette(1)});
   plot::line_chart((out_dir / "foothold_curve.png").string(),
                    "foothold policy: auto-annotated supervised learning", "buffer samples", "value",
@@ -95,7 +102,8 @@ void plot_foothold_curve(const fs::path& out_dir) {
 
 TrainCommands::TrainCommands(CLI::App& app) {
   CLI::App* train = app.add_subcommand(
-      "train", "Train the policies in-process on generated scenes (never the held-out test seeds).");
+      "train",
+      "Train the policies in-process on generated scenes (never the held-out test seeds).");
   train->require_subcommand(1);
 
   nav_ = train->add_subcommand(
@@ -105,17 +113,22 @@ TrainCommands::TrainCommands(CLI::App& app) {
       "OUT/nav_policy.pt, OUT/nav_latest.pt (resume point), OUT/nav_log.csv and "
       "OUT/nav_curve.png; rerun on the same OUT to continue.");
   CLI::App* eval = app.add_subcommand(
-      "eval", "Quick in-process checks of a trained policy on generated scenes (the full "
-              "benchmarks over DDS are `quadnav bench`).");
+      "eval",
+      "Quick in-process checks of a trained policy on generated scenes (the full "
+      "benchmarks over DDS are `quadnav bench`).");
   eval->require_subcommand(1);
   eval_nav_ = eval->add_subcommand(
-      "nav", "PointNav episodes of the navigation policy on the abstract robot; prints success, "
-             "SPL and collisions per step. Without --model, the privileged planner.");
-  eval_nav_->add_option("--model", eval_opts_.model, "navigation checkpoint")->check(CLI::ExistingFile);
-  eval_nav_->add_option("--episodes", eval_opts_.episodes, "episodes (one scene each)")->check(CLI::Range(1, 100000));
+      "nav",
+      "PointNav episodes of the navigation policy on the abstract robot; prints success, "
+      "SPL and collisions per step. Without --model, the privileged planner.");
+  eval_nav_->add_option("--model", eval_opts_.model, "navigation checkpoint")
+      ->check(CLI::ExistingFile);
+  eval_nav_->add_option("--episodes", eval_opts_.episodes, "episodes (one scene each)")
+      ->check(CLI::Range(1, 100000));
   eval_nav_->add_option("--first-seed", eval_opts_.first_seed, "scene seed of the first episode");
   eval_nav_->add_flag("--sample", eval_opts_.sample, "sample actions instead of the most likely");
-  eval_nav_->add_option("--threads", eval_opts_.threads, "libtorch threads")->check(CLI::Range(1, 64));
+  eval_nav_->add_option("--threads", eval_opts_.threads, "libtorch threads")
+      ->check(CLI::Range(1, 64));
 
   foothold_ = train->add_subcommand(
       "foothold",
@@ -126,11 +139,14 @@ TrainCommands::TrainCommands(CLI::App& app) {
       "become the classes, then the net is updated every 100 samples until 2000. Writes "
       "OUT/foothold_policy.pt, OUT/foothold_n<N>.pt (Table 4's n-step snapshots) and "
       "OUT/foothold_log.csv; rerun on the same OUT to continue.");
-  foothold_->add_option("--backbone", foothold_opts_.backbone, "resnet34 | resnet18 | small (default: the profile's)")
+  foothold_
+      ->add_option("--backbone", foothold_opts_.backbone,
+                   "resnet34 | resnet18 | small (default: the profile's)")
       ->check(CLI::IsMember({"resnet34", "resnet18", "small"}));
   foothold_->add_option("--samples", foothold_opts_.samples, "stop at this many buffer samples")
       ->check(CLI::Range(1, 1000000));
-  foothold_->add_option("--epochs", foothold_opts_.epochs, "epochs per update")->check(CLI::Range(1, 10000));
+  foothold_->add_option("--epochs", foothold_opts_.epochs, "epochs per update")
+      ->check(CLI::Range(1, 10000));
   for (auto [cmd, o] : {std::pair{nav_, &nav_opts_}, std::pair{foothold_, &foothold_opts_}}) {
     cmd->add_option("--profile", o->profile, "paper | quick | test")
         ->check(CLI::IsMember({"paper", "quick", "test"}));
@@ -138,7 +154,8 @@ TrainCommands::TrainCommands(CLI::App& app) {
     cmd->add_option("--threads", o->threads, "libtorch threads")->check(CLI::Range(1, 64));
     cmd->add_option("--seed", o->seed, "seed of weights, scenes and sampling");
   }
-  nav_->add_option("--minutes", nav_opts_.minutes, "stop PPO after this much wall time (0: no limit)")
+  nav_->add_option("--minutes", nav_opts_.minutes,
+                   "stop PPO after this much wall time (0: no limit)")
       ->check(CLI::NonNegativeNumber);
   nav_->add_option("--envs", nav_opts_.envs, "parallel environments (default: the profile's)")
       ->check(CLI::Range(1, 64));
@@ -166,12 +183,13 @@ int eval_nav_command(const EvalNavOptions& o) {
       env.depth_size = net->spec().depth_size;
       actions = perception::NavActionGrid::from_labels(net->meta().label_positions);
     }
-    const auto ev = perception::evaluate_nav(net.get(), actions, env, o.episodes, o.first_seed, o.sample);
-    std::cout << fmt::format("{}: {} episodes (scene seeds {}..{}): success {:.3f}, SPL {:.3f}, "
-                             "collisions/step {:.3f}, mean steps {:.0f}\n",
-                             o.model.empty() ? "planner" : o.model, ev.episodes, o.first_seed,
-                             o.first_seed + o.episodes - 1, ev.success, ev.spl,
-                             ev.collisions_per_step, ev.mean_steps);
+    const auto ev =
+        perception::evaluate_nav(net.get(), actions, env, o.episodes, o.first_seed, o.sample);
+    std::cout << fmt::format(
+        "{}: {} episodes (scene seeds {}..{}): success {:.3f}, SPL {:.3f}, "
+        "collisions/step {:.3f}, mean steps {:.0f}\n",
+        o.model.empty() ? "planner" : o.model, ev.episodes, o.first_seed,
+        o.first_seed + o.episodes - 1, ev.success, ev.spl, ev.collisions_per_step, ev.mean_steps);
   } catch (const std::exception& e) {
     std::cerr << "quadnav eval nav: " << e.what() << "\n";
     return services::kExitFailure;
@@ -264,10 +282,10 @@ int train_foothold_command(const TrainOptions& o, const std::string& command_lin
     if (r.event == "classes") {
       std::cerr << fmt::format("classes from the first {} samples: {}\n", r.samples, r.path);
     } else if (r.event == "update" || r.event == "snapshot") {
-      std::cerr << fmt::format("{} at {} samples: loss {:.3f}, training accuracy {:.2f}, "
-                               "collision-free steps {:.2f}, {:.0f} s -> {}\n",
-                               r.event, r.samples, r.loss, r.accuracy, r.success_share,
-                               r.elapsed_s, r.path);
+      std::cerr << fmt::format(
+          "{} at {} samples: loss {:.3f}, training accuracy {:.2f}, "
+          "collision-free steps {:.2f}, {:.0f} s -> {}\n",
+          r.event, r.samples, r.loss, r.accuracy, r.success_share, r.elapsed_s, r.path);
     } else {
       std::cerr << r.event << "\n";
     }

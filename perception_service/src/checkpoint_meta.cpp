@@ -13,10 +13,14 @@ namespace {
 std::string escape(const std::string& s) {
   std::string out;
   for (char c : s) {
-    if (c == '\\') out += "\\\\";
-    else if (c == '\t') out += "\\t";
-    else if (c == '\n') out += "\\n";
-    else out += c;
+    if (c == '\\')
+      out += "\\\\";
+    else if (c == '\t')
+      out += "\\t";
+    else if (c == '\n')
+      out += "\\n";
+    else
+      out += c;
   }
   return out;
 }
@@ -42,7 +46,8 @@ long long to_int(const std::string& v, const std::string& key, const std::string
   char* end = nullptr;
   errno = 0;
   const long long x = std::strtoll(v.c_str(), &end, 10);
-  if (v.empty() || *end != '\0' || errno != 0) bad(path, fmt::format("'{}' is not an integer: '{}'", key, v));
+  if (v.empty() || *end != '\0' || errno != 0)
+    bad(path, fmt::format("'{}' is not an integer: '{}'", key, v));
   return x;
 }
 
@@ -50,7 +55,8 @@ double to_double(const std::string& v, const std::string& key, const std::string
   char* end = nullptr;
   errno = 0;
   const double x = std::strtod(v.c_str(), &end);
-  if (v.empty() || *end != '\0' || errno != 0) bad(path, fmt::format("'{}' is not a number: '{}'", key, v));
+  if (v.empty() || *end != '\0' || errno != 0)
+    bad(path, fmt::format("'{}' is not a number: '{}'", key, v));
   return x;
 }
 
@@ -58,7 +64,9 @@ double to_double(const std::string& v, const std::string& key, const std::string
 
 std::string encode_meta(const CheckpointMeta& m) {
   std::string out;
-  auto line = [&](const std::string& k, const std::string& v) { out += k + "\t" + escape(v) + "\n"; };
+  auto line = [&](const std::string& k, const std::string& v) {
+    out += k + "\t" + escape(v) + "\n";
+  };
   line("meta_version", std::to_string(kCheckpointMetaVersion));
   line("model", m.model);
   line("backbone", m.backbone);
@@ -101,25 +109,40 @@ CheckpointMeta decode_meta(const std::string& text, const std::string& path) {
                               kCheckpointMetaVersion));
       }
       versioned = true;
-    } else if (key == "model") m.model = value;
-    else if (key == "backbone") m.backbone = value;
-    else if (key == "profile") m.profile = value;
-    else if (key == "git_commit") m.git_commit = value;
-    else if (key == "created_utc") m.created_utc = value;
-    else if (key == "command") m.command = value;
-    else if (key == "input_width") m.input_width = static_cast<int>(to_int(value, key, path));
-    else if (key == "input_height") m.input_height = static_cast<int>(to_int(value, key, path));
-    else if (key == "classes") m.classes = static_cast<int>(to_int(value, key, path));
+    } else if (key == "model")
+      m.model = value;
+    else if (key == "backbone")
+      m.backbone = value;
+    else if (key == "profile")
+      m.profile = value;
+    else if (key == "git_commit")
+      m.git_commit = value;
+    else if (key == "created_utc")
+      m.created_utc = value;
+    else if (key == "command")
+      m.command = value;
+    else if (key == "input_width")
+      m.input_width = static_cast<int>(to_int(value, key, path));
+    else if (key == "input_height")
+      m.input_height = static_cast<int>(to_int(value, key, path));
+    else if (key == "classes")
+      m.classes = static_cast<int>(to_int(value, key, path));
     else if (key == "label_positions") {
       std::stringstream ss(value);
       std::string item;
       while (std::getline(ss, item, ',')) m.label_positions.push_back(to_double(item, key, path));
-    } else if (key == "input_offset") m.input_offset = to_double(value, key, path);
-    else if (key == "input_scale") m.input_scale = to_double(value, key, path);
-    else if (key == "trained_samples") m.trained_samples = static_cast<uint64_t>(to_int(value, key, path));
-    else if (key == "updates") m.updates = static_cast<uint64_t>(to_int(value, key, path));
-    else if (key.rfind("extra.", 0) == 0) m.extra[key.substr(6)] = value;
-    else bad(path, fmt::format("unknown key '{}' on line {}", key, line_no));
+    } else if (key == "input_offset")
+      m.input_offset = to_double(value, key, path);
+    else if (key == "input_scale")
+      m.input_scale = to_double(value, key, path);
+    else if (key == "trained_samples")
+      m.trained_samples = static_cast<uint64_t>(to_int(value, key, path));
+    else if (key == "updates")
+      m.updates = static_cast<uint64_t>(to_int(value, key, path));
+    else if (key.rfind("extra.", 0) == 0)
+      m.extra[key.substr(6)] = value;
+    else
+      bad(path, fmt::format("unknown key '{}' on line {}", key, line_no));
   }
   if (!versioned) bad(path, "no meta_version line: not a quadnav checkpoint");
   return m;
@@ -128,8 +151,8 @@ CheckpointMeta decode_meta(const std::string& text, const std::string& path) {
 void require_meta(const CheckpointMeta& meta, const std::string& path, const std::string& model,
                   int width, int height) {
   if (meta.model != model) {
-    throw CheckpointError(fmt::format("{}: a '{}' checkpoint, but a '{}' one is needed", path,
-                                      meta.model, model));
+    throw CheckpointError(
+        fmt::format("{}: a '{}' checkpoint, but a '{}' one is needed", path, meta.model, model));
   }
   if ((width > 0 && meta.input_width != width) || (height > 0 && meta.input_height != height)) {
     throw CheckpointError(fmt::format("{}: the net takes {}x{} input, but the frames are {}x{}",

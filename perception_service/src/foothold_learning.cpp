@@ -47,7 +47,8 @@ int nearest_label(const Eigen::Vector2d& a) {
 }
 
 int label_pair(const float* o) {
-  return nearest_label(Eigen::Vector2d(o[0], o[1])) * 8 + nearest_label(Eigen::Vector2d(o[3], o[4]));
+  return nearest_label(Eigen::Vector2d(o[0], o[1])) * 8 +
+         nearest_label(Eigen::Vector2d(o[3], o[4]));
 }
 
 std::vector<double> choose_classes(const std::vector<records::FootholdSample>& samples, int k) {
@@ -135,8 +136,8 @@ FootholdTrainConfig foothold_profile(const std::string& name) {
 
 // ---- collector ------------------------------------------------------------------------------
 
-FootholdCollector::FootholdCollector(const FootholdTrainConfig& config, const sim::RobotModel& model,
-                                     uint64_t seed)
+FootholdCollector::FootholdCollector(const FootholdTrainConfig& config,
+                                     const sim::RobotModel& model, uint64_t seed)
     : config_(config), rig_(controller::ControllerConfig{}, model), rng_(seed) {
   const auto& in = rig_.world().config().foothold.intrinsics;
   if (in.width != config.net.input_size || in.height != config.net.input_size) {
@@ -166,7 +167,8 @@ void FootholdCollector::new_episode() {
 void FootholdCollector::drive() {
   const Eigen::Vector3d p = rig_.pose();
   // hold the line y = 0 heading +x: the controller has no lateral feedback of its own
-  const double yaw_rate = std::clamp(-1.5 * p.y() - 2.0 * p.z(), -kMaxNavYawRateRadS, kMaxNavYawRateRadS);
+  const double yaw_rate =
+      std::clamp(-1.5 * p.y() - 2.0 * p.z(), -kMaxNavYawRateRadS, kMaxNavYawRateRadS);
   rig_.controller().set_com_command({config_.speed_mps, 0.0, yaw_rate}, rig_.world().time_s());
 }
 
@@ -238,7 +240,8 @@ namespace {
 void append_csv(const fs::path& file, const FootholdLogRow& r) {
   const bool fresh = !fs::exists(file);
   std::ofstream out(file, std::ios::app);
-  if (!out) throw std::runtime_error(fmt::format("{}: cannot append to the training log", file.string()));
+  if (!out)
+    throw std::runtime_error(fmt::format("{}: cannot append to the training log", file.string()));
   if (fresh) out << "event,samples,steps,success_share,loss,accuracy,elapsed_s,path\n";
   out << fmt::format("{},{},{},{:.4f},{:.5f},{:.4f},{:.1f},{}\n", r.event, r.samples, r.steps,
                      r.success_share, r.loss, r.accuracy, r.elapsed_s, r.path);
@@ -271,8 +274,9 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
                            const std::function<void(const std::string&, int, int)>& progress,
                            const std::function<void(const FootholdLogRow&)>& on_row) {
   if (c.warmup_samples < 1 || c.update_every < 1 || c.total_samples < c.warmup_samples) {
-    throw std::invalid_argument("foothold training: warm-up, update interval and total samples "
-                                "must be positive, total >= warm-up");
+    throw std::invalid_argument(
+        "foothold training: warm-up, update interval and total samples "
+        "must be positive, total >= warm-up");
   }
   const fs::path out_dir(out_dir_s);
   fs::create_directories(out_dir);
@@ -281,7 +285,9 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
   const fs::path log_file = out_dir / "foothold_log.csv";
   set_torch_threads(c.threads);
   const auto t0 = std::chrono::steady_clock::now();
-  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+  auto elapsed = [&] {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  };
 
   // the buffer so far: a crash or a kill loses at most the record being written
   std::vector<records::FootholdSample> buffer;
@@ -297,7 +303,8 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
       if (on_row) on_row(row);
     }
   }
-  records::RecordWriter writer = records::RecordWriter::open(buffer_path.string(), records::kFootholdSamples);
+  records::RecordWriter writer =
+      records::RecordWriter::open(buffer_path.string(), records::kFootholdSamples);
 
   const sim::RobotModel model = sim::load_urdf(robot_urdf);
   FootholdCollector collector(c, model, c.seed * 7919ULL + buffer.size());
@@ -321,18 +328,20 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     std::vector<uint8_t> gray;
     std::vector<int64_t> labels;
     training_set(buffer, n_samples, classes, side, &gray, &labels);
-    const UpdateStats st = net->train(gray, labels, c.train, c.seed + n_samples,
-                                      [&](int epoch, double, double) {
-                                        if (progress) progress(fmt::format("update at {}", n_samples), epoch, c.train.epochs);
-                                        return true;
-                                      });
+    const UpdateStats st =
+        net->train(gray, labels, c.train, c.seed + n_samples, [&](int epoch, double, double) {
+          if (progress) progress(fmt::format("update at {}", n_samples), epoch, c.train.epochs);
+          return true;
+        });
     ++meta.updates;
     save(*net, latest, n_samples, true);
     FootholdLogRow row;
     row.event = "update";
     row.samples = static_cast<int>(n_samples);
     row.steps = collector.steps();
-    row.success_share = collector.steps() ? 1.0 - static_cast<double>(collector.collisions()) / collector.steps() : 0.0;
+    row.success_share = collector.steps()
+                            ? 1.0 - static_cast<double>(collector.collisions()) / collector.steps()
+                            : 0.0;
     row.loss = st.policy_loss;
     row.accuracy = st.accuracy;
     row.elapsed_s = elapsed();
@@ -341,7 +350,8 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     if (on_row) on_row(row);
   };
   auto pick_classes = [&] {
-    const std::vector<records::FootholdSample> first(buffer.begin(), buffer.begin() + c.warmup_samples);
+    const std::vector<records::FootholdSample> first(buffer.begin(),
+                                                     buffer.begin() + c.warmup_samples);
     classes = choose_classes(first, c.net.classes);
     FootholdLogRow row;
     row.event = "classes";
@@ -359,10 +369,10 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     if (fs::exists(latest)) {
       net = std::make_unique<FootholdNet>(FootholdNet::load(latest.string()));
       if (net->meta().profile != c.profile || net->spec().backbone != c.net.backbone) {
-        throw std::runtime_error(fmt::format("{}: holds a '{}' {} run; this is a '{}' {} run: use "
-                                             "another --out folder",
-                                             latest.string(), net->meta().profile,
-                                             net->spec().backbone, c.profile, c.net.backbone));
+        throw std::runtime_error(fmt::format(
+            "{}: holds a '{}' {} run; this is a '{}' {} run: use "
+            "another --out folder",
+            latest.string(), net->meta().profile, net->spec().backbone, c.profile, c.net.backbone));
       }
       meta.updates = net->meta().updates;
     } else {
@@ -412,11 +422,11 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     // as many optimiser steps as the main run spent on its updates, at least one pass a round
     ClassifierTrainConfig tc = c.train;
     tc.epochs = std::max(c.train.epochs, c.train.epochs * c.total_samples / std::max(1, n) / 4);
-    const UpdateStats st = snap.train(gray, labels, tc, c.seed + static_cast<uint64_t>(n),
-                                      [&](int epoch, double, double) {
-                                        if (progress) progress(fmt::format("snapshot n={}", n), epoch, tc.epochs);
-                                        return true;
-                                      });
+    const UpdateStats st = snap.train(
+        gray, labels, tc, c.seed + static_cast<uint64_t>(n), [&](int epoch, double, double) {
+          if (progress) progress(fmt::format("snapshot n={}", n), epoch, tc.epochs);
+          return true;
+        });
     save(snap, path, static_cast<size_t>(n), false);
     FootholdLogRow row;
     row.event = "snapshot";

@@ -20,9 +20,11 @@ HeightMap::HeightMap(const sim::Scene& scene, double resolution_m)
     const Eigen::Vector2d c = o.position_m.head<2>();
     const double reach = 0.5 * o.size_m.head<2>().norm();
     const int c0 = std::max(0, static_cast<int>((c.x() - reach - origin_m_.x()) / resolution_m));
-    const int c1 = std::min(cols_ - 1, static_cast<int>((c.x() + reach - origin_m_.x()) / resolution_m));
+    const int c1 =
+        std::min(cols_ - 1, static_cast<int>((c.x() + reach - origin_m_.x()) / resolution_m));
     const int r0 = std::max(0, static_cast<int>((c.y() - reach - origin_m_.y()) / resolution_m));
-    const int r1 = std::min(rows_ - 1, static_cast<int>((c.y() + reach - origin_m_.y()) / resolution_m));
+    const int r1 =
+        std::min(rows_ - 1, static_cast<int>((c.y() + reach - origin_m_.y()) / resolution_m));
     const double cy = std::cos(o.yaw_rad), sy = std::sin(o.yaw_rad);
     for (int r = r0; r <= r1; ++r) {
       for (int k = c0; k <= c1; ++k) {
@@ -68,12 +70,14 @@ FrontOffsets heuristic_offsets(const HeightMap& map, const Eigen::Vector2d& p, d
   const Eigen::Rotation2Dd r(yaw);
   std::vector<Eigen::Vector2d> candidates{Eigen::Vector2d::Zero()};
   for (const auto& l : foothold_label_positions()) candidates.push_back(l);
-  std::stable_sort(candidates.begin() + 1, candidates.end(),
-                   [](const Eigen::Vector2d& a, const Eigen::Vector2d& b) { return a.norm() < b.norm(); });
+  std::stable_sort(
+      candidates.begin() + 1, candidates.end(),
+      [](const Eigen::Vector2d& a, const Eigen::Vector2d& b) { return a.norm() < b.norm(); });
   FrontOffsets out{};
   const double side[2] = {-0.111, 0.111};  // FR, FL
   for (int foot = 0; foot < 2; ++foot) {
-    const Eigen::Vector2d nominal = p + r * Eigen::Vector2d(0.19, side[foot]) + v * cfg.half_period_s;
+    const Eigen::Vector2d nominal =
+        p + r * Eigen::Vector2d(0.19, side[foot]) + v * cfg.half_period_s;
     for (const Eigen::Vector2d& a : candidates) {
       if (map.max_height_m(nominal + r * a, cfg.foot_clearance_m) < cfg.max_height_m) {
         out[3 * foot] = static_cast<float>(a.x());

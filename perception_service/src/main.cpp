@@ -29,11 +29,13 @@ using namespace quadnav::services;
 using namespace quadnav::perception;
 
 struct Settings {
-  std::string nav_model;       ///< checkpoint path; empty: the shipped models/nav_policy.pt
-  std::string foothold_model;  ///< checkpoint path; empty: models/foothold_policy.pt
+  std::string nav_model;         ///< checkpoint path; empty: the shipped models/nav_policy.pt
+  std::string foothold_model;    ///< checkpoint path; empty: models/foothold_policy.pt
   bool foothold_enabled = true;  ///< false: Front-Only / Base-Nav, no offsets published
   bool nav_enabled = true;
-  std::string foothold_mode = "policy";  ///< policy | heuristic (the baseline: a heightmap)       ///< false: the COM command comes from elsewhere (Table 4's drive)
+  std::string foothold_mode =
+      "policy";  ///< policy | heuristic (the baseline: a heightmap)       ///< false: the COM
+                 ///< command comes from elsewhere (Table 4's drive)
   double rate_hz = 13.0;
   double input_noise = 0.0;
   double output_noise = 0.0;
@@ -62,8 +64,8 @@ class LatencyLog final {
     if (v.empty()) return;
     std::sort(v.begin(), v.end());
     auto q = [&](double f) { return v[std::min(v.size() - 1, static_cast<size_t>(f * v.size()))]; };
-    log->info("{} inference: {} calls, p50 {:.2f} ms, p99 {:.2f} ms, max {:.2f} ms", name_, v.size(),
-              q(0.5), q(0.99), v.back());
+    log->info("{} inference: {} calls, p50 {:.2f} ms, p99 {:.2f} ms, max {:.2f} ms", name_,
+              v.size(), q(0.5), q(0.99), v.back());
   }
 
  private:
@@ -98,7 +100,8 @@ class PerceptionService final : public ServiceBody {
     if (s_.nav_enabled) {
       try {
         const std::string nav = model_path(s_.nav_model, "nav_policy.pt");
-        nav_ = std::make_unique<NavigationPolicy>(nav, PolicyNoise{s_.input_noise, s_.output_noise, 1});
+        nav_ = std::make_unique<NavigationPolicy>(nav,
+                                                  PolicyNoise{s_.input_noise, s_.output_noise, 1});
       } catch (const std::exception& e) {
         throw ConfigError(c.where("nav_model") + ": " + e.what());
       }
@@ -106,7 +109,8 @@ class PerceptionService final : public ServiceBody {
     if (s_.foothold_enabled && s_.foothold_mode == "policy") {
       try {
         const std::string foot = model_path(s_.foothold_model, "foothold_policy.pt");
-        foothold_ = std::make_unique<FootholdPolicy>(foot, PolicyNoise{s_.input_noise, s_.output_noise, 2});
+        foothold_ =
+            std::make_unique<FootholdPolicy>(foot, PolicyNoise{s_.input_noise, s_.output_noise, 2});
       } catch (const std::exception& e) {
         throw ConfigError(c.where("foothold_model") + ": " + e.what());
       }
@@ -172,10 +176,12 @@ class PerceptionService final : public ServiceBody {
         last_s = t;
         if (!map || !have_est) continue;
         const auto t0 = std::chrono::steady_clock::now();
-        const FrontOffsets a = heuristic_offsets(
-            *map, {est.p_world_m[0], est.p_world_m[1]}, yaw_of(est.quat_world_body),
-            {est.v_world_mps[0], est.v_world_mps[1]});
-        foot_latency.add(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+        const FrontOffsets a = heuristic_offsets(*map, {est.p_world_m[0], est.p_world_m[1]},
+                                                 yaw_of(est.quat_world_body),
+                                                 {est.v_world_mps[0], est.v_world_mps[1]});
+        foot_latency.add(
+            std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
+                .count());
         msg::FootholdOffset o{};
         o.source_frame_id = frame->frame_id;
         for (int i = 0; i < 3; ++i) {
@@ -209,8 +215,9 @@ class PerceptionService final : public ServiceBody {
         if (!have_goal || !have_est) {
           // idle, not a fault: nothing to navigate to yet
           if (!waiting_for_goal.exchange(true)) {
-            ctx.health().set_state(quadnav_msg_HEALTH_READY,
-                                   have_goal ? "waiting for state/estimate" : "waiting for task/goal");
+            ctx.health().set_state(quadnav_msg_HEALTH_READY, have_goal
+                                                                 ? "waiting for state/estimate"
+                                                                 : "waiting for task/goal");
           }
           continue;
         }
@@ -219,7 +226,8 @@ class PerceptionService final : public ServiceBody {
         }
         const Eigen::Vector2d p_xy(est.p_world_m[0], est.p_world_m[1]);
         const double yaw = yaw_of(est.quat_world_body);
-        const double v_fwd = std::cos(yaw) * est.v_world_mps[0] + std::sin(yaw) * est.v_world_mps[1];
+        const double v_fwd =
+            std::cos(yaw) * est.v_world_mps[0] + std::sin(yaw) * est.v_world_mps[1];
         const Eigen::Vector2d g(goal.goal_world_m[0], goal.goal_world_m[1]);
         try {
           const NavDecision d = nav_->decide(frame->depth_m, frame->width, frame->height,
@@ -282,8 +290,9 @@ class PerceptionService final : public ServiceBody {
         nav_ ? fmt::format("{} px, {} actions, profile {}, commit {}", nav_->meta().input_width,
                            nav_->meta().classes, nav_->meta().profile, nav_->meta().git_commit)
              : std::string("off"),
-        foothold_ ? foothold_->meta().backbone + " " + foothold_->meta().profile
-                  : s_.foothold_enabled ? std::string("heuristic (heightmap)") : std::string("off"),
+        foothold_             ? foothold_->meta().backbone + " " + foothold_->meta().profile
+        : s_.foothold_enabled ? std::string("heuristic (heightmap)")
+                              : std::string("off"),
         s_.rate_hz);
     std::optional<std::thread> nav_thread;
     if (nav_) nav_thread.emplace(nav_loop);
@@ -324,7 +333,8 @@ int main(int argc, char** argv) {
        "task/goal -> cmd/com_velocity) and the foothold policy (sensor/foothold_gray -> "
        "cmd/foothold_offset), in parallel at up to rate_hz (13). Outputs carry the frame id they "
        "came from. Config keys: nav_model, foothold_model (checkpoints; default the shipped "
-       "models/), foothold_enabled, foothold_mode (policy | heuristic), nav_enabled, rate_hz, input_noise, output_noise (the paper's 0.01), "
+       "models/), foothold_enabled, foothold_mode (policy | heuristic), nav_enabled, rate_hz, "
+       "input_noise, output_noise (the paper's 0.01), "
        "threads_per_net, stats_period_s. See docs/perception.md."},
       body);
 }

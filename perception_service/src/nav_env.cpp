@@ -29,9 +29,8 @@ double unit(uint64_t& s) { return static_cast<double>(splitmix(s) >> 11) * 0x1.0
 // ---- actions --------------------------------------------------------------------------------
 
 NavActionGrid::NavActionGrid()
-    : NavActionGrid({-0.15, 0.0, 0.1, 0.2, 0.3},
-                    {-kMaxNavYawRateRadS, -kMaxNavYawRateRadS / 2, 0.0, kMaxNavYawRateRadS / 2,
-                     kMaxNavYawRateRadS}) {}
+    : NavActionGrid({-0.15, 0.0, 0.1, 0.2, 0.3}, {-kMaxNavYawRateRadS, -kMaxNavYawRateRadS / 2, 0.0,
+                                                  kMaxNavYawRateRadS / 2, kMaxNavYawRateRadS}) {}
 
 NavActionGrid::NavActionGrid(std::vector<double> v_mps, std::vector<double> yaw_rad_s)
     : v_(std::move(v_mps)), yaw_(std::move(yaw_rad_s)) {
@@ -40,12 +39,14 @@ NavActionGrid::NavActionGrid(std::vector<double> v_mps, std::vector<double> yaw_
   }
   for (double v : v_) {
     if (!(std::abs(v) <= kMaxNavSpeedMps + 1e-9)) {
-      throw std::invalid_argument(fmt::format("NavActionGrid: speed {} outside [-0.3, 0.3] m/s", v));
+      throw std::invalid_argument(
+          fmt::format("NavActionGrid: speed {} outside [-0.3, 0.3] m/s", v));
     }
   }
   for (double w : yaw_) {
     if (!(std::abs(w) <= kMaxNavYawRateRadS + 1e-9)) {
-      throw std::invalid_argument(fmt::format("NavActionGrid: yaw rate {} outside [-pi/6, pi/6]", w));
+      throw std::invalid_argument(
+          fmt::format("NavActionGrid: yaw rate {} outside [-pi/6, pi/6]", w));
     }
   }
 }
@@ -185,7 +186,8 @@ NavEnv::NavEnv(const NavEnvConfig& config, uint64_t seed, uint64_t first_scene_s
       first_scene_seed_(first_scene_seed),
       scene_seed_count_(std::max<uint64_t>(1, scene_seed_count)) {
   if (config.substeps < 1 || !(config.action_period_s > 0.0) || config.max_steps < 1) {
-    throw std::invalid_argument("NavEnvConfig: substeps, action_period_s and max_steps must be > 0");
+    throw std::invalid_argument(
+        "NavEnvConfig: substeps, action_period_s and max_steps must be > 0");
   }
   sim::SimConfig sc;
   sc.robot = sim::RobotKind::kAbstract;
@@ -194,9 +196,10 @@ NavEnv::NavEnv(const NavEnvConfig& config, uint64_t seed, uint64_t first_scene_s
   world_ = std::make_unique<sim::SimWorld>(sc, std::nullopt);
   const auto& in = sc.front.intrinsics;
   if (in.width != in.height || in.width % config.depth_size != 0) {
-    throw std::invalid_argument(fmt::format("NavEnvConfig: depth_size {} must divide the {}x{} "
-                                            "front frame",
-                                            config.depth_size, in.width, in.height));
+    throw std::invalid_argument(
+        fmt::format("NavEnvConfig: depth_size {} must divide the {}x{} "
+                    "front frame",
+                    config.depth_size, in.width, in.height));
   }
   frame_.resize(static_cast<size_t>(in.width) * in.height);
 }
@@ -256,8 +259,8 @@ Eigen::Vector3d NavEnv::pose() const {
 
 NavStep NavEnv::step(int action, const NavActionGrid& actions) {
   if (action < 0 || action >= actions.size()) {
-    throw std::out_of_range(fmt::format("navigation action {} outside 0..{}", action,
-                                        actions.size() - 1));
+    throw std::out_of_range(
+        fmt::format("navigation action {} outside 0..{}", action, actions.size() - 1));
   }
   const double v = actions.v_mps(action);
   world_->set_com_command(v, actions.yaw_rad_s(action));
@@ -319,7 +322,8 @@ void NavEnv::observe(float* depth, float* task) {
 
 int NavEnv::expert(const NavActionGrid& actions) const {
   const Eigen::Vector3d p = pose();
-  if (expert_field_) return expert_action(*expert_field_, *expert_grid_, p.head<2>(), p.z(), actions);
+  if (expert_field_)
+    return expert_action(*expert_field_, *expert_grid_, p.head<2>(), p.z(), actions);
   return expert_action(*field_, world_->occupancy(), p.head<2>(), p.z(), actions);
 }
 

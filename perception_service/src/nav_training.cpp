@@ -131,14 +131,15 @@ std::string csv_header() {
 void append_csv(const fs::path& file, const NavLogRow& r) {
   const bool fresh = !fs::exists(file);
   std::ofstream out(file, std::ios::app);
-  if (!out) throw std::runtime_error(fmt::format("{}: cannot append to the training log", file.string()));
+  if (!out)
+    throw std::runtime_error(fmt::format("{}: cannot append to the training log", file.string()));
   if (fresh) out << csv_header();
-  out << fmt::format("{},{},{},{},{:.4f},{:.4f},{:.5f},{:.4f},{:.5f},{:.5f},{:.4f},{:.5f},{:.4f},"
-                     "{:.4f},{:.1f}\n",
-                     r.phase, r.iteration, r.env_steps, r.episodes, r.success, r.mean_return,
-                     r.collisions_per_step, r.spl, r.update.policy_loss, r.update.value_loss,
-                     r.update.entropy, r.update.approx_kl, r.update.clip_fraction,
-                     r.update.accuracy, r.elapsed_s);
+  out << fmt::format(
+      "{},{},{},{},{:.4f},{:.4f},{:.5f},{:.4f},{:.5f},{:.5f},{:.4f},{:.5f},{:.4f},"
+      "{:.4f},{:.1f}\n",
+      r.phase, r.iteration, r.env_steps, r.episodes, r.success, r.mean_return,
+      r.collisions_per_step, r.spl, r.update.policy_loss, r.update.value_loss, r.update.entropy,
+      r.update.approx_kl, r.update.clip_fraction, r.update.accuracy, r.elapsed_s);
 }
 
 uint64_t extra_u64(const CheckpointMeta& m, const std::string& key) {
@@ -231,7 +232,8 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
   }
   const auto t0 = std::chrono::steady_clock::now();
   auto elapsed = [&] {
-    return elapsed_before + std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return elapsed_before +
+           std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   };
   CheckpointMeta meta;
   meta.profile = c.profile;
@@ -290,7 +292,8 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
 
   if (bc_done == 0 && ppo_done == 0) {
     // the planner's own score on the validation scenes: the reference the policy is cloned from
-    const NavEvaluation ev = evaluate_nav(nullptr, actions, c.env, c.eval_episodes, kNavValidationSeed);
+    const NavEvaluation ev =
+        evaluate_nav(nullptr, actions, c.env, c.eval_episodes, kNavValidationSeed);
     NavLogRow row;
     row.phase = "eval-planner";
     row.episodes = ev.episodes;
@@ -303,8 +306,9 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
 
   std::vector<std::unique_ptr<NavEnv>> envs;
   for (int e = 0; e < c.envs; ++e) {
-    envs.push_back(std::make_unique<NavEnv>(c.env, c.seed * 1000003ULL + 7919ULL * e +
-                                                       static_cast<uint64_t>(bc_done + ppo_done) * 104729ULL));
+    envs.push_back(std::make_unique<NavEnv>(
+        c.env,
+        c.seed * 1000003ULL + 7919ULL * e + static_cast<uint64_t>(bc_done + ppo_done) * 104729ULL));
     envs.back()->reset();
   }
   std::mt19937_64 rng(c.seed + static_cast<uint64_t>(bc_done + ppo_done));
@@ -354,7 +358,8 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
           envs[e]->reset();
         }
       }
-      if (progress) progress(fmt::format("bc round {}/{}", bc_done + 1, c.bc_rounds), t + 1, per_env);
+      if (progress)
+        progress(fmt::format("bc round {}/{}", bc_done + 1, c.bc_rounds), t + 1, per_env);
     }
     // Monte-Carlo returns of what was executed, for the value head (samples are env-interleaved)
     bc_returns.resize(bc_actions.size());
@@ -368,7 +373,8 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
     for (int epoch = 0; epoch < c.bc_epochs; ++epoch) {
       row.update = net->bc_update(bc_depth, bc_task, bc_actions, bc_returns, c.bc_minibatch,
                                   c.bc_learning_rate, c.seed + 31ULL * bc_done + epoch);
-      if (progress) progress(fmt::format("bc fit {}/{}", bc_done + 1, c.bc_rounds), epoch + 1, c.bc_epochs);
+      if (progress)
+        progress(fmt::format("bc fit {}/{}", bc_done + 1, c.bc_rounds), epoch + 1, c.bc_epochs);
     }
     row.env_steps = env_steps;
     row.mean_return = row.episodes ? ret_sum / row.episodes : 0.0;
@@ -427,7 +433,8 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
           envs[e]->reset();
         }
       }
-      if (progress) progress(fmt::format("ppo {}/{} rollout", ppo_done + 1, c.ppo_iterations), t + 1, T);
+      if (progress)
+        progress(fmt::format("ppo {}/{} rollout", ppo_done + 1, c.ppo_iterations), t + 1, T);
     }
     observe_all(envs, side, &obs);
     net->forward(obs.depth.data(), obs.task.data(), c.envs, nullptr, &values);

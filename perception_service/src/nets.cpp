@@ -73,12 +73,13 @@ void save_archive(const std::string& path, const nn::Module& module,
   try {
     archive.save_to(tmp);
   } catch (const c10::Error& e) {
-    throw CheckpointError(fmt::format("{}: cannot write the checkpoint: {}", path,
-                                      e.what_without_backtrace()));
+    throw CheckpointError(
+        fmt::format("{}: cannot write the checkpoint: {}", path, e.what_without_backtrace()));
   }
   std::error_code ec;
   std::filesystem::rename(tmp, path, ec);
-  if (ec) throw CheckpointError(fmt::format("{}: cannot write the checkpoint: {}", path, ec.message()));
+  if (ec)
+    throw CheckpointError(fmt::format("{}: cannot write the checkpoint: {}", path, ec.message()));
 }
 
 // Opens `path` and returns its metadata; `archive` stays open for the weights.
@@ -109,15 +110,18 @@ void load_weights(const std::string& path, torch::serialize::InputArchive& archi
     torch::serialize::InputArchive optim;
     if (archive.try_read("optim", optim)) opt.load(optim);
   } catch (const c10::Error& e) {
-    throw CheckpointError(fmt::format("{}: weights do not match the network its metadata "
-                                      "describes: {}",
-                                      path, e.what_without_backtrace()));
+    throw CheckpointError(
+        fmt::format("{}: weights do not match the network its metadata "
+                    "describes: {}",
+                    path, e.what_without_backtrace()));
   }
 }
 
 // ---- navigation policy ----------------------------------------------------------------------
 
-int conv_out(int in, int kernel, int stride, int pad) { return (in + 2 * pad - kernel) / stride + 1; }
+int conv_out(int in, int kernel, int stride, int pad) {
+  return (in + 2 * pad - kernel) / stride + 1;
+}
 
 struct NavModuleImpl : nn::Module {
   explicit NavModuleImpl(const NavNetSpec& s) {
@@ -153,7 +157,8 @@ struct NavModuleImpl : nn::Module {
     return {pi(h), v(h).squeeze(1)};
   }
   nn::Conv2d conv1{nullptr}, conv2{nullptr}, conv3{nullptr};
-  nn::Linear task1{nullptr}, task2{nullptr}, merge1{nullptr}, merge2{nullptr}, pi{nullptr}, v{nullptr};
+  nn::Linear task1{nullptr}, task2{nullptr}, merge1{nullptr}, merge2{nullptr}, pi{nullptr},
+      v{nullptr};
 };
 TORCH_MODULE(NavModule);
 
@@ -161,13 +166,17 @@ TORCH_MODULE(NavModule);
 
 struct BasicBlockImpl : nn::Module {
   BasicBlockImpl(int in, int out, int stride) {
-    conv1 = register_module("conv1", nn::Conv2d(nn::Conv2dOptions(in, out, 3).stride(stride).padding(1).bias(false)));
+    conv1 = register_module(
+        "conv1", nn::Conv2d(nn::Conv2dOptions(in, out, 3).stride(stride).padding(1).bias(false)));
     bn1 = register_module("bn1", nn::BatchNorm2d(out));
-    conv2 = register_module("conv2", nn::Conv2d(nn::Conv2dOptions(out, out, 3).padding(1).bias(false)));
+    conv2 =
+        register_module("conv2", nn::Conv2d(nn::Conv2dOptions(out, out, 3).padding(1).bias(false)));
     bn2 = register_module("bn2", nn::BatchNorm2d(out));
     if (stride != 1 || in != out) {
-      down = register_module("down", nn::Sequential(
-          nn::Conv2d(nn::Conv2dOptions(in, out, 1).stride(stride).bias(false)), nn::BatchNorm2d(out)));
+      down = register_module(
+          "down",
+          nn::Sequential(nn::Conv2d(nn::Conv2dOptions(in, out, 1).stride(stride).bias(false)),
+                         nn::BatchNorm2d(out)));
     }
   }
   torch::Tensor forward(torch::Tensor x) {
@@ -196,8 +205,8 @@ struct FootholdModuleImpl : nn::Module {
       width = 64;
     } else {
       // ResNet (He et al. 2016): the 7x7 stem, then stages of basic blocks
-      const std::vector<int> blocks = s.backbone == "resnet34" ? std::vector<int>{3, 4, 6, 3}
-                                                                : std::vector<int>{2, 2, 2, 2};
+      const std::vector<int> blocks =
+          s.backbone == "resnet34" ? std::vector<int>{3, 4, 6, 3} : std::vector<int>{2, 2, 2, 2};
       f->push_back(nn::Conv2d(nn::Conv2dOptions(1, 64, 7).stride(2).padding(3).bias(false)));
       f->push_back(nn::BatchNorm2d(64));
       f->push_back(nn::ReLU());
@@ -225,9 +234,7 @@ TORCH_MODULE(FootholdModule);
 
 }  // namespace
 
-void set_torch_threads(int threads) {
-  torch::set_num_threads(std::max(1, threads));
-}
+void set_torch_threads(int threads) { torch::set_num_threads(std::max(1, threads)); }
 int torch_threads() { return torch::get_num_threads(); }
 
 // ---- NavNet -----------------------------------------------------------------------------------
@@ -247,9 +254,10 @@ struct NavNet::Impl {
 namespace {
 void check_nav_spec(const NavNetSpec& spec) {
   if (spec.depth_size < 36 || spec.task_dims < 1 || spec.actions < 2) {
-    throw std::invalid_argument(fmt::format("NavNetSpec: depth_size {} (>= 36), task_dims {} "
-                                            "(>= 1), actions {} (>= 2)",
-                                            spec.depth_size, spec.task_dims, spec.actions));
+    throw std::invalid_argument(
+        fmt::format("NavNetSpec: depth_size {} (>= 36), task_dims {} "
+                    "(>= 1), actions {} (>= 2)",
+                    spec.depth_size, spec.task_dims, spec.actions));
   }
 }
 }  // namespace
@@ -265,9 +273,10 @@ NavNet NavNet::load(const std::string& path) {
   torch::serialize::InputArchive archive;
   CheckpointMeta meta = open_archive(path, "nav", archive);
   if (meta.input_width != meta.input_height || meta.input_width < 36) {
-    throw CheckpointError(fmt::format("{}: a navigation policy needs a square depth input of at "
-                                      "least 36, not {}x{}",
-                                      path, meta.input_width, meta.input_height));
+    throw CheckpointError(
+        fmt::format("{}: a navigation policy needs a square depth input of at "
+                    "least 36, not {}x{}",
+                    path, meta.input_width, meta.input_height));
   }
   NavNetSpec spec;
   spec.depth_size = meta.input_width;
@@ -328,14 +337,16 @@ UpdateStats NavNet::ppo_update(const PpoBatch& b, const PpoConfig& c, uint64_t s
     const auto idx = shuffled(n, seed + static_cast<uint64_t>(epoch) * 7919);
     for (size_t from = 0; from + mb <= static_cast<size_t>(n); from += mb) {
       const size_t to = from + mb;
-      auto [logits, value] = impl_->net->forward(rows(depth, idx, from, to), rows(task, idx, from, to));
+      auto [logits, value] =
+          impl_->net->forward(rows(depth, idx, from, to), rows(task, idx, from, to));
       auto logp_all = torch::log_softmax(logits, 1);
       auto a = rows(actions, idx, from, to);
       auto logp = logp_all.gather(1, a.unsqueeze(1)).squeeze(1);
       auto adv = rows(adv_all, idx, from, to);
       adv = (adv - adv.mean()) / (adv.std() + 1e-8);
       auto ratio = torch::exp(logp - rows(old_logp, idx, from, to));
-      auto surrogate = torch::min(ratio * adv, torch::clamp(ratio, 1.0 - c.clip, 1.0 + c.clip) * adv);
+      auto surrogate =
+          torch::min(ratio * adv, torch::clamp(ratio, 1.0 - c.clip, 1.0 + c.clip) * adv);
       auto policy_loss = -surrogate.mean();
       auto value_loss = 0.5 * (value - rows(ret_all, idx, from, to)).pow(2).mean();
       auto entropy = -(logp_all.exp() * logp_all).sum(1).mean();
@@ -386,7 +397,8 @@ UpdateStats NavNet::bc_update(const std::vector<float>& depth_v, const std::vect
   const auto idx = shuffled(n, seed);
   for (size_t from = 0; from < static_cast<size_t>(n); from += mb) {
     const size_t to = std::min(from + mb, static_cast<size_t>(n));
-    auto [logits, value] = impl_->net->forward(rows(depth, idx, from, to), rows(task, idx, from, to));
+    auto [logits, value] =
+        impl_->net->forward(rows(depth, idx, from, to), rows(task, idx, from, to));
     auto a = rows(actions, idx, from, to);
     auto loss = F::cross_entropy(logits, a);
     torch::Tensor value_loss;
@@ -435,13 +447,14 @@ namespace {
 void check_foothold_spec(const FootholdNetSpec& s) {
   const auto& names = foothold_backbones();
   if (std::find(names.begin(), names.end(), s.backbone) == names.end()) {
-    throw std::invalid_argument(fmt::format("unknown foothold backbone '{}' (resnet34, resnet18, "
-                                            "small)",
-                                            s.backbone));
+    throw std::invalid_argument(
+        fmt::format("unknown foothold backbone '{}' (resnet34, resnet18, "
+                    "small)",
+                    s.backbone));
   }
   if (s.input_size < 16 || s.classes < 2) {
-    throw std::invalid_argument(fmt::format("foothold net: input_size {} (>= 16), classes {} (>= 2)",
-                                            s.input_size, s.classes));
+    throw std::invalid_argument(fmt::format(
+        "foothold net: input_size {} (>= 16), classes {} (>= 2)", s.input_size, s.classes));
   }
 }
 
@@ -514,8 +527,8 @@ UpdateStats FootholdNet::train(const std::vector<uint8_t>& gray, const std::vect
   }
   for (int64_t l : labels) {
     if (l < 0 || l >= impl_->spec.classes) {
-      throw std::invalid_argument(fmt::format("foothold train: label {} outside 0..{}", l,
-                                              impl_->spec.classes - 1));
+      throw std::invalid_argument(
+          fmt::format("foothold train: label {} outside 0..{}", l, impl_->spec.classes - 1));
     }
   }
   std::lock_guard lock(impl_->mutex);

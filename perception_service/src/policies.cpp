@@ -45,9 +45,10 @@ NavDecision NavigationPolicy::decide(const float* depth_m, int width, int height
                                      const Eigen::Vector2d& goal_body_m, double v_forward_mps) {
   const int side = net_.spec().depth_size;
   if (width != height || width < side || width % side != 0) {
-    throw InputError(fmt::format("depth frame is {}x{}; the navigation policy takes square frames "
-                                 "of {} px or a multiple of it",
-                                 width, height, side));
+    throw InputError(
+        fmt::format("depth frame is {}x{}; the navigation policy takes square frames "
+                    "of {} px or a multiple of it",
+                    width, height, side));
   }
   const size_t n = static_cast<size_t>(width) * height;
   frame_.assign(depth_m, depth_m + n);
@@ -76,8 +77,8 @@ NavDecision NavigationPolicy::decide(const float* depth_m, int width, int height
   d.yaw_rate_rad_s = actions_.yaw_rad_s(d.action);
   if (noise_.output > 0.0) {
     std::normal_distribution<double> g(0.0, noise_.output);
-    d.v_forward_mps = std::clamp(d.v_forward_mps + g(rng_) * kMaxNavSpeedMps, -kMaxNavSpeedMps,
-                                 kMaxNavSpeedMps);
+    d.v_forward_mps =
+        std::clamp(d.v_forward_mps + g(rng_) * kMaxNavSpeedMps, -kMaxNavSpeedMps, kMaxNavSpeedMps);
     d.yaw_rate_rad_s = std::clamp(d.yaw_rate_rad_s + g(rng_) * kMaxNavYawRateRadS,
                                   -kMaxNavYawRateRadS, kMaxNavYawRateRadS);
   }

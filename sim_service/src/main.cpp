@@ -354,7 +354,8 @@ class SimService final : public ServiceBody {
       }
     }
     msg::FootholdOffset o{};
-    while (io_->offset_r.take(o)) foothold_answered_ = std::max(foothold_answered_, o.source_frame_id);
+    while (io_->offset_r.take(o))
+      foothold_answered_ = std::max(foothold_answered_, o.source_frame_id);
   }
 
   // lockstep with perception: hold sim time at frame tick + latency until its answer is in
@@ -379,9 +380,10 @@ class SimService final : public ServiceBody {
         ctx_->health().count_deadline_miss();
         uint64_t suppressed = 0;
         if (perception_log_.allow(&suppressed)) {
-          ctx_->log()->warn("lockstep: no perception answer to frame {} within {} ms; stepping on "
-                            "({} similar not logged)",
-                            front_frames_, cfg_.lockstep_timeout_ms, suppressed);
+          ctx_->log()->warn(
+              "lockstep: no perception answer to frame {} within {} ms; stepping on "
+              "({} similar not logged)",
+              front_frames_, cfg_.lockstep_timeout_ms, suppressed);
         }
         nav_answered_ = front_frames_;  // give up on these frames
         foothold_answered_ = foothold_frames_;

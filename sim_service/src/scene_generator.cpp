@@ -781,8 +781,9 @@ uint64_t splitmix64(uint64_t z) {
 
 Scene generate_straight_path_scene(const StraightPathOptions& options) {
   if (!(options.length_m >= 1.0) || !(options.corridor_half_width_m >= 0.0)) {
-    throw std::invalid_argument("generate_straight_path_scene: length_m >= 1 and a corridor "
-                                "half width >= 0 are needed");
+    throw std::invalid_argument(
+        "generate_straight_path_scene: length_m >= 1 and a corridor "
+        "half width >= 0 are needed");
   }
   SceneRng rng(options.seed ^ 0x5712a16e7ULL);
   Scene scene;
@@ -806,9 +807,9 @@ Scene generate_straight_path_scene(const StraightPathOptions& options) {
     const Eigen::Vector3d size_m = to_vector(m.lying_size_m);
     Eigen::Vector2d xy;
     for (int attempt = 0; attempt < 100; ++attempt) {
-      xy = Eigen::Vector2d(stored(rng.uniform(0.8, options.length_m - 0.3)),
-                           stored(rng.uniform(-options.corridor_half_width_m,
-                                              options.corridor_half_width_m)));
+      xy = Eigen::Vector2d(
+          stored(rng.uniform(0.8, options.length_m - 0.3)),
+          stored(rng.uniform(-options.corridor_half_width_m, options.corridor_half_width_m)));
       const bool clear = std::none_of(placed.begin(), placed.end(), [&](const Eigen::Vector2d& p) {
         return (p - xy).norm() < 0.3;
       });

@@ -24,9 +24,10 @@ std::vector<records::EpisodeRecord> episodes_in(const fs::path& out) {
 
 std::vector<std::string> bench_args(const fs::path& out, uint32_t first_domain, int episodes) {
   // scene 2001 task 0: a short, reachable goal keeps the episodes to seconds
-  return {QUADNAV_EXE, "bench", "--suite", "ablation-cameras", "--episodes",
-          std::to_string(episodes), "--seeds", "1003", "--out", out.string(), "--first-domain",
-          std::to_string(first_domain)};
+  return {QUADNAV_EXE,        "bench",          "--suite",
+          "ablation-cameras", "--episodes",     std::to_string(episodes),
+          "--seeds",          "1003",           "--out",
+          out.string(),       "--first-domain", std::to_string(first_domain)};
 }
 
 TEST(Bench, TwoEpisodesEndToEndWriteRecordsAndAReport) {
@@ -79,10 +80,10 @@ TEST(Bench, AKilledWorkerCostsARetryAndARerunResumes) {
 TEST(Bench, BadInputIsRefusedAndKeepsWhatIsRecorded) {
   testing::TempDir dir;
   std::string output;
-  EXPECT_EQ(run_command({QUADNAV_EXE, "bench", "--suite", "table9", "--out",
-                         (dir.path() / "x").string()},
-                        &output),
-            2);
+  EXPECT_EQ(
+      run_command({QUADNAV_EXE, "bench", "--suite", "table9", "--out", (dir.path() / "x").string()},
+                  &output),
+      2);
   EXPECT_NE(output.find("unknown suite 'table9'"), std::string::npos) << output;
   const fs::path scene = dir.path() / "bad.yaml";
   std::ofstream(scene) << "format: quadnav-scene-1\nseed: [oops\n";
@@ -94,10 +95,10 @@ TEST(Bench, BadInputIsRefusedAndKeepsWhatIsRecorded) {
   // a folder that holds another suite's results
   fs::create_directories(dir.path() / "z");
   std::ofstream(dir.path() / "z" / "suite.txt") << "table3\n";
-  EXPECT_EQ(run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--out",
-                         (dir.path() / "z").string()},
-                        &output),
-            2);
+  EXPECT_EQ(
+      run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--out", (dir.path() / "z").string()},
+                  &output),
+      2);
   EXPECT_NE(output.find("holds results of suite 'table3'"), std::string::npos) << output;
   EXPECT_EQ(testing::read_text(dir.path() / "z" / "suite.txt"), "table3\n");
 }
@@ -112,7 +113,8 @@ TEST(Bench, AWorkerThatNeverBecomesHealthyEndsTheRunWithItsReason) {
   auto args = bench_args(dir.path() / "out", testing::domains::kBenchFirst + 8, 1);
   args.insert(args.end(), {"--models", models.string()});
   EXPECT_EQ(run_command(args, &output, {}, std::chrono::seconds(120)), 1);
-  EXPECT_NE(output.find("no worker could run the remaining 2 episodes"), std::string::npos) << output;
+  EXPECT_NE(output.find("no worker could run the remaining 2 episodes"), std::string::npos)
+      << output;
   EXPECT_NE(output.find("perception_service exited with 2"), std::string::npos) << output;
 }
 

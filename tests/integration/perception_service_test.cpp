@@ -34,7 +34,8 @@ void write_models(const std::filesystem::path& dir) {
   perception::FootholdNet foot(foot_spec, 2);
   perception::CheckpointMeta fm;
   fm.profile = "test";
-  for (int c = 0; c < 4; ++c) fm.label_positions.insert(fm.label_positions.end(), {0.025 * c, 0.05, 0, -0.025 * c, -0.05, 0});
+  for (int c = 0; c < 4; ++c)
+    fm.label_positions.insert(fm.label_positions.end(), {0.025 * c, 0.05, 0, -0.025 * c, -0.05, 0});
   foot.save((dir / "foot.pt").string(), fm, false);
 }
 
@@ -158,7 +159,8 @@ TEST(PerceptionService, TurnsFramesIntoCommandsStampedWithTheirFrame) {
   ASSERT_GE(o.label[0], 0);
   ASSERT_LT(o.label[0], 4);
   EXPECT_NEAR(o.offset_m[0], 0.025 * o.label[0], 1e-6);
-  for (int i = 0; i < 6; ++i) EXPECT_DOUBLE_EQ(o.offset_m[6 + i], o.offset_m[i]) << "hind imitate front";
+  for (int i = 0; i < 6; ++i)
+    EXPECT_DOUBLE_EQ(o.offset_m[6 + i], o.offset_m[i]) << "hind imitate front";
 
   service.signal(SIGTERM);
   int status = 0;
@@ -179,7 +181,8 @@ TEST(PerceptionService, AMissingOrWrongCheckpointIsAUsageError) {
   EXPECT_NE(out.find("missing.pt: no such checkpoint file"), std::string::npos) << out;
   std::ofstream(cfg) << "nav_model: " << (dir.path() / "foot.pt").string() << "\n";
   EXPECT_EQ(testing::run_command({PERCEPTION_SERVICE_EXE, "--config", cfg.string()}, &out), 2);
-  EXPECT_NE(out.find("a 'foothold' checkpoint, but a 'nav' one is needed"), std::string::npos) << out;
+  EXPECT_NE(out.find("a 'foothold' checkpoint, but a 'nav' one is needed"), std::string::npos)
+      << out;
 }
 
 }  // namespace

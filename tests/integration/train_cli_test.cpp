@@ -17,7 +17,8 @@ namespace fs = std::filesystem;
 using testing::run_command;
 
 size_t buffer_samples(const fs::path& file, records::ReadResult* rr = nullptr) {
-  return records::read_all<records::FootholdSample>(file.string(), records::kFootholdSamples, rr).size();
+  return records::read_all<records::FootholdSample>(file.string(), records::kFootholdSamples, rr)
+      .size();
 }
 
 TEST(TrainFoothold, ResumesAfterAKillAndKeepsEveryIntactSampleOfATornBuffer) {
@@ -29,9 +30,9 @@ TEST(TrainFoothold, ResumesAfterAKillAndKeepsEveryIntactSampleOfATornBuffer) {
     testing::ChildProcess run({QUADNAV_EXE, "train", "foothold", "--profile", "test", "--samples",
                                "400", "--out", out.string(), "--threads", "1"},
                               {}, (dir.path() / "killed.log").string());
-    ASSERT_TRUE(testing::wait_until(
-        [&] { return fs::exists(buffer) && fs::file_size(buffer) > 20 * 4200; },
-        std::chrono::seconds(60)));
+    ASSERT_TRUE(
+        testing::wait_until([&] { return fs::exists(buffer) && fs::file_size(buffer) > 20 * 4200; },
+                            std::chrono::seconds(60)));
     run.signal(SIGKILL);
     run.wait_exit(std::chrono::seconds(5));
   }

@@ -56,7 +56,8 @@ TEST(Annotation, LabelPositionsSplitTheAreaUniformly) {
 TEST(Annotation, ClassesAreTheMostFrequentPairsAndSamplesMapToTheNearest) {
   std::vector<records::FootholdSample> samples;
   auto add = [&](float rx, float ry, float lx, float ly, int times) {
-    for (int i = 0; i < times; ++i) samples.push_back(*annotate(step_with(rx, ry, lx, ly, false), 0, 0, 0));
+    for (int i = 0; i < times; ++i)
+      samples.push_back(*annotate(step_with(rx, ry, lx, ly, false), 0, 0, 0));
   };
   add(0.075f, 0.05f, 0.075f, 0.05f, 9);
   add(-0.075f, -0.05f, -0.075f, -0.05f, 7);
@@ -175,7 +176,8 @@ TEST(Policies, RefuseFramesOfTheWrongSizeOrWithNan) {
 }
 
 TEST(FootholdCollector, StepsEndAtFrontFootLiftOffAndObjectsUnderFootCollide) {
-  const sim::RobotModel model = sim::load_urdf(std::string(QUADNAV_ROBOTS_DIR) + "/mini_cheetah.urdf");
+  const sim::RobotModel model =
+      sim::load_urdf(std::string(QUADNAV_ROBOTS_DIR) + "/mini_cheetah.urdf");
   FootholdTrainConfig cfg = foothold_profile("test");
   FootholdCollector collector(cfg, model, 3);
   int collided = 0;
@@ -183,7 +185,8 @@ TEST(FootholdCollector, StepsEndAtFrontFootLiftOffAndObjectsUnderFootCollide) {
   for (int k = 0; k < 200; ++k) {
     const FootholdStep s = collector.next_step(nullptr, nullptr);
     EXPECT_EQ(s.gray.size(), 64u * 64u);
-    for (int i = 0; i < 6; i += 3) EXPECT_LE(std::hypot(s.offsets[i], s.offsets[i + 1]), 0.1f + 1e-6f);
+    for (int i = 0; i < 6; i += 3)
+      EXPECT_LE(std::hypot(s.offsets[i], s.offsets[i + 1]), 0.1f + 1e-6f);
     collided += s.collided ? 1 : 0;
     kept += annotate(s, 0, 0, 0).has_value() ? 1 : 0;
   }

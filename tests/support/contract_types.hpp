@@ -14,8 +14,8 @@ struct TypeList {};
 using ContractTypes =
     TypeList<msg::Clock, msg::DepthFrame, msg::GrayFrame, msg::Imu, msg::JointState,
              msg::StateEstimate, msg::GroundTruth, msg::ComCommand, msg::FootholdOffset,
-             msg::NavGoal, msg::JointCommand, msg::EpisodeControl, msg::EpisodeStatus, msg::EpisodeEvent,
-             msg::Health>;
+             msg::NavGoal, msg::JointCommand, msg::EpisodeControl, msg::EpisodeStatus,
+             msg::EpisodeEvent, msg::Health>;
 
 /// Calls f(std::type_identity<T>{}) for every contract type T.
 template <class F, class... Ts>

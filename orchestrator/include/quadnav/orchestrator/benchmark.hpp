@@ -17,20 +17,20 @@ namespace quadnav::orchestrator {
 
 /// One foothold/navigation combination under test.
 struct PolicySpec {
-  std::string name;             ///< ours | base-nav | heuristic | n100 | front-only | ...
-  bool foothold = true;         ///< perception publishes foothold offsets
-  std::string foothold_model;   ///< checkpoint; empty: the shipped one
+  std::string name;                      ///< ours | base-nav | heuristic | n100 | front-only | ...
+  bool foothold = true;                  ///< perception publishes foothold offsets
+  std::string foothold_model;            ///< checkpoint; empty: the shipped one
   std::string foothold_mode = "policy";  ///< policy | heuristic
-  bool nav_policy = true;       ///< false: the orchestrator drives straight at 0.3 m/s (Table 4)
+  bool nav_policy = true;  ///< false: the orchestrator drives straight at 0.3 m/s (Table 4)
 };
 
 /// How the scenes of one row of a table are made.
 struct SceneType {
-  std::string name;        ///< static | dynamic
-  bool straight = false;   ///< the 5 m straight path of Table 4 instead of a PointNav room
-  bool dynamic = false;    ///< small objects relocate, people walk
+  std::string name;       ///< static | dynamic
+  bool straight = false;  ///< the 5 m straight path of Table 4 instead of a PointNav room
+  bool dynamic = false;   ///< small objects relocate, people walk
   bool move_target = false;
-  bool movers = true;      ///< keep the walking people of dynamic scenes
+  bool movers = true;  ///< keep the walking people of dynamic scenes
 };
 
 struct SuiteSpec {
@@ -38,7 +38,7 @@ struct SuiteSpec {
   std::string description;
   std::vector<PolicySpec> policies;
   std::vector<SceneType> scene_types;
-  int default_episodes = 20;  ///< per (policy, scene type); the paper: 500
+  int default_episodes = 20;     ///< per (policy, scene type); the paper: 500
   double max_duration_s = 90.0;  ///< sim time before an episode is a timeout
 };
 
@@ -69,10 +69,10 @@ struct BenchOptions {
   int workers = 1;
   std::filesystem::path out;
   std::vector<std::filesystem::path> scene_files;
-  std::vector<uint64_t> seeds;  ///< empty: the held-out test seeds
+  std::vector<uint64_t> seeds;    ///< empty: the held-out test seeds
   std::filesystem::path bin_dir;  ///< where the service executables are
   std::filesystem::path models_dir;
-  uint32_t first_domain = 40;     ///< worker k uses first_domain + k
+  uint32_t first_domain = 40;  ///< worker k uses first_domain + k
   std::string log_level = "warn";
   std::string command_line;
   bool progress = true;

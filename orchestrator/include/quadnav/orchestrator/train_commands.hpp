@@ -16,7 +16,7 @@ struct TrainOptions {
   int envs = 0;          ///< 0: the profile's
   int threads = 2;
   uint64_t seed = 1;
-  int iterations = -1;   ///< nav: PPO iterations; -1: the profile's
+  int iterations = -1;  ///< nav: PPO iterations; -1: the profile's
   int bc_rounds = -1;
   std::string backbone;  ///< foothold: override the profile's backbone
   int samples = 0;       ///< foothold: stop at this many buffer samples (0: the profile's)

@@ -52,8 +52,8 @@ std::optional<records::FootholdSample> annotate(const FootholdStep& step, uint64
 
 struct FootholdTrainConfig {
   std::string profile = "quick";
-  FootholdNetSpec net;  ///< backbone, input size (the foothold camera's), 4 classes
-  double epsilon = 0.75;  ///< the paper's greedy factor
+  FootholdNetSpec net;        ///< backbone, input size (the foothold camera's), 4 classes
+  double epsilon = 0.75;      ///< the paper's greedy factor
   int warmup_samples = 1000;  ///< collected before the first update; classes chosen from them
   int update_every = 100;     ///< new samples between updates
   int total_samples = 2000;
@@ -62,7 +62,7 @@ struct FootholdTrainConfig {
   std::vector<int> snapshots{100, 300, 500, 900, 1500};
   double speed_mps = 0.3;
   double path_length_m = 5.0;
-  double dynamic_share = 0.5;   ///< of the scenes, with objects relocating as the robot walks
+  double dynamic_share = 0.5;  ///< of the scenes, with objects relocating as the robot walks
   double episode_timeout_s = 30.0;
   int threads = 2;
   uint64_t seed = 1;
@@ -75,8 +75,7 @@ FootholdTrainConfig foothold_profile(const std::string& name);
 /// Walks episodes and yields steps (Algorithm 1, lines 3-9).
 class FootholdCollector final {
  public:
-  FootholdCollector(const FootholdTrainConfig& config, const sim::RobotModel& model,
-                    uint64_t seed);
+  FootholdCollector(const FootholdTrainConfig& config, const sim::RobotModel& model, uint64_t seed);
   /// Runs the robot to the end of its next front-foot step. `policy` and `classes` may be null
   /// (the warm-up): then A_t is always random.
   FootholdStep next_step(const FootholdNet* policy, const std::vector<double>* classes);

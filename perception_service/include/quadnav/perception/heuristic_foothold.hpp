@@ -31,9 +31,9 @@ class HeightMap final {
 /// Footholds the heuristic may move a foot to: no offset first, then the 8 label positions of
 /// foothold_label_positions() by distance.
 struct HeuristicConfig {
-  double max_height_m = 0.03;      ///< the paper's threshold
+  double max_height_m = 0.03;       ///< the paper's threshold
   double foot_clearance_m = 0.035;  ///< toe radius and a margin around the foothold
-  double half_period_s = 0.13;     ///< a trot's half period: how far ahead the foot lands
+  double half_period_s = 0.13;      ///< a trot's half period: how far ahead the foot lands
 };
 
 /// A_t for FR and FL of a robot at `p_world_m` with heading `yaw_rad` moving at `v_world_mps`.

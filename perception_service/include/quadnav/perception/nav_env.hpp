@@ -53,18 +53,18 @@ struct NavRewardConfig {
   double potential_weight = -5.0;  ///< omega_0 (< 0): per metre of geodesic distance gained
   double collision_weight = -0.1;  ///< omega_1: per obstacle touched in a step
   double success_reward = 10.0;
-  double blocked_penalty = 0.0;     ///< extra, when the box could not move as commanded
+  double blocked_penalty = 0.0;  ///< extra, when the box could not move as commanded
 };
 
 struct NavEnvConfig {
-  int depth_size = 128;         ///< the net's input; the 128 x 128 frame is averaged down to it
+  int depth_size = 128;  ///< the net's input; the 128 x 128 frame is averaged down to it
   double action_period_s = 1.0 / 13.0;  ///< the paper's 13 Hz policy
-  int substeps = 4;             ///< SimWorld steps per action (its step_s = period / substeps)
-  int max_steps = 600;          ///< per episode: 46 s at 13 Hz
+  int substeps = 4;     ///< SimWorld steps per action (its step_s = period / substeps)
+  int max_steps = 600;  ///< per episode: 46 s at 13 Hz
   NavRewardConfig reward;
-  double dynamic_share = 0.3;   ///< of the generated scenes, with moving objects and people
+  double dynamic_share = 0.3;        ///< of the generated scenes, with moving objects and people
   double moving_target_share = 0.0;  ///< of the dynamic ones, with a moving goal
-  double depth_noise = 0.0;     ///< the front camera's noise (a fraction of depth)
+  double depth_noise = 0.0;          ///< the front camera's noise (a fraction of depth)
 };
 
 /// Task observation: the goal in the robot frame and the forward speed, scaled to about [-1, 1].
@@ -91,7 +91,7 @@ struct NavStep {
   bool done = false;
   bool success = false;
   bool timeout = false;
-  int collisions = 0;   ///< obstacles touched this step
+  int collisions = 0;  ///< obstacles touched this step
   bool blocked = false;
 };
 

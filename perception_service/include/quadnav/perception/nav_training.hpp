@@ -60,9 +60,8 @@ struct NavEvaluation {
   double mean_steps = 0.0;
 };
 /// `sample`: draw actions from the policy's distribution instead of taking the most likely.
-NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
-                           const NavEnvConfig& env, int episodes, uint64_t first_seed,
-                           bool sample = false);
+NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions, const NavEnvConfig& env,
+                           int episodes, uint64_t first_seed, bool sample = false);
 
 /// Scene seeds the trainer evaluates on while it runs: disjoint from training draws and from
 /// the held-out test seeds.

@@ -27,17 +27,17 @@ struct CheckpointMeta {
   std::string profile;   ///< the training profile: paper | quick | test
   std::string git_commit;
   std::string created_utc;
-  std::string command;   ///< the command line that trained it
-  int input_width = 0;   ///< pixels the net takes (after any resize of the camera frame)
+  std::string command;  ///< the command line that trained it
+  int input_width = 0;  ///< pixels the net takes (after any resize of the camera frame)
   int input_height = 0;
-  int classes = 0;       ///< nav: actions; foothold: offset classes
+  int classes = 0;  ///< nav: actions; foothold: offset classes
   /// nav: the (v, yaw rate) of each action, 2 per class. foothold: A_t of the front feet for
   /// each class, 6 per class (FR x, y, z, FL x, y, z), metres in the body frame.
   std::vector<double> label_positions;
   double input_offset = 0.0;  ///< the net sees (value - offset) * scale
   double input_scale = 1.0;
-  uint64_t trained_samples = 0;  ///< env steps (nav) or buffer samples (foothold) seen
-  uint64_t updates = 0;          ///< optimiser updates so far
+  uint64_t trained_samples = 0;              ///< env steps (nav) or buffer samples (foothold) seen
+  uint64_t updates = 0;                      ///< optimiser updates so far
   std::map<std::string, std::string> extra;  ///< free-form notes (training curve summary, ...)
 };
 

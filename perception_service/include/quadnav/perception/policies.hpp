@@ -44,8 +44,8 @@ class NavigationPolicy final {
   /// One decision from a depth frame (metres, row-major, square, a multiple of the net's input
   /// side), the goal in the body frame and the forward speed. Throws InputError for a frame it
   /// cannot take.
-  NavDecision decide(const float* depth_m, int width, int height, const Eigen::Vector2d& goal_body_m,
-                     double v_forward_mps);
+  NavDecision decide(const float* depth_m, int width, int height,
+                     const Eigen::Vector2d& goal_body_m, double v_forward_mps);
   const CheckpointMeta& meta() const { return net_.meta(); }
   const NavActionGrid& actions() const { return actions_; }
 

@@ -19,18 +19,18 @@ enum class Shape { kBox, kCylinder, kSphere };
 /// One rigid primitive of the scene. Furniture is several primitives sharing a `group`
 /// (a chair: a seat, four legs, a back).
 struct SceneObject {
-  std::string name;    ///< unique in the scene, e.g. "chair_2_leg_0"
-  std::string group;   ///< the piece it belongs to, e.g. "chair_2"
-  std::string kind;    ///< wall, sofa, chair, desk, cabinet, ycb_<object>
+  std::string name;   ///< unique in the scene, e.g. "chair_2_leg_0"
+  std::string group;  ///< the piece it belongs to, e.g. "chair_2"
+  std::string kind;   ///< wall, sofa, chair, desk, cabinet, ycb_<object>
   Shape shape = Shape::kBox;
   /// Full extents: box (x, y, z); cylinder (diameter, diameter, height), axis along z;
   /// sphere (diameter, diameter, diameter).
   Eigen::Vector3d size_m = Eigen::Vector3d::Zero();
   Eigen::Vector3d position_m = Eigen::Vector3d::Zero();  ///< centre, world frame
-  double yaw_rad = 0.0;                                   ///< about world z
-  float albedo = 0.5f;      ///< gray reflectance in [0, 1] for the foothold camera
-  bool movable = false;     ///< a small object that dynamic mode relocates
-  bool steppable = false;   ///< low enough to step over with an adapted foothold
+  double yaw_rad = 0.0;                                  ///< about world z
+  float albedo = 0.5f;     ///< gray reflectance in [0, 1] for the foothold camera
+  bool movable = false;    ///< a small object that dynamic mode relocates
+  bool steppable = false;  ///< low enough to step over with an adapted foothold
 };
 
 /// A walking person (or another mover): a primitive going back and forth along waypoints.
@@ -46,9 +46,9 @@ struct MovingObstacle {
 /// What dynamic mode changes during an episode.
 struct DynamicRules {
   bool enabled = false;
-  double relocate_every_m = 1.0;    ///< robot travel between relocations of the small objects
-  double relocate_radius_m = 1.0;   ///< they reappear within this of the robot
-  bool move_target = false;         ///< the goal moves too (the paper's dynamic targets)
+  double relocate_every_m = 1.0;   ///< robot travel between relocations of the small objects
+  double relocate_radius_m = 1.0;  ///< they reappear within this of the robot
+  bool move_target = false;        ///< the goal moves too (the paper's dynamic targets)
   double mover_speed_mps = 0.3;
 };
 
@@ -63,11 +63,11 @@ struct Scene {
   DynamicRules dynamic;
   Eigen::Vector3d start_m = Eigen::Vector3d::Zero();  ///< robot start (x, y, yaw_rad)
   Eigen::Vector2d goal_m = Eigen::Vector2d::Zero();
-  float floor_albedo = 0.35f;                         ///< gray reflectance of the floor
-  double grid_resolution_m = 0.05;                    ///< occupancy grid for the geodesic
-  double robot_radius_m = kDefaultRobotRadiusM;      ///< robot disc the grid is inflated by
-  double geodesic_m = 0.0;                            ///< shortest free path start -> goal
-  std::vector<Eigen::Vector2d> shortest_path_m;       ///< its waypoints, start to goal
+  float floor_albedo = 0.35f;                    ///< gray reflectance of the floor
+  double grid_resolution_m = 0.05;               ///< occupancy grid for the geodesic
+  double robot_radius_m = kDefaultRobotRadiusM;  ///< robot disc the grid is inflated by
+  double geodesic_m = 0.0;                       ///< shortest free path start -> goal
+  std::vector<Eigen::Vector2d> shortest_path_m;  ///< its waypoints, start to goal
 };
 
 }  // namespace quadnav::sim

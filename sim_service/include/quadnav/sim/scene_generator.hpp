@@ -81,7 +81,7 @@ Scene generate_scene(const GeneratorOptions& options);
 /// floor, with small objects lying on it.
 struct StraightPathOptions {
   uint64_t seed = 0;
-  double length_m = 5.0;       ///< start (0, 0) facing +x, goal (length, 0)
+  double length_m = 5.0;  ///< start (0, 0) facing +x, goal (length, 0)
   int objects = kSmallObjectsPerScene;
   double corridor_half_width_m = 0.2;  ///< objects lie within this of the path: under the feet
   bool dynamic = false;  ///< the objects relocate within 1 m of the robot every metre it walks
