@@ -1,6 +1,9 @@
 # The runtime every quadnav process shares.
 quadnav_embed_text(LOOPBACK_XML_SRC loopback_xml ${PROJECT_SOURCE_DIR}/deploy/cyclonedds/loopback.xml)
 
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
+
 add_library(quadnav_services STATIC
   src/clock.cpp
   src/config.cpp
@@ -16,7 +19,7 @@ add_library(quadnav_services STATIC
 target_include_directories(quadnav_services PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(quadnav_services
   PUBLIC quadnav_idl CycloneDDS::ddsc yaml-cpp spdlog::spdlog fmt::fmt CLI11::CLI11 Threads::Threads
-  PRIVATE quadnav_options)
+  PRIVATE PkgConfig::SYSTEMD quadnav_options)
 
 # Crash-safe files of Protobuf records (experience buffers, episode results). Kept apart from
 # quadnav_services so that tools reading records need neither DDS nor the service frame.

@@ -1,6 +1,9 @@
 #include "quadnav/services/health.hpp"
 
+#include <systemd/sd-daemon.h>
 #include <unistd.h>
+
+#include <cstdint>
 
 namespace quadnav::services {
 
@@ -65,6 +68,22 @@ void HealthReporter::publish() {
   h.deadline_misses = deadline_misses_.load();
   set_field(h.message, message_);
   writer_.publish(h);
+  notify_systemd(h.state);
+}
+
+// Under systemd (Type=notify): READY=1 once the service reports ready, STOPPING=1 when it
+// stops, and the watchdog fed with every health sample while the service is ready or
+// degraded. Without NOTIFY_SOCKET (not started by systemd) sd_notify does nothing.
+void HealthReporter::notify_systemd(quadnav_msg_HealthState state) {
+  const bool serving = state == quadnav_msg_HEALTH_READY || state == quadnav_msg_HEALTH_DEGRADED;
+  if (serving && !notified_ready_) {
+    notified_ready_ = true;
+    sd_notifyf(0, "READY=1\nSTATUS=%s %s", std::string(to_string(state)).c_str(), message_.c_str());
+  } else if (state == quadnav_msg_HEALTH_STOPPING) {
+    sd_notify(0, "STOPPING=1");
+  }
+  uint64_t watchdog_usec = 0;
+  if (serving && sd_watchdog_enabled(0, &watchdog_usec) > 0) sd_notify(0, "WATCHDOG=1");
 }
 
 void HealthReporter::loop() {

@@ -33,6 +33,7 @@ inline constexpr uint32_t kServiceLifecycleBase = 110;
 inline constexpr uint32_t kSimService = 113;
 inline constexpr uint32_t kControllerService = 114;
 inline constexpr uint32_t kPerceptionService = 115;
+inline constexpr uint32_t kSystemdNotify = 116;
 /// `quadnav bench` workers use kBenchFirst + k; each test gets its own block of 4
 inline constexpr uint32_t kBenchFirst = 160;
 }  // namespace domains

@@ -31,6 +31,7 @@ class HealthReporter final {
  private:
   void publish();
   void loop();
+  void notify_systemd(quadnav_msg_HealthState state);  // under mutex_
 
   Topic<msg::Health> topic_;
   Writer<msg::Health> writer_;
@@ -45,6 +46,7 @@ class HealthReporter final {
   std::condition_variable cv_;
   std::string message_;
   bool stop_ = false;
+  bool notified_ready_ = false;
   std::thread thread_;
 };
 

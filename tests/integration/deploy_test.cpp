@@ -1,0 +1,91 @@
+// The robot's deployment: the systemd units install and pass `systemd-analyze verify` with no
+// warning (unknown keys, missing executables), and a service started as systemd would start it
+// tells systemd it is ready and feeds the watchdog.
+
+#include <gtest/gtest.h>
+
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <unistd.h>
+
+#include <cstring>
+#include <filesystem>
+
+#include "test_support.hpp"
+
+namespace quadnav {
+namespace {
+
+namespace fs = std::filesystem;
+
+TEST(Systemd, UnitsInstallAndVerifyWithoutWarnings) {
+  testing::TempDir dir;
+  const fs::path units = dir.path() / "units";
+  std::string out;
+  ASSERT_EQ(testing::run_command(
+                {std::string(QUADNAV_SOURCE_DIR) + "/deploy/systemd/install", "--bindir",
+                 fs::path(SIM_SERVICE_EXE).parent_path().string(), "--unitdir", units.string(),
+                 "--etcdir", (dir.path() / "etc").string(), "--no-reload"},
+                &out),
+            0)
+      << out;
+  EXPECT_TRUE(fs::exists(dir.path() / "etc" / "quadnav.env"));
+  // a template is verified through an instance
+  fs::copy_file(units / "quadnav-sim@.service", units / "quadnav-sim@41.service");
+  const std::vector<std::string> verify{
+      "/usr/bin/systemd-analyze", "verify", (units / "quadnav-perception.service").string(),
+      (units / "quadnav-controller.service").string(), (units / "quadnav-sim@41.service").string()};
+  ASSERT_EQ(testing::run_command(verify, &out), 0) << out;
+  // systemd-analyze only warns about unknown keys: any output is a failure
+  EXPECT_EQ(out, "") << out;
+  for (const char* unit : {"quadnav-perception.service", "quadnav-controller.service"}) {
+    const std::string text = testing::read_text(units / unit);
+    EXPECT_NE(text.find("Type=notify"), std::string::npos) << unit;
+    EXPECT_NE(text.find("Restart=on-failure"), std::string::npos) << unit;
+    EXPECT_NE(text.find("WatchdogSec="), std::string::npos) << unit;
+    EXPECT_NE(text.find("EnvironmentFile=-/etc/quadnav/quadnav.env"), std::string::npos) << unit;
+  }
+  // and a missing executable is refused before anything is installed
+  EXPECT_EQ(testing::run_command(
+                {std::string(QUADNAV_SOURCE_DIR) + "/deploy/systemd/install", "--bindir",
+                 "/nonexistent", "--unitdir", (dir.path() / "u2").string(), "--no-reload"},
+                &out),
+            2);
+  EXPECT_NE(out.find("/nonexistent/perception_service is missing"), std::string::npos) << out;
+}
+
+TEST(Systemd, AServiceNotifiesReadyAndFeedsTheWatchdog) {
+  testing::TempDir dir;
+  const fs::path sock_path = dir.path() / "notify.sock";
+  const int sock = socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  ASSERT_GE(sock, 0);
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  std::strncpy(addr.sun_path, sock_path.c_str(), sizeof(addr.sun_path) - 1);
+  ASSERT_EQ(bind(sock, reinterpret_cast<const sockaddr*>(&addr), sizeof addr), 0);
+  timeval tv{0, 200000};
+  setsockopt(sock, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  testing::ChildProcess service(
+      {CONTROLLER_SERVICE_EXE, "--domain", std::to_string(testing::domains::kSystemdNotify),
+       "--dds-config", "loopback"},
+      {{"NOTIFY_SOCKET", sock_path.string()}, {"WATCHDOG_USEC", "1000000"}},
+      (dir.path() / "controller.log").string());
+  bool ready = false;
+  int watchdogs = 0;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  char buf[512];
+  while ((!ready || watchdogs < 2) && std::chrono::steady_clock::now() < deadline) {
+    const ssize_t n = recv(sock, buf, sizeof buf - 1, 0);
+    if (n <= 0) continue;
+    buf[n] = '\0';
+    const std::string text(buf);
+    ready |= text.find("READY=1") != std::string::npos;
+    watchdogs += text.find("WATCHDOG=1") != std::string::npos ? 1 : 0;
+  }
+  close(sock);
+  EXPECT_TRUE(ready) << "no READY=1 from controller_service";
+  EXPECT_GE(watchdogs, 2) << "the watchdog was not fed";
+}
+
+}  // namespace
+}  // namespace quadnav
