@@ -16,6 +16,22 @@ option(QUADNAV_WERROR "Treat compiler warnings as errors" OFF)
 option(QUADNAV_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(QUADNAV_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(QUADNAV_BUILD_BENCH "Build the benchmarks under bench/" ON)
+option(QUADNAV_FUZZ "Build only the libFuzzer targets of tests/fuzz (clang; see docs/testing.md)" OFF)
+
+if(QUADNAV_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang" OR NOT CMAKE_C_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "QUADNAV_FUZZ needs clang for libFuzzer; configure with "
+      "-DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ in a fresh build folder "
+      "(got ${CMAKE_C_COMPILER_ID} and ${CMAKE_CXX_COMPILER_ID}), or run scripts/fuzz")
+  endif()
+  if(QUADNAV_SANITIZE)
+    message(FATAL_ERROR "QUADNAV_FUZZ brings its own sanitizers; leave QUADNAV_SANITIZE off")
+  endif()
+  # everything compiled here (generated code too) reports coverage to libFuzzer and runs under
+  # ASan and UBSan; tests/fuzz links the fuzzer runtime into each target
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+    -fno-omit-frame-pointer)
+endif()
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
@@ -40,6 +56,11 @@ find_package(Threads REQUIRED)
 add_subdirectory(idl)
 add_subdirectory(services)
 add_subdirectory(sim_service)
+if(QUADNAV_FUZZ)
+  # the fuzzers need the parsers and their libraries only: no services, tests, benches or torch
+  add_subdirectory(tests/fuzz)
+  return()
+endif()
 add_subdirectory(controller_service)
 add_subdirectory(perception_service)
 add_subdirectory(orchestrator)

@@ -26,3 +26,5 @@ target_link_libraries(perception_service PRIVATE quadnav_learning quadnav_servic
 add_custom_target(quadnav_models ALL
   COMMAND ${CMAKE_COMMAND} -E copy_directory ${CMAKE_CURRENT_SOURCE_DIR}/models
           ${CMAKE_BINARY_DIR}/share/quadnav/models)
+# perception_service loads them at start (and with --check): building it alone brings them too
+add_dependencies(perception_service quadnav_models)

@@ -12,20 +12,31 @@ find_package(embree 3 REQUIRED)
 find_package(Eigen3 REQUIRED NO_MODULE)
 find_package(PNG REQUIRED)
 
+# The readers of robot and scene files (URDF, scene YAML), free of Bullet and Embree, so the
+# fuzz targets (tests/fuzz) build them alone.
+add_library(quadnav_sim_io STATIC
+  src/robot_model.cpp
+  src/scene_io.cpp)
+target_include_directories(quadnav_sim_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${urdfdom_INCLUDE_DIRS})
+target_link_libraries(quadnav_sim_io
+  PUBLIC quadnav_services Eigen3::Eigen
+  PRIVATE ${urdfdom_LIBRARIES} quadnav_options)
+if(QUADNAV_FUZZ)
+  return()
+endif()
+
 add_library(quadnav_sim STATIC
   src/image_io.cpp
   src/occupancy.cpp
   src/physics.cpp
   src/renderer.cpp
-  src/robot_model.cpp
   src/scene_generator.cpp
-  src/scene_io.cpp
   src/sim_config.cpp
   src/sim_world.cpp)
-target_include_directories(quadnav_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${urdfdom_INCLUDE_DIRS})
+target_include_directories(quadnav_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(quadnav_sim
-  PUBLIC quadnav_services Eigen3::Eigen quadnav_bullet
-  PRIVATE ${urdfdom_LIBRARIES} embree PNG::PNG quadnav_options)
+  PUBLIC quadnav_sim_io quadnav_services Eigen3::Eigen quadnav_bullet
+  PRIVATE embree PNG::PNG quadnav_options)
 target_compile_definitions(quadnav_sim
   PUBLIC QUADNAV_ROBOTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/robots"
   PRIVATE QUADNAV_SOURCE_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}")

@@ -8,9 +8,12 @@ target_link_libraries(quadnav_test_support PUBLIC quadnav_services GTest::gtest 
 
 add_executable(topic_echo support/topic_echo.cpp)
 target_link_libraries(topic_echo PRIVATE quadnav_services quadnav_test_support quadnav_options)
+add_executable(com_source support/com_source.cpp)
+target_link_libraries(com_source PRIVATE quadnav_services quadnav_options)
 
 set(QUADNAV_TEST_EXES
   TOPIC_ECHO_EXE="$<TARGET_FILE:topic_echo>"
+  COM_SOURCE_EXE="$<TARGET_FILE:com_source>"
   SIM_SERVICE_EXE="$<TARGET_FILE:sim_service>"
   CONTROLLER_SERVICE_EXE="$<TARGET_FILE:controller_service>"
   PERCEPTION_SERVICE_EXE="$<TARGET_FILE:perception_service>"
@@ -86,3 +89,27 @@ quadnav_test(integration_bench_test SOURCES integration/bench_test.cpp TIMEOUT 6
 quadnav_test(integration_deploy_test SOURCES integration/deploy_test.cpp
   DEPENDS sim_service controller_service perception_service)
 target_compile_definitions(integration_deploy_test PRIVATE QUADNAV_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# DDS Security: certificates from deploy/security/make-certs, commands from security_peer
+add_executable(security_peer integration/security_peer.cpp)
+target_link_libraries(security_peer PRIVATE quadnav_services quadnav_options)
+quadnav_test(integration_security_test SOURCES integration/security_test.cpp
+  DEPENDS controller_service security_peer)
+target_compile_definitions(integration_security_test PRIVATE
+  QUADNAV_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SECURITY_PEER_EXE="$<TARGET_FILE:security_peer>")
+
+# hosts in network namespaces: the TX2 / Upboard / simulation host split over the LAN config
+quadnav_test(integration_multihost_test SOURCES integration/multihost_test.cpp TIMEOUT 400 TORCH
+  LIBS quadnav_records quadnav_sim
+  DEPENDS quadnav sim_service controller_service perception_service com_source quadnav_models)
+target_compile_definitions(integration_multihost_test PRIVATE QUADNAV_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# faults: kill -9 of each service mid-benchmark under the launcher; a flood of bad frames
+quadnav_test(integration_fault_test SOURCES integration/fault_test.cpp TIMEOUT 400 TORCH
+  LIBS quadnav_records quadnav_sim
+  DEPENDS quadnav sim_service controller_service perception_service com_source quadnav_models)
+
+# deploy/compose without a Docker engine: generator drift, parse, wiring, each service's --check
+add_test(NAME deploy_compose_check
+  COMMAND ${PROJECT_SOURCE_DIR}/tests/deploy/compose_check $<TARGET_FILE_DIR:quadnav>)
+set_tests_properties(deploy_compose_check PROPERTIES TIMEOUT 120 LABELS torch)

@@ -163,12 +163,14 @@ std::string tail_of(const fs::path& log, size_t bytes = 600) {
 
 class WorkerSet final {
  public:
-  WorkerSet(int id, uint32_t domain, fs::path dir, fs::path bin, std::string log_level)
+  WorkerSet(int id, uint32_t domain, fs::path dir, const BenchOptions& o)
       : id_(id),
         domain_(domain),
         dir_(std::move(dir)),
-        bin_(std::move(bin)),
-        level_(std::move(log_level)) {
+        bin_(o.bin_dir),
+        level_(o.log_level),
+        dds_config_(o.dds_config),
+        attach_(o.attach) {
     fs::create_directories(dir_);
   }
   ~WorkerSet() { stop(); }
@@ -180,6 +182,11 @@ class WorkerSet final {
   void start(const PolicySpec& policy, const BenchOptions& o, services::Participant& p) {
     stop();
     policy_ = policy;
+    if (attach_) {
+      wait_attached(p);
+      running_ = true;
+      return;
+    }
     std::ofstream(dir_ / "sim.yaml")
         << "mode: lockstep\nclock: sim\nautostart: false\n"
         << "lockstep_timeout_ms: 3000\n"
@@ -267,7 +274,7 @@ class WorkerSet final {
         dup2(fileno(out), STDOUT_FILENO);
         dup2(fileno(out), STDERR_FILENO);
       }
-      execl(exe.c_str(), exe.c_str(), "--domain", dom.c_str(), "--dds-config", "loopback",
+      execl(exe.c_str(), exe.c_str(), "--domain", dom.c_str(), "--dds-config", dds_config_.c_str(),
             "--config", cfg.c_str(), "--log-level", level_.c_str(), static_cast<char*>(nullptr));
       std::fprintf(stderr, "cannot run %s\n", exe.c_str());
       _exit(127);
@@ -309,11 +316,49 @@ class WorkerSet final {
     }
   }
 
+  // attach mode: the three services already run somewhere on this domain. A READY (or
+  // DEGRADED) health counts only from a process seen publishing twice, so the last sample of
+  // one that just died (still held by DDS until its lease ends) does not.
+  void wait_attached(services::Participant& p) {
+    services::Logger log = services::make_logger("bench", spdlog::level::warn);
+    services::RejectLog rejects(log);
+    services::Topic<msg::Health> t(p);
+    services::Reader<msg::Health> r(p, t, &rejects);
+    const std::set<std::string> wanted{"sim_service", "controller_service", "perception_service"};
+    std::map<std::string, std::map<int64_t, int>> seen;  // service -> pid -> READY samples
+    std::set<std::string> ready;
+    const auto deadline = Clock::now() + std::chrono::seconds(60);
+    msg::Health h{};
+    while (ready.size() < wanted.size()) {
+      if (Clock::now() > deadline) {
+        std::string missing;
+        for (const auto& name : wanted) {
+          if (!ready.count(name)) missing += (missing.empty() ? "" : ", ") + name;
+        }
+        throw WorkerFailure(fmt::format(
+            "worker {}: no running {} on DDS domain {} within 60 s (--attach expects them "
+            "running there: check the launcher, the hosts and the DDS config)",
+            id_, missing, domain_));
+      }
+      while (r.take(h)) {
+        const std::string service(services::field_view(h.service));
+        // DEGRADED runs too: a controller whose sim just restarted waits for joint states
+        const bool up =
+            h.state == quadnav_msg_HEALTH_READY || h.state == quadnav_msg_HEALTH_DEGRADED;
+        if (!wanted.count(service) || !up) continue;
+        if (++seen[service][h.pid] >= 2) ready.insert(service);
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+  }
+
   int id_;
   uint32_t domain_;
   fs::path dir_;
   fs::path bin_;
   std::string level_;
+  std::string dds_config_;
+  bool attach_ = false;
   std::map<std::string, pid_t> pids_;
   PolicySpec policy_;
   bool running_ = false;
@@ -510,6 +555,24 @@ std::string summary_table(const Results& results) {
   return out;
 }
 
+// every name in `only` must be one of `known`; the message lists them
+template <typename T, typename NameOf>
+void check_filter(const char* flag, const char* what, const std::vector<std::string>& only,
+                  const std::vector<T>& known, NameOf name_of) {
+  for (const auto& want : only) {
+    std::string names;
+    bool found = false;
+    for (const auto& k : known) {
+      found = found || name_of(k) == want;
+      names += (names.empty() ? "" : ", ") + name_of(k);
+    }
+    if (!found) {
+      throw std::invalid_argument(
+          fmt::format("{} {}: no such {} in this suite (it has: {})", flag, want, what, names));
+    }
+  }
+}
+
 std::string job_key(const std::string& policy, const std::string& type, uint64_t index) {
   return fmt::format("{}/{}/{}", policy, type, index);
 }
@@ -521,12 +584,37 @@ std::string job_key(const std::string& policy, const std::string& type, uint64_t
 int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
   SuiteSpec suite;
   std::vector<EpisodeJob> jobs;
+  std::vector<const EpisodeJob*> chosen;  // the jobs this run asks for (--policy, --scene-type)
+  std::string dds_xml;
   try {
     suite = suite_named(o.suite, o.models_dir);
     const int episodes = o.episodes > 0 ? o.episodes : suite.default_episodes;
     std::vector<uint64_t> seeds = o.seeds;
     if (seeds.empty()) seeds.assign(sim::kTestSeeds.begin(), sim::kTestSeeds.end());
     jobs = suite_jobs(suite, episodes, seeds, o.scene_files);
+    check_filter("--policy", "policy", o.policies, suite.policies,
+                 [](const PolicySpec& x) { return x.name; });
+    check_filter("--scene-type", "scene type", o.scene_types, suite.scene_types,
+                 [](const SceneType& x) { return x.name; });
+    const auto selected = [&](const std::vector<std::string>& only, const std::string& name) {
+      return only.empty() || std::find(only.begin(), only.end(), name) != only.end();
+    };
+    for (const auto& j : jobs) {
+      if (selected(o.policies, j.policy.name) && selected(o.scene_types, j.scene_type.name)) {
+        chosen.push_back(&j);
+      }
+    }
+    std::set<std::string> chosen_policies;
+    for (const EpisodeJob* j : chosen) chosen_policies.insert(j->policy.name);
+    if (o.attach && chosen_policies.size() != 1) {
+      std::string names;
+      for (const auto& pol : suite.policies) names += (names.empty() ? "" : ", ") + pol.name;
+      throw std::invalid_argument(fmt::format(
+          "--attach runs on services that are already configured, so it runs one policy: give "
+          "--policy NAME (suite {} has: {}) and configure perception_service for it",
+          suite.name, names));
+    }
+    dds_xml = services::resolve_dds_config(o.dds_config);
     for (const auto& pol : suite.policies) {
       if (!pol.foothold_model.empty() && !fs::exists(pol.foothold_model)) {
         throw std::invalid_argument(fmt::format(
@@ -574,8 +662,8 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
   std::set<std::string> recorded;
   for (const auto& r : done) recorded.insert(job_key(r.policy(), r.scene_type(), r.episode()));
   std::deque<const EpisodeJob*> queue;
-  for (const auto& j : jobs) {
-    if (!recorded.count(job_key(j.policy.name, j.scene_type.name, j.index))) queue.push_back(&j);
+  for (const EpisodeJob* j : chosen) {
+    if (!recorded.count(job_key(j->policy.name, j->scene_type.name, j->index))) queue.push_back(j);
   }
   fs::create_directories(o.out / "scenes");
   std::map<size_t, fs::path> scene_paths;
@@ -588,7 +676,8 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
   std::cerr << fmt::format(
       "quadnav bench {}: {} episodes ({} recorded, {} to run) on {} worker(s); "
       "results in {}\n",
-      suite.name, jobs.size(), jobs.size() - queue.size(), queue.size(), o.workers, o.out.string());
+      suite.name, chosen.size(), chosen.size() - queue.size(), queue.size(), o.workers,
+      o.out.string());
 
   records::RecordWriter writer =
       records::RecordWriter::open(episodes_file.string(), records::kEpisodes);
@@ -597,14 +686,14 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
   std::atomic<int> failures{0};
   std::atomic<bool> killed_once{false};
   ProgressBar bar;
-  bar.begin("bench " + suite.name, static_cast<long>(jobs.size()));
-  bar.update(static_cast<long>(jobs.size() - queue.size()));
+  bar.begin("bench " + suite.name, static_cast<long>(chosen.size()));
+  bar.update(static_cast<long>(chosen.size() - queue.size()));
   std::vector<records::EpisodeRecord> new_records;
   std::vector<std::string> worker_errors;
   auto worker_main = [&](int k) {
     const uint32_t domain = o.first_domain + static_cast<uint32_t>(k);
-    services::Participant p(domain, services::resolve_dds_config("loopback"));
-    WorkerSet w(k, domain, o.out / "workers" / std::to_string(k), o.bin_dir, o.log_level);
+    services::Participant p(domain, dds_xml);
+    WorkerSet w(k, domain, o.out / "workers" / std::to_string(k), o);
     for (;;) {
       const EpisodeJob* job = nullptr;
       {
@@ -669,7 +758,7 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
       new_records.push_back(rec);
       if (rec.outcome() == "failed") ++failures;
       ++finished;
-      bar.update(static_cast<long>(jobs.size() - queue.size()),
+      bar.update(static_cast<long>(chosen.size() - queue.size()),
                  fmt::format("{} {}: {}", rec.policy(), rec.scene_type(), rec.outcome()));
     }
   };
@@ -705,7 +794,9 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
     in.episodes = all;
     in.out_dir = o.out.string();
     in.notes["description"] = suite.description;
-    in.notes["machine"] = fmt::format("{} worker(s) on this machine", o.workers);
+    in.notes["machine"] =
+        o.attach ? fmt::format("{} attached worker(s) from domain {}", o.workers, o.first_domain)
+                 : fmt::format("{} worker(s) on this machine", o.workers);
     in.scene_of = [&](const records::EpisodeRecord& r) -> std::optional<sim::Scene> {
       if (r.episode() < jobs.size()) return jobs[r.episode()].scene;
       return std::nullopt;

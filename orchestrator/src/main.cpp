@@ -158,6 +158,17 @@ int main(int argc, char** argv) {
       ->add_option("--first-domain", bench_opts.first_domain,
                    "DDS domain of worker 0; worker k uses this + k")
       ->check(CLI::Range(0, 200));
+  bench_cmd->add_option("--policy", bench_opts.policies,
+                        "run only this policy of the suite (repeatable; default: all)");
+  bench_cmd->add_option("--scene-type", bench_opts.scene_types,
+                        "run only this scene type, static or dynamic (repeatable; default: all)");
+  bench_cmd->add_flag("--attach", bench_opts.attach,
+                      "run on worker process sets already up on domains first-domain + k "
+                      "(systemd, quadnav launch, compose, other hosts) instead of starting "
+                      "them; needs one --policy");
+  bench_cmd->add_option("--dds-config", bench_opts.dds_config,
+                        "Cyclone DDS XML file, 'loopback' or 'env', for the orchestrator and "
+                        "the workers it starts (default: loopback)");
   bench_cmd->add_option("--log-level", bench_opts.log_level, "the services' log level")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error"}));
   bench_cmd

@@ -59,6 +59,10 @@ int run_service(int argc, char** argv, const ServiceInfo& info, ServiceBody& bod
                  "loopback)");
   app.add_option("--log-level", options.log_level, "trace|debug|info|warn|error")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}));
+  bool check_only = false;
+  app.add_flag("--check", check_only,
+               "load and validate the flags, the config file and the DDS config, print "
+               "'<exe>: configuration OK' and exit without starting anything");
   body.add_flags(app);
   try {
     app.parse(argc, argv);
@@ -91,6 +95,11 @@ int run_service(int argc, char** argv, const ServiceInfo& info, ServiceBody& bod
   } catch (const std::exception& e) {
     std::cerr << info.executable << ": " << e.what() << "\n";
     return kExitUsage;
+  }
+  // --check stops here: everything a start would refuse has been refused, no DDS entity exists
+  if (check_only) {
+    std::cout << info.executable << ": configuration OK\n";
+    return kExitOk;
   }
 
   Logger logger = make_logger(options.name, parse_log_level(options.log_level));

@@ -77,9 +77,12 @@ Rejection check_joint_count(uint8_t count) {
   return std::nullopt;
 }
 
+// the pixel count of a width x height image: in 64 bits, as two 16-bit sizes can exceed int
+uint64_t pixel_count(unsigned width, unsigned height) { return uint64_t{width} * height; }
+
 Rejection check_image(unsigned width, unsigned height, int max_pixels, float fov_deg) {
   if (width == 0 || height == 0) return fmt::format("image size {}x{} is empty", width, height);
-  if (static_cast<int>(width * height) > max_pixels) {
+  if (pixel_count(width, height) > static_cast<uint64_t>(max_pixels)) {
     return fmt::format("image size {}x{} exceeds {} pixels", width, height, max_pixels);
   }
   return check_value(fov_deg, "fov_y_deg", 1.0, 179.0);
@@ -120,8 +123,9 @@ Rejection validate(const msg::DepthFrame& s) {
     return fmt::format("range [{}, {}] m is not a valid clipping range", s.min_range_m,
                        s.max_range_m);
   }
-  const int n = s.width * s.height;
-  for (int i = 0; i < n; ++i) {
+  // check_image() bounded it by the array's size
+  const uint64_t n = pixel_count(s.width, s.height);
+  for (uint64_t i = 0; i < n; ++i) {
     const float d = s.depth_m[i];
     if (!std::isfinite(d)) return fmt::format("depth_m[{}] is not finite", i);
     if (d < s.min_range_m || d > s.max_range_m) {

@@ -177,6 +177,9 @@ class SimService final : public ServiceBody {
     next_truth_s_ = 0.0;
     next_clock_s_ = 0.0;
     last_command_tick_ = UINT64_MAX;
+    last_command_world_tick_ = 0;
+    if (damping_) ctx_->health().set_state(quadnav_msg_HEALTH_READY, "new episode");
+    damping_ = false;
     inbox_.clear();
     ctx_->clock().reset();
     publish_goal();
@@ -445,8 +448,17 @@ class SimService final : public ServiceBody {
       if (cfg_.mode == StepMode::kLockstep && (!k || c.tick > *k)) continue;
       if (chosen == nullptr || c.tick >= chosen->tick) chosen = &c;
     }
-    if (chosen == nullptr || chosen->tick == last_command_tick_) return;
+    if (chosen == nullptr || chosen->tick == last_command_tick_) {
+      watch_motor_commands();
+      return;
+    }
     last_command_tick_ = chosen->tick;
+    last_command_world_tick_ = world_->tick();
+    if (damping_) {
+      damping_ = false;
+      ctx_->log()->info("joint commands are back: the motors follow them again");
+      ctx_->health().set_state(quadnav_msg_HEALTH_READY, "joint commands back");
+    }
     const int n = world_->joint_count();
     JointTargets t;
     t.resize(static_cast<size_t>(n));
@@ -458,6 +470,28 @@ class SimService final : public ServiceBody {
       t.kd[j] = chosen->kd_nm_s_rad[j];
     }
     world_->set_joint_targets(t);
+  }
+
+  // the motor drivers' watchdog: a controller that stopped commanding leaves the joints damped,
+  // not holding its last torques
+  void watch_motor_commands() {
+    if (damping_ || cfg_.joint_command_timeout_ms <= 0.0 || last_command_tick_ == UINT64_MAX) {
+      return;
+    }
+    const double silent_ms = static_cast<double>(world_->tick() - last_command_world_tick_) *
+                             cfg_.world.physics.step_s * 1e3;
+    if (silent_ms < cfg_.joint_command_timeout_ms) return;
+    damping_ = true;
+    const int n = world_->joint_count();
+    JointTargets t;
+    t.resize(static_cast<size_t>(n));
+    for (int j = 0; j < n; ++j) t.kd[j] = cfg_.motor_damping_kd;
+    world_->set_joint_targets(t);
+    ctx_->log()->warn(
+        "no joint command for {:.0f} ms of sim time: the motors only damp (kd {}) until the "
+        "controller is back",
+        silent_ms, cfg_.motor_damping_kd);
+    ctx_->health().set_state(quadnav_msg_HEALTH_DEGRADED, "no joint commands: motors damping");
   }
 
   void publish_events(const StepResult& r) {
@@ -513,6 +547,8 @@ class SimService final : public ServiceBody {
   static constexpr size_t kInboxSize = 8;
   std::deque<msg::JointCommand> inbox_;
   uint64_t last_command_tick_ = UINT64_MAX;
+  uint64_t last_command_world_tick_ = 0;  ///< the sim tick at which the last command came in
+  bool damping_ = false;                  ///< the motor watchdog holds the joints damped
   RateLimiter timeout_log_;
   RateLimiter perception_log_;
 };

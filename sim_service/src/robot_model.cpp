@@ -10,6 +10,7 @@
 #include <map>
 #include <mutex>
 #include <regex>
+#include <set>
 #include <sstream>
 
 #include <fmt/format.h>
@@ -26,6 +27,20 @@ class CollectingHandler final : public console_bridge::OutputHandler {
   std::vector<std::string> messages;
 };
 
+// Clears every link's children when it goes out of scope (why: parse_urdf).
+class CutChildLinks final {
+ public:
+  explicit CutChildLinks(urdf::ModelInterface* model) : model_(model) {}
+  CutChildLinks(const CutChildLinks&) = delete;
+  CutChildLinks& operator=(const CutChildLinks&) = delete;
+  ~CutChildLinks() {
+    for (auto& [name, link] : model_->links_) link->child_links.clear();
+  }
+
+ private:
+  urdf::ModelInterface* model_;
+};
+
 Eigen::Isometry3d to_isometry(const urdf::Pose& pose) {
   double x = 0, y = 0, z = 0, w = 1;
   pose.rotation.getQuaternion(x, y, z, w);
@@ -40,7 +55,9 @@ CollisionShape to_collision(const urdf::Collision& c, const std::string& origin,
   CollisionShape shape;
   shape.name = c.name.empty() ? fmt::format("{}_collision_{}", link, index) : c.name;
   shape.link_from_shape = to_isometry(c.origin);
-  const auto where = [&] { return fmt::format("{}: link '{}', collision {}", origin, link, index); };
+  const auto where = [&] {
+    return fmt::format("{}: link '{}', collision {}", origin, link, index);
+  };
   if (!c.geometry) throw UrdfError(where() + ": has no geometry");
   switch (c.geometry->type) {
     case urdf::Geometry::BOX: {
@@ -62,7 +79,8 @@ CollisionShape to_collision(const urdf::Collision& c, const std::string& origin,
       break;
     }
     default:
-      throw UrdfError(where() + ": geometry is a mesh; only box, cylinder and sphere are supported");
+      throw UrdfError(where() +
+                      ": geometry is a mesh; only box, cylinder and sphere are supported");
   }
   if (!(shape.size_m.array() > 0.0).all() || !shape.size_m.allFinite()) {
     throw UrdfError(where() + ": geometry sizes must be positive");
@@ -74,7 +92,8 @@ CollisionShape to_collision(const urdf::Collision& c, const std::string& origin,
 std::vector<std::string> joint_names_in_document_order(const std::string& xml) {
   static const std::regex re(R"re(<joint\s[^>]*name\s*=\s*["']([^"']+)["'])re");
   std::vector<std::string> names;
-  for (auto it = std::sregex_iterator(xml.begin(), xml.end(), re); it != std::sregex_iterator(); ++it) {
+  for (auto it = std::sregex_iterator(xml.begin(), xml.end(), re); it != std::sregex_iterator();
+       ++it) {
     names.push_back((*it)[1]);
   }
   return names;
@@ -106,30 +125,40 @@ RobotModel parse_urdf(const std::string& xml, const std::string& origin) {
     console_bridge::restorePreviousOutputHandler();
   }
   if (!urdf_model) {
-    std::string detail = handler.messages.empty() ? "not a valid URDF document"
-                                                  : fmt::format("{}", fmt::join(handler.messages, "; "));
+    std::string detail = handler.messages.empty()
+                             ? "not a valid URDF document"
+                             : fmt::format("{}", fmt::join(handler.messages, "; "));
     throw UrdfError(fmt::format("{}: {}", origin, detail));
   }
+  // urdfdom links a parent to its children by shared_ptr, so a loop in the file is a reference
+  // cycle: cut the links when done, or the whole model leaks
+  const CutChildLinks cut{urdf_model.get()};
   const urdf::LinkConstSharedPtr root = urdf_model->getRoot();
   if (!root) throw UrdfError(origin + ": the URDF has no root link");
 
   RobotModel model;
   model.name = urdf_model->getName();
-  // depth-first, parents before children
+  // depth-first, parents before children. urdfdom accepts a link that is the child of two
+  // joints, which makes a loop or a second path to it: each link must be reached once.
+  std::set<std::string> reached;
   std::vector<std::pair<urdf::LinkConstSharedPtr, int>> stack{{root, -1}};
   while (!stack.empty()) {
     auto [link, parent] = stack.back();
     stack.pop_back();
+    const std::string where = fmt::format("{}: link '{}'", origin, link->name);
+    if (!reached.insert(link->name).second) {
+      throw UrdfError(where + ": is the child of more than one joint; the links must form a tree");
+    }
     LinkSpec spec;
     spec.name = link->name;
     spec.parent = parent;
-    const std::string where = fmt::format("{}: link '{}'", origin, link->name);
     if (link->inertial) {
       const urdf::Inertial& in = *link->inertial;
       spec.mass_kg = in.mass;
       spec.link_from_inertial = to_isometry(in.origin);
       spec.inertia_kgm2 << in.ixx, in.ixy, in.ixz, in.ixy, in.iyy, in.iyz, in.ixz, in.iyz, in.izz;
-      if (!(in.mass > 0.0) || !std::isfinite(in.mass)) throw UrdfError(where + ": inertial mass must be positive");
+      if (!(in.mass > 0.0) || !std::isfinite(in.mass))
+        throw UrdfError(where + ": inertial mass must be positive");
       Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(spec.inertia_kgm2);
       if (!spec.inertia_kgm2.allFinite() || eig.eigenvalues().minCoeff() <= 0.0) {
         throw UrdfError(where + ": inertia must be positive definite");
@@ -154,7 +183,8 @@ RobotModel parse_urdf(const std::string& xml, const std::string& origin) {
             if (!j.limits) throw UrdfError(jwhere + ": a revolute joint needs <limit>");
             spec.lower_rad = j.limits->lower;
             spec.upper_rad = j.limits->upper;
-            if (!(spec.lower_rad < spec.upper_rad)) throw UrdfError(jwhere + ": limit lower must be below upper");
+            if (!(spec.lower_rad < spec.upper_rad))
+              throw UrdfError(jwhere + ": limit lower must be below upper");
           } else {
             spec.lower_rad = -INFINITY;
             spec.upper_rad = INFINITY;
@@ -169,7 +199,8 @@ RobotModel parse_urdf(const std::string& xml, const std::string& origin) {
               throw UrdfError(jwhere + ": dynamics damping and friction must not be negative");
             }
           }
-          if (!link->inertial) throw UrdfError(where + ": a link moved by a revolute joint needs <inertial>");
+          if (!link->inertial)
+            throw UrdfError(where + ": a link moved by a revolute joint needs <inertial>");
           break;
         }
         case urdf::Joint::FIXED:
@@ -189,10 +220,20 @@ RobotModel parse_urdf(const std::string& xml, const std::string& origin) {
       stack.emplace_back(*it, index);
     }
   }
-  if (model.links[0].mass_kg <= 0.0) throw UrdfError(origin + ": the base link '" + model.links[0].name + "' needs <inertial>");
+  // a link the walk did not reach is on a loop off the tree (urdfdom refuses a second root)
+  for (const auto& [name, link] : urdf_model->links_) {
+    if (reached.count(name) == 0) {
+      throw UrdfError(fmt::format(
+          "{}: link '{}' is not connected to the root link '{}'; the links must form a tree",
+          origin, name, root->name));
+    }
+  }
+  if (model.links[0].mass_kg <= 0.0)
+    throw UrdfError(origin + ": the base link '" + model.links[0].name + "' needs <inertial>");
 
   std::map<std::string, int> by_joint;
-  for (size_t i = 1; i < model.links.size(); ++i) by_joint[model.links[i].joint_name] = static_cast<int>(i);
+  for (size_t i = 1; i < model.links.size(); ++i)
+    by_joint[model.links[i].joint_name] = static_cast<int>(i);
   for (const std::string& name : joint_names_in_document_order(xml)) {
     auto it = by_joint.find(name);
     if (it != by_joint.end() && model.links[it->second].joint_type == JointType::kRevolute) {

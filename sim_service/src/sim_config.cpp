@@ -54,6 +54,9 @@ SimServiceConfig read_sim_config(const Config& c) {
       c.get<int>("lockstep_timeout_ms", s.lockstep_timeout_ms, Range<int>{1, 60000});
   s.actuation_delay_ticks =
       c.get<int>("actuation_delay_ticks", s.actuation_delay_ticks, Range<int>{0, 1});
+  s.joint_command_timeout_ms = c.get<double>("joint_command_timeout_ms", s.joint_command_timeout_ms,
+                                             Range<double>{0, 10000});
+  s.motor_damping_kd = c.get<double>("motor_damping_kd", s.motor_damping_kd, Range<double>{0, 50});
   s.nav_latency_ms = c.get<double>("nav_latency_ms", 0.0, Range<double>{0.0, 1000.0});
   s.foothold_latency_ms = c.get<double>("foothold_latency_ms", 0.0, Range<double>{0.0, 1000.0});
   s.clock_rate_hz = c.get<double>("clock_rate_hz", s.clock_rate_hz, Range<double>{1, 500});

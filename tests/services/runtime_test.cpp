@@ -1,15 +1,19 @@
-// Runtime pieces without a peer process: clock, rate limit, QoS table, DDS config resolution.
+// Runtime pieces without a peer process: clock, rate limit, QoS table, DDS config resolution,
+// the service frame's --check.
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <cstdlib>
 #include <fstream>
+#include <string>
+#include <vector>
 
 #include "quadnav/services/clock.hpp"
 #include "quadnav/services/dds_config.hpp"
 #include "quadnav/services/logging.hpp"
 #include "quadnav/services/qos.hpp"
+#include "quadnav/services/service_app.hpp"
 #include "test_support.hpp"
 
 namespace quadnav::services {
@@ -90,6 +94,67 @@ TEST(DdsConfig, ResolutionOrderAndErrors) {
   EXPECT_THROW(resolve_dds_config(""), std::runtime_error);
   unsetenv("CYCLONEDDS_URI");
   EXPECT_EQ(resolve_dds_config(""), loopback_dds_config());
+}
+
+// a body that reads one key and counts how far the frame got
+class CountingBody final : public ServiceBody {
+ public:
+  void configure(const Config& config) override {
+    ++configured;
+    (void)config.get<int>("rate_hz", 10, Range<int>{1, 100});
+  }
+  int run(ServiceContext& ctx) override {
+    (void)ctx;
+    ++ran;
+    return kExitOk;
+  }
+  int configured = 0;
+  int ran = 0;
+};
+
+int run_with(std::vector<std::string> args, CountingBody& body, std::string* out = nullptr) {
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  const ServiceInfo info{"check_service", "a service for the --check test"};
+  ::testing::internal::CaptureStdout();
+  ::testing::internal::CaptureStderr();
+  const int code = run_service(static_cast<int>(argv.size()), argv.data(), info, body);
+  const std::string text =
+      ::testing::internal::GetCapturedStdout() + ::testing::internal::GetCapturedStderr();
+  if (out != nullptr) *out = text;
+  return code;
+}
+
+TEST(ServiceApp, CheckValidatesTheConfigAndStartsNothing) {
+  testing::TempDir dir;
+  const std::string good = (dir.path() / "good.yaml").string();
+  const std::string bad = (dir.path() / "bad.yaml").string();
+  const std::string not_dds = (dir.path() / "x.xml").string();
+  std::ofstream(good) << "rate_hz: 20\n";
+  std::ofstream(bad) << "rate_hz: 20\nrate_hzz: 1\n";
+  std::ofstream(not_dds) << "<html/>";
+
+  CountingBody ok;
+  std::string out;
+  EXPECT_EQ(run_with({"check_service", "--config", good, "--domain", "7", "--check"}, ok, &out),
+            kExitOk);
+  EXPECT_EQ(out, "check_service: configuration OK\n");
+  EXPECT_EQ(ok.configured, 1);
+  EXPECT_EQ(ok.ran, 0);
+
+  CountingBody unknown_key;
+  EXPECT_EQ(run_with({"check_service", "--config", bad, "--check"}, unknown_key, &out), kExitUsage);
+  EXPECT_THAT(out, HasSubstr("key 'rate_hzz'"));
+  EXPECT_EQ(unknown_key.ran, 0);
+
+  CountingBody bad_dds;
+  EXPECT_EQ(run_with({"check_service", "--dds-config", not_dds, "--check"}, bad_dds, &out),
+            kExitUsage);
+  EXPECT_THAT(out, HasSubstr("not a Cyclone DDS config file"));
+
+  CountingBody bad_flag;
+  EXPECT_EQ(run_with({"check_service", "--domian", "3", "--check"}, bad_flag), kExitUsage);
+  EXPECT_EQ(bad_flag.configured, 0);
 }
 
 }  // namespace

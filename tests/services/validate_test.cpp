@@ -74,6 +74,21 @@ TEST(Validate, DepthOutsideClippingOrOversizedIsRefused) {
   EXPECT_THAT(validate(*d).value_or(""), HasSubstr("not finite"));
 }
 
+// found by tests/fuzz/samples_fuzz: a width x height past int used to wrap negative and pass
+TEST(Validate, ImageSizesBeyondIntAreRefused) {
+  std::mt19937_64 rng(9);
+  auto d = std::make_unique<msg::DepthFrame>();
+  testing::fill_random(*d, rng);
+  d->width = 65280;  // a multiple of 128, square, as the navigation policy takes
+  d->height = 65280;
+  EXPECT_THAT(validate(*d).value_or(""), HasSubstr("exceeds"));
+  auto g = std::make_unique<msg::GrayFrame>();
+  testing::fill_random(*g, rng);
+  g->width = 65535;
+  g->height = 32769;
+  EXPECT_THAT(validate(*g).value_or(""), HasSubstr("exceeds"));
+}
+
 TEST(Validate, CommandsOutOfRangeAreRefused) {
   std::mt19937_64 rng(5);
   msg::ComCommand c{};

@@ -5,6 +5,8 @@
 
 #include <cmath>
 
+#include <fmt/format.h>
+
 #include "quadnav/sim/physics.hpp"
 #include "quadnav/sim/robot_model.hpp"
 
@@ -81,23 +83,47 @@ TEST(Urdf, BadUrdfNamesTheElement) {
                          "<collision><geometry><mesh filename='a.stl'/></geometry></collision>"
                          "</link></robot>"),
               HasSubstr("link 'base', collision 0: geometry is a mesh"));
-  EXPECT_THAT(urdf_error("<robot name='r'><link name='base'><inertial><mass value='1'/>"
-                         "<inertia ixx='1' iyy='1' izz='1' ixy='0' ixz='0' iyz='0'/></inertial></link>"
-                         "<link name='c'><inertial><mass value='1'/>"
-                         "<inertia ixx='1' iyy='1' izz='1' ixy='0' ixz='0' iyz='0'/></inertial></link>"
-                         "<joint name='slide' type='prismatic'><parent link='base'/><child link='c'/>"
-                         "<limit lower='0' upper='1' effort='1' velocity='1'/></joint></robot>"),
-              HasSubstr("joint 'slide': only revolute, continuous and fixed"));
-  EXPECT_THAT(urdf_error("<robot name='r'><link name='base'><inertial><mass value='1'/>"
-                         "<inertia ixx='1' iyy='1' izz='1' ixy='0' ixz='0' iyz='0'/></inertial></link>"
-                         "<link name='c'/><joint name='j' type='revolute'><parent link='base'/>"
-                         "<child link='c'/><limit lower='0' upper='1' effort='1' velocity='1'/>"
-                         "</joint></robot>"),
-              HasSubstr("link 'c': a link moved by a revolute joint needs <inertial>"));
-  EXPECT_THAT(urdf_error("<robot name='r'><link name='base'><inertial><mass value='-1'/>"
-                         "<inertia ixx='1' iyy='1' izz='1' ixy='0' ixz='0' iyz='0'/></inertial></link></robot>"),
-              HasSubstr("link 'base'"));
+  EXPECT_THAT(
+      urdf_error("<robot name='r'><link name='base'><inertial><mass value='1'/>"
+                 "<inertia ixx='1' iyy='1' izz='1' ixy='0' ixz='0' iyz='0'/></inertial></link>"
+                 "<link name='c'><inertial><mass value='1'/>"
+                 "<inertia ixx='1' iyy='1' izz='1' ixy='0' ixz='0' iyz='0'/></inertial></link>"
+                 "<joint name='slide' type='prismatic'><parent link='base'/><child link='c'/>"
+                 "<limit lower='0' upper='1' effort='1' velocity='1'/></joint></robot>"),
+      HasSubstr("joint 'slide': only revolute, continuous and fixed"));
+  EXPECT_THAT(
+      urdf_error("<robot name='r'><link name='base'><inertial><mass value='1'/>"
+                 "<inertia ixx='1' iyy='1' izz='1' ixy='0' ixz='0' iyz='0'/></inertial></link>"
+                 "<link name='c'/><joint name='j' type='revolute'><parent link='base'/>"
+                 "<child link='c'/><limit lower='0' upper='1' effort='1' velocity='1'/>"
+                 "</joint></robot>"),
+      HasSubstr("link 'c': a link moved by a revolute joint needs <inertial>"));
+  EXPECT_THAT(
+      urdf_error(
+          "<robot name='r'><link name='base'><inertial><mass value='-1'/>"
+          "<inertia ixx='1' iyy='1' izz='1' ixy='0' ixz='0' iyz='0'/></inertial></link></robot>"),
+      HasSubstr("link 'base'"));
   EXPECT_THROW(load_urdf("/nonexistent/robot.urdf"), UrdfError);
+}
+
+// found by tests/fuzz/urdf_fuzz: urdfdom accepts a link that is the child of two joints
+TEST(Urdf, LinksThatDoNotFormATreeAreRefused) {
+  const std::string base =
+      "<robot name='r'><link name='base'><inertial><mass value='1'/>"
+      "<inertia ixx='1' iyy='1' izz='1' ixy='0' ixz='0' iyz='0'/></inertial></link>"
+      "<link name='a'/><link name='b'/>";
+  const auto joint = [](const char* name, const char* parent, const char* child) {
+    return fmt::format(
+        "<joint name='{}' type='fixed'><parent link='{}'/><child link='{}'/></joint>", name, parent,
+        child);
+  };
+  // a loop off the tree: its links used to be left out silently (and leaked)
+  EXPECT_THAT(urdf_error(base + joint("j1", "a", "b") + joint("j2", "b", "a") + "</robot>"),
+              HasSubstr("is not connected to the root link 'base'"));
+  // a loop reached from the root: the walk used to go round it for ever
+  EXPECT_THAT(urdf_error(base + joint("j1", "base", "a") + joint("j2", "a", "b") +
+                         joint("j3", "b", "a") + "</robot>"),
+              HasSubstr("link 'a': is the child of more than one joint"));
 }
 
 TEST(Physics, LinkFramesFollowTheUrdfKinematics) {
@@ -112,12 +138,14 @@ TEST(Physics, LinkFramesFollowTheUrdfKinematics) {
     return Eigen::Isometry3d(Eigen::AngleAxisd(a, axis));
   };
   Eigen::Isometry3d expected = at_height(1.0);
-  expected = expected * Eigen::Translation3d(0.1, 0, 0.1) * rot(M_PI / 2, Eigen::Vector3d::UnitZ()) *
-             rot(0.4, Eigen::Vector3d::UnitX());
-  Eigen::Isometry3d fore = expected * Eigen::Translation3d(0, 0, 0.3) * rot(-0.7, Eigen::Vector3d::UnitX());
+  expected = expected * Eigen::Translation3d(0.1, 0, 0.1) *
+             rot(M_PI / 2, Eigen::Vector3d::UnitZ()) * rot(0.4, Eigen::Vector3d::UnitX());
+  Eigen::Isometry3d fore =
+      expected * Eigen::Translation3d(0, 0, 0.3) * rot(-0.7, Eigen::Vector3d::UnitX());
   EXPECT_TRUE(arm.link_pose(m.link_index("upper_arm")).isApprox(expected, 1e-6));
   EXPECT_TRUE(arm.link_pose(m.link_index("forearm")).isApprox(fore, 1e-6));
-  EXPECT_TRUE(arm.link_pose(m.link_index("mast")).isApprox(at_height(1.0) * Eigen::Translation3d(-0.15, 0, 0.1), 1e-6));
+  EXPECT_TRUE(arm.link_pose(m.link_index("mast"))
+                  .isApprox(at_height(1.0) * Eigen::Translation3d(-0.15, 0, 0.1), 1e-6));
   EXPECT_NEAR(arm.q(0), 0.4, 1e-12);
   EXPECT_NEAR(arm.q(1), -0.7, 1e-12);
 }
@@ -160,7 +188,8 @@ TEST(Physics, MiniCheetahDroppedFromFortyCentimetresSettles) {
   EXPECT_LT(robot.base_velocity_world().norm(), 0.02);
   int feet_on_floor = 0;
   for (const Contact& c : world.contacts()) {
-    if (c.other == Contact::Other::kFloor && m.links[c.robot_link].name.find("_foot") != std::string::npos) {
+    if (c.other == Contact::Other::kFloor &&
+        m.links[c.robot_link].name.find("_foot") != std::string::npos) {
       ++feet_on_floor;
     }
   }

@@ -34,6 +34,19 @@ inline constexpr uint32_t kSimService = 113;
 inline constexpr uint32_t kControllerService = 114;
 inline constexpr uint32_t kPerceptionService = 115;
 inline constexpr uint32_t kSystemdNotify = 116;
+// DDS Security: one per case of integration/security_test (its governance covers 117-119)
+inline constexpr uint32_t kSecurity = 117;
+inline constexpr uint32_t kSecurityUnauthenticated = 118;
+inline constexpr uint32_t kSecurityOtherCa = 119;
+// hosts in network namespaces (integration/multihost_test)
+inline constexpr uint32_t kMultiHostEpisode = 120;
+inline constexpr uint32_t kMultiHostLinkCut = 121;
+// integration/fault_test: kill -9 of one service mid-benchmark, one domain per service
+inline constexpr uint32_t kFaultKillSim = 122;
+inline constexpr uint32_t kFaultKillController = 123;
+inline constexpr uint32_t kFaultKillPerception = 124;
+inline constexpr uint32_t kFaultFlood = 125;
+inline constexpr uint32_t kFaultKillControllerRealtime = 126;
 /// `quadnav bench` workers use kBenchFirst + k; each test gets its own block of 4
 inline constexpr uint32_t kBenchFirst = 160;
 }  // namespace domains

@@ -73,6 +73,15 @@ struct BenchOptions {
   std::filesystem::path bin_dir;  ///< where the service executables are
   std::filesystem::path models_dir;
   uint32_t first_domain = 40;  ///< worker k uses first_domain + k
+  /// Run on process sets that are already up (started by systemd, `quadnav launch`, compose or
+  /// on other hosts) instead of starting them: worker k is the sim_service,
+  /// controller_service and perception_service that report READY on first_domain + k. A
+  /// running perception_service cannot be reconfigured, so this needs exactly one policy.
+  bool attach = false;
+  std::vector<std::string> policies;     ///< run only these policies; empty: all of the suite
+  std::vector<std::string> scene_types;  ///< run only these scene types; empty: all
+  /// The orchestrator's DDS config (and the started workers'): a file, 'loopback' or 'env'.
+  std::string dds_config = "loopback";
   std::string log_level = "warn";
   std::string command_line;
   bool progress = true;

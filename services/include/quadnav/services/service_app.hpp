@@ -92,7 +92,9 @@ struct ServiceInfo {
 };
 
 /// main() of a service: parses flags, loads and validates the config, sets up logging, DDS and
-/// health, runs `body`, and turns every error into a message and an exit code.
+/// health, runs `body`, and turns every error into a message and an exit code. With --check it
+/// stops after the config and the DDS config are validated: "<exe>: configuration OK" and
+/// kExitOk, or the error and kExitUsage; no DDS entity is created.
 int run_service(int argc, char** argv, const ServiceInfo& info, ServiceBody& body);
 
 }  // namespace quadnav::services

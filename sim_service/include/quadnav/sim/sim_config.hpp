@@ -25,6 +25,12 @@ struct SimServiceConfig {
   /// with the answer to state k - 1, so the sim steps while the controller computes (a real
   /// robot's one-cycle latency, and nearly twice the lockstep speed).
   int actuation_delay_ticks = 1;
+  /// The motor drivers' watchdog: once a controller has commanded the joints, no new joint
+  /// command for this long (sim time) switches every joint to pure damping (zero torque and
+  /// stiffness, `motor_damping_kd`) until commands come back, as the robot's drivers do when
+  /// the Upboard dies; 0: off (the last command stays applied).
+  double joint_command_timeout_ms = 100.0;
+  double motor_damping_kd = 1.0;  ///< N m s / rad, in the damping of that watchdog
   /// Lockstep with perception: after a front depth frame, sim time does not pass this many ms
   /// until a cmd/com_velocity computed from that frame (its source_frame_id) is in; 0: no wait.
   /// The paper's navigation policy takes 12 ms.

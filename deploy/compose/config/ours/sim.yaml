@@ -1,0 +1,7 @@
+# sim_service config for policy ours, written by deploy/compose/generate; regenerate, do not edit
+mode: lockstep
+clock: sim
+autostart: false
+lockstep_timeout_ms: 3000
+nav_latency_ms: 12
+foothold_latency_ms: 8
