@@ -4,12 +4,17 @@
 //     set) retries or finishes the episode, and every episode of the run is recorded;
 //   - kill -9 of the controller with the sim in real time: the sim's motor watchdog damps the
 //     joints (the body sinks, it does not drop) until a new controller is back;
+//   - kill -9 of perception_service with the sim in real time: the controller's command
+//     deadline stops the robot, standing, and it walks on with a new perception_service;
 //   - a flood of depth frames at 1 kHz, with oversized and non-finite ones mixed in: the bad
 //     ones are refused and counted, and perception_service keeps answering at its own rate.
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Core>
+
 #include <csignal>
+#include <deque>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -249,6 +254,84 @@ TEST(KillController, InRealTimeTheMotorsDampUntilANewControllerIsBack) {
       std::chrono::seconds(20)))
       << "the sim did not give the joints back to the new controller" << logs();
   EXPECT_TRUE(sim.running());
+}
+
+TEST(KillPerception, InRealTimeTheRobotStopsWithinTheCommandDeadlineAndWalksOnAfter) {
+  const uint32_t domain = testing::domains::kFaultKillPerceptionRealtime;
+  testing::TempDir dir;
+  const fs::path& d = dir.path();
+  // an open floor with the goal 8 m straight ahead: the shipped policy walks towards it
+  sim::StraightPathOptions open_floor;
+  open_floor.length_m = 8.0;
+  open_floor.objects = 0;
+  sim::write_scene(sim::generate_straight_path_scene(open_floor), d / "floor.yaml");
+  std::ofstream(d / "sim.yaml") << "mode: realtime\nclock: sim\nautostart: true\nscene: "
+                                << (d / "floor.yaml").string() << "\n";
+  std::ofstream(d / "controller.yaml") << "clock: sim\nestimator: ground_truth\n";
+  std::ofstream(d / "perception.yaml") << "clock: sim\nfoothold_enabled: false\n";
+  auto args = [&](const char* exe, const char* cfg) {
+    return std::vector<std::string>{exe,        "--domain", std::to_string(domain), "--dds-config",
+                                    "loopback", "--config", (d / cfg).string(),     "--log-level",
+                                    "info"};
+  };
+  ChildProcess sim(args(SIM_SERVICE_EXE, "sim.yaml"), {}, (d / "sim.log").string());
+  ChildProcess controller(args(CONTROLLER_SERVICE_EXE, "controller.yaml"), {},
+                          (d / "controller.log").string());
+  auto perception = std::make_unique<ChildProcess>(args(PERCEPTION_SERVICE_EXE, "perception.yaml"),
+                                                   std::map<std::string, std::string>{},
+                                                   (d / "perception.log").string());
+  Logger log = make_logger("fault_test", spdlog::level::warn);
+  RejectLog rejects(log);
+  Participant p(domain, testing::loopback_config());
+  Topic<msg::GroundTruth> truth_t(p);
+  Reader<msg::GroundTruth> truth_r(p, truth_t, &rejects);
+  // planar speed over the last 0.5 s of sim time, lowest body height
+  std::deque<std::pair<double, Eigen::Vector2d>> recent;
+  double min_z_m = 1.0;
+  auto pump = [&] {
+    msg::GroundTruth gt{};
+    while (truth_r.take(gt)) {
+      const double t = static_cast<double>(gt.header.stamp_ns) * 1e-9;
+      recent.emplace_back(t, Eigen::Vector2d(gt.p_world_m[0], gt.p_world_m[1]));
+      while (recent.size() > 2 && recent.front().first < t - 0.5) recent.pop_front();
+      if (t > 1.0) min_z_m = std::min(min_z_m, gt.p_world_m[2]);
+    }
+  };
+  auto speed = [&] {
+    if (recent.size() < 2 || recent.back().first - recent.front().first < 0.4) return -1.0;
+    return (recent.back().second - recent.front().second).norm() /
+           (recent.back().first - recent.front().first);
+  };
+  auto wait_speed = [&](auto pred, std::chrono::seconds timeout) {
+    return wait_until(
+        [&] {
+          pump();
+          return speed() >= 0.0 && pred(speed());
+        },
+        timeout);
+  };
+  auto logs = [&] {
+    return "\n--- perception:\n" + testing::read_text(d / "perception.log") +
+           "\n--- controller:\n" + testing::read_text(d / "controller.log");
+  };
+  ASSERT_TRUE(wait_speed([](double v) { return v > 0.1; }, std::chrono::seconds(60)))
+      << "the policy never walked the robot; speed " << speed() << logs();
+  perception->signal(SIGKILL);
+  const auto killed = Clock::now();
+  // the controller's command deadline (0.5 s), then a deceleration to a stand
+  EXPECT_TRUE(wait_speed([](double v) { return v < 0.05; }, std::chrono::seconds(3)))
+      << "still at " << speed() << " m/s after perception died" << logs();
+  const double stop_s = std::chrono::duration<double>(Clock::now() - killed).count();
+  perception = std::make_unique<ChildProcess>(args(PERCEPTION_SERVICE_EXE, "perception.yaml"),
+                                              std::map<std::string, std::string>{},
+                                              (d / "perception.log").string());
+  const auto restarted = Clock::now();
+  EXPECT_TRUE(wait_speed([](double v) { return v > 0.1; }, std::chrono::seconds(60)))
+      << "the robot did not walk again with a new perception_service" << logs();
+  std::cout << "perception killed: stopped after " << stop_s << " s; walking again "
+            << std::chrono::duration<double>(Clock::now() - restarted).count()
+            << " s after the restart\n";
+  EXPECT_GT(min_z_m, 0.15) << "the robot fell" << logs();
 }
 
 TEST(Flood, BadAndExcessFramesAreRefusedAndTheRateHolds) {

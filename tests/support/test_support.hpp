@@ -47,6 +47,7 @@ inline constexpr uint32_t kFaultKillController = 123;
 inline constexpr uint32_t kFaultKillPerception = 124;
 inline constexpr uint32_t kFaultFlood = 125;
 inline constexpr uint32_t kFaultKillControllerRealtime = 126;
+inline constexpr uint32_t kFaultKillPerceptionRealtime = 127;
 /// `quadnav bench` workers use kBenchFirst + k; each test gets its own block of 4
 inline constexpr uint32_t kBenchFirst = 160;
 }  // namespace domains
