@@ -11,7 +11,7 @@ target_compile_definitions(quadnav_nets PRIVATE QUADNAV_GIT_COMMIT="${QUADNAV_GI
 
 # What trains the policies in-process: the navigation environment and PPO, the foothold data
 # collection (Algorithm 1). Torch-free apart from linking quadnav_nets.
-add_library(quadnav_learning STATIC src/foothold_learning.cpp src/nav_env.cpp src/nav_training.cpp
+add_library(quadnav_learning STATIC src/foothold_learning.cpp src/foothold_rl.cpp src/nav_env.cpp src/nav_training.cpp
   src/heuristic_foothold.cpp src/policies.cpp
   src/walking_rig.cpp)
 target_include_directories(quadnav_learning PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

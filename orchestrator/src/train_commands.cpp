@@ -13,9 +13,11 @@
 #include "quadnav/orchestrator/plot.hpp"
 #include "quadnav/orchestrator/progress.hpp"
 #include "quadnav/perception/foothold_learning.hpp"
+#include "quadnav/perception/foothold_rl.hpp"
 #include "quadnav/perception/nav_training.hpp"
 #include "quadnav/perception/nets.hpp"
 #include "quadnav/services/service_app.hpp"
+#include "quadnav/services/shutdown.hpp"
 #include "quadnav/sim/sim_config.hpp"
 
 namespace quadnav::orchestrator {
@@ -147,7 +149,26 @@ TrainCommands::TrainCommands(CLI::App& app) {
       ->check(CLI::Range(1, 1000000));
   foothold_->add_option("--epochs", foothold_opts_.epochs, "epochs per update")
       ->check(CLI::Range(1, 10000));
-  for (auto [cmd, o] : {std::pair{nav_, &nav_opts_}, std::pair{foothold_, &foothold_opts_}}) {
+  foothold_rl_ = train->add_subcommand(
+      "foothold-rl",
+      "The RL foothold baseline: the same walking rig as `train foothold` (5 m straight paths "
+      "with small objects at 0.3 m/s, a decision at each front-foot lift-off), but an "
+      "actor-critic on the foothold image plus joint angles and velocities, body-frame velocity "
+      "and body height picks one of 9 actions (no offset or one of the 8 label positions) and "
+      "learns by PPO from reward -|v - 0.3 m/s| - 1 per step with a collision - 5 for a fall. "
+      "Writes OUT/foothold_rl.pt (with the policy, zero-offset and random-action evaluations in "
+      "its metadata), OUT/foothold_rl_latest.pt (resume point) and OUT/foothold_rl_log.csv; "
+      "Ctrl-C saves and stops; rerun on the same OUT to continue.");
+  foothold_rl_
+      ->add_option("--minutes", foothold_rl_opts_.minutes,
+                   "stop PPO after this much wall time (0: no limit)")
+      ->check(CLI::NonNegativeNumber);
+  foothold_rl_
+      ->add_option("--steps", foothold_rl_opts_.steps, "decisions in all (default: the profile's)")
+      ->check(CLI::Range(uint64_t{1}, uint64_t{100000000}));
+  foothold_rl_opts_.threads = 1;
+  for (auto [cmd, o] : {std::pair{nav_, &nav_opts_}, std::pair{foothold_, &foothold_opts_},
+                        std::pair{foothold_rl_, &foothold_rl_opts_}}) {
     cmd->add_option("--profile", o->profile, "paper | quick | test")
         ->check(CLI::IsMember({"paper", "quick", "test"}));
     cmd->add_option("--out", o->out, "output folder")->required();
@@ -168,6 +189,7 @@ TrainCommands::TrainCommands(CLI::App& app) {
 int TrainCommands::run(const std::string& command_line) const {
   if (nav_->parsed()) return train_nav_command(nav_opts_, command_line);
   if (foothold_->parsed()) return train_foothold_command(foothold_opts_, command_line);
+  if (foothold_rl_->parsed()) return train_foothold_rl_command(foothold_rl_opts_, command_line);
   if (eval_nav_->parsed()) return eval_nav_command(eval_opts_);
   return -1;
 }
@@ -302,6 +324,62 @@ int train_foothold_command(const TrainOptions& o, const std::string& command_lin
     return services::kExitFailure;
   }
   return services::kExitOk;
+}
+
+int train_foothold_rl_command(const TrainOptions& o, const std::string& command_line) {
+  perception::FootholdRlTrainConfig c;
+  std::string urdf;
+  try {
+    c = perception::foothold_rl_profile(o.profile);
+    urdf = sim::find_data_file("robots/mini_cheetah.urdf");
+  } catch (const std::exception& e) {
+    std::cerr << "quadnav train foothold-rl: " << e.what() << "\n";
+    return services::kExitUsage;
+  }
+  if (o.steps > 0) c.total_steps = o.steps;
+  c.time_budget_s = o.minutes * 60.0;
+  c.threads = o.threads;
+  c.seed = o.seed;
+  ProgressBar bar;
+  std::string phase;
+  auto progress = [&](const std::string& p, int done, int total) {
+    if (p != phase) {
+      if (!phase.empty()) bar.finish();
+      phase = p;
+      bar.begin(p, total);
+    }
+    bar.update(done);
+  };
+  auto on_row = [&](const perception::FootholdRlLogRow& r) {
+    if (!phase.empty()) bar.finish();
+    phase.clear();
+    if (r.event == "ppo") {
+      std::cerr << fmt::format(
+          "ppo {}: {} decisions, {} episodes ended, collision-free {:.3f}, falls/step {:.4f}, "
+          "reward {:.3f}, speed {:.3f} m/s, entropy {:.2f}, kl {:.4f}, {:.0f} s\n",
+          r.iteration, r.steps, r.episodes, r.collision_free, r.falls_per_step, r.mean_reward,
+          r.mean_speed_mps, r.update.entropy, r.update.approx_kl, r.elapsed_s);
+    } else if (r.event == "stopped") {
+      std::cerr << fmt::format("stopped after {} updates, {} decisions; rerun to continue\n",
+                               r.iteration, r.steps);
+    } else {
+      std::cerr << fmt::format(
+          "{} over {} decisions: collision-free {:.3f}, falls/step {:.4f}, reward {:.3f}, "
+          "speed {:.3f} m/s\n",
+          r.event, r.steps, r.collision_free, r.falls_per_step, r.mean_reward, r.mean_speed_mps);
+    }
+  };
+  const services::Shutdown& shutdown = services::Shutdown::install();
+  try {
+    const std::string path = perception::train_foothold_rl(
+        c, o.out, urdf, command_line, progress, on_row, [&] { return shutdown.requested(); });
+    std::cout << "RL foothold policy: " << path << "\n"
+              << "log: " << (fs::path(o.out) / "foothold_rl_log.csv").string() << "\n";
+  } catch (const std::exception& e) {
+    std::cerr << "quadnav train foothold-rl: " << e.what() << "\n";
+    return services::kExitFailure;
+  }
+  return services::kExitOk;  // an interrupted run has saved its resume point
 }
 
 }  // namespace quadnav::orchestrator

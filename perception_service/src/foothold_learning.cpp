@@ -172,37 +172,53 @@ void FootholdCollector::drive() {
   rig_.controller().set_com_command({config_.speed_mps, 0.0, yaw_rate}, rig_.world().time_s());
 }
 
+const std::vector<uint8_t>& FootholdCollector::observe() {
+  if (need_episode_) new_episode();
+  const auto& in = rig_.world().config().foothold.intrinsics;
+  gray_.resize(static_cast<size_t>(in.width) * in.height);
+  rig_.world().render_foothold(gray_.data());
+  return gray_;
+}
+
 FootholdStep FootholdCollector::next_step(const FootholdNet* policy,
                                           const std::vector<double>* classes) {
-  if (need_episode_) new_episode();
-  FootholdStep step;
-  const auto& in = rig_.world().config().foothold.intrinsics;
-  step.gray.resize(static_cast<size_t>(in.width) * in.height);
-  rig_.world().render_foothold(step.gray.data());
+  const std::vector<uint8_t>& gray = observe();
   // A_t: random in the area of section 4.2 with probability epsilon, else the policy's class
   const bool explore = policy == nullptr || classes == nullptr ||
                        std::uniform_real_distribution<double>(0, 1)(rng_) < config_.epsilon;
+  FrontOffsets offsets{};
   if (explore) {
     std::uniform_real_distribution<float> u(-0.1f, 0.1f);
     for (int foot = 0; foot < 2; ++foot) {
       Eigen::Vector2f a(u(rng_), u(rng_));
       if (a.norm() > 0.1f) a *= 0.1f / a.norm();  // what the controller would clamp it to
-      step.offsets[3 * foot] = a.x();
-      step.offsets[3 * foot + 1] = a.y();
-      step.offsets[3 * foot + 2] = 0.0f;
+      offsets[3 * foot] = a.x();
+      offsets[3 * foot + 1] = a.y();
+      offsets[3 * foot + 2] = 0.0f;
     }
   } else {
-    const std::vector<float> logits = policy->logits(step.gray.data(), 1);
+    const std::vector<float> logits = policy->logits(gray.data(), 1);
     const int c = static_cast<int>(std::max_element(logits.begin(), logits.end()) - logits.begin());
-    for (int i = 0; i < 6; ++i) step.offsets[i] = static_cast<float>((*classes)[c * 6 + i]);
-    step.greedy = true;
+    for (int i = 0; i < 6; ++i) offsets[i] = static_cast<float>((*classes)[c * 6 + i]);
   }
+  FootholdStep step = act(offsets);
+  step.greedy = !explore;
+  return step;
+}
+
+FootholdStep FootholdCollector::act(const FrontOffsets& a) {
+  if (gray_.empty()) observe();
+  FootholdStep step;
+  step.gray = gray_;
+  step.offsets = a;
   std::array<Eigen::Vector3d, controller::kLegs> offsets = controller::zero_leg_vectors();
-  offsets[kFR] = Eigen::Vector3d(step.offsets[0], step.offsets[1], step.offsets[2]);
-  offsets[kFL] = Eigen::Vector3d(step.offsets[3], step.offsets[4], step.offsets[5]);
+  offsets[kFR] = Eigen::Vector3d(a[0], a[1], a[2]);
+  offsets[kFL] = Eigen::Vector3d(a[3], a[4], a[5]);
   offsets[kHR] = offsets[kFR];
   offsets[kHL] = offsets[kFL];
   rig_.controller().set_foothold_offsets(offsets);
+  const Eigen::Vector3d start = rig_.pose();
+  const double start_s = rig_.world().time_s();
 
   // run to the next lift-off of a front foot: that ends this step
   const int max_ticks = 2 * static_cast<int>(rig_.controller().gait().pattern().period_s / 0.002);
@@ -225,11 +241,18 @@ FootholdStep FootholdCollector::next_step(const FootholdNet* policy,
   ++steps_;
   if (step.collided) ++collided_steps_;
   const Eigen::Vector3d p = rig_.pose();
+  step.duration_s = rig_.world().time_s() - start_s;
+  if (step.duration_s > 0.0) {
+    const Eigen::Vector2d heading(std::cos(start.z()), std::sin(start.z()));
+    step.forward_speed_mps = heading.dot((p - start).head<2>()) / step.duration_s;
+  }
   if (step.fell) ++falls_;
   if (step.fell || p.x() > config_.path_length_m + 0.5 ||
       rig_.world().time_s() - episode_start_s_ > config_.episode_timeout_s) {
     need_episode_ = true;
+    step.episode_end = true;
   }
+  gray_.clear();
   return step;
 }
 

@@ -8,7 +8,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
+#include <functional>
 #include <mutex>
 #include <numeric>
 #include <random>
@@ -115,6 +117,65 @@ void load_weights(const std::string& path, torch::serialize::InputArchive& archi
                     "describes: {}",
                     path, e.what_without_backtrace()));
   }
+}
+
+// Clipped-surrogate PPO (Schulman et al. 2017) for config.epochs passes over n samples in
+// shuffled minibatches: the one update both PPO-trained nets use. `forward` maps a minibatch's
+// sample indices (a kLong tensor) to its (logits, values).
+using PpoForward = std::function<std::pair<torch::Tensor, torch::Tensor>(const torch::Tensor&)>;
+UpdateStats run_ppo(nn::Module& module, torch::optim::Adam& opt, int n, const int64_t* actions_p,
+                    const float* log_prob_p, const float* advantages_p, const float* returns_p,
+                    const PpoConfig& c, uint64_t seed, const PpoForward& forward) {
+  set_lr(opt, c.learning_rate);
+  auto actions = torch::from_blob(const_cast<int64_t*>(actions_p), {n}, torch::kLong);
+  auto old_logp = torch::from_blob(const_cast<float*>(log_prob_p), {n});
+  auto adv_all = torch::from_blob(const_cast<float*>(advantages_p), {n});
+  auto ret_all = torch::from_blob(const_cast<float*>(returns_p), {n});
+  UpdateStats st;
+  const int mb = std::max(1, std::min(c.minibatch, n));
+  for (int epoch = 0; epoch < c.epochs; ++epoch) {
+    const auto idx = shuffled(n, seed + static_cast<uint64_t>(epoch) * 7919);
+    for (size_t from = 0; from + mb <= static_cast<size_t>(n); from += mb) {
+      const size_t to = from + mb;
+      const std::vector<int64_t> part(idx.begin() + static_cast<long>(from),
+                                      idx.begin() + static_cast<long>(to));
+      const auto sel = torch::tensor(part, torch::kLong);
+      auto [logits, value] = forward(sel);
+      auto logp_all = torch::log_softmax(logits, 1);
+      auto a = actions.index_select(0, sel);
+      auto logp = logp_all.gather(1, a.unsqueeze(1)).squeeze(1);
+      auto adv = adv_all.index_select(0, sel);
+      adv = (adv - adv.mean()) / (adv.std() + 1e-8);
+      auto old = old_logp.index_select(0, sel);
+      auto ratio = torch::exp(logp - old);
+      auto surrogate =
+          torch::min(ratio * adv, torch::clamp(ratio, 1.0 - c.clip, 1.0 + c.clip) * adv);
+      auto policy_loss = -surrogate.mean();
+      auto value_loss = 0.5 * (value - ret_all.index_select(0, sel)).pow(2).mean();
+      auto entropy = -(logp_all.exp() * logp_all).sum(1).mean();
+      auto loss = policy_loss + c.value_coef * value_loss - c.entropy_coef * entropy;
+      opt.zero_grad();
+      loss.backward();
+      nn::utils::clip_grad_norm_(module.parameters(), c.max_grad_norm);
+      opt.step();
+      torch::NoGradGuard guard;
+      st.policy_loss += policy_loss.item<double>();
+      st.value_loss += value_loss.item<double>();
+      st.entropy += entropy.item<double>();
+      st.approx_kl += (old - logp).mean().item<double>();
+      st.clip_fraction += ((ratio - 1.0).abs() > c.clip).to(torch::kFloat).mean().item<double>();
+      ++st.minibatches;
+    }
+  }
+  if (st.minibatches > 0) {
+    const double k = 1.0 / st.minibatches;
+    st.policy_loss *= k;
+    st.value_loss *= k;
+    st.entropy *= k;
+    st.approx_kl *= k;
+    st.clip_fraction *= k;
+  }
+  return st;
 }
 
 // ---- navigation policy ----------------------------------------------------------------------
@@ -232,6 +293,50 @@ struct FootholdModuleImpl : nn::Module {
 };
 TORCH_MODULE(FootholdModule);
 
+// ---- RL foothold policy ---------------------------------------------------------------------
+
+struct FootholdRlModuleImpl : nn::Module {
+  explicit FootholdRlModuleImpl(const FootholdRlNetSpec& s) {
+    nn::Sequential f;
+    int in = 1;
+    for (int out : {16, 32, 64, 64}) {
+      f->push_back(nn::Conv2d(nn::Conv2dOptions(in, out, 3).stride(2).padding(1)));
+      f->push_back(nn::ReLU());
+      in = out;
+    }
+    f->push_back(nn::AdaptiveAvgPool2d(nn::AdaptiveAvgPool2dOptions(1)));
+    f->push_back(nn::Flatten());
+    features = register_module("features", f);
+    proprio1 = register_module("proprio1", nn::Linear(s.proprio_dims, 64));
+    proprio2 = register_module("proprio2", nn::Linear(64, 64));
+    merge1 = register_module("merge1", nn::Linear(64 + 64, 128));
+    merge2 = register_module("merge2", nn::Linear(128, 128));
+    pi = register_module("pi", nn::Linear(128, s.actions));
+    v = register_module("v", nn::Linear(128, 1));
+    for (auto& p : named_parameters()) {
+      if (p.key().find("weight") != std::string::npos) {
+        nn::init::orthogonal_(p.value(), std::sqrt(2.0));
+      } else {
+        nn::init::zeros_(p.value());
+      }
+    }
+    // near-uniform initial policy, as NavModule
+    torch::NoGradGuard guard;
+    pi->weight.mul_(0.005);
+    v->weight.mul_(0.5);
+  }
+  std::pair<torch::Tensor, torch::Tensor> forward(torch::Tensor gray, torch::Tensor proprio) {
+    auto x = features->forward(gray);
+    auto p = torch::relu(proprio2(torch::relu(proprio1(proprio))));
+    auto h = torch::relu(merge2(torch::relu(merge1(torch::cat({x, p}, 1)))));
+    return {pi(h), v(h).squeeze(1)};
+  }
+  nn::Sequential features{nullptr};
+  nn::Linear proprio1{nullptr}, proprio2{nullptr}, merge1{nullptr}, merge2{nullptr}, pi{nullptr},
+      v{nullptr};
+};
+TORCH_MODULE(FootholdRlModule);
+
 }  // namespace
 
 void set_torch_threads(int threads) { torch::set_num_threads(std::max(1, threads)); }
@@ -324,55 +429,13 @@ UpdateStats NavNet::ppo_update(const PpoBatch& b, const PpoConfig& c, uint64_t s
     throw std::invalid_argument("ppo_update: batch arrays do not match n");
   }
   std::lock_guard lock(impl_->forward_mutex);
-  set_lr(impl_->opt, c.learning_rate);
   auto depth = torch::from_blob(const_cast<float*>(b.depth.data()), {n, 1, s, s});
   auto task = torch::from_blob(const_cast<float*>(b.task.data()), {n, impl_->spec.task_dims});
-  auto actions = torch::from_blob(const_cast<int64_t*>(b.actions.data()), {n}, torch::kLong);
-  auto old_logp = torch::from_blob(const_cast<float*>(b.log_prob.data()), {n});
-  auto adv_all = torch::from_blob(const_cast<float*>(b.advantages.data()), {n});
-  auto ret_all = torch::from_blob(const_cast<float*>(b.returns.data()), {n});
-  UpdateStats st;
-  const int mb = std::max(1, std::min(c.minibatch, n));
-  for (int epoch = 0; epoch < c.epochs; ++epoch) {
-    const auto idx = shuffled(n, seed + static_cast<uint64_t>(epoch) * 7919);
-    for (size_t from = 0; from + mb <= static_cast<size_t>(n); from += mb) {
-      const size_t to = from + mb;
-      auto [logits, value] =
-          impl_->net->forward(rows(depth, idx, from, to), rows(task, idx, from, to));
-      auto logp_all = torch::log_softmax(logits, 1);
-      auto a = rows(actions, idx, from, to);
-      auto logp = logp_all.gather(1, a.unsqueeze(1)).squeeze(1);
-      auto adv = rows(adv_all, idx, from, to);
-      adv = (adv - adv.mean()) / (adv.std() + 1e-8);
-      auto ratio = torch::exp(logp - rows(old_logp, idx, from, to));
-      auto surrogate =
-          torch::min(ratio * adv, torch::clamp(ratio, 1.0 - c.clip, 1.0 + c.clip) * adv);
-      auto policy_loss = -surrogate.mean();
-      auto value_loss = 0.5 * (value - rows(ret_all, idx, from, to)).pow(2).mean();
-      auto entropy = -(logp_all.exp() * logp_all).sum(1).mean();
-      auto loss = policy_loss + c.value_coef * value_loss - c.entropy_coef * entropy;
-      impl_->opt.zero_grad();
-      loss.backward();
-      nn::utils::clip_grad_norm_(impl_->net->parameters(), c.max_grad_norm);
-      impl_->opt.step();
-      torch::NoGradGuard guard;
-      st.policy_loss += policy_loss.item<double>();
-      st.value_loss += value_loss.item<double>();
-      st.entropy += entropy.item<double>();
-      st.approx_kl += (rows(old_logp, idx, from, to) - logp).mean().item<double>();
-      st.clip_fraction += ((ratio - 1.0).abs() > c.clip).to(torch::kFloat).mean().item<double>();
-      ++st.minibatches;
-    }
-  }
-  if (st.minibatches > 0) {
-    const double k = 1.0 / st.minibatches;
-    st.policy_loss *= k;
-    st.value_loss *= k;
-    st.entropy *= k;
-    st.approx_kl *= k;
-    st.clip_fraction *= k;
-  }
-  return st;
+  return run_ppo(*impl_->net, impl_->opt, n, b.actions.data(), b.log_prob.data(),
+                 b.advantages.data(), b.returns.data(), c, seed, [&](const torch::Tensor& sel) {
+                   return impl_->net->forward(depth.index_select(0, sel),
+                                              task.index_select(0, sel));
+                 });
 }
 
 UpdateStats NavNet::bc_update(const std::vector<float>& depth_v, const std::vector<float>& task_v,
@@ -566,6 +629,120 @@ UpdateStats FootholdNet::train(const std::vector<uint8_t>& gray, const std::vect
   }
   impl_->net->eval();
   return st;
+}
+
+// ---- FootholdRlNet ----------------------------------------------------------------------------
+
+struct FootholdRlNet::Impl {
+  Impl(const FootholdRlNetSpec& s, uint64_t seed)
+      : spec(s),
+        net((tune_malloc_once(), torch::manual_seed(seed), FootholdRlModule(s))),
+        opt(net->parameters(), torch::optim::AdamOptions(3e-4).eps(1e-5)) {}
+  FootholdRlNetSpec spec;
+  FootholdRlModule net;
+  torch::optim::Adam opt;
+  CheckpointMeta meta;
+  mutable std::mutex mutex;
+};
+
+namespace {
+void check_rl_spec(const FootholdRlNetSpec& s) {
+  if (s.input_size < 16 || s.proprio_dims < 1 || s.actions < 2) {
+    throw std::invalid_argument(
+        fmt::format("RL foothold net: input_size {} (>= 16), proprio_dims {} (>= 1), actions {} "
+                    "(>= 2)",
+                    s.input_size, s.proprio_dims, s.actions));
+  }
+}
+}  // namespace
+
+FootholdRlNet::FootholdRlNet(const FootholdRlNetSpec& spec, uint64_t seed)
+    : impl_((check_rl_spec(spec), std::make_unique<Impl>(spec, seed))) {}
+FootholdRlNet::FootholdRlNet(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+FootholdRlNet::~FootholdRlNet() = default;
+FootholdRlNet::FootholdRlNet(FootholdRlNet&&) noexcept = default;
+FootholdRlNet& FootholdRlNet::operator=(FootholdRlNet&&) noexcept = default;
+
+FootholdRlNet FootholdRlNet::load(const std::string& path) {
+  torch::serialize::InputArchive archive;
+  CheckpointMeta meta = open_archive(path, "foothold_rl", archive);
+  FootholdRlNetSpec spec;
+  spec.input_size = meta.input_width;
+  spec.actions = meta.classes;
+  const auto dims = meta.extra.find("proprio_dims");
+  if (dims == meta.extra.end()) {
+    throw CheckpointError(fmt::format("{}: no extra.proprio_dims in the metadata", path));
+  }
+  spec.proprio_dims = std::atoi(dims->second.c_str());
+  if (meta.input_width != meta.input_height) {
+    throw CheckpointError(fmt::format("{}: foothold input must be square, not {}x{}", path,
+                                      meta.input_width, meta.input_height));
+  }
+  try {
+    check_rl_spec(spec);
+  } catch (const std::invalid_argument& e) {
+    throw CheckpointError(fmt::format("{}: {}", path, e.what()));
+  }
+  auto impl = std::make_unique<Impl>(spec, 0);
+  load_weights(path, archive, *impl->net, impl->opt);
+  impl->meta = std::move(meta);
+  return FootholdRlNet(std::move(impl));
+}
+
+void FootholdRlNet::save(const std::string& path, CheckpointMeta meta, bool with_optimizer) const {
+  meta.model = "foothold_rl";
+  meta.backbone = "small-actor-critic";
+  meta.input_width = meta.input_height = impl_->spec.input_size;
+  meta.classes = impl_->spec.actions;
+  meta.input_offset = kGrayOffset;
+  meta.input_scale = kGrayScale;
+  meta.extra["proprio_dims"] = std::to_string(impl_->spec.proprio_dims);
+  std::lock_guard lock(impl_->mutex);
+  save_archive(path, *impl_->net, with_optimizer ? &impl_->opt : nullptr, meta);
+  impl_->meta = meta;
+}
+
+const FootholdRlNetSpec& FootholdRlNet::spec() const { return impl_->spec; }
+const CheckpointMeta& FootholdRlNet::meta() const { return impl_->meta; }
+
+void FootholdRlNet::forward(const uint8_t* gray, const float* proprio, int n,
+                            std::vector<float>* logits, std::vector<float>* values) const {
+  std::lock_guard lock(impl_->mutex);
+  torch::NoGradGuard guard;
+  auto g = gray_tensor(gray, n, impl_->spec.input_size);
+  auto p = torch::from_blob(const_cast<float*>(proprio), {n, impl_->spec.proprio_dims});
+  auto [lg, v] = impl_->net->forward(g, p);
+  lg = lg.contiguous();
+  v = v.contiguous();
+  if (logits) logits->assign(lg.data_ptr<float>(), lg.data_ptr<float>() + lg.numel());
+  if (values) values->assign(v.data_ptr<float>(), v.data_ptr<float>() + v.numel());
+}
+
+UpdateStats FootholdRlNet::ppo_update(const FootholdRlBatch& b, const PpoConfig& c, uint64_t seed) {
+  const int s = impl_->spec.input_size;
+  const int n = b.n;
+  if (n <= 0 || b.gray.size() != static_cast<size_t>(n) * s * s ||
+      b.proprio.size() != static_cast<size_t>(n) * impl_->spec.proprio_dims ||
+      b.actions.size() != static_cast<size_t>(n) || b.log_prob.size() != b.actions.size() ||
+      b.advantages.size() != b.actions.size() || b.returns.size() != b.actions.size() ||
+      b.old_values.size() != b.actions.size()) {
+    throw std::invalid_argument("FootholdRlNet::ppo_update: batch arrays do not match n");
+  }
+  for (int64_t a : b.actions) {
+    if (a < 0 || a >= impl_->spec.actions) {
+      throw std::invalid_argument(fmt::format("FootholdRlNet::ppo_update: action {} outside 0..{}",
+                                              a, impl_->spec.actions - 1));
+    }
+  }
+  std::lock_guard lock(impl_->mutex);
+  auto gray = gray_tensor(b.gray.data(), n, s);  // a normalised copy
+  auto proprio =
+      torch::from_blob(const_cast<float*>(b.proprio.data()), {n, impl_->spec.proprio_dims});
+  return run_ppo(*impl_->net, impl_->opt, n, b.actions.data(), b.log_prob.data(),
+                 b.advantages.data(), b.returns.data(), c, seed, [&](const torch::Tensor& sel) {
+                   return impl_->net->forward(gray.index_select(0, sel),
+                                              proprio.index_select(0, sel));
+                 });
 }
 
 }  // namespace quadnav::perception

@@ -115,4 +115,77 @@ FootholdDecision FootholdPolicy::decide(const uint8_t* gray, int width, int heig
   return d;
 }
 
+std::array<float, kProprioDims> proprio_observation(const ProprioState& s) {
+  constexpr double kNominalHeightM = 0.29;  // ControllerConfig::body_height_m
+  std::array<float, kProprioDims> out{};
+  for (int j = 0; j < 12; ++j) {
+    if (!std::isfinite(s.q_rad[j]) || std::abs(s.q_rad[j]) > 3.5) {
+      throw InputError(
+          fmt::format("joint {} angle {} rad: not finite or beyond 3.5 rad", j, s.q_rad[j]));
+    }
+    if (!std::isfinite(s.dq_rad_s[j]) || std::abs(s.dq_rad_s[j]) > 60.0) {
+      throw InputError(fmt::format("joint {} velocity {} rad/s: not finite or beyond 60 rad/s", j,
+                                   s.dq_rad_s[j]));
+    }
+    out[j] = static_cast<float>(s.q_rad[j]);
+    out[12 + j] = static_cast<float>(0.1 * s.dq_rad_s[j]);
+  }
+  const double qn = s.world_from_body.coeffs().norm();
+  if (!std::isfinite(qn) || std::abs(qn - 1.0) > 0.1) {
+    throw InputError(fmt::format("trunk orientation quaternion of norm {}: not a rotation", qn));
+  }
+  if (!s.v_world_mps.allFinite() || s.v_world_mps.norm() > 3.0) {
+    throw InputError(fmt::format("trunk velocity ({}, {}, {}) m/s: not finite or beyond 3 m/s",
+                                 s.v_world_mps.x(), s.v_world_mps.y(), s.v_world_mps.z()));
+  }
+  if (!std::isfinite(s.body_height_m) || s.body_height_m < 0.0 || s.body_height_m > 1.0) {
+    throw InputError(
+        fmt::format("body height {} m: not finite or outside 0..1 m", s.body_height_m));
+  }
+  const Eigen::Vector3d v_body = s.world_from_body.normalized().conjugate() * s.v_world_mps;
+  for (int i = 0; i < 3; ++i) out[24 + i] = static_cast<float>(2.0 * v_body[i]);
+  out[27] = static_cast<float>(10.0 * (s.body_height_m - kNominalHeightM));
+  return out;
+}
+
+RlFootholdPolicy::RlFootholdPolicy(const std::string& checkpoint, PolicyNoise noise)
+    : net_(FootholdRlNet::load(checkpoint)), noise_(noise), rng_(noise.seed ^ 0x71ULL) {
+  require_meta(net_.meta(), checkpoint, "foothold_rl");
+  if (net_.spec().proprio_dims != kProprioDims) {
+    throw CheckpointError(
+        fmt::format("{}: extra.proprio_dims is {}, but this build's proprioceptive vector has {}",
+                    checkpoint, net_.spec().proprio_dims, kProprioDims));
+  }
+}
+
+FootholdDecision RlFootholdPolicy::decide(const uint8_t* gray, int width, int height,
+                                          const ProprioState& state) {
+  const int side = net_.spec().input_size;
+  if (width != side || height != side) {
+    throw InputError(fmt::format("gray frame is {}x{}; the RL foothold policy takes {}x{}", width,
+                                 height, side, side));
+  }
+  const auto proprio = proprio_observation(state);
+  input_.assign(gray, gray + static_cast<size_t>(side) * side);
+  if (noise_.input > 0.0) {
+    std::normal_distribution<double> g(0.0, noise_.input * 255.0);
+    for (uint8_t& p : input_) p = static_cast<uint8_t>(std::clamp(p + g(rng_), 0.0, 255.0));
+  }
+  std::vector<float> logits;
+  const auto t0 = std::chrono::steady_clock::now();
+  net_.forward(input_.data(), proprio.data(), 1, &logits, nullptr);
+  FootholdDecision d;
+  d.inference_ms = ms_since(t0);
+  d.label = argmax(logits);
+  const auto& table = net_.meta().label_positions;
+  for (int i = 0; i < 6; ++i) d.offsets[i] = static_cast<float>(table[d.label * 6 + i]);
+  if (noise_.output > 0.0) {
+    std::normal_distribution<double> g(0.0, noise_.output * 0.1);
+    for (int i = 0; i < 6; ++i) {
+      if (i % 3 != 2) d.offsets[i] = static_cast<float>(d.offsets[i] + g(rng_));
+    }
+  }
+  return d;
+}
+
 }  // namespace quadnav::perception

@@ -1,6 +1,6 @@
 #pragma once
-// `quadnav train nav` and `quadnav train foothold`: the training drivers, with progress, logs,
-// learning curves and resumable checkpoints in one output folder.
+// `quadnav train nav`, `quadnav train foothold` and `quadnav train foothold-rl`: the training
+// drivers, with progress, logs, learning curves and resumable checkpoints in one output folder.
 
 #include <CLI/CLI.hpp>
 
@@ -21,6 +21,7 @@ struct TrainOptions {
   std::string backbone;  ///< foothold: override the profile's backbone
   int samples = 0;       ///< foothold: stop at this many buffer samples (0: the profile's)
   int epochs = -1;       ///< foothold: epochs per update (-1: the profile's)
+  uint64_t steps = 0;    ///< foothold-rl: decisions in all (0: the profile's)
 };
 
 struct EvalNavOptions {
@@ -41,8 +42,10 @@ class TrainCommands final {
  private:
   CLI::App* nav_ = nullptr;
   CLI::App* foothold_ = nullptr;
+  CLI::App* foothold_rl_ = nullptr;
   TrainOptions nav_opts_;
   TrainOptions foothold_opts_;
+  TrainOptions foothold_rl_opts_;
   CLI::App* eval_nav_ = nullptr;
   EvalNavOptions eval_opts_;
 };
@@ -50,5 +53,6 @@ class TrainCommands final {
 int eval_nav_command(const EvalNavOptions& options);
 int train_nav_command(const TrainOptions& options, const std::string& command_line);
 int train_foothold_command(const TrainOptions& options, const std::string& command_line);
+int train_foothold_rl_command(const TrainOptions& options, const std::string& command_line);
 
 }  // namespace quadnav::orchestrator

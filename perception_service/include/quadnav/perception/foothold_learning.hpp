@@ -44,6 +44,9 @@ struct FootholdStep {
   bool greedy = false;        ///< A_t came from the policy
   bool collided = false;      ///< a robot link touched an obstacle during the step
   bool fell = false;
+  double duration_s = 0.0;         ///< lift-off to the next front-foot lift-off
+  double forward_speed_mps = 0.0;  ///< trunk displacement along its lift-off heading / duration
+  bool episode_end = false;        ///< the episode ended with this step (fall, path end, timeout)
 };
 
 /// Auto-annotation (lines 10-13): a sample only for a step without collision.
@@ -79,6 +82,14 @@ class FootholdCollector final {
   /// Runs the robot to the end of its next front-foot step. `policy` and `classes` may be null
   /// (the warm-up): then A_t is always random.
   FootholdStep next_step(const FootholdNet* policy, const std::vector<double>* classes);
+  /// The two halves of next_step() for a caller that picks A_t itself (the RL trainer):
+  /// observe() starts a new episode if the last one ended and renders the foothold image at
+  /// this lift-off; act() applies A_t (FR, FL; the hind feet imitate them) and runs to the
+  /// next front-foot lift-off. The returned step carries the image of the last observe().
+  const std::vector<uint8_t>& observe();
+  FootholdStep act(const FrontOffsets& offsets);
+  /// The robot and its controller (joint and trunk state at the last observe(), for instance).
+  const WalkingRig& rig() const { return rig_; }
   uint64_t episode() const { return episode_; }
   uint64_t scene_seed() const { return scene_seed_; }
   uint64_t steps() const { return steps_; }
@@ -99,6 +110,7 @@ class FootholdCollector final {
   uint64_t falls_ = 0;
   double episode_start_s_ = 0.0;
   std::array<bool, 2> was_stance_{true, true};
+  std::vector<uint8_t> gray_;  // the image of the last observe()
   bool need_episode_ = true;
 };
 

@@ -22,7 +22,7 @@ class CheckpointError : public std::runtime_error {
 
 /// What a checkpoint says about itself: enough to use it without the command that trained it.
 struct CheckpointMeta {
-  std::string model;     ///< "nav" or "foothold"
+  std::string model;     ///< "nav", "foothold" or "foothold_rl"
   std::string backbone;  ///< nav: "depth-cnn"; foothold: resnet34 | resnet18 | small
   std::string profile;   ///< the training profile: paper | quick | test
   std::string git_commit;
@@ -176,6 +176,63 @@ class FootholdNet final {
  private:
   struct Impl;
   explicit FootholdNet(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+// ---------------------------------------------------------------------------------------------
+// RL foothold policy (the paper's baseline 3, after [41]): actor-critic on image + proprioception
+
+/// The RL foothold policy's shape: a gray foothold image and a proprioceptive vector in, a
+/// categorical over foothold actions and a value out.
+struct FootholdRlNetSpec {
+  int input_size = 64;    ///< the foothold camera's square gray frame
+  int proprio_dims = 28;  ///< see proprio_observation() in policies.hpp
+  int actions = 9;        ///< the zero offset and the 8 label positions
+};
+
+/// One PPO update's data for FootholdRlNet: `n` samples laid out row-major.
+struct FootholdRlBatch {
+  int n = 0;
+  std::vector<uint8_t> gray;      ///< n * input_size^2 gray levels (0-255)
+  std::vector<float> proprio;     ///< n * proprio_dims, already normalised
+  std::vector<int64_t> actions;   ///< n
+  std::vector<float> log_prob;    ///< n: of the action under the policy that took it
+  std::vector<float> advantages;  ///< n
+  std::vector<float> returns;     ///< n
+  std::vector<float> old_values;  ///< n
+};
+
+/// The `small` backbone's four stride-2 3x3 convolutions (16, 32, 64, 64) without batch norm
+/// (PPO's probability ratio needs the same function at rollout and update), global average
+/// pooling; a proprioception MLP (proprio_dims, 64)(64, 64); merged (128, 128); then a
+/// categorical action head and a value head. Checkpoint model kind "foothold_rl".
+class FootholdRlNet final {
+ public:
+  /// Throws std::invalid_argument for a size under 16, no proprio inputs or fewer than 2
+  /// actions.
+  FootholdRlNet(const FootholdRlNetSpec& spec, uint64_t seed);
+  /// Throws CheckpointError when the file is missing, corrupt or not a "foothold_rl" policy.
+  static FootholdRlNet load(const std::string& path);
+  ~FootholdRlNet();
+  FootholdRlNet(FootholdRlNet&&) noexcept;
+  FootholdRlNet& operator=(FootholdRlNet&&) noexcept;
+
+  /// As NavNet::save; model, backbone, input size, classes and the gray normalisation are
+  /// filled in from the spec, extra["proprio_dims"] too.
+  void save(const std::string& path, CheckpointMeta meta, bool with_optimizer = true) const;
+  const FootholdRlNetSpec& spec() const;
+  const CheckpointMeta& meta() const;
+
+  /// Action logits (n * actions) and values (n) for n samples, without gradients.
+  void forward(const uint8_t* gray, const float* proprio, int n, std::vector<float>* logits,
+               std::vector<float>* values) const;
+
+  /// Clipped-surrogate PPO on `batch`, as NavNet::ppo_update.
+  UpdateStats ppo_update(const FootholdRlBatch& batch, const PpoConfig& config, uint64_t seed);
+
+ private:
+  struct Impl;
+  explicit FootholdRlNet(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;
 };
 

@@ -4,6 +4,9 @@
 // outputs, and the decision with its inference time.
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include <array>
 
 #include <memory>
 #include <random>
@@ -73,6 +76,46 @@ class FootholdPolicy final {
 
  private:
   FootholdNet net_;
+  PolicyNoise noise_;
+  std::mt19937_64 rng_;
+  std::vector<uint8_t> input_;
+};
+
+/// What the RL foothold policy knows of the robot besides the image: the same in training
+/// (the walking rig's ground truth) and in perception_service (sensor/joint_state and
+/// state/estimate).
+struct ProprioState {
+  std::array<double, 12> q_rad{};     ///< FR, FL, HR, HL x abad, hip, knee
+  std::array<double, 12> dq_rad_s{};  ///< the same order
+  Eigen::Vector3d v_world_mps = Eigen::Vector3d::Zero();
+  Eigen::Quaterniond world_from_body = Eigen::Quaterniond::Identity();
+  double body_height_m = 0.0;  ///< trunk height above the (flat) floor
+};
+
+/// Length of proprio_observation(): 12 + 12 + 3 + 1.
+inline constexpr int kProprioDims = 28;
+
+/// The RL policy's proprioceptive input, one function for the trainer and the service so they
+/// cannot drift: 12 joint angles (rad), 12 joint velocities x 0.1 (rad/s), the trunk velocity
+/// in the body frame x 2 (m/s) and (body height - 0.29 m) x 10. Throws InputError naming the
+/// first value that is not finite or outside what the robot can do (|q| > 3.5 rad,
+/// |dq| > 60 rad/s, |v| > 3 m/s, height outside 0..1 m, a quaternion far from unit).
+std::array<float, kProprioDims> proprio_observation(const ProprioState& state);
+
+/// The RL foothold baseline as perception_service uses it: the most likely action of the
+/// checkpoint's categorical for a gray frame and the proprioception, mapped through the
+/// checkpoint's action table.
+class RlFootholdPolicy final {
+ public:
+  /// Throws CheckpointError naming the file when it is not a "foothold_rl" checkpoint whose
+  /// proprioceptive input is kProprioDims long.
+  explicit RlFootholdPolicy(const std::string& checkpoint, PolicyNoise noise = {});
+  /// Throws InputError for a frame of another size or a bad proprioceptive state.
+  FootholdDecision decide(const uint8_t* gray, int width, int height, const ProprioState& state);
+  const CheckpointMeta& meta() const { return net_.meta(); }
+
+ private:
+  FootholdRlNet net_;
   PolicyNoise noise_;
   std::mt19937_64 rng_;
   std::vector<uint8_t> input_;
