@@ -29,13 +29,14 @@ using namespace quadnav::services;
 using namespace quadnav::perception;
 
 struct Settings {
-  std::string nav_model;         ///< checkpoint path; empty: the shipped models/nav_policy.pt
-  std::string foothold_model;    ///< checkpoint path; empty: models/foothold_policy.pt
-  bool foothold_enabled = true;  ///< false: Front-Only / Base-Nav, no offsets published
+  std::string nav_model;          ///< checkpoint path; empty: the shipped models/nav_policy.pt
+  std::string foothold_model;     ///< checkpoint path; empty: models/foothold_policy.pt
+  std::string foothold_rl_model;  ///< checkpoint path; empty: models/foothold_rl.pt
+  bool foothold_enabled = true;   ///< false: Front-Only / Base-Nav, no offsets published
   bool nav_enabled = true;
-  std::string foothold_mode =
-      "policy";  ///< policy | heuristic (the baseline: a heightmap)       ///< false: the COM
-                 ///< command comes from elsewhere (Table 4's drive)
+  /// policy | heuristic (the baseline: a heightmap) | rl (the baseline: PPO on image and
+  /// proprioception)
+  std::string foothold_mode = "policy";
   double rate_hz = 13.0;
   double input_noise = 0.0;
   double output_noise = 0.0;
@@ -86,7 +87,8 @@ class PerceptionService final : public ServiceBody {
     s_.foothold_model = c.get<std::string>("foothold_model", "");
     s_.foothold_enabled = c.get<bool>("foothold_enabled", true);
     s_.nav_enabled = c.get<bool>("nav_enabled", true);
-    s_.foothold_mode = c.get_choice("foothold_mode", "policy", {"policy", "heuristic"});
+    s_.foothold_rl_model = c.get<std::string>("foothold_rl_model", "");
+    s_.foothold_mode = c.get_choice("foothold_mode", "policy", {"policy", "heuristic", "rl"});
     if (!s_.nav_enabled && !s_.foothold_enabled) {
       throw ConfigError(c.where("nav_enabled") + ": both policies are off: nothing to run");
     }
@@ -115,6 +117,15 @@ class PerceptionService final : public ServiceBody {
         throw ConfigError(c.where("foothold_model") + ": " + e.what());
       }
     }
+    if (s_.foothold_enabled && s_.foothold_mode == "rl") {
+      try {
+        const std::string rl = model_path(s_.foothold_rl_model, "foothold_rl.pt");
+        foothold_rl_ =
+            std::make_unique<RlFootholdPolicy>(rl, PolicyNoise{s_.input_noise, s_.output_noise, 3});
+      } catch (const std::exception& e) {
+        throw ConfigError(c.where("foothold_rl_model") + ": " + e.what());
+      }
+    }
   }
 
   int run(ServiceContext& ctx) override {
@@ -131,6 +142,12 @@ class PerceptionService final : public ServiceBody {
     Reader<msg::StateEstimate> est_r(p, est_t, &ctx.rejects());
     Reader<msg::NavGoal> goal_r(p, goal_t, &ctx.rejects());
     Reader<msg::StateEstimate> est_foot_r(p, est_t, &ctx.rejects());
+    std::optional<Topic<msg::JointState>> joint_t;
+    std::optional<Reader<msg::JointState>> joint_r;
+    if (foothold_rl_) {  // only the RL baseline reads the joints
+      joint_t.emplace(p);
+      joint_r.emplace(p, *joint_t, &ctx.rejects());
+    }
     Topic<msg::EpisodeControl> control_t(p);
     Reader<msg::EpisodeControl> control_r(p, control_t, &ctx.rejects());
     Writer<msg::ComCommand> com_w(p, com_t, ctx.stamp());
@@ -190,6 +207,74 @@ class PerceptionService final : public ServiceBody {
         }
         for (auto& l : o.label) l = -1;
         off_w.publish(o);
+      }
+    };
+
+    // the RL baseline: the gray frame with the latest joint state and state estimate, the
+    // proprioception the policy was trained on; a frame is refused (and counted) while either
+    // is missing, older than kMaxProprioAgeS, or not something the robot could be in
+    auto rl_loop = [&] {
+      constexpr double kMaxProprioAgeS = 0.25;
+      WaitSet ws(p);
+      ws.attach(gray_r);
+      ws.attach(ctx.shutdown_guard());
+      auto frame = std::make_unique<msg::GrayFrame>();
+      msg::StateEstimate est{};
+      msg::JointState joints{};
+      bool have_est = false;
+      bool have_joints = false;
+      double last_s = -1e9;
+      while (!ctx.shutdown().requested()) {
+        ws.wait(wait);
+        have_est |= est_foot_r.take_latest(est);
+        have_joints |= joint_r->take_latest(joints);
+        if (!gray_r.take_latest(*frame)) continue;
+        const double t = static_cast<double>(frame->header.stamp_ns) * 1e-9;
+        if (t - last_s < period_s * 0.9 && t >= last_s) continue;
+        last_s = t;
+        try {
+          if (!have_est || !have_joints) {
+            throw InputError(
+                fmt::format("no {} yet", have_est ? "sensor/joint_state" : "state/estimate"));
+          }
+          for (const auto* h : {&est.header, &joints.header}) {
+            if (h->clock != frame->header.clock) continue;  // not comparable
+            const double age_s = t - static_cast<double>(h->stamp_ns) * 1e-9;
+            if (age_s > kMaxProprioAgeS) {
+              throw InputError(
+                  fmt::format("{} is {:.3f} s older than the frame",
+                              h == &est.header ? "state/estimate" : "sensor/joint_state", age_s));
+            }
+          }
+          ProprioState state;
+          for (int j = 0; j < 12; ++j) {
+            state.q_rad[j] = joints.q_rad[j];
+            state.dq_rad_s[j] = joints.dq_rad_s[j];
+          }
+          state.v_world_mps =
+              Eigen::Vector3d(est.v_world_mps[0], est.v_world_mps[1], est.v_world_mps[2]);
+          state.world_from_body =
+              Eigen::Quaterniond(est.quat_world_body[0], est.quat_world_body[1],
+                                 est.quat_world_body[2], est.quat_world_body[3]);
+          state.body_height_m = est.p_world_m[2];  // the floor is at z = 0
+          const FootholdDecision d =
+              foothold_rl_->decide(frame->pixels, frame->width, frame->height, state);
+          foot_latency.add(d.inference_ms);
+          msg::FootholdOffset o{};
+          o.source_frame_id = frame->frame_id;
+          for (int i = 0; i < 3; ++i) {
+            o.offset_m[0 + i] = o.offset_m[6 + i] = d.offsets[i];
+            o.offset_m[3 + i] = o.offset_m[9 + i] = d.offsets[3 + i];
+          }
+          for (auto& l : o.label) l = static_cast<int16_t>(d.label);
+          off_w.publish(o);
+        } catch (const InputError& e) {
+          ++bad_frames;
+          if (uint64_t held = 0; bad_frame_log.allow(&held)) {
+            ctx.log()->error("gray frame {} refused: {} ({} bad frames so far, {} not logged)",
+                             frame->frame_id, e.what(), bad_frames.load(), held);
+          }
+        }
       }
     };
 
@@ -290,7 +375,10 @@ class PerceptionService final : public ServiceBody {
         nav_ ? fmt::format("{} px, {} actions, profile {}, commit {}", nav_->meta().input_width,
                            nav_->meta().classes, nav_->meta().profile, nav_->meta().git_commit)
              : std::string("off"),
-        foothold_             ? foothold_->meta().backbone + " " + foothold_->meta().profile
+        foothold_ ? foothold_->meta().backbone + " " + foothold_->meta().profile
+        : foothold_rl_
+            ? fmt::format("rl ({} actions, profile {}, commit {})", foothold_rl_->meta().classes,
+                          foothold_rl_->meta().profile, foothold_rl_->meta().git_commit)
         : s_.foothold_enabled ? std::string("heuristic (heightmap)")
                               : std::string("off"),
         s_.rate_hz);
@@ -299,6 +387,7 @@ class PerceptionService final : public ServiceBody {
     std::optional<std::thread> foot_thread;
     if (foothold_) foot_thread.emplace(foothold_loop);
     if (s_.foothold_enabled && s_.foothold_mode == "heuristic") foot_thread.emplace(heuristic_loop);
+    if (foothold_rl_) foot_thread.emplace(rl_loop);
     auto next_report = std::chrono::steady_clock::now() +
                        std::chrono::milliseconds(static_cast<int64_t>(s_.stats_period_s * 1000));
     while (!ctx.shutdown().requested()) {
@@ -320,6 +409,7 @@ class PerceptionService final : public ServiceBody {
   Settings s_;
   std::unique_ptr<NavigationPolicy> nav_;
   std::unique_ptr<FootholdPolicy> foothold_;
+  std::unique_ptr<RlFootholdPolicy> foothold_rl_;
 };
 
 }  // namespace
@@ -332,8 +422,9 @@ int main(int argc, char** argv) {
        "perception_service: the navigation policy (sensor/front_depth + state/estimate + "
        "task/goal -> cmd/com_velocity) and the foothold policy (sensor/foothold_gray -> "
        "cmd/foothold_offset), in parallel at up to rate_hz (13). Outputs carry the frame id they "
-       "came from. Config keys: nav_model, foothold_model (checkpoints; default the shipped "
-       "models/), foothold_enabled, foothold_mode (policy | heuristic), nav_enabled, rate_hz, "
+       "came from. Config keys: nav_model, foothold_model, foothold_rl_model (checkpoints; default "
+       "the shipped models/), foothold_enabled, foothold_mode (policy | heuristic | rl: the RL "
+       "baseline, which also reads sensor/joint_state), nav_enabled, rate_hz, "
        "input_noise, output_noise (the paper's 0.01), "
        "threads_per_net, stats_period_s. See docs/perception.md."},
       body);

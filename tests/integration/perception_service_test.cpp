@@ -1,6 +1,7 @@
 // perception_service over DDS: a depth frame with a goal and a state estimate becomes a COM
 // command, a gray frame becomes foothold offsets, each stamped with its frame; frames it cannot
-// take are refused without stopping it; a missing checkpoint stops it before it starts.
+// take are refused without stopping it; a missing checkpoint stops it before it starts. The RL
+// baseline (foothold_mode: rl) answers a gray frame once it has the joints and the estimate.
 
 #include <gtest/gtest.h>
 
@@ -8,6 +9,7 @@
 #include <csignal>
 #include <fstream>
 
+#include "quadnav/perception/foothold_rl.hpp"
 #include "quadnav/perception/nav_env.hpp"
 #include "quadnav/perception/nets.hpp"
 #include "quadnav/services/dds.hpp"
@@ -37,6 +39,11 @@ void write_models(const std::filesystem::path& dir) {
   for (int c = 0; c < 4; ++c)
     fm.label_positions.insert(fm.label_positions.end(), {0.025 * c, 0.05, 0, -0.025 * c, -0.05, 0});
   foot.save((dir / "foot.pt").string(), fm, false);
+  perception::FootholdRlNet rl(perception::FootholdRlNetSpec{}, 3);
+  perception::CheckpointMeta rm;
+  rm.profile = "test";
+  rm.label_positions = perception::rl_foothold_actions();
+  rl.save((dir / "rl.pt").string(), rm, false);
 }
 
 TEST(PerceptionService, TurnsFramesIntoCommandsStampedWithTheirFrame) {
@@ -182,6 +189,115 @@ TEST(PerceptionService, AMissingOrWrongCheckpointIsAUsageError) {
   std::ofstream(cfg) << "nav_model: " << (dir.path() / "foot.pt").string() << "\n";
   EXPECT_EQ(testing::run_command({PERCEPTION_SERVICE_EXE, "--config", cfg.string()}, &out), 2);
   EXPECT_NE(out.find("a 'foothold' checkpoint, but a 'nav' one is needed"), std::string::npos)
+      << out;
+}
+
+TEST(PerceptionService, TheRlBaselineAnswersAGrayFrameOnceItHasTheProprioception) {
+  const uint32_t domain = testing::domains::kPerceptionService;
+  testing::TempDir dir;
+  write_models(dir.path());
+  const auto cfg = dir.path() / "perception.yaml";
+  std::ofstream(cfg) << "nav_enabled: false\nfoothold_mode: rl\nfoothold_rl_model: "
+                     << (dir.path() / "rl.pt").string() << "\nrate_hz: 50\nstats_period_s: 1\n";
+  testing::ChildProcess service(
+      {PERCEPTION_SERVICE_EXE, "--domain", std::to_string(domain), "--dds-config", "loopback",
+       "--config", cfg.string(), "--log-level", "info"},
+      {}, (dir.path() / "perception.log").string());
+
+  Logger log = make_logger("perception_service_test", spdlog::level::warn);
+  RejectLog rejects(log);
+  Participant p(domain, testing::loopback_config());
+  Topic<msg::GrayFrame> gray_t(p);
+  Topic<msg::StateEstimate> est_t(p);
+  Topic<msg::JointState> joint_t(p);
+  Topic<msg::FootholdOffset> off_t(p);
+  Topic<msg::Health> health_t(p);
+  const HeaderStamp stamp{"test-sim", nullptr};
+  Writer<msg::GrayFrame> gray_w(p, gray_t, stamp);
+  Writer<msg::StateEstimate> est_w(p, est_t, stamp);
+  Writer<msg::JointState> joint_w(p, joint_t, stamp);
+  Reader<msg::FootholdOffset> off_r(p, off_t, &rejects);
+  Reader<msg::Health> health_r(p, health_t, &rejects);
+  msg::Health h{};
+  ASSERT_TRUE(wait_until(
+      [&] {
+        while (health_r.take(h)) {
+          if (field_view(h.name) == "perception_service") return true;
+        }
+        return false;
+      },
+      std::chrono::seconds(30)))
+      << "perception_service never reported health";
+
+  auto gray = std::make_unique<msg::GrayFrame>();
+  uint64_t gid = 0;
+  msg::FootholdOffset o{};
+  auto send_gray = [&] {
+    *gray = msg::GrayFrame{};
+    gray->frame_id = ++gid;
+    gray->width = gray->height = 64;
+    gray->fov_y_deg = 80;
+    for (int i = 0; i < 64 * 64; ++i) gray->pixels[i] = static_cast<uint8_t>(i % 253);
+    gray_w.publish(*gray);
+  };
+  auto answered = [&](std::chrono::milliseconds within) {
+    return wait_until(
+        [&] {
+          while (off_r.take(o)) {
+            if (o.source_frame_id == gid) return true;
+          }
+          return false;
+        },
+        within);
+  };
+  // no joint state yet: frames are refused, not answered
+  for (int k = 0; k < 5; ++k) {
+    send_gray();
+    EXPECT_FALSE(answered(std::chrono::milliseconds(150)));
+  }
+  msg::StateEstimate est{};
+  est.quat_world_body[0] = 1.0;
+  est.p_world_m[2] = 0.29;
+  est.v_world_mps[0] = 0.3;
+  msg::JointState joints{};
+  joints.joint_count = 12;
+  for (int leg = 0; leg < 4; ++leg) {
+    joints.q_rad[3 * leg + 1] = -0.8;
+    joints.q_rad[3 * leg + 2] = 1.6;
+  }
+  ASSERT_TRUE(wait_until(
+      [&] {
+        est_w.publish(est);
+        joint_w.publish(joints);
+        send_gray();
+        return answered(std::chrono::milliseconds(300));
+      },
+      std::chrono::seconds(20)))
+      << "no cmd/foothold_offset for a gray frame with joints and estimate";
+  ASSERT_GE(o.label[0], 0);
+  ASSERT_LT(o.label[0], perception::kRlFootholdActions);
+  const auto& table = perception::rl_foothold_actions();
+  EXPECT_NEAR(o.offset_m[0], table[o.label[0] * 6], 1e-6);
+  EXPECT_NEAR(o.offset_m[4], table[o.label[0] * 6 + 4], 1e-6);
+  for (int i = 0; i < 6; ++i) EXPECT_DOUBLE_EQ(o.offset_m[6 + i], o.offset_m[i]);
+
+  service.signal(SIGTERM);
+  int status = 0;
+  ASSERT_TRUE(service.wait_exit(std::chrono::seconds(5), &status));
+  const std::string text = testing::read_text(dir.path() / "perception.log");
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << "status " << status << "\n" << text;
+  EXPECT_NE(text.find("refused: no "), std::string::npos) << text;
+  EXPECT_NE(text.find("foothold policy rl (9 actions"), std::string::npos) << text;
+  EXPECT_NE(text.find("foothold inference:"), std::string::npos) << text;
+
+  // the classifier's checkpoint where the RL policy's belongs: nothing starts, the key is named
+  std::ofstream(cfg) << "nav_enabled: false\nfoothold_mode: rl\nfoothold_rl_model: "
+                     << (dir.path() / "foot.pt").string() << "\n";
+  std::string out;
+  EXPECT_EQ(testing::run_command({PERCEPTION_SERVICE_EXE, "--config", cfg.string()}, &out), 2);
+  EXPECT_NE(out.find("foothold_rl_model"), std::string::npos) << out;
+  EXPECT_NE(out.find("a 'foothold' checkpoint, but a 'foothold_rl' one is needed"),
+            std::string::npos)
       << out;
 }
 

@@ -1,7 +1,9 @@
 // `quadnav train`: runs end to end on the test profile, resumes after a kill and after a torn
-// experience buffer, and refuses to mix runs in one folder.
+// experience buffer, and refuses to mix runs in one folder; the RL foothold baseline trains,
+// resumes and stops cleanly on Ctrl-C.
 
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 
 #include <csignal>
 #include <filesystem>
@@ -89,6 +91,62 @@ TEST(TrainNav, ResumesFromItsLatestCheckpointAndRefusesAnotherProfilesFolder) {
   EXPECT_EQ(run_command({QUADNAV_EXE, "train", "nav", "--profile", "huge", "--out", out.string()},
                         &output),
             2);
+}
+
+TEST(TrainFootholdRl, TrainsResumesAndStopsCleanlyOnSigint) {
+  testing::TempDir dir;
+  const fs::path out = dir.path() / "rl";
+  std::string output;
+  ASSERT_EQ(run_command({QUADNAV_EXE, "train", "foothold-rl", "--profile", "test", "--out",
+                         out.string(), "--threads", "1"},
+                        &output, {}, std::chrono::seconds(120)),
+            0)
+      << output;
+  for (const char* f : {"foothold_rl.pt", "foothold_rl_latest.pt", "foothold_rl_log.csv"}) {
+    EXPECT_TRUE(fs::exists(out / f)) << f;
+  }
+  const std::string log = testing::read_text(out / "foothold_rl_log.csv");
+  EXPECT_NE(log.find("\nppo,1,16,"), std::string::npos) << log;
+  EXPECT_NE(log.find("\nppo,2,32,"), std::string::npos) << log;
+  for (const char* arm : {"\neval-policy,", "\neval-zero,", "\neval-random,"}) {
+    EXPECT_NE(log.find(arm), std::string::npos) << arm << "\n" << log;
+  }
+  EXPECT_NE(output.find("eval-zero over 8 decisions: collision-free"), std::string::npos) << output;
+  // a rerun with a larger budget continues from decision 32: nothing is trained twice
+  ASSERT_EQ(run_command({QUADNAV_EXE, "train", "foothold-rl", "--profile", "test", "--out",
+                         out.string(), "--threads", "1", "--steps", "64"},
+                        &output, {}, std::chrono::seconds(120)),
+            0)
+      << output;
+  const std::string again = testing::read_text(out / "foothold_rl_log.csv");
+  EXPECT_NE(again.find("\nppo,4,64,"), std::string::npos) << again;
+  EXPECT_EQ(again.find("\nppo,1,", again.find("\nppo,1,") + 1), std::string::npos) << again;
+
+  // Ctrl-C in a long run: it saves what it has and ends at once
+  const fs::path long_out = dir.path() / "long";
+  testing::ChildProcess run({QUADNAV_EXE, "train", "foothold-rl", "--profile", "test", "--out",
+                             long_out.string(), "--threads", "1", "--steps", "1000000"},
+                            {}, (dir.path() / "long.log").string());
+  ASSERT_TRUE(testing::wait_until(
+      [&] {
+        return testing::read_text(long_out / "foothold_rl_log.csv").find("\nppo,3,") !=
+               std::string::npos;
+      },
+      std::chrono::seconds(60)));
+  run.signal(SIGINT);
+  int status = 0;
+  ASSERT_TRUE(run.wait_exit(std::chrono::seconds(10), &status));
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << status;
+  EXPECT_NE(testing::read_text(long_out / "foothold_rl_log.csv").find("\nstopped,"),
+            std::string::npos);
+  EXPECT_TRUE(fs::exists(long_out / "foothold_rl.pt"));
+  EXPECT_NE(testing::read_text(dir.path() / "long.log").find("rerun to continue"),
+            std::string::npos);
+
+  EXPECT_EQ(
+      run_command({QUADNAV_EXE, "train", "foothold-rl", "--profile", "huge", "--out", out.string()},
+                  &output),
+      2);
 }
 
 }  // namespace
