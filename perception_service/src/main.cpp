@@ -211,41 +211,43 @@ class PerceptionService final : public ServiceBody {
     };
 
     // the RL baseline: the gray frame with the latest joint state and state estimate, the
-    // proprioception the policy was trained on; a frame is refused (and counted) while either
-    // is missing, older than kMaxProprioAgeS, or not something the robot could be in
+    // proprioception the policy was trained on. Both must have moved on since the previous
+    // frame (by arrival, not stamp: the controller stamps with its own clock, which in sim mode
+    // does not advance); a frame whose proprioception is missing, not fresh within
+    // kProprioWait of the frame, or impossible is refused and counted.
     auto rl_loop = [&] {
-      constexpr double kMaxProprioAgeS = 0.25;
+      constexpr auto kProprioWait = std::chrono::milliseconds(50);
       WaitSet ws(p);
       ws.attach(gray_r);
       ws.attach(ctx.shutdown_guard());
       auto frame = std::make_unique<msg::GrayFrame>();
       msg::StateEstimate est{};
       msg::JointState joints{};
-      bool have_est = false;
-      bool have_joints = false;
+      bool fresh_est = false;  // a sample arrived since the last frame
+      bool fresh_joints = false;
       double last_s = -1e9;
       while (!ctx.shutdown().requested()) {
         ws.wait(wait);
-        have_est |= est_foot_r.take_latest(est);
-        have_joints |= joint_r->take_latest(joints);
+        fresh_est |= est_foot_r.take_latest(est);
+        fresh_joints |= joint_r->take_latest(joints);
         if (!gray_r.take_latest(*frame)) continue;
         const double t = static_cast<double>(frame->header.stamp_ns) * 1e-9;
         if (t - last_s < period_s * 0.9 && t >= last_s) continue;
         last_s = t;
+        // the frame may overtake the state written at its tick: give that a moment to arrive
+        const auto deadline = std::chrono::steady_clock::now() + kProprioWait;
+        while ((!fresh_est || !fresh_joints) && std::chrono::steady_clock::now() < deadline &&
+               !ctx.shutdown().requested()) {
+          std::this_thread::sleep_for(std::chrono::milliseconds(1));
+          fresh_est |= est_foot_r.take_latest(est);
+          fresh_joints |= joint_r->take_latest(joints);
+        }
         try {
-          if (!have_est || !have_joints) {
-            throw InputError(
-                fmt::format("no {} yet", have_est ? "sensor/joint_state" : "state/estimate"));
+          if (!fresh_est || !fresh_joints) {
+            throw InputError(fmt::format("no {} since the last frame",
+                                         fresh_est ? "sensor/joint_state" : "state/estimate"));
           }
-          for (const auto* h : {&est.header, &joints.header}) {
-            if (h->clock != frame->header.clock) continue;  // not comparable
-            const double age_s = t - static_cast<double>(h->stamp_ns) * 1e-9;
-            if (age_s > kMaxProprioAgeS) {
-              throw InputError(
-                  fmt::format("{} is {:.3f} s older than the frame",
-                              h == &est.header ? "state/estimate" : "sensor/joint_state", age_s));
-            }
-          }
+          fresh_est = fresh_joints = false;
           ProprioState state;
           for (int j = 0; j < 12; ++j) {
             state.q_rad[j] = joints.q_rad[j];
