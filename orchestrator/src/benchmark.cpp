@@ -51,15 +51,16 @@ SuiteSpec suite_named(const std::string& name, const fs::path& models_dir) {
   const PolicySpec ours{"ours", true, "", "policy", true};
   const PolicySpec base{"base-nav", false, "", "policy", true};
   const PolicySpec heuristic{"heuristic", true, "", "heuristic", true};
+  const PolicySpec rl{"rl", true, "", "rl", true};
   const SceneType static_type{"static", false, false, false, true};
   const SceneType dynamic_type{"dynamic", false, true, false, true};
   if (name == "table2") {
     s.description = "Table 2: PointNav with static targets, static and dynamic obstacles";
-    s.policies = {base, heuristic, ours};
+    s.policies = {base, heuristic, rl, ours};
     s.scene_types = {static_type, dynamic_type};
   } else if (name == "table3") {
     s.description = "Table 3: PointNav with dynamic targets, static and dynamic obstacles";
-    s.policies = {base, heuristic, ours};
+    s.policies = {base, heuristic, rl, ours};
     // the goal moves in both rows; in the static row nobody walks through the scene
     s.scene_types = {{"static", false, true, true, false}, {"dynamic", false, true, true, true}};
   } else if (name == "table4") {
@@ -190,8 +191,10 @@ class WorkerSet final {
     perception << "clock: sim\nnav_enabled: " << (policy.nav_policy ? "true" : "false")
                << "\nfoothold_enabled: " << (policy.foothold ? "true" : "false")
                << "\nfoothold_mode: " << policy.foothold_mode << "\n";
+    // the RL baseline's checkpoint has its own key
+    const char* model_key = policy.foothold_mode == "rl" ? "foothold_rl_model" : "foothold_model";
     if (policy.foothold && !policy.foothold_model.empty()) {
-      perception << "foothold_model: " << policy.foothold_model << "\n";
+      perception << model_key << ": " << policy.foothold_model << "\n";
     }
     if (!o.models_dir.empty() && policy.nav_policy) {
       perception << "nav_model: " << (o.models_dir / "nav_policy.pt").string() << "\n";
@@ -199,6 +202,10 @@ class WorkerSet final {
     if (policy.foothold && policy.foothold_mode == "policy" && policy.foothold_model.empty() &&
         !o.models_dir.empty()) {
       perception << "foothold_model: " << (o.models_dir / "foothold_policy.pt").string() << "\n";
+    }
+    if (policy.foothold && policy.foothold_mode == "rl" && policy.foothold_model.empty() &&
+        !o.models_dir.empty()) {
+      perception << "foothold_rl_model: " << (o.models_dir / "foothold_rl.pt").string() << "\n";
     }
     perception.close();
     for (const char* name : {"sim_service", "controller_service", "perception_service"}) {
@@ -533,6 +540,12 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
             "policy '{}' needs {}: train it with `quadnav train foothold` (the n-step snapshots) "
             "or pass --models DIR",
             pol.name, pol.foothold_model));
+      }
+      if (pol.foothold_mode == "rl" && pol.foothold_model.empty() && !o.models_dir.empty() &&
+          !fs::exists(o.models_dir / "foothold_rl.pt")) {
+        throw std::invalid_argument(fmt::format(
+            "policy '{}' needs {}: train it with `quadnav train foothold-rl` or leave out --models",
+            pol.name, (o.models_dir / "foothold_rl.pt").string()));
       }
     }
   } catch (const std::exception& e) {

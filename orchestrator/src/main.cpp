@@ -152,8 +152,8 @@ int main(int argc, char** argv) {
                         "scene seeds (default: the held-out test seeds 2000-2004)");
   bench_cmd->add_option("--out", bench_opts.out, "output folder")->required();
   bench_cmd->add_option("--models", models_dir,
-                        "folder with nav_policy.pt, foothold_policy.pt and foothold_n<N>.pt "
-                        "(default: the shipped models)");
+                        "folder with nav_policy.pt, foothold_policy.pt, foothold_rl.pt and "
+                        "foothold_n<N>.pt (default: the shipped models)");
   bench_cmd
       ->add_option("--first-domain", bench_opts.first_domain,
                    "DDS domain of worker 0; worker k uses this + k")

@@ -132,6 +132,23 @@ TrainCommands::TrainCommands(CLI::App& app) {
   eval_nav_->add_option("--threads", eval_opts_.threads, "libtorch threads")
       ->check(CLI::Range(1, 64));
 
+  eval_foothold_ = eval->add_subcommand(
+      "foothold",
+      "Foothold policies on the walking rig (5 m straight paths with small objects, 0.3 m/s, "
+      "one decision per front-foot swing): the RL baseline, the supervised classifier, no "
+      "offset and random actions on the same scene draws; prints each one's collision-free "
+      "share, falls, reward and speed.");
+  eval_foothold_->add_option("--rl-model", eval_foothold_opts_.rl_model,
+                             "RL checkpoint (default: the shipped foothold_rl.pt)");
+  eval_foothold_->add_option("--classifier", eval_foothold_opts_.classifier,
+                             "classifier checkpoint (default: the shipped foothold_policy.pt)");
+  eval_foothold_->add_option("--decisions", eval_foothold_opts_.decisions, "decisions per arm")
+      ->check(CLI::Range(1, 1000000));
+  eval_foothold_->add_option("--seed", eval_foothold_opts_.seed,
+                             "the training seed whose final evaluation scenes to use");
+  eval_foothold_->add_option("--threads", eval_foothold_opts_.threads, "libtorch threads")
+      ->check(CLI::Range(1, 64));
+
   foothold_ = train->add_subcommand(
       "foothold",
       "Foothold adaptation classifier by auto-annotated supervised learning (Algorithm 1): the "
@@ -191,6 +208,7 @@ int TrainCommands::run(const std::string& command_line) const {
   if (foothold_->parsed()) return train_foothold_command(foothold_opts_, command_line);
   if (foothold_rl_->parsed()) return train_foothold_rl_command(foothold_rl_opts_, command_line);
   if (eval_nav_->parsed()) return eval_nav_command(eval_opts_);
+  if (eval_foothold_->parsed()) return eval_foothold_command(eval_foothold_opts_);
   return -1;
 }
 
@@ -214,6 +232,37 @@ int eval_nav_command(const EvalNavOptions& o) {
         o.first_seed + o.episodes - 1, ev.success, ev.spl, ev.collisions_per_step, ev.mean_steps);
   } catch (const std::exception& e) {
     std::cerr << "quadnav eval nav: " << e.what() << "\n";
+    return services::kExitFailure;
+  }
+  return services::kExitOk;
+}
+
+int eval_foothold_command(const EvalFootholdOptions& o) {
+  try {
+    perception::set_torch_threads(o.threads);
+    const std::string rl_path =
+        o.rl_model.empty() ? sim::find_data_file("models/foothold_rl.pt") : o.rl_model;
+    const std::string cls_path =
+        o.classifier.empty() ? sim::find_data_file("models/foothold_policy.pt") : o.classifier;
+    const perception::FootholdRlNet rl = perception::FootholdRlNet::load(rl_path);
+    const perception::FootholdNet classifier = perception::FootholdNet::load(cls_path);
+    const sim::RobotModel model = sim::load_urdf(sim::find_data_file("robots/mini_cheetah.urdf"));
+    const perception::FootholdRlTrainConfig c = perception::foothold_rl_profile("quick");
+    const uint64_t seed = perception::foothold_rl_eval_seed(o.seed);
+    using Arm = perception::RlEvalArm;
+    for (Arm arm : {Arm::kPolicy, Arm::kClassifier, Arm::kZero, Arm::kRandom}) {
+      const auto ev =
+          perception::evaluate_foothold_rl(c, model, &rl, arm, o.decisions, seed, &classifier);
+      const std::string name = arm == Arm::kPolicy       ? "rl " + rl_path
+                               : arm == Arm::kClassifier ? "classifier " + cls_path
+                                                         : perception::to_string(arm);
+      std::cout << fmt::format(
+          "{}: {} decisions: collision-free {:.3f}, falls/step {:.4f}, reward {:.3f}, speed "
+          "{:.3f} m/s\n",
+          name, ev.steps, ev.collision_free, ev.falls_per_step, ev.mean_reward, ev.mean_speed_mps);
+    }
+  } catch (const std::exception& e) {
+    std::cerr << "quadnav eval foothold: " << e.what() << "\n";
     return services::kExitFailure;
   }
   return services::kExitOk;

@@ -90,6 +90,8 @@ std::string to_string(RlEvalArm arm) {
       return "zero";
     case RlEvalArm::kRandom:
       return "random";
+    case RlEvalArm::kClassifier:
+      return "classifier";
   }
   return "unknown";
 }
@@ -154,9 +156,15 @@ void append_csv(const fs::path& file, const FootholdRlLogRow& r) {
 
 FootholdRlEval evaluate_foothold_rl(const FootholdRlTrainConfig& c, const sim::RobotModel& model,
                                     const FootholdRlNet* net, RlEvalArm arm, int steps,
-                                    uint64_t seed) {
+                                    uint64_t seed, const FootholdNet* classifier) {
   if (arm == RlEvalArm::kPolicy && net == nullptr) {
     throw std::invalid_argument("evaluate_foothold_rl: the policy arm needs a net");
+  }
+  if (arm == RlEvalArm::kClassifier &&
+      (classifier == nullptr ||
+       classifier->meta().label_positions.size() != 6u * classifier->spec().classes)) {
+    throw std::invalid_argument(
+        "evaluate_foothold_rl: the classifier arm needs a classifier with its class table");
   }
   FootholdCollector env(collector_config(c), model, seed);
   std::mt19937_64 rng(seed ^ 0xe7a1ULL);
@@ -168,15 +176,19 @@ FootholdRlEval evaluate_foothold_rl(const FootholdRlTrainConfig& c, const sim::R
   std::vector<float> logits;
   for (int k = 0; k < steps; ++k) {
     const std::vector<uint8_t>& gray = env.observe();
-    int action = 0;
+    FrontOffsets offsets{};  // kZero
     if (arm == RlEvalArm::kPolicy) {
       const auto proprio = proprio_observation(rig_proprio_state(env.rig()));
       net->forward(gray.data(), proprio.data(), 1, &logits, nullptr);
-      action = argmax(logits);
+      offsets = action_offsets(argmax(logits));
     } else if (arm == RlEvalArm::kRandom) {
-      action = static_cast<int>(rng() % kRlFootholdActions);
+      offsets = action_offsets(static_cast<int>(rng() % kRlFootholdActions));
+    } else if (arm == RlEvalArm::kClassifier) {
+      const auto& table = classifier->meta().label_positions;
+      const int cls = argmax(classifier->logits(gray.data(), 1));
+      for (int i = 0; i < 6; ++i) offsets[i] = static_cast<float>(table[cls * 6 + i]);
     }
-    const FootholdStep step = env.act(action_offsets(action));
+    const FootholdStep step = env.act(offsets);
     collided += step.collided ? 1 : 0;
     falls += step.fell ? 1 : 0;
     reward += foothold_rl_reward(step, c.reward);
@@ -191,6 +203,8 @@ FootholdRlEval evaluate_foothold_rl(const FootholdRlTrainConfig& c, const sim::R
   }
   return ev;
 }
+
+uint64_t foothold_rl_eval_seed(uint64_t seed) { return seed * 31337ULL + 17; }
 
 std::string train_foothold_rl(const FootholdRlTrainConfig& c, const std::string& out_dir_s,
                               const std::string& robot_urdf, const std::string& command_line,
@@ -338,7 +352,7 @@ std::string train_foothold_rl(const FootholdRlTrainConfig& c, const std::string&
   }
 
   // the learnt policy against no adaptation and random actions, on the same scene draws
-  const uint64_t eval_seed = c.seed * 31337ULL + 17;
+  const uint64_t eval_seed = foothold_rl_eval_seed(c.seed);
   for (RlEvalArm arm : {RlEvalArm::kPolicy, RlEvalArm::kZero, RlEvalArm::kRandom}) {
     if (progress) progress("evaluate " + to_string(arm), 0, 1);
     const FootholdRlEval ev =

@@ -202,6 +202,21 @@ TEST(FootholdRlEnv, TheRigsProprioceptionIsAcceptedAndStepsCarryTheirSpeed) {
   EXPECT_LE(zero.collision_free, 1.0);
   EXPECT_THROW(evaluate_foothold_rl(c, model, nullptr, RlEvalArm::kPolicy, 1, 5),
                std::invalid_argument);
+  // the supervised classifier as the comparison arm: its own class table
+  FootholdNetSpec fs;
+  fs.backbone = "small";
+  FootholdNet classifier(fs, 4);
+  EXPECT_THROW(evaluate_foothold_rl(c, model, nullptr, RlEvalArm::kClassifier, 1, 5, &classifier),
+               std::invalid_argument)
+      << "a classifier without a class table";
+  quadnav::testing::TempDir dir;
+  CheckpointMeta fm;
+  fm.label_positions = {0.075, 0.05, 0, 0.075, 0.05, 0, -0.075, -0.05, 0, -0.075, -0.05, 0,
+                        0.025, 0.05, 0, 0.025, 0.05, 0, -0.025, 0.05,  0, -0.025, 0.05,  0};
+  classifier.save((dir.path() / "c.pt").string(), fm, false);
+  const FootholdNet loaded = FootholdNet::load((dir.path() / "c.pt").string());
+  EXPECT_EQ(evaluate_foothold_rl(c, model, nullptr, RlEvalArm::kClassifier, 10, 5, &loaded).steps,
+            10);
 }
 
 }  // namespace

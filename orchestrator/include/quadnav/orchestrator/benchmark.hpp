@@ -17,10 +17,10 @@ namespace quadnav::orchestrator {
 
 /// One foothold/navigation combination under test.
 struct PolicySpec {
-  std::string name;                      ///< ours | base-nav | heuristic | n100 | front-only | ...
-  bool foothold = true;                  ///< perception publishes foothold offsets
-  std::string foothold_model;            ///< checkpoint; empty: the shipped one
-  std::string foothold_mode = "policy";  ///< policy | heuristic
+  std::string name;            ///< ours | base-nav | heuristic | rl | n100 | front-only | ...
+  bool foothold = true;        ///< perception publishes foothold offsets
+  std::string foothold_model;  ///< checkpoint; empty: the shipped one
+  std::string foothold_mode = "policy";  ///< policy | heuristic | rl
   bool nav_policy = true;  ///< false: the orchestrator drives straight at 0.3 m/s (Table 4)
 };
 

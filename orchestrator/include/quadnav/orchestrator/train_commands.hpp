@@ -33,6 +33,14 @@ struct EvalNavOptions {
   int threads = 1;
 };
 
+struct EvalFootholdOptions {
+  std::string rl_model;    ///< empty: the shipped models/foothold_rl.pt
+  std::string classifier;  ///< empty: the shipped models/foothold_policy.pt
+  int decisions = 600;
+  uint64_t seed = 1;  ///< the training run's seed: the same scene draws as its final evaluation
+  int threads = 1;
+};
+
 class TrainCommands final {
  public:
   explicit TrainCommands(CLI::App& app);
@@ -48,9 +56,12 @@ class TrainCommands final {
   TrainOptions foothold_rl_opts_;
   CLI::App* eval_nav_ = nullptr;
   EvalNavOptions eval_opts_;
+  CLI::App* eval_foothold_ = nullptr;
+  EvalFootholdOptions eval_foothold_opts_;
 };
 
 int eval_nav_command(const EvalNavOptions& options);
+int eval_foothold_command(const EvalFootholdOptions& options);
 int train_nav_command(const TrainOptions& options, const std::string& command_line);
 int train_foothold_command(const TrainOptions& options, const std::string& command_line);
 int train_foothold_rl_command(const TrainOptions& options, const std::string& command_line);

@@ -61,8 +61,10 @@ struct FootholdRlTrainConfig {
 /// std::invalid_argument for another name.
 FootholdRlTrainConfig foothold_rl_profile(const std::string& name);
 
-/// How the actions of an evaluation are chosen.
-enum class RlEvalArm { kPolicy, kZero, kRandom };
+/// How the actions of an evaluation are chosen: the RL policy's most likely action, no
+/// offset, a uniformly random action of the 9, or the supervised classifier's (Algorithm 1's)
+/// most likely class.
+enum class RlEvalArm { kPolicy, kZero, kRandom, kClassifier };
 std::string to_string(RlEvalArm arm);
 
 struct FootholdRlEval {
@@ -73,11 +75,17 @@ struct FootholdRlEval {
   double mean_speed_mps = 0.0;
 };
 
-/// `steps` decisions on the rig (the scenes drawn from `seed`) with the policy's most likely
-/// action, no offset, or a uniformly random action. `net` may be null except for kPolicy.
+/// `steps` decisions on the rig (the scenes drawn from `seed`) with the actions of `arm`.
+/// `net` is needed for kPolicy, `classifier` for kClassifier; otherwise either may be null.
+/// Throws std::invalid_argument when the arm's net is missing.
 FootholdRlEval evaluate_foothold_rl(const FootholdRlTrainConfig& config,
                                     const sim::RobotModel& model, const FootholdRlNet* net,
-                                    RlEvalArm arm, int steps, uint64_t seed);
+                                    RlEvalArm arm, int steps, uint64_t seed,
+                                    const FootholdNet* classifier = nullptr);
+
+/// The scene seed of the trainer's final evaluation for a run seeded `seed`, so that
+/// `quadnav eval foothold` can repeat it.
+uint64_t foothold_rl_eval_seed(uint64_t seed);
 
 struct FootholdRlLogRow {
   std::string event;  ///< ppo | eval-policy | eval-zero | eval-random | stopped
