@@ -18,6 +18,7 @@
 #include "quadnav/perception/nets.hpp"
 #include "quadnav/services/service_app.hpp"
 #include "quadnav/services/shutdown.hpp"
+#include "quadnav/sim/scene_split.hpp"
 #include "quadnav/sim/sim_config.hpp"
 
 namespace quadnav::orchestrator {
@@ -146,6 +147,9 @@ TrainCommands::TrainCommands(CLI::App& app) {
       ->check(CLI::Range(1, 1000000));
   eval_foothold_->add_option("--seed", eval_foothold_opts_.seed,
                              "the training seed whose final evaluation scenes to use");
+  eval_foothold_->add_flag("--held-out", eval_foothold_opts_.held_out,
+                           "walk the straight paths of the held-out test seeds (as table4: "
+                           "seed x 1000 + task, tasks 0-3) instead of training-range draws");
   eval_foothold_->add_option("--threads", eval_foothold_opts_.threads, "libtorch threads")
       ->check(CLI::Range(1, 64));
 
@@ -247,7 +251,12 @@ int eval_foothold_command(const EvalFootholdOptions& o) {
     const perception::FootholdRlNet rl = perception::FootholdRlNet::load(rl_path);
     const perception::FootholdNet classifier = perception::FootholdNet::load(cls_path);
     const sim::RobotModel model = sim::load_urdf(sim::find_data_file("robots/mini_cheetah.urdf"));
-    const perception::FootholdRlTrainConfig c = perception::foothold_rl_profile("quick");
+    perception::FootholdRlTrainConfig c = perception::foothold_rl_profile("quick");
+    if (o.held_out) {
+      for (uint64_t task = 0; task < 4; ++task) {
+        for (uint64_t s : sim::kTestSeeds) c.scene_seeds.push_back(s * 1000 + task);
+      }
+    }
     const uint64_t seed = perception::foothold_rl_eval_seed(o.seed);
     using Arm = perception::RlEvalArm;
     for (Arm arm : {Arm::kPolicy, Arm::kClassifier, Arm::kZero, Arm::kRandom}) {

@@ -148,7 +148,9 @@ FootholdCollector::FootholdCollector(const FootholdTrainConfig& config,
 
 void FootholdCollector::new_episode() {
   sim::StraightPathOptions opt;
-  opt.seed = kFootholdTrainSeed + (rng_() % 1000000ULL);
+  opt.seed = config_.scene_seeds.empty()
+                 ? kFootholdTrainSeed + (rng_() % 1000000ULL)
+                 : config_.scene_seeds[episode_ % config_.scene_seeds.size()];
   opt.length_m = config_.path_length_m;
   opt.dynamic = std::uniform_real_distribution<double>(0, 1)(rng_) < config_.dynamic_share;
   scene_seed_ = opt.seed;

@@ -106,6 +106,7 @@ FootholdTrainConfig collector_config(const FootholdRlTrainConfig& c) {
   f.path_length_m = c.path_length_m;
   f.dynamic_share = c.dynamic_share;
   f.episode_timeout_s = c.episode_timeout_s;
+  f.scene_seeds = c.scene_seeds;
   return f;
 }
 

@@ -196,6 +196,11 @@ TEST(FootholdRlEnv, TheRigsProprioceptionIsAcceptedAndStepsCarryTheirSpeed) {
   }
   // the straight-path drive commands 0.3 m/s
   EXPECT_NEAR(speed / 40, c.reward.target_speed_mps, 0.1);
+  // held-out scenes: episodes walk the given seeds in turn
+  fc.scene_seeds = {2000000, 2001000};
+  FootholdCollector held_out(fc, model, 11);
+  held_out.observe();
+  EXPECT_EQ(held_out.scene_seed(), 2000000u);
   const FootholdRlEval zero = evaluate_foothold_rl(c, model, nullptr, RlEvalArm::kZero, 20, 5);
   EXPECT_EQ(zero.steps, 20);
   EXPECT_GE(zero.collision_free, 0.0);

@@ -37,7 +37,8 @@ struct EvalFootholdOptions {
   std::string rl_model;    ///< empty: the shipped models/foothold_rl.pt
   std::string classifier;  ///< empty: the shipped models/foothold_policy.pt
   int decisions = 600;
-  uint64_t seed = 1;  ///< the training run's seed: the same scene draws as its final evaluation
+  uint64_t seed = 1;      ///< the training run's seed: the same scene draws as its final evaluation
+  bool held_out = false;  ///< the held-out test seeds' straight paths instead (as table4's)
   int threads = 1;
 };
 

@@ -67,6 +67,9 @@ struct FootholdTrainConfig {
   double path_length_m = 5.0;
   double dynamic_share = 0.5;  ///< of the scenes, with objects relocating as the robot walks
   double episode_timeout_s = 30.0;
+  /// Empty: each episode draws its scene seed from kFootholdTrainSeed on. Otherwise episodes
+  /// walk these straight-path seeds in turn (an evaluation on held-out scenes).
+  std::vector<uint64_t> scene_seeds;
   int threads = 2;
   uint64_t seed = 1;
 };

@@ -51,7 +51,8 @@ struct FootholdRlTrainConfig {
   double path_length_m = 5.0;
   double dynamic_share = 0.5;
   double episode_timeout_s = 30.0;
-  int eval_steps = 600;  ///< per arm of the final comparison (policy, zero, random)
+  std::vector<uint64_t> scene_seeds;  ///< as FootholdTrainConfig::scene_seeds
+  int eval_steps = 600;               ///< per arm of the final comparison (policy, zero, random)
   int threads = 1;
   uint64_t seed = 1;
 };
