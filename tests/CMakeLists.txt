@@ -54,6 +54,7 @@ quadnav_test(orchestrator_launch_set_test SOURCES orchestrator/launch_set_test.c
   LIBS quadnav_orchestrator DEPENDS sim_service controller_service perception_service)
 quadnav_test(orchestrator_plot_test SOURCES orchestrator/plot_test.cpp LIBS quadnav_orchestrator)
 quadnav_test(orchestrator_metrics_test SOURCES orchestrator/metrics_test.cpp LIBS quadnav_orchestrator)
+quadnav_test(orchestrator_suites_test SOURCES orchestrator/suites_test.cpp LIBS quadnav_orchestrator)
 quadnav_test(integration_roundtrip_test SOURCES integration/roundtrip_test.cpp DEPENDS topic_echo)
 quadnav_test(integration_isolation_test SOURCES integration/isolation_test.cpp DEPENDS topic_echo)
 quadnav_test(integration_service_lifecycle_test SOURCES integration/service_lifecycle_test.cpp
@@ -80,6 +81,7 @@ quadnav_test(integration_controller_service_test SOURCES integration/controller_
 
 quadnav_test(perception_nets_test SOURCES perception/nets_test.cpp LIBS quadnav_learning TORCH)
 quadnav_test(perception_learning_test SOURCES perception/learning_test.cpp LIBS quadnav_learning TORCH)
+quadnav_test(perception_foothold_rl_test SOURCES perception/foothold_rl_test.cpp LIBS quadnav_learning TORCH)
 quadnav_test(integration_perception_service_test SOURCES integration/perception_service_test.cpp
   LIBS quadnav_learning DEPENDS perception_service TORCH)
 quadnav_test(integration_train_cli_test SOURCES integration/train_cli_test.cpp

@@ -135,10 +135,13 @@ class ControllerService final : public ServiceBody {
         have_gt = false;
         next_estimate_s = 0.0;
         com = msg::ComCommand{};
+        ctx.clock().reset();
         ctx.log()->info("joint-state ticks restarted at {}: a new episode, controller reset",
                         js.tick);
       }
       last_tick = js.tick;
+      // with `clock: sim` the joint states carry sim time: what this service's stamps say too
+      ctx.clock().advance_to(js.header.stamp_ns);
       const double now_s = static_cast<double>(js.header.stamp_ns) * 1e-9;
       have_imu |= imu_r.take_latest(imu);
       have_gt |= gt_r.take_latest(gt);

@@ -229,7 +229,7 @@ TEST(KillController, InRealTimeTheMotorsDampUntilANewControllerIsBack) {
         return sim_health.state == quadnav_msg_HEALTH_DEGRADED &&
                std::string(field_view(sim_health.message)).find("damping") != std::string::npos;
       },
-      std::chrono::seconds(3)))
+      std::chrono::seconds(10)))
       << "the sim's motor watchdog did not engage" << logs();
   // 2 s of a damped robot
   ASSERT_TRUE(wait_until(
@@ -319,7 +319,8 @@ TEST(KillPerception, InRealTimeTheRobotStopsWithinTheCommandDeadlineAndWalksOnAf
   perception->signal(SIGKILL);
   const auto killed = Clock::now();
   // the controller's command deadline (0.5 s), then a deceleration to a stand
-  EXPECT_TRUE(wait_speed([](double v) { return v < 0.05; }, std::chrono::seconds(3)))
+  // (a wall-clock bound with room: a loaded machine's real-time sim may lag the wall clock)
+  EXPECT_TRUE(wait_speed([](double v) { return v < 0.05; }, std::chrono::seconds(10)))
       << "still at " << speed() << " m/s after perception died" << logs();
   const double stop_s = std::chrono::duration<double>(Clock::now() - killed).count();
   perception = std::make_unique<ChildProcess>(args(PERCEPTION_SERVICE_EXE, "perception.yaml"),

@@ -330,19 +330,36 @@ TEST_F(MultiHost, Tx2LinkCutFor2sStopsTheRobotSafelyThenItWalksOn) {
 
   ASSERT_TRUE(wait_speed([](double v) { return v > 0.15; }, std::chrono::seconds(60)))
       << "the robot never walked at the commanded 0.3 m/s; speed " << speed() << logs();
+  // Robot time is what matters: on a loaded machine the real-time sim can fall behind the
+  // wall clock, so the cut lasts 2 s of both, and the stop is timed in sim time.
+  auto sim_now = [&] { return recent.empty() ? 0.0 : recent.back().t_s; };
   lan.set_link("tx2", false);
   const auto cut = Clock::now();
+  pump();
+  const double cut_sim_s = sim_now();
   // the controller's command deadline (0.5 s) then a deceleration to a stand
   const bool stopped =
-      wait_speed([](double v) { return std::abs(v) < 0.05; }, std::chrono::seconds(2));
-  const double stop_s = std::chrono::duration<double>(Clock::now() - cut).count();
-  std::this_thread::sleep_until(cut + std::chrono::seconds(2));
-  pump();
+      testing::wait_until(
+          [&] {
+            pump();
+            const double v = speed();
+            return (std::isfinite(v) && std::abs(v) < 0.05) || sim_now() > cut_sim_s + 2.0;
+          },
+          std::chrono::seconds(20)) &&
+      std::abs(speed()) < 0.05;
+  const double stop_s = sim_now() - cut_sim_s;
+  testing::wait_until(
+      [&] {
+        pump();
+        return Clock::now() >= cut + std::chrono::seconds(2) && sim_now() >= cut_sim_s + 2.0;
+      },
+      std::chrono::seconds(20));
   const double speed_at_end_of_cut = speed();
   lan.set_link("tx2", true);
   const auto back = Clock::now();
-  std::cout << "link cut: stopped after " << stop_s << " s, " << speed_at_end_of_cut
-            << " m/s at the end of the cut\n";
+  std::cout << "link cut: stopped after " << stop_s << " s of robot time, " << speed_at_end_of_cut
+            << " m/s at the end of the cut (" << std::chrono::duration<double>(back - cut).count()
+            << " s of wall time)\n";
   EXPECT_TRUE(stopped) << "still at " << speed() << " m/s 2 s after the link was cut" << logs();
   EXPECT_LT(std::abs(speed_at_end_of_cut), 0.05);
   EXPECT_LT(stop_s, 2.0);

@@ -48,6 +48,8 @@ inline constexpr uint32_t kFaultKillPerception = 124;
 inline constexpr uint32_t kFaultFlood = 125;
 inline constexpr uint32_t kFaultKillControllerRealtime = 126;
 inline constexpr uint32_t kFaultKillPerceptionRealtime = 127;
+// integration/perception_service_test: the RL foothold baseline's case
+inline constexpr uint32_t kPerceptionServiceRl = 128;
 /// `quadnav bench` workers use kBenchFirst + k; each test gets its own block of 4
 inline constexpr uint32_t kBenchFirst = 160;
 }  // namespace domains
