@@ -96,8 +96,58 @@ Raw raw_forward(const fs::path& dir, int threads, int iterations) {
   return {percentile(a, 0.5), percentile(b, 0.5)};
 }
 
+// the bare forwards on the service's schedule: both nets at once, one thread each, one forward
+// per period. A forward after 100 ms of idle runs on cold caches (and, on a shared machine, on
+// a core another process just had), which a back-to-back loop never sees; this is the reference
+// the service's overhead is measured against.
+Raw paced_forward(const fs::path& dir, int threads, int iterations, double rate_hz) {
+  perception::set_torch_threads(threads);
+  perception::NavNet nav = perception::NavNet::load((dir / "nav.pt").string());
+  perception::FootholdNet foot = perception::FootholdNet::load((dir / "foot.pt").string());
+  const int s = nav.spec().depth_size;
+  const auto period = std::chrono::duration<double>(1.0 / rate_hz);
+  const auto start = Clock::now() + std::chrono::milliseconds(50);
+  std::vector<double> a, b;
+  std::thread nav_thread([&] {
+    perception::set_torch_threads(threads);  // the OpenMP team size is per thread
+    std::vector<float> depth(static_cast<size_t>(s) * s, 0.6f);
+    std::vector<float> task{0.4f, 0.1f, 0.0f};
+    std::vector<float> logits;
+    for (int i = 0; i < iterations + 5; ++i) {
+      std::this_thread::sleep_until(start + i * period);
+      const auto t0 = Clock::now();
+      nav.forward(depth.data(), task.data(), 1, &logits, nullptr);
+      if (i >= 5) a.push_back(ms_since(t0));
+    }
+  });
+  std::vector<uint8_t> gray(64 * 64, 100);
+  for (int i = 0; i < iterations + 5; ++i) {
+    std::this_thread::sleep_until(start + i * period);
+    const auto t0 = Clock::now();
+    foot.logits(gray.data(), 1);
+    if (i >= 5) b.push_back(ms_since(t0));
+  }
+  nav_thread.join();
+  return {percentile(a, 0.5), percentile(b, 0.5)};
+}
+
+// "navigation inference: N calls, p50 X ms" from the service's log: its forward, as it timed it
+double logged_p50(const std::string& log, const std::string& net) {
+  std::ifstream in(log);
+  std::string line;
+  double p50 = 0.0;
+  const std::string key = net + " inference: ";
+  while (std::getline(in, line)) {
+    const auto k = line.find(key);
+    const auto q = line.find("p50 ", k == std::string::npos ? 0 : k);
+    if (k != std::string::npos && q != std::string::npos) p50 = std::atof(line.c_str() + q + 4);
+  }
+  return p50;
+}
+
 struct Service {
   double nav_p50 = 0, nav_p99 = 0, foot_p50 = 0, foot_p99 = 0;
+  double nav_inside_p50 = 0, foot_inside_p50 = 0;  ///< the forward as the service timed it
   int answered_nav = 0, answered_foot = 0, sent = 0;
 };
 
@@ -107,7 +157,7 @@ Service through_service(const fs::path& bin, const fs::path& dir, int threads, u
   const auto cfg = dir / fmt::format("perception-{}.yaml", threads);
   std::ofstream(cfg) << "nav_model: " << (dir / "nav.pt").string()
                      << "\nfoothold_model: " << (dir / "foot.pt").string()
-                     << "\nrate_hz: 200\nthreads_per_net: " << threads
+                     << "\nrate_hz: 200\nstats_period_s: 3600\nthreads_per_net: " << threads
                      << "\nfoothold_enabled: " << (nav_only ? "false" : "true") << "\n";
   const std::string log = (dir / fmt::format("perception-{}.log", threads)).string();
   const pid_t pid = fork();
@@ -122,7 +172,7 @@ Service through_service(const fs::path& bin, const fs::path& dir, int threads, u
     const std::string dom = std::to_string(domain);
     const std::string c = cfg.string();
     execl(exe.c_str(), exe.c_str(), "--domain", dom.c_str(), "--dds-config", "loopback", "--config",
-          c.c_str(), "--log-level", "warn", static_cast<char*>(nullptr));
+          c.c_str(), "--log-level", "info", static_cast<char*>(nullptr));
     _exit(127);
   }
   services::Logger logger = services::make_logger("bench_perception", spdlog::level::warn);
@@ -181,6 +231,9 @@ Service through_service(const fs::path& bin, const fs::path& dir, int threads, u
     waitpid(pid, nullptr, 0);
     throw std::runtime_error("perception_service did not answer within 30 s; see " + log);
   }
+  services::WaitSet answers(p);
+  answers.attach(com_r);
+  answers.attach(off_r);
   const auto period = std::chrono::duration<double>(1.0 / rate_hz);
   for (int k = 0; k < frames; ++k) {
     const auto start = Clock::now();
@@ -204,7 +257,8 @@ Service through_service(const fs::path& bin, const fs::path& dir, int threads, u
           foot_ms.push_back(ms_since(start));
         }
       }
-      std::this_thread::sleep_for(std::chrono::microseconds(50));
+      // block, not poll: a polling loop would take a core from the service it is timing
+      if (!got_nav || !got_foot) answers.wait(std::chrono::milliseconds(5));
     }
     std::this_thread::sleep_until(start + period);
   }
@@ -216,6 +270,8 @@ Service through_service(const fs::path& bin, const fs::path& dir, int threads, u
   r.nav_p99 = percentile(nav_ms, 0.99);
   r.foot_p50 = percentile(foot_ms, 0.5);
   r.foot_p99 = percentile(foot_ms, 0.99);
+  r.nav_inside_p50 = logged_p50(log, "navigation");
+  r.foot_inside_p50 = logged_p50(log, "foothold");
   return r;
 }
 
@@ -257,7 +313,11 @@ int main(int argc, char** argv) {
       for (int threads : {1, 2}) {
         std::cerr << fmt::format("bench_perception: {} nets, {} thread(s): bare forward\n",
                                  pair.name, threads);
-        const Raw raw = raw_forward(dir, threads, frames);
+        const Raw hot = raw_forward(dir, threads, frames);
+        std::cerr << fmt::format(
+            "bench_perception: {} nets, {} thread(s): bare forward on the service's schedule\n",
+            pair.name, threads);
+        const Raw raw = paced_forward(dir, threads, frames, rate_hz);
         std::cerr << fmt::format("bench_perception: {} nets, {} thread(s): through the service\n",
                                  pair.name, threads);
         const Service s = through_service(bin, dir, threads, domain, frames, rate_hz);
@@ -267,15 +327,17 @@ int main(int argc, char** argv) {
         rows += fmt::format(
             "{}    {{\"nets\": \"{}\", \"depth_px\": {}, \"foothold_backbone\": \"{}\", "
             "\"threads\": {},\n"
-            "     \"nav_raw_p50_ms\": {:.3f}, \"nav_service_p50_ms\": {:.3f}, "
-            "\"nav_service_p99_ms\": {:.3f}, "
-            "\"nav_service_over_raw\": {:.2f},\n"
-            "     \"foothold_raw_p50_ms\": {:.3f}, \"foothold_service_p50_ms\": {:.3f}, "
+            "     \"nav_hot_p50_ms\": {:.3f}, \"nav_raw_p50_ms\": {:.3f}, "
+            "\"nav_service_forward_p50_ms\": {:.3f}, \"nav_service_p50_ms\": {:.3f}, "
+            "\"nav_service_p99_ms\": {:.3f}, \"nav_service_over_raw\": {:.2f},\n"
+            "     \"foothold_hot_p50_ms\": {:.3f}, \"foothold_raw_p50_ms\": {:.3f}, "
+            "\"foothold_service_forward_p50_ms\": {:.3f}, \"foothold_service_p50_ms\": {:.3f}, "
             "\"foothold_service_p99_ms\": {:.3f}, \"foothold_service_over_raw\": {:.2f},\n"
             "     \"frames_sent\": {}, \"nav_answered\": {}, \"foothold_answered\": {}}}",
             rows.empty() ? "" : ",\n", pair.name, pair.depth_size, pair.backbone, threads,
-            raw.nav_p50, s.nav_p50, s.nav_p99, nav_ratio, raw.foot_p50, s.foot_p50, s.foot_p99,
-            foot_ratio, s.sent, s.answered_nav, s.answered_foot);
+            hot.nav_p50, raw.nav_p50, s.nav_inside_p50, s.nav_p50, s.nav_p99, nav_ratio,
+            hot.foot_p50, raw.foot_p50, s.foot_inside_p50, s.foot_p50, s.foot_p99, foot_ratio,
+            s.sent, s.answered_nav, s.answered_foot);
       }
     }
     // the navigation net alone in the service: what the second policy's thread costs the first
@@ -286,21 +348,25 @@ int main(int argc, char** argv) {
       fs::create_directories(dir);
       write_models(quick, dir);
       std::cerr << "bench_perception: quick navigation net alone through the service\n";
-      const Raw raw = raw_forward(dir, 1, frames);
+      const Raw hot = raw_forward(dir, 1, frames);
       const Service s = through_service(bin, dir, 1, domain, frames, rate_hz, true);
       alone = fmt::format(
-          "{{\"nav_raw_p50_ms\": {:.3f}, \"nav_service_p50_ms\": {:.3f}, "
-          "\"nav_service_p99_ms\": {:.3f}, \"nav_service_over_raw\": {:.2f}}}",
-          raw.nav_p50, s.nav_p50, s.nav_p99, raw.nav_p50 > 0 ? s.nav_p50 / raw.nav_p50 : 0.0);
+          "{{\"nav_hot_p50_ms\": {:.3f}, \"nav_service_forward_p50_ms\": {:.3f}, "
+          "\"nav_service_p50_ms\": {:.3f}, \"nav_service_p99_ms\": {:.3f}, "
+          "\"nav_service_over_its_forward\": {:.2f}}}",
+          hot.nav_p50, s.nav_inside_p50, s.nav_p50, s.nav_p99,
+          s.nav_inside_p50 > 0 ? s.nav_p50 / s.nav_inside_p50 : 0.0);
     }
     fs::remove_all(work, ec);
     const std::string json = fmt::format(
         "{{\n  \"bench\": \"perception\",\n  \"date\": \"{:%Y-%m-%dT%H:%M:%SZ}\",\n"
         "  \"command\": \"build/bin/bench_perception --frames {} --rate {}{}\",\n"
         "  \"service_over_raw\": {:.2f},\n"
-        "  \"service_over_raw_means\": \"worst p50 ratio of the paper's nets: time from publishing "
-        "a "
-        "frame to receiving its command, over the bare forward pass in this process\",\n"
+        "  \"service_over_raw_means\": \"worst p50 ratio of the paper's nets: time from "
+        "publishing a frame to receiving its answer, over the bare forward run on the service's "
+        "schedule (both nets at once, one forward per frame period) in this process. *_hot_*: "
+        "the same forward back to back; *_service_forward_*: the forward as the service timed "
+        "it\",\n"
         "  \"runs\": [\n{}\n  ],\n"
         "  \"quick_nav_alone\": {},\n"
         "  \"reference\": \"Ren et al. 2023: 12 ms (navigation) and 8 ms (foothold) on a TITAN X, "

@@ -216,6 +216,7 @@ class PerceptionService final : public ServiceBody {
     // does not advance); a frame whose proprioception is missing, not fresh within
     // kProprioWait of the frame, or impossible is refused and counted.
     auto rl_loop = [&] {
+      set_torch_threads(s_.threads_per_net);  // per thread: see nets.hpp
       constexpr auto kProprioWait = std::chrono::milliseconds(50);
       WaitSet ws(p);
       ws.attach(gray_r);
@@ -281,6 +282,7 @@ class PerceptionService final : public ServiceBody {
     };
 
     auto nav_loop = [&] {
+      set_torch_threads(s_.threads_per_net);  // per thread: see nets.hpp
       WaitSet ws(p);
       ws.attach(depth_r);
       ws.attach(ctx.shutdown_guard());
@@ -336,6 +338,7 @@ class PerceptionService final : public ServiceBody {
     };
 
     auto foothold_loop = [&] {
+      set_torch_threads(s_.threads_per_net);  // per thread: see nets.hpp
       WaitSet ws(p);
       ws.attach(gray_r);
       ws.attach(ctx.shutdown_guard());

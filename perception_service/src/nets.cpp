@@ -3,7 +3,9 @@
 
 #include "quadnav/perception/nets.hpp"
 
+#include <dlfcn.h>
 #include <malloc.h>
+
 #include <torch/torch.h>
 
 #include <algorithm>
@@ -339,7 +341,19 @@ TORCH_MODULE(FootholdRlModule);
 
 }  // namespace
 
-void set_torch_threads(int threads) { torch::set_num_threads(std::max(1, threads)); }
+void set_torch_threads(int threads) {
+  threads = std::max(1, threads);
+  torch::set_num_threads(threads);
+  // Debian's libtorch does its matrix products in OpenBLAS, which keeps its own pthread pool,
+  // sized to every core and shared by the whole process; torch::set_num_threads does not reach
+  // it. Two threads running nets at once then queue on that pool and spin: two 0.3 ms nets took
+  // 4-9 ms each. Its size is process-wide; the last caller sets it. Looked up, not linked, so a
+  // libtorch on another BLAS works unchanged.
+  using SetThreads = void (*)(int);
+  static const auto openblas_set =
+      reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"));
+  if (openblas_set != nullptr) openblas_set(threads);
+}
 int torch_threads() { return torch::get_num_threads(); }
 
 // ---- NavNet -----------------------------------------------------------------------------------

@@ -1,5 +1,6 @@
 // The networks: shapes, learning on a tiny batch, PPO on a toy task, checkpoints.
 
+#include <dlfcn.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -7,6 +8,7 @@
 #include <fstream>
 #include <numeric>
 #include <random>
+#include <thread>
 
 #include "quadnav/perception/checkpoint_meta.hpp"
 #include "quadnav/perception/nav_training.hpp"
@@ -24,6 +26,33 @@ std::vector<float> random_floats(size_t n, uint64_t seed, float lo = 0.1f, float
   std::vector<float> v(n);
   for (float& x : v) x = u(rng);
   return v;
+}
+
+// OpenBLAS (Debian's libtorch does its matrix products there) keeps its own process-wide
+// thread pool that torch::set_num_threads does not size; left at every core, two threads
+// running nets at once queued on it and spun (two 0.3 ms nets took 4-9 ms each).
+TEST(TorchThreads, SetTorchThreadsAlsoSizesOpenBlasPool) {
+  using GetThreads = int (*)();
+  const auto openblas_get =
+      reinterpret_cast<GetThreads>(dlsym(RTLD_DEFAULT, "openblas_get_num_threads"));
+  if (openblas_get == nullptr) GTEST_SKIP() << "libtorch here does not use OpenBLAS";
+  set_torch_threads(2);
+  EXPECT_EQ(openblas_get(), std::min(2, static_cast<int>(std::thread::hardware_concurrency())));
+  set_torch_threads(1);
+  EXPECT_EQ(openblas_get(), 1);
+  EXPECT_EQ(torch_threads(), 1);
+}
+
+// The OpenMP team size is per thread: a thread that sets it runs its nets on that many.
+TEST(TorchThreads, ANewThreadThatSetsItRunsOnOne) {
+  set_torch_threads(1);
+  int inside = -1;
+  std::thread t([&] {
+    set_torch_threads(1);
+    inside = torch_threads();
+  });
+  t.join();
+  EXPECT_EQ(inside, 1);
 }
 
 TEST(NavNet, OutputsOneLogitPerActionAndOneValueAtBothInputSizes) {

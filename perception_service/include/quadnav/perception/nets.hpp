@@ -41,7 +41,9 @@ struct CheckpointMeta {
   std::map<std::string, std::string> extra;  ///< free-form notes (training curve summary, ...)
 };
 
-/// Threads libtorch uses inside one forward or backward pass (process-wide).
+/// Threads libtorch uses inside one forward or backward pass, for the calling thread. The
+/// OpenMP team size is per thread: a thread that did not call this runs oneDNN's convolutions
+/// on every core, whatever the main thread set. Every thread that runs a net calls it first.
 void set_torch_threads(int threads);
 int torch_threads();
 
