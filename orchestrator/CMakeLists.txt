@@ -4,6 +4,8 @@ quadnav_embed_text(LOCAL_YAML_SRC local_yaml ${PROJECT_SOURCE_DIR}/deploy/local.
 
 add_library(quadnav_orchestrator STATIC
   src/benchmark.cpp
+  src/child_process.cpp
+  src/dds_nav_env.cpp
   src/launch_set.cpp
   src/metrics.cpp
   src/plot.cpp

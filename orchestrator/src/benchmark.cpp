@@ -23,6 +23,7 @@
 #include <fmt/chrono.h>
 #include <fmt/format.h>
 
+#include "quadnav/orchestrator/child_process.hpp"
 #include "quadnav/orchestrator/metrics.hpp"
 #include "quadnav/orchestrator/progress.hpp"
 #include "quadnav/orchestrator/report.hpp"
@@ -154,13 +155,7 @@ struct WorkerFailure : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-std::string tail_of(const fs::path& log, size_t bytes = 600) {
-  std::ifstream in(log);
-  std::stringstream buffer;
-  buffer << in.rdbuf();
-  const std::string text = buffer.str();
-  return text.size() > bytes ? text.substr(text.size() - bytes) : text;
-}
+std::string tail_of(const fs::path& log) { return log_tail(log); }
 
 class WorkerSet final {
  public:
@@ -224,20 +219,10 @@ class WorkerSet final {
 
   void stop() {
     for (auto& [name, pid] : pids_) {
-      if (pid > 0) kill(-pid, SIGTERM);
+      if (pid > 0) kill(-pid, SIGTERM);  // all at once, then each waited for
     }
-    const auto deadline = Clock::now() + std::chrono::seconds(3);
     for (auto& [name, pid] : pids_) {
-      if (pid <= 0) continue;
-      int status = 0;
-      while (waitpid(pid, &status, WNOHANG) == 0) {
-        if (Clock::now() > deadline) {
-          kill(-pid, SIGKILL);
-          waitpid(pid, &status, 0);
-          break;
-        }
-        std::this_thread::sleep_for(std::chrono::milliseconds(10));
-      }
+      stop_service(pid);
       pid = -1;
     }
     pids_.clear();
@@ -247,14 +232,9 @@ class WorkerSet final {
   /// The first process found dead, with how it ended; empty when all run.
   std::string dead() {
     for (auto& [name, pid] : pids_) {
-      int status = 0;
-      if (pid > 0 && waitpid(pid, &status, WNOHANG) == pid) {
+      if (const std::string why = exit_reason(pid); !why.empty()) {
         pid = -1;
-        return fmt::format("{} {} (log: {})", name,
-                           WIFSIGNALED(status)
-                               ? fmt::format("was killed by signal {}", WTERMSIG(status))
-                               : fmt::format("exited with {}", WEXITSTATUS(status)),
-                           (dir_ / (name + ".log")).string());
+        return fmt::format("{} {} (log: {})", name, why, (dir_ / (name + ".log")).string());
       }
     }
     return {};
@@ -266,28 +246,18 @@ class WorkerSet final {
 
  private:
   void spawn(const std::string& name) {
-    const std::string exe = (bin_ / name).string();
-    const std::string cfg = (dir_ / (name.substr(0, name.find('_')) + ".yaml")).string();
-    const std::string log = (dir_ / (name + ".log")).string();
-    const std::string dom = std::to_string(domain_);
-    const pid_t pid = fork();
-    if (pid < 0) throw WorkerFailure(fmt::format("worker {}: cannot fork {}", id_, name));
-    if (pid == 0) {
-      setpgid(0, 0);
-      prctl(PR_SET_PDEATHSIG, SIGKILL);
-      services::Shutdown::restore_signal_mask();
-      std::FILE* out = std::fopen(log.c_str(), "a");
-      if (out != nullptr) {
-        dup2(fileno(out), STDOUT_FILENO);
-        dup2(fileno(out), STDERR_FILENO);
-      }
-      execl(exe.c_str(), exe.c_str(), "--domain", dom.c_str(), "--dds-config", dds_config_.c_str(),
-            "--config", cfg.c_str(), "--log-level", level_.c_str(), static_cast<char*>(nullptr));
-      std::fprintf(stderr, "cannot run %s\n", exe.c_str());
-      _exit(127);
+    ServiceLaunch l;
+    l.exe = bin_ / name;
+    l.domain = domain_;
+    l.dds_config = dds_config_;
+    l.config = dir_ / (name.substr(0, name.find('_')) + ".yaml");
+    l.log = dir_ / (name + ".log");
+    l.log_level = level_;
+    try {
+      pids_[name] = spawn_service(l);
+    } catch (const std::exception& e) {
+      throw WorkerFailure(fmt::format("worker {}: {}", id_, e.what()));
     }
-    setpgid(pid, pid);
-    pids_[name] = pid;
   }
 
   void wait_ready(services::Participant& p) {

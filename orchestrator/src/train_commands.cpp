@@ -1,5 +1,7 @@
 #include "quadnav/orchestrator/train_commands.hpp"
 
+#include <signal.h>
+
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -10,6 +12,8 @@
 
 #include <fmt/format.h>
 
+#include "quadnav/orchestrator/child_process.hpp"
+#include "quadnav/orchestrator/dds_nav_env.hpp"
 #include "quadnav/orchestrator/plot.hpp"
 #include "quadnav/orchestrator/progress.hpp"
 #include "quadnav/perception/foothold_learning.hpp"
@@ -205,6 +209,15 @@ TrainCommands::TrainCommands(CLI::App& app) {
       ->check(CLI::NonNegativeNumber);
   nav_->add_option("--bc-rounds", nav_opts_.bc_rounds, "DAgger rounds (default: the profile's)")
       ->check(CLI::NonNegativeNumber);
+  nav_->add_option("--dds-envs", nav_opts_.dds_envs,
+                   "run N environments on N sim_service processes over DDS instead of in-process "
+                   "(the abstract robot in lockstep, one DDS domain each)")
+      ->check(CLI::Range(1, 64));
+  nav_->add_option("--domain", nav_opts_.domain,
+                   "with --dds-envs: DDS domain of the first environment (the others follow)")
+      ->check(CLI::Range(0, 200));
+  nav_->add_option("--dds-config", nav_opts_.dds_config,
+                   "with --dds-envs: loopback (default), lan or a Cyclone XML file");
 }
 
 int TrainCommands::run(const std::string& command_line) const {
@@ -231,9 +244,13 @@ int eval_nav_command(const EvalNavOptions& o) {
         perception::evaluate_nav(net.get(), actions, env, o.episodes, o.first_seed, o.sample);
     std::cout << fmt::format(
         "{}: {} episodes (scene seeds {}..{}): success {:.3f}, SPL {:.3f}, "
-        "collisions/step {:.3f}, mean steps {:.0f}\n",
+        "collisions/step {:.3f}, mean steps {:.0f}\n"
+        "  failures: out of time stuck {:.3f}, out of time moving {:.3f}; mean start-goal "
+        "geodesic: successes {:.2f} m, failures {:.2f} m\n",
         o.model.empty() ? "planner" : o.model, ev.episodes, o.first_seed,
-        o.first_seed + o.episodes - 1, ev.success, ev.spl, ev.collisions_per_step, ev.mean_steps);
+        o.first_seed + o.episodes - 1, ev.success, ev.spl, ev.collisions_per_step, ev.mean_steps,
+        ev.timeout_stuck, ev.timeout_moving, ev.mean_geodesic_success_m,
+        ev.mean_geodesic_failure_m);
   } catch (const std::exception& e) {
     std::cerr << "quadnav eval nav: " << e.what() << "\n";
     return services::kExitFailure;
@@ -277,6 +294,63 @@ int eval_foothold_command(const EvalFootholdOptions& o) {
   return services::kExitOk;
 }
 
+// --dds-envs: one sim_service per environment, each on its own domain, stopped with this
+class DdsEnvProcesses final {
+ public:
+  DdsEnvProcesses(const TrainOptions& o, fs::path dir) : o_(o), dir_(std::move(dir)) {
+    fs::create_directories(dir_);
+    std::error_code ec;
+    const fs::path bin = fs::read_symlink("/proc/self/exe", ec).parent_path();
+    const fs::path cfg = dir_ / "sim.yaml";
+    std::ofstream(cfg) << sim_nav_env_config();
+    for (int k = 0; k < o.dds_envs; ++k) {
+      ServiceLaunch l;
+      l.exe = bin / "sim_service";
+      l.domain = o.domain + static_cast<uint32_t>(k);
+      l.dds_config = o.dds_config;
+      l.config = cfg;
+      l.log = dir_ / fmt::format("sim-{}.log", l.domain);
+      l.log_level = "warn";
+      logs_.push_back(l.log);
+      pids_.push_back(spawn_service(l));
+    }
+    std::cerr << fmt::format("quadnav train nav: {} sim_service processes on DDS domains {}..{}\n",
+                             o.dds_envs, o.domain, o.domain + o.dds_envs - 1);
+  }
+  ~DdsEnvProcesses() {
+    for (pid_t pid : pids_) kill(-pid, SIGTERM);
+    for (pid_t pid : pids_) stop_service(pid);
+  }
+  DdsEnvProcesses(const DdsEnvProcesses&) = delete;
+  DdsEnvProcesses& operator=(const DdsEnvProcesses&) = delete;
+
+  std::unique_ptr<perception::NavEnvironment> make_env(const perception::NavEnvConfig& env,
+                                                       int index, uint64_t seed) {
+    if (index < 0 || index >= static_cast<int>(pids_.size())) {
+      throw std::out_of_range(fmt::format("no sim_service for environment {}", index));
+    }
+    DdsNavEnvOptions opt;
+    opt.domain = o_.domain + static_cast<uint32_t>(index);
+    opt.dds_config = o_.dds_config;
+    opt.work_dir = dir_;
+    const auto i = static_cast<size_t>(index);
+    opt.dead = [this, i]() -> std::string {
+      if (pids_[i] <= 0) return "is gone";
+      const std::string why = exit_reason(pids_[i]);
+      if (why.empty()) return {};
+      pids_[i] = -1;
+      return fmt::format("{}; its log ends:\n{}", why, log_tail(logs_[i]));
+    };
+    return std::make_unique<DdsNavEnv>(env, seed, std::move(opt));
+  }
+
+ private:
+  TrainOptions o_;
+  fs::path dir_;
+  std::vector<pid_t> pids_;
+  std::vector<fs::path> logs_;
+};
+
 int train_nav_command(const TrainOptions& o, const std::string& command_line) {
   perception::NavTrainConfig c;
   try {
@@ -316,11 +390,25 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
         r.elapsed_s);
   };
   try {
-    const std::string path = perception::train_nav(c, o.out, command_line, progress, on_row);
+    std::unique_ptr<DdsEnvProcesses> dds;
+    perception::NavEnvFactory factory;
+    if (o.dds_envs > 0) {
+      c.envs = o.dds_envs;
+      dds = std::make_unique<DdsEnvProcesses>(o, fs::path(o.out) / "dds");
+      factory = [&](int index, uint64_t env_seed) { return dds->make_env(c.env, index, env_seed); };
+    }
+    const services::Shutdown& shutdown = services::Shutdown::install();
+    const std::string path = perception::train_nav(c, o.out, command_line, progress, on_row,
+                                                   factory, [&] { return shutdown.requested(); });
     plot_nav_curve(o.out);
     std::cout << "navigation policy: " << path << "\n"
               << "learning curve: " << (fs::path(o.out) / "nav_curve.png").string() << "\n"
               << "log: " << (fs::path(o.out) / "nav_log.csv").string() << "\n";
+  } catch (const perception::NavTrainingStopped& e) {
+    if (!phase.empty()) bar.finish();
+    std::cerr << "quadnav train nav: " << e.what() << "; rerun the same command to continue from "
+              << (fs::path(o.out) / "nav_latest.pt").string() << "\n";
+    return services::kExitOk;
   } catch (const std::exception& e) {
     std::cerr << "quadnav train nav: " << e.what() << "\n";
     return services::kExitFailure;

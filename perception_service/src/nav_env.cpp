@@ -142,8 +142,8 @@ double geodesic_distance(const sim::GeodesicField& field, const sim::OccupancyGr
   return best;
 }
 
-int expert_action(const sim::GeodesicField& field, const sim::OccupancyGrid& grid,
-                  const Eigen::Vector2d& p_m, double yaw_rad, const NavActionGrid& actions) {
+double expert_heading(const sim::GeodesicField& field, const sim::OccupancyGrid& grid,
+                      const Eigen::Vector2d& p_m, double yaw_rad) {
   const Eigen::Vector2d to_goal = field.goal_m() - p_m;
   double heading = std::atan2(to_goal.y(), to_goal.x());
   if (to_goal.norm() > 0.6) {
@@ -166,7 +166,12 @@ int expert_action(const sim::GeodesicField& field, const sim::OccupancyGrid& gri
       }
     }
   }
-  const double err = wrap(heading - yaw_rad);
+  return heading;
+}
+
+int expert_action(const sim::GeodesicField& field, const sim::OccupancyGrid& grid,
+                  const Eigen::Vector2d& p_m, double yaw_rad, const NavActionGrid& actions) {
+  const double err = wrap(expert_heading(field, grid, p_m, yaw_rad) - yaw_rad);
   const double yaw_rate = std::clamp(2.0 * err, -kMaxNavYawRateRadS, kMaxNavYawRateRadS);
   const double v = std::abs(err) < 0.3 ? kMaxNavSpeedMps : std::abs(err) < 0.7 ? 0.1 : 0.0;
   return actions.nearest(v, yaw_rate);
@@ -178,6 +183,36 @@ double spl(bool success, double shortest_m, double taken_m) {
 }
 
 // ---- environment ----------------------------------------------------------------------------
+
+uint64_t draw_training_scene_seed(uint64_t& state, uint64_t first, uint64_t count) {
+  for (;;) {
+    const uint64_t seed = first + splitmix(state) % std::max<uint64_t>(1, count);
+    if (std::find(sim::kTestSeeds.begin(), sim::kTestSeeds.end(), seed) == sim::kTestSeeds.end()) {
+      return seed;
+    }
+  }
+}
+
+NavStep score_nav_step(const NavRewardConfig& w, double d_m, double* d_prev_m,
+                       const Eigen::Vector2d& after, const Eigen::Vector2d& goal, int collisions,
+                       bool blocked, int steps, int max_steps) {
+  NavStep out;
+  out.collisions = collisions;
+  out.blocked = blocked;
+  double r = w.potential_weight * (d_m - *d_prev_m) + w.collision_weight * collisions;
+  if (blocked) r += w.blocked_penalty;
+  *d_prev_m = d_m;
+  if ((after - goal).norm() <= kSuccessRadiusM) {
+    out.success = true;
+    out.done = true;
+    r += w.success_reward;
+  } else if (steps >= max_steps) {
+    out.timeout = true;
+    out.done = true;
+  }
+  out.reward = static_cast<float>(r);
+  return out;
+}
 
 NavEnv::NavEnv(const NavEnvConfig& config, uint64_t seed, uint64_t first_scene_seed,
                uint64_t scene_seed_count)
@@ -212,12 +247,7 @@ void NavEnv::reset(const std::optional<sim::Scene>& scene) {
     s = *scene;
     scene_seed_ = s.seed;
   } else {
-    for (;;) {
-      scene_seed_ = first_scene_seed_ + splitmix(rng_state_) % scene_seed_count_;
-      const bool is_test = std::find(sim::kTestSeeds.begin(), sim::kTestSeeds.end(), scene_seed_) !=
-                           sim::kTestSeeds.end();
-      if (!is_test) break;
-    }
+    scene_seed_ = draw_training_scene_seed(rng_state_, first_scene_seed_, scene_seed_count_);
     sim::GeneratorOptions opt;
     opt.seed = scene_seed_;
     opt.dynamic = unit(rng_state_) < config_.dynamic_share;
@@ -257,14 +287,22 @@ Eigen::Vector3d NavEnv::pose() const {
   return {t.translation().x(), t.translation().y(), std::atan2(t.linear()(1, 0), t.linear()(0, 0))};
 }
 
-NavStep NavEnv::step(int action, const NavActionGrid& actions) {
+void NavEnv::send(int action, const NavActionGrid& actions) {
   if (action < 0 || action >= actions.size()) {
     throw std::out_of_range(
         fmt::format("navigation action {} outside 0..{}", action, actions.size() - 1));
   }
+  pending_action_ = action;
+  pending_actions_ = &actions;
+}
+
+NavStep NavEnv::receive() {
+  if (pending_actions_ == nullptr) throw std::logic_error("NavEnv::receive without send");
+  const NavActionGrid& actions = *pending_actions_;
+  const int action = pending_action_;
+  pending_actions_ = nullptr;
   const double v = actions.v_mps(action);
   world_->set_com_command(v, actions.yaw_rad_s(action));
-  NavStep out;
   std::vector<std::string> touched;
   const Eigen::Vector2d before = pose().head<2>();
   for (int k = 0; k < config_.substeps; ++k) {
@@ -286,26 +324,16 @@ NavStep NavEnv::step(int action, const NavActionGrid& actions) {
   const double moved = (after - before).norm();
   path_m_ += moved;
   v_now_mps_ = moved / config_.action_period_s * (v < 0 ? -1.0 : 1.0);
-  out.collisions = static_cast<int>(touched.size());
-  out.blocked = std::abs(v) > 1e-6 && moved < 0.25 * std::abs(v) * config_.action_period_s;
+  const bool blocked = std::abs(v) > 1e-6 && moved < 0.25 * std::abs(v) * config_.action_period_s;
   ++steps_;
-
   double d = geodesic_distance(*field_, world_->occupancy(), after);
-  if (!std::isfinite(d)) d = d_prev_m_ + (after - before).norm();  // off the map: no gain
-  const auto& w = config_.reward;
-  double r = w.potential_weight * (d - d_prev_m_) + w.collision_weight * out.collisions;
-  if (out.blocked) r += w.blocked_penalty;
-  d_prev_m_ = d;
-  if ((after - goal_m_).norm() <= kSuccessRadiusM) {
-    out.success = true;
-    out.done = true;
-    r += w.success_reward;
-  } else if (steps_ >= config_.max_steps) {
-    out.timeout = true;
-    out.done = true;
-  }
-  out.reward = static_cast<float>(r);
-  return out;
+  if (!std::isfinite(d)) d = d_prev_m_ + moved;  // off the map: no gain
+  return score_nav_step(config_.reward, d, &d_prev_m_, after, goal_m_,
+                        static_cast<int>(touched.size()), blocked, steps_, config_.max_steps);
+}
+
+double NavEnv::geodesic_at(const Eigen::Vector2d& p_m) const {
+  return geodesic_distance(*field_, world_->occupancy(), p_m);
 }
 
 void NavEnv::observe(float* depth, float* task) {
@@ -320,11 +348,50 @@ void NavEnv::observe(float* depth, float* task) {
   std::copy(t.begin(), t.end(), task);
 }
 
-int NavEnv::expert(const NavActionGrid& actions) const {
-  const Eigen::Vector3d p = pose();
-  if (expert_field_)
-    return expert_action(*expert_field_, *expert_grid_, p.head<2>(), p.z(), actions);
-  return expert_action(*field_, world_->occupancy(), p.head<2>(), p.z(), actions);
+int NavEnv::expert_at(const Eigen::Vector3d& p, const NavActionGrid& actions) const {
+  const bool avoid_small = expert_field_ != nullptr;
+  const sim::GeodesicField& field = avoid_small ? *expert_field_ : *field_;
+  const sim::OccupancyGrid& grid = avoid_small ? *expert_grid_ : world_->occupancy();
+  const int preferred = expert_action(field, grid, p.head<2>(), p.z(), actions);
+  if (!config_.expert_lookahead) return preferred;
+  // The grid plans for a disc; the box is 0.485 m long and a move that touches what it cannot
+  // step over is undone whole, turn included. So each action is held for kHorizonS and the
+  // box swept along it: the preferred action when that is clear, else the clear action whose
+  // end is nearest the goal (geodesic) and best turned towards the planner's heading. Small
+  // objects count as obstacles while the planner's own map avoids them.
+  constexpr double kHorizonS = 0.8;
+  constexpr int kProbes = 16;
+  const int here = world_->abstract_probe(p);
+  const int allowed = avoid_small ? std::min(here, 1) : 1;
+  auto sweep = [&](int a, Eigen::Vector3d* end) {
+    Eigen::Vector3d q = p;
+    const double dt = kHorizonS / kProbes;
+    for (int i = 0; i < kProbes; ++i) {
+      q.z() += actions.yaw_rad_s(a) * dt;
+      q.x() += actions.v_mps(a) * dt * std::cos(q.z());
+      q.y() += actions.v_mps(a) * dt * std::sin(q.z());
+      if (world_->abstract_probe(q) > allowed) return false;
+    }
+    *end = q;
+    return true;
+  };
+  Eigen::Vector3d end;
+  if (sweep(preferred, &end)) return preferred;
+  const double heading = expert_heading(field, grid, p.head<2>(), p.z());
+  int best = preferred;
+  double best_cost = std::numeric_limits<double>::infinity();
+  for (int a = 0; a < actions.size(); ++a) {
+    if (a == preferred || !sweep(a, &end)) continue;
+    double d = geodesic_distance(field, grid, end.head<2>());
+    if (!std::isfinite(d)) d = geodesic_distance(*field_, world_->occupancy(), end.head<2>());
+    if (!std::isfinite(d)) continue;
+    const double cost = d + 0.15 * std::abs(wrap(heading - end.z()));
+    if (cost < best_cost) {
+      best_cost = cost;
+      best = a;
+    }
+  }
+  return best;
 }
 
 const sim::Scene& NavEnv::scene() const { return world_->scene(); }

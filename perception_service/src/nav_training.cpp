@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <deque>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -116,7 +117,7 @@ struct Batch {
   std::vector<float> task;
 };
 
-void observe_all(std::vector<std::unique_ptr<NavEnv>>& envs, int side, Batch* b) {
+void observe_all(std::vector<std::unique_ptr<NavEnvironment>>& envs, int side, Batch* b) {
   const size_t px = static_cast<size_t>(side) * side;
   b->depth.resize(envs.size() * px);
   b->task.resize(envs.size() * 3);
@@ -165,6 +166,7 @@ NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
     sim::GeneratorOptions opt;
     opt.seed = first_seed + static_cast<uint64_t>(k);
     env.reset(sim::generate_scene(opt));
+    std::deque<Eigen::Vector2d> recent;  // the last 150 positions
     for (;;) {
       int a = 0;
       if (net) {
@@ -177,8 +179,17 @@ NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
       }
       const NavStep s = env.step(a, actions);
       collisions += static_cast<uint64_t>(s.collisions);
+      recent.push_back(env.pose().head<2>());
+      if (recent.size() > 150) recent.pop_front();
       if (s.done) {
         ev.success += s.success ? 1.0 : 0.0;
+        if (s.success) {
+          ev.mean_geodesic_success_m += env.geodesic_start_m();
+        } else {
+          ev.mean_geodesic_failure_m += env.geodesic_start_m();
+          const bool stuck = (recent.back() - recent.front()).norm() < 0.5;
+          (stuck ? ev.timeout_stuck : ev.timeout_moving) += 1.0;
+        }
         ev.spl += spl(s.success, env.geodesic_start_m(), env.path_length_m());
         steps += static_cast<uint64_t>(env.steps());
         break;
@@ -187,17 +198,29 @@ NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
   }
   ev.episodes = episodes;
   if (episodes > 0) {
-    ev.success /= episodes;
     ev.spl /= episodes;
     ev.mean_steps = static_cast<double>(steps) / episodes;
     ev.collisions_per_step = steps ? static_cast<double>(collisions) / steps : 0.0;
+    const double wins = ev.success;
+    const double losses = episodes - wins;
+    if (wins > 0) ev.mean_geodesic_success_m /= wins;
+    if (losses > 0) ev.mean_geodesic_failure_m /= losses;
+    ev.success /= episodes;
+    ev.timeout_stuck /= episodes;
+    ev.timeout_moving /= episodes;
   }
   return ev;
 }
 
 std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
                       const std::string& command_line, const TrainProgress& progress,
-                      const std::function<void(const NavLogRow&)>& on_row) {
+                      const std::function<void(const NavLogRow&)>& on_row,
+                      const NavEnvFactory& make_env, const std::function<bool()>& stop) {
+  auto check_stop = [&](const char* where, int index) {
+    if (stop && stop()) {
+      throw NavTrainingStopped(fmt::format("stopped in {} {}", where, index));
+    }
+  };
   const fs::path out_dir(out_dir_s);
   fs::create_directories(out_dir);
   const fs::path latest = out_dir / "nav_latest.pt";
@@ -304,12 +327,16 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
     meta.extra["eval_planner_success"] = fmt::format("{:.3f}", ev.success);
   }
 
-  std::vector<std::unique_ptr<NavEnv>> envs;
+  std::vector<std::unique_ptr<NavEnvironment>> envs;
   for (int e = 0; e < c.envs; ++e) {
-    envs.push_back(std::make_unique<NavEnv>(
-        c.env,
-        c.seed * 1000003ULL + 7919ULL * e + static_cast<uint64_t>(bc_done + ppo_done) * 104729ULL));
-    envs.back()->reset();
+    const uint64_t env_seed =
+        c.seed * 1000003ULL + 7919ULL * e + static_cast<uint64_t>(bc_done + ppo_done) * 104729ULL;
+    if (make_env) {
+      envs.push_back(make_env(e, env_seed));
+    } else {
+      envs.push_back(std::make_unique<NavEnv>(c.env, env_seed));
+    }
+    envs.back()->new_episode();
   }
   std::mt19937_64 rng(c.seed + static_cast<uint64_t>(bc_done + ppo_done));
   Batch obs;
@@ -335,6 +362,7 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
     int collisions = 0;
     std::vector<double> ep_return(envs.size(), 0.0);
     for (int t = 0; t < per_env; ++t) {
+      check_stop("DAgger round", bc_done);
       observe_all(envs, side, &obs);
       net->forward(obs.depth.data(), obs.task.data(), c.envs, &logits, nullptr);
       for (size_t e = 0; e < envs.size(); ++e) {
@@ -344,7 +372,10 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
         bc_depth.insert(bc_depth.end(), &obs.depth[e * px], &obs.depth[e * px] + px);
         bc_task.insert(bc_task.end(), &obs.task[e * 3], &obs.task[e * 3] + 3);
         bc_actions.push_back(expert);
-        const NavStep s = envs[e]->step(a, actions);
+        envs[e]->send(a, actions);
+      }
+      for (size_t e = 0; e < envs.size(); ++e) {
+        const NavStep s = envs[e]->receive();
         rewards[e].push_back(s.reward);
         dones[e].push_back(s.done ? 1 : 0);
         collisions += s.collisions;
@@ -355,7 +386,7 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
           row.success += s.success ? 1.0 : 0.0;
           ret_sum += ep_return[e];
           ep_return[e] = 0.0;
-          envs[e]->reset();
+          envs[e]->new_episode();
         }
       }
       if (progress)
@@ -409,6 +440,7 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
     double ret_sum = 0.0;
     int collisions = 0;
     for (int t = 0; t < T; ++t) {
+      check_stop("PPO iteration", ppo_done);
       observe_all(envs, side, &obs);
       net->forward(obs.depth.data(), obs.task.data(), c.envs, &logits, &values);
       for (size_t e = 0; e < envs.size(); ++e) {
@@ -416,10 +448,13 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
         const int a = sample(&logits[e * n_actions], n_actions, rng, &lp);
         dep[e].insert(dep[e].end(), &obs.depth[e * px], &obs.depth[e * px] + px);
         tsk[e].insert(tsk[e].end(), &obs.task[e * 3], &obs.task[e * 3] + 3);
-        const NavStep s = envs[e]->step(a, actions);
+        envs[e]->send(a, actions);
         act[e].push_back(a);
         logp[e].push_back(lp);
         val[e].push_back(values[e]);
+      }
+      for (size_t e = 0; e < envs.size(); ++e) {
+        const NavStep s = envs[e]->receive();
         rew[e].push_back(s.reward);
         done[e].push_back(s.done ? 1 : 0);
         collisions += s.collisions;
@@ -430,7 +465,7 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
           row.success += s.success ? 1.0 : 0.0;
           ret_sum += ep_return[e];
           ep_return[e] = 0.0;
-          envs[e]->reset();
+          envs[e]->new_episode();
         }
       }
       if (progress)

@@ -152,6 +152,7 @@ class SimService final : public ServiceBody {
       drain_perception();
       if (cfg_.mode == StepMode::kLockstep) wait_for_perception();
       if (ctx.shutdown().requested()) break;
+      if (!running_) continue;  // stopped or reset while it waited
       const StepResult r = world_->step();
       ctx.clock().advance_to(static_cast<int64_t>(std::llround(world_->time_s() * 1e9)));
       publish_events(r);
@@ -394,6 +395,9 @@ class SimService final : public ServiceBody {
       }
       std::this_thread::sleep_for(std::chrono::microseconds(100));
       drain_perception();
+      // an episode/control (a STOP at the episode's end, a RESET) ends the wait
+      handle_control();
+      if (!running_) return;
     }
   }
 

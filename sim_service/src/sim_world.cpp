@@ -118,6 +118,17 @@ void SimWorld::set_com_command(double v_forward_mps, double yaw_rate_rad_s) {
   command_yaw_rate_ = std::isfinite(yaw_rate_rad_s) ? yaw_rate_rad_s : 0.0;
 }
 
+int SimWorld::abstract_probe(const Eigen::Vector3d& xy_yaw) const {
+  Eigen::Isometry3d box = planar_pose(xy_yaw.x(), xy_yaw.y(), config_.abstract_height_m, xy_yaw.z());
+  box.translation().z() = config_.abstract_size_m.z() / 2 + 0.005;  // as step() places it
+  int worst = 0;
+  for (const Contact& c : physics_->overlaps(Shape::kBox, config_.abstract_size_m, box)) {
+    if (c.other == Contact::Other::kMover || !scene_.objects[c.other_index].steppable) return 2;
+    worst = 1;
+  }
+  return worst;
+}
+
 Eigen::Isometry3d SimWorld::abstract_pose() const {
   return planar_pose(abstract_xy_yaw_.x(), abstract_xy_yaw_.y(), config_.abstract_height_m,
                      abstract_xy_yaw_.z());

@@ -1,12 +1,16 @@
 // `quadnav train`: runs end to end on the test profile, resumes after a kill and after a torn
 // experience buffer, and refuses to mix runs in one folder; the RL foothold baseline trains,
-// resumes and stops cleanly on Ctrl-C.
+// resumes and stops cleanly on Ctrl-C; `train nav --dds-envs` trains on sim_service processes
+// and ends with the reason when one dies.
 
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
 #include <csignal>
 #include <filesystem>
+#include <thread>
+
+#include <fmt/format.h>
 
 #include "quadnav/services/record_file.hpp"
 #include "records.pb.h"
@@ -91,6 +95,99 @@ TEST(TrainNav, ResumesFromItsLatestCheckpointAndRefusesAnotherProfilesFolder) {
   EXPECT_EQ(run_command({QUADNAV_EXE, "train", "nav", "--profile", "huge", "--out", out.string()},
                         &output),
             2);
+}
+
+// the pids of the sim_service processes running on `domain` (from /proc; empty when none)
+std::vector<pid_t> sim_services_on(uint32_t domain) {
+  std::vector<pid_t> pids;
+  for (const auto& entry : fs::directory_iterator("/proc")) {
+    const std::string name = entry.path().filename().string();
+    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
+    const std::string cmdline = testing::read_text(entry.path() / "cmdline");
+    const std::string exe = cmdline.substr(0, cmdline.find('\0'));
+    if (exe.size() >= 11 && exe.compare(exe.size() - 11, 11, "sim_service") == 0 &&
+        cmdline.find(std::string("--domain") + '\0' + std::to_string(domain) + '\0') !=
+            std::string::npos) {
+      pids.push_back(static_cast<pid_t>(std::stoi(name)));
+    }
+  }
+  return pids;
+}
+
+TEST(TrainNav, RunsItsEnvironmentsOnSimServiceProcessesOverDds) {
+  testing::TempDir dir;
+  const fs::path out = dir.path() / "nav";
+  const uint32_t d = testing::domains::kTrainNavDds;
+  std::string output;
+  ASSERT_EQ(run_command({QUADNAV_EXE, "train", "nav", "--profile", "test", "--out", out.string(),
+                         "--threads", "1", "--dds-envs", "2", "--domain", std::to_string(d)},
+                        &output, {}, std::chrono::seconds(120)),
+            0)
+      << output;
+  EXPECT_NE(output.find(fmt::format("2 sim_service processes on DDS domains {}..{}", d, d + 1)),
+            std::string::npos)
+      << output;
+  const std::string log = testing::read_text(out / "nav_log.csv");
+  EXPECT_NE(log.find("\nbc,0,"), std::string::npos) << log;
+  EXPECT_NE(log.find("\nppo,0,"), std::string::npos) << log;
+  EXPECT_TRUE(fs::exists(out / "nav_policy.pt"));
+  // each environment sent its sim_service a generated scene, and the services ran it
+  for (uint32_t k : {d, d + 1}) {
+    EXPECT_TRUE(fs::exists(out / "dds" / fmt::format("domain{}.scene.yaml", k))) << k;
+    EXPECT_TRUE(fs::exists(out / "dds" / fmt::format("sim-{}.log", k))) << k;
+    EXPECT_TRUE(sim_services_on(k).empty()) << "a sim_service outlived the run on domain " << k;
+  }
+}
+
+TEST(TrainNav, ASimServiceKilledMidRunEndsItWithTheReasonNotAHang) {
+  testing::TempDir dir;
+  const fs::path out = dir.path() / "nav";
+  const uint32_t d = testing::domains::kTrainNavDdsKill;
+  testing::ChildProcess run({QUADNAV_EXE, "train", "nav", "--profile", "quick", "--out",
+                             out.string(), "--threads", "1", "--bc-rounds", "0", "--iterations",
+                             "1000", "--dds-envs", "1", "--domain", std::to_string(d)},
+                            {}, (dir.path() / "run.log").string());
+  ASSERT_TRUE(testing::wait_until(
+      [&] { return fs::exists(out / "dds" / fmt::format("domain{}.scene.yaml", d)); },
+      std::chrono::seconds(60)))
+      << testing::read_text(dir.path() / "run.log");
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // into the rollout
+  const std::vector<pid_t> pids = sim_services_on(d);
+  ASSERT_EQ(pids.size(), 1u);
+  ASSERT_EQ(kill(pids[0], SIGKILL), 0);
+  int status = 0;
+  ASSERT_TRUE(run.wait_exit(std::chrono::seconds(30), &status))
+      << testing::read_text(dir.path() / "run.log");
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 1) << status;
+  const std::string why = testing::read_text(dir.path() / "run.log");
+  EXPECT_NE(why.find(fmt::format("DDS training environment on domain {}", d)), std::string::npos)
+      << why;
+  EXPECT_NE(why.find("sim_service was killed by signal 9"), std::string::npos) << why;
+}
+
+TEST(TrainNav, CtrlCStopsARunOverDdsAtOnceAndTakesItsSimServicesWithIt) {
+  testing::TempDir dir;
+  const fs::path out = dir.path() / "nav";
+  const uint32_t d = testing::domains::kTrainNavDdsStop;
+  testing::ChildProcess run({QUADNAV_EXE, "train", "nav", "--profile", "quick", "--out",
+                             out.string(), "--threads", "1", "--bc-rounds", "0", "--iterations",
+                             "1000", "--dds-envs", "1", "--domain", std::to_string(d)},
+                            {}, (dir.path() / "run.log").string());
+  ASSERT_TRUE(testing::wait_until(
+      [&] { return fs::exists(out / "dds" / fmt::format("domain{}.scene.yaml", d)); },
+      std::chrono::seconds(60)))
+      << testing::read_text(dir.path() / "run.log");
+  ASSERT_EQ(sim_services_on(d).size(), 1u);
+  run.signal(SIGINT);
+  int status = 0;
+  ASSERT_TRUE(run.wait_exit(std::chrono::seconds(10), &status))
+      << testing::read_text(dir.path() / "run.log");
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << status;
+  EXPECT_NE(testing::read_text(dir.path() / "run.log").find("rerun the same command to continue"),
+            std::string::npos)
+      << testing::read_text(dir.path() / "run.log");
+  EXPECT_TRUE(testing::wait_until([&] { return sim_services_on(d).empty(); },
+                                  std::chrono::seconds(5)));
 }
 
 TEST(TrainFootholdRl, TrainsResumesAndStopsCleanlyOnSigint) {

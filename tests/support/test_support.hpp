@@ -50,6 +50,10 @@ inline constexpr uint32_t kFaultKillControllerRealtime = 126;
 inline constexpr uint32_t kFaultKillPerceptionRealtime = 127;
 // integration/perception_service_test: the RL foothold baseline's case
 inline constexpr uint32_t kPerceptionServiceRl = 128;
+// integration/train_cli_test: `quadnav train nav --dds-envs` (2 environments: 129, 130)
+inline constexpr uint32_t kTrainNavDds = 129;
+inline constexpr uint32_t kTrainNavDdsKill = 131;
+inline constexpr uint32_t kTrainNavDdsStop = 132;
 /// `quadnav bench` workers use kBenchFirst + k; each test gets its own block of 4
 inline constexpr uint32_t kBenchFirst = 160;
 }  // namespace domains

@@ -22,6 +22,9 @@ struct TrainOptions {
   int samples = 0;       ///< foothold: stop at this many buffer samples (0: the profile's)
   int epochs = -1;       ///< foothold: epochs per update (-1: the profile's)
   uint64_t steps = 0;    ///< foothold-rl: decisions in all (0: the profile's)
+  int dds_envs = 0;      ///< nav: environments on sim_service processes over DDS (0: in-process)
+  uint32_t domain = 150;                ///< nav --dds-envs: DDS domain of the first environment
+  std::string dds_config = "loopback";  ///< nav --dds-envs
 };
 
 struct EvalNavOptions {

@@ -65,6 +65,8 @@ struct NavEnvConfig {
   double dynamic_share = 0.3;        ///< of the generated scenes, with moving objects and people
   double moving_target_share = 0.0;  ///< of the dynamic ones, with a moving goal
   double depth_noise = 0.0;          ///< the front camera's noise (a fraction of depth)
+  /// The planner sweeps the box along each action before it commits to one (see expert()).
+  bool expert_lookahead = true;
 };
 
 /// Task observation: the goal in the robot frame and the forward speed, scaled to about [-1, 1].
@@ -82,6 +84,9 @@ double geodesic_distance(const sim::GeodesicField& field, const sim::OccupancyGr
 /// A privileged planner that sees the scene's occupancy grid and the geodesic field: it heads
 /// for the free point 0.6 m ahead that is closest to the goal and picks the action nearest to
 /// that heading. It is what the policy is cloned from before PPO (the paper's "pretrained").
+/// The planner's bearing alone: where expert_action turns to.
+double expert_heading(const sim::GeodesicField& field, const sim::OccupancyGrid& grid,
+                      const Eigen::Vector2d& p_m, double yaw_rad);
 int expert_action(const sim::GeodesicField& field, const sim::OccupancyGrid& grid,
                   const Eigen::Vector2d& p_m, double yaw_rad, const NavActionGrid& actions);
 
@@ -95,8 +100,42 @@ struct NavStep {
   bool blocked = false;
 };
 
+/// What the trainer steps: the in-process NavEnv, or one that drives a sim_service over DDS.
+/// An action is sent first and its outcome received after, so that the trainer can send to
+/// every environment before it waits on any (sim_service processes then step in parallel).
+class NavEnvironment {
+ public:
+  virtual ~NavEnvironment() = default;
+  /// Starts an episode in a freshly generated scene.
+  virtual void new_episode() = 0;
+  virtual void send(int action, const NavActionGrid& actions) = 0;
+  /// The outcome of the action sent; the caller must new_episode() after a done step.
+  virtual NavStep receive() = 0;
+  NavStep step(int action, const NavActionGrid& actions) {
+    send(action, actions);
+    return receive();
+  }
+  /// The current observation, written into depth_size^2 and 3 floats.
+  virtual void observe(float* depth, float* task) = 0;
+  /// The privileged planner's action for the current state.
+  virtual int expert(const NavActionGrid& actions) const = 0;
+  virtual uint64_t scene_seed() const = 0;
+  virtual int steps() const = 0;
+  virtual double geodesic_start_m() const = 0;
+  virtual double path_length_m() const = 0;
+};
+
+/// Draws the next training scene seed from `state`: in [first, first + count), never a
+/// held-out test seed.
+uint64_t draw_training_scene_seed(uint64_t& state, uint64_t first, uint64_t count);
+
+/// The reward of eq. 1-3 for one step and whether it ends the episode; `d_prev_m` is updated.
+NavStep score_nav_step(const NavRewardConfig& w, double d_m, double* d_prev_m,
+                       const Eigen::Vector2d& after, const Eigen::Vector2d& goal, int collisions,
+                       bool blocked, int steps, int max_steps);
+
 /// One training environment: scenes generated from seeds it draws itself.
-class NavEnv final {
+class NavEnv final : public NavEnvironment {
  public:
   /// `seed` fixes the sequence of scenes and noise. Scene seeds are drawn from
   /// [first_scene_seed, first_scene_seed + scene_seed_count).
@@ -108,19 +147,25 @@ class NavEnv final {
 
   /// Starts an episode in a fresh generated scene (or `scene` when given).
   void reset(const std::optional<sim::Scene>& scene = std::nullopt);
-  /// Applies `action` for one period; the caller must reset() after a done step.
-  NavStep step(int action, const NavActionGrid& actions);
+  void new_episode() override { reset(); }
+  /// Applies the action for one period when receive() asks for its outcome.
+  void send(int action, const NavActionGrid& actions) override;
+  NavStep receive() override;
 
-  /// The current observation, written into depth_size^2 and 3 floats.
-  void observe(float* depth, float* task);
-  int expert(const NavActionGrid& actions) const;
+  void observe(float* depth, float* task) override;
+  int expert(const NavActionGrid& actions) const override { return expert_at(pose(), actions); }
+  /// The planner's action for the box at `xy_yaw` in this scene, as it stands now.
+  int expert_at(const Eigen::Vector3d& xy_yaw, const NavActionGrid& actions) const;
+  /// Geodesic distance to the goal from `p_m` on the scene's grid (reward potential).
+  double geodesic_at(const Eigen::Vector2d& p_m) const;
 
   const sim::Scene& scene() const;
-  uint64_t scene_seed() const { return scene_seed_; }
-  int steps() const { return steps_; }
-  double geodesic_start_m() const { return d_start_m_; }
-  double path_length_m() const { return path_m_; }
+  uint64_t scene_seed() const override { return scene_seed_; }
+  int steps() const override { return steps_; }
+  double geodesic_start_m() const override { return d_start_m_; }
+  double path_length_m() const override { return path_m_; }
   Eigen::Vector3d pose() const;  ///< x, y, yaw
+  Eigen::Vector2d goal_m() const { return goal_m_; }
   const NavEnvConfig& config() const { return config_; }
 
  private:
@@ -145,6 +190,8 @@ class NavEnv final {
   double v_now_mps_ = 0.0;
   Eigen::Vector2d goal_m_ = Eigen::Vector2d::Zero();
   std::vector<float> frame_;
+  int pending_action_ = -1;
+  const NavActionGrid* pending_actions_ = nullptr;
 };
 
 /// Success weighted by path length for one episode (Anderson et al. 2018).

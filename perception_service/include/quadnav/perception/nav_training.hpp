@@ -5,6 +5,8 @@
 
 #include <cstdint>
 #include <functional>
+#include <memory>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -58,6 +60,12 @@ struct NavEvaluation {
   double spl = 0.0;
   double collisions_per_step = 0.0;
   double mean_steps = 0.0;
+  /// Why the failures failed, as shares of all episodes: out of time while stuck (the robot
+  /// moved under 0.5 m in its last 150 steps) or while still moving.
+  double timeout_stuck = 0.0;
+  double timeout_moving = 0.0;
+  double mean_geodesic_success_m = 0.0;  ///< start-to-goal geodesic of the successes
+  double mean_geodesic_failure_m = 0.0;  ///< and of the failures
 };
 /// `sample`: draw actions from the policy's distribution instead of taking the most likely.
 NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions, const NavEnvConfig& env,
@@ -89,8 +97,20 @@ using TrainProgress = std::function<void(const std::string& phase, int done, int
 /// after behaviour cloning, then every eval_every PPO iterations) and, at the end,
 /// nav_policy.pt, the best one without optimiser state. A rerun on the same folder continues
 /// from nav_latest.pt (its profile must match). Returns the final checkpoint's path.
+/// Builds training environment `index` from its seed; empty: the in-process NavEnv.
+using NavEnvFactory =
+    std::function<std::unique_ptr<NavEnvironment>(int index, uint64_t env_seed)>;
+
+/// Thrown by train_nav when `stop` returned true: nothing of the round or iteration under way
+/// is kept, and nav_latest.pt (saved after every completed one) is where a rerun continues.
+struct NavTrainingStopped : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
 std::string train_nav(const NavTrainConfig& config, const std::string& out_dir,
                       const std::string& command_line, const TrainProgress& progress,
-                      const std::function<void(const NavLogRow&)>& on_row);
+                      const std::function<void(const NavLogRow&)>& on_row,
+                      const NavEnvFactory& make_env = {},
+                      const std::function<bool()>& stop = {});
 
 }  // namespace quadnav::perception

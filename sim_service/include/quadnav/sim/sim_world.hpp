@@ -99,6 +99,10 @@ class SimWorld final {
   /// but a steppable object).
   StepResult step();
 
+  /// Abstract box: what the box would touch at pose (x, y, yaw) now: 0 nothing, 1 only
+  /// steppable objects, 2 something that would stop it. For planners that look ahead.
+  int abstract_probe(const Eigen::Vector3d& xy_yaw) const;
+
   int joint_count() const;
   std::vector<double> joint_q() const;
   std::vector<double> joint_dq() const;

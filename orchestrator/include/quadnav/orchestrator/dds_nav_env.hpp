@@ -1,0 +1,88 @@
+#pragma once
+// A navigation training environment that drives a sim_service over DDS: the trainer's PPO
+// (or DAgger) steps run on the real service's abstract robot, frames and events, instead of an
+// in-process SimWorld. `quadnav train nav --dds-envs N` starts one sim_service per environment.
+
+#include <chrono>
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "quadnav/perception/nav_env.hpp"
+#include "quadnav/services/messages.hpp"
+
+namespace quadnav::orchestrator {
+
+struct DdsNavEnvOptions {
+  uint32_t domain = 0;
+  std::string dds_config = "loopback";  ///< as --dds-config takes it
+  std::filesystem::path work_dir;       ///< where the episode scene files are written
+  /// How long a reset, a start or an answer may take before the environment gives up.
+  std::chrono::milliseconds timeout{15000};
+  /// Why the sim_service is gone, or empty while it runs (checked while waiting).
+  std::function<std::string()> dead;
+};
+
+/// sim_service must run the abstract robot in lockstep with a navigation latency of at least
+/// one tick (sim_nav_env_config() writes such a config), so that it holds each frame until the
+/// command answering it arrives. Observations are the service's 128 x 128 depth frames averaged
+/// down to the net's size, and the pose in the task observation is its ground truth at the
+/// frame's tick. Rewards are eq. 1-3 on the scene's geodesic, computed here from the scene the
+/// environment generated and sent; collisions are the service's collision events, which count
+/// contact starts (the in-process NavEnv counts every obstacle touched in a step).
+class DdsNavEnv final : public perception::NavEnvironment {
+ public:
+  DdsNavEnv(const perception::NavEnvConfig& config, uint64_t seed, DdsNavEnvOptions options,
+            uint64_t first_scene_seed = 100000, uint64_t scene_seed_count = 1000000);
+  ~DdsNavEnv() override;
+  DdsNavEnv(const DdsNavEnv&) = delete;
+  DdsNavEnv& operator=(const DdsNavEnv&) = delete;
+
+  void new_episode() override;
+  void send(int action, const perception::NavActionGrid& actions) override;
+  perception::NavStep receive() override;
+  void observe(float* depth, float* task) override;
+  int expert(const perception::NavActionGrid& actions) const override;
+  uint64_t scene_seed() const override { return scene_seed_; }
+  int steps() const override { return steps_; }
+  double geodesic_start_m() const override { return d_start_m_; }
+  double path_length_m() const override { return path_m_; }
+
+ private:
+  struct Io;
+  void wait_for_frame(uint64_t after_frame_id);
+  [[noreturn]] void fail(const std::string& what) const;
+
+  perception::NavEnvConfig config_;
+  DdsNavEnvOptions options_;
+  std::unique_ptr<Io> io_;
+  /// The scene's grid, geodesic field and planner, with the movers left out; never stepped.
+  perception::NavEnv shadow_;
+  uint64_t rng_state_;
+  uint64_t first_scene_seed_;
+  uint64_t scene_seed_count_;
+  uint64_t scene_seed_ = 0;
+  uint64_t episode_id_ = 0;
+  int steps_ = 0;
+  double d_prev_m_ = 0.0;
+  double d_start_m_ = 0.0;
+  double path_m_ = 0.0;
+  Eigen::Vector3d pose_ = Eigen::Vector3d::Zero();  ///< x, y, yaw at the current frame
+  double v_forward_mps_ = 0.0;
+  Eigen::Vector2d goal_m_ = Eigen::Vector2d::Zero();
+  std::optional<msg::ComCommand> pending_command_;  ///< sent, its next frame not yet in
+  int pending_action_ = -1;
+  const perception::NavActionGrid* pending_actions_ = nullptr;
+};
+
+/// The sim_service config a DdsNavEnv expects: abstract robot, lockstep, sim clock, no
+/// autostart, ground truth every tick, a one-tick navigation latency.
+std::string sim_nav_env_config();
+
+}  // namespace quadnav::orchestrator
