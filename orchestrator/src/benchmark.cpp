@@ -435,6 +435,8 @@ records::EpisodeRecord run_episode(WorkerSet& w, services::Participant& p, const
   auto last_truth = Clock::now();
   msg::NavGoal g{};
   msg::ComCommand cmd{};
+  services::WaitSet truth_ws(p);
+  truth_ws.attach(truth_r);
   while (outcome.empty()) {
     if (shutdown.requested()) throw WorkerFailure("interrupted");
     bool any = false;
@@ -497,7 +499,7 @@ records::EpisodeRecord run_episode(WorkerSet& w, services::Participant& p, const
         throw WorkerFailure(
             fmt::format("no state/ground_truth from domain {} for 15 s", w.domain()));
       }
-      std::this_thread::sleep_for(std::chrono::microseconds(500));
+      truth_ws.wait(std::chrono::milliseconds(5));  // blocks, so the stack keeps the cores
     }
   }
   send(quadnav_msg_EPISODE_STOP);

@@ -54,11 +54,16 @@ struct Io {
         offset_r(p, offset_t, &ctx.rejects()),
         control_r(p, control_t, &ctx.rejects()),
         waitset(p),
+        answers(p),
         depth(std::make_unique<msg::DepthFrame>()),
         gray(std::make_unique<msg::GrayFrame>()) {
     waitset.attach(jcmd_r);
     waitset.attach(control_r);
     waitset.attach(ctx.shutdown_guard());
+    answers.attach(com_r);
+    answers.attach(offset_r);
+    answers.attach(control_r);
+    answers.attach(ctx.shutdown_guard());
   }
   Participant& p;
   Topic<msg::Clock> clock_t;
@@ -88,6 +93,7 @@ struct Io {
   Reader<msg::FootholdOffset> offset_r;
   Reader<msg::EpisodeControl> control_r;
   WaitSet waitset;
+  WaitSet answers;  ///< perception's answers and episode/control: lockstep with perception
   std::unique_ptr<msg::DepthFrame> depth;
   std::unique_ptr<msg::GrayFrame> gray;
 };
@@ -393,7 +399,9 @@ class SimService final : public ServiceBody {
         foothold_answered_ = foothold_frames_;
         return;
       }
-      std::this_thread::sleep_for(std::chrono::microseconds(100));
+      // blocks until an answer or a control sample is in: no polling beside the nets it waits on
+      io_->answers.wait(std::min<std::chrono::steady_clock::duration>(deadline - now,
+                                                                       std::chrono::milliseconds(5)));
       drain_perception();
       // an episode/control (a STOP at the episode's end, a RESET) ends the wait
       handle_control();
