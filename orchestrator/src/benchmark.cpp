@@ -62,8 +62,10 @@ SuiteSpec suite_named(const std::string& name, const fs::path& models_dir) {
   } else if (name == "table3") {
     s.description = "Table 3: PointNav with dynamic targets, static and dynamic obstacles";
     s.policies = {base, heuristic, rl, ours};
-    // the goal moves in both rows; in the static row nobody walks through the scene
-    s.scene_types = {{"static", false, true, true, false}, {"dynamic", false, true, true, true}};
+    // the goal moves in both rows; in the static row nothing else moves: nobody walks through
+    // the scene and the small objects stay where they are
+    s.scene_types = {{"static", false, true, true, false, false},
+                     {"dynamic", false, true, true, true, true}};
   } else if (name == "table4") {
     s.description =
         "Table 4: foothold policies trained on n successful steps, 5 m straight path at "
@@ -118,6 +120,7 @@ std::vector<EpisodeJob> suite_jobs(const SuiteSpec& suite, int episodes,
             o.move_target = type.move_target;
             sim::Scene sc = sim::generate_scene(o);
             if (!type.movers) sc.movers.clear();
+            if (!type.relocations) sc.dynamic.relocate_objects = false;
             cache[key] = sc;
           }
         }

@@ -263,6 +263,7 @@ DynamicRules read_dynamic(const Config& c) {
   rules.relocate_radius_m =
       get_checked(c, "relocate_radius_m", rules.relocate_radius_m, Sign::kPositive);
   rules.move_target = c.get<bool>("move_target", rules.move_target);
+  rules.relocate_objects = c.get<bool>("relocate_objects", rules.relocate_objects);
   rules.mover_speed_mps = get_checked(c, "mover_speed_mps", rules.mover_speed_mps, Sign::kPositive);
   return rules;
 }
@@ -346,6 +347,10 @@ std::string scene_to_yaml(const Scene& scene) {
   emit_number(out, "relocate_every_m", scene.dynamic.relocate_every_m);
   emit_number(out, "relocate_radius_m", scene.dynamic.relocate_radius_m);
   out << YAML::Key << "move_target" << YAML::Value << scene.dynamic.move_target;
+  // written only when off, so that every scene file from before the key reads and hashes alike
+  if (!scene.dynamic.relocate_objects) {
+    out << YAML::Key << "relocate_objects" << YAML::Value << false;
+  }
   emit_number(out, "mover_speed_mps", scene.dynamic.mover_speed_mps);
   out << YAML::EndMap;
 

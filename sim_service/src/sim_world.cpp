@@ -182,7 +182,7 @@ StepResult SimWorld::step() {
   last_xy_ = xy;
   if (scene_.dynamic.enabled && travelled_m_ >= next_relocation_m_) {
     next_relocation_m_ += scene_.dynamic.relocate_every_m;
-    result.objects_moved = relocate_small_objects();
+    if (scene_.dynamic.relocate_objects) result.objects_moved = relocate_small_objects();
     if (scene_.dynamic.move_target) result.target_moved = relocate_target();
   }
   check_fall(result);

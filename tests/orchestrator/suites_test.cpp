@@ -33,4 +33,37 @@ TEST(Suites, Tables2And3RunTheRlBaselineBesideTheOthers) {
             (std::vector<std::string>{"front-only", "foothold-front"}));
 }
 
+// Table 3: the goal moves in both rows; in the static row nothing else does
+TEST(Suites, Table3StaticRowMovesTheGoalAlone) {
+  const SuiteSpec s = suite_named("table3", "");
+  const std::vector<EpisodeJob> jobs = suite_jobs(s, 2, {2000}, {});
+  int static_jobs = 0;
+  int dynamic_jobs = 0;
+  for (const EpisodeJob& j : jobs) {
+    EXPECT_TRUE(j.scene.dynamic.enabled) << j.scene_type.name;
+    EXPECT_TRUE(j.scene.dynamic.move_target) << j.scene_type.name;
+    if (j.scene_type.name == "static") {
+      ++static_jobs;
+      EXPECT_FALSE(j.scene.dynamic.relocate_objects);
+      EXPECT_TRUE(j.scene.movers.empty());
+    } else {
+      ++dynamic_jobs;
+      EXPECT_TRUE(j.scene.dynamic.relocate_objects);
+      EXPECT_FALSE(j.scene.movers.empty());
+    }
+  }
+  EXPECT_GT(static_jobs, 0);
+  EXPECT_GT(dynamic_jobs, 0);
+}
+
+TEST(Suites, Table2StaticRowMovesNothing) {
+  for (const EpisodeJob& j : suite_jobs(suite_named("table2", ""), 1, {2000}, {})) {
+    if (j.scene_type.name == "static") {
+      EXPECT_FALSE(j.scene.dynamic.enabled);
+    }
+  }
+  EXPECT_EQ(names(suite_named("ablation-cameras", "")),
+            (std::vector<std::string>{"front-only", "foothold-front"}));
+}
+
 }  // namespace

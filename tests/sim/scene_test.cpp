@@ -580,6 +580,7 @@ void expect_same_scene(const Scene& a, const Scene& b) {
   EXPECT_EQ(a.dynamic.relocate_every_m, b.dynamic.relocate_every_m);
   EXPECT_EQ(a.dynamic.relocate_radius_m, b.dynamic.relocate_radius_m);
   EXPECT_EQ(a.dynamic.move_target, b.dynamic.move_target);
+  EXPECT_EQ(a.dynamic.relocate_objects, b.dynamic.relocate_objects);
   EXPECT_EQ(a.dynamic.mover_speed_mps, b.dynamic.mover_speed_mps);
   ASSERT_EQ(a.objects.size(), b.objects.size());
   for (size_t i = 0; i < a.objects.size(); ++i) {
@@ -754,6 +755,24 @@ TEST(SceneIo, MalformedSpecsAreRejectedNamingFileAndKey) {
     const std::string message = config_error_of([&] { parse_scene(spec, "bad.yaml"); });
     EXPECT_THAT(message, AllOf(HasSubstr("bad.yaml"), HasSubstr(c.key), HasSubstr(c.message)));
   }
+}
+
+TEST(SceneIo, RelocationsOffRoundTripAndTheKeyIsOptional) {
+  GeneratorOptions o;
+  o.seed = kTrainSeeds[1];
+  o.dynamic = true;
+  o.move_target = true;
+  Scene scene = generate_scene(o);
+  EXPECT_TRUE(scene.dynamic.relocate_objects);
+  EXPECT_EQ(scene_to_yaml(scene).find("relocate_objects"), std::string::npos)
+      << "on is the default and is not written";
+  scene.dynamic.relocate_objects = false;
+  const std::filesystem::path path = temp_file("round_trip_still_objects.yaml");
+  write_scene(scene, path);
+  const Scene back = read_scene(path);
+  EXPECT_FALSE(back.dynamic.relocate_objects);
+  expect_same_scene(scene, back);
+  EXPECT_TRUE(parse_scene(kValidSpec, "spec.yaml").dynamic.relocate_objects);
 }
 
 TEST(SceneIo, TaskSceneRoundTripsWithItsTask) {

@@ -167,16 +167,22 @@ TEST(SimWorld, ALimpRobotFallsAndIsDetected) {
   EXPECT_TRUE(world.fallen());
 }
 
-TEST(SimWorld, DynamicModeRelocatesSmallObjectsEveryMetreAndMoversWalk) {
-  SimConfig cfg;
-  cfg.robot = RobotKind::kAbstract;
-  SimWorld world(cfg, std::nullopt);
+// the empty room in dynamic mode with one soup can, away from the robot's path
+Scene dynamic_room_with_a_can() {
   Scene scene = empty_room();
   scene.dynamic.enabled = true;
   SceneObject can = box("ycb_soup_can", {0.066, 0.066, 0.101}, {-3, 3, 0.05});
   can.shape = Shape::kCylinder;
   can.movable = true;
   scene.objects.push_back(can);
+  return scene;
+}
+
+TEST(SimWorld, DynamicModeRelocatesSmallObjectsEveryMetreAndMoversWalk) {
+  SimConfig cfg;
+  cfg.robot = RobotKind::kAbstract;
+  SimWorld world(cfg, std::nullopt);
+  Scene scene = dynamic_room_with_a_can();
   MovingObstacle person;
   person.name = "person_0";
   person.waypoints_m = {Eigen::Vector2d(-4, -4), Eigen::Vector2d(-4, 4)};
@@ -196,6 +202,28 @@ TEST(SimWorld, DynamicModeRelocatesSmallObjectsEveryMetreAndMoversWalk) {
   // one relocation after the first metre (the can may then land in the box's way and stop it)
   EXPECT_GT(world.travelled_m(), 1.0);
   EXPECT_EQ(relocations, 1);
+}
+
+TEST(SimWorld, WithRelocationsOffOnlyTheGoalMoves) {
+  SimConfig cfg;
+  cfg.robot = RobotKind::kAbstract;
+  SimWorld world(cfg, std::nullopt);
+  Scene scene = dynamic_room_with_a_can();
+  scene.dynamic.move_target = true;
+  scene.dynamic.relocate_objects = false;
+  world.reset(scene, 9);
+  const Eigen::Vector2d goal = world.goal_m();
+  world.set_com_command(0.3, 0.0);
+  int target_moves = 0;
+  for (int k = 0; k < 2500; ++k) {  // 1.5 m of travel
+    const StepResult r = world.step();
+    EXPECT_FALSE(r.objects_moved);
+    target_moves += r.target_moved ? 1 : 0;
+  }
+  EXPECT_GT(world.travelled_m(), 1.0);
+  EXPECT_EQ(target_moves, 1);
+  EXPECT_NE(world.goal_m(), goal);
+  EXPECT_EQ(world.scene().objects[0].position_m.head<2>(), Eigen::Vector2d(-3, 3));
 }
 
 }  // namespace

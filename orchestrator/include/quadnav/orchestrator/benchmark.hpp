@@ -31,6 +31,7 @@ struct SceneType {
   bool dynamic = false;   ///< small objects relocate, people walk
   bool move_target = false;
   bool movers = true;  ///< keep the walking people of dynamic scenes
+  bool relocations = true;  ///< keep the small objects' relocations of dynamic scenes
 };
 
 struct SuiteSpec {

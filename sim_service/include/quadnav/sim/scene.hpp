@@ -46,6 +46,9 @@ struct MovingObstacle {
 /// What dynamic mode changes during an episode.
 struct DynamicRules {
   bool enabled = false;
+  /// The small objects jump near the robot every relocate_every_m of its travel. Off for a
+  /// scene where only the goal moves (Table 3's static-obstacle row).
+  bool relocate_objects = true;
   double relocate_every_m = 1.0;   ///< robot travel between relocations of the small objects
   double relocate_radius_m = 1.0;  ///< they reappear within this of the robot
   bool move_target = false;        ///< the goal moves too (the paper's dynamic targets)
