@@ -89,8 +89,7 @@ struct DdsNavEnv::Io {
 };
 
 DdsNavEnv::DdsNavEnv(const perception::NavEnvConfig& config, uint64_t seed,
-                     DdsNavEnvOptions options, uint64_t first_scene_seed,
-                     uint64_t scene_seed_count)
+                     DdsNavEnvOptions options, uint64_t first_scene_seed, uint64_t scene_seed_count)
     : config_(config),
       options_(std::move(options)),
       io_(std::make_unique<Io>(options_)),
@@ -122,8 +121,8 @@ void DdsNavEnv::fail(const std::string& what) const {
   if (options_.dead) {
     if (const std::string d = options_.dead(); !d.empty()) why += ": " + d;
   }
-  throw std::runtime_error(fmt::format("DDS training environment on domain {}: {}",
-                                       options_.domain, why));
+  throw std::runtime_error(
+      fmt::format("DDS training environment on domain {}: {}", options_.domain, why));
 }
 
 void DdsNavEnv::new_episode() {
@@ -133,8 +132,8 @@ void DdsNavEnv::new_episode() {
   stop.command = quadnav_msg_EPISODE_STOP;
   io.control_w.publish(stop);
 
-  scene_seed_ = perception::draw_training_scene_seed(rng_state_, first_scene_seed_,
-                                                     scene_seed_count_);
+  scene_seed_ =
+      perception::draw_training_scene_seed(rng_state_, first_scene_seed_, scene_seed_count_);
   sim::GeneratorOptions opt;
   opt.seed = scene_seed_;
   opt.dynamic = static_cast<double>(mix(rng_state_) >> 11) * 0x1.0p-53 < config_.dynamic_share;
@@ -239,8 +238,8 @@ void DdsNavEnv::wait_for_frame(uint64_t after_frame_id) {
     }
   }
   pose_ = {io.truth.p_world_m[0], io.truth.p_world_m[1], yaw_of(io.truth.quat_world_body)};
-  v_forward_mps_ = std::cos(pose_.z()) * io.truth.v_world_mps[0] +
-                   std::sin(pose_.z()) * io.truth.v_world_mps[1];
+  v_forward_mps_ =
+      std::cos(pose_.z()) * io.truth.v_world_mps[0] + std::sin(pose_.z()) * io.truth.v_world_mps[1];
 }
 
 void DdsNavEnv::send(int action, const perception::NavActionGrid& actions) {
@@ -273,9 +272,9 @@ perception::NavStep DdsNavEnv::receive() {
   ++steps_;
   double d = shadow_.geodesic_at(after);
   if (!std::isfinite(d)) d = d_prev_m_ + moved;  // off the map: no gain
-  perception::NavStep s = perception::score_nav_step(
-      config_.reward, d, &d_prev_m_, after, goal_m_, static_cast<int>(io_->touched.size()),
-      blocked, steps_, config_.max_steps);
+  perception::NavStep s = perception::score_nav_step(config_.reward, d, &d_prev_m_, after, goal_m_,
+                                                     static_cast<int>(io_->touched.size()), blocked,
+                                                     steps_, config_.max_steps);
   if (s.done) {
     msg::EpisodeControl stop{};
     stop.episode_id = episode_id_;

@@ -400,8 +400,8 @@ class SimService final : public ServiceBody {
         return;
       }
       // blocks until an answer or a control sample is in: no polling beside the nets it waits on
-      io_->answers.wait(std::min<std::chrono::steady_clock::duration>(deadline - now,
-                                                                       std::chrono::milliseconds(5)));
+      io_->answers.wait(std::min<std::chrono::steady_clock::duration>(
+          deadline - now, std::chrono::milliseconds(5)));
       drain_perception();
       // an episode/control (a STOP at the episode's end, a RESET) ends the wait
       handle_control();

@@ -119,7 +119,8 @@ void SimWorld::set_com_command(double v_forward_mps, double yaw_rate_rad_s) {
 }
 
 int SimWorld::abstract_probe(const Eigen::Vector3d& xy_yaw) const {
-  Eigen::Isometry3d box = planar_pose(xy_yaw.x(), xy_yaw.y(), config_.abstract_height_m, xy_yaw.z());
+  Eigen::Isometry3d box =
+      planar_pose(xy_yaw.x(), xy_yaw.y(), config_.abstract_height_m, xy_yaw.z());
   box.translation().z() = config_.abstract_size_m.z() / 2 + 0.005;  // as step() places it
   int worst = 0;
   for (const Contact& c : physics_->overlaps(Shape::kBox, config_.abstract_size_m, box)) {

@@ -186,8 +186,8 @@ TEST(TrainNav, CtrlCStopsARunOverDdsAtOnceAndTakesItsSimServicesWithIt) {
   EXPECT_NE(testing::read_text(dir.path() / "run.log").find("rerun the same command to continue"),
             std::string::npos)
       << testing::read_text(dir.path() / "run.log");
-  EXPECT_TRUE(testing::wait_until([&] { return sim_services_on(d).empty(); },
-                                  std::chrono::seconds(5)));
+  EXPECT_TRUE(
+      testing::wait_until([&] { return sim_services_on(d).empty(); }, std::chrono::seconds(5)));
 }
 
 TEST(TrainFootholdRl, TrainsResumesAndStopsCleanlyOnSigint) {

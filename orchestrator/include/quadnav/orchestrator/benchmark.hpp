@@ -30,7 +30,7 @@ struct SceneType {
   bool straight = false;  ///< the 5 m straight path of Table 4 instead of a PointNav room
   bool dynamic = false;   ///< small objects relocate, people walk
   bool move_target = false;
-  bool movers = true;  ///< keep the walking people of dynamic scenes
+  bool movers = true;       ///< keep the walking people of dynamic scenes
   bool relocations = true;  ///< keep the small objects' relocations of dynamic scenes
 };
 

@@ -98,8 +98,7 @@ using TrainProgress = std::function<void(const std::string& phase, int done, int
 /// nav_policy.pt, the best one without optimiser state. A rerun on the same folder continues
 /// from nav_latest.pt (its profile must match). Returns the final checkpoint's path.
 /// Builds training environment `index` from its seed; empty: the in-process NavEnv.
-using NavEnvFactory =
-    std::function<std::unique_ptr<NavEnvironment>(int index, uint64_t env_seed)>;
+using NavEnvFactory = std::function<std::unique_ptr<NavEnvironment>(int index, uint64_t env_seed)>;
 
 /// Thrown by train_nav when `stop` returned true: nothing of the round or iteration under way
 /// is kept, and nav_latest.pt (saved after every completed one) is where a rerun continues.
@@ -110,7 +109,6 @@ struct NavTrainingStopped : std::runtime_error {
 std::string train_nav(const NavTrainConfig& config, const std::string& out_dir,
                       const std::string& command_line, const TrainProgress& progress,
                       const std::function<void(const NavLogRow&)>& on_row,
-                      const NavEnvFactory& make_env = {},
-                      const std::function<bool()>& stop = {});
+                      const NavEnvFactory& make_env = {}, const std::function<bool()>& stop = {});
 
 }  // namespace quadnav::perception
