@@ -185,6 +185,7 @@ void DdsNavEnv::new_episode() {
   wait_for_frame(before);
   steps_ = 0;
   path_m_ = 0.0;
+  memory_.reset();
   d_prev_m_ = shadow_.geodesic_at(pose_.head<2>());
   d_start_m_ = scene.geodesic_m > 0.0 ? scene.geodesic_m : d_prev_m_;
   io.touched.clear();
@@ -254,6 +255,7 @@ void DdsNavEnv::send(int action, const perception::NavActionGrid& actions) {
   io_->touched.clear();
   io_->com_w.publish(c);
   pending_command_ = c;
+  memory_.record(pose_, c.v_forward_mps, c.yaw_rate_rad_s);
   pending_action_ = action;
   pending_actions_ = &actions;
 }
@@ -297,6 +299,7 @@ void DdsNavEnv::observe(float* depth, float* task) {
   const Eigen::Vector2d body(c * rel.x() + s * rel.y(), -s * rel.x() + c * rel.y());
   const auto t = perception::task_observation(body, v_forward_mps_);
   std::copy(t.begin(), t.end(), task);
+  if (config_.memory) memory_.write(pose_, task + perception::kNavTaskDims);
 }
 
 int DdsNavEnv::expert(const perception::NavActionGrid& actions) const {

@@ -209,6 +209,11 @@ TrainCommands::TrainCommands(CLI::App& app) {
       ->check(CLI::NonNegativeNumber);
   nav_->add_option("--bc-rounds", nav_opts_.bc_rounds, "DAgger rounds (default: the profile's)")
       ->check(CLI::NonNegativeNumber);
+  nav_->add_option("--memory", nav_opts_.memory,
+                   "on: the task observation carries the last commands and past positions "
+                   "(NavMemory); off: the paper's 3 task inputs (default: off for paper, on "
+                   "otherwise)")
+      ->check(CLI::IsMember({"on", "off"}));
   nav_->add_option("--dds-envs", nav_opts_.dds_envs,
                    "run N environments on N sim_service processes over DDS instead of in-process "
                    "(the abstract robot in lockstep, one DDS domain each)")
@@ -238,6 +243,13 @@ int eval_nav_command(const EvalNavOptions& o) {
     if (!o.model.empty()) {
       net = std::make_unique<perception::NavNet>(perception::NavNet::load(o.model));
       env.depth_size = net->spec().depth_size;
+      env.memory = net->spec().task_dims == perception::nav_task_dims(true);
+      if (net->spec().task_dims != env.task_dims()) {
+        throw std::runtime_error(
+            fmt::format("{}: {} task inputs; quadnav knows {} (the paper's) and {} (with memory)",
+                        o.model, net->spec().task_dims, perception::nav_task_dims(false),
+                        perception::nav_task_dims(true)));
+      }
       actions = perception::NavActionGrid::from_labels(net->meta().label_positions);
     }
     const auto ev =
@@ -362,6 +374,7 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
   if (o.envs > 0) c.envs = o.envs;
   if (o.iterations >= 0) c.ppo_iterations = o.iterations;
   if (o.bc_rounds >= 0) c.bc_rounds = o.bc_rounds;
+  if (!o.memory.empty()) c.env.memory = o.memory == "on";
   c.threads = o.threads;
   c.seed = o.seed;
   c.time_budget_s = o.minutes * 60.0;

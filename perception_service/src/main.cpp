@@ -37,6 +37,8 @@ struct Settings {
   /// policy | heuristic (the baseline: a heightmap) | rl (the baseline: PPO on image and
   /// proprioception)
   std::string foothold_mode = "policy";
+  /// sample (as validated in training) | most_likely
+  std::string nav_actions = "sample";
   double rate_hz = 13.0;
   double input_noise = 0.0;
   double output_noise = 0.0;
@@ -89,6 +91,7 @@ class PerceptionService final : public ServiceBody {
     s_.nav_enabled = c.get<bool>("nav_enabled", true);
     s_.foothold_rl_model = c.get<std::string>("foothold_rl_model", "");
     s_.foothold_mode = c.get_choice("foothold_mode", "policy", {"policy", "heuristic", "rl"});
+    s_.nav_actions = c.get_choice("nav_actions", "sample", {"sample", "most_likely"});
     if (!s_.nav_enabled && !s_.foothold_enabled) {
       throw ConfigError(c.where("nav_enabled") + ": both policies are off: nothing to run");
     }
@@ -102,8 +105,9 @@ class PerceptionService final : public ServiceBody {
     if (s_.nav_enabled) {
       try {
         const std::string nav = model_path(s_.nav_model, "nav_policy.pt");
-        nav_ = std::make_unique<NavigationPolicy>(nav,
-                                                  PolicyNoise{s_.input_noise, s_.output_noise, 1});
+        nav_ = std::make_unique<NavigationPolicy>(
+            nav, PolicyNoise{s_.input_noise, s_.output_noise, 1},
+            s_.nav_actions == "sample" ? NavActionChoice::kSample : NavActionChoice::kMostLikely);
       } catch (const std::exception& e) {
         throw ConfigError(c.where("nav_model") + ": " + e.what());
       }
@@ -317,10 +321,13 @@ class PerceptionService final : public ServiceBody {
         const double yaw = yaw_of(est.quat_world_body);
         const double v_fwd =
             std::cos(yaw) * est.v_world_mps[0] + std::sin(yaw) * est.v_world_mps[1];
-        const Eigen::Vector2d g(goal.goal_world_m[0], goal.goal_world_m[1]);
+        NavTaskState task;
+        task.goal_world_m = {goal.goal_world_m[0], goal.goal_world_m[1]};
+        task.pose = {p_xy.x(), p_xy.y(), yaw};
+        task.v_forward_mps = v_fwd;
+        task.episode_id = goal.episode_id;
         try {
-          const NavDecision d = nav_->decide(frame->depth_m, frame->width, frame->height,
-                                             goal_in_body(g, p_xy, yaw), v_fwd);
+          const NavDecision d = nav_->decide(frame->depth_m, frame->width, frame->height, task);
           nav_latency.add(d.inference_ms);
           msg::ComCommand c{};
           c.source_frame_id = frame->frame_id;

@@ -92,10 +92,63 @@ std::vector<double> NavActionGrid::labels() const {
 
 // ---- observations ---------------------------------------------------------------------------
 
-std::array<float, 3> task_observation(const Eigen::Vector2d& goal_body_m, double v_forward_mps) {
+std::array<float, kNavTaskDims> task_observation(const Eigen::Vector2d& goal_body_m,
+                                                 double v_forward_mps) {
   auto clip = [](double x) { return static_cast<float>(std::clamp(x, -2.0, 2.0)); };
   return {clip(goal_body_m.x() / kGoalScaleM), clip(goal_body_m.y() / kGoalScaleM),
           clip(v_forward_mps / kMaxNavSpeedMps)};
+}
+
+namespace {
+// NavMemory's lags, in decisions (13 Hz), and the distance full speed covers in each
+constexpr std::array<int, 3> kMemoryLags = {13, 39, 130};
+constexpr int kLongestLag = 130;
+constexpr double kDecisionPeriodS = 1.0 / 13.0;
+}  // namespace
+
+void NavMemory::reset() {
+  poses_.clear();
+  next_ = 0;
+  recorded_ = 0;
+  last_command_.setZero();
+  command_before_.setZero();
+}
+
+void NavMemory::record(const Eigen::Vector3d& pose, double v_mps, double yaw_rad_s) {
+  if (poses_.size() < static_cast<size_t>(kLongestLag)) {
+    poses_.push_back(pose);
+  } else {
+    poses_[next_] = pose;
+  }
+  next_ = (next_ + 1) % static_cast<size_t>(kLongestLag);
+  ++recorded_;
+  command_before_ = last_command_;
+  last_command_ = {v_mps / kMaxNavSpeedMps, yaw_rad_s / kMaxNavYawRateRadS};
+}
+
+void NavMemory::write(const Eigen::Vector3d& pose, float* out) const {
+  auto clip = [](double x) { return static_cast<float>(std::clamp(x, -2.0, 2.0)); };
+  out[0] = clip(last_command_.x());
+  out[1] = clip(last_command_.y());
+  out[2] = clip(command_before_.x());
+  out[3] = clip(command_before_.y());
+  const double c = std::cos(pose.z());
+  const double s = std::sin(pose.z());
+  const size_t held = poses_.size();
+  for (size_t k = 0; k < kMemoryLags.size(); ++k) {
+    Eigen::Vector2d rel = Eigen::Vector2d::Zero();
+    if (held > 0) {
+      // the pose `lag` decisions ago, or the oldest one held; the newest is at next_ - 1 (the
+      // ring has not wrapped while held < kLongestLag, and then next_ == held)
+      const size_t back = std::min(static_cast<size_t>(kMemoryLags[k]), held);
+      const size_t at =
+          (next_ + static_cast<size_t>(kLongestLag) - back) % static_cast<size_t>(kLongestLag);
+      rel = poses_[at].head<2>() - pose.head<2>();
+    }
+    const double scale = kMaxNavSpeedMps * kDecisionPeriodS * kMemoryLags[k];
+    out[4 + 2 * k] = clip((c * rel.x() + s * rel.y()) / scale);
+    out[5 + 2 * k] = clip((-s * rel.x() + c * rel.y()) / scale);
+  }
 }
 
 void depth_observation(const float* frame, int side_in, int side_out, float* out) {
@@ -260,6 +313,7 @@ void NavEnv::reset(const std::optional<sim::Scene>& scene) {
   steps_ = 0;
   path_m_ = 0.0;
   v_now_mps_ = 0.0;
+  memory_.reset();
   const Eigen::Vector2d p = world_->ground_truth().world_from_body.translation().head<2>();
   d_prev_m_ = geodesic_distance(*field_, world_->occupancy(), p);
   d_start_m_ = s.geodesic_m > 0.0 ? s.geodesic_m : d_prev_m_;
@@ -294,6 +348,7 @@ void NavEnv::send(int action, const NavActionGrid& actions) {
   }
   pending_action_ = action;
   pending_actions_ = &actions;
+  memory_.record(pose(), actions.v_mps(action), actions.yaw_rad_s(action));
 }
 
 NavStep NavEnv::receive() {
@@ -346,6 +401,7 @@ void NavEnv::observe(float* depth, float* task) {
                              -std::sin(p.z()) * rel.x() + std::cos(p.z()) * rel.y());
   const auto t = task_observation(body, v_now_mps_);
   std::copy(t.begin(), t.end(), task);
+  if (config_.memory) memory_.write(p, task + kNavTaskDims);
 }
 
 int NavEnv::expert_at(const Eigen::Vector3d& p, const NavActionGrid& actions) const {

@@ -21,6 +21,8 @@ namespace fs = std::filesystem;
 NavTrainConfig nav_profile(const std::string& name) {
   NavTrainConfig c;
   c.profile = name;
+  // the paper's net is reactive; the profiles meant for this machine remember (NavMemory)
+  c.env.memory = name != "paper";
   if (name == "paper") {
     // Table 1: gamma 0.99, lr 1e-4, batch 4096, GAE 0.9, 500 steps per iteration, pretrained;
     // 8 parallel environments, 1200 episodes
@@ -117,11 +119,13 @@ struct Batch {
   std::vector<float> task;
 };
 
-void observe_all(std::vector<std::unique_ptr<NavEnvironment>>& envs, int side, Batch* b) {
+void observe_all(std::vector<std::unique_ptr<NavEnvironment>>& envs, int side, int task_dims,
+                 Batch* b) {
   const size_t px = static_cast<size_t>(side) * side;
+  const auto td = static_cast<size_t>(task_dims);
   b->depth.resize(envs.size() * px);
-  b->task.resize(envs.size() * 3);
-  for (size_t e = 0; e < envs.size(); ++e) envs[e]->observe(&b->depth[e * px], &b->task[e * 3]);
+  b->task.resize(envs.size() * td);
+  for (size_t e = 0; e < envs.size(); ++e) envs[e]->observe(&b->depth[e * px], &b->task[e * td]);
 }
 
 std::string csv_header() {
@@ -158,7 +162,13 @@ NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
   NavEnv env(env_config, first_seed ^ 0x5eedULL, first_seed, 1);
   const int side = env_config.depth_size;
   std::vector<float> depth(static_cast<size_t>(side) * side);
-  std::vector<float> task(3);
+  if (net && net->spec().task_dims != env_config.task_dims()) {
+    throw std::invalid_argument(fmt::format(
+        "the navigation policy takes {} task inputs; the evaluation environment gives {} "
+        "(memory {})",
+        net->spec().task_dims, env_config.task_dims(), env_config.memory ? "on" : "off"));
+  }
+  std::vector<float> task(static_cast<size_t>(env_config.task_dims()));
   std::vector<float> logits;
   uint64_t steps = 0;
   uint64_t collisions = 0;
@@ -229,9 +239,12 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
   const NavActionGrid actions;
   const int side = c.env.depth_size;
   const size_t px = static_cast<size_t>(side) * side;
+  const int task_dims = c.env.task_dims();
+  const auto td = static_cast<size_t>(task_dims);
 
   NavNetSpec spec;
   spec.depth_size = side;
+  spec.task_dims = task_dims;
   spec.actions = actions.size();
   std::unique_ptr<NavNet> net;
   int bc_done = 0;
@@ -241,10 +254,12 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
   if (fs::exists(latest)) {
     net = std::make_unique<NavNet>(NavNet::load(latest.string()));
     const CheckpointMeta& m = net->meta();
-    if (m.profile != c.profile || m.input_width != side) {
+    if (m.profile != c.profile || m.input_width != side || net->spec().task_dims != task_dims) {
       throw std::runtime_error(fmt::format(
-          "{}: holds a '{}' run at {} px; this is a '{}' run at {} px: use another --out folder",
-          latest.string(), m.profile, m.input_width, c.profile, side));
+          "{}: holds a '{}' run at {} px with {} task inputs; this is a '{}' run at {} px with "
+          "{}: use another --out folder",
+          latest.string(), m.profile, m.input_width, net->spec().task_dims, c.profile, side,
+          task_dims));
     }
     bc_done = static_cast<int>(extra_u64(m, "bc_rounds_done"));
     ppo_done = static_cast<int>(extra_u64(m, "ppo_iterations_done"));
@@ -272,7 +287,9 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
     meta.extra["bc_rounds_done"] = std::to_string(bc_done);
     meta.extra["ppo_iterations_done"] = std::to_string(ppo_done);
     meta.extra["elapsed_s"] = std::to_string(static_cast<uint64_t>(elapsed()));
-    meta.extra["task_observation"] = "goal_x_body/5, goal_y_body/5, v_forward/0.3";
+    meta.extra["task_observation"] =
+        c.env.memory ? "goal_x_body/5, goal_y_body/5, v_forward/0.3, memory (NavMemory)"
+                     : "goal_x_body/5, goal_y_body/5, v_forward/0.3";
     net->save(path.string(), meta, with_optimizer);
   };
   auto emit = [&](NavLogRow row) {
@@ -363,14 +380,14 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
     std::vector<double> ep_return(envs.size(), 0.0);
     for (int t = 0; t < per_env; ++t) {
       check_stop("DAgger round", bc_done);
-      observe_all(envs, side, &obs);
+      observe_all(envs, side, task_dims, &obs);
       net->forward(obs.depth.data(), obs.task.data(), c.envs, &logits, nullptr);
       for (size_t e = 0; e < envs.size(); ++e) {
         const int expert = envs[e]->expert(actions);
         const bool use_expert = std::uniform_real_distribution<double>(0, 1)(rng) < beta;
         const int a = use_expert ? expert : sample(&logits[e * n_actions], n_actions, rng, nullptr);
         bc_depth.insert(bc_depth.end(), &obs.depth[e * px], &obs.depth[e * px] + px);
-        bc_task.insert(bc_task.end(), &obs.task[e * 3], &obs.task[e * 3] + 3);
+        bc_task.insert(bc_task.end(), &obs.task[e * td], &obs.task[e * td] + td);
         bc_actions.push_back(expert);
         envs[e]->send(a, actions);
       }
@@ -441,13 +458,13 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
     int collisions = 0;
     for (int t = 0; t < T; ++t) {
       check_stop("PPO iteration", ppo_done);
-      observe_all(envs, side, &obs);
+      observe_all(envs, side, task_dims, &obs);
       net->forward(obs.depth.data(), obs.task.data(), c.envs, &logits, &values);
       for (size_t e = 0; e < envs.size(); ++e) {
         float lp = 0.0f;
         const int a = sample(&logits[e * n_actions], n_actions, rng, &lp);
         dep[e].insert(dep[e].end(), &obs.depth[e * px], &obs.depth[e * px] + px);
-        tsk[e].insert(tsk[e].end(), &obs.task[e * 3], &obs.task[e * 3] + 3);
+        tsk[e].insert(tsk[e].end(), &obs.task[e * td], &obs.task[e * td] + td);
         envs[e]->send(a, actions);
         act[e].push_back(a);
         logp[e].push_back(lp);
@@ -471,7 +488,7 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
       if (progress)
         progress(fmt::format("ppo {}/{} rollout", ppo_done + 1, c.ppo_iterations), t + 1, T);
     }
-    observe_all(envs, side, &obs);
+    observe_all(envs, side, task_dims, &obs);
     net->forward(obs.depth.data(), obs.task.data(), c.envs, nullptr, &values);
     for (size_t e = 0; e < envs.size(); ++e) {
       std::vector<float> adv;

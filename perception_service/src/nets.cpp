@@ -400,6 +400,17 @@ NavNet NavNet::load(const std::string& path) {
   NavNetSpec spec;
   spec.depth_size = meta.input_width;
   spec.actions = meta.classes;
+  // written since the task observation may carry memory; a checkpoint without it has the
+  // paper's 3 task inputs
+  if (const auto dims = meta.extra.find("task_dims"); dims != meta.extra.end()) {
+    char* end = nullptr;
+    const long v = std::strtol(dims->second.c_str(), &end, 10);
+    if (end == dims->second.c_str() || *end != '\0' || v < 1 || v > 4096) {
+      throw CheckpointError(fmt::format("{}: extra.task_dims is '{}', not a count of task inputs",
+                                        path, dims->second));
+    }
+    spec.task_dims = static_cast<int>(v);
+  }
   auto impl = std::make_unique<Impl>(spec, 0);
   load_weights(path, archive, *impl->net, impl->opt);
   impl->meta = std::move(meta);
@@ -409,6 +420,7 @@ NavNet NavNet::load(const std::string& path) {
 void NavNet::save(const std::string& path, CheckpointMeta meta, bool with_optimizer) const {
   meta.model = "nav";
   meta.backbone = "depth-cnn";
+  meta.extra["task_dims"] = std::to_string(impl_->spec.task_dims);
   meta.input_width = meta.input_height = impl_->spec.depth_size;
   meta.classes = impl_->spec.actions;
   save_archive(path, *impl_->net, with_optimizer ? &impl_->opt : nullptr, meta);

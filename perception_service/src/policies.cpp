@@ -28,8 +28,16 @@ Eigen::Vector2d goal_in_body(const Eigen::Vector2d& goal_world_m, const Eigen::V
           -std::sin(yaw_rad) * rel.x() + std::cos(yaw_rad) * rel.y()};
 }
 
-NavigationPolicy::NavigationPolicy(const std::string& checkpoint, PolicyNoise noise)
-    : net_(NavNet::load(checkpoint)), noise_(noise), rng_(noise.seed) {
+NavigationPolicy::NavigationPolicy(const std::string& checkpoint, PolicyNoise noise,
+                                   NavActionChoice choice)
+    : net_(NavNet::load(checkpoint)), noise_(noise), choice_(choice), rng_(noise.seed) {
+  const int dims = net_.spec().task_dims;
+  if (dims != nav_task_dims(false) && dims != nav_task_dims(true)) {
+    throw CheckpointError(
+        fmt::format("{}: {} task inputs; this build knows {} (the paper's) and {} (with memory)",
+                    checkpoint, dims, nav_task_dims(false), nav_task_dims(true)));
+  }
+  memory_on_ = dims == nav_task_dims(true);
   try {
     actions_ = NavActionGrid::from_labels(net_.meta().label_positions);
   } catch (const std::invalid_argument& e) {
@@ -42,7 +50,7 @@ NavigationPolicy::NavigationPolicy(const std::string& checkpoint, PolicyNoise no
 }
 
 NavDecision NavigationPolicy::decide(const float* depth_m, int width, int height,
-                                     const Eigen::Vector2d& goal_body_m, double v_forward_mps) {
+                                     const NavTaskState& state) {
   const int side = net_.spec().depth_size;
   if (width != height || width < side || width % side != 0) {
     throw InputError(
@@ -57,8 +65,9 @@ NavDecision NavigationPolicy::decide(const float* depth_m, int width, int height
       throw InputError(fmt::format("depth frame pixel {} is {}: not a finite depth", i, frame_[i]));
     }
   }
-  if (!goal_body_m.allFinite() || !std::isfinite(v_forward_mps)) {
-    throw InputError("goal or speed is not finite");
+  if (!state.goal_world_m.allFinite() || !state.pose.allFinite() ||
+      !std::isfinite(state.v_forward_mps)) {
+    throw InputError("goal, pose or speed is not finite");
   }
   if (noise_.input > 0.0) {
     std::normal_distribution<float> g(0.0f, static_cast<float>(noise_.input));
@@ -66,15 +75,37 @@ NavDecision NavigationPolicy::decide(const float* depth_m, int width, int height
   }
   input_.resize(static_cast<size_t>(side) * side);
   depth_observation(frame_.data(), width, side, input_.data());
-  const auto task = task_observation(goal_body_m, v_forward_mps);
+  if (memory_on_ &&
+      (state.episode_id != episode_id_ ||
+       (memory_.decisions() > 0 && (state.pose.head<2>() - last_pose_.head<2>()).norm() > 1.0))) {
+    memory_.reset();
+  }
+  episode_id_ = state.episode_id;
+  const Eigen::Vector2d goal_body =
+      goal_in_body(state.goal_world_m, state.pose.head<2>(), state.pose.z());
+  std::array<float, nav_task_dims(true)> task{};
+  const auto t3 = task_observation(goal_body, state.v_forward_mps);
+  std::copy(t3.begin(), t3.end(), task.begin());
+  if (memory_on_) memory_.write(state.pose, task.data() + kNavTaskDims);
   std::vector<float> logits;
   const auto t0 = std::chrono::steady_clock::now();
   net_.forward(input_.data(), task.data(), 1, &logits, nullptr);
   NavDecision d;
   d.inference_ms = ms_since(t0);
-  d.action = argmax(logits);
+  if (choice_ == NavActionChoice::kSample) {
+    // softmax over the logits, then one draw
+    const float top = *std::max_element(logits.begin(), logits.end());
+    std::vector<double> p(logits.size());
+    for (size_t i = 0; i < p.size(); ++i) p[i] = std::exp(static_cast<double>(logits[i] - top));
+    d.action = std::discrete_distribution<int>(p.begin(), p.end())(rng_);
+  } else {
+    d.action = argmax(logits);
+  }
   d.v_forward_mps = actions_.v_mps(d.action);
   d.yaw_rate_rad_s = actions_.yaw_rad_s(d.action);
+  // memory holds the command the net chose, before the output noise: as in training
+  if (memory_on_) memory_.record(state.pose, d.v_forward_mps, d.yaw_rate_rad_s);
+  last_pose_ = state.pose;
   if (noise_.output > 0.0) {
     std::normal_distribution<double> g(0.0, noise_.output);
     d.v_forward_mps =

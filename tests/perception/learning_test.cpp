@@ -3,6 +3,10 @@
 
 #include <gtest/gtest.h>
 
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
 
@@ -129,6 +133,31 @@ TEST(NavEnv, CollisionsArePenalised) {
   EXPECT_LT(s.reward, 0.0f);
 }
 
+TEST(NavEnv, WithMemoryTheTaskObservationCarriesTheLastCommandAndTheWayWalked) {
+  NavEnvConfig cfg;
+  cfg.depth_size = 64;
+  cfg.memory = true;
+  ASSERT_EQ(cfg.task_dims(), kNavTaskDims + kNavMemoryDims);
+  NavEnv env(cfg, 1);
+  env.reset(open_room({6, 0}));
+  const NavActionGrid actions;
+  std::vector<float> depth(64 * 64);
+  std::vector<float> task(cfg.task_dims(), -9.0f);
+  env.observe(depth.data(), task.data());
+  for (int k = kNavTaskDims; k < cfg.task_dims(); ++k) EXPECT_EQ(task[k], 0.0f) << k;
+  for (int k = 0; k < 20; ++k) env.step(actions.nearest(0.3, 0.0), actions);
+  env.observe(depth.data(), task.data());
+  EXPECT_FLOAT_EQ(task[kNavTaskDims], 1.0f);  // last command: full speed, no turn
+  EXPECT_FLOAT_EQ(task[kNavTaskDims + 1], 0.0f);
+  // 13 decisions ago it stood 13 full-speed steps behind: -1 along the body x axis
+  EXPECT_NEAR(task[kNavTaskDims + 4], -1.0f, 0.05);
+  EXPECT_NEAR(task[kNavTaskDims + 5], 0.0f, 0.05);
+  // a new episode forgets
+  env.reset(open_room({6, 0}));
+  env.observe(depth.data(), task.data());
+  for (int k = kNavTaskDims; k < cfg.task_dims(); ++k) EXPECT_EQ(task[k], 0.0f) << k;
+}
+
 TEST(NavEnv, ThePlannerReachesGoalsInGeneratedScenes) {
   NavEnvConfig cfg;
   cfg.depth_size = 64;
@@ -166,13 +195,142 @@ TEST(Policies, RefuseFramesOfTheWrongSizeOrWithNan) {
   const std::string path = (std::filesystem::path(dir.path()) / "nav.pt").string();
   net.save(path, meta);
   NavigationPolicy policy(path);
+  EXPECT_FALSE(policy.has_memory());
   std::vector<float> frame(128 * 128, 3.0f);
-  const NavDecision d = policy.decide(frame.data(), 128, 128, {2, 0}, 0.0);
+  NavTaskState state;
+  state.goal_world_m = {2, 0};
+  const NavDecision d = policy.decide(frame.data(), 128, 128, state);
   EXPECT_LE(std::abs(d.v_forward_mps), kMaxNavSpeedMps);
-  EXPECT_THROW(policy.decide(frame.data(), 96, 96, {2, 0}, 0.0), InputError);
-  EXPECT_THROW(policy.decide(frame.data(), 128, 64, {2, 0}, 0.0), InputError);
+  EXPECT_THROW(policy.decide(frame.data(), 96, 96, state), InputError);
+  EXPECT_THROW(policy.decide(frame.data(), 128, 64, state), InputError);
+  NavTaskState lost = state;
+  lost.pose.x() = NAN;
+  EXPECT_THROW(policy.decide(frame.data(), 128, 128, lost), InputError);
   frame[77] = NAN;
-  EXPECT_THROW(policy.decide(frame.data(), 128, 128, {2, 0}, 0.0), InputError);
+  EXPECT_THROW(policy.decide(frame.data(), 128, 128, state), InputError);
+}
+
+namespace {
+std::string save_nav(const std::string& dir, int task_dims, uint64_t seed = 1) {
+  NavNetSpec spec;
+  spec.depth_size = 64;
+  spec.task_dims = task_dims;
+  NavNet net(spec, seed);
+  CheckpointMeta meta;
+  meta.profile = "test";
+  meta.label_positions = NavActionGrid().labels();
+  const std::string path =
+      (std::filesystem::path(dir) / fmt::format("nav{}.pt", task_dims)).string();
+  net.save(path, meta);
+  return path;
+}
+}  // namespace
+
+TEST(NavMemory, RemembersTheLastTwoCommandsAndWhereTheRobotStoodInItsBodyFrame) {
+  NavMemory m;
+  std::array<float, kNavMemoryDims> out{};
+  m.write({1, 2, 0.3}, out.data());
+  for (float v : out) EXPECT_EQ(v, 0.0f);  // nothing yet: no command, no displacement
+  // 140 decisions driving along +x at full speed, 1/13 s each, then one turn command
+  const double step = kMaxNavSpeedMps / 13.0;
+  for (int k = 0; k < 140; ++k) m.record({k * step, 0, 0}, kMaxNavSpeedMps, 0.0);
+  m.record({140 * step, 0, 0}, 0.0, -kMaxNavYawRateRadS);
+  EXPECT_EQ(m.decisions(), 141);
+  // the robot now stands at 141 steps, facing +y: what lay behind it (-x) is to its left (+y)
+  const Eigen::Vector3d now(141 * step, 0, M_PI / 2);
+  m.write(now, out.data());
+  EXPECT_FLOAT_EQ(out[0], 0.0f);   // last command: v
+  EXPECT_FLOAT_EQ(out[1], -1.0f);  // last command: yaw rate, full right
+  EXPECT_FLOAT_EQ(out[2], 1.0f);   // the one before: full speed
+  EXPECT_FLOAT_EQ(out[3], 0.0f);
+  // 13, 39 and 130 decisions ago it stood 13, 39 and 130 steps back: -1 in each lag's units,
+  // which in the body frame facing +y is (0, 1)
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_NEAR(out[4 + 2 * k], 0.0f, 1e-5) << "lag " << k;
+    EXPECT_NEAR(out[5 + 2 * k], 1.0f, 1e-5) << "lag " << k;
+  }
+  m.reset();
+  EXPECT_EQ(m.decisions(), 0);
+  m.write(now, out.data());
+  for (float v : out) EXPECT_EQ(v, 0.0f);
+}
+
+TEST(NavMemory, ShortEpisodesFallBackToTheirFirstPose) {
+  NavMemory m;
+  m.record({0, 0, 0}, 0.3, 0.0);
+  m.record({0.5, 0, 0}, 0.3, 0.0);
+  std::array<float, kNavMemoryDims> out{};
+  m.write({1.0, 0, 0}, out.data());
+  // every lag reaches back past the start: all see the first pose, 1 m behind
+  for (int k = 0; k < 3; ++k) {
+    const double scale = kMaxNavSpeedMps / 13.0 * std::array{13, 39, 130}[k];
+    EXPECT_NEAR(out[4 + 2 * k], std::max(-2.0, -1.0 / scale), 1e-5) << "lag " << k;
+  }
+}
+
+TEST(Policies, MemoryPoliciesRememberWithinAnEpisodeAndForgetAcrossOrAJump) {
+  quadnav::testing::TempDir dir;
+  const std::string path = save_nav(dir.path(), nav_task_dims(true));
+  NavigationPolicy a(path, {}, NavActionChoice::kMostLikely);
+  NavigationPolicy b(path, {}, NavActionChoice::kMostLikely);
+  ASSERT_TRUE(a.has_memory());
+  std::vector<float> frame(64 * 64, 2.0f);
+  NavTaskState s;
+  s.goal_world_m = {3, 1};
+  s.episode_id = 7;
+  // the same episode, walked by both, decides alike
+  for (int k = 0; k < 20; ++k) {
+    s.pose = {0.02 * k, 0.0, 0.01 * k};
+    EXPECT_EQ(a.decide(frame.data(), 64, 64, s).action, b.decide(frame.data(), 64, 64, s).action);
+  }
+  // a fresh policy and one whose episode changed must agree: the memory was cleared
+  NavigationPolicy fresh(path, {}, NavActionChoice::kMostLikely);
+  s.episode_id = 8;
+  s.pose = {0.4, 0.0, 0.2};
+  EXPECT_EQ(a.decide(frame.data(), 64, 64, s).action, fresh.decide(frame.data(), 64, 64, s).action);
+  // a jump of more than 1 m (the robot was reset) clears it too
+  for (int k = 0; k < 5; ++k) {
+    s.pose = {0.4 + 0.02 * k, 0.0, 0.2};
+    a.decide(frame.data(), 64, 64, s);
+  }
+  NavigationPolicy fresh2(path, {}, NavActionChoice::kMostLikely);
+  s.pose = {5.0, 5.0, 0.0};
+  EXPECT_EQ(a.decide(frame.data(), 64, 64, s).action,
+            fresh2.decide(frame.data(), 64, 64, s).action);
+}
+
+TEST(Policies, SamplingDrawsFromTheDistributionAndIsSeeded) {
+  quadnav::testing::TempDir dir;
+  const std::string path = save_nav(dir.path(), nav_task_dims(false));
+  std::vector<float> frame(64 * 64, 2.0f);
+  NavTaskState s;
+  s.goal_world_m = {3, 1};
+  auto draws = [&](NavActionChoice choice, uint64_t seed) {
+    NavigationPolicy p(path, PolicyNoise{0.0, 0.0, seed}, choice);
+    std::vector<int> out;
+    for (int k = 0; k < 40; ++k) out.push_back(p.decide(frame.data(), 64, 64, s).action);
+    return out;
+  };
+  const auto mode = draws(NavActionChoice::kMostLikely, 1);
+  EXPECT_TRUE(std::all_of(mode.begin(), mode.end(), [&](int a) { return a == mode[0]; }));
+  const auto sampled = draws(NavActionChoice::kSample, 1);
+  EXPECT_EQ(sampled, draws(NavActionChoice::kSample, 1));  // seeded
+  // a fresh net is close to uniform over 25 actions: 40 draws are not all one action
+  EXPECT_FALSE(std::all_of(sampled.begin(), sampled.end(), [&](int a) { return a == sampled[0]; }));
+}
+
+TEST(Policies, RefuseACheckpointWithATaskSizeTheyDoNotKnow) {
+  quadnav::testing::TempDir dir;
+  const std::string path = save_nav(dir.path(), 5);
+  try {
+    NavigationPolicy p(path);
+    FAIL() << "a 5-input checkpoint was accepted";
+  } catch (const CheckpointError& e) {
+    EXPECT_NE(std::string(e.what()).find("5 task inputs"), std::string::npos) << e.what();
+  }
+  // the size survives the round trip
+  EXPECT_EQ(NavNet::load(save_nav(dir.path(), nav_task_dims(true))).spec().task_dims,
+            nav_task_dims(true));
 }
 
 TEST(FootholdCollector, StepsEndAtFrontFootLiftOffAndObjectsUnderFootCollide) {

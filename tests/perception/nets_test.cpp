@@ -142,6 +142,7 @@ TEST(NavNet, BehaviourCloningOverfitsATinyBatch) {
 
 // a contextual bandit: the task input says which of 4 actions pays 1
 TEST(NavNet, PpoRaisesTheReturnOnAToyTask) {
+  set_torch_threads(1);  // the same sums in whatever order the tests run
   NavNetSpec spec;
   spec.depth_size = 36;
   spec.actions = 4;
@@ -194,7 +195,7 @@ TEST(NavNet, PpoRaisesTheReturnOnAToyTask) {
   pc.epochs = 4;
   pc.minibatch = 64;
   pc.learning_rate = 1e-3;
-  for (int it = 0; it < 25; ++it) {
+  for (int it = 0; it < 40; ++it) {
     PpoBatch b;
     mean_reward(&b);
     net.ppo_update(b, pc, it);

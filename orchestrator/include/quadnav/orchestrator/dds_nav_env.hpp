@@ -74,6 +74,7 @@ class DdsNavEnv final : public perception::NavEnvironment {
   double d_start_m_ = 0.0;
   double path_m_ = 0.0;
   Eigen::Vector3d pose_ = Eigen::Vector3d::Zero();  ///< x, y, yaw at the current frame
+  perception::NavMemory memory_;
   double v_forward_mps_ = 0.0;
   Eigen::Vector2d goal_m_ = Eigen::Vector2d::Zero();
   std::optional<msg::ComCommand> pending_command_;  ///< sent, its next frame not yet in

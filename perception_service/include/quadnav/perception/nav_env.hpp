@@ -26,6 +26,12 @@ inline constexpr double kSuccessRadiusM = 2 * 0.4875;
 inline constexpr double kDepthFarM = 5.0;
 /// Goal distances are divided by this in the task observation.
 inline constexpr double kGoalScaleM = 5.0;
+/// Task observation length: the paper's 3, and the values NavMemory adds.
+inline constexpr int kNavTaskDims = 3;
+inline constexpr int kNavMemoryDims = 10;
+inline constexpr int nav_task_dims(bool memory) {
+  return kNavTaskDims + (memory ? kNavMemoryDims : 0);
+}
 
 /// The discrete actions: every pair of a forward speed and a yaw rate.
 class NavActionGrid final {
@@ -67,10 +73,40 @@ struct NavEnvConfig {
   double depth_noise = 0.0;          ///< the front camera's noise (a fraction of depth)
   /// The planner sweeps the box along each action before it commits to one (see expert()).
   bool expert_lookahead = true;
+  /// The task observation carries NavMemory (the policy's task_dims grows by kNavMemoryDims).
+  bool memory = false;
+  int task_dims() const { return nav_task_dims(memory); }
 };
 
 /// Task observation: the goal in the robot frame and the forward speed, scaled to about [-1, 1].
-std::array<float, 3> task_observation(const Eigen::Vector2d& goal_body_m, double v_forward_mps);
+std::array<float, kNavTaskDims> task_observation(const Eigen::Vector2d& goal_body_m,
+                                                 double v_forward_mps);
+
+/// What a navigation policy with memory remembers between its decisions, appended to the task
+/// observation: the last two commands (v / 0.3 m/s, yaw rate / (pi/6) rad/s) and where the robot
+/// stood 13, 39 and 130 decisions ago (1, 3 and 10 s at 13 Hz), in its current body frame and
+/// divided by the distance full speed covers in that time. A reactive net on one depth frame
+/// cannot tell a turn it has just begun from one it should begin, nor that it has stood in
+/// front of the same furniture for ten seconds; these ten numbers tell it both. The paper's net
+/// has no memory (task_dims 3); a checkpoint with task_dims kNavTaskDims + kNavMemoryDims has.
+class NavMemory final {
+ public:
+  /// Forgets everything: a new episode.
+  void reset();
+  /// The decision just taken at `pose` (x, y, yaw): its command (v, yaw rate).
+  void record(const Eigen::Vector3d& pose, double v_mps, double yaw_rad_s);
+  /// kNavMemoryDims values for a robot now at `pose`. Before a lag's decisions have happened,
+  /// its oldest pose stands in (the episode's start), so the numbers grow from zero.
+  void write(const Eigen::Vector3d& pose, float* out) const;
+  int decisions() const { return recorded_; }
+
+ private:
+  std::vector<Eigen::Vector3d> poses_;  // ring buffer of the last kLongestLag decision poses
+  size_t next_ = 0;
+  int recorded_ = 0;
+  Eigen::Vector2d last_command_ = Eigen::Vector2d::Zero();
+  Eigen::Vector2d command_before_ = Eigen::Vector2d::Zero();
+};
 
 /// Averages a `side_in` square frame down to `side_out` (a divisor of side_in) and maps depth
 /// to [0.1, 1] (depth / kDepthFarM). Non-finite values count as far.
@@ -115,7 +151,7 @@ class NavEnvironment {
     send(action, actions);
     return receive();
   }
-  /// The current observation, written into depth_size^2 and 3 floats.
+  /// The current observation, written into depth_size^2 and NavEnvConfig::task_dims() floats.
   virtual void observe(float* depth, float* task) = 0;
   /// The privileged planner's action for the current state.
   virtual int expert(const NavActionGrid& actions) const = 0;
@@ -189,6 +225,7 @@ class NavEnv final : public NavEnvironment {
   double path_m_ = 0.0;
   double v_now_mps_ = 0.0;
   Eigen::Vector2d goal_m_ = Eigen::Vector2d::Zero();
+  NavMemory memory_;
   std::vector<float> frame_;
   int pending_action_ = -1;
   const NavActionGrid* pending_actions_ = nullptr;

@@ -33,6 +33,21 @@ struct PolicyNoise {
   uint64_t seed = 1;
 };
 
+/// How the navigation policy turns its distribution into an action.
+enum class NavActionChoice {
+  kSample,      ///< draw from it, as in validation (the default: see NavigationPolicy)
+  kMostLikely,  ///< its mode
+};
+
+/// What the navigation policy needs to know besides the frame, in the frame the state estimate
+/// uses (the world in simulation, odometry on the robot).
+struct NavTaskState {
+  Eigen::Vector2d goal_world_m = Eigen::Vector2d::Zero();
+  Eigen::Vector3d pose = Eigen::Vector3d::Zero();  ///< x, y (m), yaw (rad)
+  double v_forward_mps = 0.0;
+  uint64_t episode_id = 0;  ///< a new one clears the policy's memory
+};
+
 struct NavDecision {
   int action = 0;
   double v_forward_mps = 0.0;
@@ -40,22 +55,33 @@ struct NavDecision {
   double inference_ms = 0.0;  ///< the forward pass alone
 };
 
+/// The navigation policy as deployed. It samples its action by default, as it was validated in
+/// training: the most likely action alone can turn back and forth forever in front of an
+/// obstacle it cannot see past. A checkpoint with memory (task_dims kNavTaskDims +
+/// kNavMemoryDims) gets NavMemory, kept here from one decision to the next and cleared when
+/// the episode changes or the robot jumps more than 1 m between two decisions (a reset).
 class NavigationPolicy final {
  public:
   /// Loads a navigation checkpoint; throws CheckpointError naming the file and the problem.
-  explicit NavigationPolicy(const std::string& checkpoint, PolicyNoise noise = {});
+  explicit NavigationPolicy(const std::string& checkpoint, PolicyNoise noise = {},
+                            NavActionChoice choice = NavActionChoice::kSample);
   /// One decision from a depth frame (metres, row-major, square, a multiple of the net's input
-  /// side), the goal in the body frame and the forward speed. Throws InputError for a frame it
-  /// cannot take.
-  NavDecision decide(const float* depth_m, int width, int height,
-                     const Eigen::Vector2d& goal_body_m, double v_forward_mps);
+  /// side) and the task state. Throws InputError for a frame or state it cannot take (and then
+  /// remembers nothing of it).
+  NavDecision decide(const float* depth_m, int width, int height, const NavTaskState& state);
   const CheckpointMeta& meta() const { return net_.meta(); }
   const NavActionGrid& actions() const { return actions_; }
+  bool has_memory() const { return memory_on_; }
 
  private:
   NavNet net_;
   NavActionGrid actions_;
   PolicyNoise noise_;
+  NavActionChoice choice_;
+  bool memory_on_ = false;
+  NavMemory memory_;
+  uint64_t episode_id_ = 0;
+  Eigen::Vector3d last_pose_ = Eigen::Vector3d::Zero();
   std::mt19937_64 rng_;
   std::vector<float> frame_;
   std::vector<float> input_;
