@@ -367,6 +367,39 @@ std::optional<CommonRuns> common_runs(const std::vector<records::EpisodeRecord>&
 
 // the top view of one scene type's common runs; returns the file name written, or an empty
 // one when there is nothing to draw
+}  // namespace
+
+void write_scene_top_view(const fs::path& path, const std::string& title, const sim::Scene& scene,
+                          const std::vector<plot::Path2>& paths, std::pair<double, double> start,
+                          std::pair<double, double> goal) {
+  Extent2 extent;
+  extent.add(scene.bounds_min_m.x(), scene.bounds_min_m.y());
+  extent.add(scene.bounds_max_m.x(), scene.bounds_max_m.y());
+  std::vector<plot::TopViewBox> obstacles;
+  for (const sim::SceneObject& o : scene.objects)
+    obstacles.push_back({o.position_m.x(), o.position_m.y(), o.size_m.x(), o.size_m.y(), o.yaw_rad,
+                         obstacle_color(o.kind)});
+  for (const plot::Path2& p : paths)
+    for (const auto& [x, y] : p.xy) extent.add(x, y);
+  extent.add(start.first, start.second);
+  extent.add(goal.first, goal.second);
+  if (!(extent.xmin < extent.xmax && extent.ymin < extent.ymax)) {
+    throw std::runtime_error(fmt::format("cannot draw {}: the scene has no extent", path.string()));
+  }
+  extent.xmin -= kTopViewMarginM;
+  extent.ymin -= kTopViewMarginM;
+  extent.xmax += kTopViewMarginM;
+  extent.ymax += kTopViewMarginM;
+  const double side_m = std::max(extent.xmax - extent.xmin, extent.ymax - extent.ymin);
+  const int pixels_per_m = std::clamp(static_cast<int>(kTopViewSidePx / side_m), 10, 100);
+  draw_plot(path, [&] {
+    plot::top_view(path.string(), title, extent.xmin, extent.ymin, extent.xmax, extent.ymax,
+                   obstacles, paths, start, goal, perception::kSuccessRadiusM, pixels_per_m);
+  });
+}
+
+namespace {
+
 std::string write_trajectory_plot(const ReportInput& input, const std::string& scene_type,
                                   const std::vector<std::string>& all_policies,
                                   const fs::path& dir) {
@@ -377,13 +410,6 @@ std::string write_trajectory_plot(const ReportInput& input, const std::string& s
   const std::optional<sim::Scene> scene = input.scene_of(first);
   if (!scene.has_value()) return {};
 
-  Extent2 extent;
-  extent.add(scene->bounds_min_m.x(), scene->bounds_min_m.y());
-  extent.add(scene->bounds_max_m.x(), scene->bounds_max_m.y());
-  std::vector<plot::TopViewBox> obstacles;
-  for (const sim::SceneObject& o : scene->objects)
-    obstacles.push_back({o.position_m.x(), o.position_m.y(), o.size_m.x(), o.size_m.y(), o.yaw_rad,
-                         obstacle_color(o.kind)});
   std::vector<plot::Path2> paths;
   for (size_t i = 0; i < runs->policies.size(); ++i) {
     const std::string& policy = runs->policies[i];
@@ -391,32 +417,14 @@ std::string write_trajectory_plot(const ReportInput& input, const std::string& s
         std::find(all_policies.begin(), all_policies.end(), policy) - all_policies.begin();
     plot::Path2 path{policy, {}, plot::palette(static_cast<int>(colour_index))};
     const auto& xy = input.episodes[runs->episodes[i]].trajectory_xy();
-    for (int k = 0; k + 1 < xy.size(); k += 2) {
-      path.xy.emplace_back(xy[k], xy[k + 1]);
-      extent.add(xy[k], xy[k + 1]);
-    }
+    for (int k = 0; k + 1 < xy.size(); k += 2) path.xy.emplace_back(xy[k], xy[k + 1]);
     paths.push_back(std::move(path));
   }
-  extent.add(first.start_x(), first.start_y());
-  extent.add(first.goal_x(), first.goal_y());
-  if (!(extent.xmin < extent.xmax && extent.ymin < extent.ymax)) return {};
-  extent.xmin -= kTopViewMarginM;
-  extent.ymin -= kTopViewMarginM;
-  extent.xmax += kTopViewMarginM;
-  extent.ymax += kTopViewMarginM;
-  const double side_m = std::max(extent.xmax - extent.xmin, extent.ymax - extent.ymin);
-  const int pixels_per_m = std::clamp(static_cast<int>(kTopViewSidePx / side_m), 10, 100);
-
   const std::string name = fmt::format("trajectories_{}.png", file_safe(scene_type));
-  const fs::path path = dir / name;
   const std::string title =
       fmt::format("{} obstacles: scene seed {}, task {}", scene_type, runs->scene_seed, runs->task);
-  draw_plot(path, [&] {
-    plot::top_view(path.string(), title, extent.xmin, extent.ymin, extent.xmax, extent.ymax,
-                   obstacles, paths, std::make_pair(first.start_x(), first.start_y()),
-                   std::make_pair(first.goal_x(), first.goal_y()), perception::kSuccessRadiusM,
-                   pixels_per_m);
-  });
+  write_scene_top_view(dir / name, title, *scene, paths, {first.start_x(), first.start_y()},
+                       {first.goal_x(), first.goal_y()});
   return name;
 }
 

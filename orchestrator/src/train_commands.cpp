@@ -16,6 +16,7 @@
 #include "quadnav/orchestrator/dds_nav_env.hpp"
 #include "quadnav/orchestrator/plot.hpp"
 #include "quadnav/orchestrator/progress.hpp"
+#include "quadnav/orchestrator/report.hpp"
 #include "quadnav/perception/foothold_learning.hpp"
 #include "quadnav/perception/foothold_rl.hpp"
 #include "quadnav/perception/nav_training.hpp"
@@ -134,6 +135,9 @@ TrainCommands::TrainCommands(CLI::App& app) {
       ->check(CLI::Range(1, 100000));
   eval_nav_->add_option("--first-seed", eval_opts_.first_seed, "scene seed of the first episode");
   eval_nav_->add_flag("--sample", eval_opts_.sample, "sample actions instead of the most likely");
+  eval_nav_->add_option("--plot", eval_opts_.plot_dir,
+                        "write a top view of each episode's path into this folder "
+                        "(episode_<seed>_<success|stuck|moving>.png)");
   eval_nav_->add_option("--threads", eval_opts_.threads, "libtorch threads")
       ->check(CLI::Range(1, 64));
 
@@ -252,8 +256,24 @@ int eval_nav_command(const EvalNavOptions& o) {
       }
       actions = perception::NavActionGrid::from_labels(net->meta().label_positions);
     }
-    const auto ev =
-        perception::evaluate_nav(net.get(), actions, env, o.episodes, o.first_seed, o.sample);
+    std::function<void(const perception::NavEpisodeTrace&)> plot;
+    if (!o.plot_dir.empty()) {
+      fs::create_directories(o.plot_dir);
+      plot = [&](const perception::NavEpisodeTrace& t) {
+        const char* outcome = t.success ? "success" : t.stuck ? "stuck" : "moving";
+        plot::Path2 path{o.model.empty() ? "planner" : "policy", {}, plot::palette(0)};
+        for (const Eigen::Vector2d& p : t.path) path.xy.emplace_back(p.x(), p.y());
+        const fs::path file =
+            fs::path(o.plot_dir) / fmt::format("episode_{}_{}.png", t.scene->seed, outcome);
+        write_scene_top_view(
+            file,
+            fmt::format("scene seed {}: {} after {} steps", t.scene->seed, outcome, t.steps),
+            *t.scene, {path}, {t.scene->start_m.x(), t.scene->start_m.y()},
+            {t.goal_m.x(), t.goal_m.y()});
+      };
+    }
+    const auto ev = perception::evaluate_nav(net.get(), actions, env, o.episodes, o.first_seed,
+                                             o.sample, plot);
     std::cout << fmt::format(
         "{}: {} episodes (scene seeds {}..{}): success {:.3f}, SPL {:.3f}, "
         "collisions/step {:.3f}, mean steps {:.0f}\n"
@@ -263,6 +283,7 @@ int eval_nav_command(const EvalNavOptions& o) {
         o.first_seed + o.episodes - 1, ev.success, ev.spl, ev.collisions_per_step, ev.mean_steps,
         ev.timeout_stuck, ev.timeout_moving, ev.mean_geodesic_success_m,
         ev.mean_geodesic_failure_m);
+    if (!o.plot_dir.empty()) std::cout << "top views of the episodes: " << o.plot_dir << "\n";
   } catch (const std::exception& e) {
     std::cerr << "quadnav eval nav: " << e.what() << "\n";
     return services::kExitFailure;

@@ -156,7 +156,8 @@ uint64_t extra_u64(const CheckpointMeta& m, const std::string& key) {
 
 NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
                            const NavEnvConfig& env_config, int episodes, uint64_t first_seed,
-                           bool sample_actions) {
+                           bool sample_actions,
+                           const std::function<void(const NavEpisodeTrace&)>& on_episode) {
   std::mt19937_64 rng(first_seed * 31 + 7);
   NavEvaluation ev;
   NavEnv env(env_config, first_seed ^ 0x5eedULL, first_seed, 1);
@@ -175,7 +176,9 @@ NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
   for (int k = 0; k < episodes; ++k) {
     sim::GeneratorOptions opt;
     opt.seed = first_seed + static_cast<uint64_t>(k);
-    env.reset(sim::generate_scene(opt));
+    const sim::Scene scene = sim::generate_scene(opt);
+    env.reset(scene);
+    std::vector<Eigen::Vector2d> walked{env.pose().head<2>()};
     std::deque<Eigen::Vector2d> recent;  // the last 150 positions
     for (;;) {
       int a = 0;
@@ -190,15 +193,27 @@ NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
       const NavStep s = env.step(a, actions);
       collisions += static_cast<uint64_t>(s.collisions);
       recent.push_back(env.pose().head<2>());
+      if (on_episode) walked.push_back(recent.back());
       if (recent.size() > 150) recent.pop_front();
       if (s.done) {
         ev.success += s.success ? 1.0 : 0.0;
+        bool stuck = false;
         if (s.success) {
           ev.mean_geodesic_success_m += env.geodesic_start_m();
         } else {
           ev.mean_geodesic_failure_m += env.geodesic_start_m();
-          const bool stuck = (recent.back() - recent.front()).norm() < 0.5;
+          stuck = (recent.back() - recent.front()).norm() < 0.5;
           (stuck ? ev.timeout_stuck : ev.timeout_moving) += 1.0;
+        }
+        if (on_episode) {
+          NavEpisodeTrace trace;
+          trace.scene = &scene;
+          trace.path = std::move(walked);
+          trace.goal_m = env.goal_m();
+          trace.success = s.success;
+          trace.stuck = stuck;
+          trace.steps = env.steps();
+          on_episode(trace);
         }
         ev.spl += spl(s.success, env.geodesic_start_m(), env.path_length_m());
         steps += static_cast<uint64_t>(env.steps());

@@ -3,14 +3,17 @@
 // numbers beside the paper's) and PNG charts of the metrics and of trajectories. Pure
 // computation and files, free of DDS.
 
+#include <filesystem>
 #include <functional>
 #include <map>
 #include <optional>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "quadnav/orchestrator/metrics.hpp"
+#include "quadnav/orchestrator/plot.hpp"
 #include "quadnav/sim/scene.hpp"
 #include "records.pb.h"
 
@@ -96,5 +99,12 @@ struct ReportInput {
 ///                             every policy of that type ran, one COM path per policy
 /// Throws std::runtime_error naming the path that could not be written.
 void write_report(const ReportInput& input);
+
+/// A PNG top view of `scene` (walls, furniture, small objects at their start positions) with
+/// `paths` over it, the start as a dot and the goal as a circle of the success radius; the
+/// window fits the scene and the paths. Throws std::runtime_error naming `path` on failure.
+void write_scene_top_view(const std::filesystem::path& path, const std::string& title,
+                          const sim::Scene& scene, const std::vector<plot::Path2>& paths,
+                          std::pair<double, double> start, std::pair<double, double> goal);
 
 }  // namespace quadnav::orchestrator

@@ -34,6 +34,7 @@ struct EvalNavOptions {
   uint64_t first_seed = 900000;
   bool sample = false;
   bool dynamic = false;
+  std::string plot_dir;  ///< a top view per episode goes here when set
   int threads = 1;
 };
 

@@ -67,9 +67,21 @@ struct NavEvaluation {
   double mean_geodesic_success_m = 0.0;  ///< start-to-goal geodesic of the successes
   double mean_geodesic_failure_m = 0.0;  ///< and of the failures
 };
+/// One evaluated episode, for whoever wants to look at it (`quadnav eval nav --plot`).
+struct NavEpisodeTrace {
+  const sim::Scene* scene = nullptr;  ///< as generated (objects at their start positions)
+  std::vector<Eigen::Vector2d> path;  ///< the robot's position after each step, start first
+  Eigen::Vector2d goal_m = Eigen::Vector2d::Zero();  ///< where the goal was at the end
+  bool success = false;
+  bool stuck = false;  ///< out of time, under 0.5 m in the last 150 steps
+  int steps = 0;
+};
+
 /// `sample`: draw actions from the policy's distribution instead of taking the most likely.
+/// `on_episode` (may be empty) sees each episode as it ends.
 NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions, const NavEnvConfig& env,
-                           int episodes, uint64_t first_seed, bool sample = false);
+                           int episodes, uint64_t first_seed, bool sample = false,
+                           const std::function<void(const NavEpisodeTrace&)>& on_episode = {});
 
 /// Scene seeds the trainer evaluates on while it runs: disjoint from training draws and from
 /// the held-out test seeds.
