@@ -218,6 +218,10 @@ TrainCommands::TrainCommands(CLI::App& app) {
                    "(NavMemory); off: the paper's 3 task inputs (default: off for paper, on "
                    "otherwise)")
       ->check(CLI::IsMember({"on", "off"}));
+  nav_->add_option("--imitation", nav_opts_.imitation,
+                   "weight of a cross-entropy term towards the planner's action in every PPO "
+                   "update (0: plain PPO; default: the profile's)")
+      ->check(CLI::Range(0.0, 100.0));
   nav_->add_option("--dds-envs", nav_opts_.dds_envs,
                    "run N environments on N sim_service processes over DDS instead of in-process "
                    "(the abstract robot in lockstep, one DDS domain each)")
@@ -266,14 +270,13 @@ int eval_nav_command(const EvalNavOptions& o) {
         const fs::path file =
             fs::path(o.plot_dir) / fmt::format("episode_{}_{}.png", t.scene->seed, outcome);
         write_scene_top_view(
-            file,
-            fmt::format("scene seed {}: {} after {} steps", t.scene->seed, outcome, t.steps),
+            file, fmt::format("scene seed {}: {} after {} steps", t.scene->seed, outcome, t.steps),
             *t.scene, {path}, {t.scene->start_m.x(), t.scene->start_m.y()},
             {t.goal_m.x(), t.goal_m.y()});
       };
     }
-    const auto ev = perception::evaluate_nav(net.get(), actions, env, o.episodes, o.first_seed,
-                                             o.sample, plot);
+    const auto ev =
+        perception::evaluate_nav(net.get(), actions, env, o.episodes, o.first_seed, o.sample, plot);
     std::cout << fmt::format(
         "{}: {} episodes (scene seeds {}..{}): success {:.3f}, SPL {:.3f}, "
         "collisions/step {:.3f}, mean steps {:.0f}\n"
@@ -396,6 +399,7 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
   if (o.iterations >= 0) c.ppo_iterations = o.iterations;
   if (o.bc_rounds >= 0) c.bc_rounds = o.bc_rounds;
   if (!o.memory.empty()) c.env.memory = o.memory == "on";
+  if (o.imitation >= 0.0) c.ppo.imitation_coef = o.imitation;
   c.threads = o.threads;
   c.seed = o.seed;
   c.time_budget_s = o.minutes * 60.0;

@@ -466,6 +466,8 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
     std::vector<std::vector<float>> logp(envs.size());
     std::vector<std::vector<float>> dep(envs.size());
     std::vector<std::vector<float>> tsk(envs.size());
+    std::vector<std::vector<int64_t>> expert(envs.size());
+    const bool imitate = c.ppo.imitation_coef > 0.0;
     NavLogRow row;
     row.phase = "ppo";
     row.iteration = ppo_done;
@@ -480,6 +482,7 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
         const int a = sample(&logits[e * n_actions], n_actions, rng, &lp);
         dep[e].insert(dep[e].end(), &obs.depth[e * px], &obs.depth[e * px] + px);
         tsk[e].insert(tsk[e].end(), &obs.task[e * td], &obs.task[e * td] + td);
+        if (imitate) expert[e].push_back(envs[e]->expert(actions));
         envs[e]->send(a, actions);
         act[e].push_back(a);
         logp[e].push_back(lp);
@@ -516,6 +519,7 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
       b.advantages.insert(b.advantages.end(), adv.begin(), adv.end());
       b.returns.insert(b.returns.end(), ret.begin(), ret.end());
       b.old_values.insert(b.old_values.end(), val[e].begin(), val[e].end());
+      b.expert_actions.insert(b.expert_actions.end(), expert[e].begin(), expert[e].end());
     }
     b.n = static_cast<int>(b.actions.size());
     if (progress) progress(fmt::format("ppo {}/{} update", ppo_done + 1, c.ppo_iterations), 0, 1);

@@ -127,12 +127,16 @@ void load_weights(const std::string& path, torch::serialize::InputArchive& archi
 using PpoForward = std::function<std::pair<torch::Tensor, torch::Tensor>(const torch::Tensor&)>;
 UpdateStats run_ppo(nn::Module& module, torch::optim::Adam& opt, int n, const int64_t* actions_p,
                     const float* log_prob_p, const float* advantages_p, const float* returns_p,
-                    const PpoConfig& c, uint64_t seed, const PpoForward& forward) {
+                    const PpoConfig& c, uint64_t seed, const PpoForward& forward,
+                    const int64_t* expert_p = nullptr) {
   set_lr(opt, c.learning_rate);
   auto actions = torch::from_blob(const_cast<int64_t*>(actions_p), {n}, torch::kLong);
   auto old_logp = torch::from_blob(const_cast<float*>(log_prob_p), {n});
   auto adv_all = torch::from_blob(const_cast<float*>(advantages_p), {n});
   auto ret_all = torch::from_blob(const_cast<float*>(returns_p), {n});
+  const bool imitate = expert_p != nullptr && c.imitation_coef > 0.0;
+  torch::Tensor expert_all;
+  if (imitate) expert_all = torch::from_blob(const_cast<int64_t*>(expert_p), {n}, torch::kLong);
   UpdateStats st;
   const int mb = std::max(1, std::min(c.minibatch, n));
   for (int epoch = 0; epoch < c.epochs; ++epoch) {
@@ -156,6 +160,11 @@ UpdateStats run_ppo(nn::Module& module, torch::optim::Adam& opt, int n, const in
       auto value_loss = 0.5 * (value - ret_all.index_select(0, sel)).pow(2).mean();
       auto entropy = -(logp_all.exp() * logp_all).sum(1).mean();
       auto loss = policy_loss + c.value_coef * value_loss - c.entropy_coef * entropy;
+      torch::Tensor expert;
+      if (imitate) {
+        expert = expert_all.index_select(0, sel);
+        loss = loss + c.imitation_coef * torch::nll_loss(logp_all, expert);
+      }
       opt.zero_grad();
       loss.backward();
       nn::utils::clip_grad_norm_(module.parameters(), c.max_grad_norm);
@@ -166,6 +175,9 @@ UpdateStats run_ppo(nn::Module& module, torch::optim::Adam& opt, int n, const in
       st.entropy += entropy.item<double>();
       st.approx_kl += (old - logp).mean().item<double>();
       st.clip_fraction += ((ratio - 1.0).abs() > c.clip).to(torch::kFloat).mean().item<double>();
+      if (imitate) {
+        st.accuracy += (logits.argmax(1) == expert).to(torch::kFloat).mean().item<double>();
+      }
       ++st.minibatches;
     }
   }
@@ -176,6 +188,7 @@ UpdateStats run_ppo(nn::Module& module, torch::optim::Adam& opt, int n, const in
     st.entropy *= k;
     st.approx_kl *= k;
     st.clip_fraction *= k;
+    st.accuracy *= k;
   }
   return st;
 }
@@ -451,17 +464,23 @@ UpdateStats NavNet::ppo_update(const PpoBatch& b, const PpoConfig& c, uint64_t s
       b.task.size() != static_cast<size_t>(n) * impl_->spec.task_dims ||
       b.actions.size() != static_cast<size_t>(n) || b.log_prob.size() != b.actions.size() ||
       b.advantages.size() != b.actions.size() || b.returns.size() != b.actions.size() ||
-      b.old_values.size() != b.actions.size()) {
+      b.old_values.size() != b.actions.size() ||
+      (!b.expert_actions.empty() && b.expert_actions.size() != b.actions.size())) {
     throw std::invalid_argument("ppo_update: batch arrays do not match n");
+  }
+  if (c.imitation_coef > 0.0 && b.expert_actions.empty()) {
+    throw std::invalid_argument("ppo_update: imitation_coef > 0 needs the batch's expert_actions");
   }
   std::lock_guard lock(impl_->forward_mutex);
   auto depth = torch::from_blob(const_cast<float*>(b.depth.data()), {n, 1, s, s});
   auto task = torch::from_blob(const_cast<float*>(b.task.data()), {n, impl_->spec.task_dims});
-  return run_ppo(*impl_->net, impl_->opt, n, b.actions.data(), b.log_prob.data(),
-                 b.advantages.data(), b.returns.data(), c, seed, [&](const torch::Tensor& sel) {
-                   return impl_->net->forward(depth.index_select(0, sel),
-                                              task.index_select(0, sel));
-                 });
+  return run_ppo(
+      *impl_->net, impl_->opt, n, b.actions.data(), b.log_prob.data(), b.advantages.data(),
+      b.returns.data(), c, seed,
+      [&](const torch::Tensor& sel) {
+        return impl_->net->forward(depth.index_select(0, sel), task.index_select(0, sel));
+      },
+      b.expert_actions.empty() ? nullptr : b.expert_actions.data());
 }
 
 UpdateStats NavNet::bc_update(const std::vector<float>& depth_v, const std::vector<float>& task_v,

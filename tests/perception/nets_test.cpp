@@ -3,6 +3,7 @@
 #include <dlfcn.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -141,6 +142,38 @@ TEST(NavNet, BehaviourCloningOverfitsATinyBatch) {
 }
 
 // a contextual bandit: the task input says which of 4 actions pays 1
+TEST(NavNet, PpoWithImitationPullsThePolicyTowardsTheExpertAndNeedsItsActions) {
+  set_torch_threads(1);
+  NavNetSpec spec;
+  spec.depth_size = 36;
+  spec.actions = 4;
+  NavNet net(spec, 3);
+  const int n = 64;
+  PpoBatch b;
+  b.n = n;
+  b.depth.assign(static_cast<size_t>(n) * 36 * 36, 0.5f);
+  b.task.assign(static_cast<size_t>(n) * 3, 0.1f);
+  b.actions.assign(n, 0);
+  b.log_prob.assign(n, std::log(0.25f));
+  b.advantages.assign(n, 0.0f);  // no reward signal: only the imitation term moves the policy
+  b.returns.assign(n, 0.0f);
+  b.old_values.assign(n, 0.0f);
+  PpoConfig pc;
+  pc.epochs = 4;
+  pc.minibatch = 32;
+  pc.learning_rate = 1e-3;
+  pc.entropy_coef = 0.0;
+  pc.imitation_coef = 1.0;
+  EXPECT_THROW(net.ppo_update(b, pc, 1), std::invalid_argument);  // no expert actions
+  b.expert_actions.assign(n, 2);
+  UpdateStats st;
+  for (int it = 0; it < 10; ++it) st = net.ppo_update(b, pc, it);
+  EXPECT_GT(st.accuracy, 0.99);
+  std::vector<float> logits;
+  net.forward(b.depth.data(), b.task.data(), 1, &logits, nullptr);
+  EXPECT_EQ(std::max_element(logits.begin(), logits.end()) - logits.begin(), 2);
+}
+
 TEST(NavNet, PpoRaisesTheReturnOnAToyTask) {
   set_torch_threads(1);  // the same sums in whatever order the tests run
   NavNetSpec spec;

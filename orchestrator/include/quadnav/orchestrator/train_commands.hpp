@@ -19,6 +19,7 @@ struct TrainOptions {
   int iterations = -1;  ///< nav: PPO iterations; -1: the profile's
   int bc_rounds = -1;
   std::string memory;     ///< nav: "on" | "off" | "" (the profile's)
+  double imitation = -1;  ///< nav: PPO's imitation_coef; < 0: the profile's
   std::string backbone;   ///< foothold: override the profile's backbone
   int samples = 0;        ///< foothold: stop at this many buffer samples (0: the profile's)
   int epochs = -1;        ///< foothold: epochs per update (-1: the profile's)

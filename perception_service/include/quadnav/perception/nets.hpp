@@ -67,6 +67,8 @@ struct PpoBatch {
   std::vector<float> advantages;  ///< n
   std::vector<float> returns;     ///< n
   std::vector<float> old_values;  ///< n
+  /// n, or empty: the privileged planner's action at each state, for PpoConfig::imitation_coef
+  std::vector<int64_t> expert_actions;
 };
 
 struct PpoConfig {
@@ -77,6 +79,9 @@ struct PpoConfig {
   double value_coef = 0.5;
   double entropy_coef = 0.01;
   double max_grad_norm = 0.5;
+  /// Weight of a cross-entropy term towards PpoBatch::expert_actions (0: plain PPO). It keeps
+  /// the policy near the planner it was cloned from while PPO improves on it.
+  double imitation_coef = 0.0;
 };
 
 struct UpdateStats {
