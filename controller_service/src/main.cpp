@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <memory>
+#include <optional>
 
 #include "quadnav/controller/locomotion_controller.hpp"
 #include "quadnav/controller/state_estimator.hpp"
@@ -74,8 +75,15 @@ class ControllerService final : public ServiceBody {
     Topic<msg::JointCommand> cmd_t(p);
     Topic<msg::StateEstimate> est_t(p);
     Reader<msg::JointState> js_r(p, js_t, &ctx.rejects());
-    Reader<msg::Imu> imu_r(p, imu_t, &ctx.rejects());
-    Reader<msg::GroundTruth> gt_r(p, gt_t, &ctx.rejects());
+    // each estimator subscribes only what it reads: on ground truth the simulator's 500 Hz IMU
+    // samples would cost this process (and the machine) a wake-up each for nothing
+    std::optional<Reader<msg::Imu>> imu_r;
+    std::optional<Reader<msg::GroundTruth>> gt_r;
+    if (settings_.ground_truth) {
+      gt_r.emplace(p, gt_t, &ctx.rejects());
+    } else {
+      imu_r.emplace(p, imu_t, &ctx.rejects());
+    }
     Reader<msg::ComCommand> com_r(p, com_t, &ctx.rejects());
     Reader<msg::FootholdOffset> off_r(p, off_t, &ctx.rejects());
     Writer<msg::JointCommand> cmd_w(p, cmd_t, ctx.stamp());
@@ -143,8 +151,8 @@ class ControllerService final : public ServiceBody {
       // with `clock: sim` the joint states carry sim time: what this service's stamps say too
       ctx.clock().advance_to(js.header.stamp_ns);
       const double now_s = static_cast<double>(js.header.stamp_ns) * 1e-9;
-      have_imu |= imu_r.take_latest(imu);
-      have_gt |= gt_r.take_latest(gt);
+      if (imu_r) have_imu |= imu_r->take_latest(imu);
+      if (gt_r) have_gt |= gt_r->take_latest(gt);
       if (com_r.take_latest(com)) {
         if (!controller->set_com_command({com.v_forward_mps, com.v_lateral_mps, com.yaw_rate_rad_s},
                                          now_s)) {
