@@ -4,6 +4,7 @@
 // quick profile's foothold net and with the paper's ResNet34 (latency only: its weights are
 // fresh, so its success is not measured here). Writes bench-results/benchmark.json.
 
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -30,6 +31,7 @@ using namespace quadnav;
 
 struct Run {
   double wall_s = 0.0;
+  double cpu_s = 0.0;  ///< user + system of quadnav bench and every process it waited for
   int episodes = 0;
   double sim_s = 0.0;
   double episode_wall_s = 0.0;
@@ -63,9 +65,12 @@ Run bench(const fs::path& quadnav, const fs::path& out, int workers, int episode
     _exit(127);
   }
   int status = 0;
-  waitpid(pid, &status, 0);
+  rusage usage{};
+  wait4(pid, &status, 0, &usage);
   Run r;
   r.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  auto seconds = [](const timeval& t) { return static_cast<double>(t.tv_sec) + t.tv_usec * 1e-6; };
+  r.cpu_s = seconds(usage.ru_utime) + seconds(usage.ru_stime);
   if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
     throw std::runtime_error(
         fmt::format("quadnav bench with {} worker(s) failed (exit {}); see {}.log", workers,
@@ -127,21 +132,32 @@ int main(int argc, char** argv) {
     fs::remove_all(work, ec);
     auto per_min = [](const Run& r) { return r.wall_s > 0 ? 60.0 * r.episodes / r.wall_s : 0.0; };
     auto rtf = [](const Run& r) { return r.episode_wall_s > 0 ? r.sim_s / r.episode_wall_s : 0.0; };
+    // how long episodes walk differs between runs (their outcomes do): simulated seconds per
+    // wall second is the throughput that does not depend on it
+    auto sim_rate = [](const Run& r) { return r.wall_s > 0 ? r.sim_s / r.wall_s : 0.0; };
+    auto cpu_rate = [](const Run& r) { return r.sim_s > 0 ? r.cpu_s / r.sim_s : 0.0; };
     const std::string json = fmt::format(
         "{{\n  \"bench\": \"benchmark\",\n  \"date\": \"{:%Y-%m-%dT%H:%M:%SZ}\",\n"
         "  \"command\": \"build/bin/bench_benchmark --episodes {} --seeds {}\",\n"
         "  \"episodes_per_min_1\": {:.2f},\n  \"episodes_per_min_2\": {:.2f},\n"
         "  \"speedup_2_over_1\": {:.2f},\n"
+        "  \"sim_s_per_wall_s_1\": {:.2f},\n  \"sim_s_per_wall_s_2\": {:.2f},\n"
+        "  \"sim_speedup_2_over_1\": {:.2f},\n"
+        "  \"cpu_s_per_sim_s_1\": {:.3f},\n  \"cpu_s_per_sim_s_2\": {:.3f},\n"
         "  \"full_stack_rtf\": {:.2f},\n  \"full_stack_rtf_resnet34\": {:.2f},\n"
         "  \"episodes_each\": {},\n  \"success_1\": {},\n  \"success_2\": {},\n"
         "  \"wall_s_1\": {:.1f},\n  \"wall_s_2\": {:.1f},\n  \"wall_s_resnet34\": {:.1f},\n"
         "  \"notes\": \"ablation-cameras suite (front-only and foothold-front) on one scene; "
-        "episodes per minute include process start-up; RTF is sim time over wall time inside "
+        "episodes per minute include process start-up; sim_s_per_wall_s is simulated time "
+        "over the whole run's wall time, cpu_s_per_sim_s the CPU (user + system) of every "
+        "process over simulated time; RTF is sim time over wall time inside "
         "episodes, lockstep with 12/8 ms perception latency; the ResNet34 run uses fresh weights "
         "(latency only)\",\n"
         "  \"target\": \"speedup_2_over_1 >= 1.6\"\n}}\n",
         fmt::gmtime(std::time(nullptr)), episodes, seeds, per_min(one), per_min(two),
-        per_min(one) > 0 ? per_min(two) / per_min(one) : 0.0, rtf(one), rtf(r34), one.episodes,
+        per_min(one) > 0 ? per_min(two) / per_min(one) : 0.0, sim_rate(one), sim_rate(two),
+        sim_rate(one) > 0 ? sim_rate(two) / sim_rate(one) : 0.0, cpu_rate(one), cpu_rate(two),
+        rtf(one), rtf(r34), one.episodes,
         one.success, two.success, one.wall_s, two.wall_s, r34.wall_s);
     const fs::path out(out_path);
     if (out.has_parent_path()) fs::create_directories(out.parent_path());
