@@ -157,8 +157,8 @@ int main(int argc, char** argv) {
         fmt::gmtime(std::time(nullptr)), episodes, seeds, per_min(one), per_min(two),
         per_min(one) > 0 ? per_min(two) / per_min(one) : 0.0, sim_rate(one), sim_rate(two),
         sim_rate(one) > 0 ? sim_rate(two) / sim_rate(one) : 0.0, cpu_rate(one), cpu_rate(two),
-        rtf(one), rtf(r34), one.episodes,
-        one.success, two.success, one.wall_s, two.wall_s, r34.wall_s);
+        rtf(one), rtf(r34), one.episodes, one.success, two.success, one.wall_s, two.wall_s,
+        r34.wall_s);
     const fs::path out(out_path);
     if (out.has_parent_path()) fs::create_directories(out.parent_path());
     std::ofstream(out) << json;
