@@ -39,12 +39,16 @@ set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 
 include(cmake/QuadnavOptions.cmake)
 
-# The commit checkpoints record as the code that trained them (read at configure time).
-execute_process(COMMAND git -C ${PROJECT_SOURCE_DIR} describe --always --dirty --abbrev=12
-  OUTPUT_VARIABLE QUADNAV_GIT_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
-if(NOT QUADNAV_GIT_COMMIT)
-  set(QUADNAV_GIT_COMMIT unknown)
-endif()
+# The commit checkpoints record as the code that trained them: read on every build (not only at
+# configure time) into a one-function library, so a checkpoint never names a stale commit.
+set(QUADNAV_GIT_COMMIT_CPP ${CMAKE_BINARY_DIR}/generated/git_commit.cpp)
+add_custom_target(quadnav_git_commit_stamp
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DOUT=${QUADNAV_GIT_COMMIT_CPP}
+          -P ${PROJECT_SOURCE_DIR}/cmake/GitCommit.cmake
+  BYPRODUCTS ${QUADNAV_GIT_COMMIT_CPP}
+  COMMENT "Reading the git commit")
+add_library(quadnav_git_commit STATIC ${QUADNAV_GIT_COMMIT_CPP})
+add_dependencies(quadnav_git_commit quadnav_git_commit_stamp)
 
 find_package(CycloneDDS REQUIRED)
 find_package(yaml-cpp REQUIRED)

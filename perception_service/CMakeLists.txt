@@ -5,8 +5,7 @@ find_package(Torch REQUIRED)
 add_library(quadnav_nets STATIC src/nets.cpp src/checkpoint_meta.cpp)
 target_include_directories(quadnav_nets PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_include_directories(quadnav_nets SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})
-target_link_libraries(quadnav_nets PUBLIC fmt::fmt PRIVATE torch quadnav_options)
-target_compile_definitions(quadnav_nets PRIVATE QUADNAV_GIT_COMMIT="${QUADNAV_GIT_COMMIT}")
+target_link_libraries(quadnav_nets PUBLIC fmt::fmt PRIVATE torch quadnav_options quadnav_git_commit)
 
 
 # What trains the policies in-process: the navigation environment and PPO, the foothold data

@@ -7,6 +7,9 @@
 
 #include <fmt/format.h>
 
+// the build-time stamp (cmake/GitCommit.cmake)
+extern const char* quadnav_git_commit();
+
 namespace quadnav::perception {
 namespace {
 
@@ -165,13 +168,7 @@ void require_meta(const CheckpointMeta& meta, const std::string& path, const std
   }
 }
 
-std::string build_git_commit() {
-#ifdef QUADNAV_GIT_COMMIT
-  return QUADNAV_GIT_COMMIT;
-#else
-  return "unknown";
-#endif
-}
+std::string build_git_commit() { return quadnav_git_commit(); }
 
 std::string utc_now() {
   const std::time_t now = std::time(nullptr);

@@ -22,7 +22,7 @@ CheckpointMeta decode_meta(const std::string& text, const std::string& path);
 void require_meta(const CheckpointMeta& meta, const std::string& path, const std::string& model,
                   int width = 0, int height = 0);
 
-/// The commit this binary was built from (QUADNAV_GIT_COMMIT at configure time), or "unknown".
+/// The commit this binary was built from (`git describe --dirty` at its last build), or "unknown".
 std::string build_git_commit();
 
 /// Now as an ISO-8601 UTC timestamp.
