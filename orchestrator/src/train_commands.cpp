@@ -190,7 +190,7 @@ TrainCommands::TrainCommands(CLI::App& app) {
       "Ctrl-C saves and stops; rerun on the same OUT to continue.");
   foothold_rl_
       ->add_option("--minutes", foothold_rl_opts_.minutes,
-                   "stop PPO after this much wall time (0: no limit)")
+                   "stop PPO after this much wall time (0 or unset: no limit)")
       ->check(CLI::NonNegativeNumber);
   foothold_rl_
       ->add_option("--steps", foothold_rl_opts_.steps, "decisions in all (default: the profile's)")
@@ -205,7 +205,8 @@ TrainCommands::TrainCommands(CLI::App& app) {
     cmd->add_option("--seed", o->seed, "seed of weights, scenes and sampling");
   }
   nav_->add_option("--minutes", nav_opts_.minutes,
-                   "stop PPO after this much wall time (0: no limit)")
+                   "stop PPO once the run has taken this much wall time, resumed parts "
+                   "included (0: no limit; default: the profile's, 55 for quick, none for paper)")
       ->check(CLI::NonNegativeNumber);
   nav_->add_option("--envs", nav_opts_.envs, "parallel environments (default: the profile's)")
       ->check(CLI::Range(1, 64));
@@ -402,7 +403,7 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
   if (o.imitation >= 0.0) c.ppo.imitation_coef = o.imitation;
   c.threads = o.threads;
   c.seed = o.seed;
-  c.time_budget_s = o.minutes * 60.0;
+  if (o.minutes >= 0.0) c.time_budget_s = o.minutes * 60.0;
   ProgressBar bar;
   std::string phase;
   auto progress = [&](const std::string& p, int done, int total) {
@@ -521,7 +522,7 @@ int train_foothold_rl_command(const TrainOptions& o, const std::string& command_
     return services::kExitUsage;
   }
   if (o.steps > 0) c.total_steps = o.steps;
-  c.time_budget_s = o.minutes * 60.0;
+  if (o.minutes >= 0.0) c.time_budget_s = o.minutes * 60.0;
   c.threads = o.threads;
   c.seed = o.seed;
   ProgressBar bar;

@@ -40,11 +40,14 @@ NavTrainConfig nav_profile(const std::string& name) {
   } else if (name == "quick") {
     c.env.depth_size = 64;
     c.envs = 8;
-    c.bc_rounds = 14;
+    // DAgger's aggregate fit grows with every round, and with memory its rounds gained little
+    // over PPO (14 rounds: 47 of 92 minutes); 6 leave PPO most of the 55-minute budget
+    c.bc_rounds = 6;
     c.bc_steps = 8192;
     c.bc_epochs = 4;
     c.bc_beta_decay = 0.7;
-    c.ppo_iterations = 400;  // about 800k steps; --minutes caps it
+    c.ppo_iterations = 400;  // about 800k steps; the time budget ends it first on 2 cores
+    c.time_budget_s = 55 * 60.0;
     c.rollout_steps = 256;
     c.ppo.learning_rate = 1e-4;
     c.ppo.minibatch = 256;

@@ -12,8 +12,8 @@ namespace quadnav::orchestrator {
 struct TrainOptions {
   std::string profile = "quick";
   std::string out;
-  double minutes = 0.0;  ///< time budget (0: the profile's iteration counts decide)
-  int envs = 0;          ///< 0: the profile's
+  double minutes = -1.0;  ///< time budget; 0: none (iteration counts decide); < 0: the profile's
+  int envs = 0;           ///< 0: the profile's
   int threads = 2;
   uint64_t seed = 1;
   int iterations = -1;  ///< nav: PPO iterations; -1: the profile's
