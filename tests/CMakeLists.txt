@@ -54,8 +54,7 @@ quadnav_test(orchestrator_launch_set_test SOURCES orchestrator/launch_set_test.c
   LIBS quadnav_orchestrator DEPENDS sim_service controller_service perception_service)
 quadnav_test(orchestrator_plot_test SOURCES orchestrator/plot_test.cpp LIBS quadnav_orchestrator)
 quadnav_test(orchestrator_metrics_test SOURCES orchestrator/metrics_test.cpp LIBS quadnav_orchestrator)
-quadnav_test(orchestrator_suites_test SOURCES orchestrator/suites_test.cpp
-  orchestrator/child_process_test.cpp LIBS quadnav_orchestrator)
+quadnav_test(orchestrator_suites_test SOURCES orchestrator/suites_test.cpp LIBS quadnav_orchestrator)
 quadnav_test(integration_roundtrip_test SOURCES integration/roundtrip_test.cpp DEPENDS topic_echo)
 quadnav_test(integration_isolation_test SOURCES integration/isolation_test.cpp DEPENDS topic_echo)
 quadnav_test(integration_service_lifecycle_test SOURCES integration/service_lifecycle_test.cpp

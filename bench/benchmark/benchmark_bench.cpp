@@ -39,8 +39,7 @@ struct Run {
 };
 
 Run bench(const fs::path& quadnav, const fs::path& out, int workers, int episodes,
-          const std::string& seeds, const fs::path& models, uint32_t domain,
-          const std::string& pin) {
+          const std::string& seeds, const fs::path& models, uint32_t domain) {
   fs::remove_all(out);
   std::vector<std::string> args{quadnav.string(), "bench",
                                 "--suite",        "ablation-cameras",
@@ -48,8 +47,7 @@ Run bench(const fs::path& quadnav, const fs::path& out, int workers, int episode
                                 "--workers",      std::to_string(workers),
                                 "--seeds",        seeds,
                                 "--out",          out.string(),
-                                "--first-domain", std::to_string(domain),
-                                "--pin",          pin};
+                                "--first-domain", std::to_string(domain)};
   if (!models.empty()) args.insert(args.end(), {"--models", models.string()});
   std::vector<char*> argv;
   for (auto& a : args) argv.push_back(a.data());
@@ -97,14 +95,11 @@ int main(int argc, char** argv) {
   int episodes = 4;
   std::string seeds = "1003";
   uint32_t domain = 120;
-  std::string pin = "auto";
   app.add_option("--out", out_path, "JSON result file");
   app.add_option("--episodes", episodes, "episodes per policy (2 policies)")
       ->check(CLI::Range(1, 1000));
   app.add_option("--seeds", seeds, "scene seed of the episodes (a training seed)");
   app.add_option("--domain", domain, "first DDS domain")->check(CLI::Range(0, 200));
-  app.add_option("--pin", pin, "quadnav bench --pin for the 2-worker run (auto: a CPU each)")
-      ->check(CLI::IsMember({"auto", "off"}));
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -118,9 +113,9 @@ int main(int argc, char** argv) {
         fs::temp_directory_path() / fmt::format("quadnav-bench-episodes-{}", getpid());
     fs::create_directories(work);
     std::cerr << "bench_benchmark: 1 worker\n";
-    const Run one = bench(quadnav, work / "w1", 1, episodes, seeds, {}, domain, pin);
+    const Run one = bench(quadnav, work / "w1", 1, episodes, seeds, {}, domain);
     std::cerr << "bench_benchmark: 2 workers\n";
-    const Run two = bench(quadnav, work / "w2", 2, episodes, seeds, {}, domain + 4, pin);
+    const Run two = bench(quadnav, work / "w2", 2, episodes, seeds, {}, domain + 4);
     // the paper's ResNet34 in place of the quick foothold net, for its cost in the loop
     const fs::path models = work / "resnet34";
     fs::create_directories(models);
@@ -133,7 +128,7 @@ int main(int argc, char** argv) {
     meta.label_positions.assign(24, 0.0);
     perception::FootholdNet(spec, 1).save((models / "foothold_policy.pt").string(), meta, false);
     std::cerr << "bench_benchmark: 1 worker with ResNet34\n";
-    const Run r34 = bench(quadnav, work / "r34", 1, episodes, seeds, models, domain + 8, pin);
+    const Run r34 = bench(quadnav, work / "r34", 1, episodes, seeds, models, domain + 8);
     fs::remove_all(work, ec);
     auto per_min = [](const Run& r) { return r.wall_s > 0 ? 60.0 * r.episodes / r.wall_s : 0.0; };
     auto rtf = [](const Run& r) { return r.episode_wall_s > 0 ? r.sim_s / r.episode_wall_s : 0.0; };
@@ -143,7 +138,7 @@ int main(int argc, char** argv) {
     auto cpu_rate = [](const Run& r) { return r.sim_s > 0 ? r.cpu_s / r.sim_s : 0.0; };
     const std::string json = fmt::format(
         "{{\n  \"bench\": \"benchmark\",\n  \"date\": \"{:%Y-%m-%dT%H:%M:%SZ}\",\n"
-        "  \"command\": \"build/bin/bench_benchmark --episodes {} --seeds {} --pin {}\",\n"
+        "  \"command\": \"build/bin/bench_benchmark --episodes {} --seeds {}\",\n"
         "  \"episodes_per_min_1\": {:.2f},\n  \"episodes_per_min_2\": {:.2f},\n"
         "  \"speedup_2_over_1\": {:.2f},\n"
         "  \"sim_s_per_wall_s_1\": {:.2f},\n  \"sim_s_per_wall_s_2\": {:.2f},\n"
@@ -159,7 +154,7 @@ int main(int argc, char** argv) {
         "episodes, lockstep with 12/8 ms perception latency; the ResNet34 run uses fresh weights "
         "(latency only)\",\n"
         "  \"target\": \"speedup_2_over_1 >= 1.6\"\n}}\n",
-        fmt::gmtime(std::time(nullptr)), episodes, seeds, pin, per_min(one), per_min(two),
+        fmt::gmtime(std::time(nullptr)), episodes, seeds, per_min(one), per_min(two),
         per_min(one) > 0 ? per_min(two) / per_min(one) : 0.0, sim_rate(one), sim_rate(two),
         sim_rate(one) > 0 ? sim_rate(two) / sim_rate(one) : 0.0, cpu_rate(one), cpu_rate(two),
         rtf(one), rtf(r34), one.episodes, one.success, two.success, one.wall_s, two.wall_s,

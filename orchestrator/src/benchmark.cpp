@@ -22,7 +22,6 @@
 
 #include <fmt/chrono.h>
 #include <fmt/format.h>
-#include <fmt/ranges.h>
 
 #include "quadnav/orchestrator/child_process.hpp"
 #include "quadnav/orchestrator/metrics.hpp"
@@ -163,9 +162,8 @@ std::string tail_of(const fs::path& log) { return log_tail(log); }
 
 class WorkerSet final {
  public:
-  WorkerSet(int id, uint32_t domain, fs::path dir, const BenchOptions& o, int cpu)
+  WorkerSet(int id, uint32_t domain, fs::path dir, const BenchOptions& o)
       : id_(id),
-        cpu_(cpu),
         domain_(domain),
         dir_(std::move(dir)),
         bin_(o.bin_dir),
@@ -258,7 +256,6 @@ class WorkerSet final {
     l.config = dir_ / (name.substr(0, name.find('_')) + ".yaml");
     l.log = dir_ / (name + ".log");
     l.log_level = level_;
-    l.cpu = cpu_;
     try {
       pids_[name] = spawn_service(l);
     } catch (const std::exception& e) {
@@ -336,7 +333,6 @@ class WorkerSet final {
   }
 
   int id_;
-  int cpu_;  ///< -1: unpinned
   uint32_t domain_;
   fs::path dir_;
   fs::path bin_;
@@ -623,10 +619,6 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
     std::cerr << "quadnav bench: --workers must be at least 1\n";
     return services::kExitUsage;
   }
-  if (o.pin != "auto" && o.pin != "off") {
-    std::cerr << fmt::format("quadnav bench: --pin '{}': use auto or off\n", o.pin);
-    return services::kExitUsage;
-  }
   fs::create_directories(o.out);
   const fs::path marker = o.out / "suite.txt";
   if (fs::exists(marker)) {
@@ -669,15 +661,10 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
     if (!fs::exists(p)) sim::write_scene(j.scene, p);
     scene_paths[j.index] = fs::absolute(p);
   }
-  // one CPU per worker set when there are several (attached sets run elsewhere)
-  const std::vector<int> cpus =
-      o.pin == "auto" && o.workers >= 2 && !o.attach ? usable_cpus() : std::vector<int>{};
   std::cerr << fmt::format(
-      "quadnav bench {}: {} episodes ({} recorded, {} to run) on {} worker(s){}; "
+      "quadnav bench {}: {} episodes ({} recorded, {} to run) on {} worker(s); "
       "results in {}\n",
       suite.name, chosen.size(), chosen.size() - queue.size(), queue.size(), o.workers,
-      cpus.empty() ? ""
-                   : fmt::format(" pinned to CPUs {} (--pin off to not)", fmt::join(cpus, ", ")),
       o.out.string());
 
   records::RecordWriter writer =
@@ -693,17 +680,8 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
   std::vector<std::string> worker_errors;
   auto worker_main = [&](int k) {
     const uint32_t domain = o.first_domain + static_cast<uint32_t>(k);
-    const int cpu = cpus.empty() ? -1 : cpus[static_cast<size_t>(k) % cpus.size()];
-    if (cpu >= 0) {
-      try {
-        pin_this_thread(cpu);  // before the participant, so its DDS threads follow
-      } catch (const std::exception& e) {
-        std::lock_guard lock(mutex);
-        std::cerr << fmt::format("\nworker {}: {}; it runs unpinned\n", k, e.what());
-      }
-    }
     services::Participant p(domain, dds_xml);
-    WorkerSet w(k, domain, o.out / "workers" / std::to_string(k), o, cpu);
+    WorkerSet w(k, domain, o.out / "workers" / std::to_string(k), o);
     for (;;) {
       const EpisodeJob* job = nullptr;
       {

@@ -1,13 +1,10 @@
 #include "quadnav/orchestrator/child_process.hpp"
 
-#include <pthread.h>
-#include <sched.h>
 #include <signal.h>
 #include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include <algorithm>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
@@ -15,7 +12,6 @@
 #include <thread>
 
 #include <fmt/format.h>
-#include <fmt/ranges.h>
 
 #include "quadnav/services/shutdown.hpp"
 
@@ -27,23 +23,12 @@ pid_t spawn_service(const ServiceLaunch& l) {
   const std::string domain = std::to_string(l.domain);
   const std::string config = l.config.string();
   const std::string log = l.log.string();
-  cpu_set_t cpus;
-  CPU_ZERO(&cpus);
-  if (l.cpu >= 0) {
-    const std::vector<int> usable = usable_cpus();
-    if (std::find(usable.begin(), usable.end(), l.cpu) == usable.end()) {
-      throw std::runtime_error(fmt::format("cannot pin {} to CPU {}: this process may use {}", exe,
-                                           l.cpu, fmt::join(usable, ", ")));
-    }
-    CPU_SET(l.cpu, &cpus);
-  }
   const pid_t pid = fork();
   if (pid < 0) throw std::runtime_error("cannot fork " + exe);
   if (pid == 0) {
     setpgid(0, 0);
     prctl(PR_SET_PDEATHSIG, SIGKILL);
     services::Shutdown::restore_signal_mask();
-    if (l.cpu >= 0) sched_setaffinity(0, sizeof(cpus), &cpus);
     std::FILE* out = std::fopen(log.c_str(), "a");
     if (out != nullptr) {
       dup2(fileno(out), STDOUT_FILENO);
@@ -56,30 +41,7 @@ pid_t spawn_service(const ServiceLaunch& l) {
     _exit(127);
   }
   setpgid(pid, pid);
-  // the child pins itself before exec (so every thread it starts inherits the mask); this makes
-  // it hold when spawn_service returns too
-  if (l.cpu >= 0) sched_setaffinity(pid, sizeof(cpus), &cpus);
   return pid;
-}
-
-std::vector<int> usable_cpus() {
-  cpu_set_t cpus;
-  CPU_ZERO(&cpus);
-  std::vector<int> ids;
-  if (sched_getaffinity(0, sizeof(cpus), &cpus) != 0) return ids;
-  for (int c = 0; c < CPU_SETSIZE; ++c) {
-    if (CPU_ISSET(c, &cpus)) ids.push_back(c);
-  }
-  return ids;
-}
-
-void pin_this_thread(int cpu) {
-  cpu_set_t cpus;
-  CPU_ZERO(&cpus);
-  CPU_SET(cpu, &cpus);
-  if (const int err = pthread_setaffinity_np(pthread_self(), sizeof(cpus), &cpus); err != 0) {
-    throw std::runtime_error(fmt::format("cannot pin a thread to CPU {} (error {})", cpu, err));
-  }
 }
 
 void stop_service(pid_t pid, std::chrono::milliseconds grace) {

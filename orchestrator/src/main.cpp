@@ -169,11 +169,6 @@ int main(int argc, char** argv) {
   bench_cmd->add_option("--dds-config", bench_opts.dds_config,
                         "Cyclone DDS XML file, 'loopback' or 'env', for the orchestrator and "
                         "the workers it starts (default: loopback)");
-  bench_cmd
-      ->add_option("--pin", bench_opts.pin,
-                   "auto: with 2+ workers, pin worker k's processes to the k-th CPU (round "
-                   "robin); off: let the kernel place them")
-      ->check(CLI::IsMember({"auto", "off"}));
   bench_cmd->add_option("--log-level", bench_opts.log_level, "the services' log level")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error"}));
   bench_cmd

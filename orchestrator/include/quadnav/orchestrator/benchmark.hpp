@@ -84,10 +84,6 @@ struct BenchOptions {
   /// The orchestrator's DDS config (and the started workers'): a file, 'loopback' or 'env'.
   std::string dds_config = "loopback";
   std::string log_level = "warn";
-  /// auto: with 2 or more workers, worker k's processes and its orchestrator thread run on the
-  /// k-th usable CPU only (round robin), so a lockstep hand-off stays on one core's caches
-  /// and run queue; off: the kernel places every process.
-  std::string pin = "auto";
   std::string command_line;
   bool progress = true;
   /// Test hook: after this many finished episodes, SIGKILL worker 0's sim_service once.

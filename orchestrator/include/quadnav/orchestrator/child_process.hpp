@@ -8,7 +8,6 @@
 #include <cstdint>
 #include <filesystem>
 #include <string>
-#include <vector>
 
 namespace quadnav::orchestrator {
 
@@ -19,20 +18,12 @@ struct ServiceLaunch {
   std::filesystem::path config;  ///< --config
   std::filesystem::path log;     ///< stdout and stderr, appended
   std::string log_level = "info";
-  int cpu = -1;  ///< >= 0: the process (and every thread it starts) runs on this CPU only
 };
 
 /// Forks and execs the service; returns its pid (also its process group). Throws
-/// std::runtime_error when it cannot fork or `cpu` is not one of usable_cpus(). An exec failure
-/// shows as exit 127 with the reason in the log.
+/// std::runtime_error when it cannot fork. An exec failure shows as exit 127 with the reason in
+/// the log.
 pid_t spawn_service(const ServiceLaunch& launch);
-
-/// The CPUs this process may run on (its affinity mask), in ascending order.
-std::vector<int> usable_cpus();
-
-/// Pins the calling thread (and the threads it starts afterwards) to `cpu`. Throws
-/// std::runtime_error naming the CPU when the kernel refuses.
-void pin_this_thread(int cpu);
 
 /// SIGTERM to the process group, SIGKILL after `grace`; reaps it. No-op for pid <= 0.
 void stop_service(pid_t pid, std::chrono::milliseconds grace = std::chrono::seconds(3));
