@@ -92,7 +92,7 @@ int main(int argc, char** argv) {
   CLI::App app("bench_benchmark: episodes per minute with 1 and 2 workers, full-stack RTF; JSON.",
                "bench_benchmark");
   std::string out_path = "bench-results/benchmark.json";
-  int episodes = 4;
+  int episodes = 8;  // 4 a side moved the rate by a third between identical runs
   std::string seeds = "1003";
   uint32_t domain = 120;
   app.add_option("--out", out_path, "JSON result file");
