@@ -597,18 +597,34 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
           suite.name, names));
     }
     dds_xml = services::resolve_dds_config(o.dds_config);
+    // every file the chosen policies' perception_service will load, before any worker starts
     for (const auto& pol : suite.policies) {
+      if (!chosen_policies.count(pol.name)) continue;
       if (!pol.foothold_model.empty() && !fs::exists(pol.foothold_model)) {
         throw std::invalid_argument(fmt::format(
             "policy '{}' needs {}: train it with `quadnav train foothold` (the n-step snapshots) "
             "or pass --models DIR",
             pol.name, pol.foothold_model));
       }
-      if (pol.foothold_mode == "rl" && pol.foothold_model.empty() && !o.models_dir.empty() &&
-          !fs::exists(o.models_dir / "foothold_rl.pt")) {
+      if (o.models_dir.empty()) continue;  // the shipped models
+      const char* trained_by = nullptr;
+      std::string file;
+      if (pol.nav_policy && !fs::exists(o.models_dir / "nav_policy.pt")) {
+        file = "nav_policy.pt";
+        trained_by = "quadnav train nav";
+      } else if (pol.foothold && pol.foothold_model.empty() && pol.foothold_mode == "policy" &&
+                 !fs::exists(o.models_dir / "foothold_policy.pt")) {
+        file = "foothold_policy.pt";
+        trained_by = "quadnav train foothold";
+      } else if (pol.foothold && pol.foothold_model.empty() && pol.foothold_mode == "rl" &&
+                 !fs::exists(o.models_dir / "foothold_rl.pt")) {
+        file = "foothold_rl.pt";
+        trained_by = "quadnav train foothold-rl";
+      }
+      if (trained_by != nullptr) {
         throw std::invalid_argument(fmt::format(
-            "policy '{}' needs {}: train it with `quadnav train foothold-rl` or leave out --models",
-            pol.name, (o.models_dir / "foothold_rl.pt").string()));
+            "policy '{}' needs {}: train it with `{}`, copy it there, or leave out --models",
+            pol.name, (o.models_dir / file).string(), trained_by));
       }
     }
   } catch (const std::exception& e) {

@@ -101,6 +101,30 @@ TEST(Bench, BadInputIsRefusedAndKeepsWhatIsRecorded) {
       2);
   EXPECT_NE(output.find("holds results of suite 'table3'"), std::string::npos) << output;
   EXPECT_EQ(testing::read_text(dir.path() / "z" / "suite.txt"), "table3\n");
+  // --models DIR: each chosen policy's files are checked before a worker starts, and only those
+  const fs::path models = dir.path() / "models";
+  fs::create_directories(models);
+  auto bench_with_models = [&](const std::string& policy) {
+    return run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--policy", policy, "--models",
+                        models.string(), "--out", (dir.path() / ("m_" + policy)).string()},
+                       &output);
+  };
+  EXPECT_EQ(bench_with_models("ours"), 2);
+  EXPECT_NE(output.find("policy 'ours' needs " + (models / "nav_policy.pt").string()),
+            std::string::npos)
+      << output;
+  std::ofstream(models / "nav_policy.pt") << "only its presence is checked here";
+  EXPECT_EQ(bench_with_models("ours"), 2);
+  EXPECT_NE(output.find("needs " + (models / "foothold_policy.pt").string() +
+                        ": train it with `quadnav train foothold`"),
+            std::string::npos)
+      << output;
+  EXPECT_EQ(output.find("foothold_rl.pt"), std::string::npos) << "rl was not chosen: " << output;
+  EXPECT_EQ(bench_with_models("rl"), 2);
+  EXPECT_NE(output.find("policy 'rl' needs " + (models / "foothold_rl.pt").string()),
+            std::string::npos)
+      << output;
+  EXPECT_FALSE(fs::exists(dir.path() / "m_ours" / "episodes.qnrec"));
 }
 
 TEST(Bench, AWorkerThatNeverBecomesHealthyEndsTheRunWithItsReason) {
