@@ -43,9 +43,13 @@ TEST(TrainFoothold, ResumesAfterAKillAndKeepsEveryIntactSampleOfATornBuffer) {
     run.wait_exit(std::chrono::seconds(5));
   }
   records::ReadResult rr;
-  const size_t after_kill = buffer_samples(buffer, &rr);
+  size_t after_kill = buffer_samples(buffer, &rr);
   EXPECT_GE(after_kill, 20u);
-  // tear the last record, as a power cut would
+  // tear the last record, as a power cut would; when the kill itself tore a record mid-write,
+  // the cut lands in that torn tail and the last intact record is the one to lose
+  if (!rr.clean()) {
+    fs::resize_file(buffer, rr.intact_bytes);
+  }
   fs::resize_file(buffer, fs::file_size(buffer) - 100);
   std::string output;
   ASSERT_EQ(run_command({QUADNAV_EXE, "train", "foothold", "--profile", "test", "--samples", "60",
