@@ -152,8 +152,9 @@ struct Service {
 };
 
 // publishes both frames together at `rate_hz` and times each answer, as the robot's cameras would
-Service through_service(const fs::path& bin, const fs::path& dir, int threads, uint32_t domain,
-                        int frames, double rate_hz, bool nav_only = false) {
+Service through_service(const fs::path& bin, const fs::path& dir, const std::string& dds_config,
+                        int threads, uint32_t domain, int frames, double rate_hz,
+                        bool nav_only = false) {
   const auto cfg = dir / fmt::format("perception-{}.yaml", threads);
   std::ofstream(cfg) << "nav_model: " << (dir / "nav.pt").string()
                      << "\nfoothold_model: " << (dir / "foot.pt").string()
@@ -171,13 +172,13 @@ Service through_service(const fs::path& bin, const fs::path& dir, int threads, u
     const std::string exe = (bin / "perception_service").string();
     const std::string dom = std::to_string(domain);
     const std::string c = cfg.string();
-    execl(exe.c_str(), exe.c_str(), "--domain", dom.c_str(), "--dds-config", "loopback", "--config",
-          c.c_str(), "--log-level", "info", static_cast<char*>(nullptr));
+    execl(exe.c_str(), exe.c_str(), "--domain", dom.c_str(), "--dds-config", dds_config.c_str(),
+          "--config", c.c_str(), "--log-level", "info", static_cast<char*>(nullptr));
     _exit(127);
   }
   services::Logger logger = services::make_logger("bench_perception", spdlog::level::warn);
   services::RejectLog rejects(logger);
-  services::Participant p(domain, services::resolve_dds_config("loopback"));
+  services::Participant p(domain, services::resolve_dds_config(dds_config));
   services::Topic<msg::DepthFrame> depth_t(p);
   services::Topic<msg::GrayFrame> gray_t(p);
   services::Topic<msg::StateEstimate> est_t(p);
@@ -286,11 +287,15 @@ int main(int argc, char** argv) {
   double rate_hz = 10.0;
   uint32_t domain = 208;
   bool quick_only = false;
+  std::string dds_config = "loopback";
   app.add_option("--out", out_path, "JSON result file");
   app.add_option("--frames", frames, "frame pairs per service run")->check(CLI::Range(10, 100000));
   app.add_option("--rate", rate_hz, "frame pairs per second")->check(CLI::Range(1.0, 100.0));
   app.add_option("--domain", domain, "DDS domain of the service runs")->check(CLI::Range(0, 232));
   app.add_flag("--quick-only", quick_only, "skip the paper's nets (ResNet34 is slow)");
+  app.add_option("--dds-config", dds_config,
+                 "DDS configuration of the bench and the service: loopback (default) or a "
+                 "Cyclone XML file");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -320,7 +325,7 @@ int main(int argc, char** argv) {
         const Raw raw = paced_forward(dir, threads, frames, rate_hz);
         std::cerr << fmt::format("bench_perception: {} nets, {} thread(s): through the service\n",
                                  pair.name, threads);
-        const Service s = through_service(bin, dir, threads, domain, frames, rate_hz);
+        const Service s = through_service(bin, dir, dds_config, threads, domain, frames, rate_hz);
         const double nav_ratio = raw.nav_p50 > 0 ? s.nav_p50 / raw.nav_p50 : 0.0;
         const double foot_ratio = raw.foot_p50 > 0 ? s.foot_p50 / raw.foot_p50 : 0.0;
         if (pair.name == "paper") worst_ratio = std::max({worst_ratio, nav_ratio, foot_ratio});
@@ -349,7 +354,7 @@ int main(int argc, char** argv) {
       write_models(quick, dir);
       std::cerr << "bench_perception: quick navigation net alone through the service\n";
       const Raw hot = raw_forward(dir, 1, frames);
-      const Service s = through_service(bin, dir, 1, domain, frames, rate_hz, true);
+      const Service s = through_service(bin, dir, dds_config, 1, domain, frames, rate_hz, true);
       alone = fmt::format(
           "{{\"nav_hot_p50_ms\": {:.3f}, \"nav_service_forward_p50_ms\": {:.3f}, "
           "\"nav_service_p50_ms\": {:.3f}, \"nav_service_p99_ms\": {:.3f}, "

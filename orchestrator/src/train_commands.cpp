@@ -215,10 +215,11 @@ TrainCommands::TrainCommands(CLI::App& app) {
   nav_->add_option("--bc-rounds", nav_opts_.bc_rounds, "DAgger rounds (default: the profile's)")
       ->check(CLI::NonNegativeNumber);
   nav_->add_option("--memory", nav_opts_.memory,
-                   "on: the task observation carries the last commands and past positions "
-                   "(NavMemory); off: the paper's 3 task inputs (default: off for paper, on "
-                   "otherwise)")
-      ->check(CLI::IsMember({"on", "off"}));
+                   "map: the task observation carries the last commands, past positions "
+                   "(NavMemory) and a scan of the map the camera has drawn (NavLocalMap); on: "
+                   "the commands and positions alone; off: the paper's 3 task inputs (default: "
+                   "off for paper, map otherwise)")
+      ->check(CLI::IsMember({"map", "on", "off"}));
   nav_->add_option("--imitation", nav_opts_.imitation,
                    "weight of a cross-entropy term towards the planner's action in every PPO "
                    "update (0: plain PPO; default: the profile's)")
@@ -252,13 +253,17 @@ int eval_nav_command(const EvalNavOptions& o) {
     if (!o.model.empty()) {
       net = std::make_unique<perception::NavNet>(perception::NavNet::load(o.model));
       env.depth_size = net->spec().depth_size;
-      env.memory = net->spec().task_dims == perception::nav_task_dims(true);
-      if (net->spec().task_dims != env.task_dims()) {
-        throw std::runtime_error(
-            fmt::format("{}: {} task inputs; quadnav knows {} (the paper's) and {} (with memory)",
-                        o.model, net->spec().task_dims, perception::nav_task_dims(false),
-                        perception::nav_task_dims(true)));
+      const auto memory = perception::nav_memory_for_task_dims(net->spec().task_dims);
+      if (!memory) {
+        throw std::runtime_error(fmt::format(
+            "{}: {} task inputs; quadnav knows {} (the paper's), {} (with memory) and {} (with "
+            "memory and map)",
+            o.model, net->spec().task_dims,
+            perception::nav_task_dims(perception::NavMemoryKind::kNone),
+            perception::nav_task_dims(perception::NavMemoryKind::kPoses),
+            perception::nav_task_dims(perception::NavMemoryKind::kMap)));
       }
+      env.memory = *memory;
       actions = perception::NavActionGrid::from_labels(net->meta().label_positions);
     }
     std::function<void(const perception::NavEpisodeTrace&)> plot;
@@ -399,7 +404,7 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
   if (o.envs > 0) c.envs = o.envs;
   if (o.iterations >= 0) c.ppo_iterations = o.iterations;
   if (o.bc_rounds >= 0) c.bc_rounds = o.bc_rounds;
-  if (!o.memory.empty()) c.env.memory = o.memory == "on";
+  if (!o.memory.empty()) c.env.memory = *perception::parse_nav_memory(o.memory);
   if (o.imitation >= 0.0) c.ppo.imitation_coef = o.imitation;
   c.threads = o.threads;
   c.seed = o.seed;

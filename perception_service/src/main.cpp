@@ -327,7 +327,8 @@ class PerceptionService final : public ServiceBody {
         task.v_forward_mps = v_fwd;
         task.episode_id = goal.episode_id;
         try {
-          const NavDecision d = nav_->decide(frame->depth_m, frame->width, frame->height, task);
+          const NavDecision d = nav_->decide(frame->depth_m, frame->width, frame->height,
+                                             frame->fov_y_deg, frame->max_range_m, task);
           nav_latency.add(d.inference_ms);
           msg::ComCommand c{};
           c.source_frame_id = frame->frame_id;

@@ -106,7 +106,160 @@ constexpr int kLongestLag = 130;
 constexpr double kDecisionPeriodS = 1.0 / 13.0;
 }  // namespace
 
+std::optional<NavMemoryKind> nav_memory_for_task_dims(int task_dims) {
+  for (NavMemoryKind k : {NavMemoryKind::kNone, NavMemoryKind::kPoses, NavMemoryKind::kMap}) {
+    if (nav_task_dims(k) == task_dims) return k;
+  }
+  return std::nullopt;
+}
+
+const char* to_string(NavMemoryKind memory) {
+  switch (memory) {
+    case NavMemoryKind::kNone:
+      return "off";
+    case NavMemoryKind::kPoses:
+      return "on";
+    case NavMemoryKind::kMap:
+      return "map";
+  }
+  return "?";
+}
+
+std::optional<NavMemoryKind> parse_nav_memory(const std::string& text) {
+  if (text == "off") return NavMemoryKind::kNone;
+  if (text == "on") return NavMemoryKind::kPoses;
+  if (text == "map") return NavMemoryKind::kMap;
+  return std::nullopt;
+}
+
+namespace {
+// NavLocalMap's geometry
+constexpr double kMapCellM = 0.1;
+constexpr int kMapSide = 200;  // cells: 20 m
+constexpr double kCameraForwardM = 0.23;
+constexpr double kCameraHeightM = 0.32;
+constexpr double kObstacleLowM = 0.07;   // above kSteppableHeightM (0.06)
+constexpr double kObstacleHighM = 0.40;  // above the 0.3 m box
+constexpr double kMarkRangeM = 3.0;
+constexpr double kReadRangeM = 4.0;
+constexpr double kFootprintRadiusM = 0.25;
+constexpr int kColumnsPerRay = 4;
+constexpr uint8_t kNeutral = 8;
+constexpr uint8_t kMaxEvidence = 15;
+constexpr int kHitEvidence = 3;
+constexpr int kFreeEvidence = -1;
+}  // namespace
+
+NavLocalMap::NavLocalMap() : cells_(static_cast<size_t>(kMapSide) * kMapSide, 0) {}
+
+void NavLocalMap::reset() {
+  std::fill(cells_.begin(), cells_.end(), uint8_t{0});
+  anchored_ = false;
+}
+
+int NavLocalMap::cell_index(const Eigen::Vector2d& xy_m) const {
+  const Eigen::Vector2d q = (xy_m - origin_m_) / kMapCellM;
+  const int ix = static_cast<int>(std::floor(q.x())) + kMapSide / 2;
+  const int iy = static_cast<int>(std::floor(q.y())) + kMapSide / 2;
+  if (ix < 0 || iy < 0 || ix >= kMapSide || iy >= kMapSide) return -1;
+  return iy * kMapSide + ix;
+}
+
+void NavLocalMap::mark(const Eigen::Vector2d& xy_m, int evidence) {
+  const int i = cell_index(xy_m);
+  if (i < 0) return;
+  uint8_t& c = cells_[static_cast<size_t>(i)];
+  const int before = c == 0 ? kNeutral : c;
+  c = static_cast<uint8_t>(std::clamp(before + evidence, 1, static_cast<int>(kMaxEvidence)));
+}
+
+int NavLocalMap::state_at(const Eigen::Vector2d& xy_m) const {
+  const int i = cell_index(xy_m);
+  if (i < 0) return 0;
+  const uint8_t c = cells_[static_cast<size_t>(i)];
+  return c == 0 ? 0 : (c > kNeutral ? 2 : 1);
+}
+
+void NavLocalMap::see(const Eigen::Vector3d& pose, const float* depth_m, int width, int height,
+                      double fov_y_deg, double max_range_m) {
+  if (width <= 0 || height <= 0 || !(fov_y_deg > 1.0 && fov_y_deg < 179.0)) {
+    throw std::invalid_argument(fmt::format(
+        "NavLocalMap: a {}x{} frame with a {} degree field of view", width, height, fov_y_deg));
+  }
+  if (!anchored_) {
+    origin_m_ = pose.head<2>();
+    anchored_ = true;
+  }
+  const double c = std::cos(pose.z());
+  const double s = std::sin(pose.z());
+  const Eigen::Vector2d camera = pose.head<2>() + kCameraForwardM * Eigen::Vector2d(c, s);
+  const double f = 0.5 * height / std::tan(0.5 * fov_y_deg * M_PI / 180.0);
+  const float far = static_cast<float>(max_range_m) * 0.999f;
+  for (int col = kColumnsPerRay / 2; col < width; col += kColumnsPerRay) {
+    const double dir_y = -(col + 0.5 - 0.5 * width) / f;
+    double nearest = std::numeric_limits<double>::infinity();
+    for (int row = 0; row < height; ++row) {
+      const float d = depth_m[static_cast<size_t>(row) * width + col];
+      if (!std::isfinite(d) || d >= far) continue;
+      const double z = kCameraHeightM - d * (row + 0.5 - 0.5 * height) / f;
+      if (z >= kObstacleLowM && z <= kObstacleHighM) nearest = std::min(nearest, double{d});
+    }
+    // along the optical axis -> along the ray in the floor plane
+    const double stretch = std::sqrt(1.0 + dir_y * dir_y);
+    const double hit_m = nearest * stretch;
+    const double bearing = pose.z() + std::atan(dir_y);
+    const Eigen::Vector2d u(std::cos(bearing), std::sin(bearing));
+    const double free_to = std::min(hit_m - 0.5 * kMapCellM, kMarkRangeM);
+    for (double t = 0.0; t < free_to; t += 0.5 * kMapCellM) mark(camera + t * u, kFreeEvidence);
+    if (hit_m <= kMarkRangeM) mark(camera + hit_m * u, kHitEvidence);
+  }
+  // the robot stands where it stands
+  const int reach = static_cast<int>(std::ceil(kFootprintRadiusM / kMapCellM));
+  for (int dy = -reach; dy <= reach; ++dy) {
+    for (int dx = -reach; dx <= reach; ++dx) {
+      const Eigen::Vector2d off(dx * kMapCellM, dy * kMapCellM);
+      if (off.norm() <= kFootprintRadiusM) mark(pose.head<2>() + off, kFreeEvidence);
+    }
+  }
+}
+
+void NavLocalMap::write(const Eigen::Vector3d& pose, float* out) const {
+  constexpr double kSectorRad = 2.0 * M_PI / kSectors;
+  constexpr double kStepM = 0.05;
+  for (int k = 0; k < kSectors; ++k) {
+    double occupied = kReadRangeM;
+    double free_run = 0.0;
+    for (int r = -1; r <= 1; ++r) {
+      const double bearing = pose.z() + (k + r / 3.0) * kSectorRad;
+      const Eigen::Vector2d u(std::cos(bearing), std::sin(bearing));
+      bool run_open = true;
+      double run = 0.0;
+      for (double t = 0.0; t <= kReadRangeM; t += kStepM) {
+        const int state = anchored_ ? state_at(pose.head<2>() + t * u) : 0;
+        if (state == 2) {
+          occupied = std::min(occupied, t);
+          break;
+        }
+        if (state != 1) run_open = false;
+        if (run_open) run = t;
+      }
+      free_run = std::max(free_run, run);
+    }
+    out[2 * k] = static_cast<float>(std::min(occupied, kReadRangeM) / kReadRangeM);
+    out[2 * k + 1] = static_cast<float>(std::min(free_run, kReadRangeM) / kReadRangeM);
+  }
+}
+
+void NavMemory::see(const Eigen::Vector3d& pose, const float* depth_m, int width, int height,
+                    double fov_y_deg, double max_range_m) {
+  if (seen_at_ == recorded_) return;
+  map_.see(pose, depth_m, width, height, fov_y_deg, max_range_m);
+  seen_at_ = recorded_;
+}
+
 void NavMemory::reset() {
+  map_.reset();
+  seen_at_ = -1;
   poses_.clear();
   next_ = 0;
   recorded_ = 0;
@@ -401,7 +554,12 @@ void NavEnv::observe(float* depth, float* task) {
                              -std::sin(p.z()) * rel.x() + std::cos(p.z()) * rel.y());
   const auto t = task_observation(body, v_now_mps_);
   std::copy(t.begin(), t.end(), task);
-  if (config_.memory) memory_.write(p, task + kNavTaskDims);
+  if (config_.memory != NavMemoryKind::kNone) memory_.write(p, task + kNavTaskDims);
+  if (config_.memory == NavMemoryKind::kMap) {
+    const sim::CameraIntrinsics& in = world_->config().front.intrinsics;
+    memory_.see(p, frame_.data(), in.width, in.height, in.fov_y_deg, in.max_range_m);
+    memory_.write_map(p, task + kNavTaskDims + kNavMemoryDims);
+  }
 }
 
 int NavEnv::expert_at(const Eigen::Vector3d& p, const NavActionGrid& actions) const {

@@ -21,8 +21,9 @@ namespace fs = std::filesystem;
 NavTrainConfig nav_profile(const std::string& name) {
   NavTrainConfig c;
   c.profile = name;
-  // the paper's net is reactive; the profiles meant for this machine remember (NavMemory)
-  c.env.memory = name != "paper";
+  // the paper's net is reactive; the profiles meant for this machine remember their commands
+  // and past poses (NavMemory) and what the camera saw (NavLocalMap)
+  c.env.memory = name == "paper" ? NavMemoryKind::kNone : NavMemoryKind::kMap;
   if (name == "paper") {
     // Table 1: gamma 0.99, lr 1e-4, batch 4096, GAE 0.9, 500 steps per iteration, pretrained;
     // 8 parallel environments, 1200 episodes
@@ -170,7 +171,7 @@ NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
     throw std::invalid_argument(fmt::format(
         "the navigation policy takes {} task inputs; the evaluation environment gives {} "
         "(memory {})",
-        net->spec().task_dims, env_config.task_dims(), env_config.memory ? "on" : "off"));
+        net->spec().task_dims, env_config.task_dims(), to_string(env_config.memory)));
   }
   std::vector<float> task(static_cast<size_t>(env_config.task_dims()));
   std::vector<float> logits;
@@ -306,8 +307,11 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
     meta.extra["ppo_iterations_done"] = std::to_string(ppo_done);
     meta.extra["elapsed_s"] = std::to_string(static_cast<uint64_t>(elapsed()));
     meta.extra["task_observation"] =
-        c.env.memory ? "goal_x_body/5, goal_y_body/5, v_forward/0.3, memory (NavMemory)"
-                     : "goal_x_body/5, goal_y_body/5, v_forward/0.3";
+        c.env.memory == NavMemoryKind::kMap
+            ? "goal_x_body/5, goal_y_body/5, v_forward/0.3, memory (NavMemory), map (NavLocalMap)"
+        : c.env.memory == NavMemoryKind::kPoses
+            ? "goal_x_body/5, goal_y_body/5, v_forward/0.3, memory (NavMemory)"
+            : "goal_x_body/5, goal_y_body/5, v_forward/0.3";
     net->save(path.string(), meta, with_optimizer);
   };
   auto emit = [&](NavLogRow row) {

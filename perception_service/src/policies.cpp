@@ -32,12 +32,15 @@ NavigationPolicy::NavigationPolicy(const std::string& checkpoint, PolicyNoise no
                                    NavActionChoice choice)
     : net_(NavNet::load(checkpoint)), noise_(noise), choice_(choice), rng_(noise.seed) {
   const int dims = net_.spec().task_dims;
-  if (dims != nav_task_dims(false) && dims != nav_task_dims(true)) {
-    throw CheckpointError(
-        fmt::format("{}: {} task inputs; this build knows {} (the paper's) and {} (with memory)",
-                    checkpoint, dims, nav_task_dims(false), nav_task_dims(true)));
+  const auto memory = nav_memory_for_task_dims(dims);
+  if (!memory) {
+    throw CheckpointError(fmt::format(
+        "{}: {} task inputs; this build knows {} (the paper's), {} (with memory) and {} (with "
+        "memory and map)",
+        checkpoint, dims, nav_task_dims(NavMemoryKind::kNone), nav_task_dims(NavMemoryKind::kPoses),
+        nav_task_dims(NavMemoryKind::kMap)));
   }
-  memory_on_ = dims == nav_task_dims(true);
+  memory_ = *memory;
   try {
     actions_ = NavActionGrid::from_labels(net_.meta().label_positions);
   } catch (const std::invalid_argument& e) {
@@ -49,8 +52,8 @@ NavigationPolicy::NavigationPolicy(const std::string& checkpoint, PolicyNoise no
   }
 }
 
-NavDecision NavigationPolicy::decide(const float* depth_m, int width, int height,
-                                     const NavTaskState& state) {
+NavDecision NavigationPolicy::decide(const float* depth_m, int width, int height, double fov_y_deg,
+                                     double max_range_m, const NavTaskState& state) {
   const int side = net_.spec().depth_size;
   if (width != height || width < side || width % side != 0) {
     throw InputError(
@@ -65,6 +68,11 @@ NavDecision NavigationPolicy::decide(const float* depth_m, int width, int height
       throw InputError(fmt::format("depth frame pixel {} is {}: not a finite depth", i, frame_[i]));
     }
   }
+  if (!(fov_y_deg > 1.0 && fov_y_deg < 179.0) || !(max_range_m > 0.0)) {
+    throw InputError(
+        fmt::format("depth frame: field of view {} degrees and range {} m; need (1, 179) and > 0",
+                    fov_y_deg, max_range_m));
+  }
   if (!state.goal_world_m.allFinite() || !state.pose.allFinite() ||
       !std::isfinite(state.v_forward_mps)) {
     throw InputError("goal, pose or speed is not finite");
@@ -75,18 +83,23 @@ NavDecision NavigationPolicy::decide(const float* depth_m, int width, int height
   }
   input_.resize(static_cast<size_t>(side) * side);
   depth_observation(frame_.data(), width, side, input_.data());
-  if (memory_on_ &&
+  const bool remembers = memory_ != NavMemoryKind::kNone;
+  if (remembers &&
       (state.episode_id != episode_id_ ||
-       (memory_.decisions() > 0 && (state.pose.head<2>() - last_pose_.head<2>()).norm() > 1.0))) {
-    memory_.reset();
+       (recall_.decisions() > 0 && (state.pose.head<2>() - last_pose_.head<2>()).norm() > 1.0))) {
+    recall_.reset();
   }
   episode_id_ = state.episode_id;
   const Eigen::Vector2d goal_body =
       goal_in_body(state.goal_world_m, state.pose.head<2>(), state.pose.z());
-  std::array<float, nav_task_dims(true)> task{};
+  std::array<float, nav_task_dims(NavMemoryKind::kMap)> task{};
   const auto t3 = task_observation(goal_body, state.v_forward_mps);
   std::copy(t3.begin(), t3.end(), task.begin());
-  if (memory_on_) memory_.write(state.pose, task.data() + kNavTaskDims);
+  if (remembers) recall_.write(state.pose, task.data() + kNavTaskDims);
+  if (memory_ == NavMemoryKind::kMap) {
+    recall_.see(state.pose, frame_.data(), width, height, fov_y_deg, max_range_m);
+    recall_.write_map(state.pose, task.data() + kNavTaskDims + kNavMemoryDims);
+  }
   std::vector<float> logits;
   const auto t0 = std::chrono::steady_clock::now();
   net_.forward(input_.data(), task.data(), 1, &logits, nullptr);
@@ -104,7 +117,7 @@ NavDecision NavigationPolicy::decide(const float* depth_m, int width, int height
   d.v_forward_mps = actions_.v_mps(d.action);
   d.yaw_rate_rad_s = actions_.yaw_rad_s(d.action);
   // memory holds the command the net chose, before the output noise: as in training
-  if (memory_on_) memory_.record(state.pose, d.v_forward_mps, d.yaw_rate_rad_s);
+  if (remembers) recall_.record(state.pose, d.v_forward_mps, d.yaw_rate_rad_s);
   last_pose_ = state.pose;
   if (noise_.output > 0.0) {
     std::normal_distribution<double> g(0.0, noise_.output);

@@ -96,12 +96,12 @@ TEST(TrainNav, ResumesFromItsLatestCheckpointAndRefusesAnotherProfilesFolder) {
                         &output, {}, std::chrono::seconds(60)),
             1);
   EXPECT_NE(output.find("holds a 'test' run"), std::string::npos) << output;
-  // the test profile remembers (NavMemory); a memoryless run cannot resume its net
+  // the test profile remembers (NavMemory and its map); a memoryless run cannot resume its net
   EXPECT_EQ(run_command({QUADNAV_EXE, "train", "nav", "--profile", "test", "--out", out.string(),
                          "--threads", "1", "--memory", "off"},
                         &output, {}, std::chrono::seconds(60)),
             1);
-  EXPECT_NE(output.find("with 13 task inputs; this is a 'test' run at 64 px with 3"),
+  EXPECT_NE(output.find("with 45 task inputs; this is a 'test' run at 64 px with 3"),
             std::string::npos)
       << output;
   EXPECT_EQ(run_command({QUADNAV_EXE, "train", "nav", "--profile", "huge", "--out", out.string()},

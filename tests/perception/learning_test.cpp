@@ -136,7 +136,7 @@ TEST(NavEnv, CollisionsArePenalised) {
 TEST(NavEnv, WithMemoryTheTaskObservationCarriesTheLastCommandAndTheWayWalked) {
   NavEnvConfig cfg;
   cfg.depth_size = 64;
-  cfg.memory = true;
+  cfg.memory = NavMemoryKind::kPoses;
   ASSERT_EQ(cfg.task_dims(), kNavTaskDims + kNavMemoryDims);
   NavEnv env(cfg, 1);
   env.reset(open_room({6, 0}));
@@ -199,15 +199,15 @@ TEST(Policies, RefuseFramesOfTheWrongSizeOrWithNan) {
   std::vector<float> frame(128 * 128, 3.0f);
   NavTaskState state;
   state.goal_world_m = {2, 0};
-  const NavDecision d = policy.decide(frame.data(), 128, 128, state);
+  const NavDecision d = policy.decide(frame.data(), 128, 128, 60.0, 5.0, state);
   EXPECT_LE(std::abs(d.v_forward_mps), kMaxNavSpeedMps);
-  EXPECT_THROW(policy.decide(frame.data(), 96, 96, state), InputError);
-  EXPECT_THROW(policy.decide(frame.data(), 128, 64, state), InputError);
+  EXPECT_THROW(policy.decide(frame.data(), 96, 96, 60.0, 5.0, state), InputError);
+  EXPECT_THROW(policy.decide(frame.data(), 128, 64, 60.0, 5.0, state), InputError);
   NavTaskState lost = state;
   lost.pose.x() = NAN;
-  EXPECT_THROW(policy.decide(frame.data(), 128, 128, lost), InputError);
+  EXPECT_THROW(policy.decide(frame.data(), 128, 128, 60.0, 5.0, lost), InputError);
   frame[77] = NAN;
-  EXPECT_THROW(policy.decide(frame.data(), 128, 128, state), InputError);
+  EXPECT_THROW(policy.decide(frame.data(), 128, 128, 60.0, 5.0, state), InputError);
 }
 
 namespace {
@@ -268,9 +268,118 @@ TEST(NavMemory, ShortEpisodesFallBackToTheirFirstPose) {
   }
 }
 
+namespace {
+// What the front camera (0.32 m up, level, 60 degrees) sees of a wall `wall_m` ahead along its
+// optical axis: the wall, or the floor where that is nearer.
+std::vector<float> wall_frame(double wall_m, int side = 128) {
+  const double f = 0.5 * side / std::tan(M_PI / 6);
+  std::vector<float> frame(static_cast<size_t>(side) * side);
+  for (int r = 0; r < side; ++r) {
+    const double down = (r + 0.5 - 0.5 * side) / f;
+    const double floor_m = down > 0 ? 0.32 / down : 1e9;
+    for (int c = 0; c < side; ++c) {
+      frame[static_cast<size_t>(r) * side + c] = static_cast<float>(std::min(wall_m, floor_m));
+    }
+  }
+  return frame;
+}
+}  // namespace
+
+TEST(NavLocalMap, AWallAheadIsOccupiedTheWayToItFreeAndWhatIsBehindUnseen) {
+  NavLocalMap map;
+  const Eigen::Vector3d pose(1.0, 2.0, M_PI / 2);  // facing +y
+  const auto frame = wall_frame(2.0);
+  map.see(pose, frame.data(), 128, 128, 60.0, 5.0);
+  EXPECT_EQ(map.state_at({1.0, 2.0 + 0.23 + 2.0 + 0.03}), 2);
+  EXPECT_EQ(map.state_at({1.3, 2.0 + 0.23 + 2.0 + 0.03}), 2);  // within the 60 degrees
+  EXPECT_EQ(map.state_at({1.0, 3.0}), 1);
+  EXPECT_EQ(map.state_at({1.0, 2.0}), 1);  // the footprint
+  EXPECT_EQ(map.state_at({1.0, 1.0}), 0);  // behind
+  EXPECT_EQ(map.state_at({3.0, 2.0}), 0);  // to the right
+  std::array<float, kNavMapDims> out{};
+  map.write(pose, out.data());
+  EXPECT_NEAR(out[0], 2.23 / 4.0, 0.04);  // ahead: the wall
+  EXPECT_NEAR(out[1], 2.23 / 4.0, 0.06);  // and free up to it
+  const int behind = NavLocalMap::kSectors / 2;
+  EXPECT_FLOAT_EQ(out[2 * behind], 1.0f);       // nothing occupied behind
+  EXPECT_LE(out[2 * behind + 1], 0.3f / 4.0f);  // and only the footprint known free
+  // seen from a step to the left and turned, the same wall is still ahead-left
+  const Eigen::Vector3d turned(0.5, 2.0, M_PI / 2 + M_PI / 4);
+  map.write(turned, out.data());
+  const double wall = std::hypot(0.5, 2.23 + 0.03);
+  EXPECT_LT(out[2 * 14], out[2 * 8]);  // sector 14 (45 degrees right) meets it, 8 does not
+  EXPECT_LT(out[2 * 14], static_cast<float>((wall + 0.5) / 4.0 * std::sqrt(2.0)));
+  // nothing there: a frame of far depths draws free rays to 3 m and no obstacle
+  NavLocalMap open;
+  const std::vector<float> far(128 * 128, 5.0f);
+  open.see(pose, far.data(), 128, 128, 60.0, 5.0);
+  open.write(pose, out.data());
+  EXPECT_FLOAT_EQ(out[0], 1.0f);
+  EXPECT_NEAR(out[1], 3.23 / 4.0, 0.06);
+  EXPECT_THROW(open.see(pose, far.data(), 128, 128, 0.0, 5.0), std::invalid_argument);
+  map.reset();
+  EXPECT_EQ(map.state_at({1.0, 3.0}), 0);
+}
+
+TEST(NavLocalMap, TakesOneFramePerDecisionAndAgreesWithTheSceneItWasDrawnIn) {
+  NavMemory m;
+  const Eigen::Vector3d pose(0, 0, 0);
+  const auto wall = wall_frame(1.5);
+  const std::vector<float> far(128 * 128, 5.0f);
+  m.see(pose, wall.data(), 128, 128, 60.0, 5.0);
+  m.see(pose, far.data(), 128, 128, 60.0, 5.0);  // the same decision: ignored
+  EXPECT_EQ(m.map().state_at({0.23 + 1.5 + 0.03, 0}), 2);
+  m.record(pose, 0.0, 0.0);
+  m.see(pose, far.data(), 128, 128, 60.0, 5.0);  // the next decision sees through it
+  m.record(pose, 0.0, 0.0);
+  m.see(pose, far.data(), 128, 128, 60.0, 5.0);
+  EXPECT_EQ(m.map().state_at({0.23 + 1.5 + 0.03, 0}), 1);
+  m.reset();
+  EXPECT_EQ(m.map().state_at({1.0, 0}), 0);
+  // the planner walks a generated static scene; what the map holds as occupied is furniture,
+  // walls or objects the box cannot step over
+  NavEnvConfig cfg;
+  cfg.depth_size = 64;
+  cfg.memory = NavMemoryKind::kMap;
+  cfg.dynamic_share = 0.0;
+  ASSERT_EQ(cfg.task_dims(), kNavTaskDims + kNavMemoryDims + kNavMapDims);
+  NavEnv env(cfg, 3);
+  const NavActionGrid actions;
+  std::vector<float> depth(64 * 64);
+  std::vector<float> task(cfg.task_dims());
+  int occupied = 0;
+  int near_blocked = 0;
+  for (int episode = 0; episode < 2; ++episode) {
+    env.reset();
+    const sim::OccupancyGrid exact(env.scene(), 0.0);
+    for (int k = 0; k < 200; ++k) {
+      env.observe(depth.data(), task.data());
+      if (env.step(env.expert(actions), actions).done) break;
+    }
+    env.observe(depth.data(), task.data());
+    const sim::Scene& scene = env.scene();
+    for (double x = scene.bounds_min_m.x(); x < scene.bounds_max_m.x(); x += 0.1) {
+      for (double y = scene.bounds_min_m.y(); y < scene.bounds_max_m.y(); y += 0.1) {
+        if (env.memory().map().state_at({x, y}) != 2) continue;
+        ++occupied;
+        bool blocked = false;
+        for (double dx = -0.15; dx <= 0.15 && !blocked; dx += 0.05) {
+          for (double dy = -0.15; dy <= 0.15 && !blocked; dy += 0.05) {
+            const auto cell = exact.cell_at({x + dx, y + dy});
+            blocked = !cell || !exact.free_cell(*cell);
+          }
+        }
+        near_blocked += blocked ? 1 : 0;
+      }
+    }
+  }
+  ASSERT_GT(occupied, 50);
+  EXPECT_GT(near_blocked, 0.9 * occupied) << near_blocked << " of " << occupied;
+}
+
 TEST(Policies, MemoryPoliciesRememberWithinAnEpisodeAndForgetAcrossOrAJump) {
   quadnav::testing::TempDir dir;
-  const std::string path = save_nav(dir.path(), nav_task_dims(true));
+  const std::string path = save_nav(dir.path(), nav_task_dims(NavMemoryKind::kMap));
   NavigationPolicy a(path, {}, NavActionChoice::kMostLikely);
   NavigationPolicy b(path, {}, NavActionChoice::kMostLikely);
   ASSERT_TRUE(a.has_memory());
@@ -281,34 +390,36 @@ TEST(Policies, MemoryPoliciesRememberWithinAnEpisodeAndForgetAcrossOrAJump) {
   // the same episode, walked by both, decides alike
   for (int k = 0; k < 20; ++k) {
     s.pose = {0.02 * k, 0.0, 0.01 * k};
-    EXPECT_EQ(a.decide(frame.data(), 64, 64, s).action, b.decide(frame.data(), 64, 64, s).action);
+    EXPECT_EQ(a.decide(frame.data(), 64, 64, 60.0, 5.0, s).action,
+              b.decide(frame.data(), 64, 64, 60.0, 5.0, s).action);
   }
   // a fresh policy and one whose episode changed must agree: the memory was cleared
   NavigationPolicy fresh(path, {}, NavActionChoice::kMostLikely);
   s.episode_id = 8;
   s.pose = {0.4, 0.0, 0.2};
-  EXPECT_EQ(a.decide(frame.data(), 64, 64, s).action, fresh.decide(frame.data(), 64, 64, s).action);
+  EXPECT_EQ(a.decide(frame.data(), 64, 64, 60.0, 5.0, s).action,
+            fresh.decide(frame.data(), 64, 64, 60.0, 5.0, s).action);
   // a jump of more than 1 m (the robot was reset) clears it too
   for (int k = 0; k < 5; ++k) {
     s.pose = {0.4 + 0.02 * k, 0.0, 0.2};
-    a.decide(frame.data(), 64, 64, s);
+    a.decide(frame.data(), 64, 64, 60.0, 5.0, s);
   }
   NavigationPolicy fresh2(path, {}, NavActionChoice::kMostLikely);
   s.pose = {5.0, 5.0, 0.0};
-  EXPECT_EQ(a.decide(frame.data(), 64, 64, s).action,
-            fresh2.decide(frame.data(), 64, 64, s).action);
+  EXPECT_EQ(a.decide(frame.data(), 64, 64, 60.0, 5.0, s).action,
+            fresh2.decide(frame.data(), 64, 64, 60.0, 5.0, s).action);
 }
 
 TEST(Policies, SamplingDrawsFromTheDistributionAndIsSeeded) {
   quadnav::testing::TempDir dir;
-  const std::string path = save_nav(dir.path(), nav_task_dims(false));
+  const std::string path = save_nav(dir.path(), nav_task_dims(NavMemoryKind::kNone));
   std::vector<float> frame(64 * 64, 2.0f);
   NavTaskState s;
   s.goal_world_m = {3, 1};
   auto draws = [&](NavActionChoice choice, uint64_t seed) {
     NavigationPolicy p(path, PolicyNoise{0.0, 0.0, seed}, choice);
     std::vector<int> out;
-    for (int k = 0; k < 40; ++k) out.push_back(p.decide(frame.data(), 64, 64, s).action);
+    for (int k = 0; k < 40; ++k) out.push_back(p.decide(frame.data(), 64, 64, 60.0, 5.0, s).action);
     return out;
   };
   const auto mode = draws(NavActionChoice::kMostLikely, 1);
@@ -329,8 +440,9 @@ TEST(Policies, RefuseACheckpointWithATaskSizeTheyDoNotKnow) {
     EXPECT_NE(std::string(e.what()).find("5 task inputs"), std::string::npos) << e.what();
   }
   // the size survives the round trip
-  EXPECT_EQ(NavNet::load(save_nav(dir.path(), nav_task_dims(true))).spec().task_dims,
-            nav_task_dims(true));
+  EXPECT_EQ(
+      NavNet::load(save_nav(dir.path(), nav_task_dims(NavMemoryKind::kPoses))).spec().task_dims,
+      nav_task_dims(NavMemoryKind::kPoses));
 }
 
 TEST(FootholdCollector, StepsEndAtFrontFootLiftOffAndObjectsUnderFootCollide) {

@@ -26,12 +26,25 @@ inline constexpr double kSuccessRadiusM = 2 * 0.4875;
 inline constexpr double kDepthFarM = 5.0;
 /// Goal distances are divided by this in the task observation.
 inline constexpr double kGoalScaleM = 5.0;
-/// Task observation length: the paper's 3, and the values NavMemory adds.
+/// Task observation length: the paper's 3, the values NavMemory adds, and those its map adds.
 inline constexpr int kNavTaskDims = 3;
 inline constexpr int kNavMemoryDims = 10;
-inline constexpr int nav_task_dims(bool memory) {
-  return kNavTaskDims + (memory ? kNavMemoryDims : 0);
+inline constexpr int kNavMapDims = 32;
+
+/// What a navigation policy remembers between decisions: nothing (the paper's reactive net),
+/// its commands and past poses (NavMemory), or those and a map of what its camera saw
+/// (NavMemory with NavLocalMap).
+enum class NavMemoryKind { kNone, kPoses, kMap };
+inline constexpr int nav_task_dims(NavMemoryKind memory) {
+  return kNavTaskDims + (memory == NavMemoryKind::kNone ? 0 : kNavMemoryDims) +
+         (memory == NavMemoryKind::kMap ? kNavMapDims : 0);
 }
+/// The memory a checkpoint with `task_dims` task inputs was trained with; nullopt for a count
+/// this build does not know.
+std::optional<NavMemoryKind> nav_memory_for_task_dims(int task_dims);
+/// "off", "on" (poses) or "map", as `quadnav train nav --memory` takes them.
+const char* to_string(NavMemoryKind memory);
+std::optional<NavMemoryKind> parse_nav_memory(const std::string& text);
 
 /// The discrete actions: every pair of a forward speed and a yaw rate.
 class NavActionGrid final {
@@ -73,14 +86,53 @@ struct NavEnvConfig {
   double depth_noise = 0.0;          ///< the front camera's noise (a fraction of depth)
   /// The planner sweeps the box along each action before it commits to one (see expert()).
   bool expert_lookahead = true;
-  /// The task observation carries NavMemory (the policy's task_dims grows by kNavMemoryDims).
-  bool memory = false;
+  /// What the task observation remembers (see nav_task_dims).
+  NavMemoryKind memory = NavMemoryKind::kNone;
   int task_dims() const { return nav_task_dims(memory); }
 };
 
 /// Task observation: the goal in the robot frame and the forward speed, scaled to about [-1, 1].
 std::array<float, kNavTaskDims> task_observation(const Eigen::Vector2d& goal_body_m,
                                                  double v_forward_mps);
+
+/// A map of what the front camera has seen this episode, read out as a scan around the robot.
+///
+/// Each frame marks a world grid (0.1 m cells, 20 m square around the episode's first pose):
+/// every fourth column of the depth image is a bearing; its nearest pixel between 0.07 m (what
+/// the box steps over, kSteppableHeightM) and 0.40 m (above the box) above the floor is an
+/// obstacle, and the cells from the camera to it (or to 3 m when there is none) are free. The
+/// robot's own footprint is free too. Evidence adds up per cell, so a person who walks away is
+/// cleared by the frames that see through where it stood. The readout, in the robot's current
+/// body frame, has 16 sectors of 22.5 degrees (sector 0 straight ahead, counting to the left),
+/// each with two values over three rays: the nearest occupied cell, and the longest run of
+/// cells known to be free, both divided by 4 m and at most 1. It lets a policy that has turned
+/// away from a door remember where the door was.
+///
+/// The camera is assumed where the simulator mounts it on the abstract box: 0.23 m ahead of the
+/// centre, 0.32 m above the floor, level (the concrete robot's stands 2 cm higher; the map's 3 m
+/// range keeps a degree of trunk pitch from reading the floor as an obstacle).
+class NavLocalMap final {
+ public:
+  static constexpr int kSectors = kNavMapDims / 2;
+  NavLocalMap();
+  void reset();
+  /// Adds a depth frame (metres along the optical axis, row-major, `width` x `height`, square
+  /// pixels, vertical field of view `fov_y_deg`) taken by the front camera of a robot at `pose`
+  /// (x, y, yaw). Depths at or beyond `max_range_m` are "nothing there".
+  void see(const Eigen::Vector3d& pose, const float* depth_m, int width, int height,
+           double fov_y_deg, double max_range_m);
+  /// kNavMapDims values for a robot at `pose`.
+  void write(const Eigen::Vector3d& pose, float* out) const;
+  /// 0 never seen, 1 free, 2 occupied: the cell holding world point `xy_m`.
+  int state_at(const Eigen::Vector2d& xy_m) const;
+
+ private:
+  int cell_index(const Eigen::Vector2d& xy_m) const;  // -1 outside
+  void mark(const Eigen::Vector2d& xy_m, int evidence);
+  std::vector<uint8_t> cells_;  // 0 never seen; 1..15 evidence, occupied above kNeutral
+  Eigen::Vector2d origin_m_ = Eigen::Vector2d::Zero();
+  bool anchored_ = false;
+};
 
 /// What a navigation policy with memory remembers between its decisions, appended to the task
 /// observation: the last two commands (v / 0.3 m/s, yaw rate / (pi/6) rad/s) and where the robot
@@ -99,8 +151,17 @@ class NavMemory final {
   /// its oldest pose stands in (the episode's start), so the numbers grow from zero.
   void write(const Eigen::Vector3d& pose, float* out) const;
   int decisions() const { return recorded_; }
+  /// The front camera's frame for the decision about to be taken: it goes into the map once
+  /// per decision (a second call before the next record() is ignored).
+  void see(const Eigen::Vector3d& pose, const float* depth_m, int width, int height,
+           double fov_y_deg, double max_range_m);
+  /// kNavMapDims values of the map for a robot at `pose`.
+  void write_map(const Eigen::Vector3d& pose, float* out) const { map_.write(pose, out); }
+  const NavLocalMap& map() const { return map_; }
 
  private:
+  NavLocalMap map_;
+  int seen_at_ = -1;                    // the decision count when see() last took a frame
   std::vector<Eigen::Vector3d> poses_;  // ring buffer of the last kLongestLag decision poses
   size_t next_ = 0;
   int recorded_ = 0;
@@ -203,6 +264,7 @@ class NavEnv final : public NavEnvironment {
   Eigen::Vector3d pose() const;  ///< x, y, yaw
   Eigen::Vector2d goal_m() const { return goal_m_; }
   const NavEnvConfig& config() const { return config_; }
+  const NavMemory& memory() const { return memory_; }
 
  private:
   void rebuild_field();

@@ -57,29 +57,33 @@ struct NavDecision {
 
 /// The navigation policy as deployed. It samples its action by default, as it was validated in
 /// training: the most likely action alone can turn back and forth forever in front of an
-/// obstacle it cannot see past. A checkpoint with memory (task_dims kNavTaskDims +
-/// kNavMemoryDims) gets NavMemory, kept here from one decision to the next and cleared when
-/// the episode changes or the robot jumps more than 1 m between two decisions (a reset).
+/// obstacle it cannot see past. A checkpoint with memory (task_dims nav_task_dims(kPoses) or
+/// nav_task_dims(kMap)) gets NavMemory (and its NavLocalMap), kept here from one decision to
+/// the next and cleared when the episode changes or the robot jumps more than 1 m between two
+/// decisions (a reset).
 class NavigationPolicy final {
  public:
   /// Loads a navigation checkpoint; throws CheckpointError naming the file and the problem.
   explicit NavigationPolicy(const std::string& checkpoint, PolicyNoise noise = {},
                             NavActionChoice choice = NavActionChoice::kSample);
-  /// One decision from a depth frame (metres, row-major, square, a multiple of the net's input
-  /// side) and the task state. Throws InputError for a frame or state it cannot take (and then
-  /// remembers nothing of it).
-  NavDecision decide(const float* depth_m, int width, int height, const NavTaskState& state);
+  /// One decision from a depth frame (metres along the optical axis, row-major, square, a
+  /// multiple of the net's input side; its vertical field of view and the range that reads
+  /// "nothing there") and the task state. Throws InputError for a frame or state it cannot take
+  /// (and then remembers nothing of it).
+  NavDecision decide(const float* depth_m, int width, int height, double fov_y_deg,
+                     double max_range_m, const NavTaskState& state);
   const CheckpointMeta& meta() const { return net_.meta(); }
   const NavActionGrid& actions() const { return actions_; }
-  bool has_memory() const { return memory_on_; }
+  bool has_memory() const { return memory_ != NavMemoryKind::kNone; }
+  NavMemoryKind memory() const { return memory_; }
 
  private:
   NavNet net_;
   NavActionGrid actions_;
   PolicyNoise noise_;
   NavActionChoice choice_;
-  bool memory_on_ = false;
-  NavMemory memory_;
+  NavMemoryKind memory_ = NavMemoryKind::kNone;
+  NavMemory recall_;
   uint64_t episode_id_ = 0;
   Eigen::Vector3d last_pose_ = Eigen::Vector3d::Zero();
   std::mt19937_64 rng_;
