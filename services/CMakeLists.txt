@@ -1,5 +1,6 @@
 # The runtime every quadnav process shares.
 quadnav_embed_text(LOOPBACK_XML_SRC loopback_xml ${PROJECT_SOURCE_DIR}/deploy/cyclonedds/loopback.xml)
+quadnav_embed_text(SHM_XML_SRC shm_xml ${PROJECT_SOURCE_DIR}/deploy/cyclonedds/shm.xml)
 
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
@@ -15,7 +16,8 @@ add_library(quadnav_services STATIC
   src/service_app.cpp
   src/shutdown.cpp
   src/validate.cpp
-  ${LOOPBACK_XML_SRC})
+  ${LOOPBACK_XML_SRC}
+  ${SHM_XML_SRC})
 target_include_directories(quadnav_services PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(quadnav_services
   PUBLIC quadnav_idl CycloneDDS::ddsc yaml-cpp spdlog::spdlog fmt::fmt CLI11::CLI11 Threads::Threads

@@ -365,7 +365,8 @@ int main(int argc, char** argv) {
     fs::remove_all(work, ec);
     const std::string json = fmt::format(
         "{{\n  \"bench\": \"perception\",\n  \"date\": \"{:%Y-%m-%dT%H:%M:%SZ}\",\n"
-        "  \"command\": \"build/bin/bench_perception --frames {} --rate {}{}\",\n"
+        "  \"command\": \"build/bin/bench_perception --frames {} --rate {}{}{}\",\n"
+        "  \"dds_config\": \"{}\",\n"
         "  \"service_over_raw\": {:.2f},\n"
         "  \"service_over_raw_means\": \"worst p50 ratio of the paper's nets: time from "
         "publishing a frame to receiving its answer, over the bare forward run on the service's "
@@ -379,7 +380,8 @@ int main(int argc, char** argv) {
         "and 36 ms on a Jetson TX2\",\n"
         "  \"target\": \"service_over_raw <= 1.2\"\n}}\n",
         fmt::gmtime(std::time(nullptr)), frames, rate_hz, quick_only ? " --quick-only" : "",
-        worst_ratio, rows, alone);
+        dds_config == "loopback" ? "" : " --dds-config " + dds_config, dds_config, worst_ratio,
+        rows, alone);
     const fs::path out(out_path);
     if (out.has_parent_path()) fs::create_directories(out.parent_path());
     std::ofstream(out) << json;

@@ -85,8 +85,12 @@ LaunchSet load_launch_set(const Config& cfg, const std::filesystem::path& base_d
   const auto domain = cfg.get<uint32_t>("domain", 0, Range<uint32_t>{0, 232});
 
   const std::string dds = cfg.get<std::string>("dds_config", "loopback");
-  if (dds == "loopback") {
-    set.dds_config_xml = services::loopback_dds_config();
+  if (dds == "loopback" || dds == "shm") {
+    try {
+      set.dds_config_xml = services::resolve_dds_config(dds);
+    } catch (const std::exception& e) {
+      throw ConfigError(cfg.where("dds_config") + ": " + e.what());
+    }
     set.dds_config_uri = set.dds_config_xml;
   } else {
     const std::filesystem::path path =

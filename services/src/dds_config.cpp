@@ -1,5 +1,10 @@
 #include "quadnav/services/dds_config.hpp"
 
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -9,7 +14,8 @@
 
 namespace quadnav::embedded {
 extern const std::string_view loopback_xml;
-}
+extern const std::string_view shm_xml;
+}  // namespace quadnav::embedded
 
 namespace quadnav::services {
 namespace {
@@ -28,6 +34,26 @@ std::string read_config_file(const std::string& path, const std::string& what) {
                              what + ")");
   }
   return text.str();
+}
+
+// a configuration (XML, or a list of files and fragments) that turns shared memory on
+bool enables_shared_memory(const std::string& config) {
+  const auto at = config.find("<SharedMemory>");
+  if (at == std::string::npos) return false;
+  const auto end = config.find("</SharedMemory>", at);
+  const std::string block = config.substr(at, end == std::string::npos ? end : end - at);
+  const auto enable = block.find("<Enable>");
+  return enable != std::string::npos && block.compare(enable + 8, 4, "true") == 0;
+}
+
+std::string checked(std::string config, const std::string& what) {
+  if (enables_shared_memory(config) && !roudi_running()) {
+    throw std::runtime_error(
+        what +
+        " enables shared memory, but iceoryx's RouDi daemon is not running on this host: "
+        "start `iox-roudi` (apt package iceoryx) first, or use --dds-config loopback");
+  }
+  return config;
 }
 
 std::string from_environment() {
@@ -52,11 +78,27 @@ const std::string& loopback_dds_config() {
 
 std::string resolve_dds_config(const std::string& flag_value) {
   if (flag_value == "loopback") return loopback_dds_config();
-  if (flag_value == "env") return from_environment();
-  if (!flag_value.empty()) return read_config_file(flag_value, "given with --dds-config");
+  // Cyclone merges a comma-separated list of configurations, later ones over earlier ones
+  if (flag_value == "shm") {
+    return checked(loopback_dds_config() + "," + std::string(embedded::shm_xml),
+                   "--dds-config shm");
+  }
+  if (flag_value == "env") return checked(from_environment(), "CYCLONEDDS_URI");
+  if (!flag_value.empty()) {
+    return checked(read_config_file(flag_value, "given with --dds-config"), flag_value);
+  }
   const char* uri = std::getenv("CYCLONEDDS_URI");
-  if (uri != nullptr && uri[0] != '\0') return from_environment();
+  if (uri != nullptr && uri[0] != '\0') return checked(from_environment(), "CYCLONEDDS_URI");
   return loopback_dds_config();
+}
+
+bool roudi_running() {
+  // RouDi holds an exclusive flock on its lock file for as long as it runs
+  const int fd = ::open("/tmp/roudi.lock", O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return false;
+  const bool held = ::flock(fd, LOCK_EX | LOCK_NB) != 0 && errno == EWOULDBLOCK;
+  ::close(fd);  // releases the lock if this process took it
+  return held;
 }
 
 }  // namespace quadnav::services

@@ -5,9 +5,14 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <csignal>
+#include <cstdlib>
+#include <memory>
 #include <thread>
 
+#include "quadnav/services/dds_config.hpp"
 #include "quadnav/services/logging.hpp"
 #include "test_support.hpp"
 
@@ -119,6 +124,71 @@ TEST_F(DdsTest, ParticipantsOnOneDomainShareItAndOutliveEachOther) {
   writer.publish(imu);
   msg::Imu got{};
   EXPECT_TRUE(wait_until([&] { return reader.take(got); }, std::chrono::seconds(5)));
+}
+
+// In a process of its own (RouDi sends SIGTERM to every process still registered with it when
+// it stops, and Cyclone keeps a process registered until it exits): one depth frame over the
+// shm configuration. Exits 0 when it arrived intact.
+[[noreturn]] void exchange_a_depth_frame_over_shared_memory() {
+  Logger log = make_logger("dds_test_shm", spdlog::level::warn);
+  RejectLog rejects(log);
+  Clock clock(Clock::Kind::kSim);
+  Participant p(testing::domains::kDdsShm, resolve_dds_config("shm"));
+  Topic<msg::DepthFrame> topic(p, "unit/depth_shm");
+  Writer<msg::DepthFrame> writer(p, topic, HeaderStamp{"writer-shm", &clock});
+  Reader<msg::DepthFrame> reader(p, topic, &rejects);
+  if (!wait_until([&] { return writer.matched() == 1; }, std::chrono::seconds(5))) std::exit(2);
+  auto frame = std::make_unique<msg::DepthFrame>();
+  frame->frame_id = 9;
+  frame->width = frame->height = 128;
+  frame->fov_y_deg = 60;
+  frame->min_range_m = 0.5f;
+  frame->max_range_m = 5.0f;
+  for (int i = 0; i < 128 * 128; ++i) frame->depth_m[i] = 0.5f + 0.0001f * static_cast<float>(i);
+  auto got = std::make_unique<msg::DepthFrame>();
+  const bool arrived = wait_until(
+      [&] {
+        writer.publish(*frame);  // best effort: again until one arrives
+        return reader.take(*got);
+      },
+      std::chrono::seconds(5));
+  if (!arrived) std::exit(3);
+  const bool intact =
+      got->frame_id == 9 && std::equal(got->depth_m, got->depth_m + 128 * 128, frame->depth_m);
+  std::exit(intact ? 0 : 4);
+}
+
+TEST_F(DdsTest, SharedMemoryNeedsRouDiAndCarriesADepthFrameThroughIt) {
+  GTEST_FLAG_SET(death_test_style, "threadsafe");  // the exchange runs in a fresh process
+  // a RouDi this test starts (and stops), unless one already serves this host
+  testing::TempDir dir;
+  std::unique_ptr<testing::ChildProcess> roudi;
+  if (!roudi_running()) {
+    const auto log = dir.path() / "roudi.log";
+    roudi =
+        std::make_unique<testing::ChildProcess>(std::vector<std::string>{"/usr/bin/iox-roudi"},
+                                                std::map<std::string, std::string>{}, log.string());
+    ASSERT_TRUE(wait_until(
+        [&] {
+          return testing::read_text(log).find("RouDi is ready for clients") != std::string::npos;
+        },
+        std::chrono::seconds(10)))
+        << "iox-roudi (apt package iceoryx) did not start";
+    ASSERT_TRUE(roudi_running());
+  }
+  EXPECT_NE(resolve_dds_config("shm").find("<SharedMemory>"), std::string::npos);
+  EXPECT_EXIT(exchange_a_depth_frame_over_shared_memory(), ::testing::ExitedWithCode(0), "");
+  if (roudi) {
+    roudi->signal(SIGINT);
+    ASSERT_TRUE(roudi->wait_exit(std::chrono::seconds(10)));
+    // without RouDi a participant would wait a minute and abort: the configuration is refused
+    try {
+      resolve_dds_config("shm");
+      FAIL() << "the shm configuration was accepted without RouDi";
+    } catch (const std::runtime_error& e) {
+      EXPECT_THAT(e.what(), ::testing::HasSubstr("iox-roudi"));
+    }
+  }
 }
 
 TEST_F(DdsTest, BadConfigurationIsAnError) {

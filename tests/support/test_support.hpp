@@ -54,6 +54,8 @@ inline constexpr uint32_t kPerceptionServiceRl = 128;
 inline constexpr uint32_t kTrainNavDds = 129;
 inline constexpr uint32_t kTrainNavDdsKill = 131;
 inline constexpr uint32_t kTrainNavDdsStop = 132;
+// services/dds_test: the shm configuration over iceoryx
+inline constexpr uint32_t kDdsShm = 133;
 /// `quadnav bench` workers use kBenchFirst + k; each test gets its own block of 4
 inline constexpr uint32_t kBenchFirst = 160;
 }  // namespace domains
