@@ -57,6 +57,10 @@ struct Pair {
 void write_models(const Pair& pair, const fs::path& dir) {
   perception::NavNetSpec ns;
   ns.depth_size = pair.depth_size;
+  // the paper's net is reactive; the quick profile's remembers and draws the camera's map,
+  // which the service computes per frame and the bare forward does not
+  ns.task_dims = perception::nav_task_dims(pair.name == "paper" ? perception::NavMemoryKind::kNone
+                                                                : perception::NavMemoryKind::kMap);
   perception::NavNet nav(ns, 1);
   perception::CheckpointMeta m;
   m.profile = "bench";
@@ -81,7 +85,7 @@ Raw raw_forward(const fs::path& dir, int threads, int iterations) {
   perception::FootholdNet foot = perception::FootholdNet::load((dir / "foot.pt").string());
   const int s = nav.spec().depth_size;
   std::vector<float> depth(static_cast<size_t>(s) * s, 0.6f);
-  std::vector<float> task{0.4f, 0.1f, 0.0f};
+  std::vector<float> task(static_cast<size_t>(nav.spec().task_dims), 0.1f);
   std::vector<uint8_t> gray(64 * 64, 100);
   std::vector<float> logits;
   std::vector<double> a, b;
@@ -111,7 +115,7 @@ Raw paced_forward(const fs::path& dir, int threads, int iterations, double rate_
   std::thread nav_thread([&] {
     perception::set_torch_threads(threads);  // the OpenMP team size is per thread
     std::vector<float> depth(static_cast<size_t>(s) * s, 0.6f);
-    std::vector<float> task{0.4f, 0.1f, 0.0f};
+    std::vector<float> task(static_cast<size_t>(nav.spec().task_dims), 0.1f);
     std::vector<float> logits;
     for (int i = 0; i < iterations + 5; ++i) {
       std::this_thread::sleep_until(start + i * period);
