@@ -39,7 +39,8 @@ struct Run {
 };
 
 Run bench(const fs::path& quadnav, const fs::path& out, int workers, int episodes,
-          const std::string& seeds, const fs::path& models, uint32_t domain) {
+          const std::string& seeds, const fs::path& models, uint32_t domain,
+          const std::string& dds_config) {
   fs::remove_all(out);
   std::vector<std::string> args{quadnav.string(), "bench",
                                 "--suite",        "ablation-cameras",
@@ -47,7 +48,8 @@ Run bench(const fs::path& quadnav, const fs::path& out, int workers, int episode
                                 "--workers",      std::to_string(workers),
                                 "--seeds",        seeds,
                                 "--out",          out.string(),
-                                "--first-domain", std::to_string(domain)};
+                                "--first-domain", std::to_string(domain),
+                                "--dds-config",   dds_config};
   if (!models.empty()) args.insert(args.end(), {"--models", models.string()});
   std::vector<char*> argv;
   for (auto& a : args) argv.push_back(a.data());
@@ -100,6 +102,13 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 1000));
   app.add_option("--seeds", seeds, "scene seed of the episodes (a training seed)");
   app.add_option("--domain", domain, "first DDS domain")->check(CLI::Range(0, 200));
+  std::string dds_config = "loopback";
+  app.add_option("--dds-config", dds_config,
+                 "loopback or a Cyclone XML file, for every process of the runs (quadnav "
+                 "bench refuses shared memory: docs/runtime.md)");
+  bool skip_resnet34 = false;
+  app.add_flag("--skip-resnet34", skip_resnet34,
+               "leave out the third run (one worker with the paper's ResNet34)");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -113,9 +122,9 @@ int main(int argc, char** argv) {
         fs::temp_directory_path() / fmt::format("quadnav-bench-episodes-{}", getpid());
     fs::create_directories(work);
     std::cerr << "bench_benchmark: 1 worker\n";
-    const Run one = bench(quadnav, work / "w1", 1, episodes, seeds, {}, domain);
+    const Run one = bench(quadnav, work / "w1", 1, episodes, seeds, {}, domain, dds_config);
     std::cerr << "bench_benchmark: 2 workers\n";
-    const Run two = bench(quadnav, work / "w2", 2, episodes, seeds, {}, domain + 4);
+    const Run two = bench(quadnav, work / "w2", 2, episodes, seeds, {}, domain + 4, dds_config);
     // the paper's ResNet34 in place of the quick foothold net, for its cost in the loop
     const fs::path models = work / "resnet34";
     fs::create_directories(models);
@@ -127,8 +136,11 @@ int main(int argc, char** argv) {
     meta.profile = "bench";
     meta.label_positions.assign(24, 0.0);
     perception::FootholdNet(spec, 1).save((models / "foothold_policy.pt").string(), meta, false);
-    std::cerr << "bench_benchmark: 1 worker with ResNet34\n";
-    const Run r34 = bench(quadnav, work / "r34", 1, episodes, seeds, models, domain + 8);
+    Run r34;
+    if (!skip_resnet34) {
+      std::cerr << "bench_benchmark: 1 worker with ResNet34\n";
+      r34 = bench(quadnav, work / "r34", 1, episodes, seeds, models, domain + 8, dds_config);
+    }
     fs::remove_all(work, ec);
     auto per_min = [](const Run& r) { return r.wall_s > 0 ? 60.0 * r.episodes / r.wall_s : 0.0; };
     auto rtf = [](const Run& r) { return r.episode_wall_s > 0 ? r.sim_s / r.episode_wall_s : 0.0; };
@@ -138,15 +150,16 @@ int main(int argc, char** argv) {
     auto cpu_rate = [](const Run& r) { return r.sim_s > 0 ? r.cpu_s / r.sim_s : 0.0; };
     const std::string json = fmt::format(
         "{{\n  \"bench\": \"benchmark\",\n  \"date\": \"{:%Y-%m-%dT%H:%M:%SZ}\",\n"
-        "  \"command\": \"build/bin/bench_benchmark --episodes {} --seeds {}\",\n"
+        "  \"command\": \"build/bin/bench_benchmark --episodes {} --seeds {} --dds-config {}{}\",\n"
+        "  \"dds_config\": \"{}\",\n"
         "  \"episodes_per_min_1\": {:.2f},\n  \"episodes_per_min_2\": {:.2f},\n"
         "  \"speedup_2_over_1\": {:.2f},\n"
         "  \"sim_s_per_wall_s_1\": {:.2f},\n  \"sim_s_per_wall_s_2\": {:.2f},\n"
         "  \"sim_speedup_2_over_1\": {:.2f},\n"
         "  \"cpu_s_per_sim_s_1\": {:.3f},\n  \"cpu_s_per_sim_s_2\": {:.3f},\n"
-        "  \"full_stack_rtf\": {:.2f},\n  \"full_stack_rtf_resnet34\": {:.2f},\n"
+        "  \"full_stack_rtf\": {:.2f},\n  \"full_stack_rtf_resnet34\": {},\n"
         "  \"episodes_each\": {},\n  \"success_1\": {},\n  \"success_2\": {},\n"
-        "  \"wall_s_1\": {:.1f},\n  \"wall_s_2\": {:.1f},\n  \"wall_s_resnet34\": {:.1f},\n"
+        "  \"wall_s_1\": {:.1f},\n  \"wall_s_2\": {:.1f},\n  \"wall_s_resnet34\": {},\n"
         "  \"notes\": \"ablation-cameras suite (front-only and foothold-front) on one scene; "
         "episodes per minute include process start-up; sim_s_per_wall_s is simulated time "
         "over the whole run's wall time, cpu_s_per_sim_s the CPU (user + system) of every "
@@ -154,11 +167,13 @@ int main(int argc, char** argv) {
         "episodes, lockstep with 12/8 ms perception latency; the ResNet34 run uses fresh weights "
         "(latency only)\",\n"
         "  \"target\": \"speedup_2_over_1 >= 1.6\"\n}}\n",
-        fmt::gmtime(std::time(nullptr)), episodes, seeds, per_min(one), per_min(two),
+        fmt::gmtime(std::time(nullptr)), episodes, seeds, dds_config,
+        skip_resnet34 ? " --skip-resnet34" : "", dds_config, per_min(one), per_min(two),
         per_min(one) > 0 ? per_min(two) / per_min(one) : 0.0, sim_rate(one), sim_rate(two),
         sim_rate(one) > 0 ? sim_rate(two) / sim_rate(one) : 0.0, cpu_rate(one), cpu_rate(two),
-        rtf(one), rtf(r34), one.episodes, one.success, two.success, one.wall_s, two.wall_s,
-        r34.wall_s);
+        rtf(one), skip_resnet34 ? std::string("null") : fmt::format("{:.2f}", rtf(r34)),
+        one.episodes, one.success, two.success, one.wall_s, two.wall_s,
+        skip_resnet34 ? std::string("null") : fmt::format("{:.1f}", r34.wall_s));
     const fs::path out(out_path);
     if (out.has_parent_path()) fs::create_directories(out.parent_path());
     std::ofstream(out) << json;

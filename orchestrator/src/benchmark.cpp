@@ -596,6 +596,7 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
           "--policy NAME (suite {} has: {}) and configure perception_service for it",
           suite.name, names));
     }
+    services::refuse_shared_memory(o.dds_config, "quadnav bench");
     dds_xml = services::resolve_dds_config(o.dds_config);
     // every file the chosen policies' perception_service will load, before any worker starts
     for (const auto& pol : suite.policies) {

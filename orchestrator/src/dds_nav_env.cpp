@@ -302,14 +302,19 @@ void DdsNavEnv::observe(float* depth, float* task) {
   if (config_.memory != perception::NavMemoryKind::kNone) {
     memory_.write(pose_, task + perception::kNavTaskDims);
   }
-  if (config_.memory == perception::NavMemoryKind::kMap) {
+  if (config_.memory == perception::NavMemoryKind::kMap ||
+      config_.teacher == perception::NavTeacher::kSeen) {
     memory_.see(pose_, f.depth_m, f.width, f.height, f.fov_y_deg, f.max_range_m);
+  }
+  if (config_.memory == perception::NavMemoryKind::kMap) {
     memory_.write_map(pose_, task + perception::kNavTaskDims + perception::kNavMemoryDims);
   }
 }
 
 int DdsNavEnv::expert(const perception::NavActionGrid& actions) const {
-  return shadow_.expert_at(pose_, actions);
+  // the shadow holds the scene; the map is the one drawn from the service's frames
+  return shadow_.expert_at(
+      pose_, actions, config_.teacher == perception::NavTeacher::kSeen ? &memory_.map() : nullptr);
 }
 
 }  // namespace quadnav::orchestrator

@@ -21,6 +21,7 @@
 #include "quadnav/perception/foothold_rl.hpp"
 #include "quadnav/perception/nav_training.hpp"
 #include "quadnav/perception/nets.hpp"
+#include "quadnav/services/dds_config.hpp"
 #include "quadnav/services/service_app.hpp"
 #include "quadnav/services/shutdown.hpp"
 #include "quadnav/sim/scene_split.hpp"
@@ -138,6 +139,12 @@ TrainCommands::TrainCommands(CLI::App& app) {
   eval_nav_->add_option("--plot", eval_opts_.plot_dir,
                         "write a top view of each episode's path into this folder "
                         "(episode_<seed>_<success|stuck|moving>.png)");
+  eval_nav_
+      ->add_option("--planner", eval_opts_.planner,
+                   "without --model, which planner: global (the scene's exact grid, the "
+                   "one DAgger clones by default) or seen (only the map the camera has "
+                   "drawn this episode; unseen cells free)")
+      ->check(CLI::IsMember({"global", "seen"}));
   eval_nav_->add_option("--threads", eval_opts_.threads, "libtorch threads")
       ->check(CLI::Range(1, 64));
 
@@ -214,12 +221,27 @@ TrainCommands::TrainCommands(CLI::App& app) {
       ->check(CLI::NonNegativeNumber);
   nav_->add_option("--bc-rounds", nav_opts_.bc_rounds, "DAgger rounds (default: the profile's)")
       ->check(CLI::NonNegativeNumber);
+  nav_->add_option("--bc-epochs", nav_opts_.bc_epochs,
+                   "passes over DAgger's aggregated data after each round (default: the "
+                   "profile's, 4 for quick)")
+      ->check(CLI::Range(1, 1000));
+  nav_->add_option("--eval-episodes", nav_opts_.eval_episodes,
+                   "validation episodes (sampled actions) after DAgger and every 20 PPO "
+                   "iterations; the best keeps nav_policy.pt (default: the profile's, 24 for "
+                   "quick)")
+      ->check(CLI::Range(1, 10000));
   nav_->add_option("--memory", nav_opts_.memory,
                    "map: the task observation carries the last commands, past positions "
                    "(NavMemory) and a scan of the map the camera has drawn (NavLocalMap); on: "
                    "the commands and positions alone; off: the paper's 3 task inputs (default: "
                    "off for paper, map otherwise)")
       ->check(CLI::IsMember({"map", "on", "off"}));
+  nav_->add_option("--teacher", nav_opts_.teacher,
+                   "the planner DAgger clones (and --imitation follows): global knows the "
+                   "scene's exact grid; seen knows only the map the camera has drawn this "
+                   "episode, unseen cells free, so the student sees all its teacher used "
+                   "(default: the profile's)")
+      ->check(CLI::IsMember({"global", "seen"}));
   nav_->add_option("--imitation", nav_opts_.imitation,
                    "weight of a cross-entropy term towards the planner's action in every PPO "
                    "update (0: plain PPO; default: the profile's)")
@@ -265,6 +287,8 @@ int eval_nav_command(const EvalNavOptions& o) {
       }
       env.memory = *memory;
       actions = perception::NavActionGrid::from_labels(net->meta().label_positions);
+    } else {
+      env.teacher = *perception::parse_nav_teacher(o.planner);
     }
     std::function<void(const perception::NavEpisodeTrace&)> plot;
     if (!o.plot_dir.empty()) {
@@ -288,9 +312,9 @@ int eval_nav_command(const EvalNavOptions& o) {
         "collisions/step {:.3f}, mean steps {:.0f}\n"
         "  failures: out of time stuck {:.3f}, out of time moving {:.3f}; mean start-goal "
         "geodesic: successes {:.2f} m, failures {:.2f} m\n",
-        o.model.empty() ? "planner" : o.model, ev.episodes, o.first_seed,
-        o.first_seed + o.episodes - 1, ev.success, ev.spl, ev.collisions_per_step, ev.mean_steps,
-        ev.timeout_stuck, ev.timeout_moving, ev.mean_geodesic_success_m,
+        o.model.empty() ? fmt::format("planner ({})", o.planner) : o.model, ev.episodes,
+        o.first_seed, o.first_seed + o.episodes - 1, ev.success, ev.spl, ev.collisions_per_step,
+        ev.mean_steps, ev.timeout_stuck, ev.timeout_moving, ev.mean_geodesic_success_m,
         ev.mean_geodesic_failure_m);
     if (!o.plot_dir.empty()) std::cout << "top views of the episodes: " << o.plot_dir << "\n";
   } catch (const std::exception& e) {
@@ -404,11 +428,22 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
   if (o.envs > 0) c.envs = o.envs;
   if (o.iterations >= 0) c.ppo_iterations = o.iterations;
   if (o.bc_rounds >= 0) c.bc_rounds = o.bc_rounds;
+  if (o.bc_epochs > 0) c.bc_epochs = o.bc_epochs;
+  if (o.eval_episodes > 0) c.eval_episodes = o.eval_episodes;
   if (!o.memory.empty()) c.env.memory = *perception::parse_nav_memory(o.memory);
   if (o.imitation >= 0.0) c.ppo.imitation_coef = o.imitation;
+  if (!o.teacher.empty()) c.env.teacher = *perception::parse_nav_teacher(o.teacher);
   c.threads = o.threads;
   c.seed = o.seed;
   if (o.minutes >= 0.0) c.time_budget_s = o.minutes * 60.0;
+  if (o.dds_envs > 0) {
+    try {
+      services::refuse_shared_memory(o.dds_config, "quadnav train nav --dds-envs");
+    } catch (const std::exception& e) {
+      std::cerr << "quadnav train nav: " << e.what() << "\n";
+      return services::kExitUsage;
+    }
+  }
   ProgressBar bar;
   std::string phase;
   auto progress = [&](const std::string& p, int done, int total) {
@@ -433,6 +468,16 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
             : fmt::format(", SPL {:.2f}", r.spl),
         r.elapsed_s);
   };
+  std::cerr << fmt::format(
+      "quadnav train nav: profile {}, {} environments{}, {} px depth, memory {}, teacher {}, "
+      "DAgger {} rounds x {} steps ({} passes), PPO up to {} iterations x {} steps, {}, seed "
+      "{} -> {}\n",
+      c.profile, c.envs, o.dds_envs > 0 ? " over DDS" : "", c.env.depth_size,
+      perception::to_string(c.env.memory), perception::to_string(c.env.teacher), c.bc_rounds,
+      c.bc_steps, c.bc_epochs, c.ppo_iterations, c.rollout_steps * c.envs,
+      c.time_budget_s > 0 ? fmt::format("{:.0f} min budget", c.time_budget_s / 60.0)
+                          : std::string("no time budget"),
+      c.seed, o.out);
   try {
     std::unique_ptr<DdsEnvProcesses> dds;
     perception::NavEnvFactory factory;

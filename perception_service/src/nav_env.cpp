@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <queue>
 #include <stdexcept>
 
 #include <fmt/format.h>
@@ -132,6 +133,16 @@ std::optional<NavMemoryKind> parse_nav_memory(const std::string& text) {
   return std::nullopt;
 }
 
+const char* to_string(NavTeacher teacher) {
+  return teacher == NavTeacher::kSeen ? "seen" : "global";
+}
+
+std::optional<NavTeacher> parse_nav_teacher(const std::string& text) {
+  if (text == "global") return NavTeacher::kGlobal;
+  if (text == "seen") return NavTeacher::kSeen;
+  return std::nullopt;
+}
+
 namespace {
 // NavLocalMap's geometry
 constexpr double kMapCellM = 0.1;
@@ -221,6 +232,101 @@ void NavLocalMap::see(const Eigen::Vector3d& pose, const float* depth_m, int wid
       if (off.norm() <= kFootprintRadiusM) mark(pose.head<2>() + off, kFreeEvidence);
     }
   }
+}
+
+NavLocalMap::Field NavLocalMap::field_to(const Eigen::Vector2d& goal_m,
+                                         const Eigen::Vector2d& from_m,
+                                         double robot_radius_m) const {
+  Field f;
+  f.map_ = this;
+  f.goal_m_ = goal_m;
+  const int goal = anchored_ ? cell_index(goal_m) : -1;
+  if (goal < 0) return f;
+  const size_t n = cells_.size();
+  f.blocked_.assign(n, 0);
+  // a cell is a wall when its centre lies within the radius of an occupied one
+  const double grow = robot_radius_m;
+  const int reach = static_cast<int>(std::ceil(grow / kMapCellM));
+  for (int y = 0; y < kMapSide; ++y) {
+    for (int x = 0; x < kMapSide; ++x) {
+      if (cells_[static_cast<size_t>(y) * kMapSide + x] <= kNeutral) continue;
+      for (int dy = -reach; dy <= reach; ++dy) {
+        for (int dx = -reach; dx <= reach; ++dx) {
+          const int cx = x + dx;
+          const int cy = y + dy;
+          if (cx < 0 || cy < 0 || cx >= kMapSide || cy >= kMapSide) continue;
+          if (std::hypot(dx, dy) * kMapCellM > grow) continue;
+          f.blocked_[static_cast<size_t>(cy) * kMapSide + cx] = 1;
+        }
+      }
+    }
+  }
+  // where the robot stands is open whatever the map says, so the way out is always known
+  for (int dy = -2; dy <= 2; ++dy) {
+    for (int dx = -2; dx <= 2; ++dx) {
+      const int i = cell_index(from_m + kMapCellM * Eigen::Vector2d(dx, dy));
+      if (i >= 0 && std::hypot(dx, dy) <= 2.0) f.blocked_[static_cast<size_t>(i)] = 0;
+    }
+  }
+  // integer octile costs (10 along an axis, 14 diagonally), so ties break the same everywhere
+  constexpr uint32_t kInf = std::numeric_limits<uint32_t>::max();
+  std::vector<uint32_t> cost(n, kInf);
+  using Item = std::pair<uint32_t, int>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<>> open;
+  cost[static_cast<size_t>(goal)] = 0;
+  open.emplace(0, goal);
+  while (!open.empty()) {
+    const auto [c, i] = open.top();
+    open.pop();
+    if (c != cost[static_cast<size_t>(i)]) continue;
+    const int x = i % kMapSide;
+    const int y = i / kMapSide;
+    for (int dy = -1; dy <= 1; ++dy) {
+      for (int dx = -1; dx <= 1; ++dx) {
+        if (dx == 0 && dy == 0) continue;
+        const int nx = x + dx;
+        const int ny = y + dy;
+        if (nx < 0 || ny < 0 || nx >= kMapSide || ny >= kMapSide) continue;
+        const int j = ny * kMapSide + nx;
+        if (f.blocked_[static_cast<size_t>(j)]) continue;
+        // diagonally only between two open cells: no cutting a wall's corner
+        if (dx != 0 && dy != 0 &&
+            (f.blocked_[static_cast<size_t>(y) * kMapSide + nx] ||
+             f.blocked_[static_cast<size_t>(ny) * kMapSide + x])) {
+          continue;
+        }
+        const uint32_t nc = c + (dx != 0 && dy != 0 ? 14U : 10U);
+        if (nc < cost[static_cast<size_t>(j)]) {
+          cost[static_cast<size_t>(j)] = nc;
+          open.emplace(nc, j);
+        }
+      }
+    }
+  }
+  f.dist_.resize(n);
+  for (size_t i = 0; i < n; ++i) {
+    f.dist_[i] = cost[i] == kInf ? std::numeric_limits<float>::infinity()
+                                 : static_cast<float>(cost[i] * (0.1 * kMapCellM));
+  }
+  return f;
+}
+
+double NavLocalMap::Field::distance_m(const Eigen::Vector2d& xy_m) const {
+  if (!valid()) return std::numeric_limits<double>::infinity();
+  const int i = map_->cell_index(xy_m);
+  if (i < 0) return std::numeric_limits<double>::infinity();
+  const double d = dist_[static_cast<size_t>(i)];
+  if (!std::isfinite(d)) return d;
+  // from the cell's centre on: smooth enough for choosing among bearings 0.6 m away
+  const Eigen::Vector2d q = (xy_m - map_->origin_m_) / kMapCellM;
+  const Eigen::Vector2d centre(std::floor(q.x()) + 0.5, std::floor(q.y()) + 0.5);
+  return d + (q - centre).norm() * kMapCellM;
+}
+
+bool NavLocalMap::Field::free_at(const Eigen::Vector2d& xy_m) const {
+  if (!valid()) return false;
+  const int i = map_->cell_index(xy_m);
+  return i >= 0 && blocked_[static_cast<size_t>(i)] == 0;
 }
 
 void NavLocalMap::write(const Eigen::Vector3d& pose, float* out) const {
@@ -348,22 +454,28 @@ double geodesic_distance(const sim::GeodesicField& field, const sim::OccupancyGr
   return best;
 }
 
-double expert_heading(const sim::GeodesicField& field, const sim::OccupancyGrid& grid,
-                      const Eigen::Vector2d& p_m, double yaw_rad) {
-  const Eigen::Vector2d to_goal = field.goal_m() - p_m;
+namespace {
+
+// The planner's heading and action, over whatever it knows: `distance` to the goal and
+// `free` for the robot's centre (the scene's grid, or the camera's map for NavTeacher::kSeen).
+template <class Distance, class Free>
+double expert_heading(const Eigen::Vector2d& goal_m, const Eigen::Vector2d& p_m, double yaw_rad,
+                      const Distance& distance, const Free& free) {
+  const Eigen::Vector2d to_goal = goal_m - p_m;
   double heading = std::atan2(to_goal.y(), to_goal.x());
   if (to_goal.norm() > 0.6) {
     // the free point 0.6 m away, on 48 bearings, with the smallest geodesic distance
     double best = std::numeric_limits<double>::infinity();
+    const bool here_free = free(p_m);
     for (int k = 0; k < 48; ++k) {
       const double a = 2.0 * M_PI * k / 48.0;
       const Eigen::Vector2d dir(std::cos(a), std::sin(a));
       bool clear = true;
       for (double r = 0.15; r <= 0.6 + 1e-9; r += 0.15) {
-        if (!grid.free_at(p_m + r * dir) && grid.free_at(p_m)) clear = false;
+        if (!free(p_m + r * dir) && here_free) clear = false;
       }
       if (!clear) continue;
-      const double d = field.distance_m(p_m + 0.6 * dir);
+      const double d = distance(p_m + 0.6 * dir);
       // prefer the current heading among near ties, so the planner does not dither
       const double cost = d + 0.02 * std::abs(wrap(a - yaw_rad));
       if (cost < best) {
@@ -375,12 +487,25 @@ double expert_heading(const sim::GeodesicField& field, const sim::OccupancyGrid&
   return heading;
 }
 
-int expert_action(const sim::GeodesicField& field, const sim::OccupancyGrid& grid,
-                  const Eigen::Vector2d& p_m, double yaw_rad, const NavActionGrid& actions) {
-  const double err = wrap(expert_heading(field, grid, p_m, yaw_rad) - yaw_rad);
+int expert_action_for(double heading, double yaw_rad, const NavActionGrid& actions) {
+  const double err = wrap(heading - yaw_rad);
   const double yaw_rate = std::clamp(2.0 * err, -kMaxNavYawRateRadS, kMaxNavYawRateRadS);
   const double v = std::abs(err) < 0.3 ? kMaxNavSpeedMps : std::abs(err) < 0.7 ? 0.1 : 0.0;
   return actions.nearest(v, yaw_rate);
+}
+
+}  // namespace
+
+double expert_heading(const sim::GeodesicField& field, const sim::OccupancyGrid& grid,
+                      const Eigen::Vector2d& p_m, double yaw_rad) {
+  return expert_heading(
+      field.goal_m(), p_m, yaw_rad, [&](const Eigen::Vector2d& q) { return field.distance_m(q); },
+      [&](const Eigen::Vector2d& q) { return grid.free_at(q); });
+}
+
+int expert_action(const sim::GeodesicField& field, const sim::OccupancyGrid& grid,
+                  const Eigen::Vector2d& p_m, double yaw_rad, const NavActionGrid& actions) {
+  return expert_action_for(expert_heading(field, grid, p_m, yaw_rad), yaw_rad, actions);
 }
 
 double spl(bool success, double shortest_m, double taken_m) {
@@ -555,18 +680,45 @@ void NavEnv::observe(float* depth, float* task) {
   const auto t = task_observation(body, v_now_mps_);
   std::copy(t.begin(), t.end(), task);
   if (config_.memory != NavMemoryKind::kNone) memory_.write(p, task + kNavTaskDims);
-  if (config_.memory == NavMemoryKind::kMap) {
+  if (config_.memory == NavMemoryKind::kMap || config_.teacher == NavTeacher::kSeen) {
     const sim::CameraIntrinsics& in = world_->config().front.intrinsics;
     memory_.see(p, frame_.data(), in.width, in.height, in.fov_y_deg, in.max_range_m);
+  }
+  if (config_.memory == NavMemoryKind::kMap) {
     memory_.write_map(p, task + kNavTaskDims + kNavMemoryDims);
   }
 }
 
-int NavEnv::expert_at(const Eigen::Vector3d& p, const NavActionGrid& actions) const {
+int NavEnv::expert(const NavActionGrid& actions) const {
+  return expert_at(pose(), actions,
+                   config_.teacher == NavTeacher::kSeen ? &memory_.map() : nullptr);
+}
+
+int NavEnv::expert_at(const Eigen::Vector3d& p, const NavActionGrid& actions,
+                      const NavLocalMap* seen) const {
   const bool avoid_small = expert_field_ != nullptr;
   const sim::GeodesicField& field = avoid_small ? *expert_field_ : *field_;
   const sim::OccupancyGrid& grid = avoid_small ? *expert_grid_ : world_->occupancy();
-  const int preferred = expert_action(field, grid, p.head<2>(), p.z(), actions);
+  std::optional<NavLocalMap::Field> seen_field;
+  if (seen != nullptr) {
+    seen_field = seen->field_to(goal_m_, p.head<2>(), grid.robot_radius_m());
+    // the goal off the map (20 m around the start) or walled off as far as the map knows:
+    // what the robot sees is wrong about the way, so the scene's grid decides this once
+    if (!seen_field->valid() || !std::isfinite(seen_field->distance_m(p.head<2>()))) {
+      seen_field.reset();
+    }
+  }
+  // geodesic metres from a point, on what the planner knows
+  auto known_distance = [&](const Eigen::Vector2d& q) {
+    return seen_field ? seen_field->distance_m(q) : geodesic_distance(field, grid, q);
+  };
+  const double heading =
+      seen_field ? expert_heading(
+                       goal_m_, p.head<2>(), p.z(),
+                       [&](const Eigen::Vector2d& q) { return seen_field->distance_m(q); },
+                       [&](const Eigen::Vector2d& q) { return seen_field->free_at(q); })
+                 : expert_heading(field, grid, p.head<2>(), p.z());
+  const int preferred = expert_action_for(heading, p.z(), actions);
   if (!config_.expert_lookahead) return preferred;
   // The grid plans for a disc; the box is 0.485 m long and a move that touches what it cannot
   // step over is undone whole, turn included. So each action is held for kHorizonS and the
@@ -576,7 +728,8 @@ int NavEnv::expert_at(const Eigen::Vector3d& p, const NavActionGrid& actions) co
   constexpr double kHorizonS = 0.8;
   constexpr int kProbes = 16;
   const int here = world_->abstract_probe(p);
-  const int allowed = avoid_small ? std::min(here, 1) : 1;
+  // the camera's map holds nothing the box steps over, so that planner steps over it too
+  const int allowed = avoid_small && !seen_field ? std::min(here, 1) : 1;
   auto sweep = [&](int a, Eigen::Vector3d* end) {
     Eigen::Vector3d q = p;
     const double dt = kHorizonS / kProbes;
@@ -591,13 +744,16 @@ int NavEnv::expert_at(const Eigen::Vector3d& p, const NavActionGrid& actions) co
   };
   Eigen::Vector3d end;
   if (sweep(preferred, &end)) return preferred;
-  const double heading = expert_heading(field, grid, p.head<2>(), p.z());
   int best = preferred;
   double best_cost = std::numeric_limits<double>::infinity();
   for (int a = 0; a < actions.size(); ++a) {
     if (a == preferred || !sweep(a, &end)) continue;
-    double d = geodesic_distance(field, grid, end.head<2>());
-    if (!std::isfinite(d)) d = geodesic_distance(*field_, world_->occupancy(), end.head<2>());
+    // standing still changes nothing the planner knows, so it would be chosen again and again
+    if (seen_field && actions.v_mps(a) == 0.0 && actions.yaw_rad_s(a) == 0.0) continue;
+    double d = known_distance(end.head<2>());
+    if (!std::isfinite(d) && !seen_field) {
+      d = geodesic_distance(*field_, world_->occupancy(), end.head<2>());
+    }
     if (!std::isfinite(d)) continue;
     const double cost = d + 0.15 * std::abs(wrap(heading - end.z()));
     if (cost < best_cost) {

@@ -192,6 +192,8 @@ NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
         a = sample_actions ? sample(logits.data(), actions.size(), rng, nullptr)
                            : argmax(logits.data(), actions.size());
       } else {
+        // the planner that knows only the camera's map needs this decision's frame in it
+        if (env_config.teacher == NavTeacher::kSeen) env.observe(depth.data(), task.data());
         a = env.expert(actions);
       }
       const NavStep s = env.step(a, actions);
@@ -306,6 +308,7 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
     meta.extra["bc_rounds_done"] = std::to_string(bc_done);
     meta.extra["ppo_iterations_done"] = std::to_string(ppo_done);
     meta.extra["elapsed_s"] = std::to_string(static_cast<uint64_t>(elapsed()));
+    meta.extra["teacher"] = to_string(c.env.teacher);
     meta.extra["task_observation"] =
         c.env.memory == NavMemoryKind::kMap
             ? "goal_x_body/5, goal_y_body/5, v_forward/0.3, memory (NavMemory), map (NavLocalMap)"

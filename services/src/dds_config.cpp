@@ -92,6 +92,17 @@ std::string resolve_dds_config(const std::string& flag_value) {
   return loopback_dds_config();
 }
 
+void refuse_shared_memory(const std::string& flag_value, const std::string& who) {
+  if (flag_value == "shm" || enables_shared_memory(resolve_dds_config(flag_value))) {
+    throw std::invalid_argument(
+        who + " cannot run on shared memory (--dds-config " + flag_value +
+        "): it reads state/ground_truth at every 2 ms tick, and Cyclone's iceoryx reader runs "
+        "out of chunks under that flood (TOO_MANY_CHUNKS_HELD_IN_PARALLEL) and stops "
+        "delivering, so every worker would fail; use --dds-config loopback (services started "
+        "on their own, and bench_perception, do run on shm)");
+  }
+}
+
 bool roudi_running() {
   // RouDi holds an exclusive flock on its lock file for as long as it runs
   const int fd = ::open("/tmp/roudi.lock", O_RDONLY | O_CLOEXEC);

@@ -109,6 +109,27 @@ TEST(TrainNav, ResumesFromItsLatestCheckpointAndRefusesAnotherProfilesFolder) {
             2);
 }
 
+TEST(TrainNav, SaysWhatItTrainsAndRefusesAnUnknownTeacher) {
+  testing::TempDir dir;
+  const fs::path out = dir.path() / "nav";
+  std::string output;
+  ASSERT_EQ(run_command({QUADNAV_EXE, "train", "nav", "--profile", "test", "--out", out.string(),
+                         "--threads", "1", "--teacher", "seen", "--bc-epochs", "2"},
+                        &output, {}, std::chrono::seconds(120)),
+            0)
+      << output;
+  EXPECT_NE(output.find("profile test, 2 environments, 64 px depth, memory map, teacher seen, "
+                        "DAgger 1 rounds x 64 steps (2 passes)"),
+            std::string::npos)
+      << output;
+  EXPECT_TRUE(fs::exists(out / "nav_policy.pt"));
+  EXPECT_NE(run_command({QUADNAV_EXE, "train", "nav", "--profile", "test", "--out", out.string(),
+                         "--teacher", "oracle"},
+                        &output),
+            0);
+  EXPECT_NE(output.find("--teacher"), std::string::npos) << output;
+}
+
 // the pids of the sim_service processes running on `domain` (from /proc; empty when none)
 std::vector<pid_t> sim_services_on(uint32_t domain) {
   std::vector<pid_t> pids;

@@ -377,6 +377,44 @@ TEST(NavLocalMap, TakesOneFramePerDecisionAndAgreesWithTheSceneItWasDrawnIn) {
   EXPECT_GT(near_blocked, 0.9 * occupied) << near_blocked << " of " << occupied;
 }
 
+TEST(NavLocalMap, ItsFieldGoesAroundWhatWasSeenAndThroughWhatWasNot) {
+  NavLocalMap map;
+  const Eigen::Vector3d pose(0.0, 0.0, 0.0);  // facing +x
+  const auto wall = wall_frame(1.5);
+  map.see(pose, wall.data(), 128, 128, 60.0, 5.0);
+  const double wall_x = 0.23 + 1.5;
+  const Eigen::Vector2d goal(wall_x + 1.0, 0.0);  // behind the wall
+  const NavLocalMap::Field f = map.field_to(goal, pose.head<2>(), 0.18);
+  ASSERT_TRUE(f.valid());
+  EXPECT_FALSE(f.free_at({wall_x + 0.03, 0.0}));  // the wall, grown by the radius
+  EXPECT_FALSE(f.free_at({wall_x - 0.12, 0.0}));
+  EXPECT_TRUE(f.free_at({0.5, 0.0}));
+  EXPECT_TRUE(f.free_at({-1.0, 0.0}));  // never seen: free
+  EXPECT_NEAR(f.distance_m(goal), 0.0, 0.08);
+  // the wall spans the 60 degree view at 1.73 m (about +-1 m): the way goes round its end
+  const double d = f.distance_m(pose.head<2>());
+  ASSERT_TRUE(std::isfinite(d));
+  EXPECT_GT(d, (goal - pose.head<2>()).norm() + 0.5);
+  EXPECT_LT(d, 6.0);
+  // a goal off the 20 m map, and a map that has seen nothing: no field
+  EXPECT_FALSE(map.field_to({50.0, 0.0}, pose.head<2>(), 0.18).valid());
+  EXPECT_FALSE(NavLocalMap().field_to(goal, pose.head<2>(), 0.18).valid());
+  EXPECT_EQ(parse_nav_teacher("seen"), NavTeacher::kSeen);
+  EXPECT_EQ(parse_nav_teacher("global"), NavTeacher::kGlobal);
+  EXPECT_FALSE(parse_nav_teacher("oracle"));
+  EXPECT_STREQ(to_string(NavTeacher::kSeen), "seen");
+}
+
+TEST(NavEnv, ThePlannerThatKnowsOnlyTheCameraMapReachesGoals) {
+  // it explores: worse than the planner on the exact grid, far better than no plan
+  NavEnvConfig cfg;
+  cfg.depth_size = 64;
+  cfg.dynamic_share = 0.0;
+  cfg.teacher = NavTeacher::kSeen;
+  const NavEvaluation ev = evaluate_nav(nullptr, NavActionGrid(), cfg, 6, kNavValidationSeed);
+  EXPECT_GE(ev.success, 0.5) << ev.success;
+}
+
 TEST(Policies, MemoryPoliciesRememberWithinAnEpisodeAndForgetAcrossOrAJump) {
   quadnav::testing::TempDir dir;
   const std::string path = save_nav(dir.path(), nav_task_dims(NavMemoryKind::kMap));

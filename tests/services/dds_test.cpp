@@ -191,6 +191,17 @@ TEST_F(DdsTest, SharedMemoryNeedsRouDiAndCarriesADepthFrameThroughIt) {
   }
 }
 
+TEST_F(DdsTest, LockstepRunnersRefuseSharedMemoryAndSayWhy) {
+  try {
+    refuse_shared_memory("shm", "quadnav bench");
+    FAIL() << "shm was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_THAT(e.what(), ::testing::HasSubstr("quadnav bench cannot run on shared memory"));
+    EXPECT_THAT(e.what(), ::testing::HasSubstr("--dds-config loopback"));
+  }
+  EXPECT_NO_THROW(refuse_shared_memory("loopback", "quadnav bench"));
+}
+
 TEST_F(DdsTest, BadConfigurationIsAnError) {
   EXPECT_THROW(
       Participant(kDdsUnit + 100, "<CycloneDDS><Domain><NotAnElement/></Domain></CycloneDDS>"),

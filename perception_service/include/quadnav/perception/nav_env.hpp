@@ -75,6 +75,15 @@ struct NavRewardConfig {
   double blocked_penalty = 0.0;  ///< extra, when the box could not move as commanded
 };
 
+/// What the planner that teaches the navigation policy knows of the scene. kGlobal: the scene's
+/// exact occupancy grid (privileged; the paper's "pretrained" start). kSeen: only the map the
+/// front camera has drawn this episode (NavLocalMap), unseen cells free, so its choices follow
+/// from what the policy itself has observed and a student can learn to make them.
+enum class NavTeacher { kGlobal, kSeen };
+const char* to_string(NavTeacher teacher);
+/// "global" | "seen"; nothing for anything else.
+std::optional<NavTeacher> parse_nav_teacher(const std::string& text);
+
 struct NavEnvConfig {
   int depth_size = 128;  ///< the net's input; the 128 x 128 frame is averaged down to it
   double action_period_s = 1.0 / 13.0;  ///< the paper's 13 Hz policy
@@ -86,6 +95,8 @@ struct NavEnvConfig {
   double depth_noise = 0.0;          ///< the front camera's noise (a fraction of depth)
   /// The planner sweeps the box along each action before it commits to one (see expert()).
   bool expert_lookahead = true;
+  /// What the planner that labels DAgger's data (and the imitation term) knows.
+  NavTeacher teacher = NavTeacher::kGlobal;
   /// What the task observation remembers (see nav_task_dims).
   NavMemoryKind memory = NavMemoryKind::kNone;
   int task_dims() const { return nav_task_dims(memory); }
@@ -125,6 +136,30 @@ class NavLocalMap final {
   void write(const Eigen::Vector3d& pose, float* out) const;
   /// 0 never seen, 1 free, 2 occupied: the cell holding world point `xy_m`.
   int state_at(const Eigen::Vector2d& xy_m) const;
+
+  /// Distances to a goal over what this map knows, for the planner that sees no more than the
+  /// camera did (NavTeacher::kSeen): occupied cells grown by the robot's radius are walls and
+  /// cells never seen are free, the optimistic assumption of a robot exploring unknown rooms.
+  class Field {
+   public:
+    bool valid() const { return !dist_.empty(); }  ///< false: the goal lies off the map
+    /// Metres to the goal from `xy_m` (infinity when walled off or off the map).
+    double distance_m(const Eigen::Vector2d& xy_m) const;
+    /// Whether the robot's centre may stand at `xy_m` as far as the map knows.
+    bool free_at(const Eigen::Vector2d& xy_m) const;
+    const Eigen::Vector2d& goal_m() const { return goal_m_; }
+
+   private:
+    friend class NavLocalMap;
+    const NavLocalMap* map_ = nullptr;
+    Eigen::Vector2d goal_m_ = Eigen::Vector2d::Zero();
+    std::vector<float> dist_;       // per cell, metres; infinity when blocked or walled off
+    std::vector<uint8_t> blocked_;  // per cell
+  };
+  /// 8-connected Dijkstra (octile costs) from `goal_m` over the map's 200 x 200 cells, for a
+  /// robot at `from_m` (the cells within 0.2 m of it count as open).
+  Field field_to(const Eigen::Vector2d& goal_m, const Eigen::Vector2d& from_m,
+                 double robot_radius_m) const;
 
  private:
   int cell_index(const Eigen::Vector2d& xy_m) const;  // -1 outside
@@ -250,9 +285,13 @@ class NavEnv final : public NavEnvironment {
   NavStep receive() override;
 
   void observe(float* depth, float* task) override;
-  int expert(const NavActionGrid& actions) const override { return expert_at(pose(), actions); }
-  /// The planner's action for the box at `xy_yaw` in this scene, as it stands now.
-  int expert_at(const Eigen::Vector3d& xy_yaw, const NavActionGrid& actions) const;
+  /// With NavTeacher::kSeen, call it after observe(): the map must hold this decision's frame.
+  int expert(const NavActionGrid& actions) const override;
+  /// The planner's action for the box at `xy_yaw` in this scene, as it stands now. With
+  /// `seen`, the planner knows that map instead of the scene's grid (NavTeacher::kSeen); the box
+  /// sweep still probes the scene.
+  int expert_at(const Eigen::Vector3d& xy_yaw, const NavActionGrid& actions,
+                const NavLocalMap* seen = nullptr) const;
   /// Geodesic distance to the goal from `p_m` on the scene's grid (reward potential).
   double geodesic_at(const Eigen::Vector2d& p_m) const;
 

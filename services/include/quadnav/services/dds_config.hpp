@@ -17,6 +17,14 @@ namespace quadnav::services {
 /// (without it, every participant would wait a minute for RouDi and then abort).
 std::string resolve_dds_config(const std::string& flag_value);
 
+/// Throws std::invalid_argument when the configuration `flag_value` stands for (as in
+/// resolve_dds_config) enables shared memory, naming `who`. For the lockstep runners (quadnav
+/// bench, quadnav train nav
+/// --dds-envs): they read state/ground_truth at every 2 ms tick, and Cyclone's iceoryx reader
+/// then runs out of chunks (TOO_MANY_CHUNKS_HELD_IN_PARALLEL) and stops delivering within an
+/// episode, so a worker would be marked failed with no ground truth.
+void refuse_shared_memory(const std::string& flag_value, const std::string& who);
+
 /// True when an iceoryx RouDi daemon runs on this host (it holds /tmp/roudi.lock).
 bool roudi_running();
 
