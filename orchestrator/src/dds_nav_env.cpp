@@ -299,16 +299,11 @@ void DdsNavEnv::observe(float* depth, float* task) {
   const Eigen::Vector2d body(c * rel.x() + s * rel.y(), -s * rel.x() + c * rel.y());
   const auto t = perception::task_observation(body, v_forward_mps_);
   std::copy(t.begin(), t.end(), task);
-  if (config_.memory != perception::NavMemoryKind::kNone) {
-    memory_.write(pose_, task + perception::kNavTaskDims);
-  }
-  if (config_.memory == perception::NavMemoryKind::kMap ||
+  if (perception::nav_memory_draws_map(config_.memory) ||
       config_.teacher == perception::NavTeacher::kSeen) {
     memory_.see(pose_, f.depth_m, f.width, f.height, f.fov_y_deg, f.max_range_m);
   }
-  if (config_.memory == perception::NavMemoryKind::kMap) {
-    memory_.write_map(pose_, task + perception::kNavTaskDims + perception::kNavMemoryDims);
-  }
+  memory_.write_task(config_.memory, pose_, goal_m_, task + perception::kNavTaskDims);
 }
 
 int DdsNavEnv::expert(const perception::NavActionGrid& actions) const {

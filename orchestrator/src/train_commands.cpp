@@ -232,10 +232,11 @@ TrainCommands::TrainCommands(CLI::App& app) {
       ->check(CLI::Range(1, 10000));
   nav_->add_option("--memory", nav_opts_.memory,
                    "map: the task observation carries the last commands, past positions "
-                   "(NavMemory) and a scan of the map the camera has drawn (NavLocalMap); on: "
-                   "the commands and positions alone; off: the paper's 3 task inputs (default: "
-                   "off for paper, map otherwise)")
-      ->check(CLI::IsMember({"map", "on", "off"}));
+                   "(NavMemory) and a scan of the map the camera has drawn (NavLocalMap); plan: "
+                   "those and the way to the goal over that map; on: the commands and positions "
+                   "alone; off: the paper's 3 task inputs (default: off for paper, map "
+                   "otherwise)")
+      ->check(CLI::IsMember({"plan", "map", "on", "off"}));
   nav_->add_option("--teacher", nav_opts_.teacher,
                    "the planner DAgger clones (and --imitation follows): global knows the "
                    "scene's exact grid; seen knows only the map the camera has drawn this "
@@ -277,13 +278,9 @@ int eval_nav_command(const EvalNavOptions& o) {
       env.depth_size = net->spec().depth_size;
       const auto memory = perception::nav_memory_for_task_dims(net->spec().task_dims);
       if (!memory) {
-        throw std::runtime_error(fmt::format(
-            "{}: {} task inputs; quadnav knows {} (the paper's), {} (with memory) and {} (with "
-            "memory and map)",
-            o.model, net->spec().task_dims,
-            perception::nav_task_dims(perception::NavMemoryKind::kNone),
-            perception::nav_task_dims(perception::NavMemoryKind::kPoses),
-            perception::nav_task_dims(perception::NavMemoryKind::kMap)));
+        throw std::runtime_error(fmt::format("{}: {} task inputs; quadnav knows {}", o.model,
+                                             net->spec().task_dims,
+                                             perception::known_nav_task_dims()));
       }
       env.memory = *memory;
       actions = perception::NavActionGrid::from_labels(net->meta().label_positions);

@@ -1,9 +1,9 @@
 #include "quadnav/perception/nav_env.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
-#include <queue>
 #include <stdexcept>
 
 #include <fmt/format.h>
@@ -108,10 +108,19 @@ constexpr double kDecisionPeriodS = 1.0 / 13.0;
 }  // namespace
 
 std::optional<NavMemoryKind> nav_memory_for_task_dims(int task_dims) {
-  for (NavMemoryKind k : {NavMemoryKind::kNone, NavMemoryKind::kPoses, NavMemoryKind::kMap}) {
+  for (NavMemoryKind k :
+       {NavMemoryKind::kNone, NavMemoryKind::kPoses, NavMemoryKind::kMap, NavMemoryKind::kPlan}) {
     if (nav_task_dims(k) == task_dims) return k;
   }
   return std::nullopt;
+}
+
+std::string known_nav_task_dims() {
+  return fmt::format(
+      "{} (the paper's), {} (with memory), {} (with memory and map) and {} (with memory, map and "
+      "plan)",
+      nav_task_dims(NavMemoryKind::kNone), nav_task_dims(NavMemoryKind::kPoses),
+      nav_task_dims(NavMemoryKind::kMap), nav_task_dims(NavMemoryKind::kPlan));
 }
 
 const char* to_string(NavMemoryKind memory) {
@@ -122,6 +131,8 @@ const char* to_string(NavMemoryKind memory) {
       return "on";
     case NavMemoryKind::kMap:
       return "map";
+    case NavMemoryKind::kPlan:
+      return "plan";
   }
   return "?";
 }
@@ -130,6 +141,7 @@ std::optional<NavMemoryKind> parse_nav_memory(const std::string& text) {
   if (text == "off") return NavMemoryKind::kNone;
   if (text == "on") return NavMemoryKind::kPoses;
   if (text == "map") return NavMemoryKind::kMap;
+  if (text == "plan") return NavMemoryKind::kPlan;
   return std::nullopt;
 }
 
@@ -155,6 +167,8 @@ constexpr double kMarkRangeM = 3.0;
 constexpr double kReadRangeM = 4.0;
 constexpr double kFootprintRadiusM = 0.25;
 constexpr int kColumnsPerRay = 4;
+// write_plan grows the map's obstacles by the radius the scene grid plans for
+constexpr double kPlanRadiusM = sim::kDefaultRobotRadiusM;
 constexpr uint8_t kNeutral = 8;
 constexpr uint8_t kMaxEvidence = 15;
 constexpr int kHitEvidence = 3;
@@ -235,8 +249,8 @@ void NavLocalMap::see(const Eigen::Vector3d& pose, const float* depth_m, int wid
 }
 
 NavLocalMap::Field NavLocalMap::field_to(const Eigen::Vector2d& goal_m,
-                                         const Eigen::Vector2d& from_m,
-                                         double robot_radius_m) const {
+                                         const Eigen::Vector2d& from_m, double robot_radius_m,
+                                         double horizon_m) const {
   Field f;
   f.map_ = this;
   f.goal_m_ = goal_m;
@@ -268,39 +282,56 @@ NavLocalMap::Field NavLocalMap::field_to(const Eigen::Vector2d& goal_m,
       if (i >= 0 && std::hypot(dx, dy) <= 2.0) f.blocked_[static_cast<size_t>(i)] = 0;
     }
   }
-  // integer octile costs (10 along an axis, 14 diagonally), so ties break the same everywhere
+  // integer octile costs (10 along an axis, 14 diagonally), so ties break the same everywhere;
+  // as no step costs 15 or more, 15 buckets by cost modulo 15 order the search (Dial's queue)
   constexpr uint32_t kInf = std::numeric_limits<uint32_t>::max();
+  constexpr uint32_t kBuckets = 15;
   std::vector<uint32_t> cost(n, kInf);
-  using Item = std::pair<uint32_t, int>;
-  std::priority_queue<Item, std::vector<Item>, std::greater<>> open;
+  std::array<std::vector<int>, kBuckets> bucket;
+  const int robot = cell_index(from_m);
+  uint32_t stop_at = kInf;
+  size_t queued = 1;
   cost[static_cast<size_t>(goal)] = 0;
-  open.emplace(0, goal);
-  while (!open.empty()) {
-    const auto [c, i] = open.top();
-    open.pop();
-    if (c != cost[static_cast<size_t>(i)]) continue;
-    const int x = i % kMapSide;
-    const int y = i / kMapSide;
-    for (int dy = -1; dy <= 1; ++dy) {
-      for (int dx = -1; dx <= 1; ++dx) {
-        if (dx == 0 && dy == 0) continue;
-        const int nx = x + dx;
-        const int ny = y + dy;
-        if (nx < 0 || ny < 0 || nx >= kMapSide || ny >= kMapSide) continue;
-        const int j = ny * kMapSide + nx;
-        if (f.blocked_[static_cast<size_t>(j)]) continue;
-        // diagonally only between two open cells: no cutting a wall's corner
-        if (dx != 0 && dy != 0 &&
-            (f.blocked_[static_cast<size_t>(y) * kMapSide + nx] ||
-             f.blocked_[static_cast<size_t>(ny) * kMapSide + x])) {
-          continue;
-        }
-        const uint32_t nc = c + (dx != 0 && dy != 0 ? 14U : 10U);
-        if (nc < cost[static_cast<size_t>(j)]) {
-          cost[static_cast<size_t>(j)] = nc;
-          open.emplace(nc, j);
+  bucket[0].push_back(goal);
+  for (uint32_t c = 0; queued > 0 && c <= stop_at; ++c) {
+    std::vector<int>& now = bucket[c % kBuckets];
+    for (const int i : now) {  // nothing is added to this bucket while it is read
+      --queued;
+      if (cost[static_cast<size_t>(i)] != c) continue;
+      if (i == robot && std::isfinite(horizon_m)) {
+        stop_at = c + static_cast<uint32_t>(std::ceil(horizon_m / (0.1 * kMapCellM)));
+      }
+      const int x = i % kMapSide;
+      const int y = i / kMapSide;
+      for (int dy = -1; dy <= 1; ++dy) {
+        for (int dx = -1; dx <= 1; ++dx) {
+          if (dx == 0 && dy == 0) continue;
+          const int nx = x + dx;
+          const int ny = y + dy;
+          if (nx < 0 || ny < 0 || nx >= kMapSide || ny >= kMapSide) continue;
+          const int j = ny * kMapSide + nx;
+          if (f.blocked_[static_cast<size_t>(j)]) continue;
+          // diagonally only between two open cells: no cutting a wall's corner
+          if (dx != 0 && dy != 0 &&
+              (f.blocked_[static_cast<size_t>(y) * kMapSide + nx] ||
+               f.blocked_[static_cast<size_t>(ny) * kMapSide + x])) {
+            continue;
+          }
+          const uint32_t nc = c + (dx != 0 && dy != 0 ? 14U : 10U);
+          if (nc < cost[static_cast<size_t>(j)]) {
+            cost[static_cast<size_t>(j)] = nc;
+            bucket[nc % kBuckets].push_back(j);
+            ++queued;
+          }
         }
       }
+    }
+    now.clear();
+  }
+  // a cell the search stopped before settling may hold a cost that is not yet its own
+  if (stop_at != kInf) {
+    for (uint32_t& c : cost) {
+      if (c != kInf && c > stop_at) c = kInf;
     }
   }
   f.dist_.resize(n);
@@ -327,6 +358,28 @@ bool NavLocalMap::Field::free_at(const Eigen::Vector2d& xy_m) const {
   if (!valid()) return false;
   const int i = map_->cell_index(xy_m);
   return i >= 0 && blocked_[static_cast<size_t>(i)] == 0;
+}
+
+void NavLocalMap::write_plan(const Eigen::Vector3d& pose, const Eigen::Vector2d& goal_m,
+                             float* out) const {
+  constexpr double kSectorRad = 2.0 * M_PI / kSectors;
+  constexpr double kProbeM = 0.5;
+  const Eigen::Vector2d at = pose.head<2>();
+  const double straight = (goal_m - at).norm();
+  // a probe can gain at most kProbeM, so the search need not go farther than that past the robot
+  const Field field = field_to(goal_m, at, kPlanRadiusM, kProbeM + 0.1);
+  const double here = field.distance_m(at);
+  const bool known = std::isfinite(here);
+  for (int k = 0; k < kSectors; ++k) {
+    const double bearing = pose.z() + k * kSectorRad;
+    const Eigen::Vector2d probe =
+        at + kProbeM * Eigen::Vector2d(std::cos(bearing), std::sin(bearing));
+    const double there = known ? field.distance_m(probe) : (goal_m - probe).norm();
+    const double gain = std::isfinite(there) ? (known ? here : straight) - there : -kProbeM;
+    out[k] = static_cast<float>(std::clamp(gain / kProbeM, -1.0, 1.0));
+  }
+  out[kSectors] =
+      static_cast<float>(known ? std::clamp((here - straight) / kGoalScaleM, 0.0, 1.0) : 0.0);
 }
 
 void NavLocalMap::write(const Eigen::Vector3d& pose, float* out) const {
@@ -408,6 +461,16 @@ void NavMemory::write(const Eigen::Vector3d& pose, float* out) const {
     out[4 + 2 * k] = clip((c * rel.x() + s * rel.y()) / scale);
     out[5 + 2 * k] = clip((-s * rel.x() + c * rel.y()) / scale);
   }
+}
+
+void NavMemory::write_task(NavMemoryKind kind, const Eigen::Vector3d& pose,
+                           const Eigen::Vector2d& goal_m, float* out) const {
+  if (kind == NavMemoryKind::kNone) return;
+  write(pose, out);
+  if (!nav_memory_draws_map(kind)) return;
+  map_.write(pose, out + kNavMemoryDims);
+  if (kind == NavMemoryKind::kPlan)
+    map_.write_plan(pose, goal_m, out + kNavMemoryDims + kNavMapDims);
 }
 
 void depth_observation(const float* frame, int side_in, int side_out, float* out) {
@@ -679,14 +742,11 @@ void NavEnv::observe(float* depth, float* task) {
                              -std::sin(p.z()) * rel.x() + std::cos(p.z()) * rel.y());
   const auto t = task_observation(body, v_now_mps_);
   std::copy(t.begin(), t.end(), task);
-  if (config_.memory != NavMemoryKind::kNone) memory_.write(p, task + kNavTaskDims);
-  if (config_.memory == NavMemoryKind::kMap || config_.teacher == NavTeacher::kSeen) {
+  if (nav_memory_draws_map(config_.memory) || config_.teacher == NavTeacher::kSeen) {
     const sim::CameraIntrinsics& in = world_->config().front.intrinsics;
     memory_.see(p, frame_.data(), in.width, in.height, in.fov_y_deg, in.max_range_m);
   }
-  if (config_.memory == NavMemoryKind::kMap) {
-    memory_.write_map(p, task + kNavTaskDims + kNavMemoryDims);
-  }
+  memory_.write_task(config_.memory, p, goal_m_, task + kNavTaskDims);
 }
 
 int NavEnv::expert(const NavActionGrid& actions) const {

@@ -310,7 +310,10 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
     meta.extra["elapsed_s"] = std::to_string(static_cast<uint64_t>(elapsed()));
     meta.extra["teacher"] = to_string(c.env.teacher);
     meta.extra["task_observation"] =
-        c.env.memory == NavMemoryKind::kMap
+        c.env.memory == NavMemoryKind::kPlan
+            ? "goal_x_body/5, goal_y_body/5, v_forward/0.3, memory (NavMemory), map (NavLocalMap), "
+              "plan (NavLocalMap::write_plan)"
+        : c.env.memory == NavMemoryKind::kMap
             ? "goal_x_body/5, goal_y_body/5, v_forward/0.3, memory (NavMemory), map (NavLocalMap)"
         : c.env.memory == NavMemoryKind::kPoses
             ? "goal_x_body/5, goal_y_body/5, v_forward/0.3, memory (NavMemory)"

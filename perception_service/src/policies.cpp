@@ -34,11 +34,8 @@ NavigationPolicy::NavigationPolicy(const std::string& checkpoint, PolicyNoise no
   const int dims = net_.spec().task_dims;
   const auto memory = nav_memory_for_task_dims(dims);
   if (!memory) {
-    throw CheckpointError(fmt::format(
-        "{}: {} task inputs; this build knows {} (the paper's), {} (with memory) and {} (with "
-        "memory and map)",
-        checkpoint, dims, nav_task_dims(NavMemoryKind::kNone), nav_task_dims(NavMemoryKind::kPoses),
-        nav_task_dims(NavMemoryKind::kMap)));
+    throw CheckpointError(fmt::format("{}: {} task inputs; this build knows {}", checkpoint, dims,
+                                      known_nav_task_dims()));
   }
   memory_ = *memory;
   try {
@@ -92,14 +89,13 @@ NavDecision NavigationPolicy::decide(const float* depth_m, int width, int height
   episode_id_ = state.episode_id;
   const Eigen::Vector2d goal_body =
       goal_in_body(state.goal_world_m, state.pose.head<2>(), state.pose.z());
-  std::array<float, nav_task_dims(NavMemoryKind::kMap)> task{};
+  std::array<float, kNavMaxTaskDims> task{};
   const auto t3 = task_observation(goal_body, state.v_forward_mps);
   std::copy(t3.begin(), t3.end(), task.begin());
-  if (remembers) recall_.write(state.pose, task.data() + kNavTaskDims);
-  if (memory_ == NavMemoryKind::kMap) {
+  if (nav_memory_draws_map(memory_)) {
     recall_.see(state.pose, frame_.data(), width, height, fov_y_deg, max_range_m);
-    recall_.write_map(state.pose, task.data() + kNavTaskDims + kNavMemoryDims);
   }
+  recall_.write_task(memory_, state.pose, state.goal_world_m, task.data() + kNavTaskDims);
   std::vector<float> logits;
   const auto t0 = std::chrono::steady_clock::now();
   net_.forward(input_.data(), task.data(), 1, &logits, nullptr);

@@ -405,6 +405,61 @@ TEST(NavLocalMap, ItsFieldGoesAroundWhatWasSeenAndThroughWhatWasNot) {
   EXPECT_STREQ(to_string(NavTeacher::kSeen), "seen");
 }
 
+TEST(NavLocalMap, ItsPlanTurnsRoundTheWallItSawAndGoesStraightWhereItSawNothing) {
+  const Eigen::Vector3d pose(0.0, 0.0, 0.0);  // facing +x
+  const double wall_x = 0.23 + 1.5;
+  const Eigen::Vector2d goal(wall_x + 1.0, 0.0);  // behind the wall
+  std::array<float, kNavPlanDims> plan{};
+  // nothing seen: the straight line, full gain ahead, full loss behind, no detour
+  NavLocalMap blank;
+  blank.write_plan(pose, goal, plan.data());
+  EXPECT_NEAR(plan[0], 1.0f, 0.05f);
+  EXPECT_NEAR(plan[NavLocalMap::kSectors / 2], -1.0f, 0.05f);
+  EXPECT_NEAR(plan[NavLocalMap::kSectors / 4], 0.0f, 0.25f);  // to the left: little either way
+  EXPECT_FLOAT_EQ(plan[NavLocalMap::kSectors], 0.0f);
+  // a wall seen ahead and 30 degrees to either side, from 60 degrees right to 60 degrees left
+  // of ahead: the best bearings lead round one of its ends, 45-90 degrees to a side
+  NavLocalMap map;
+  const auto wall = wall_frame(1.5);
+  for (double yaw : {0.0, 0.52, -0.52}) {
+    map.see({0.0, 0.0, yaw}, wall.data(), 128, 128, 60.0, 5.0);
+  }
+  map.write_plan(pose, goal, plan.data());
+  const auto best = std::max_element(plan.begin(), plan.begin() + NavLocalMap::kSectors);
+  const int sector = static_cast<int>(best - plan.begin());
+  EXPECT_TRUE((sector >= 2 && sector <= 4) || (sector >= 12 && sector <= 14)) << sector;
+  EXPECT_GT(*best, plan[0] + 0.2f);
+  EXPECT_GT(plan[NavLocalMap::kSectors], 0.05f);  // the way is longer than the line
+  for (float v : plan) {
+    EXPECT_GE(v, -1.0f);
+    EXPECT_LE(v, 1.0f);
+  }
+  // the search that stops past the robot agrees with the whole one where it went
+  const NavLocalMap::Field whole = map.field_to(goal, pose.head<2>(), 0.18);
+  const NavLocalMap::Field near = map.field_to(goal, pose.head<2>(), 0.18, 0.6);
+  const double here = whole.distance_m(pose.head<2>());
+  EXPECT_DOUBLE_EQ(near.distance_m(pose.head<2>()), here);
+  for (double y = -0.5; y <= 0.5; y += 0.1) {
+    EXPECT_DOUBLE_EQ(near.distance_m({0.3, y}), whole.distance_m({0.3, y})) << y;
+  }
+  EXPECT_TRUE(std::isinf(near.distance_m({-3.0, 0.0})));  // beyond where it stopped
+  EXPECT_TRUE(std::isfinite(whole.distance_m({-3.0, 0.0})));
+  // the task observation of kPlan is the memory, the map scan and the plan, in that order
+  NavMemory memory;
+  memory.see(pose, wall.data(), 128, 128, 60.0, 5.0);
+  memory.map().write_plan(pose, goal, plan.data());
+  std::array<float, kNavMaxTaskDims - kNavTaskDims> task{};
+  memory.write_task(NavMemoryKind::kPlan, pose, goal, task.data());
+  std::array<float, kNavMapDims> scan{};
+  memory.map().write(pose, scan.data());
+  EXPECT_TRUE(std::equal(scan.begin(), scan.end(), task.begin() + kNavMemoryDims));
+  EXPECT_TRUE(std::equal(plan.begin(), plan.end(), task.begin() + kNavMemoryDims + kNavMapDims));
+  EXPECT_EQ(parse_nav_memory("plan"), NavMemoryKind::kPlan);
+  EXPECT_EQ(nav_memory_for_task_dims(nav_task_dims(NavMemoryKind::kPlan)), NavMemoryKind::kPlan);
+  EXPECT_NE(known_nav_task_dims().find("62 (with memory, map and plan)"), std::string::npos)
+      << known_nav_task_dims();
+}
+
 TEST(NavEnv, ThePlannerThatKnowsOnlyTheCameraMapReachesGoals) {
   // it explores: worse than the planner on the exact grid, far better than no plan
   NavEnvConfig cfg;
@@ -413,6 +468,33 @@ TEST(NavEnv, ThePlannerThatKnowsOnlyTheCameraMapReachesGoals) {
   cfg.teacher = NavTeacher::kSeen;
   const NavEvaluation ev = evaluate_nav(nullptr, NavActionGrid(), cfg, 6, kNavValidationSeed);
   EXPECT_GE(ev.success, 0.5) << ev.success;
+}
+
+TEST(NavEnv, WithThePlanTheTaskObservationPointsTheWayToTheGoal) {
+  NavEnvConfig cfg;
+  cfg.depth_size = 64;
+  cfg.memory = NavMemoryKind::kPlan;
+  ASSERT_EQ(cfg.task_dims(), kNavMaxTaskDims);
+  NavEnv env(cfg, 1);
+  env.reset(open_room({6, 0}));  // facing the goal across an empty room
+  std::vector<float> depth(64 * 64);
+  std::vector<float> task(cfg.task_dims(), -9.0f);
+  env.observe(depth.data(), task.data());
+  const float* plan = task.data() + kNavTaskDims + kNavMemoryDims + kNavMapDims;
+  EXPECT_GT(plan[0], 0.9f);                           // ahead: the full 0.5 m gained
+  EXPECT_LT(plan[NavLocalMap::kSectors / 2], -0.9f);  // behind: lost
+  EXPECT_LT(plan[NavLocalMap::kSectors], 0.05f);      // no detour
+  for (float v : task) EXPECT_TRUE(v >= -2.0f && v <= 2.0f) << v;
+  // and a policy trained on it loads and decides
+  quadnav::testing::TempDir dir;
+  NavigationPolicy policy(save_nav(dir.path(), kNavMaxTaskDims), {}, NavActionChoice::kMostLikely);
+  EXPECT_TRUE(policy.has_memory());
+  std::vector<float> frame(64 * 64, 2.0f);
+  NavTaskState s;
+  s.goal_world_m = {3, 1};
+  const NavDecision d = policy.decide(frame.data(), 64, 64, 60.0, 5.0, s);
+  EXPECT_GE(d.action, 0);
+  EXPECT_LT(d.action, NavActionGrid().size());
 }
 
 TEST(Policies, MemoryPoliciesRememberWithinAnEpisodeAndForgetAcrossOrAJump) {

@@ -6,6 +6,7 @@
 #include <Eigen/Core>
 
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -30,19 +31,29 @@ inline constexpr double kGoalScaleM = 5.0;
 inline constexpr int kNavTaskDims = 3;
 inline constexpr int kNavMemoryDims = 10;
 inline constexpr int kNavMapDims = 32;
+inline constexpr int kNavPlanDims = 17;
 
 /// What a navigation policy remembers between decisions: nothing (the paper's reactive net),
-/// its commands and past poses (NavMemory), or those and a map of what its camera saw
-/// (NavMemory with NavLocalMap).
-enum class NavMemoryKind { kNone, kPoses, kMap };
+/// its commands and past poses (NavMemory), those and a map of what its camera saw (NavMemory
+/// with NavLocalMap), or all that and the way to the goal over that map
+/// (NavLocalMap::write_plan).
+enum class NavMemoryKind { kNone, kPoses, kMap, kPlan };
+inline constexpr bool nav_memory_draws_map(NavMemoryKind memory) {
+  return memory == NavMemoryKind::kMap || memory == NavMemoryKind::kPlan;
+}
 inline constexpr int nav_task_dims(NavMemoryKind memory) {
   return kNavTaskDims + (memory == NavMemoryKind::kNone ? 0 : kNavMemoryDims) +
-         (memory == NavMemoryKind::kMap ? kNavMapDims : 0);
+         (nav_memory_draws_map(memory) ? kNavMapDims : 0) +
+         (memory == NavMemoryKind::kPlan ? kNavPlanDims : 0);
 }
+inline constexpr int kNavMaxTaskDims = nav_task_dims(NavMemoryKind::kPlan);
 /// The memory a checkpoint with `task_dims` task inputs was trained with; nullopt for a count
 /// this build does not know.
 std::optional<NavMemoryKind> nav_memory_for_task_dims(int task_dims);
-/// "off", "on" (poses) or "map", as `quadnav train nav --memory` takes them.
+/// The task input counts this build knows and what each means, for error messages: "3 (the
+/// paper's), 13 (memory), ...".
+std::string known_nav_task_dims();
+/// "off", "on" (poses), "map" or "plan", as `quadnav train nav --memory` takes them.
 const char* to_string(NavMemoryKind memory);
 std::optional<NavMemoryKind> parse_nav_memory(const std::string& text);
 
@@ -157,9 +168,19 @@ class NavLocalMap final {
     std::vector<uint8_t> blocked_;  // per cell
   };
   /// 8-connected Dijkstra (octile costs) from `goal_m` over the map's 200 x 200 cells, for a
-  /// robot at `from_m` (the cells within 0.2 m of it count as open).
+  /// robot at `from_m` (the cells within 0.2 m of it count as open). With a finite
+  /// `horizon_m` the search stops once it is that much farther from the goal than the robot's
+  /// cell: the cells beyond are left at infinity.
   Field field_to(const Eigen::Vector2d& goal_m, const Eigen::Vector2d& from_m,
-                 double robot_radius_m) const;
+                 double robot_radius_m,
+                 double horizon_m = std::numeric_limits<double>::infinity()) const;
+  /// kNavPlanDims values: the way to `goal_m` over this map, as field_to sees it, for a robot at
+  /// `pose`. For 16 bearings (sector 0 ahead, counting to the left, as write()) the distance
+  /// the robot would gain by standing 0.5 m that way, divided by 0.5 m and clipped to [-1, 1]
+  /// (-1 where it cannot stand), then the detour: how much longer the way is than the straight
+  /// line, divided by 5 m and at most 1. Where the map knows no way (the goal off the map or
+  /// walled off), the straight line stands in for it.
+  void write_plan(const Eigen::Vector3d& pose, const Eigen::Vector2d& goal_m, float* out) const;
 
  private:
   int cell_index(const Eigen::Vector2d& xy_m) const;  // -1 outside
@@ -190,8 +211,11 @@ class NavMemory final {
   /// per decision (a second call before the next record() is ignored).
   void see(const Eigen::Vector3d& pose, const float* depth_m, int width, int height,
            double fov_y_deg, double max_range_m);
-  /// kNavMapDims values of the map for a robot at `pose`.
-  void write_map(const Eigen::Vector3d& pose, float* out) const { map_.write(pose, out); }
+  /// What `kind` adds to the task observation (nav_task_dims(kind) - kNavTaskDims values) for a
+  /// robot at `pose` going to `goal_m`. For the kinds that draw the map, see() must have taken
+  /// this decision's frame first.
+  void write_task(NavMemoryKind kind, const Eigen::Vector3d& pose, const Eigen::Vector2d& goal_m,
+                  float* out) const;
   const NavLocalMap& map() const { return map_; }
 
  private:
