@@ -57,10 +57,10 @@ struct Pair {
 void write_models(const Pair& pair, const fs::path& dir) {
   perception::NavNetSpec ns;
   ns.depth_size = pair.depth_size;
-  // the paper's net is reactive; the quick profile's remembers and draws the camera's map,
-  // which the service computes per frame and the bare forward does not
+  // the paper's net is reactive; the quick profile's remembers, draws the camera's map and
+  // plans over it, which the service computes per frame and the bare forward does not
   ns.task_dims = perception::nav_task_dims(pair.name == "paper" ? perception::NavMemoryKind::kNone
-                                                                : perception::NavMemoryKind::kMap);
+                                                                : perception::NavMemoryKind::kPlan);
   perception::NavNet nav(ns, 1);
   perception::CheckpointMeta m;
   m.profile = "bench";

@@ -234,7 +234,7 @@ TrainCommands::TrainCommands(CLI::App& app) {
                    "map: the task observation carries the last commands, past positions "
                    "(NavMemory) and a scan of the map the camera has drawn (NavLocalMap); plan: "
                    "those and the way to the goal over that map; on: the commands and positions "
-                   "alone; off: the paper's 3 task inputs (default: off for paper, map "
+                   "alone; off: the paper's 3 task inputs (default: off for paper, plan "
                    "otherwise)")
       ->check(CLI::IsMember({"plan", "map", "on", "off"}));
   nav_->add_option("--teacher", nav_opts_.teacher,

@@ -22,8 +22,8 @@ NavTrainConfig nav_profile(const std::string& name) {
   NavTrainConfig c;
   c.profile = name;
   // the paper's net is reactive; the profiles meant for this machine remember their commands
-  // and past poses (NavMemory) and what the camera saw (NavLocalMap)
-  c.env.memory = name == "paper" ? NavMemoryKind::kNone : NavMemoryKind::kMap;
+  // and past poses (NavMemory), what the camera saw (NavLocalMap) and the way over it (its plan)
+  c.env.memory = name == "paper" ? NavMemoryKind::kNone : NavMemoryKind::kPlan;
   if (name == "paper") {
     // Table 1: gamma 0.99, lr 1e-4, batch 4096, GAE 0.9, 500 steps per iteration, pretrained;
     // 8 parallel environments, 1200 episodes

@@ -96,12 +96,12 @@ TEST(TrainNav, ResumesFromItsLatestCheckpointAndRefusesAnotherProfilesFolder) {
                         &output, {}, std::chrono::seconds(60)),
             1);
   EXPECT_NE(output.find("holds a 'test' run"), std::string::npos) << output;
-  // the test profile remembers (NavMemory and its map); a memoryless run cannot resume its net
+  // the test profile remembers (NavMemory, its map and plan); a memoryless run cannot resume it
   EXPECT_EQ(run_command({QUADNAV_EXE, "train", "nav", "--profile", "test", "--out", out.string(),
                          "--threads", "1", "--memory", "off"},
                         &output, {}, std::chrono::seconds(60)),
             1);
-  EXPECT_NE(output.find("with 45 task inputs; this is a 'test' run at 64 px with 3"),
+  EXPECT_NE(output.find("with 62 task inputs; this is a 'test' run at 64 px with 3"),
             std::string::npos)
       << output;
   EXPECT_EQ(run_command({QUADNAV_EXE, "train", "nav", "--profile", "huge", "--out", out.string()},
@@ -118,7 +118,7 @@ TEST(TrainNav, SaysWhatItTrainsAndRefusesAnUnknownTeacher) {
                         &output, {}, std::chrono::seconds(120)),
             0)
       << output;
-  EXPECT_NE(output.find("profile test, 2 environments, 64 px depth, memory map, teacher seen, "
+  EXPECT_NE(output.find("profile test, 2 environments, 64 px depth, memory plan, teacher seen, "
                         "DAgger 1 rounds x 64 steps (2 passes)"),
             std::string::npos)
       << output;
