@@ -125,6 +125,45 @@ Results aggregate(const std::vector<records::EpisodeRecord>& records) {
   return out;
 }
 
+double sign_test_p(int k, int n) {
+  if (n < 0 || k < 0 || k > n) {
+    throw std::invalid_argument(fmt::format("sign test: {} of {} is not a split", k, n));
+  }
+  if (n == 0) return 1.0;
+  // P(X <= min(k, n - k)) for X ~ Binomial(n, 1/2), doubled; terms in logs so n can be large
+  const int low = std::min(k, n - k);
+  double tail = 0.0;
+  for (int i = 0; i <= low; ++i) {
+    tail += std::exp(std::lgamma(n + 1.0) - std::lgamma(i + 1.0) - std::lgamma(n - i + 1.0) -
+                     n * std::log(2.0));
+  }
+  return std::min(1.0, 2.0 * tail);
+}
+
+PairedComparison compare_paired(const std::vector<records::EpisodeRecord>& records,
+                                std::string_view a, std::string_view b,
+                                std::string_view scene_type) {
+  // (scene seed, task) -> success, per policy; later records replace earlier ones
+  std::map<std::pair<uint64_t, uint32_t>, bool> of_a;
+  std::map<std::pair<uint64_t, uint32_t>, bool> of_b;
+  for (const records::EpisodeRecord& r : records) {
+    if (r.scene_type() != scene_type || r.outcome() == kOutcomeFailed) continue;
+    auto* side = r.policy() == a ? &of_a : r.policy() == b ? &of_b : nullptr;
+    if (side != nullptr) (*side)[{r.scene_seed(), r.task()}] = r.outcome() == kOutcomeSuccess;
+  }
+  PairedComparison out;
+  for (const auto& [task, a_won] : of_a) {
+    const auto it = of_b.find(task);
+    if (it == of_b.end()) continue;
+    ++out.tasks;
+    out.both += a_won && it->second ? 1 : 0;
+    out.only_a += a_won && !it->second ? 1 : 0;
+    out.only_b += !a_won && it->second ? 1 : 0;
+  }
+  out.p_value = sign_test_p(out.only_a, out.only_a + out.only_b);
+  return out;
+}
+
 std::string json_string(std::string_view text) {
   std::string out = "\"";
   out.reserve(text.size() + 2);

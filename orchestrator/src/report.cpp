@@ -428,6 +428,33 @@ std::string write_trajectory_plot(const ReportInput& input, const std::string& s
   return name;
 }
 
+// every policy against the reference one, task by task: what intervals of 50 episodes a cell
+// cannot separate, pairs often can
+std::string paired_markdown(const ReportInput& input, const PaperTable& table) {
+  const std::vector<std::string> policies = policy_order(table, input.results);
+  if (policies.size() < 2) return "";
+  const bool has_base = std::find(policies.begin(), policies.end(), "base-nav") != policies.end();
+  const std::string reference = has_base ? "base-nav" : policies.front();
+  std::string rows;
+  for (const std::string& scene_type : scene_order(table, input.results)) {
+    for (const std::string& policy : policies) {
+      if (policy == reference) continue;
+      const PairedComparison c = compare_paired(input.episodes, policy, reference, scene_type);
+      if (c.tasks == 0) continue;
+      rows += fmt::format("| {} | {} | {} | {} | {} | {} | {:.2f} |\n", scene_type, policy, c.tasks,
+                          c.both, c.only_a, c.only_b, c.p_value);
+    }
+  }
+  if (rows.empty()) return "";
+  return fmt::format(
+      "\n## Paired by task, against {0}\n\nEvery policy runs the same (scene seed, task) "
+      "list, so successes compare task by task. p: the exact two-sided sign test of the two "
+      "'alone' counts (small: the difference is unlikely to be chance).\n\n| Obstacles | Policy "
+      "| Tasks | Both succeeded | Policy alone | {0} alone | p "
+      "|\n|---|---|---|---|---|---|---|\n{1}",
+      reference, rows);
+}
+
 std::string report_markdown(const ReportInput& input, const PaperTable& table,
                             const std::vector<std::string>& plots) {
   std::string out = fmt::format("# quadnav benchmark: {}\n\n", input.suite);
@@ -445,6 +472,8 @@ std::string report_markdown(const ReportInput& input, const PaperTable& table,
       if (const CellMetrics* cell = find_cell(input.results, policy, scene_type); cell != nullptr)
         out += fmt::format("- {}, {} obstacles: {} episodes run, {} could not be run\n", policy,
                            scene_type, cell->episodes, cell->failed);
+
+  out += paired_markdown(input, table);
 
   if (!plots.empty()) {
     out += "\n## Plots\n\n";
@@ -493,6 +522,26 @@ double paper_value(const PaperTable& table, std::string_view scene_type, std::st
   return kNaN;
 }
 
+std::string episodes_csv(const std::vector<records::EpisodeRecord>& episodes) {
+  auto text = [](const std::string& s) {
+    if (s.find_first_of(",\"\r\n") == std::string::npos) return s;
+    std::string q = "\"";
+    for (const char c : s) q += c == '"' ? std::string("\"\"") : std::string(1, c);
+    return q + "\"";
+  };
+  std::string out =
+      "episode,policy,scene_type,scene_seed,task,outcome,reason,spl,geodesic_m,path_m,steps,"
+      "collisions,falls,duration_s,wall_s,worker,attempt\n";
+  for (const records::EpisodeRecord& r : episodes) {
+    out += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", r.episode(),
+                       text(r.policy()), text(r.scene_type()), r.scene_seed(), r.task(),
+                       text(r.outcome()), text(r.reason()), r.spl(), r.geodesic_m(), r.path_m(),
+                       r.steps(), r.collisions(), r.falls(), r.duration_s(), r.wall_s(), r.worker(),
+                       r.attempt());
+  }
+  return out;
+}
+
 void write_report(const ReportInput& input) {
   if (input.out_dir.empty()) throw std::runtime_error("report: no output directory given");
   const fs::path dir = input.out_dir;
@@ -506,6 +555,7 @@ void write_report(const ReportInput& input) {
   const PaperTable table = known != nullptr ? *known : generic_table(input.suite);
 
   write_text(dir / "results.json", results_json(input.results, input.suite, input.command));
+  write_text(dir / "episodes.csv", episodes_csv(input.episodes));
 
   std::vector<std::string> plots;
   plots.push_back(write_metrics_plot(table, input.results, dir));

@@ -228,6 +228,47 @@ TEST(Aggregate, GroupsByPolicyAndSceneType) {
 
 // ---------------------------------------------------------------------------------------------
 
+TEST(Paired, SignTestMatchesHandValues) {
+  // 2 * sum_{i<=k} C(n, i) / 2^n
+  EXPECT_NEAR(sign_test_p(4, 12), 2.0 * 794 / 4096, 1e-12);
+  EXPECT_NEAR(sign_test_p(12 - 4, 12), 2.0 * 794 / 4096, 1e-12);  // symmetric
+  EXPECT_NEAR(sign_test_p(5, 17), 2.0 * 9402 / 131072, 1e-12);
+  EXPECT_NEAR(sign_test_p(0, 10), 2.0 / 1024, 1e-15);
+  EXPECT_DOUBLE_EQ(sign_test_p(6, 12), 1.0);  // an even split: capped at 1
+  EXPECT_DOUBLE_EQ(sign_test_p(0, 0), 1.0);
+  EXPECT_THROW(sign_test_p(5, 3), std::invalid_argument);
+  EXPECT_THROW(sign_test_p(-1, 2), std::invalid_argument);
+}
+
+TEST(Paired, PairsByTaskAndLeavesOutFailedOtherTypesAndEarlierAttempts) {
+  auto run = [](const std::string& policy, const std::string& type, uint64_t seed, uint32_t task,
+                const std::string& outcome) {
+    records::EpisodeRecord r = episode(policy, type, outcome, 4.0, 5.0, 60, 0);
+    r.set_scene_seed(seed);
+    r.set_task(task);
+    return r;
+  };
+  const std::vector<records::EpisodeRecord> recs = {
+      run("a", "static", 1, 0, "success"),  run("b", "static", 1, 0, "crash"),
+      run("a", "static", 1, 1, "success"),  run("b", "static", 1, 1, "success"),
+      run("a", "static", 2, 0, "crash"),    run("b", "static", 2, 0, "success"),
+      run("a", "static", 2, 1, "success"),  run("b", "static", 2, 1, "failed"),
+      run("a", "static", 3, 0, "success"),  // b never ran it
+      run("a", "dynamic", 1, 0, "success"), run("b", "dynamic", 1, 0, "crash"),
+      run("a", "static", 1, 0, "timeout"),  // the same task again: the last record counts
+  };
+  const PairedComparison s = compare_paired(recs, "a", "b", "static");
+  EXPECT_EQ(s.tasks, 3);
+  EXPECT_EQ(s.both, 1);
+  EXPECT_EQ(s.only_a, 0);
+  EXPECT_EQ(s.only_b, 1);
+  EXPECT_DOUBLE_EQ(s.p_value, 1.0);
+  const PairedComparison d = compare_paired(recs, "a", "b", "dynamic");
+  EXPECT_EQ(d.tasks, 1);
+  EXPECT_EQ(d.only_a, 1);
+  EXPECT_EQ(compare_paired(recs, "a", "c", "static").tasks, 0);
+}
+
 TEST(ResultsJson, HasTheShapeAndWritesNaNAsNull) {
   Results results;
   CellMetrics measured;
@@ -389,6 +430,16 @@ TEST(WriteReport, Table2FilesAndPaperNumbers) {
   EXPECT_TRUE(is_png(dir / "trajectories_dynamic.png"));
 
   const std::string md = read_text(dir / "report.md");
+  // ours succeeds on seed 8, base-nav on seed 7: one task each alone, per scene type
+  EXPECT_THAT(md, HasSubstr("## Paired by task, against base-nav"));
+  EXPECT_THAT(md, HasSubstr("| static | ours | 2 | 0 | 1 | 1 | 1.00 |"));
+  EXPECT_THAT(md, HasSubstr("| dynamic | ours | 2 | 0 | 1 | 1 | 1.00 |"));
+  const std::vector<std::string> csv = lines_of(read_text(dir / "episodes.csv"));
+  ASSERT_EQ(csv.size(), in.episodes.size() + 1);
+  EXPECT_EQ(csv[0],
+            "episode,policy,scene_type,scene_seed,task,outcome,reason,spl,geodesic_m,path_m,"
+            "steps,collisions,falls,duration_s,wall_s,worker,attempt");
+  EXPECT_THAT(csv[1], HasSubstr(",ours,static,7,0,"));
   EXPECT_THAT(md, HasSubstr("2026-12-20T10:00:00Z"));
   EXPECT_THAT(md, HasSubstr("quadnav bench table2"));
   EXPECT_THAT(md, HasSubstr("| Obstacles | Policy | SPL | Success | Collisions |"));
@@ -408,6 +459,16 @@ TEST(WriteReport, Table2FilesAndPaperNumbers) {
   EXPECT_THAT(md, HasSubstr("ours, static obstacles: 2 episodes run, 1 could not be run"));
   EXPECT_THAT(md, HasSubstr("- scenes: held-out test seeds"));
   EXPECT_THAT(md, HasSubstr("(trajectories_static.png)"));
+}
+
+TEST(EpisodesCsv, QuotesTextThatHoldsACommaOrAQuote) {
+  records::EpisodeRecord r = episode("ours", "static", "crash", 4.0, 5.0, 60, 3);
+  r.set_reason("stuck, against \"the\" sofa");
+  const std::vector<std::string> csv = lines_of(episodes_csv({r}));
+  ASSERT_EQ(csv.size(), 2u);
+  EXPECT_THAT(
+      csv[1],
+      HasSubstr(",ours,static,0,0,crash,\"stuck, against \"\"the\"\" sofa\",0.99,4,5,60,3,"));
 }
 
 TEST(WriteReport, Table4RowsPerPolicyAndTheMissingRow) {

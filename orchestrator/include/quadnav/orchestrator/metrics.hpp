@@ -79,6 +79,27 @@ using Results = std::map<std::string, std::map<std::string, CellMetrics>>;
 /// cell_metrics() of every (record.policy(), record.scene_type()) group of `records`.
 Results aggregate(const std::vector<records::EpisodeRecord>& records);
 
+/// Two policies on the same tasks: every policy of a suite runs the same (scene seed, task)
+/// list, so their successes can be compared task by task, which separates two policies with
+/// far fewer episodes than their intervals can.
+struct PairedComparison {
+  int tasks = 0;       ///< tasks both ran (failed episodes left out)
+  int both = 0;        ///< tasks both succeeded in
+  int only_a = 0;      ///< tasks `a` alone succeeded in
+  int only_b = 0;      ///< tasks `b` alone succeeded in
+  double p_value = 1;  ///< the exact two-sided sign test on only_a against only_b
+};
+
+/// Pairs the records of policies `a` and `b` of `scene_type` by (scene seed, task); a task run
+/// more than once by a policy counts its last record.
+PairedComparison compare_paired(const std::vector<records::EpisodeRecord>& records,
+                                std::string_view a, std::string_view b,
+                                std::string_view scene_type);
+
+/// The two-sided exact sign test (binomial, p = 1/2) of `k` against `n - k`: the chance of a
+/// split at least that uneven. 1 for n = 0. Throws std::invalid_argument unless 0 <= k <= n.
+double sign_test_p(int k, int n);
+
 /// A JSON string literal of `text`, quotes included: ", \ and control characters escaped, other
 /// bytes (UTF-8) as they are.
 std::string json_string(std::string_view text);

@@ -86,13 +86,20 @@ struct ReportInput {
   std::function<std::optional<sim::Scene>(const records::EpisodeRecord&)> scene_of;
 };
 
+/// One line per record: episode, policy, scene_type, scene_seed, task, outcome, reason, spl,
+/// geodesic_m, path_m, steps, collisions, falls, duration_s, wall_s, worker, attempt, after a
+/// header naming them. Text fields are quoted when they hold a comma, quote or line break.
+std::string episodes_csv(const std::vector<records::EpisodeRecord>& episodes);
+
 /// Writes into `input.out_dir` (created when missing):
 ///   results.json              results_json()
 ///   report.md                 title, date, the command to rerun, the suite's table laid out
 ///                             like the paper's with "ours +- half the 95% interval (paper)"
 ///                             per cell (a table of every metric for a suite the paper has no
-///                             table for), the episodes and failed counts per cell, the notes
-///                             and links to the plots
+///                             table for), the episodes and failed counts per cell, each
+///                             policy paired with the reference (base-nav, else the first) by
+///                             task (compare_paired), the notes and links to the plots
+///   episodes.csv              episodes_csv(): one row per episode, for analyses of one's own
 ///   metrics.png               success and SPL (and crash rate for table3) per scene type,
 ///                             one bar per policy with its 95% whisker
 ///   trajectories_<type>.png   per scene type, a top view of the first (scene seed, task) that
