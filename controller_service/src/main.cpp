@@ -23,6 +23,9 @@ struct Settings {
   EstimatorConfig estimator;
   bool ground_truth = false;  ///< estimator: ground_truth passes state/ground_truth through
   int stale_state_ms = 50;    ///< no joint state for this long: damping mode
+  /// On ground truth: a sample stamped this much before or after the joint state (the previous
+  /// episode's last one, whose sim clock ran further) is not the robot's state now.
+  int ground_truth_max_age_ms = 50;
   double estimate_rate_hz = 100.0;
 };
 
@@ -52,6 +55,8 @@ Settings read_settings(const Config& c) {
   s.ground_truth =
       c.get_choice("estimator", "kalman", {"kalman", "ground_truth"}) == "ground_truth";
   s.stale_state_ms = c.get<int>("stale_state_ms", s.stale_state_ms, Range<int>{5, 5000});
+  s.ground_truth_max_age_ms =
+      c.get<int>("ground_truth_max_age_ms", s.ground_truth_max_age_ms, Range<int>{1, 5000});
   s.estimate_rate_hz =
       c.get<double>("estimate_rate_hz", s.estimate_rate_hz, Range<double>{1.0, 500.0});
   return s;
@@ -79,8 +84,11 @@ class ControllerService final : public ServiceBody {
     // samples would cost this process (and the machine) a wake-up each for nothing
     std::optional<Reader<msg::Imu>> imu_r;
     std::optional<Reader<msg::GroundTruth>> gt_r;
+    WaitSet gt_ws(p);
     if (settings_.ground_truth) {
       gt_r.emplace(p, gt_t, &ctx.rejects());
+      gt_ws.attach(*gt_r);
+      gt_ws.attach(ctx.shutdown_guard());
     } else {
       imu_r.emplace(p, imu_t, &ctx.rejects());
     }
@@ -152,7 +160,26 @@ class ControllerService final : public ServiceBody {
       ctx.clock().advance_to(js.header.stamp_ns);
       const double now_s = static_cast<double>(js.header.stamp_ns) * 1e-9;
       if (imu_r) have_imu |= imu_r->take_latest(imu);
-      if (gt_r) have_gt |= gt_r->take_latest(gt);
+      if (gt_r) {
+        // the state of this joint state's moment: the sim publishes it in the same tick, so in
+        // lockstep it is in or on its way; one stamped far from this tick (the previous
+        // episode's last sample, never taken, is seconds ahead on the restarted sim clock)
+        // would have the controller plan footholds from where the robot stood before the reset
+        const int64_t max_age_ns = int64_t{settings_.ground_truth_max_age_ms} * 1000000;
+        auto current = [&] {
+          const int64_t age = js.header.stamp_ns - gt.header.stamp_ns;
+          return have_gt && age >= -max_age_ns && age <= max_age_ns;
+        };
+        have_gt |= gt_r->take_latest(gt);
+        const auto give_up = std::chrono::steady_clock::now() +
+                             std::chrono::milliseconds(settings_.ground_truth_max_age_ms);
+        while (!current() && !ctx.shutdown().requested() &&
+               std::chrono::steady_clock::now() < give_up) {
+          gt_ws.wait(give_up - std::chrono::steady_clock::now());
+          have_gt |= gt_r->take_latest(gt);
+        }
+        if (!current()) have_gt = false;  // nothing to stand on yet: no command this tick
+      }
       if (com_r.take_latest(com)) {
         if (!controller->set_com_command({com.v_forward_mps, com.v_lateral_mps, com.yaw_rate_rad_s},
                                          now_s)) {

@@ -280,6 +280,12 @@ class SimService final : public ServiceBody {
       clock.step_ns = static_cast<int64_t>(std::llround(cfg_.world.physics.step_s * 1e9));
       io_->clock_w.publish(clock);
     }
+    // the state before the joint state of the same tick: a controller on ground truth, woken by
+    // the joint state, finds the state of its moment already in
+    if (t + 1e-9 >= next_truth_s_) {
+      next_truth_s_ += 1.0 / cfg_.ground_truth_rate_hz;
+      publish_truth();
+    }
     if (cfg_.world.robot == RobotKind::kConcrete) {
       msg::JointState js{};
       js.tick = tick;
@@ -303,10 +309,6 @@ class SimService final : public ServiceBody {
       }
       copy_quat(r.orientation, imu.quat_world_body);
       io_->imu_w.publish(imu);
-    }
-    if (t + 1e-9 >= next_truth_s_) {
-      next_truth_s_ += 1.0 / cfg_.ground_truth_rate_hz;
-      publish_truth();
     }
     if (t + 1e-9 >= next_front_s_) {
       next_front_s_ += 1.0 / cfg_.world.front.rate_hz;

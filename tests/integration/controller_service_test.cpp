@@ -6,7 +6,9 @@
 #include <cmath>
 #include <csignal>
 #include <fstream>
+#include <thread>
 
+#include "quadnav/services/clock.hpp"
 #include "quadnav/services/dds.hpp"
 #include "quadnav/services/logging.hpp"
 #include "test_support.hpp"
@@ -106,6 +108,70 @@ TEST(ControllerService, WalksOnCommandOverDdsAndStopsWhenCommandsStop) {
   EXPECT_TRUE(damping) << "no damping command after the joint states stopped";
   sim.signal(SIGCONT);
   EXPECT_TRUE(controller_health_is(quadnav_msg_HEALTH_READY));
+}
+
+TEST(ControllerService, OnGroundTruthItIgnoresThePreviousEpisodesLastState) {
+  // An episode ends, the sim resets (its clock back to 0) and the controller's reader still
+  // holds the last ground truth of the episode before: 5 m away, stamped 10 s. The first joint
+  // state of the new episode comes before its own ground truth. The controller must wait for
+  // that one, not plan from the old pose.
+  const uint32_t domain = testing::domains::kControllerStaleTruth;
+  testing::TempDir dir;
+  const auto ctl_cfg = dir.path() / "controller.yaml";
+  std::ofstream(ctl_cfg) << "clock: sim\nestimator: ground_truth\n";
+  testing::ChildProcess controller(
+      {CONTROLLER_SERVICE_EXE, "--domain", std::to_string(domain), "--dds-config", "loopback",
+       "--config", ctl_cfg.string(), "--log-level", "warn"},
+      {}, (dir.path() / "controller.log").string());
+  Logger log = make_logger("controller_service_test", spdlog::level::warn);
+  RejectLog rejects(log);
+  Participant p(domain, testing::loopback_config());
+  Topic<msg::JointState> js_t(p);
+  Topic<msg::GroundTruth> gt_t(p);
+  Topic<msg::StateEstimate> est_t(p);
+  Clock sim_clock(Clock::Kind::kSim);
+  const HeaderStamp stamp{"test-sim", &sim_clock};
+  Writer<msg::JointState> js_w(p, js_t, stamp);
+  Writer<msg::GroundTruth> gt_w(p, gt_t, stamp);
+  Reader<msg::StateEstimate> est_r(p, est_t, &rejects);
+  ASSERT_TRUE(wait_until([&] { return js_w.matched() > 0 && gt_w.matched() > 0; },
+                         std::chrono::seconds(10)));
+
+  msg::GroundTruth gt{};
+  gt.quat_world_body[0] = 1.0;
+  gt.p_world_m[0] = 5.0;
+  gt.p_world_m[1] = 5.0;
+  gt.p_world_m[2] = 0.29;
+  gt.tick = 5000;
+  sim_clock.advance_to(10'000'000'000);
+  gt_w.publish(gt);  // the old episode's last state
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+
+  sim_clock.reset();
+  msg::JointState js{};
+  js.joint_count = msg::kNumJoints;
+  gt.p_world_m[0] = 0.0;
+  gt.p_world_m[1] = 0.0;
+  int estimates = 0;
+  msg::StateEstimate e{};
+  for (uint64_t tick = 0; tick < 50; ++tick) {
+    sim_clock.advance_to(static_cast<int64_t>(tick) * 2'000'000);
+    js.tick = tick;
+    gt.tick = tick;
+    js_w.publish(js);
+    // the new state comes late, but within the controller's 50 ms
+    std::this_thread::sleep_for(std::chrono::milliseconds(tick == 0 ? 20 : 2));
+    gt_w.publish(gt);
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    while (est_r.take(e)) {
+      ++estimates;
+      EXPECT_LT(std::hypot(e.p_world_m[0], e.p_world_m[1]), 0.5)
+          << "the controller estimated the robot at (" << e.p_world_m[0] << ", " << e.p_world_m[1]
+          << "): the previous episode's pose";
+    }
+  }
+  EXPECT_GT(estimates, 0) << testing::read_text((dir.path() / "controller.log").string());
+  EXPECT_TRUE(controller.running());
 }
 
 }  // namespace

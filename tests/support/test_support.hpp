@@ -56,6 +56,8 @@ inline constexpr uint32_t kTrainNavDdsKill = 131;
 inline constexpr uint32_t kTrainNavDdsStop = 132;
 // services/dds_test: the shm configuration over iceoryx
 inline constexpr uint32_t kDdsShm = 133;
+// integration/controller_service_test: a stale ground truth at an episode's start
+inline constexpr uint32_t kControllerStaleTruth = 134;
 /// `quadnav bench` workers use kBenchFirst + k; each test gets its own block of 4
 inline constexpr uint32_t kBenchFirst = 160;
 }  // namespace domains
