@@ -135,7 +135,14 @@ TrainCommands::TrainCommands(CLI::App& app) {
   eval_nav_->add_option("--episodes", eval_opts_.episodes, "episodes (one scene each)")
       ->check(CLI::Range(1, 100000));
   eval_nav_->add_option("--first-seed", eval_opts_.first_seed, "scene seed of the first episode");
-  eval_nav_->add_flag("--sample", eval_opts_.sample, "sample actions instead of the most likely");
+  CLI::Option* sample = eval_nav_->add_flag("--sample", eval_opts_.sample,
+                                            "sample actions instead of the most likely");
+  eval_nav_
+      ->add_option("--temperature", eval_opts_.temperature,
+                   "with --sample, draw from softmax(logits / T): 1 is the policy's own "
+                   "distribution (what training validates), towards 0 the most likely action")
+      ->check(CLI::Range(0.01, 100.0))
+      ->needs(sample);
   eval_nav_->add_option("--plot", eval_opts_.plot_dir,
                         "write a top view of each episode's path into this folder "
                         "(episode_<seed>_<success|stuck|moving>.png)");
@@ -302,8 +309,8 @@ int eval_nav_command(const EvalNavOptions& o) {
             {t.goal_m.x(), t.goal_m.y()});
       };
     }
-    const auto ev =
-        perception::evaluate_nav(net.get(), actions, env, o.episodes, o.first_seed, o.sample, plot);
+    const auto ev = perception::evaluate_nav(net.get(), actions, env, o.episodes, o.first_seed,
+                                             o.sample ? o.temperature : 0.0, plot);
     std::cout << fmt::format(
         "{}: {} episodes (scene seeds {}..{}): success {:.3f}, SPL {:.3f}, "
         "collisions/step {:.3f}, mean steps {:.0f}\n"

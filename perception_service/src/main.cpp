@@ -39,6 +39,7 @@ struct Settings {
   std::string foothold_mode = "policy";
   /// sample (as validated in training) | most_likely
   std::string nav_actions = "sample";
+  double nav_temperature = 1.0;  ///< nav_actions sample: softmax(logits / nav_temperature)
   double rate_hz = 13.0;
   double input_noise = 0.0;
   double output_noise = 0.0;
@@ -92,6 +93,8 @@ class PerceptionService final : public ServiceBody {
     s_.foothold_rl_model = c.get<std::string>("foothold_rl_model", "");
     s_.foothold_mode = c.get_choice("foothold_mode", "policy", {"policy", "heuristic", "rl"});
     s_.nav_actions = c.get_choice("nav_actions", "sample", {"sample", "most_likely"});
+    s_.nav_temperature =
+        c.get<double>("nav_temperature", s_.nav_temperature, Range<double>{0.01, 100.0});
     if (!s_.nav_enabled && !s_.foothold_enabled) {
       throw ConfigError(c.where("nav_enabled") + ": both policies are off: nothing to run");
     }
@@ -107,7 +110,8 @@ class PerceptionService final : public ServiceBody {
         const std::string nav = model_path(s_.nav_model, "nav_policy.pt");
         nav_ = std::make_unique<NavigationPolicy>(
             nav, PolicyNoise{s_.input_noise, s_.output_noise, 1},
-            s_.nav_actions == "sample" ? NavActionChoice::kSample : NavActionChoice::kMostLikely);
+            s_.nav_actions == "sample" ? NavActionChoice::kSample : NavActionChoice::kMostLikely,
+            s_.nav_temperature);
       } catch (const std::exception& e) {
         throw ConfigError(c.where("nav_model") + ": " + e.what());
       }

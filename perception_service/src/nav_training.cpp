@@ -160,8 +160,12 @@ uint64_t extra_u64(const CheckpointMeta& m, const std::string& key) {
 
 NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
                            const NavEnvConfig& env_config, int episodes, uint64_t first_seed,
-                           bool sample_actions,
+                           double temperature,
                            const std::function<void(const NavEpisodeTrace&)>& on_episode) {
+  if (!(temperature >= 0.0) || !std::isfinite(temperature)) {
+    throw std::invalid_argument(
+        fmt::format("evaluate_nav: temperature {} is not a finite number >= 0", temperature));
+  }
   std::mt19937_64 rng(first_seed * 31 + 7);
   NavEvaluation ev;
   NavEnv env(env_config, first_seed ^ 0x5eedULL, first_seed, 1);
@@ -189,8 +193,12 @@ NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
       if (net) {
         env.observe(depth.data(), task.data());
         net->forward(depth.data(), task.data(), 1, &logits, nullptr);
-        a = sample_actions ? sample(logits.data(), actions.size(), rng, nullptr)
-                           : argmax(logits.data(), actions.size());
+        if (temperature > 0.0) {
+          for (float& l : logits) l = static_cast<float>(l / temperature);
+          a = sample(logits.data(), actions.size(), rng, nullptr);
+        } else {
+          a = argmax(logits.data(), actions.size());
+        }
       } else {
         // the planner that knows only the camera's map needs this decision's frame in it
         if (env_config.teacher == NavTeacher::kSeen) env.observe(depth.data(), task.data());
@@ -336,7 +344,7 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
     // sampled actions: how the policy is deployed (the most likely action alone can loop
     // forever in front of an obstacle it cannot see past)
     const NavEvaluation ev =
-        evaluate_nav(net.get(), actions, c.env, c.eval_episodes, kNavValidationSeed, true);
+        evaluate_nav(net.get(), actions, c.env, c.eval_episodes, kNavValidationSeed, 1.0);
     NavLogRow row;
     row.phase = phase;
     row.iteration = iteration;

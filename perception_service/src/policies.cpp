@@ -29,8 +29,16 @@ Eigen::Vector2d goal_in_body(const Eigen::Vector2d& goal_world_m, const Eigen::V
 }
 
 NavigationPolicy::NavigationPolicy(const std::string& checkpoint, PolicyNoise noise,
-                                   NavActionChoice choice)
-    : net_(NavNet::load(checkpoint)), noise_(noise), choice_(choice), rng_(noise.seed) {
+                                   NavActionChoice choice, double temperature)
+    : net_(NavNet::load(checkpoint)),
+      noise_(noise),
+      choice_(choice),
+      temperature_(temperature),
+      rng_(noise.seed) {
+  if (!(temperature > 0.0) || !std::isfinite(temperature)) {
+    throw std::invalid_argument(
+        fmt::format("NavigationPolicy: temperature {} is not a finite number > 0", temperature));
+  }
   const int dims = net_.spec().task_dims;
   const auto memory = nav_memory_for_task_dims(dims);
   if (!memory) {
@@ -102,10 +110,12 @@ NavDecision NavigationPolicy::decide(const float* depth_m, int width, int height
   NavDecision d;
   d.inference_ms = ms_since(t0);
   if (choice_ == NavActionChoice::kSample) {
-    // softmax over the logits, then one draw
+    // softmax over the logits / temperature, then one draw
     const float top = *std::max_element(logits.begin(), logits.end());
     std::vector<double> p(logits.size());
-    for (size_t i = 0; i < p.size(); ++i) p[i] = std::exp(static_cast<double>(logits[i] - top));
+    for (size_t i = 0; i < p.size(); ++i) {
+      p[i] = std::exp(static_cast<double>(logits[i] - top) / temperature_);
+    }
     d.action = std::discrete_distribution<int>(p.begin(), p.end())(rng_);
   } else {
     d.action = argmax(logits);

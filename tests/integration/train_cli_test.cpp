@@ -109,7 +109,7 @@ TEST(TrainNav, ResumesFromItsLatestCheckpointAndRefusesAnotherProfilesFolder) {
             2);
 }
 
-TEST(TrainNav, SaysWhatItTrainsAndRefusesAnUnknownTeacher) {
+TEST(TrainNav, SaysWhatItTrainsRefusesAnUnknownTeacherAndItsPolicyEvaluates) {
   testing::TempDir dir;
   const fs::path out = dir.path() / "nav";
   std::string output;
@@ -128,6 +128,24 @@ TEST(TrainNav, SaysWhatItTrainsAndRefusesAnUnknownTeacher) {
                         &output),
             0);
   EXPECT_NE(output.find("--teacher"), std::string::npos) << output;
+  // the trained policy evaluates with a sampling temperature; a temperature alone is refused
+  const std::string model = (out / "nav_policy.pt").string();
+  ASSERT_EQ(run_command({QUADNAV_EXE, "eval", "nav", "--model", model, "--episodes", "1",
+                         "--sample", "--temperature", "0.5"},
+                        &output, {}, std::chrono::seconds(120)),
+            0)
+      << output;
+  EXPECT_NE(output.find("1 episodes (scene seeds 900000..900000): success"), std::string::npos)
+      << output;
+  EXPECT_NE(
+      run_command({QUADNAV_EXE, "eval", "nav", "--model", model, "--temperature", "0.5"}, &output),
+      0);
+  EXPECT_NE(output.find("--sample"), std::string::npos) << output;
+  EXPECT_NE(
+      run_command({QUADNAV_EXE, "eval", "nav", "--model", model, "--sample", "--temperature", "0"},
+                  &output),
+      0);
+  EXPECT_NE(output.find("--temperature"), std::string::npos) << output;
 }
 
 // the pids of the sim_service processes running on `domain` (from /proc; empty when none)

@@ -550,6 +550,32 @@ TEST(Policies, SamplingDrawsFromTheDistributionAndIsSeeded) {
   EXPECT_FALSE(std::all_of(sampled.begin(), sampled.end(), [&](int a) { return a == sampled[0]; }));
 }
 
+TEST(Policies, ALowerTemperatureDrawsTheMostLikelyActionMoreOften) {
+  quadnav::testing::TempDir dir;
+  const std::string path = save_nav(dir.path(), nav_task_dims(NavMemoryKind::kNone));
+  std::vector<float> frame(64 * 64, 2.0f);
+  NavTaskState s;
+  s.goal_world_m = {3, 1};
+  const int mode = NavigationPolicy(path, {}, NavActionChoice::kMostLikely)
+                       .decide(frame.data(), 64, 64, 60.0, 5.0, s)
+                       .action;
+  auto share_of_mode = [&](double temperature) {
+    NavigationPolicy p(path, PolicyNoise{0.0, 0.0, 7}, NavActionChoice::kSample, temperature);
+    int hits = 0;
+    for (int k = 0; k < 200; ++k)
+      hits += p.decide(frame.data(), 64, 64, 60.0, 5.0, s).action == mode;
+    return hits / 200.0;
+  };
+  // a fresh net's logits differ by little, so its own distribution is near uniform over the 25
+  // actions, and a tiny temperature leaves only the mode
+  EXPECT_LT(share_of_mode(1.0), 0.2);
+  EXPECT_EQ(share_of_mode(1e-6), 1.0);
+  for (double bad : {0.0, -1.0, std::nan("")}) {
+    EXPECT_THROW(NavigationPolicy(path, {}, NavActionChoice::kSample, bad), std::invalid_argument)
+        << bad;
+  }
+}
+
 TEST(Policies, RefuseACheckpointWithATaskSizeTheyDoNotKnow) {
   quadnav::testing::TempDir dir;
   const std::string path = save_nav(dir.path(), 5);

@@ -37,6 +37,7 @@ struct EvalNavOptions {
   int episodes = 20;
   uint64_t first_seed = 900000;
   bool sample = false;
+  double temperature = 1.0;  ///< with sample: softmax(logits / temperature)
   bool dynamic = false;
   std::string planner = "global";  ///< without a model: the planner's knowledge (global | seen)
   std::string plot_dir;            ///< a top view per episode goes here when set

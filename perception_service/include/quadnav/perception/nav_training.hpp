@@ -77,10 +77,11 @@ struct NavEpisodeTrace {
   int steps = 0;
 };
 
-/// `sample`: draw actions from the policy's distribution instead of taking the most likely.
+/// `temperature`: 0 takes the most likely action; above 0 draws from softmax(logits /
+/// temperature) (1: the policy's own distribution, as training validates it).
 /// `on_episode` (may be empty) sees each episode as it ends.
 NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions, const NavEnvConfig& env,
-                           int episodes, uint64_t first_seed, bool sample = false,
+                           int episodes, uint64_t first_seed, double temperature = 0.0,
                            const std::function<void(const NavEpisodeTrace&)>& on_episode = {});
 
 /// Scene seeds the trainer evaluates on while it runs: disjoint from training draws and from

@@ -64,8 +64,11 @@ struct NavDecision {
 class NavigationPolicy final {
  public:
   /// Loads a navigation checkpoint; throws CheckpointError naming the file and the problem.
+  /// `temperature` (> 0, kSample only): draws from softmax(logits / temperature); 1 is the
+  /// policy's own distribution.
   explicit NavigationPolicy(const std::string& checkpoint, PolicyNoise noise = {},
-                            NavActionChoice choice = NavActionChoice::kSample);
+                            NavActionChoice choice = NavActionChoice::kSample,
+                            double temperature = 1.0);
   /// One decision from a depth frame (metres along the optical axis, row-major, square, a
   /// multiple of the net's input side; its vertical field of view and the range that reads
   /// "nothing there") and the task state. Throws InputError for a frame or state it cannot take
@@ -82,6 +85,7 @@ class NavigationPolicy final {
   NavActionGrid actions_;
   PolicyNoise noise_;
   NavActionChoice choice_;
+  double temperature_;
   NavMemoryKind memory_ = NavMemoryKind::kNone;
   NavMemory recall_;
   uint64_t episode_id_ = 0;
