@@ -143,6 +143,9 @@ TrainCommands::TrainCommands(CLI::App& app) {
                    "distribution (what training validates), towards 0 the most likely action")
       ->check(CLI::Range(0.01, 100.0))
       ->needs(sample);
+  eval_nav_->add_option("--csv", eval_opts_.csv,
+                        "write one row per episode to this file (seed, outcome, steps, SPL, "
+                        "collisions, geodesic), to pair two policies scene by scene");
   eval_nav_->add_option("--plot", eval_opts_.plot_dir,
                         "write a top view of each episode's path into this folder "
                         "(episode_<seed>_<success|stuck|moving>.png)");
@@ -294,11 +297,26 @@ int eval_nav_command(const EvalNavOptions& o) {
     } else {
       env.teacher = *perception::parse_nav_teacher(o.planner);
     }
-    std::function<void(const perception::NavEpisodeTrace&)> plot;
-    if (!o.plot_dir.empty()) {
-      fs::create_directories(o.plot_dir);
-      plot = [&](const perception::NavEpisodeTrace& t) {
+    std::ofstream csv;
+    if (!o.csv.empty()) {
+      if (const fs::path parent = fs::path(o.csv).parent_path(); !parent.empty()) {
+        fs::create_directories(parent);
+      }
+      csv.open(o.csv);
+      if (!csv) throw std::runtime_error(fmt::format("cannot write {}", o.csv));
+      csv << "seed,outcome,steps,spl,collisions,geodesic_m\n";
+    }
+    if (!o.plot_dir.empty()) fs::create_directories(o.plot_dir);
+    std::function<void(const perception::NavEpisodeTrace&)> on_episode;
+    if (csv.is_open() || !o.plot_dir.empty()) {
+      on_episode = [&](const perception::NavEpisodeTrace& t) {
         const char* outcome = t.success ? "success" : t.stuck ? "stuck" : "moving";
+        if (csv.is_open()) {
+          csv << fmt::format("{},{},{},{:.4f},{},{:.3f}\n", t.scene->seed, outcome, t.steps, t.spl,
+                             t.collisions, t.geodesic_m)
+              << std::flush;
+        }
+        if (o.plot_dir.empty()) return;
         plot::Path2 path{o.model.empty() ? "planner" : "policy", {}, plot::palette(0)};
         for (const Eigen::Vector2d& p : t.path) path.xy.emplace_back(p.x(), p.y());
         const fs::path file =
@@ -310,7 +328,7 @@ int eval_nav_command(const EvalNavOptions& o) {
       };
     }
     const auto ev = perception::evaluate_nav(net.get(), actions, env, o.episodes, o.first_seed,
-                                             o.sample ? o.temperature : 0.0, plot);
+                                             o.sample ? o.temperature : 0.0, on_episode);
     std::cout << fmt::format(
         "{}: {} episodes (scene seeds {}..{}): success {:.3f}, SPL {:.3f}, "
         "collisions/step {:.3f}, mean steps {:.0f}\n"
@@ -321,6 +339,7 @@ int eval_nav_command(const EvalNavOptions& o) {
         ev.mean_steps, ev.timeout_stuck, ev.timeout_moving, ev.mean_geodesic_success_m,
         ev.mean_geodesic_failure_m);
     if (!o.plot_dir.empty()) std::cout << "top views of the episodes: " << o.plot_dir << "\n";
+    if (csv.is_open()) std::cout << "one row per episode: " << o.csv << "\n";
   } catch (const std::exception& e) {
     std::cerr << "quadnav eval nav: " << e.what() << "\n";
     return services::kExitFailure;

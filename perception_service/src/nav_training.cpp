@@ -188,6 +188,7 @@ NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
     env.reset(scene);
     std::vector<Eigen::Vector2d> walked{env.pose().head<2>()};
     std::deque<Eigen::Vector2d> recent;  // the last 150 positions
+    int episode_collisions = 0;
     for (;;) {
       int a = 0;
       if (net) {
@@ -206,6 +207,7 @@ NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
       }
       const NavStep s = env.step(a, actions);
       collisions += static_cast<uint64_t>(s.collisions);
+      episode_collisions += s.collisions;
       recent.push_back(env.pose().head<2>());
       if (on_episode) walked.push_back(recent.back());
       if (recent.size() > 150) recent.pop_front();
@@ -227,6 +229,9 @@ NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
           trace.success = s.success;
           trace.stuck = stuck;
           trace.steps = env.steps();
+          trace.collisions = episode_collisions;
+          trace.spl = spl(s.success, env.geodesic_start_m(), env.path_length_m());
+          trace.geodesic_m = env.geodesic_start_m();
           on_episode(trace);
         }
         ev.spl += spl(s.success, env.geodesic_start_m(), env.path_length_m());

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <csignal>
 #include <filesystem>
 #include <thread>
@@ -130,13 +131,19 @@ TEST(TrainNav, SaysWhatItTrainsRefusesAnUnknownTeacherAndItsPolicyEvaluates) {
   EXPECT_NE(output.find("--teacher"), std::string::npos) << output;
   // the trained policy evaluates with a sampling temperature; a temperature alone is refused
   const std::string model = (out / "nav_policy.pt").string();
-  ASSERT_EQ(run_command({QUADNAV_EXE, "eval", "nav", "--model", model, "--episodes", "1",
-                         "--sample", "--temperature", "0.5"},
+  const fs::path csv = dir.path() / "eval" / "episodes.csv";
+  ASSERT_EQ(run_command({QUADNAV_EXE, "eval", "nav", "--model", model, "--episodes", "2",
+                         "--sample", "--temperature", "0.5", "--csv", csv.string()},
                         &output, {}, std::chrono::seconds(120)),
             0)
       << output;
-  EXPECT_NE(output.find("1 episodes (scene seeds 900000..900000): success"), std::string::npos)
+  EXPECT_NE(output.find("2 episodes (scene seeds 900000..900001): success"), std::string::npos)
       << output;
+  // one row per episode, in seed order
+  const std::string rows = testing::read_text(csv);
+  EXPECT_EQ(rows.rfind("seed,outcome,steps,spl,collisions,geodesic_m\n900000,", 0), 0u) << rows;
+  EXPECT_NE(rows.find("\n900001,"), std::string::npos) << rows;
+  EXPECT_EQ(std::count(rows.begin(), rows.end(), '\n'), 3) << rows;
   EXPECT_NE(
       run_command({QUADNAV_EXE, "eval", "nav", "--model", model, "--temperature", "0.5"}, &output),
       0);

@@ -41,6 +41,7 @@ struct EvalNavOptions {
   bool dynamic = false;
   std::string planner = "global";  ///< without a model: the planner's knowledge (global | seen)
   std::string plot_dir;            ///< a top view per episode goes here when set
+  std::string csv;                 ///< one row per episode goes here when set
   int threads = 1;
 };
 

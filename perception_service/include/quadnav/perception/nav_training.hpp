@@ -75,6 +75,9 @@ struct NavEpisodeTrace {
   bool success = false;
   bool stuck = false;  ///< out of time, under 0.5 m in the last 150 steps
   int steps = 0;
+  int collisions = 0;       ///< obstacles touched, summed over the steps
+  double spl = 0.0;         ///< this episode's SPL term
+  double geodesic_m = 0.0;  ///< start-goal shortest path
 };
 
 /// `temperature`: 0 takes the most likely action; above 0 draws from softmax(logits /
