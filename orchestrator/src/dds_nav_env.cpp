@@ -4,7 +4,10 @@
 #include <cmath>
 #include <set>
 #include <stdexcept>
+#include <string>
 #include <thread>
+#include <utility>
+#include <vector>
 
 #include <fmt/format.h>
 
@@ -85,7 +88,9 @@ struct DdsNavEnv::Io {
   std::unique_ptr<msg::DepthFrame> frame = std::make_unique<msg::DepthFrame>();
   std::unique_ptr<msg::DepthFrame> scratch = std::make_unique<msg::DepthFrame>();
   msg::GroundTruth truth{};
-  std::set<std::string> touched;  ///< collision events since the last frame
+  /// CONTACT_HELD events not yet charged to a step: (stamp of their frame, body touched)
+  std::vector<std::pair<int64_t, std::string>> held;
+  int touched = 0;  ///< bodies touched in the period that ended at the current frame
 };
 
 DdsNavEnv::DdsNavEnv(const perception::NavEnvConfig& config, uint64_t seed,
@@ -177,6 +182,7 @@ void DdsNavEnv::new_episode() {
   msg::EpisodeEvent ev{};
   while (io.event_r.take(ev)) {
   }
+  io.held.clear();
   while (io.depth_r.take(*io.scratch)) {
   }
   const uint64_t before = io.frame->frame_id;
@@ -188,7 +194,17 @@ void DdsNavEnv::new_episode() {
   memory_.reset();
   d_prev_m_ = shadow_.geodesic_at(pose_.head<2>());
   d_start_m_ = scene.geodesic_m > 0.0 ? scene.geodesic_m : d_prev_m_;
-  io.touched.clear();
+  io.touched = 0;
+}
+
+void DdsNavEnv::take_contacts() {
+  Io& io = *io_;
+  msg::EpisodeEvent ev{};
+  while (io.event_r.take(ev)) {
+    if (ev.episode_id == episode_id_ && ev.kind == quadnav_msg_EVENT_CONTACT_HELD) {
+      io.held.emplace_back(ev.header.stamp_ns, std::string(services::field_view(ev.other)));
+    }
+  }
 }
 
 // the next depth frame after `after_frame_id`, with the ground truth of its tick (or the next)
@@ -197,7 +213,6 @@ void DdsNavEnv::wait_for_frame(uint64_t after_frame_id) {
   const auto deadline = Clock::now() + options_.timeout;
   bool have_frame = false;
   bool have_truth = false;
-  msg::EpisodeEvent ev{};
   msg::GroundTruth gt{};
   // frames are best effort: when one is lost, the sim holds for an answer to a frame this side
   // never saw. After kResend, the command is sent again as the answer to the next frame too.
@@ -219,11 +234,7 @@ void DdsNavEnv::wait_for_frame(uint64_t after_frame_id) {
       if (const std::string d = options_.dead(); !d.empty()) fail("sim_service " + d);
     }
     io.ws.wait(std::chrono::milliseconds(20));
-    while (io.event_r.take(ev)) {
-      if (ev.episode_id == episode_id_ && ev.kind == quadnav_msg_EVENT_COLLISION) {
-        io.touched.insert(std::string(services::field_view(ev.other)));
-      }
-    }
+    take_contacts();
     while (!have_frame && io.depth_r.take(*io.scratch)) {
       if (io.scratch->frame_id > after_frame_id) {
         std::swap(io.frame, io.scratch);
@@ -238,6 +249,17 @@ void DdsNavEnv::wait_for_frame(uint64_t after_frame_id) {
       have_truth = true;
     }
   }
+  // the service sends a frame's contacts just before the frame; any still in flight are taken
+  // now, and one that comes later still is charged to the next step rather than lost
+  take_contacts();
+  std::set<std::string> bodies;
+  const int64_t stamp = io.frame->header.stamp_ns;
+  std::erase_if(io.held, [&](const auto& h) {
+    if (h.first > stamp) return false;
+    bodies.insert(h.second);
+    return true;
+  });
+  io.touched = static_cast<int>(bodies.size());
   pose_ = {io.truth.p_world_m[0], io.truth.p_world_m[1], yaw_of(io.truth.quat_world_body)};
   v_forward_mps_ =
       std::cos(pose_.z()) * io.truth.v_world_mps[0] + std::sin(pose_.z()) * io.truth.v_world_mps[1];
@@ -252,7 +274,6 @@ void DdsNavEnv::send(int action, const perception::NavActionGrid& actions) {
   c.source_frame_id = io_->frame->frame_id;
   c.v_forward_mps = actions.v_mps(action);
   c.yaw_rate_rad_s = actions.yaw_rad_s(action);
-  io_->touched.clear();
   io_->com_w.publish(c);
   pending_command_ = c;
   memory_.record(pose_, c.v_forward_mps, c.yaw_rate_rad_s);
@@ -274,9 +295,9 @@ perception::NavStep DdsNavEnv::receive() {
   ++steps_;
   double d = shadow_.geodesic_at(after);
   if (!std::isfinite(d)) d = d_prev_m_ + moved;  // off the map: no gain
-  perception::NavStep s = perception::score_nav_step(config_.reward, d, &d_prev_m_, after, goal_m_,
-                                                     static_cast<int>(io_->touched.size()), blocked,
-                                                     steps_, config_.max_steps);
+  perception::NavStep s =
+      perception::score_nav_step(config_.reward, d, &d_prev_m_, after, goal_m_, io_->touched,
+                                 blocked, steps_, config_.max_steps);
   if (s.done) {
     msg::EpisodeControl stop{};
     stop.episode_id = episode_id_;

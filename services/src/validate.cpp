@@ -227,7 +227,7 @@ Rejection validate(const msg::EpisodeStatus& s) {
 
 Rejection validate(const msg::EpisodeEvent& s) {
   if (auto r = validate(s.header)) return r;
-  if (auto r = check_enum(s.kind, 6, "kind")) return r;
+  if (auto r = check_enum(s.kind, 7, "kind")) return r;
   if (auto r = check_finite(s.p_world_m, "p_world_m", kMaxPositionM)) return r;
   if (auto r = check_string(s.other, "other", false)) return r;
   return check_value(s.magnitude, "magnitude", -1e9, 1e9);

@@ -188,6 +188,7 @@ class SimService final : public ServiceBody {
     if (damping_) ctx_->health().set_state(quadnav_msg_HEALTH_READY, "new episode");
     damping_ = false;
     inbox_.clear();
+    held_.clear();
     ctx_->clock().reset();
     publish_goal();
     ctx_->log()->info(
@@ -322,6 +323,7 @@ class SimService final : public ServiceBody {
       d.min_range_m = static_cast<float>(in.min_range_m);
       d.max_range_m = static_cast<float>(in.max_range_m);
       world_->render_front(d.depth_m);
+      publish_held_contacts(tick);
       io_->depth_w.publish(d);
     }
     if (t + 1e-9 >= next_foothold_s_) {
@@ -508,8 +510,22 @@ class SimService final : public ServiceBody {
     ctx_->health().set_state(quadnav_msg_HEALTH_DEGRADED, "no joint commands: motors damping");
   }
 
+  // what the robot touched since the previous front frame, sent just before the next one
+  void publish_held_contacts(uint64_t tick) {
+    for (const std::string& other : held_) {
+      msg::EpisodeEvent e{};
+      e.episode_id = episode_id_;
+      e.kind = quadnav_msg_EVENT_CONTACT_HELD;
+      e.tick = tick;
+      set_field(e.other, other);
+      io_->event_w.publish(e);
+    }
+    held_.clear();
+  }
+
   void publish_events(const StepResult& r) {
     for (const Collision& c : r.collisions) {
+      if (std::find(held_.begin(), held_.end(), c.other) == held_.end()) held_.push_back(c.other);
       if (!c.started) continue;
       msg::EpisodeEvent e{};
       e.episode_id = episode_id_;
@@ -556,6 +572,7 @@ class SimService final : public ServiceBody {
   double next_front_s_ = 0, next_foothold_s_ = 0, next_imu_s_ = 0, next_truth_s_ = 0,
          next_clock_s_ = 0;
   uint64_t front_frames_ = 0, foothold_frames_ = 0;
+  std::vector<std::string> held_;  // bodies touched since the last front frame
   uint64_t front_frame_tick_ = 0, foothold_frame_tick_ = 0;  // the tick each frame was taken at
   uint64_t nav_answered_ = 0, foothold_answered_ = 0;        // newest frame ids answered
   static constexpr size_t kInboxSize = 8;

@@ -299,7 +299,7 @@ void fill_random(msg::EpisodeStatus& s, std::mt19937_64& rng) {
 void fill_random(msg::EpisodeEvent& s, std::mt19937_64& rng) {
   fill_header(s.header, rng);
   s.episode_id = rng();
-  s.kind = static_cast<quadnav_msg_EventKind>(rng() % 6);
+  s.kind = static_cast<quadnav_msg_EventKind>(rng() % 7);
   s.tick = rng();
   fill(s.p_world_m, rng, -10, 10);
   services::set_field(s.other, "body-" + std::to_string(rng() % 1000));

@@ -58,6 +58,8 @@ inline constexpr uint32_t kTrainNavDdsStop = 132;
 inline constexpr uint32_t kDdsShm = 133;
 // integration/controller_service_test: a stale ground truth at an episode's start
 inline constexpr uint32_t kControllerStaleTruth = 134;
+// integration/dds_nav_env_test: contacts held over DDS
+inline constexpr uint32_t kDdsNavEnvContacts = 135;
 /// `quadnav bench` workers use kBenchFirst + k; each test gets its own block of 4
 inline constexpr uint32_t kBenchFirst = 160;
 }  // namespace domains

@@ -34,8 +34,9 @@ struct DdsNavEnvOptions {
 /// command answering it arrives. Observations are the service's 128 x 128 depth frames averaged
 /// down to the net's size, and the pose in the task observation is its ground truth at the
 /// frame's tick. Rewards are eq. 1-3 on the scene's geodesic, computed here from the scene the
-/// environment generated and sent; collisions are the service's collision events, which count
-/// contact starts (the in-process NavEnv counts every obstacle touched in a step).
+/// environment generated and sent; a step's collisions are the bodies the service reports
+/// touched (CONTACT_HELD events) in the period ending at the step's frame, as the in-process
+/// NavEnv counts every obstacle touched during a step.
 class DdsNavEnv final : public perception::NavEnvironment {
  public:
   DdsNavEnv(const perception::NavEnvConfig& config, uint64_t seed, DdsNavEnvOptions options,
@@ -57,6 +58,7 @@ class DdsNavEnv final : public perception::NavEnvironment {
  private:
   struct Io;
   void wait_for_frame(uint64_t after_frame_id);
+  void take_contacts();
   [[noreturn]] void fail(const std::string& what) const;
 
   perception::NavEnvConfig config_;

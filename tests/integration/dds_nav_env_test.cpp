@@ -1,0 +1,94 @@
+// The navigation trainer's DDS environment charges a contact that lasts at every step it lasts
+// through, as the in-process environment does: driven straight into the furniture, each step
+// the box is held against it costs a collision in both.
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include <fmt/format.h>
+
+#include "quadnav/orchestrator/child_process.hpp"
+#include "quadnav/orchestrator/dds_nav_env.hpp"
+#include "quadnav/perception/nav_env.hpp"
+#include "test_support.hpp"
+
+namespace quadnav {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Drive {
+  int blocked = 0;         ///< steps the box could not move as commanded
+  int blocked_unpaid = 0;  ///< of those, steps charged no collision
+  int collisions = 0;      ///< summed over all steps
+};
+
+// full speed straight ahead for `steps` steps, or until the episode ends
+Drive drive_straight(perception::NavEnvironment& env, int steps) {
+  const perception::NavActionGrid actions;
+  const int ahead = actions.nearest(0.3, 0.0);
+  env.new_episode();
+  Drive d;
+  for (int k = 0; k < steps; ++k) {
+    const perception::NavStep s = env.step(ahead, actions);
+    d.collisions += s.collisions;
+    if (s.blocked) {
+      ++d.blocked;
+      if (s.collisions == 0) ++d.blocked_unpaid;
+    }
+    if (s.done) break;
+  }
+  return d;
+}
+
+TEST(DdsNavEnv, AContactThatLastsCostsACollisionAtEveryStepAsInProcess) {
+  perception::NavEnvConfig cfg;
+  cfg.dynamic_share = 0.0;
+  // the first training scene in which the straight run ends held against something
+  uint64_t scene = 0;
+  Drive local;
+  for (uint64_t s = 100000; s < 100040 && scene == 0; ++s) {
+    perception::NavEnv env(cfg, 1, s, 1);
+    local = drive_straight(env, 60);
+    if (local.blocked >= 15) scene = s;
+  }
+  ASSERT_NE(scene, 0u) << "no scene in 40 stops a straight run";
+  EXPECT_EQ(local.blocked_unpaid, 0);
+
+  testing::TempDir dir;
+  const uint32_t domain = testing::domains::kDdsNavEnvContacts;
+  std::ofstream(dir.path() / "sim.yaml") << orchestrator::sim_nav_env_config();
+  orchestrator::ServiceLaunch l;
+  l.exe = SIM_SERVICE_EXE;
+  l.domain = domain;
+  l.dds_config = "loopback";
+  l.config = dir.path() / "sim.yaml";
+  l.log = dir.path() / "sim.log";
+  l.log_level = "warn";
+  const pid_t pid = orchestrator::spawn_service(l);
+  struct StopAtExit {
+    pid_t pid;
+    ~StopAtExit() { orchestrator::stop_service(pid); }
+  } stop{pid};
+  Drive dds;
+  {
+    orchestrator::DdsNavEnvOptions opt;
+    opt.domain = domain;
+    opt.work_dir = dir.path();
+    opt.dead = [pid] { return orchestrator::exit_reason(pid); };
+    orchestrator::DdsNavEnv env(cfg, 1, opt, scene, 1);
+    dds = drive_straight(env, 60);
+  }
+  // the same scene over DDS: held as long, and paid for every step it was held
+  EXPECT_GE(dds.blocked, 15) << testing::read_text(dir.path() / "sim.log");
+  EXPECT_EQ(dds.blocked_unpaid, 0);
+  EXPECT_GE(dds.collisions, dds.blocked);
+  EXPECT_NEAR(dds.collisions, local.collisions, 0.25 * local.collisions + 3)
+      << fmt::format("in-process {} collisions over {} held steps, over DDS {} over {}",
+                     local.collisions, local.blocked, dds.collisions, dds.blocked);
+}
+
+}  // namespace
+}  // namespace quadnav
