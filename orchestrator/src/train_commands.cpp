@@ -175,6 +175,14 @@ TrainCommands::TrainCommands(CLI::App& app) {
   eval_foothold_->add_flag("--held-out", eval_foothold_opts_.held_out,
                            "walk the straight paths of the held-out test seeds (as table4: "
                            "seed x 1000 + task, tasks 0-3) instead of training-range draws");
+  eval_foothold_
+      ->add_option("--arms", eval_foothold_opts_.arms,
+                   "which to walk, comma-separated: rl, classifier, zero, random, "
+                   "fixed (one arm per classifier class, held whatever the camera "
+                   "sees: what the offsets are worth without looking); default "
+                   "rl,classifier,zero,random")
+      ->delimiter(',')
+      ->check(CLI::IsMember({"rl", "classifier", "zero", "random", "fixed"}));
   eval_foothold_->add_option("--threads", eval_foothold_opts_.threads, "libtorch threads")
       ->check(CLI::Range(1, 64));
 
@@ -365,16 +373,32 @@ int eval_foothold_command(const EvalFootholdOptions& o) {
     }
     const uint64_t seed = perception::foothold_rl_eval_seed(o.seed);
     using Arm = perception::RlEvalArm;
-    for (Arm arm : {Arm::kPolicy, Arm::kClassifier, Arm::kZero, Arm::kRandom}) {
-      const auto ev =
-          perception::evaluate_foothold_rl(c, model, &rl, arm, o.decisions, seed, &classifier);
-      const std::string name = arm == Arm::kPolicy       ? "rl " + rl_path
-                               : arm == Arm::kClassifier ? "classifier " + cls_path
-                                                         : perception::to_string(arm);
+    auto walk = [&](Arm arm, int fixed_class, const std::string& name) {
+      const auto ev = perception::evaluate_foothold_rl(c, model, &rl, arm, o.decisions, seed,
+                                                       &classifier, fixed_class);
       std::cout << fmt::format(
           "{}: {} decisions: collision-free {:.3f}, falls/step {:.4f}, reward {:.3f}, speed "
           "{:.3f} m/s\n",
           name, ev.steps, ev.collision_free, ev.falls_per_step, ev.mean_reward, ev.mean_speed_mps);
+    };
+    for (const std::string& a : o.arms) {
+      if (a == "rl") {
+        walk(Arm::kPolicy, -1, "rl " + rl_path);
+      } else if (a == "classifier") {
+        walk(Arm::kClassifier, -1, "classifier " + cls_path);
+      } else if (a == "zero") {
+        walk(Arm::kZero, -1, "zero");
+      } else if (a == "random") {
+        walk(Arm::kRandom, -1, "random");
+      } else {
+        const auto& table = classifier.meta().label_positions;
+        for (int k = 0; k < classifier.spec().classes; ++k) {
+          const auto mm = [&](int i) { return 1e3 * table[static_cast<size_t>(k * 6 + i)]; };
+          walk(Arm::kFixed, k,
+               fmt::format("fixed class {} (FR {:+.0f} {:+.0f}, FL {:+.0f} {:+.0f} mm)", k, mm(0),
+                           mm(1), mm(3), mm(4)));
+        }
+      }
     }
   } catch (const std::exception& e) {
     std::cerr << "quadnav eval foothold: " << e.what() << "\n";

@@ -92,6 +92,8 @@ std::string to_string(RlEvalArm arm) {
       return "random";
     case RlEvalArm::kClassifier:
       return "classifier";
+    case RlEvalArm::kFixed:
+      return "fixed";
   }
   return "unknown";
 }
@@ -157,15 +159,21 @@ void append_csv(const fs::path& file, const FootholdRlLogRow& r) {
 
 FootholdRlEval evaluate_foothold_rl(const FootholdRlTrainConfig& c, const sim::RobotModel& model,
                                     const FootholdRlNet* net, RlEvalArm arm, int steps,
-                                    uint64_t seed, const FootholdNet* classifier) {
+                                    uint64_t seed, const FootholdNet* classifier, int fixed_class) {
   if (arm == RlEvalArm::kPolicy && net == nullptr) {
     throw std::invalid_argument("evaluate_foothold_rl: the policy arm needs a net");
   }
-  if (arm == RlEvalArm::kClassifier &&
-      (classifier == nullptr ||
-       classifier->meta().label_positions.size() != 6u * classifier->spec().classes)) {
+  const bool uses_classifier = arm == RlEvalArm::kClassifier || arm == RlEvalArm::kFixed;
+  if (uses_classifier && (classifier == nullptr || classifier->meta().label_positions.size() !=
+                                                       6u * classifier->spec().classes)) {
     throw std::invalid_argument(
-        "evaluate_foothold_rl: the classifier arm needs a classifier with its class table");
+        fmt::format("evaluate_foothold_rl: the {} arm needs a classifier with its class table",
+                    to_string(arm)));
+  }
+  if (arm == RlEvalArm::kFixed && (fixed_class < 0 || fixed_class >= classifier->spec().classes)) {
+    throw std::invalid_argument(
+        fmt::format("evaluate_foothold_rl: fixed class {} is not one of the classifier's 0..{}",
+                    fixed_class, classifier->spec().classes - 1));
   }
   FootholdCollector env(collector_config(c), model, seed);
   std::mt19937_64 rng(seed ^ 0xe7a1ULL);
@@ -184,9 +192,10 @@ FootholdRlEval evaluate_foothold_rl(const FootholdRlTrainConfig& c, const sim::R
       offsets = action_offsets(argmax(logits));
     } else if (arm == RlEvalArm::kRandom) {
       offsets = action_offsets(static_cast<int>(rng() % kRlFootholdActions));
-    } else if (arm == RlEvalArm::kClassifier) {
+    } else if (uses_classifier) {
       const auto& table = classifier->meta().label_positions;
-      const int cls = argmax(classifier->logits(gray.data(), 1));
+      const int cls =
+          arm == RlEvalArm::kFixed ? fixed_class : argmax(classifier->logits(gray.data(), 1));
       for (int i = 0; i < 6; ++i) offsets[i] = static_cast<float>(table[cls * 6 + i]);
     }
     const FootholdStep step = env.act(offsets);

@@ -217,11 +217,25 @@ TEST(FootholdRlEnv, TheRigsProprioceptionIsAcceptedAndStepsCarryTheirSpeed) {
   quadnav::testing::TempDir dir;
   CheckpointMeta fm;
   fm.label_positions = {0.075, 0.05, 0, 0.075, 0.05, 0, -0.075, -0.05, 0, -0.075, -0.05, 0,
-                        0.025, 0.05, 0, 0.025, 0.05, 0, -0.025, 0.05,  0, -0.025, 0.05,  0};
+                        0.025, 0.05, 0, 0.025, 0.05, 0, 0,      0,     0, 0,      0,     0};
   classifier.save((dir.path() / "c.pt").string(), fm, false);
   const FootholdNet loaded = FootholdNet::load((dir.path() / "c.pt").string());
   EXPECT_EQ(evaluate_foothold_rl(c, model, nullptr, RlEvalArm::kClassifier, 10, 5, &loaded).steps,
             10);
+  // a class held whatever the image: class 3 is no offset, so it walks as the zero arm does
+  const FootholdRlEval zero10 = evaluate_foothold_rl(c, model, nullptr, RlEvalArm::kZero, 10, 5);
+  const FootholdRlEval held =
+      evaluate_foothold_rl(c, model, nullptr, RlEvalArm::kFixed, 10, 5, &loaded, 3);
+  EXPECT_EQ(held.collision_free, zero10.collision_free);
+  EXPECT_EQ(held.mean_reward, zero10.mean_reward);
+  const FootholdRlEval wide =
+      evaluate_foothold_rl(c, model, nullptr, RlEvalArm::kFixed, 10, 5, &loaded, 0);
+  EXPECT_NE(wide.mean_speed_mps, zero10.mean_speed_mps) << "class 0's offsets were not applied";
+  for (int bad : {-1, 4}) {
+    EXPECT_THROW(evaluate_foothold_rl(c, model, nullptr, RlEvalArm::kFixed, 1, 5, &loaded, bad),
+                 std::invalid_argument)
+        << bad;
+  }
 }
 
 }  // namespace

@@ -51,6 +51,8 @@ struct EvalFootholdOptions {
   int decisions = 600;
   uint64_t seed = 1;      ///< the training run's seed: the same scene draws as its final evaluation
   bool held_out = false;  ///< the held-out test seeds' straight paths instead (as table4's)
+  /// rl, classifier, zero, random, fixed (one arm per classifier class, held whatever it sees)
+  std::vector<std::string> arms{"rl", "classifier", "zero", "random"};
   int threads = 1;
 };
 

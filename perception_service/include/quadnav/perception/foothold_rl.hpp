@@ -63,9 +63,10 @@ struct FootholdRlTrainConfig {
 FootholdRlTrainConfig foothold_rl_profile(const std::string& name);
 
 /// How the actions of an evaluation are chosen: the RL policy's most likely action, no
-/// offset, a uniformly random action of the 9, or the supervised classifier's (Algorithm 1's)
-/// most likely class.
-enum class RlEvalArm { kPolicy, kZero, kRandom, kClassifier };
+/// offset, a uniformly random action of the 9, the supervised classifier's (Algorithm 1's)
+/// most likely class, or one of the classifier's classes whatever the image (kFixed: what
+/// the offsets alone are worth, without looking).
+enum class RlEvalArm { kPolicy, kZero, kRandom, kClassifier, kFixed };
 std::string to_string(RlEvalArm arm);
 
 struct FootholdRlEval {
@@ -77,12 +78,13 @@ struct FootholdRlEval {
 };
 
 /// `steps` decisions on the rig (the scenes drawn from `seed`) with the actions of `arm`.
-/// `net` is needed for kPolicy, `classifier` for kClassifier; otherwise either may be null.
-/// Throws std::invalid_argument when the arm's net is missing.
+/// `net` is needed for kPolicy, `classifier` for kClassifier and kFixed (which holds its class
+/// `fixed_class`); otherwise either may be null. Throws std::invalid_argument when the arm's
+/// net is missing or `fixed_class` is not one of the classifier's classes.
 FootholdRlEval evaluate_foothold_rl(const FootholdRlTrainConfig& config,
                                     const sim::RobotModel& model, const FootholdRlNet* net,
                                     RlEvalArm arm, int steps, uint64_t seed,
-                                    const FootholdNet* classifier = nullptr);
+                                    const FootholdNet* classifier = nullptr, int fixed_class = -1);
 
 /// The scene seed of the trainer's final evaluation for a run seeded `seed`, so that
 /// `quadnav eval foothold` can repeat it.
