@@ -43,7 +43,7 @@ using Clock = std::chrono::steady_clock;
 // ---- suites -----------------------------------------------------------------------------------
 
 std::vector<std::string> suite_names() {
-  return {"table2", "table3", "table4", "ablation-cameras"};
+  return {"table2", "table3", "table4", "ablation-cameras", "ablation-offsets"};
 }
 
 SuiteSpec suite_named(const std::string& name, const fs::path& models_dir) {
@@ -82,6 +82,14 @@ SuiteSpec suite_named(const std::string& name, const fs::path& models_dir) {
     s.policies = {{"front-only", false, "", "policy", true},
                   {"foothold-front", true, "", "policy", true}};
     s.scene_types = {static_type};
+  } else if (name == "ablation-offsets") {
+    s.description =
+        "Foothold offsets with and without looking: Base-Nav (none), Fixed (both front feet "
+        "75 mm short and 50 mm left for every step, the walking rig's best constant) and Ours";
+    PolicySpec fixed{"fixed", true, "", "fixed", true};
+    fixed.fixed_offsets_m = {-0.075, 0.05, -0.075, 0.05};
+    s.policies = {base, fixed, ours};
+    s.scene_types = {static_type, dynamic_type};
   } else {
     std::string known;
     for (const auto& n : suite_names()) known += (known.empty() ? "" : ", ") + n;
@@ -196,6 +204,13 @@ class WorkerSet final {
     perception << "clock: sim\nnav_enabled: " << (policy.nav_policy ? "true" : "false")
                << "\nfoothold_enabled: " << (policy.foothold ? "true" : "false")
                << "\nfoothold_mode: " << policy.foothold_mode << "\n";
+    if (policy.foothold && policy.foothold_mode == "fixed") {
+      const char* keys[] = {"fr_x", "fr_y", "fl_x", "fl_y"};
+      for (int k = 0; k < 4; ++k) {
+        perception << fmt::format("foothold_fixed_{}_m: {}\n", keys[k],
+                                  policy.fixed_offsets_m[static_cast<size_t>(k)]);
+      }
+    }
     // the RL baseline's checkpoint has its own key
     const char* model_key = policy.foothold_mode == "rl" ? "foothold_rl_model" : "foothold_model";
     if (policy.foothold && !policy.foothold_model.empty()) {

@@ -134,11 +134,13 @@ int main(int argc, char** argv) {
       "bench",
       "Run one of the paper's evaluation suites as PointNav episodes over DDS: table2 (static "
       "targets), table3 (dynamic targets), table4 (the n-step foothold study on a 5 m straight "
-      "path), ablation-cameras (Front-Only against Foothold-Front). Each of W workers is a "
+      "path), ablation-cameras (Front-Only against Foothold-Front), ablation-offsets (Base-Nav, "
+      "one fixed offset for every step, Ours). Each of W workers is a "
       "sim_service + controller_service + perception_service set on its own DDS domain. Every "
       "finished episode is recorded in OUT/episodes.qnrec; a rerun on the same OUT continues. "
       "Writes OUT/results.json, OUT/report.md and PNG plots.");
-  bench_cmd->add_option("--suite", bench_opts.suite, "table2 | table3 | table4 | ablation-cameras")
+  bench_cmd->add_option("--suite", bench_opts.suite,
+                        "table2 | table3 | table4 | ablation-cameras | ablation-offsets")
       ->required();
   bench_cmd
       ->add_option("--episodes", bench_opts.episodes,

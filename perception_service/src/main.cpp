@@ -35,8 +35,9 @@ struct Settings {
   bool foothold_enabled = true;   ///< false: Front-Only / Base-Nav, no offsets published
   bool nav_enabled = true;
   /// policy | heuristic (the baseline: a heightmap) | rl (the baseline: PPO on image and
-  /// proprioception)
+  /// proprioception) | fixed (the same offsets for every frame: what not looking is worth)
   std::string foothold_mode = "policy";
+  FrontOffsets fixed_offsets{};  ///< foothold_mode fixed: FR x, y, z, FL x, y, z (z stays 0)
   /// sample (as validated in training) | most_likely
   std::string nav_actions = "sample";
   double nav_temperature = 1.0;  ///< nav_actions sample: softmax(logits / nav_temperature)
@@ -91,7 +92,21 @@ class PerceptionService final : public ServiceBody {
     s_.foothold_enabled = c.get<bool>("foothold_enabled", true);
     s_.nav_enabled = c.get<bool>("nav_enabled", true);
     s_.foothold_rl_model = c.get<std::string>("foothold_rl_model", "");
-    s_.foothold_mode = c.get_choice("foothold_mode", "policy", {"policy", "heuristic", "rl"});
+    s_.foothold_mode =
+        c.get_choice("foothold_mode", "policy", {"policy", "heuristic", "rl", "fixed"});
+    // the fixed offsets have no defaults: a fixed run says which offsets it holds
+    const char* fixed_keys[] = {"foothold_fixed_fr_x_m", "foothold_fixed_fr_y_m",
+                                "foothold_fixed_fl_x_m", "foothold_fixed_fl_y_m"};
+    const int fixed_index[] = {0, 1, 3, 4};
+    for (int k = 0; k < 4; ++k) {
+      const std::string key = fixed_keys[k];
+      if (s_.foothold_mode == "fixed") {
+        s_.fixed_offsets[fixed_index[k]] =
+            static_cast<float>(c.require<double>(key, Range<double>{-0.15, 0.15}));
+      } else if (c.find<double>(key)) {
+        throw ConfigError(c.where(key) + ": only foothold_mode fixed holds fixed offsets");
+      }
+    }
     s_.nav_actions = c.get_choice("nav_actions", "sample", {"sample", "most_likely"});
     s_.nav_temperature =
         c.get<double>("nav_temperature", s_.nav_temperature, Range<double>{0.01, 100.0});
@@ -289,6 +304,30 @@ class PerceptionService final : public ServiceBody {
       }
     };
 
+    // the fixed-offset reference: every frame, at the policy rate, gets the same offsets
+    auto fixed_loop = [&] {
+      WaitSet ws(p);
+      ws.attach(gray_r);
+      ws.attach(ctx.shutdown_guard());
+      auto frame = std::make_unique<msg::GrayFrame>();
+      double last_s = -1e9;
+      while (!ctx.shutdown().requested()) {
+        ws.wait(wait);
+        if (!gray_r.take_latest(*frame)) continue;
+        const double t = static_cast<double>(frame->header.stamp_ns) * 1e-9;
+        if (t - last_s < period_s * 0.9 && t >= last_s) continue;
+        last_s = t;
+        msg::FootholdOffset o{};
+        o.source_frame_id = frame->frame_id;
+        for (int i = 0; i < 3; ++i) {
+          o.offset_m[0 + i] = o.offset_m[6 + i] = s_.fixed_offsets[i];
+          o.offset_m[3 + i] = o.offset_m[9 + i] = s_.fixed_offsets[3 + i];
+        }
+        for (auto& l : o.label) l = -1;
+        off_w.publish(o);
+      }
+    };
+
     auto nav_loop = [&] {
       set_torch_threads(s_.threads_per_net);  // per thread: see nets.hpp
       WaitSet ws(p);
@@ -393,6 +432,9 @@ class PerceptionService final : public ServiceBody {
                            nav_->meta().classes, nav_->meta().profile, nav_->meta().git_commit)
              : std::string("off"),
         foothold_ ? foothold_->meta().backbone + " " + foothold_->meta().profile
+        : s_.foothold_enabled && s_.foothold_mode == "fixed"
+            ? fmt::format("fixed (FR {:+.3f} {:+.3f}, FL {:+.3f} {:+.3f} m)", s_.fixed_offsets[0],
+                          s_.fixed_offsets[1], s_.fixed_offsets[3], s_.fixed_offsets[4])
         : foothold_rl_
             ? fmt::format("rl ({} actions, profile {}, commit {})", foothold_rl_->meta().classes,
                           foothold_rl_->meta().profile, foothold_rl_->meta().git_commit)
@@ -404,6 +446,7 @@ class PerceptionService final : public ServiceBody {
     std::optional<std::thread> foot_thread;
     if (foothold_) foot_thread.emplace(foothold_loop);
     if (s_.foothold_enabled && s_.foothold_mode == "heuristic") foot_thread.emplace(heuristic_loop);
+    if (s_.foothold_enabled && s_.foothold_mode == "fixed") foot_thread.emplace(fixed_loop);
     if (foothold_rl_) foot_thread.emplace(rl_loop);
     auto next_report = std::chrono::steady_clock::now() +
                        std::chrono::milliseconds(static_cast<int64_t>(s_.stats_period_s * 1000));
@@ -441,7 +484,9 @@ int main(int argc, char** argv) {
        "cmd/foothold_offset), in parallel at up to rate_hz (13). Outputs carry the frame id they "
        "came from. Config keys: nav_model, foothold_model, foothold_rl_model (checkpoints; default "
        "the shipped models/), foothold_enabled, foothold_mode (policy | heuristic | rl: the RL "
-       "baseline, which also reads sensor/joint_state), nav_enabled, rate_hz, "
+       "baseline, which also reads sensor/joint_state | fixed: the offsets foothold_fixed_fr_x_m, "
+       "foothold_fixed_fr_y_m, foothold_fixed_fl_x_m, foothold_fixed_fl_y_m for every frame), "
+       "nav_enabled, rate_hz, "
        "input_noise, output_noise (the paper's 0.01), "
        "threads_per_net, stats_period_s. See docs/perception.md."},
       body);

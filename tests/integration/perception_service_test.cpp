@@ -1,13 +1,15 @@
 // perception_service over DDS: a depth frame with a goal and a state estimate becomes a COM
 // command, a gray frame becomes foothold offsets, each stamped with its frame; frames it cannot
 // take are refused without stopping it; a missing checkpoint stops it before it starts. The RL
-// baseline (foothold_mode: rl) answers a gray frame once it has the joints and the estimate.
+// baseline (foothold_mode: rl) answers a gray frame once it has the joints and the estimate;
+// the fixed reference (foothold_mode: fixed) answers every frame with its configured offsets.
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <csignal>
 #include <fstream>
+#include <thread>
 
 #include "quadnav/perception/foothold_rl.hpp"
 #include "quadnav/perception/nav_env.hpp"
@@ -299,6 +301,75 @@ TEST(PerceptionService, TheRlBaselineAnswersAGrayFrameOnceItHasTheProprioception
   EXPECT_NE(out.find("a 'foothold' checkpoint, but a 'foothold_rl' one is needed"),
             std::string::npos)
       << out;
+}
+
+TEST(PerceptionService, TheFixedReferenceAnswersEveryFrameWithItsOffsetsAndNeedsAllFour) {
+  testing::TempDir dir;
+  const auto cfg = dir.path() / "perception.yaml";
+  const std::string offsets =
+      "foothold_fixed_fr_x_m: -0.075\nfoothold_fixed_fr_y_m: 0.05\n"
+      "foothold_fixed_fl_x_m: -0.025\nfoothold_fixed_fl_y_m: -0.05\n";
+  std::string out;
+  // a fixed run names all four offsets, in range; another mode takes none of them
+  std::ofstream(cfg) << "nav_enabled: false\nfoothold_mode: fixed\nfoothold_fixed_fr_x_m: 0\n";
+  EXPECT_EQ(testing::run_command({PERCEPTION_SERVICE_EXE, "--config", cfg.string()}, &out), 2);
+  EXPECT_NE(out.find("foothold_fixed_fr_y_m"), std::string::npos) << out;
+  std::string far = offsets;
+  far.replace(far.find("-0.075"), 6, "0.4");
+  std::ofstream(cfg) << "nav_enabled: false\nfoothold_mode: fixed\n" << far;
+  EXPECT_EQ(testing::run_command({PERCEPTION_SERVICE_EXE, "--config", cfg.string()}, &out), 2);
+  EXPECT_NE(out.find("foothold_fixed_fr_x_m"), std::string::npos) << out;
+  std::ofstream(cfg) << "nav_enabled: false\nfoothold_mode: heuristic\nfoothold_fixed_fl_y_m: 0\n";
+  EXPECT_EQ(testing::run_command({PERCEPTION_SERVICE_EXE, "--config", cfg.string()}, &out), 2);
+  EXPECT_NE(out.find("only foothold_mode fixed"), std::string::npos) << out;
+
+  const uint32_t domain = testing::domains::kPerceptionServiceFixed;
+  std::ofstream(cfg) << "nav_enabled: false\nfoothold_mode: fixed\n" << offsets << "rate_hz: 50\n";
+  testing::ChildProcess service(
+      {PERCEPTION_SERVICE_EXE, "--domain", std::to_string(domain), "--dds-config", "loopback",
+       "--config", cfg.string(), "--log-level", "info"},
+      {}, (dir.path() / "perception.log").string());
+  Logger log = make_logger("perception_service_test", spdlog::level::warn);
+  RejectLog rejects(log);
+  Participant p(domain, testing::loopback_config());
+  Topic<msg::GrayFrame> gray_t(p);
+  Topic<msg::FootholdOffset> off_t(p);
+  Writer<msg::GrayFrame> gray_w(p, gray_t, HeaderStamp{"test-sim", nullptr});
+  Reader<msg::FootholdOffset> off_r(p, off_t, &rejects);
+  auto gray = std::make_unique<msg::GrayFrame>();
+  gray->width = gray->height = 64;
+  gray->fov_y_deg = 80;
+  msg::FootholdOffset o{};
+  for (uint64_t id = 1; id <= 3; ++id) {
+    gray->frame_id = id;
+    for (int i = 0; i < 64 * 64; ++i) gray->pixels[i] = static_cast<uint8_t>((i * id) % 251);
+    ASSERT_TRUE(wait_until(
+        [&] {
+          gray_w.publish(*gray);
+          std::this_thread::sleep_for(std::chrono::milliseconds(30));
+          while (off_r.take(o)) {
+            if (o.source_frame_id == id) return true;
+          }
+          return false;
+        },
+        std::chrono::seconds(20)))
+        << "no cmd/foothold_offset for gray frame " << id << "\n"
+        << testing::read_text(dir.path() / "perception.log");
+    // FR, FL as configured whatever the image, the hind feet as the front ones
+    const float want[6] = {-0.075F, 0.05F, 0.0F, -0.025F, -0.05F, 0.0F};
+    for (int i = 0; i < 6; ++i) {
+      EXPECT_FLOAT_EQ(o.offset_m[i], want[i]) << i;
+      EXPECT_FLOAT_EQ(o.offset_m[6 + i], want[i]) << i;
+    }
+  }
+  service.signal(SIGTERM);
+  int status = 0;
+  ASSERT_TRUE(service.wait_exit(std::chrono::seconds(5), &status));
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << status;
+  EXPECT_NE(testing::read_text(dir.path() / "perception.log")
+                .find("foothold policy fixed (FR -0.075 +0.050, FL -0.025 -0.050 m)"),
+            std::string::npos)
+      << testing::read_text(dir.path() / "perception.log");
 }
 
 }  // namespace

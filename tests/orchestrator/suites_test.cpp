@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 
 #include "quadnav/orchestrator/benchmark.hpp"
 
@@ -31,6 +32,13 @@ TEST(Suites, Tables2And3RunTheRlBaselineBesideTheOthers) {
   }
   EXPECT_EQ(names(suite_named("ablation-cameras", "")),
             (std::vector<std::string>{"front-only", "foothold-front"}));
+  // offsets without looking: the walking rig's best constant between no offsets and Ours
+  const SuiteSpec offsets = suite_named("ablation-offsets", "");
+  EXPECT_EQ(names(offsets), (std::vector<std::string>{"base-nav", "fixed", "ours"}));
+  EXPECT_EQ(offsets.policies[1].foothold_mode, "fixed");
+  EXPECT_EQ(offsets.policies[1].fixed_offsets_m,
+            (std::array<double, 4>{-0.075, 0.05, -0.075, 0.05}));
+  EXPECT_EQ(offsets.scene_types.size(), 2u);
 }
 
 // Table 3: the goal moves in both rows; in the static row nothing else does

@@ -60,6 +60,8 @@ inline constexpr uint32_t kDdsShm = 133;
 inline constexpr uint32_t kControllerStaleTruth = 134;
 // integration/dds_nav_env_test: contacts held over DDS
 inline constexpr uint32_t kDdsNavEnvContacts = 135;
+// integration/perception_service_test: foothold_mode fixed
+inline constexpr uint32_t kPerceptionServiceFixed = 136;
 /// `quadnav bench` workers use kBenchFirst + k; each test gets its own block of 4
 inline constexpr uint32_t kBenchFirst = 160;
 }  // namespace domains

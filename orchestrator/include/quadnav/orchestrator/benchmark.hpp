@@ -3,6 +3,7 @@
 // process sets (sim_service + controller_service + perception_service, each set on its own DDS
 // domain), recorded episode by episode so that a rerun resumes and a dead worker loses nothing.
 
+#include <array>
 #include <cstdint>
 #include <filesystem>
 #include <optional>
@@ -20,8 +21,10 @@ struct PolicySpec {
   std::string name;            ///< ours | base-nav | heuristic | rl | n100 | front-only | ...
   bool foothold = true;        ///< perception publishes foothold offsets
   std::string foothold_model;  ///< checkpoint; empty: the shipped one
-  std::string foothold_mode = "policy";  ///< policy | heuristic | rl
+  std::string foothold_mode = "policy";  ///< policy | heuristic | rl | fixed
   bool nav_policy = true;  ///< false: the orchestrator drives straight at 0.3 m/s (Table 4)
+  /// foothold_mode fixed: FR x, FR y, FL x, FL y in metres, held for every frame
+  std::array<double, 4> fixed_offsets_m{};
 };
 
 /// How the scenes of one row of a table are made.
