@@ -378,8 +378,9 @@ int eval_foothold_command(const EvalFootholdOptions& o) {
                                                        &classifier, fixed_class);
       std::cout << fmt::format(
           "{}: {} decisions: collision-free {:.3f}, falls/step {:.4f}, reward {:.3f}, speed "
-          "{:.3f} m/s\n",
-          name, ev.steps, ev.collision_free, ev.falls_per_step, ev.mean_reward, ev.mean_speed_mps);
+          "{:.3f} m/s, offsets changed at {:.2f} of decisions\n",
+          name, ev.steps, ev.collision_free, ev.falls_per_step, ev.mean_reward, ev.mean_speed_mps,
+          ev.changed_share);
     };
     for (const std::string& a : o.arms) {
       if (a == "rl") {

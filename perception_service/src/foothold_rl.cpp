@@ -183,6 +183,8 @@ FootholdRlEval evaluate_foothold_rl(const FootholdRlTrainConfig& c, const sim::R
   double reward = 0.0;
   double speed = 0.0;
   std::vector<float> logits;
+  FrontOffsets previous{};
+  uint64_t changed = 0;
   for (int k = 0; k < steps; ++k) {
     const std::vector<uint8_t>& gray = env.observe();
     FrontOffsets offsets{};  // kZero
@@ -198,6 +200,8 @@ FootholdRlEval evaluate_foothold_rl(const FootholdRlTrainConfig& c, const sim::R
           arm == RlEvalArm::kFixed ? fixed_class : argmax(classifier->logits(gray.data(), 1));
       for (int i = 0; i < 6; ++i) offsets[i] = static_cast<float>(table[cls * 6 + i]);
     }
+    if (k > 0 && offsets != previous) ++changed;
+    previous = offsets;
     const FootholdStep step = env.act(offsets);
     collided += step.collided ? 1 : 0;
     falls += step.fell ? 1 : 0;
@@ -210,6 +214,7 @@ FootholdRlEval evaluate_foothold_rl(const FootholdRlTrainConfig& c, const sim::R
     ev.falls_per_step = static_cast<double>(falls) / steps;
     ev.mean_reward = reward / steps;
     ev.mean_speed_mps = speed / steps;
+    ev.changed_share = static_cast<double>(changed) / steps;
   }
   return ev;
 }

@@ -228,6 +228,9 @@ TEST(FootholdRlEnv, TheRigsProprioceptionIsAcceptedAndStepsCarryTheirSpeed) {
       evaluate_foothold_rl(c, model, nullptr, RlEvalArm::kFixed, 10, 5, &loaded, 3);
   EXPECT_EQ(held.collision_free, zero10.collision_free);
   EXPECT_EQ(held.mean_reward, zero10.mean_reward);
+  EXPECT_EQ(held.changed_share, 0.0);
+  EXPECT_GT(evaluate_foothold_rl(c, model, nullptr, RlEvalArm::kRandom, 10, 5).changed_share, 0.5)
+      << "random actions hardly ever repeat";
   const FootholdRlEval wide =
       evaluate_foothold_rl(c, model, nullptr, RlEvalArm::kFixed, 10, 5, &loaded, 0);
   EXPECT_NE(wide.mean_speed_mps, zero10.mean_speed_mps) << "class 0's offsets were not applied";

@@ -75,6 +75,8 @@ struct FootholdRlEval {
   double falls_per_step = 0.0;
   double mean_reward = 0.0;
   double mean_speed_mps = 0.0;
+  /// share of decisions whose offsets differ from the previous decision's
+  double changed_share = 0.0;
 };
 
 /// `steps` decisions on the rig (the scenes drawn from `seed`) with the actions of `arm`.
