@@ -155,6 +155,11 @@ TrainCommands::TrainCommands(CLI::App& app) {
                    "one DAgger clones by default) or seen (only the map the camera has "
                    "drawn this episode; unseen cells free)")
       ->check(CLI::IsMember({"global", "seen"}));
+  eval_nav_
+      ->add_option("--substeps", eval_opts_.substeps,
+                   "physics steps per action: 4 (19 ms, what in-process training steps) by "
+                   "default; 38 steps at sim_service's 2 ms, as training over DDS does")
+      ->check(CLI::Range(1, 100));
   eval_nav_->add_option("--threads", eval_opts_.threads, "libtorch threads")
       ->check(CLI::Range(1, 64));
 
@@ -305,6 +310,7 @@ int eval_nav_command(const EvalNavOptions& o) {
     } else {
       env.teacher = *perception::parse_nav_teacher(o.planner);
     }
+    env.substeps = o.substeps;
     std::ofstream csv;
     if (!o.csv.empty()) {
       if (const fs::path parent = fs::path(o.csv).parent_path(); !parent.empty()) {

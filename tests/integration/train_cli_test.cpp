@@ -153,6 +153,15 @@ TEST(TrainNav, SaysWhatItTrainsRefusesAnUnknownTeacherAndItsPolicyEvaluates) {
                   &output),
       0);
   EXPECT_NE(output.find("--temperature"), std::string::npos) << output;
+  // the physics step can be sim_service's 2 ms, as training over DDS steps it
+  EXPECT_EQ(run_command({QUADNAV_EXE, "eval", "nav", "--model", model, "--episodes", "1",
+                         "--substeps", "38"},
+                        &output, {}, std::chrono::seconds(120)),
+            0)
+      << output;
+  EXPECT_NE(run_command({QUADNAV_EXE, "eval", "nav", "--model", model, "--substeps", "0"}, &output),
+            0);
+  EXPECT_NE(output.find("--substeps"), std::string::npos) << output;
 }
 
 // the pids of the sim_service processes running on `domain` (from /proc; empty when none)

@@ -38,7 +38,7 @@ struct EvalNavOptions {
   uint64_t first_seed = 900000;
   bool sample = false;
   double temperature = 1.0;  ///< with sample: softmax(logits / temperature)
-  bool dynamic = false;
+  int substeps = 4;          ///< physics steps per action (NavEnvConfig::substeps)
   std::string planner = "global";  ///< without a model: the planner's knowledge (global | seen)
   std::string plot_dir;            ///< a top view per episode goes here when set
   std::string csv;                 ///< one row per episode goes here when set
