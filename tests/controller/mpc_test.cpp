@@ -847,8 +847,10 @@ TimingSummary time_trot(const char* name, const MpcVelocityCommand& command) {
   return summary;
 }
 
-TEST(ConvexMpcTest, TrotTiming) {
-  constexpr double kBudgetUs = 2000.0;  // the MPC runs at ~38 Hz beside a 500 Hz loop
+// How long the solves take is bench/controller's (mpc_p99_us < 2000, measured there); here,
+// that a trot's solves never allocate and each warm-starts from the one before. The times are
+// printed, not asserted: a sanitizer build or a loaded machine would fail a timed test.
+TEST(ConvexMpcTest, TrotSolvesWithoutAllocatingAndWarmStarts) {
   const TimingSummary walk =
       time_trot("trot 0.3 m/s",
                 {.v_forward_mps = kTrotSpeedMps, .yaw_rate_rad_s = 0.2, .height_m = kStandHeightM});
@@ -857,7 +859,6 @@ TEST(ConvexMpcTest, TrotTiming) {
       time_trot("trot, 1 m/s sideways asked",
                 {.v_forward_mps = kTrotSpeedMps, .v_lateral_mps = 1.0, .height_m = kStandHeightM});
   for (const TimingSummary& t : {walk, push}) {
-    EXPECT_LT(t.total_p50_us, kBudgetUs);
     EXPECT_EQ(t.mallocs, 0);
     EXPECT_GT(t.warm, 900);  // every call after the first follows the previous one's schedule
   }

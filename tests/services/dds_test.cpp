@@ -159,6 +159,11 @@ TEST_F(DdsTest, ParticipantsOnOneDomainShareItAndOutliveEachOther) {
 }
 
 TEST_F(DdsTest, SharedMemoryNeedsRouDiAndCarriesADepthFrameThroughIt) {
+#if defined(__SANITIZE_ADDRESS__)
+  // under AddressSanitizer iceoryx aborts in its futex wait ("The futex facility returned an
+  // unexpected error code"); the normal build runs this test
+  GTEST_SKIP() << "iceoryx shared memory does not run under AddressSanitizer";
+#endif
   GTEST_FLAG_SET(death_test_style, "threadsafe");  // the exchange runs in a fresh process
   // a RouDi this test starts (and stops), unless one already serves this host
   testing::TempDir dir;
