@@ -78,7 +78,7 @@ void plot_nav_curve(const fs::path& out_dir) {
     };
   };
   auto train = read_csv(log, phase_is({"bc", "ppo"}));
-  auto eval = read_csv(log, phase_is({"eval-bc", "eval-ppo"}));
+  auto eval = read_csv(log, phase_is({"eval-init", "eval-bc", "eval-ppo"}));
   std::vector<plot::Series> series;
   series.push_back({"rollout success", numbers(train["env_steps"]), numbers(train["success"]),
                     plot::palette(0)});
@@ -160,6 +160,9 @@ TrainCommands::TrainCommands(CLI::App& app) {
                    "physics steps per action: 4 (19 ms, what in-process training steps) by "
                    "default; 38 steps at sim_service's 2 ms, as training over DDS does")
       ->check(CLI::Range(1, 100));
+  eval_nav_->add_flag("--dynamic", eval_opts_.dynamic,
+                      "dynamic scenes: people walking, small objects relocating each metre the "
+                      "robot walks (as the benchmark's dynamic rows); default static");
   eval_nav_->add_option("--threads", eval_opts_.threads, "libtorch threads")
       ->check(CLI::Range(1, 64));
 
@@ -270,6 +273,12 @@ TrainCommands::TrainCommands(CLI::App& app) {
                    "weight of a cross-entropy term towards the planner's action in every PPO "
                    "update (0: plain PPO; default: the profile's)")
       ->check(CLI::Range(0.0, 100.0));
+  nav_->add_option("--init", nav_opts_.init,
+                   "start PPO from this navigation checkpoint (e.g. the shipped "
+                   "perception_service/models/nav_policy.pt) instead of cloning the planner: "
+                   "no DAgger, a fresh optimiser, and the checkpoint's validation score is the "
+                   "bar to beat; its depth size and task inputs must match --profile and "
+                   "--memory");
   nav_->add_option("--dds-envs", nav_opts_.dds_envs,
                    "run N environments on N sim_service processes over DDS instead of in-process "
                    "(the abstract robot in lockstep, one DDS domain each)")
@@ -342,16 +351,16 @@ int eval_nav_command(const EvalNavOptions& o) {
       };
     }
     const auto ev = perception::evaluate_nav(net.get(), actions, env, o.episodes, o.first_seed,
-                                             o.sample ? o.temperature : 0.0, on_episode);
+                                             o.sample ? o.temperature : 0.0, o.dynamic, on_episode);
     std::cout << fmt::format(
-        "{}: {} episodes (scene seeds {}..{}): success {:.3f}, SPL {:.3f}, "
+        "{}: {} {}episodes (scene seeds {}..{}): success {:.3f}, SPL {:.3f}, "
         "collisions/step {:.3f}, mean steps {:.0f}\n"
         "  failures: out of time stuck {:.3f}, out of time moving {:.3f}; mean start-goal "
         "geodesic: successes {:.2f} m, failures {:.2f} m\n",
         o.model.empty() ? fmt::format("planner ({})", o.planner) : o.model, ev.episodes,
-        o.first_seed, o.first_seed + o.episodes - 1, ev.success, ev.spl, ev.collisions_per_step,
-        ev.mean_steps, ev.timeout_stuck, ev.timeout_moving, ev.mean_geodesic_success_m,
-        ev.mean_geodesic_failure_m);
+        o.dynamic ? "dynamic " : "", o.first_seed, o.first_seed + o.episodes - 1, ev.success,
+        ev.spl, ev.collisions_per_step, ev.mean_steps, ev.timeout_stuck, ev.timeout_moving,
+        ev.mean_geodesic_success_m, ev.mean_geodesic_failure_m);
     if (!o.plot_dir.empty()) std::cout << "top views of the episodes: " << o.plot_dir << "\n";
     if (csv.is_open()) std::cout << "one row per episode: " << o.csv << "\n";
   } catch (const std::exception& e) {
@@ -490,6 +499,18 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
   c.threads = o.threads;
   c.seed = o.seed;
   if (o.minutes >= 0.0) c.time_budget_s = o.minutes * 60.0;
+  if (!o.init.empty()) {
+    if (o.bc_rounds >= 0 || o.bc_epochs > 0) {
+      std::cerr << "quadnav train nav: --init starts from a checkpoint instead of DAgger; "
+                   "--bc-rounds and --bc-epochs do not apply\n";
+      return services::kExitUsage;
+    }
+    if (!fs::is_regular_file(o.init)) {
+      std::cerr << fmt::format("quadnav train nav: --init {}: no such checkpoint file\n", o.init);
+      return services::kExitUsage;
+    }
+    c.init_path = o.init;
+  }
   if (o.dds_envs > 0) {
     try {
       services::refuse_shared_memory(o.dds_config, "quadnav train nav --dds-envs");
@@ -524,11 +545,13 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
   };
   std::cerr << fmt::format(
       "quadnav train nav: profile {}, {} environments{}, {} px depth, memory {}, teacher {}, "
-      "DAgger {} rounds x {} steps ({} passes), PPO up to {} iterations x {} steps, {}, seed "
-      "{} -> {}\n",
+      "{}, PPO up to {} iterations x {} steps, {}, seed {} -> {}\n",
       c.profile, c.envs, o.dds_envs > 0 ? " over DDS" : "", c.env.depth_size,
-      perception::to_string(c.env.memory), perception::to_string(c.env.teacher), c.bc_rounds,
-      c.bc_steps, c.bc_epochs, c.ppo_iterations, c.rollout_steps * c.envs,
+      perception::to_string(c.env.memory), perception::to_string(c.env.teacher),
+      c.init_path.empty() ? fmt::format("DAgger {} rounds x {} steps ({} passes)", c.bc_rounds,
+                                        c.bc_steps, c.bc_epochs)
+                          : fmt::format("from {} (no DAgger)", c.init_path),
+      c.ppo_iterations, c.rollout_steps * c.envs,
       c.time_budget_s > 0 ? fmt::format("{:.0f} min budget", c.time_budget_s / 60.0)
                           : std::string("no time budget"),
       c.seed, o.out);

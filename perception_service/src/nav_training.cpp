@@ -160,7 +160,7 @@ uint64_t extra_u64(const CheckpointMeta& m, const std::string& key) {
 
 NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
                            const NavEnvConfig& env_config, int episodes, uint64_t first_seed,
-                           double temperature,
+                           double temperature, bool dynamic,
                            const std::function<void(const NavEpisodeTrace&)>& on_episode) {
   if (!(temperature >= 0.0) || !std::isfinite(temperature)) {
     throw std::invalid_argument(
@@ -184,6 +184,7 @@ NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
   for (int k = 0; k < episodes; ++k) {
     sim::GeneratorOptions opt;
     opt.seed = first_seed + static_cast<uint64_t>(k);
+    opt.dynamic = dynamic;
     const sim::Scene scene = sim::generate_scene(opt);
     env.reset(scene);
     std::vector<Eigen::Vector2d> walked{env.pose().head<2>()};
@@ -285,6 +286,7 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
   int ppo_done = 0;
   uint64_t env_steps = 0;
   double elapsed_before = 0.0;
+  CheckpointMeta init_meta;  // the starting checkpoint's, when a fresh run has init_path
   if (fs::exists(latest)) {
     net = std::make_unique<NavNet>(NavNet::load(latest.string()));
     const CheckpointMeta& m = net->meta();
@@ -295,10 +297,30 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
           latest.string(), m.profile, m.input_width, net->spec().task_dims, c.profile, side,
           task_dims));
     }
+    const auto init_it = m.extra.find("init_from");
+    const std::string was_init = init_it == m.extra.end() ? "" : init_it->second;
+    if (was_init != c.init_path) {
+      throw std::runtime_error(fmt::format(
+          "{}: holds a run started from {}; this one starts from {}: use another --out folder",
+          latest.string(), was_init.empty() ? "DAgger" : was_init,
+          c.init_path.empty() ? "DAgger" : c.init_path));
+    }
     bc_done = static_cast<int>(extra_u64(m, "bc_rounds_done"));
     ppo_done = static_cast<int>(extra_u64(m, "ppo_iterations_done"));
     env_steps = m.trained_samples;
     elapsed_before = static_cast<double>(extra_u64(m, "elapsed_s"));
+  } else if (!c.init_path.empty()) {
+    net = std::make_unique<NavNet>(NavNet::load(c.init_path));
+    const NavNetSpec& have = net->spec();
+    if (have.depth_size != side || have.task_dims != task_dims || have.actions != spec.actions) {
+      throw std::runtime_error(fmt::format(
+          "{}: a net for {} px depth, {} task inputs and {} actions; this run needs {} px, {} "
+          "and {} (--profile and --memory must match the checkpoint's)",
+          c.init_path, have.depth_size, have.task_dims, have.actions, side, task_dims,
+          spec.actions));
+    }
+    init_meta = net->meta();
+    bc_done = c.bc_rounds;  // the checkpoint replaces the cloning
   } else {
     net = std::make_unique<NavNet>(spec, c.seed);
   }
@@ -314,6 +336,15 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
   meta.label_positions = actions.labels();
   meta.input_offset = 0.0;
   meta.input_scale = 1.0 / kDepthFarM;
+  if (!c.init_path.empty()) {
+    meta.extra["init_from"] = c.init_path;
+    if (init_meta.command.empty()) {  // resumed: what the first part recorded of its start
+      init_meta.git_commit = net->meta().extra.at("init_git_commit");
+      init_meta.command = net->meta().extra.at("init_command");
+    }
+    meta.extra["init_git_commit"] = init_meta.git_commit;
+    meta.extra["init_command"] = init_meta.command;
+  }
   auto checkpoint = [&](const fs::path& path, bool with_optimizer = true) {
     meta.created_utc = utc_now();
     meta.trained_samples = env_steps;
@@ -371,6 +402,11 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
     }
   };
 
+  if (!c.init_path.empty() && ppo_done == 0 && best_success < 0.0) {
+    // the starting policy on this run's validation scenes: PPO must beat it to replace it
+    evaluate("eval-init", 0);
+    checkpoint(latest);
+  }
   if (bc_done == 0 && ppo_done == 0) {
     // the planner's own score on the validation scenes: the reference the policy is cloned from
     const NavEvaluation ev =

@@ -159,9 +159,63 @@ TEST(TrainNav, SaysWhatItTrainsRefusesAnUnknownTeacherAndItsPolicyEvaluates) {
                         &output, {}, std::chrono::seconds(120)),
             0)
       << output;
+  // the benchmark's dynamic mode: people walking, small objects relocating
+  EXPECT_EQ(run_command({QUADNAV_EXE, "eval", "nav", "--model", model, "--episodes", "1",
+                         "--dynamic", "--first-seed", "960000"},
+                        &output, {}, std::chrono::seconds(120)),
+            0)
+      << output;
+  EXPECT_NE(output.find("1 dynamic episodes (scene seeds 960000..960000)"), std::string::npos)
+      << output;
   EXPECT_NE(run_command({QUADNAV_EXE, "eval", "nav", "--model", model, "--substeps", "0"}, &output),
             0);
   EXPECT_NE(output.find("--substeps"), std::string::npos) << output;
+}
+
+TEST(TrainNav, StartsPpoFromACheckpointWithoutDAggerAndRefusesOneThatDoesNotFit) {
+  testing::TempDir dir;
+  const fs::path first = dir.path() / "first";
+  fs::path tuned = dir.path() / "tuned";
+  std::string output;
+  ASSERT_EQ(run_command({QUADNAV_EXE, "train", "nav", "--profile", "test", "--out", first.string(),
+                         "--threads", "1"},
+                        &output, {}, std::chrono::seconds(120)),
+            0)
+      << output;
+  const std::string start = (first / "nav_policy.pt").string();
+  auto tune = [&](std::vector<std::string> extra) {
+    std::vector<std::string> args = {QUADNAV_EXE, "train",        "nav",       "--profile", "test",
+                                     "--out",     tuned.string(), "--threads", "1"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    return run_command(args, &output, {}, std::chrono::seconds(120));
+  };
+  ASSERT_EQ(tune({"--init", start}), 0) << output;
+  EXPECT_NE(output.find("from " + start + " (no DAgger)"), std::string::npos) << output;
+  const std::string log = testing::read_text(tuned / "nav_log.csv");
+  // the start is scored first (the bar PPO must beat), nothing is cloned, PPO runs
+  EXPECT_NE(log.find("\neval-init,0,"), std::string::npos) << log;
+  EXPECT_EQ(log.find("\nbc,"), std::string::npos) << log;
+  EXPECT_NE(log.find("\nppo,0,"), std::string::npos) << log;
+  EXPECT_TRUE(fs::exists(tuned / "nav_policy.pt"));
+  // a rerun must name the same start: the folder holds a run from that checkpoint
+  EXPECT_EQ(tune({}), 1);
+  EXPECT_NE(output.find("holds a run started from " + start + "; this one starts from DAgger"),
+            std::string::npos)
+      << output;
+  ASSERT_EQ(tune({"--init", start}), 0) << output;
+  const std::string again = testing::read_text(tuned / "nav_log.csv");
+  EXPECT_EQ(again.find("\neval-init,", log.find("\neval-init,") + 1), std::string::npos) << again;
+  // a checkpoint of another shape, a missing one, DAgger options beside it
+  tuned = dir.path() / "other";
+  EXPECT_EQ(tune({"--init", start, "--memory", "off"}), 1);
+  EXPECT_NE(output.find(start + ": a net for 64 px depth, 62 task inputs and 25 actions; this run "
+                                "needs 64 px, 3 and 25"),
+            std::string::npos)
+      << output;
+  EXPECT_EQ(tune({"--init", (dir.path() / "none.pt").string()}), 2);
+  EXPECT_NE(output.find("none.pt: no such checkpoint file"), std::string::npos) << output;
+  EXPECT_EQ(tune({"--init", start, "--bc-rounds", "2"}), 2);
+  EXPECT_NE(output.find("--bc-rounds and --bc-epochs do not apply"), std::string::npos) << output;
 }
 
 // the pids of the sim_service processes running on `domain` (from /proc; empty when none)

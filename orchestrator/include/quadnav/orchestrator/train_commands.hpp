@@ -23,6 +23,7 @@ struct TrainOptions {
   std::string memory;      ///< nav: "on" | "off" | "" (the profile's)
   std::string teacher;     ///< nav: "global" | "seen" | "" (the profile's)
   double imitation = -1;   ///< nav: PPO's imitation_coef; < 0: the profile's
+  std::string init;        ///< nav: start PPO from this checkpoint instead of DAgger
   std::string backbone;    ///< foothold: override the profile's backbone
   int samples = 0;         ///< foothold: stop at this many buffer samples (0: the profile's)
   int epochs = -1;         ///< foothold: epochs per update (-1: the profile's)
@@ -37,8 +38,9 @@ struct EvalNavOptions {
   int episodes = 20;
   uint64_t first_seed = 900000;
   bool sample = false;
-  double temperature = 1.0;  ///< with sample: softmax(logits / temperature)
-  int substeps = 4;          ///< physics steps per action (NavEnvConfig::substeps)
+  double temperature = 1.0;        ///< with sample: softmax(logits / temperature)
+  int substeps = 4;                ///< physics steps per action (NavEnvConfig::substeps)
+  bool dynamic = false;            ///< dynamic scenes (people, relocating objects)
   std::string planner = "global";  ///< without a model: the planner's knowledge (global | seen)
   std::string plot_dir;            ///< a top view per episode goes here when set
   std::string csv;                 ///< one row per episode goes here when set

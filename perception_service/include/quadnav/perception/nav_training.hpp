@@ -39,6 +39,10 @@ struct NavTrainConfig {
   double time_budget_s = 0.0;
   int eval_episodes = 16;  ///< episodes on validation scenes after BC and every eval_every
   int eval_every = 20;     ///< PPO iterations between validations; the best policy is kept
+  /// Start PPO from this navigation checkpoint's weights instead of cloning the planner
+  /// (empty: clone). DAgger is skipped, the optimiser starts fresh, and the checkpoint's own
+  /// validation score on this run's scenes is the bar the kept policy must beat.
+  std::string init_path;
 };
 
 /// Named profiles: `paper` (Table 1: batch 4096, lr 1e-4, gamma 0.99, GAE 0.9, 128 px depth),
@@ -82,9 +86,12 @@ struct NavEpisodeTrace {
 
 /// `temperature`: 0 takes the most likely action; above 0 draws from softmax(logits /
 /// temperature) (1: the policy's own distribution, as training validates it).
-/// `on_episode` (may be empty) sees each episode as it ends.
+/// `dynamic`: the scenes' dynamic mode (people walking, small objects relocating as the robot
+/// walks), as the benchmark's dynamic rows. `on_episode` (may be empty) sees each episode as it
+/// ends.
 NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions, const NavEnvConfig& env,
                            int episodes, uint64_t first_seed, double temperature = 0.0,
+                           bool dynamic = false,
                            const std::function<void(const NavEpisodeTrace&)>& on_episode = {});
 
 /// Scene seeds the trainer evaluates on while it runs: disjoint from training draws and from
@@ -93,7 +100,7 @@ inline constexpr uint64_t kNavValidationSeed = 900000;
 
 /// One line of the training log (nav_log.csv).
 struct NavLogRow {
-  std::string phase;  ///< bc | ppo | eval-bc | eval-ppo
+  std::string phase;  ///< bc | ppo | eval-planner | eval-init | eval-bc | eval-ppo
   int iteration = 0;
   uint64_t env_steps = 0;
   int episodes = 0;  ///< finished in this iteration
@@ -112,7 +119,9 @@ using TrainProgress = std::function<void(const std::string& phase, int done, int
 /// iteration, nav_log.csv, nav_best.pt (the policy with the best validation success so far:
 /// after behaviour cloning, then every eval_every PPO iterations) and, at the end,
 /// nav_policy.pt, the best one without optimiser state. A rerun on the same folder continues
-/// from nav_latest.pt (its profile must match). Returns the final checkpoint's path.
+/// from nav_latest.pt (its profile must match). With `init_path` the run starts from that
+/// checkpoint (it must have this run's depth size, task inputs and actions; a rerun must name
+/// the same one). Returns the final checkpoint's path.
 /// Builds training environment `index` from its seed; empty: the in-process NavEnv.
 using NavEnvFactory = std::function<std::unique_ptr<NavEnvironment>(int index, uint64_t env_seed)>;
 
