@@ -157,13 +157,14 @@ struct Service {
 
 // publishes both frames together at `rate_hz` and times each answer, as the robot's cameras would
 Service through_service(const fs::path& bin, const fs::path& dir, const std::string& dds_config,
-                        int threads, uint32_t domain, int frames, double rate_hz,
+                        int threads, uint32_t domain, int frames, double rate_hz, int foothold_nice,
                         bool nav_only = false) {
   const auto cfg = dir / fmt::format("perception-{}.yaml", threads);
   std::ofstream(cfg) << "nav_model: " << (dir / "nav.pt").string()
                      << "\nfoothold_model: " << (dir / "foot.pt").string()
                      << "\nrate_hz: 200\nstats_period_s: 3600\nthreads_per_net: " << threads
-                     << "\nfoothold_enabled: " << (nav_only ? "false" : "true") << "\n";
+                     << "\nfoothold_enabled: " << (nav_only ? "false" : "true")
+                     << "\nfoothold_nice: " << foothold_nice << "\n";
   const std::string log = (dir / fmt::format("perception-{}.log", threads)).string();
   const pid_t pid = fork();
   if (pid == 0) {
@@ -292,7 +293,11 @@ int main(int argc, char** argv) {
   uint32_t domain = 208;
   bool quick_only = false;
   std::string dds_config = "loopback";
+  int foothold_nice = 0;
   app.add_option("--out", out_path, "JSON result file");
+  app.add_option("--foothold-nice", foothold_nice,
+                 "perception_service's foothold_nice: the foothold thread's nice value")
+      ->check(CLI::Range(0, 19));
   app.add_option("--frames", frames, "frame pairs per service run")->check(CLI::Range(10, 100000));
   app.add_option("--rate", rate_hz, "frame pairs per second")->check(CLI::Range(1.0, 100.0));
   app.add_option("--domain", domain, "DDS domain of the service runs")->check(CLI::Range(0, 232));
@@ -329,7 +334,8 @@ int main(int argc, char** argv) {
         const Raw raw = paced_forward(dir, threads, frames, rate_hz);
         std::cerr << fmt::format("bench_perception: {} nets, {} thread(s): through the service\n",
                                  pair.name, threads);
-        const Service s = through_service(bin, dir, dds_config, threads, domain, frames, rate_hz);
+        const Service s =
+            through_service(bin, dir, dds_config, threads, domain, frames, rate_hz, foothold_nice);
         const double nav_ratio = raw.nav_p50 > 0 ? s.nav_p50 / raw.nav_p50 : 0.0;
         const double foot_ratio = raw.foot_p50 > 0 ? s.foot_p50 / raw.foot_p50 : 0.0;
         if (pair.name == "paper") worst_ratio = std::max({worst_ratio, nav_ratio, foot_ratio});
@@ -358,7 +364,8 @@ int main(int argc, char** argv) {
       write_models(quick, dir);
       std::cerr << "bench_perception: quick navigation net alone through the service\n";
       const Raw hot = raw_forward(dir, 1, frames);
-      const Service s = through_service(bin, dir, dds_config, 1, domain, frames, rate_hz, true);
+      const Service s =
+          through_service(bin, dir, dds_config, 1, domain, frames, rate_hz, foothold_nice, true);
       alone = fmt::format(
           "{{\"nav_hot_p50_ms\": {:.3f}, \"nav_service_forward_p50_ms\": {:.3f}, "
           "\"nav_service_p50_ms\": {:.3f}, \"nav_service_p99_ms\": {:.3f}, "
@@ -369,8 +376,9 @@ int main(int argc, char** argv) {
     fs::remove_all(work, ec);
     const std::string json = fmt::format(
         "{{\n  \"bench\": \"perception\",\n  \"date\": \"{:%Y-%m-%dT%H:%M:%SZ}\",\n"
-        "  \"command\": \"build/bin/bench_perception --frames {} --rate {}{}{}\",\n"
+        "  \"command\": \"build/bin/bench_perception --frames {} --rate {}{}{}{}\",\n"
         "  \"dds_config\": \"{}\",\n"
+        "  \"foothold_nice\": {},\n"
         "  \"service_over_raw\": {:.2f},\n"
         "  \"service_over_raw_means\": \"worst p50 ratio of the paper's nets: time from "
         "publishing a frame to receiving its answer, over the bare forward run on the service's "
@@ -384,8 +392,9 @@ int main(int argc, char** argv) {
         "and 36 ms on a Jetson TX2\",\n"
         "  \"target\": \"service_over_raw <= 1.2\"\n}}\n",
         fmt::gmtime(std::time(nullptr)), frames, rate_hz, quick_only ? " --quick-only" : "",
-        dds_config == "loopback" ? "" : " --dds-config " + dds_config, dds_config, worst_ratio,
-        rows, alone);
+        dds_config == "loopback" ? "" : " --dds-config " + dds_config,
+        foothold_nice != 0 ? fmt::format(" --foothold-nice {}", foothold_nice) : std::string(),
+        dds_config, foothold_nice, worst_ratio, rows, alone);
     const fs::path out(out_path);
     if (out.has_parent_path()) fs::create_directories(out.parent_path());
     std::ofstream(out) << json;

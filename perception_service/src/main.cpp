@@ -7,6 +7,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -14,6 +15,9 @@
 #include <vector>
 
 #include <fmt/format.h>
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
 
 #include "quadnav/perception/heuristic_foothold.hpp"
 #include "quadnav/perception/nets.hpp"
@@ -45,8 +49,21 @@ struct Settings {
   double input_noise = 0.0;
   double output_noise = 0.0;
   int threads_per_net = 1;
+  /// nice value of the foothold thread: above 0 lets the navigation thread (a few ms a frame)
+  /// take a core the long foothold forward holds whenever both want one
+  int foothold_nice = 0;
   double stats_period_s = 10.0;
 };
+
+// lowers the calling thread's scheduling priority (Linux: nice is per thread)
+void set_thread_nice(int nice, const Logger& log) {
+  if (nice == 0) return;
+  const auto tid = static_cast<id_t>(syscall(SYS_gettid));
+  if (setpriority(PRIO_PROCESS, tid, nice) != 0) {
+    log->warn("foothold_nice {}: setpriority failed ({}); the foothold thread keeps its priority",
+              nice, std::strerror(errno));
+  }
+}
 
 std::string model_path(const std::string& configured, const std::string& shipped) {
   return configured.empty() ? sim::find_data_file("models/" + shipped) : configured;
@@ -117,6 +134,7 @@ class PerceptionService final : public ServiceBody {
     s_.input_noise = c.get<double>("input_noise", 0.0, Range<double>{0.0, 0.5});
     s_.output_noise = c.get<double>("output_noise", 0.0, Range<double>{0.0, 0.5});
     s_.threads_per_net = c.get<int>("threads_per_net", 1, Range<int>{1, 16});
+    s_.foothold_nice = c.get<int>("foothold_nice", s_.foothold_nice, Range<int>{0, 19});
     s_.stats_period_s = c.get<double>("stats_period_s", 10.0, Range<double>{0.5, 3600.0});
     c.finish();  // unknown keys first: they may be a misspelt model key
     // a missing or mismatched checkpoint is a configuration error: nothing starts
@@ -444,10 +462,16 @@ class PerceptionService final : public ServiceBody {
     std::optional<std::thread> nav_thread;
     if (nav_) nav_thread.emplace(nav_loop);
     std::optional<std::thread> foot_thread;
-    if (foothold_) foot_thread.emplace(foothold_loop);
-    if (s_.foothold_enabled && s_.foothold_mode == "heuristic") foot_thread.emplace(heuristic_loop);
-    if (s_.foothold_enabled && s_.foothold_mode == "fixed") foot_thread.emplace(fixed_loop);
-    if (foothold_rl_) foot_thread.emplace(rl_loop);
+    auto foot = [&](const auto& loop) {
+      foot_thread.emplace([&, loop] {
+        set_thread_nice(s_.foothold_nice, ctx.log());
+        loop();
+      });
+    };
+    if (foothold_) foot(foothold_loop);
+    if (s_.foothold_enabled && s_.foothold_mode == "heuristic") foot(heuristic_loop);
+    if (s_.foothold_enabled && s_.foothold_mode == "fixed") foot(fixed_loop);
+    if (foothold_rl_) foot(rl_loop);
     auto next_report = std::chrono::steady_clock::now() +
                        std::chrono::milliseconds(static_cast<int64_t>(s_.stats_period_s * 1000));
     while (!ctx.shutdown().requested()) {

@@ -8,7 +8,9 @@
 
 #include <cmath>
 #include <csignal>
+#include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <thread>
 
 #include "quadnav/perception/foothold_rl.hpp"
@@ -55,7 +57,7 @@ TEST(PerceptionService, TurnsFramesIntoCommandsStampedWithTheirFrame) {
   const auto cfg = dir.path() / "perception.yaml";
   std::ofstream(cfg) << "nav_model: " << (dir.path() / "nav.pt").string()
                      << "\nfoothold_model: " << (dir.path() / "foot.pt").string()
-                     << "\nrate_hz: 50\nstats_period_s: 1\n";
+                     << "\nrate_hz: 50\nstats_period_s: 1\nfoothold_nice: 7\n";
   testing::ChildProcess service(
       {PERCEPTION_SERVICE_EXE, "--domain", std::to_string(domain), "--dds-config", "loopback",
        "--config", cfg.string(), "--log-level", "info"},
@@ -165,6 +167,20 @@ TEST(PerceptionService, TurnsFramesIntoCommandsStampedWithTheirFrame) {
       },
       std::chrono::seconds(20)))
       << "no cmd/foothold_offset for a gray frame";
+  // foothold_nice: the foothold thread alone runs at nice 7 (field 19 of its stat line)
+  int niced = 0;
+  int threads = 0;
+  for (const auto& task : std::filesystem::directory_iterator(
+           std::filesystem::path("/proc") / std::to_string(service.pid()) / "task")) {
+    const std::string stat = testing::read_text(task.path() / "stat");
+    std::istringstream rest(stat.substr(stat.rfind(')') + 2));  // after "pid (comm) "
+    std::string field;
+    for (int k = 3; k <= 19 && rest >> field; ++k) {
+    }
+    ++threads;
+    niced += field == "7" ? 1 : 0;
+  }
+  EXPECT_EQ(niced, 1) << "of " << threads << " threads";
   ASSERT_GE(o.label[0], 0);
   ASSERT_LT(o.label[0], 4);
   EXPECT_NEAR(o.offset_m[0], 0.025 * o.label[0], 1e-6);
