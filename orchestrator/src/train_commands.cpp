@@ -273,6 +273,10 @@ TrainCommands::TrainCommands(CLI::App& app) {
                    "weight of a cross-entropy term towards the planner's action in every PPO "
                    "update (0: plain PPO; default: the profile's)")
       ->check(CLI::Range(0.0, 100.0));
+  nav_->add_option("--dynamic-share", nav_opts_.dynamic_share,
+                   "share of the training scenes in dynamic mode: people walking, small objects "
+                   "relocating each metre (default: the profile's, 0.3); validation stays static")
+      ->check(CLI::Range(0.0, 1.0));
   nav_->add_option("--init", nav_opts_.init,
                    "start PPO from this navigation checkpoint (e.g. the shipped "
                    "perception_service/models/nav_policy.pt) instead of cloning the planner: "
@@ -496,6 +500,7 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
   if (!o.memory.empty()) c.env.memory = *perception::parse_nav_memory(o.memory);
   if (o.imitation >= 0.0) c.ppo.imitation_coef = o.imitation;
   if (!o.teacher.empty()) c.env.teacher = *perception::parse_nav_teacher(o.teacher);
+  if (o.dynamic_share >= 0.0) c.env.dynamic_share = o.dynamic_share;
   c.threads = o.threads;
   c.seed = o.seed;
   if (o.minutes >= 0.0) c.time_budget_s = o.minutes * 60.0;
@@ -545,13 +550,13 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
   };
   std::cerr << fmt::format(
       "quadnav train nav: profile {}, {} environments{}, {} px depth, memory {}, teacher {}, "
-      "{}, PPO up to {} iterations x {} steps, {}, seed {} -> {}\n",
+      "{}, PPO up to {} iterations x {} steps, {:.0f}% dynamic scenes, {}, seed {} -> {}\n",
       c.profile, c.envs, o.dds_envs > 0 ? " over DDS" : "", c.env.depth_size,
       perception::to_string(c.env.memory), perception::to_string(c.env.teacher),
       c.init_path.empty() ? fmt::format("DAgger {} rounds x {} steps ({} passes)", c.bc_rounds,
                                         c.bc_steps, c.bc_epochs)
                           : fmt::format("from {} (no DAgger)", c.init_path),
-      c.ppo_iterations, c.rollout_steps * c.envs,
+      c.ppo_iterations, c.rollout_steps * c.envs, 100.0 * c.env.dynamic_share,
       c.time_budget_s > 0 ? fmt::format("{:.0f} min budget", c.time_budget_s / 60.0)
                           : std::string("no time budget"),
       c.seed, o.out);

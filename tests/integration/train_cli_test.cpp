@@ -114,13 +114,15 @@ TEST(TrainNav, SaysWhatItTrainsRefusesAnUnknownTeacherAndItsPolicyEvaluates) {
   testing::TempDir dir;
   const fs::path out = dir.path() / "nav";
   std::string output;
-  ASSERT_EQ(run_command({QUADNAV_EXE, "train", "nav", "--profile", "test", "--out", out.string(),
-                         "--threads", "1", "--teacher", "seen", "--bc-epochs", "2"},
-                        &output, {}, std::chrono::seconds(120)),
+  ASSERT_EQ(run_command(
+                {QUADNAV_EXE, "train", "nav", "--profile", "test", "--out", out.string(),
+                 "--threads", "1", "--teacher", "seen", "--bc-epochs", "2", "--dynamic-share", "1"},
+                &output, {}, std::chrono::seconds(120)),
             0)
       << output;
   EXPECT_NE(output.find("profile test, 2 environments, 64 px depth, memory plan, teacher seen, "
-                        "DAgger 1 rounds x 64 steps (2 passes)"),
+                        "DAgger 1 rounds x 64 steps (2 passes), PPO up to 1 iterations x 64 "
+                        "steps, 100% dynamic scenes"),
             std::string::npos)
       << output;
   EXPECT_TRUE(fs::exists(out / "nav_policy.pt"));
