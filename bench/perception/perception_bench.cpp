@@ -293,7 +293,7 @@ int main(int argc, char** argv) {
   uint32_t domain = 208;
   bool quick_only = false;
   std::string dds_config = "loopback";
-  int foothold_nice = 0;
+  int foothold_nice = 10;  // perception_service's default
   app.add_option("--out", out_path, "JSON result file");
   app.add_option("--foothold-nice", foothold_nice,
                  "perception_service's foothold_nice: the foothold thread's nice value")
@@ -393,7 +393,7 @@ int main(int argc, char** argv) {
         "  \"target\": \"service_over_raw <= 1.2\"\n}}\n",
         fmt::gmtime(std::time(nullptr)), frames, rate_hz, quick_only ? " --quick-only" : "",
         dds_config == "loopback" ? "" : " --dds-config " + dds_config,
-        foothold_nice != 0 ? fmt::format(" --foothold-nice {}", foothold_nice) : std::string(),
+        foothold_nice != 10 ? fmt::format(" --foothold-nice {}", foothold_nice) : std::string(),
         dds_config, foothold_nice, worst_ratio, rows, alone);
     const fs::path out(out_path);
     if (out.has_parent_path()) fs::create_directories(out.parent_path());

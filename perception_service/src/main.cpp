@@ -49,19 +49,23 @@ struct Settings {
   double input_noise = 0.0;
   double output_noise = 0.0;
   int threads_per_net = 1;
-  /// nice value of the foothold thread: above 0 lets the navigation thread (a few ms a frame)
-  /// take a core the long foothold forward holds whenever both want one
-  int foothold_nice = 0;
+  /// how much nicer (lower priority) the foothold thread is than the service's other threads:
+  /// above 0 the navigation thread (a few ms a frame) takes a core the long foothold forward
+  /// holds whenever both want one
+  int foothold_nice = 10;
   double stats_period_s = 10.0;
 };
 
-// lowers the calling thread's scheduling priority (Linux: nice is per thread)
-void set_thread_nice(int nice, const Logger& log) {
-  if (nice == 0) return;
+// lowers the calling thread's scheduling priority by `more` nice steps, up to 19 (Linux: nice
+// is per thread; raising it needs no privilege)
+void lower_thread_priority(int more, const Logger& log) {
+  if (more == 0) return;
   const auto tid = static_cast<id_t>(syscall(SYS_gettid));
-  if (setpriority(PRIO_PROCESS, tid, nice) != 0) {
-    log->warn("foothold_nice {}: setpriority failed ({}); the foothold thread keeps its priority",
-              nice, std::strerror(errno));
+  errno = 0;
+  const int now = getpriority(PRIO_PROCESS, tid);
+  if ((now == -1 && errno != 0) || setpriority(PRIO_PROCESS, tid, std::min(19, now + more)) != 0) {
+    log->warn("foothold_nice {}: cannot change the foothold thread's priority ({})", more,
+              std::strerror(errno));
   }
 }
 
@@ -464,7 +468,7 @@ class PerceptionService final : public ServiceBody {
     std::optional<std::thread> foot_thread;
     auto foot = [&](const auto& loop) {
       foot_thread.emplace([&, loop] {
-        set_thread_nice(s_.foothold_nice, ctx.log());
+        lower_thread_priority(s_.foothold_nice, ctx.log());
         loop();
       });
     };

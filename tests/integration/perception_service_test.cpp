@@ -167,20 +167,26 @@ TEST(PerceptionService, TurnsFramesIntoCommandsStampedWithTheirFrame) {
       },
       std::chrono::seconds(20)))
       << "no cmd/foothold_offset for a gray frame";
-  // foothold_nice: the foothold thread alone runs at nice 7 (field 19 of its stat line)
-  int niced = 0;
-  int threads = 0;
-  for (const auto& task : std::filesystem::directory_iterator(
-           std::filesystem::path("/proc") / std::to_string(service.pid()) / "task")) {
-    const std::string stat = testing::read_text(task.path() / "stat");
+  // foothold_nice: the foothold thread alone runs 7 nice steps below the service's main thread
+  // (field 19 of a thread's stat line)
+  const std::filesystem::path tasks =
+      std::filesystem::path("/proc") / std::to_string(service.pid()) / "task";
+  auto nice_of = [](const std::filesystem::path& task) {
+    const std::string stat = testing::read_text(task / "stat");
     std::istringstream rest(stat.substr(stat.rfind(')') + 2));  // after "pid (comm) "
     std::string field;
     for (int k = 3; k <= 19 && rest >> field; ++k) {
     }
+    return std::stoi(field);
+  };
+  const int base = nice_of(tasks / std::to_string(service.pid()));
+  int niced = 0;
+  int threads = 0;
+  for (const auto& task : std::filesystem::directory_iterator(tasks)) {
     ++threads;
-    niced += field == "7" ? 1 : 0;
+    niced += nice_of(task.path()) == std::min(19, base + 7) ? 1 : 0;
   }
-  EXPECT_EQ(niced, 1) << "of " << threads << " threads";
+  EXPECT_EQ(niced, 1) << "of " << threads << " threads, main thread at nice " << base;
   ASSERT_GE(o.label[0], 0);
   ASSERT_LT(o.label[0], 4);
   EXPECT_NEAR(o.offset_m[0], 0.025 * o.label[0], 1e-6);
