@@ -201,7 +201,9 @@ class WorkerSet final {
         << "foothold_latency_ms: " << (policy.foothold ? 8 : 0) << "\n";
     std::ofstream(dir_ / "controller.yaml") << "clock: sim\nestimator: ground_truth\n";
     std::ofstream perception(dir_ / "perception.yaml");
-    perception << "clock: sim\nnav_enabled: " << (policy.nav_policy ? "true" : "false")
+    // in lockstep the sim waits for every answer, so neither policy's thread should yield
+    perception << "clock: sim\nfoothold_nice: 0\nnav_enabled: "
+               << (policy.nav_policy ? "true" : "false")
                << "\nfoothold_enabled: " << (policy.foothold ? "true" : "false")
                << "\nfoothold_mode: " << policy.foothold_mode << "\n";
     if (policy.foothold && policy.foothold_mode == "fixed") {
