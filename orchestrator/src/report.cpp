@@ -379,6 +379,20 @@ void write_scene_top_view(const fs::path& path, const std::string& title, const 
   for (const sim::SceneObject& o : scene.objects)
     obstacles.push_back({o.position_m.x(), o.position_m.y(), o.size_m.x(), o.size_m.y(), o.yaw_rad,
                          obstacle_color(o.kind)});
+  // people: where each starts, and the line it walks back and forth (under the robot's paths)
+  std::vector<plot::Path2> drawn;
+  if (!scene.movers.empty()) {
+    plot::Path2 walks{"people's walks", {}, plot::kPersonColor};
+    for (const sim::MovingObstacle& m : scene.movers) {
+      if (m.waypoints_m.empty()) continue;
+      obstacles.push_back({m.waypoints_m.front().x(), m.waypoints_m.front().y(), m.size_m.x(),
+                           m.size_m.y(), 0.0, plot::kPersonColor});
+      if (!walks.xy.empty()) walks.xy.emplace_back(std::nan(""), std::nan(""));
+      for (const Eigen::Vector2d& w : m.waypoints_m) walks.xy.emplace_back(w.x(), w.y());
+    }
+    drawn.push_back(std::move(walks));
+  }
+  drawn.insert(drawn.end(), paths.begin(), paths.end());
   for (const plot::Path2& p : paths)
     for (const auto& [x, y] : p.xy) extent.add(x, y);
   extent.add(start.first, start.second);
@@ -394,7 +408,7 @@ void write_scene_top_view(const fs::path& path, const std::string& title, const 
   const int pixels_per_m = std::clamp(static_cast<int>(kTopViewSidePx / side_m), 10, 100);
   draw_plot(path, [&] {
     plot::top_view(path.string(), title, extent.xmin, extent.ymin, extent.xmax, extent.ymax,
-                   obstacles, paths, start, goal, perception::kSuccessRadiusM, pixels_per_m);
+                   obstacles, drawn, start, goal, perception::kSuccessRadiusM, pixels_per_m);
   });
 }
 

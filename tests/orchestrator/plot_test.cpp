@@ -18,6 +18,9 @@
 #include <tuple>
 #include <vector>
 
+#include "quadnav/orchestrator/report.hpp"
+#include "quadnav/sim/scene.hpp"
+
 namespace quadnav::orchestrator::plot {
 namespace {
 
@@ -452,6 +455,32 @@ TEST_F(PlotFiles, TopViewDrawsTheSceneAtEqualScale) {
   const Decoded png = read_png(path);
   EXPECT_EQ(png.width, chart.canvas.width());
   EXPECT_EQ(png.rgb, chart.canvas.rgb());
+}
+
+TEST_F(PlotFiles, ASceneTopViewShowsItsPeopleAndTheLinesTheyWalk) {
+  sim::Scene scene;
+  scene.bounds_max_m = {4.0, 4.0};
+  sim::MovingObstacle person;
+  person.name = "person_0";
+  person.waypoints_m = {{1.0, 1.0}, {3.0, 1.0}, {3.0, 3.0}};
+  scene.movers.push_back(person);
+  auto person_pixels = [&](const fs::path& file) {
+    const Decoded png = read_png(file);
+    int n = 0;
+    for (size_t i = 0; i + 2 < png.rgb.size(); i += 3) {
+      n += png.rgb[i] == kPersonColor.r && png.rgb[i + 1] == kPersonColor.g &&
+                   png.rgb[i + 2] == kPersonColor.b
+               ? 1
+               : 0;
+    }
+    return n;
+  };
+  write_scene_top_view(dir_ / "people.png", "people", scene, {}, {0.5, 0.5}, {3.5, 3.5});
+  // the 0.4 m person at its first waypoint and 4 m of walk line, at tens of pixels per metre
+  EXPECT_GT(person_pixels(dir_ / "people.png"), 400);
+  scene.movers.clear();
+  write_scene_top_view(dir_ / "nobody.png", "nobody", scene, {}, {0.5, 0.5}, {3.5, 3.5});
+  EXPECT_EQ(person_pixels(dir_ / "nobody.png"), 0);
 }
 
 TEST(TopView, ClipsObstaclesToTheWindow) {

@@ -208,6 +208,8 @@ struct Path2 {
 /// The colours of the start dot and the goal circle in a top view.
 inline constexpr Rgb kStartColor{0, 150, 60};
 inline constexpr Rgb kGoalColor{200, 20, 20};
+/// The colour of people (a dynamic scene's movers) and the lines they walk in a scene's top view.
+inline constexpr Rgb kPersonColor{150, 80, 200};
 
 /// The world window [xmin, xmax] x [ymin, ymax] drawn at `pixels_per_m` on both axes (so the
 /// canvas size follows from the window), obstacles under paths, the start as a dot, the goal
