@@ -478,8 +478,7 @@ class PerceptionService final : public ServiceBody {
     if (foothold_rl_) foot(rl_loop);
     auto next_report = std::chrono::steady_clock::now() +
                        std::chrono::milliseconds(static_cast<int64_t>(s_.stats_period_s * 1000));
-    while (!ctx.shutdown().requested()) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    while (!ctx.shutdown().wait_for(std::chrono::milliseconds(50))) {  // wakes at the signal
       if (std::chrono::steady_clock::now() >= next_report) {
         nav_latency.report(ctx.log());
         foot_latency.report(ctx.log());
