@@ -445,12 +445,11 @@ records::EpisodeRecord run_episode(WorkerSet& w, services::Participant& p, const
   send(quadnav_msg_EPISODE_START);
   Eigen::Vector2d goal = job.scene.goal_m;
   std::vector<Eigen::Vector2d> path{job.scene.start_m.head<2>()};
-  std::deque<std::pair<double, Eigen::Vector2d>> recent;  // for the stuck detector
+  StuckDetector stuck;
   double path_m = 0.0;
   double t = 0.0;
   uint32_t collisions = 0;
   uint32_t falls = 0;
-  std::deque<double> collision_times;
   std::string outcome;
   auto last_truth = Clock::now();
   msg::NavGoal g{};
@@ -467,7 +466,7 @@ records::EpisodeRecord run_episode(WorkerSet& w, services::Participant& p, const
       if (ev.episode_id != episode_id) continue;
       if (ev.kind == quadnav_msg_EVENT_COLLISION) {
         ++collisions;
-        collision_times.push_back(t);
+        stuck.collision(t, std::string(services::field_view(ev.other)));
       } else if (ev.kind == quadnav_msg_EVENT_FALL) {
         ++falls;
       }
@@ -486,8 +485,7 @@ records::EpisodeRecord run_episode(WorkerSet& w, services::Participant& p, const
         path_m += (xy - path.back()).norm();
         path.push_back(xy);
       }
-      recent.emplace_back(t, xy);
-      while (!recent.empty() && recent.front().first < t - 15.0) recent.pop_front();
+      const std::string stuck_reason = stuck.update(t, xy);
       if (!job.policy.nav_policy) {
         // Table 4: straight ahead at 0.3 m/s, holding the line y = 0
         msg::ComCommand c{};
@@ -501,10 +499,9 @@ records::EpisodeRecord run_episode(WorkerSet& w, services::Participant& p, const
       } else if (falls > 0) {
         outcome = "crash";
         rec.set_reason("fell");
-      } else if (t > 20.0 && (recent.back().second - recent.front().second).norm() < 0.15 &&
-                 !collision_times.empty() && collision_times.back() > t - 15.0) {
+      } else if (!stuck_reason.empty()) {
         outcome = "crash";
-        rec.set_reason("stuck against an obstacle for 15 s");
+        rec.set_reason(stuck_reason);
       } else if (t >= suite.max_duration_s) {
         outcome = "timeout";
         rec.set_reason(fmt::format("no goal within {} s", suite.max_duration_s));
@@ -579,6 +576,22 @@ std::string job_key(const std::string& policy, const std::string& type, uint64_t
 }  // namespace
 
 // ---- the run ------------------------------------------------------------------------------------
+
+void StuckDetector::collision(double t_s, std::string body) {
+  last_collision_s_ = t_s;
+  last_body_ = std::move(body);
+}
+
+std::string StuckDetector::update(double t_s, const Eigen::Vector2d& xy) {
+  constexpr double kWindowS = 15.0;
+  recent_.emplace_back(t_s, xy);
+  while (recent_.front().first < t_s - kWindowS) recent_.pop_front();
+  if (t_s <= 20.0 || last_collision_s_ <= t_s - kWindowS ||
+      (recent_.back().second - recent_.front().second).norm() >= 0.15) {
+    return {};
+  }
+  return fmt::format("stuck against {} for 15 s", last_body_.empty() ? "an obstacle" : last_body_);
+}
 
 int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
   SuiteSpec suite;

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <array>
+#include <string>
 
 #include "quadnav/orchestrator/benchmark.hpp"
 
@@ -72,6 +73,40 @@ TEST(Suites, Table2StaticRowMovesNothing) {
   }
   EXPECT_EQ(names(suite_named("ablation-cameras", "")),
             (std::vector<std::string>{"front-only", "foothold-front"}));
+}
+
+// the benchmark's stuck rule, fed at the ground truth's 100 Hz
+TEST(StuckDetector, EndsAnEpisodeStoppedAgainstABodyAndNamesTheBody) {
+  StuckDetector d;
+  std::string reason;
+  auto run_until = [&](double from_s, double to_s, auto x_of_t) {
+    for (double t = from_s; t <= to_s + 1e-9; t += 0.01) {
+      reason = d.update(t, Eigen::Vector2d(x_of_t(t), 0.0));
+      if (!reason.empty()) return t;
+    }
+    return -1.0;
+  };
+  // walking at 0.3 m/s for 30 s, touching things now and then: never stuck
+  auto walk = [](double t) { return 0.3 * std::min(t, 30.0); };
+  for (double c = 0.0; c < 31.0; c += 1.0) {
+    EXPECT_LT(run_until(c, c + 0.99, walk), 0.0) << c;
+    d.collision(c + 0.99, "chair_2");
+  }
+  // then still, against a person: stuck once under 0.15 m in the 15 s window (t > 44.5)
+  d.collision(31.0, "person_1");
+  const double at = run_until(31.0, 60.0, walk);
+  EXPECT_NEAR(at, 44.5, 0.02);
+  EXPECT_EQ(reason, "stuck against person_1 for 15 s");
+
+  // still from the start: not before 20 s, and not without a collision in the window
+  StuckDetector quiet;
+  auto still = [](double) { return 1.0; };
+  quiet.collision(1.0, "");
+  for (double t = 0.0; t <= 40.0; t += 0.01) {
+    ASSERT_EQ(quiet.update(t, Eigen::Vector2d(still(t), 0.0)), "") << t;
+  }
+  quiet.collision(40.0, "");  // an unnamed body
+  EXPECT_EQ(quiet.update(40.01, Eigen::Vector2d(1.0, 0.0)), "stuck against an obstacle for 15 s");
 }
 
 }  // namespace

@@ -5,10 +5,13 @@
 
 #include <array>
 #include <cstdint>
+#include <deque>
 #include <filesystem>
 #include <optional>
 #include <string>
 #include <vector>
+
+#include <Eigen/Core>
 
 #include "quadnav/services/shutdown.hpp"
 #include "quadnav/sim/scene.hpp"
@@ -100,5 +103,21 @@ int run_benchmark(const BenchOptions& options, services::Shutdown& shutdown);
 
 /// Success: within 2 x 0.4875 m of the goal (Ren et al. 2023, section 5.1.3).
 inline constexpr double kBenchSuccessRadiusM = 2 * 0.4875;
+
+/// Ends an episode whose robot has stopped against something: after the first 20 s, under
+/// 0.15 m travelled in the last 15 s of sim time with a collision in that window. It remembers
+/// the body of the latest collision, so the reason names what the robot was stuck against
+/// (a person, a piece of furniture, a wall).
+class StuckDetector {
+ public:
+  void collision(double t_s, std::string body);
+  /// The position at sim time t_s; returns the reason when the robot is stuck, else "".
+  std::string update(double t_s, const Eigen::Vector2d& xy);
+
+ private:
+  std::deque<std::pair<double, Eigen::Vector2d>> recent_;
+  double last_collision_s_ = -1e300;
+  std::string last_body_;
+};
 
 }  // namespace quadnav::orchestrator
