@@ -258,20 +258,30 @@ NavLocalMap::Field NavLocalMap::field_to(const Eigen::Vector2d& goal_m,
   if (goal < 0) return f;
   const size_t n = cells_.size();
   f.blocked_.assign(n, 0);
-  // a cell is a wall when its centre lies within the radius of an occupied one
+  uint8_t* blocked = f.blocked_.data();
+  // a cell is a wall when its centre lies within the radius of an occupied one: the offsets of
+  // that disk, once, then stamped around every occupied cell (bounds checked near the edge only)
   const double grow = robot_radius_m;
   const int reach = static_cast<int>(std::ceil(grow / kMapCellM));
+  std::vector<std::array<int, 2>> disk;
+  for (int dy = -reach; dy <= reach; ++dy) {
+    for (int dx = -reach; dx <= reach; ++dx) {
+      if (std::hypot(dx, dy) * kMapCellM <= grow) disk.push_back({dx, dy});
+    }
+  }
   for (int y = 0; y < kMapSide; ++y) {
+    const bool inner_y = y >= reach && y < kMapSide - reach;
     for (int x = 0; x < kMapSide; ++x) {
-      if (cells_[static_cast<size_t>(y) * kMapSide + x] <= kNeutral) continue;
-      for (int dy = -reach; dy <= reach; ++dy) {
-        for (int dx = -reach; dx <= reach; ++dx) {
-          const int cx = x + dx;
-          const int cy = y + dy;
-          if (cx < 0 || cy < 0 || cx >= kMapSide || cy >= kMapSide) continue;
-          if (std::hypot(dx, dy) * kMapCellM > grow) continue;
-          f.blocked_[static_cast<size_t>(cy) * kMapSide + cx] = 1;
-        }
+      const int i = y * kMapSide + x;
+      if (cells_[static_cast<size_t>(i)] <= kNeutral) continue;
+      if (inner_y && x >= reach && x < kMapSide - reach) {
+        for (const auto& [dx, dy] : disk) blocked[i + dy * kMapSide + dx] = 1;
+        continue;
+      }
+      for (const auto& [dx, dy] : disk) {
+        const int cx = x + dx;
+        const int cy = y + dy;
+        if (cx >= 0 && cy >= 0 && cx < kMapSide && cy < kMapSide) blocked[cy * kMapSide + cx] = 1;
       }
     }
   }
@@ -279,66 +289,62 @@ NavLocalMap::Field NavLocalMap::field_to(const Eigen::Vector2d& goal_m,
   for (int dy = -2; dy <= 2; ++dy) {
     for (int dx = -2; dx <= 2; ++dx) {
       const int i = cell_index(from_m + kMapCellM * Eigen::Vector2d(dx, dy));
-      if (i >= 0 && std::hypot(dx, dy) <= 2.0) f.blocked_[static_cast<size_t>(i)] = 0;
+      if (i >= 0 && std::hypot(dx, dy) <= 2.0) blocked[i] = 0;
     }
   }
   // integer octile costs (10 along an axis, 14 diagonally), so ties break the same everywhere;
   // as no step costs 15 or more, 15 buckets by cost modulo 15 order the search (Dial's queue)
-  constexpr uint32_t kInf = std::numeric_limits<uint32_t>::max();
   constexpr uint32_t kBuckets = 15;
-  std::vector<uint32_t> cost(n, kInf);
+  f.cost_.assign(n, Field::kUnreached);
+  uint32_t* cost = f.cost_.data();
   std::array<std::vector<int>, kBuckets> bucket;
   const int robot = cell_index(from_m);
-  uint32_t stop_at = kInf;
+  uint32_t stop_at = Field::kUnreached;
   size_t queued = 1;
-  cost[static_cast<size_t>(goal)] = 0;
+  cost[goal] = 0;
   bucket[0].push_back(goal);
+  // the 8 neighbours: offset in x, in y, and the step's cost
+  static constexpr std::array<std::array<int, 3>, 8> kSteps = {{{-1, -1, 14},
+                                                                {0, -1, 10},
+                                                                {1, -1, 14},
+                                                                {-1, 0, 10},
+                                                                {1, 0, 10},
+                                                                {-1, 1, 14},
+                                                                {0, 1, 10},
+                                                                {1, 1, 14}}};
   for (uint32_t c = 0; queued > 0 && c <= stop_at; ++c) {
     std::vector<int>& now = bucket[c % kBuckets];
     for (const int i : now) {  // nothing is added to this bucket while it is read
       --queued;
-      if (cost[static_cast<size_t>(i)] != c) continue;
+      if (cost[i] != c) continue;
       if (i == robot && std::isfinite(horizon_m)) {
         stop_at = c + static_cast<uint32_t>(std::ceil(horizon_m / (0.1 * kMapCellM)));
       }
       const int x = i % kMapSide;
       const int y = i / kMapSide;
-      for (int dy = -1; dy <= 1; ++dy) {
-        for (int dx = -1; dx <= 1; ++dx) {
-          if (dx == 0 && dy == 0) continue;
+      const bool inner = x > 0 && y > 0 && x < kMapSide - 1 && y < kMapSide - 1;
+      for (const auto& [dx, dy, step] : kSteps) {
+        if (!inner) {
           const int nx = x + dx;
           const int ny = y + dy;
           if (nx < 0 || ny < 0 || nx >= kMapSide || ny >= kMapSide) continue;
-          const int j = ny * kMapSide + nx;
-          if (f.blocked_[static_cast<size_t>(j)]) continue;
-          // diagonally only between two open cells: no cutting a wall's corner
-          if (dx != 0 && dy != 0 &&
-              (f.blocked_[static_cast<size_t>(y) * kMapSide + nx] ||
-               f.blocked_[static_cast<size_t>(ny) * kMapSide + x])) {
-            continue;
-          }
-          const uint32_t nc = c + (dx != 0 && dy != 0 ? 14U : 10U);
-          if (nc < cost[static_cast<size_t>(j)]) {
-            cost[static_cast<size_t>(j)] = nc;
-            bucket[nc % kBuckets].push_back(j);
-            ++queued;
-          }
+        }
+        const int j = i + dy * kMapSide + dx;
+        if (blocked[j]) continue;
+        // diagonally only between two open cells: no cutting a wall's corner
+        if (dx != 0 && dy != 0 && (blocked[i + dx] || blocked[i + dy * kMapSide])) continue;
+        const uint32_t nc = c + static_cast<uint32_t>(step);
+        if (nc < cost[j]) {
+          cost[j] = nc;
+          bucket[nc % kBuckets].push_back(j);
+          ++queued;
         }
       }
     }
     now.clear();
   }
   // a cell the search stopped before settling may hold a cost that is not yet its own
-  if (stop_at != kInf) {
-    for (uint32_t& c : cost) {
-      if (c != kInf && c > stop_at) c = kInf;
-    }
-  }
-  f.dist_.resize(n);
-  for (size_t i = 0; i < n; ++i) {
-    f.dist_[i] = cost[i] == kInf ? std::numeric_limits<float>::infinity()
-                                 : static_cast<float>(cost[i] * (0.1 * kMapCellM));
-  }
+  f.settled_up_to_ = stop_at;
   return f;
 }
 
@@ -346,8 +352,10 @@ double NavLocalMap::Field::distance_m(const Eigen::Vector2d& xy_m) const {
   if (!valid()) return std::numeric_limits<double>::infinity();
   const int i = map_->cell_index(xy_m);
   if (i < 0) return std::numeric_limits<double>::infinity();
-  const double d = dist_[static_cast<size_t>(i)];
-  if (!std::isfinite(d)) return d;
+  const uint32_t c = cost_[static_cast<size_t>(i)];
+  if (c == kUnreached || c > settled_up_to_) return std::numeric_limits<double>::infinity();
+  // metres as a float, as the field has always held them
+  const double d = static_cast<float>(c * (0.1 * kMapCellM));
   // from the cell's centre on: smooth enough for choosing among bearings 0.6 m away
   const Eigen::Vector2d q = (xy_m - map_->origin_m_) / kMapCellM;
   const Eigen::Vector2d centre(std::floor(q.x()) + 0.5, std::floor(q.y()) + 0.5);

@@ -153,7 +153,7 @@ class NavLocalMap final {
   /// cells never seen are free, the optimistic assumption of a robot exploring unknown rooms.
   class Field {
    public:
-    bool valid() const { return !dist_.empty(); }  ///< false: the goal lies off the map
+    bool valid() const { return !cost_.empty(); }  ///< false: the goal lies off the map
     /// Metres to the goal from `xy_m` (infinity when walled off or off the map).
     double distance_m(const Eigen::Vector2d& xy_m) const;
     /// Whether the robot's centre may stand at `xy_m` as far as the map knows.
@@ -164,7 +164,11 @@ class NavLocalMap final {
     friend class NavLocalMap;
     const NavLocalMap* map_ = nullptr;
     Eigen::Vector2d goal_m_ = Eigen::Vector2d::Zero();
-    std::vector<float> dist_;       // per cell, metres; infinity when blocked or walled off
+    static constexpr uint32_t kUnreached = std::numeric_limits<uint32_t>::max();
+    // per cell, in hundredths of a metre (octile steps of 10 and 14 per 0.1 m cell); a cost
+    // above settled_up_to_ is one the search stopped before settling: unknown
+    std::vector<uint32_t> cost_;
+    uint32_t settled_up_to_ = kUnreached;
     std::vector<uint8_t> blocked_;  // per cell
   };
   /// 8-connected Dijkstra (octile costs) from `goal_m` over the map's 200 x 200 cells, for a
