@@ -106,10 +106,33 @@ std::vector<EpisodeJob> suite_jobs(const SuiteSpec& suite, int episodes,
   std::vector<EpisodeJob> jobs;
   std::map<std::string, sim::Scene> cache;
   for (const auto& type : suite.scene_types) {
+    if (!files.empty() && type.straight) {
+      throw std::invalid_argument(fmt::format(
+          "suite {} walks its own 5 m straight paths: --scenes does not apply to it (give "
+          "--seeds to choose their seeds)",
+          suite.name));
+    }
     for (int i = 0; i < episodes; ++i) {
       sim::Scene scene;
       if (!files.empty()) {
-        scene = files[static_cast<size_t>(i) % files.size()];
+        // the file as it is, with what this row leaves out taken out and a moving goal where
+        // the row has one
+        const size_t k = static_cast<size_t>(i) % files.size();
+        scene = files[k];
+        if (type.dynamic && !scene.dynamic.enabled) {
+          throw std::invalid_argument(fmt::format(
+              "{}: a static scene, and suite {} has a dynamic row: give scene files made with "
+              "`quadnav scenes generate --dynamic`, or --scene-type static",
+              scene_files[k].string(), suite.name));
+        }
+        if (!type.dynamic) {
+          scene.dynamic = sim::DynamicRules{};
+          scene.movers.clear();
+        } else {
+          if (!type.movers) scene.movers.clear();
+          if (!type.relocations) scene.dynamic.relocate_objects = false;
+          scene.dynamic.move_target = type.move_target;
+        }
       } else {
         const uint64_t seed = seeds[static_cast<size_t>(i) % seeds.size()];
         const auto task = static_cast<uint32_t>(static_cast<size_t>(i) / seeds.size());
@@ -139,6 +162,7 @@ std::vector<EpisodeJob> suite_jobs(const SuiteSpec& suite, int episodes,
         job.policy = policy;
         job.scene_type = type;
         job.scene = scene;
+        job.number = static_cast<uint64_t>(i);
         job.seed = 7919ULL * static_cast<uint64_t>(i) + 1;
         jobs.push_back(std::move(job));
       }
@@ -418,7 +442,8 @@ records::EpisodeRecord run_episode(WorkerSet& w, services::Participant& p, const
   };
 
   records::EpisodeRecord rec;
-  rec.set_episode(job.index);
+  rec.set_episode(job.number);
+  rec.set_noise_seed(job.seed);
   rec.set_scene_seed(job.scene.seed);
   rec.set_task(job.scene.task);
   rec.set_policy(job.policy.name);
@@ -569,11 +594,34 @@ void check_filter(const char* flag, const char* what, const std::vector<std::str
   }
 }
 
-std::string job_key(const std::string& policy, const std::string& type, uint64_t index) {
-  return fmt::format("{}/{}/{}", policy, type, index);
+// what the folder's episodes were drawn from: the scene seeds, or the scene files' contents
+std::string scene_source(const std::vector<uint64_t>& seeds,
+                         const std::vector<fs::path>& scene_files) {
+  if (scene_files.empty()) return fmt::format("scenes: seeds {}", fmt::join(seeds, " "));
+  std::string out = "scenes: files";
+  for (const auto& f : scene_files) {
+    std::ifstream in(f, std::ios::binary);
+    std::ostringstream buffer;
+    buffer << in.rdbuf();
+    const std::string text = buffer.str();
+    uint64_t h = 14695981039346656037ULL;  // FNV-1a over the file's bytes
+    for (const char c : text) h = (h ^ static_cast<unsigned char>(c)) * 1099511628211ULL;
+    out += fmt::format(" {}:{:016x}", f.filename().string(), h);
+  }
+  return out;
 }
 
 }  // namespace
+
+std::string episode_key(const records::EpisodeRecord& r) {
+  return fmt::format("{}/{}/{}/{}/{}", r.policy(), r.scene_type(), r.episode(), r.scene_seed(),
+                     r.task());
+}
+
+std::string episode_key(const EpisodeJob& j) {
+  return fmt::format("{}/{}/{}/{}/{}", j.policy.name, j.scene_type.name, j.number, j.scene.seed,
+                     j.scene.task);
+}
 
 // ---- the run ------------------------------------------------------------------------------------
 
@@ -593,17 +641,305 @@ std::string StuckDetector::update(double t_s, const Eigen::Vector2d& xy) {
   return fmt::format("stuck against {} for 15 s", last_body_.empty() ? "an obstacle" : last_body_);
 }
 
+namespace {
+
+// Checks that `out` may take this run: it holds nothing, or this suite's episodes drawn from the
+// same scenes (a folder is one experiment; --episodes may grow or shrink it). Returns what it
+// holds. Throws std::runtime_error saying what does not fit.
+std::vector<records::EpisodeRecord> open_run_folder(const BenchOptions& o,
+                                                    const std::string& suite_name,
+                                                    const std::string& source,
+                                                    const fs::path& episodes_file) {
+  if (fs::exists(o.out) && !fs::is_directory(o.out)) {
+    throw std::runtime_error(fmt::format("--out {} is a file, not a folder", o.out.string()));
+  }
+  fs::create_directories(o.out);
+  std::vector<records::EpisodeRecord> done;
+  if (fs::exists(episodes_file)) {
+    records::ReadResult rr;
+    done =
+        records::read_all<records::EpisodeRecord>(episodes_file.string(), records::kEpisodes, &rr);
+    if (!rr.problem.empty()) {
+      std::cerr << fmt::format("quadnav bench: {}: kept {} intact episodes ({})\n",
+                               episodes_file.string(), rr.records, rr.problem);
+    }
+  }
+  const fs::path marker = o.out / "suite.txt";
+  if (fs::exists(marker)) {
+    std::ifstream in(marker);
+    std::string held_suite;
+    std::string held_source;
+    std::getline(in, held_suite);
+    std::getline(in, held_source);
+    if (held_suite != suite_name) {
+      throw std::runtime_error(
+          fmt::format("{} holds results of suite '{}', not '{}': use another --out folder",
+                      o.out.string(), held_suite, suite_name));
+    }
+    if (held_source.empty() && !done.empty()) {
+      throw std::runtime_error(fmt::format(
+          "{} was written by an older quadnav bench, which numbered its episodes differently: "
+          "use another --out folder",
+          o.out.string()));
+    }
+    if (!held_source.empty() && held_source != source) {
+      throw std::runtime_error(fmt::format(
+          "{} holds episodes on other scenes ({}), and this command asks for {}: use another "
+          "--out folder, or the same --seeds / --scenes",
+          o.out.string(), held_source, source));
+    }
+  }
+  for (const auto& r : done) {
+    if (r.suite() != suite_name) {
+      throw std::runtime_error(
+          fmt::format("{} holds an episode of suite '{}', not '{}': use another --out folder",
+                      episodes_file.string(), r.suite(), suite_name));
+    }
+  }
+  std::ofstream m(marker);
+  m << suite_name << "\n" << source << "\n";
+  if (!m.flush()) throw std::runtime_error(fmt::format("cannot write {}", marker.string()));
+  return done;
+}
+
+// The latest record of each episode the suite asks for at this size (a retried episode's new
+// record replaces its old one; episodes beyond --episodes stay in the file, out of the report).
+std::vector<records::EpisodeRecord> current_records(const std::vector<records::EpisodeRecord>& all,
+                                                    int episodes) {
+  std::map<std::string, size_t> latest;
+  std::vector<records::EpisodeRecord> out;
+  for (const auto& r : all) {
+    if (r.episode() >= static_cast<uint64_t>(episodes)) continue;
+    const auto [it, fresh] = latest.emplace(episode_key(r), out.size());
+    if (fresh) {
+      out.push_back(r);
+    } else {
+      out[it->second] = r;
+    }
+  }
+  return out;
+}
+
+int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<EpisodeJob>& jobs,
+             const std::vector<const EpisodeJob*>& chosen, const std::string& dds_xml,
+             int episodes_asked, std::vector<records::EpisodeRecord> done,
+             records::RecordWriter& writer, const fs::path& episodes_file,
+             services::Shutdown& shutdown) {
+  // what is already recorded is kept and skipped (a failed one too, unless asked to retry it)
+  std::set<std::string> recorded;
+  for (const auto& r : current_records(done, episodes_asked)) {
+    if (r.outcome() != "failed" || !o.retry_failed) recorded.insert(episode_key(r));
+  }
+  std::deque<const EpisodeJob*> queue;
+  for (const EpisodeJob* j : chosen) {
+    if (!recorded.count(episode_key(*j))) queue.push_back(j);
+  }
+  // the scene files the workers load: written afresh by every run, one per job's scene
+  fs::create_directories(o.out / "scenes");
+  std::map<size_t, fs::path> scene_paths;
+  std::map<std::string, const sim::Scene*> scene_by_episode;  // type/number -> scene
+  std::set<fs::path> written;
+  for (const auto& j : jobs) {
+    const fs::path p = fs::absolute(
+        o.out / "scenes" /
+        (o.scene_files.empty()
+             ? fmt::format("{}_{}_{}.yaml", j.scene_type.name, j.scene.seed, j.scene.task)
+             : fmt::format("{}_file{}.yaml", j.scene_type.name, j.number % o.scene_files.size())));
+    if (written.insert(p).second) sim::write_scene(j.scene, p);
+    scene_paths[j.index] = p;
+    scene_by_episode[fmt::format("{}/{}", j.scene_type.name, j.number)] = &j.scene;
+  }
+  const size_t resumed = chosen.size() - queue.size();
+  std::cerr << fmt::format(
+      "quadnav bench {}: {} episodes ({} recorded, {} to run) on {} worker(s); "
+      "results in {}\n",
+      suite.name, chosen.size(), resumed, queue.size(), o.workers, o.out.string());
+
+  std::mutex mutex;
+  std::atomic<int> finished{0};
+  std::atomic<bool> killed_once{false};
+  ProgressBar bar;
+  bar.begin("bench " + suite.name, static_cast<long>(chosen.size()), static_cast<long>(resumed));
+  std::vector<records::EpisodeRecord> new_records;
+  std::vector<std::string> worker_errors;
+  // one worker's loop; `job` is the episode in its hands, which goes back to the queue if the
+  // loop throws
+  auto worker_loop = [&](int k, const EpisodeJob*& job) {
+    const uint32_t domain = o.first_domain + static_cast<uint32_t>(k);
+    std::optional<services::Participant> p;
+    try {
+      p.emplace(domain, dds_xml);
+    } catch (const std::exception& e) {
+      std::lock_guard lock(mutex);
+      worker_errors.push_back(
+          fmt::format("worker {}: no DDS participant on domain {}: {}", k, domain, e.what()));
+      return;
+    }
+    WorkerSet w(k, domain, o.out / "workers" / std::to_string(k), o);
+    for (;;) {
+      job = nullptr;
+      {
+        std::lock_guard lock(mutex);
+        if (queue.empty() || shutdown.requested()) return;
+        job = queue.front();
+        queue.pop_front();
+      }
+      records::EpisodeRecord rec;
+      bool cannot_start = false;
+      for (int attempt = 1; attempt <= 2; ++attempt) {
+        try {
+          if (!w.running_policy() || w.running_policy()->name != job->policy.name) {
+            try {
+              w.start(job->policy, o, *p);
+            } catch (const WorkerFailure& e) {
+              // twice in a row: this worker cannot run; its job goes back for the others and a
+              // rerun, and is not recorded as the episode's failure
+              if (attempt == 2) {
+                cannot_start = true;
+                std::lock_guard lock(mutex);
+                worker_errors.push_back(e.what());
+                queue.push_front(job);
+                job = nullptr;
+                break;
+              }
+              throw;
+            }
+          }
+          if (o.kill_worker_after >= 0 && k == 0 && finished.load() >= o.kill_worker_after &&
+              !killed_once.exchange(true)) {
+            w.kill_sim();  // the test hook: this episode's worker dies under it
+          }
+          rec = run_episode(w, *p, *job, scene_paths[job->index], suite,
+                            job->index * 10 + static_cast<uint64_t>(attempt), shutdown);
+          rec.set_attempt(static_cast<uint32_t>(attempt));
+          break;
+        } catch (const WorkerFailure& e) {
+          w.stop();
+          if (shutdown.requested()) return;  // not recorded: a rerun runs it
+          rec = records::EpisodeRecord{};
+          rec.set_episode(job->number);
+          rec.set_policy(job->policy.name);
+          rec.set_scene_type(job->scene_type.name);
+          rec.set_suite(suite.name);
+          rec.set_scene_seed(job->scene.seed);
+          rec.set_task(job->scene.task);
+          rec.set_noise_seed(job->seed);
+          rec.set_outcome("failed");
+          rec.set_attempt(static_cast<uint32_t>(attempt));
+          rec.set_reason(fmt::format("worker {} failed (attempt {}): {}", k, attempt, e.what()));
+          std::lock_guard lock(mutex);
+          std::cerr << "\n"
+                    << rec.reason() << (attempt == 1 ? "; retrying once\n" : "; marked failed\n");
+        }
+      }
+      if (cannot_start) {
+        std::lock_guard lock(mutex);
+        std::cerr << fmt::format("\nworker {} stops: its processes did not start twice\n", k);
+        return;
+      }
+      std::lock_guard lock(mutex);
+      writer.append(rec);
+      job = nullptr;
+      new_records.push_back(rec);
+      ++finished;
+      bar.update(static_cast<long>(resumed) + finished.load(),
+                 fmt::format("{} {}: {}", rec.policy(), rec.scene_type(), rec.outcome()));
+    }
+  };
+  auto worker_main = [&](int k) {
+    const EpisodeJob* job = nullptr;
+    try {
+      worker_loop(k, job);
+    } catch (const std::exception& e) {
+      std::lock_guard lock(mutex);
+      worker_errors.push_back(fmt::format("worker {}: {}", k, e.what()));
+      if (job != nullptr) queue.push_front(job);
+      std::cerr << fmt::format("\nworker {} stops: {}\n", k, e.what());
+    }
+  };
+  std::vector<std::thread> threads;
+  for (int k = 0; k < o.workers; ++k) threads.emplace_back(worker_main, k);
+  for (auto& th : threads) th.join();
+  bar.finish();
+  writer.close();
+  if (!queue.empty() && !shutdown.requested()) {
+    std::cerr << fmt::format(
+        "quadnav bench: no worker could run the remaining {} episodes; {} "
+        "recorded in {} are kept. Why:\n",
+        queue.size(), done.size() + new_records.size(), episodes_file.string());
+    for (const auto& e : worker_errors) std::cerr << "  " << e << "\n";
+    return services::kExitFailure;
+  }
+  if (shutdown.requested()) {
+    std::cerr << fmt::format(
+        "quadnav bench: interrupted; {} episodes recorded in {}; rerun the same "
+        "command to continue\n",
+        done.size() + new_records.size(), episodes_file.string());
+    return services::kExitFailure;
+  }
+
+  std::vector<records::EpisodeRecord> everything = done;
+  everything.insert(everything.end(), new_records.begin(), new_records.end());
+  const std::vector<records::EpisodeRecord> all = current_records(everything, episodes_asked);
+  if (all.size() < everything.size()) {
+    std::cerr << fmt::format(
+        "quadnav bench: {} of the {} records in {} are left out of the report (episodes beyond "
+        "--episodes {}, or replaced by a retry); the file keeps them\n",
+        everything.size() - all.size(), everything.size(), episodes_file.string(), episodes_asked);
+  }
+  try {
+    ReportInput in;
+    in.suite = suite.name;
+    in.command = o.command_line;
+    in.date_utc = fmt::format("{:%Y-%m-%d %H:%M UTC}", fmt::gmtime(std::time(nullptr)));
+    in.results = aggregate(all);
+    in.episodes = all;
+    in.out_dir = o.out.string();
+    in.notes["description"] = suite.description;
+    in.notes["machine"] =
+        o.attach ? fmt::format("{} attached worker(s) from domain {}", o.workers, o.first_domain)
+                 : fmt::format("{} worker(s) on this machine", o.workers);
+    in.scene_of = [&](const records::EpisodeRecord& r) -> std::optional<sim::Scene> {
+      const auto it = scene_by_episode.find(fmt::format("{}/{}", r.scene_type(), r.episode()));
+      if (it != scene_by_episode.end()) return *it->second;
+      return std::nullopt;
+    };
+    write_report(in);
+  } catch (const std::exception& e) {
+    std::cerr << "quadnav bench: writing the report: " << e.what() << "\n";
+    return services::kExitFailure;
+  }
+  std::cout << summary_table(aggregate(all)) << "report: " << (o.out / "report.md").string()
+            << "\n";
+  // failed episodes fail the run however many runs ago they were recorded
+  std::set<std::string> wanted;
+  for (const EpisodeJob* j : chosen) wanted.insert(episode_key(*j));
+  size_t failed = 0;
+  for (const auto& r : all) failed += wanted.count(episode_key(r)) && r.outcome() == "failed";
+  if (failed > 0) {
+    std::cerr << fmt::format(
+        "quadnav bench: {} episode(s) failed (their worker died twice under them; reasons in "
+        "{}/report.md): rerun with --retry-failed to run them again\n",
+        failed, o.out.string());
+    return services::kExitFailure;
+  }
+  return services::kExitOk;
+}
+
+}  // namespace
+
 int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
   SuiteSpec suite;
   std::vector<EpisodeJob> jobs;
   std::vector<const EpisodeJob*> chosen;  // the jobs this run asks for (--policy, --scene-type)
   std::string dds_xml;
+  std::string source;      // what the episodes are drawn from, as the folder records it
+  int episodes_asked = 0;  // per policy and scene type
   try {
     suite = suite_named(o.suite, o.models_dir);
     const int episodes = o.episodes > 0 ? o.episodes : suite.default_episodes;
     std::vector<uint64_t> seeds = o.seeds;
     if (seeds.empty()) seeds.assign(sim::kTestSeeds.begin(), sim::kTestSeeds.end());
-    jobs = suite_jobs(suite, episodes, seeds, o.scene_files);
     check_filter("--policy", "policy", o.policies, suite.policies,
                  [](const PolicySpec& x) { return x.name; });
     check_filter("--scene-type", "scene type", o.scene_types, suite.scene_types,
@@ -611,6 +947,36 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
     const auto selected = [&](const std::vector<std::string>& only, const std::string& name) {
       return only.empty() || std::find(only.begin(), only.end(), name) != only.end();
     };
+    // row by row: a row the scene files do not fit is an error only when this run asks for it
+    // (its recorded episodes, if any, are still reported)
+    for (const auto& type : suite.scene_types) {
+      SuiteSpec one = suite;
+      one.scene_types = {type};
+      try {
+        for (auto& j : suite_jobs(one, episodes, seeds, o.scene_files)) jobs.push_back(j);
+      } catch (const std::invalid_argument&) {
+        if (selected(o.scene_types, type.name)) throw;
+      }
+    }
+    std::stable_sort(jobs.begin(), jobs.end(), [&](const EpisodeJob& a, const EpisodeJob& b) {
+      auto rank = [&](const std::string& name) {
+        for (size_t k = 0; k < suite.policies.size(); ++k) {
+          if (suite.policies[k].name == name) return k;
+        }
+        return suite.policies.size();
+      };
+      return rank(a.policy.name) < rank(b.policy.name);
+    });
+    for (size_t k = 0; k < jobs.size(); ++k) jobs[k].index = k;
+    source = scene_source(seeds, o.scene_files);
+    episodes_asked = episodes;
+    const uint32_t last_domain = o.first_domain + static_cast<uint32_t>(std::max(o.workers, 1)) - 1;
+    if (last_domain > 232) {
+      throw std::invalid_argument(fmt::format(
+          "--first-domain {} with {} workers reaches DDS domain {}; Cyclone's domains end at "
+          "232",
+          o.first_domain, o.workers, last_domain));
+    }
     for (const auto& j : jobs) {
       if (selected(o.policies, j.policy.name) && selected(o.scene_types, j.scene_type.name)) {
         chosen.push_back(&j);
@@ -666,184 +1032,26 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
     std::cerr << "quadnav bench: --workers must be at least 1\n";
     return services::kExitUsage;
   }
-  fs::create_directories(o.out);
-  const fs::path marker = o.out / "suite.txt";
-  if (fs::exists(marker)) {
-    std::ifstream in(marker);
-    std::string held;
-    std::getline(in, held);
-    if (held != suite.name) {
-      std::cerr << fmt::format(
-          "quadnav bench: {} holds results of suite '{}', not '{}': use another "
-          "--out folder\n",
-          o.out.string(), held, suite.name);
-      return services::kExitUsage;
-    }
-  } else {
-    std::ofstream(marker) << suite.name << "\n";
-  }
-  // what is already recorded is kept and skipped
+  // the folder and what it holds: a problem here is the user's to fix, and loses nothing
   const fs::path episodes_file = o.out / "episodes.qnrec";
   std::vector<records::EpisodeRecord> done;
-  if (fs::exists(episodes_file)) {
-    records::ReadResult rr;
-    done =
-        records::read_all<records::EpisodeRecord>(episodes_file.string(), records::kEpisodes, &rr);
-    if (!rr.problem.empty()) {
-      std::cerr << fmt::format("quadnav bench: {}: kept {} intact episodes ({})\n",
-                               episodes_file.string(), rr.records, rr.problem);
-    }
-  }
-  std::set<std::string> recorded;
-  for (const auto& r : done) recorded.insert(job_key(r.policy(), r.scene_type(), r.episode()));
-  std::deque<const EpisodeJob*> queue;
-  for (const EpisodeJob* j : chosen) {
-    if (!recorded.count(job_key(j->policy.name, j->scene_type.name, j->index))) queue.push_back(j);
-  }
-  fs::create_directories(o.out / "scenes");
-  std::map<size_t, fs::path> scene_paths;
-  for (const auto& j : jobs) {
-    const fs::path p = o.out / "scenes" /
-                       fmt::format("{}_{}_{}.yaml", j.scene_type.name, j.scene.seed, j.scene.task);
-    if (!fs::exists(p)) sim::write_scene(j.scene, p);
-    scene_paths[j.index] = fs::absolute(p);
-  }
-  std::cerr << fmt::format(
-      "quadnav bench {}: {} episodes ({} recorded, {} to run) on {} worker(s); "
-      "results in {}\n",
-      suite.name, chosen.size(), chosen.size() - queue.size(), queue.size(), o.workers,
-      o.out.string());
-
-  records::RecordWriter writer =
-      records::RecordWriter::open(episodes_file.string(), records::kEpisodes);
-  std::mutex mutex;
-  std::atomic<int> finished{0};
-  std::atomic<int> failures{0};
-  std::atomic<bool> killed_once{false};
-  ProgressBar bar;
-  bar.begin("bench " + suite.name, static_cast<long>(chosen.size()));
-  bar.update(static_cast<long>(chosen.size() - queue.size()));
-  std::vector<records::EpisodeRecord> new_records;
-  std::vector<std::string> worker_errors;
-  auto worker_main = [&](int k) {
-    const uint32_t domain = o.first_domain + static_cast<uint32_t>(k);
-    services::Participant p(domain, dds_xml);
-    WorkerSet w(k, domain, o.out / "workers" / std::to_string(k), o);
-    for (;;) {
-      const EpisodeJob* job = nullptr;
-      {
-        std::lock_guard lock(mutex);
-        if (queue.empty() || shutdown.requested()) return;
-        job = queue.front();
-        queue.pop_front();
-      }
-      records::EpisodeRecord rec;
-      bool cannot_start = false;
-      for (int attempt = 1; attempt <= 2; ++attempt) {
-        try {
-          if (!w.running_policy() || w.running_policy()->name != job->policy.name) {
-            try {
-              w.start(job->policy, o, p);
-            } catch (const WorkerFailure& e) {
-              // twice in a row: this worker cannot run; its job goes back for the others and a
-              // rerun, and is not recorded as the episode's failure
-              if (attempt == 2) {
-                cannot_start = true;
-                std::lock_guard lock(mutex);
-                worker_errors.push_back(e.what());
-                queue.push_front(job);
-                break;
-              }
-              throw;
-            }
-          }
-          if (o.kill_worker_after >= 0 && k == 0 && finished.load() >= o.kill_worker_after &&
-              !killed_once.exchange(true)) {
-            w.kill_sim();  // the test hook: this episode's worker dies under it
-          }
-          rec = run_episode(w, p, *job, scene_paths[job->index], suite,
-                            job->index * 10 + static_cast<uint64_t>(attempt), shutdown);
-          rec.set_attempt(static_cast<uint32_t>(attempt));
-          break;
-        } catch (const WorkerFailure& e) {
-          w.stop();
-          if (shutdown.requested()) return;  // not recorded: a rerun runs it
-          rec = records::EpisodeRecord{};
-          rec.set_episode(job->index);
-          rec.set_policy(job->policy.name);
-          rec.set_scene_type(job->scene_type.name);
-          rec.set_suite(suite.name);
-          rec.set_scene_seed(job->scene.seed);
-          rec.set_task(job->scene.task);
-          rec.set_outcome("failed");
-          rec.set_attempt(static_cast<uint32_t>(attempt));
-          rec.set_reason(fmt::format("worker {} failed (attempt {}): {}", k, attempt, e.what()));
-          std::lock_guard lock(mutex);
-          std::cerr << "\n"
-                    << rec.reason() << (attempt == 1 ? "; retrying once\n" : "; marked failed\n");
-        }
-      }
-      if (cannot_start) {
-        std::lock_guard lock(mutex);
-        std::cerr << fmt::format("\nworker {} stops: its processes did not start twice\n", k);
-        return;
-      }
-      std::lock_guard lock(mutex);
-      writer.append(rec);
-      new_records.push_back(rec);
-      if (rec.outcome() == "failed") ++failures;
-      ++finished;
-      bar.update(static_cast<long>(chosen.size() - queue.size()),
-                 fmt::format("{} {}: {}", rec.policy(), rec.scene_type(), rec.outcome()));
-    }
-  };
-  std::vector<std::thread> threads;
-  for (int k = 0; k < o.workers; ++k) threads.emplace_back(worker_main, k);
-  for (auto& th : threads) th.join();
-  bar.finish();
-  writer.close();
-  if (!queue.empty() && !shutdown.requested()) {
-    std::cerr << fmt::format(
-        "quadnav bench: no worker could run the remaining {} episodes; {} "
-        "recorded in {} are kept. Why:\n",
-        queue.size(), done.size() + new_records.size(), episodes_file.string());
-    for (const auto& e : worker_errors) std::cerr << "  " << e << "\n";
-    return services::kExitFailure;
-  }
-  if (shutdown.requested()) {
-    std::cerr << fmt::format(
-        "quadnav bench: interrupted; {} episodes recorded in {}; rerun the same "
-        "command to continue\n",
-        done.size() + new_records.size(), episodes_file.string());
-    return services::kExitFailure;
-  }
-
-  std::vector<records::EpisodeRecord> all = done;
-  all.insert(all.end(), new_records.begin(), new_records.end());
+  std::optional<records::RecordWriter> writer;
   try {
-    ReportInput in;
-    in.suite = suite.name;
-    in.command = o.command_line;
-    in.date_utc = fmt::format("{:%Y-%m-%d %H:%M UTC}", fmt::gmtime(std::time(nullptr)));
-    in.results = aggregate(all);
-    in.episodes = all;
-    in.out_dir = o.out.string();
-    in.notes["description"] = suite.description;
-    in.notes["machine"] =
-        o.attach ? fmt::format("{} attached worker(s) from domain {}", o.workers, o.first_domain)
-                 : fmt::format("{} worker(s) on this machine", o.workers);
-    in.scene_of = [&](const records::EpisodeRecord& r) -> std::optional<sim::Scene> {
-      if (r.episode() < jobs.size()) return jobs[r.episode()].scene;
-      return std::nullopt;
-    };
-    write_report(in);
+    done = open_run_folder(o, suite.name, source, episodes_file);
+    // a second bench on the same folder is refused here, by the file's lock
+    writer.emplace(records::RecordWriter::open(episodes_file.string(), records::kEpisodes));
   } catch (const std::exception& e) {
-    std::cerr << "quadnav bench: writing the report: " << e.what() << "\n";
+    std::cerr << "quadnav bench: " << e.what() << "\n";
+    return services::kExitUsage;
+  }
+  try {
+    return run_jobs(o, suite, jobs, chosen, dds_xml, episodes_asked, std::move(done), *writer,
+                    episodes_file, shutdown);
+  } catch (const std::exception& e) {
+    std::cerr << fmt::format("\nquadnav bench: {}; what was recorded in {} is kept\n", e.what(),
+                             episodes_file.string());
     return services::kExitFailure;
   }
-  std::cout << summary_table(aggregate(all)) << "report: " << (o.out / "report.md").string()
-            << "\n";
-  return failures.load() > 0 ? services::kExitFailure : services::kExitOk;
 }
 
 }  // namespace quadnav::orchestrator

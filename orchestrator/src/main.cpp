@@ -137,16 +137,19 @@ int main(int argc, char** argv) {
       "path), ablation-cameras (Front-Only against Foothold-Front), ablation-offsets (Base-Nav, "
       "one fixed offset for every step, Ours). Each of W workers is a "
       "sim_service + controller_service + perception_service set on its own DDS domain. Every "
-      "finished episode is recorded in OUT/episodes.qnrec; a rerun on the same OUT continues. "
-      "Writes OUT/results.json, OUT/report.md and PNG plots.");
-  bench_cmd->add_option("--suite", bench_opts.suite,
-                        "table2 | table3 | table4 | ablation-cameras | ablation-offsets")
+      "finished episode is recorded in OUT/episodes.qnrec; a rerun on the same OUT continues "
+      "(and may change --episodes, --policy or --scene-type, not the scenes). "
+      "Writes OUT/results.json, OUT/report.md and PNG plots. Exit status: 0 done, 1 an "
+      "episode or worker failed or the run was interrupted, 2 bad input.");
+  bench_cmd
+      ->add_option("--suite", bench_opts.suite,
+                   "table2 | table3 | table4 | ablation-cameras | ablation-offsets")
       ->required();
   bench_cmd
       ->add_option("--episodes", bench_opts.episodes,
                    "episodes per policy and scene type (default: the suite's; the paper: 500)")
       ->check(CLI::Range(1, 1000000));
-  bench_cmd->add_option("--workers", bench_opts.workers, "parallel process sets")
+  bench_cmd->add_option("--workers", bench_opts.workers, "parallel process sets (default: 1)")
       ->check(CLI::Range(1, 64));
   bench_cmd->add_option("--scenes", bench_scenes, "scene files to use instead of the test seeds")
       ->check(CLI::ExistingFile);
@@ -171,6 +174,8 @@ int main(int argc, char** argv) {
   bench_cmd->add_option("--dds-config", bench_opts.dds_config,
                         "Cyclone DDS XML file, 'loopback' or 'env', for the orchestrator and "
                         "the workers it starts (default: loopback)");
+  bench_cmd->add_flag("--retry-failed", bench_opts.retry_failed,
+                      "run again the episodes recorded as failed (their worker died twice)");
   bench_cmd->add_option("--log-level", bench_opts.log_level, "the services' log level")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error"}));
   bench_cmd

@@ -11,11 +11,12 @@ namespace quadnav::orchestrator {
 
 ProgressBar::ProgressBar(std::FILE* out) : out_(out), tty_(isatty(fileno(out)) != 0) {}
 
-void ProgressBar::begin(const std::string& label, long total) {
+void ProgressBar::begin(const std::string& label, long total, long already) {
   if (open_line_) finish();
   label_ = label;
   total_ = std::max(1L, total);
-  done_ = 0;
+  already_ = std::clamp(already, 0L, total_);
+  done_ = already_;
   start_ = last_draw_ = std::chrono::steady_clock::now();
   last_decile_ = -1;
 }
@@ -51,7 +52,9 @@ void ProgressBar::draw(bool final_line, const std::string& note) {
   const double elapsed =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
   const double frac = static_cast<double>(done_) / static_cast<double>(total_);
-  const double eta = done_ > 0 ? elapsed * (1.0 - frac) / frac : NAN;
+  // the rate of this phase's own work: what a resumed run found done took no time here
+  const long fresh = done_ - already_;
+  const double eta = fresh > 0 ? elapsed * static_cast<double>(total_ - done_) / fresh : NAN;
   constexpr int kWidth = 24;
   const int filled = static_cast<int>(frac * kWidth);
   const std::string bar = std::string(filled, '#') + std::string(kWidth - filled, '.');

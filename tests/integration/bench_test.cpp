@@ -6,6 +6,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <set>
 
 #include "quadnav/services/record_file.hpp"
 #include "records.pb.h"
@@ -75,6 +76,53 @@ TEST(Bench, AKilledWorkerCostsARetryAndARerunResumes) {
   ASSERT_EQ(run_command(args, &output, {}, std::chrono::seconds(120)), 0) << output;
   EXPECT_NE(output.find("(4 recorded, 0 to run)"), std::string::npos) << output;
   EXPECT_EQ(episodes_in(out).size(), 4u);
+  // a smaller run reports its own episodes and keeps the others in the file
+  auto fewer = bench_args(out, testing::domains::kBenchFirst + 4, 1);
+  ASSERT_EQ(run_command(fewer, &output, {}, std::chrono::seconds(120)), 0) << output;
+  EXPECT_NE(output.find("(2 recorded, 0 to run)"), std::string::npos) << output;
+  EXPECT_NE(output.find("2 of the 4 records"), std::string::npos) << output;
+  EXPECT_NE(testing::read_text(out / "results.json").find("\"episodes\": 1"), std::string::npos)
+      << testing::read_text(out / "results.json");
+  EXPECT_EQ(episodes_in(out).size(), 4u);
+  // a larger one runs only the episodes it adds: episode 2 of each policy
+  auto more = bench_args(out, testing::domains::kBenchFirst + 4, 3);
+  ASSERT_EQ(run_command(more, &output, {}, std::chrono::seconds(300)), 0) << output;
+  EXPECT_NE(output.find("(4 recorded, 2 to run)"), std::string::npos) << output;
+  const auto all = episodes_in(out);
+  ASSERT_EQ(all.size(), 6u) << output;
+  std::set<std::string> keys;
+  for (const auto& e : all) {
+    keys.insert(e.policy() + "/" + std::to_string(e.episode()));
+    EXPECT_EQ(e.noise_seed(), 7919 * e.episode() + 1) << "episode i walks noise seed i";
+  }
+  EXPECT_EQ(keys.size(), 6u) << "an episode was run twice";
+  EXPECT_TRUE(keys.count("front-only/2") && keys.count("foothold-front/2")) << output;
+  // an episode recorded as failed fails every rerun until --retry-failed runs it again
+  {
+    records::EpisodeRecord failed = all.front();
+    failed.set_outcome("failed");
+    failed.set_reason("worker 0 failed (attempt 2): made up by the test");
+    auto w = records::RecordWriter::open((out / "episodes.qnrec").string(), records::kEpisodes);
+    w.append(failed);
+    w.close();
+  }
+  ASSERT_EQ(run_command(more, &output, {}, std::chrono::seconds(120)), 1) << output;
+  EXPECT_NE(output.find("(6 recorded, 0 to run)"), std::string::npos) << output;
+  EXPECT_NE(output.find("1 episode(s) failed"), std::string::npos) << output;
+  EXPECT_NE(output.find("--retry-failed"), std::string::npos) << output;
+  auto retry = more;
+  retry.push_back("--retry-failed");
+  ASSERT_EQ(run_command(retry, &output, {}, std::chrono::seconds(300)), 0) << output;
+  EXPECT_NE(output.find("(5 recorded, 1 to run)"), std::string::npos) << output;
+  EXPECT_EQ(episodes_in(out).size(), 8u) << "the failed record is kept, its retry added";
+  EXPECT_EQ(episodes_in(out).back().outcome() == "failed", false);
+  // other scenes are another experiment: refused, the records kept
+  auto other = bench_args(out, testing::domains::kBenchFirst + 4, 3);
+  other[7] = "1004";  // --seeds
+  EXPECT_EQ(run_command(other, &output), 2) << output;
+  EXPECT_NE(output.find("holds episodes on other scenes (scenes: seeds 1003)"), std::string::npos)
+      << output;
+  EXPECT_EQ(episodes_in(out).size(), 8u);
 }
 
 TEST(Bench, BadInputIsRefusedAndKeepsWhatIsRecorded) {
@@ -125,6 +173,73 @@ TEST(Bench, BadInputIsRefusedAndKeepsWhatIsRecorded) {
             std::string::npos)
       << output;
   EXPECT_FALSE(fs::exists(dir.path() / "m_ours" / "episodes.qnrec"));
+  // an --out that is a file; DDS domains past 232
+  std::ofstream(dir.path() / "file") << "not a folder";
+  EXPECT_EQ(run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--out",
+                         (dir.path() / "file").string()},
+                        &output),
+            2);
+  EXPECT_NE(output.find("is a file, not a folder"), std::string::npos) << output;
+  EXPECT_EQ(run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--first-domain", "200",
+                         "--workers", "40", "--out", (dir.path() / "d").string()},
+                        &output),
+            2);
+  EXPECT_NE(output.find("reaches DDS domain 239"), std::string::npos) << output;
+  // scene files: none for table4's straight paths; a static one fits only the static row
+  const fs::path room = dir.path() / "room.yaml";
+  ASSERT_EQ(
+      run_command({QUADNAV_EXE, "scenes", "generate", "--seed", "1003", "--out", room.string()},
+                  &output),
+      0)
+      << output;
+  EXPECT_EQ(run_command({QUADNAV_EXE, "bench", "--suite", "table4", "--scenes", room.string(),
+                         "--out", (dir.path() / "t4").string()},
+                        &output),
+            2);
+  EXPECT_NE(output.find("--scenes does not apply"), std::string::npos) << output;
+  EXPECT_EQ(run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--scenes", room.string(),
+                         "--out", (dir.path() / "t2").string()},
+                        &output),
+            2);
+  EXPECT_NE(output.find("room.yaml: a static scene, and suite table2 has a dynamic row"),
+            std::string::npos)
+      << output;
+  // with --scene-type static it is taken (and the run stops at the next check, the domains)
+  EXPECT_EQ(run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--scenes", room.string(),
+                         "--scene-type", "static", "--first-domain", "200", "--workers", "40",
+                         "--out", (dir.path() / "t2").string()},
+                        &output),
+            2);
+  EXPECT_NE(output.find("reaches DDS domain"), std::string::npos) << output;
+  // a folder whose records are another suite's, or numbered by an older quadnav bench
+  auto folder_with = [&](const std::string& name, const std::string& suite,
+                         const std::string& marker) {
+    const fs::path f = dir.path() / name;
+    fs::create_directories(f);
+    if (!marker.empty()) std::ofstream(f / "suite.txt") << marker;
+    records::EpisodeRecord r;
+    r.set_suite(suite);
+    r.set_policy("ours");
+    r.set_scene_type("static");
+    r.set_outcome("success");
+    auto w = records::RecordWriter::open((f / "episodes.qnrec").string(), records::kEpisodes);
+    w.append(r);
+    w.close();
+    return f;
+  };
+  const fs::path foreign = folder_with("foreign", "table3", "");
+  EXPECT_EQ(
+      run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--out", foreign.string()}, &output),
+      2);
+  EXPECT_NE(output.find("holds an episode of suite 'table3'"), std::string::npos) << output;
+  EXPECT_EQ(episodes_in(foreign).size(), 1u);
+  const fs::path older = folder_with("older", "table2", "table2\n");
+  EXPECT_EQ(
+      run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--out", older.string()}, &output),
+      2);
+  EXPECT_NE(output.find("written by an older quadnav bench"), std::string::npos) << output;
+  EXPECT_EQ(episodes_in(older).size(), 1u);
+  EXPECT_EQ(testing::read_text(older / "suite.txt"), "table2\n");
 }
 
 TEST(Bench, AWorkerThatNeverBecomesHealthyEndsTheRunWithItsReason) {

@@ -3,11 +3,22 @@
 
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <array>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <map>
 #include <string>
 
+#include <fmt/format.h>
+
 #include "quadnav/orchestrator/benchmark.hpp"
+#include "quadnav/orchestrator/progress.hpp"
+#include "quadnav/sim/scene_generator.hpp"
+#include "quadnav/sim/scene_io.hpp"
 
 namespace {
 
@@ -73,6 +84,108 @@ TEST(Suites, Table2StaticRowMovesNothing) {
   }
   EXPECT_EQ(names(suite_named("ablation-cameras", "")),
             (std::vector<std::string>{"front-only", "foothold-front"}));
+}
+
+// Table 4: the n-step snapshots on the 5 m straight path, driven at 0.3 m/s without the
+// navigation policy, each snapshot from --models
+TEST(Suites, Table4WalksTheStraightPathWithEachSnapshot) {
+  const SuiteSpec s = suite_named("table4", "/models");
+  EXPECT_EQ(names(s), (std::vector<std::string>{"n100", "n300", "n500", "n900", "n1500"}));
+  for (const auto& p : s.policies) {
+    EXPECT_FALSE(p.nav_policy) << p.name;
+    EXPECT_TRUE(p.foothold) << p.name;
+    EXPECT_EQ(p.foothold_model, "/models/foothold_" + p.name + ".pt");
+  }
+  ASSERT_EQ(s.scene_types.size(), 2u);
+  for (const auto& t : s.scene_types) EXPECT_TRUE(t.straight) << t.name;
+  for (const EpisodeJob& j : suite_jobs(s, 1, {2000}, {})) {
+    EXPECT_NEAR(j.scene.geodesic_m, 5.0, 0.5) << j.scene_type.name;
+    EXPECT_EQ(j.scene.dynamic.enabled, j.scene_type.name == "dynamic");
+  }
+  // its scenes are its own: scene files are refused, naming the suite
+  EXPECT_THROW(suite_jobs(s, 1, {}, {"/nonexistent.yaml"}), std::exception);
+}
+
+// episode i is the same task with the same noise seed for every policy and every run length,
+// so a longer run extends a shorter one and policies compare task by task
+TEST(Suites, EpisodeNumbersAndKeysDoNotDependOnTheRunsLength) {
+  const SuiteSpec s = suite_named("table2", "");
+  const auto short_run = suite_jobs(s, 2, {2000, 2001}, {});
+  const auto long_run = suite_jobs(s, 5, {2000, 2001}, {});
+  std::map<std::string, const EpisodeJob*> by_key;
+  for (const auto& j : long_run) by_key[episode_key(j)] = &j;
+  EXPECT_EQ(by_key.size(), long_run.size()) << "keys are unique";
+  for (const auto& j : short_run) {
+    const auto it = by_key.find(episode_key(j));
+    ASSERT_NE(it, by_key.end()) << episode_key(j);
+    EXPECT_EQ(it->second->number, j.number);
+    EXPECT_EQ(it->second->seed, j.seed);
+    EXPECT_EQ(it->second->scene.start_m, j.scene.start_m);
+  }
+  for (const auto& j : long_run) {
+    EXPECT_EQ(j.seed, 7919 * j.number + 1);
+    // episode 3 on two seeds: seed 2001's second task
+    if (j.number == 3) {
+      EXPECT_EQ(j.scene.seed, 2001u);
+      EXPECT_EQ(j.scene.task, 1u);
+    }
+  }
+  quadnav::records::EpisodeRecord r;
+  r.set_policy("ours");
+  r.set_scene_type("dynamic");
+  r.set_episode(3);
+  r.set_scene_seed(2001);
+  r.set_task(1);
+  EXPECT_EQ(episode_key(r), "ours/dynamic/3/2001/1");
+}
+
+// a scene file in a static row loses its people and relocations; a static file cannot make a
+// dynamic row
+TEST(Suites, SceneFilesTakeTheirRowsSwitches) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / fmt::format("quadnav_suites_{}", getpid());
+  fs::create_directories(dir);
+  quadnav::sim::GeneratorOptions o;
+  o.seed = 2002;
+  o.dynamic = true;
+  quadnav::sim::write_scene(quadnav::sim::generate_scene(o), dir / "moving.yaml");
+  o.dynamic = false;
+  quadnav::sim::write_scene(quadnav::sim::generate_scene(o), dir / "still.yaml");
+  const SuiteSpec s = suite_named("table2", "");
+  const auto jobs = suite_jobs(s, 2, {}, {dir / "moving.yaml"});
+  ASSERT_FALSE(jobs.empty());
+  for (const auto& j : jobs) {
+    EXPECT_EQ(j.scene.dynamic.enabled, j.scene_type.name == "dynamic");
+    EXPECT_EQ(j.scene.movers.empty(), j.scene_type.name == "static");
+  }
+  try {
+    suite_jobs(s, 1, {}, {dir / "still.yaml"});
+    ADD_FAILURE() << "a static scene in the dynamic row was taken";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("still.yaml: a static scene"), std::string::npos)
+        << e.what();
+  }
+  fs::remove_all(dir);
+}
+
+// a resumed run's bar starts where the folder was, and its ETA counts only this run's work
+TEST(ProgressBar, AResumedRunsEtaCountsOnlyItsOwnEpisodes) {
+  char* text = nullptr;
+  size_t size = 0;
+  std::FILE* out = open_memstream(&text, &size);
+  ASSERT_NE(out, nullptr);
+  {
+    ProgressBar bar(out);
+    bar.begin("bench", 10, 8);
+    bar.update(8);  // nothing new yet: no rate to tell an ETA from
+    bar.finish();
+  }
+  std::fflush(out);
+  const std::string drawn(text, size);
+  EXPECT_NE(drawn.find("8/10 ETA ?"), std::string::npos) << drawn;
+  EXPECT_NE(drawn.find("[###################.....]"), std::string::npos) << drawn;
+  std::fclose(out);
+  std::free(text);
 }
 
 // the benchmark's stuck rule, fed at the ground truth's 100 Hz

@@ -57,7 +57,8 @@ std::vector<std::string> suite_names();
 
 /// One episode to run.
 struct EpisodeJob {
-  size_t index = 0;  ///< position in the suite's job list: the resume key with policy and type
+  size_t index = 0;     ///< position in this run's job list (the order workers take them in)
+  uint64_t number = 0;  ///< the episode's number within its policy and scene type, 0..n-1
   PolicySpec policy;
   SceneType scene_type;
   sim::Scene scene;
@@ -65,7 +66,12 @@ struct EpisodeJob {
 };
 
 /// The episodes of a suite: for each policy and scene type, episodes 0..n-1 on the scene seeds
-/// `seeds` in turn (task k of a seed on its k-th visit), or on the given scene files.
+/// `seeds` in turn (task k of a seed on its k-th visit), or on the given scene files in turn
+/// (with the scene type's switches applied: a static row drops a file's people and
+/// relocations). Episode i is the same task, on the same scene with the same noise seed, for
+/// every policy and whatever n is, so a longer run extends a shorter one. Throws
+/// std::invalid_argument for scene files given to a suite that makes its own (table4's
+/// straight paths), or a file that does not parse (naming it).
 std::vector<EpisodeJob> suite_jobs(const SuiteSpec& suite, int episodes,
                                    const std::vector<uint64_t>& seeds,
                                    const std::vector<std::filesystem::path>& scene_files);
@@ -92,6 +98,9 @@ struct BenchOptions {
   std::string log_level = "warn";
   std::string command_line;
   bool progress = true;
+  /// Run again the episodes recorded as failed (a worker died twice under them); the new
+  /// record replaces the old one in the report.
+  bool retry_failed = false;
   /// Test hook: after this many finished episodes, SIGKILL worker 0's sim_service once.
   int kill_worker_after = -1;
 };
@@ -100,6 +109,11 @@ struct BenchOptions {
 /// scenes/, workers/<k>/ (process logs), results.json, report.md, plots. Resumes when out
 /// already holds this suite. Returns the exit code: 0 done, 1 failed, 2 bad input.
 int run_benchmark(const BenchOptions& options, services::Shutdown& shutdown);
+
+/// What identifies a recorded episode across runs of one folder: policy, scene type, episode
+/// number, scene seed and task. A rerun skips the jobs whose key is recorded.
+std::string episode_key(const records::EpisodeRecord& r);
+std::string episode_key(const EpisodeJob& j);
 
 /// Success: within 2 x 0.4875 m of the goal (Ren et al. 2023, section 5.1.3).
 inline constexpr double kBenchSuccessRadiusM = 2 * 0.4875;

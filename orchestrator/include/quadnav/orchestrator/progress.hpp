@@ -13,8 +13,9 @@ namespace quadnav::orchestrator {
 class ProgressBar final {
  public:
   explicit ProgressBar(std::FILE* out = stderr);
-  /// Starts a new phase; the rate and ETA restart with it.
-  void begin(const std::string& label, long total);
+  /// Starts a new phase; the rate and ETA restart with it. `already` of `total` were done
+  /// before it (a resumed run): they fill the bar but do not count towards the rate.
+  void begin(const std::string& label, long total, long already = 0);
   void update(long done, const std::string& note = {});
   /// Ends the phase's line.
   void finish(const std::string& note = {});
@@ -29,6 +30,7 @@ class ProgressBar final {
   std::string label_;
   long total_ = 0;
   long done_ = 0;
+  long already_ = 0;
   std::chrono::steady_clock::time_point start_;
   std::chrono::steady_clock::time_point last_draw_;
   int last_decile_ = -1;
