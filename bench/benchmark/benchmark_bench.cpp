@@ -36,6 +36,9 @@ struct Run {
   double sim_s = 0.0;
   double episode_wall_s = 0.0;
   int success = 0;
+  // the foothold-front episodes alone: the loop with the foothold net in it
+  double foothold_sim_s = 0.0;
+  double foothold_wall_s = 0.0;
 };
 
 Run bench(const fs::path& quadnav, const fs::path& out, int workers, int episodes,
@@ -84,6 +87,10 @@ Run bench(const fs::path& quadnav, const fs::path& out, int workers, int episode
     r.sim_s += e.duration_s();
     r.episode_wall_s += e.wall_s();
     r.success += e.outcome() == "success" ? 1 : 0;
+    if (e.policy() == "foothold-front") {
+      r.foothold_sim_s += e.duration_s();
+      r.foothold_wall_s += e.wall_s();
+    }
   }
   return r;
 }
@@ -143,7 +150,19 @@ int main(int argc, char** argv) {
     }
     fs::remove_all(work, ec);
     auto per_min = [](const Run& r) { return r.wall_s > 0 ? 60.0 * r.episodes / r.wall_s : 0.0; };
-    auto rtf = [](const Run& r) { return r.episode_wall_s > 0 ? r.sim_s / r.episode_wall_s : 0.0; };
+    // the real-time factor of the full stack: foothold-front episodes only, since front-only
+    // runs no foothold net and would dilute the backbone's cost by half
+    auto rtf = [](const Run& r) {
+      return r.foothold_wall_s > 0 ? r.foothold_sim_s / r.foothold_wall_s : 0.0;
+    };
+    auto rtf_all = [](const Run& r) {
+      return r.episode_wall_s > 0 ? r.sim_s / r.episode_wall_s : 0.0;
+    };
+    const std::string shipped_backbone =
+        perception::FootholdNet::load(
+            (bin.parent_path() / "share" / "quadnav" / "models" / "foothold_policy.pt").string())
+            .meta()
+            .backbone;
     // how long episodes walk differs between runs (their outcomes do): simulated seconds per
     // wall second is the throughput that does not depend on it
     auto sim_rate = [](const Run& r) { return r.wall_s > 0 ? r.sim_s / r.wall_s : 0.0; };
@@ -157,21 +176,26 @@ int main(int argc, char** argv) {
         "  \"sim_s_per_wall_s_1\": {:.2f},\n  \"sim_s_per_wall_s_2\": {:.2f},\n"
         "  \"sim_speedup_2_over_1\": {:.2f},\n"
         "  \"cpu_s_per_sim_s_1\": {:.3f},\n  \"cpu_s_per_sim_s_2\": {:.3f},\n"
-        "  \"full_stack_rtf\": {:.2f},\n  \"full_stack_rtf_resnet34\": {},\n"
+        "  \"full_stack_rtf\": {:.2f},\n  \"full_stack_rtf_backbone\": \"{}\",\n"
+        "  \"full_stack_rtf_resnet34\": {},\n  \"full_stack_rtf_both_policies\": {:.2f},\n"
         "  \"episodes_each\": {},\n  \"success_1\": {},\n  \"success_2\": {},\n"
         "  \"wall_s_1\": {:.1f},\n  \"wall_s_2\": {:.1f},\n  \"wall_s_resnet34\": {},\n"
         "  \"notes\": \"ablation-cameras suite (front-only and foothold-front) on one scene; "
         "episodes per minute include process start-up; sim_s_per_wall_s is simulated time "
         "over the whole run's wall time, cpu_s_per_sim_s the CPU (user + system) of every "
-        "process over simulated time; RTF is sim time over wall time inside "
-        "episodes, lockstep with 12/8 ms perception latency; the ResNet34 run uses fresh weights "
-        "(latency only)\",\n"
+        "process over simulated time; full_stack_rtf is sim time over wall time inside the "
+        "foothold-front episodes of the 1-worker run (the shipped foothold net, "
+        "full_stack_rtf_backbone), lockstep with 12/8 ms perception latency; "
+        "full_stack_rtf_resnet34 the same with the paper's ResNet34 in its place, fresh "
+        "weights (latency only); full_stack_rtf_both_policies counts the front-only episodes "
+        "too\",\n"
         "  \"target\": \"speedup_2_over_1 >= 1.6\"\n}}\n",
         fmt::gmtime(std::time(nullptr)), episodes, seeds, dds_config,
         skip_resnet34 ? " --skip-resnet34" : "", dds_config, per_min(one), per_min(two),
         per_min(one) > 0 ? per_min(two) / per_min(one) : 0.0, sim_rate(one), sim_rate(two),
         sim_rate(one) > 0 ? sim_rate(two) / sim_rate(one) : 0.0, cpu_rate(one), cpu_rate(two),
-        rtf(one), skip_resnet34 ? std::string("null") : fmt::format("{:.2f}", rtf(r34)),
+        rtf(one), shipped_backbone,
+        skip_resnet34 ? std::string("null") : fmt::format("{:.2f}", rtf(r34)), rtf_all(one),
         one.episodes, one.success, two.success, one.wall_s, two.wall_s,
         skip_resnet34 ? std::string("null") : fmt::format("{:.1f}", r34.wall_s));
     const fs::path out(out_path);
