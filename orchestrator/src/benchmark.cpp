@@ -1019,9 +1019,15 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
         trained_by = "quadnav train foothold-rl";
       }
       if (trained_by != nullptr) {
-        throw std::invalid_argument(fmt::format(
-            "policy '{}' needs {}: train it with `{}`, copy it there, or leave out --models",
-            pol.name, (o.models_dir / file).string(), trained_by));
+        const std::string need = fmt::format("policy '{}' needs {}", pol.name,
+                                             (o.models_dir / file).string());
+        throw std::invalid_argument(
+            o.models_given
+                ? fmt::format("{}: train it with `{}`, copy it there, or leave out --models", need,
+                              trained_by)
+                : fmt::format("{}, a shipped model missing from this install: train it with "
+                              "`{}` and pass --models DIR, or reinstall",
+                              need, trained_by));
       }
     }
   } catch (const std::exception& e) {

@@ -198,6 +198,7 @@ int main(int argc, char** argv) {
     for (const auto& f : bench_scenes) bench_opts.scene_files.emplace_back(f);
     if (!models_dir.empty()) {
       bench_opts.models_dir = fs::absolute(models_dir);
+      bench_opts.models_given = true;
     } else {
       bench_opts.models_dir = executable_dir().parent_path() / "share" / "quadnav" / "models";
     }

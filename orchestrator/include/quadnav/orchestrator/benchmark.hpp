@@ -85,6 +85,7 @@ struct BenchOptions {
   std::vector<uint64_t> seeds;    ///< empty: the held-out test seeds
   std::filesystem::path bin_dir;  ///< where the service executables are
   std::filesystem::path models_dir;
+  bool models_given = false;  ///< --models was given (else models_dir is the shipped folder)
   uint32_t first_domain = 40;  ///< worker k uses first_domain + k
   /// Run on process sets that are already up (started by systemd, `quadnav launch`, compose or
   /// on other hosts) instead of starting them: worker k is the sim_service,
