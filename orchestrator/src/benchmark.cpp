@@ -471,6 +471,7 @@ records::EpisodeRecord run_episode(WorkerSet& w, services::Participant& p, const
   Eigen::Vector2d goal = job.scene.goal_m;
   std::vector<Eigen::Vector2d> path{job.scene.start_m.head<2>()};
   StuckDetector stuck;
+  double next_command_s = 0.0;  // Table 4: when the next command the orchestrator sends is recorded
   double path_m = 0.0;
   double t = 0.0;
   uint32_t collisions = 0;
@@ -517,6 +518,11 @@ records::EpisodeRecord run_episode(WorkerSet& w, services::Participant& p, const
         c.v_forward_mps = 0.3;
         c.yaw_rate_rad_s = std::clamp(-1.5 * xy.y() - 2.0 * yaw_of(gt.quat_world_body), -0.5, 0.5);
         com_w.publish(c);
+        if (t >= next_command_s) {  // recorded at the navigation policy's 13 Hz, as its are
+          next_command_s = t + 1.0 / 13.0;
+          rec.add_commands(static_cast<float>(c.v_forward_mps));
+          rec.add_commands(static_cast<float>(c.yaw_rate_rad_s));
+        }
       }
       if ((xy - goal).norm() <= kBenchSuccessRadiusM) {
         outcome = "success";
@@ -1019,8 +1025,8 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
         trained_by = "quadnav train foothold-rl";
       }
       if (trained_by != nullptr) {
-        const std::string need = fmt::format("policy '{}' needs {}", pol.name,
-                                             (o.models_dir / file).string());
+        const std::string need =
+            fmt::format("policy '{}' needs {}", pol.name, (o.models_dir / file).string());
         throw std::invalid_argument(
             o.models_given
                 ? fmt::format("{}: train it with `{}`, copy it there, or leave out --models", need,
