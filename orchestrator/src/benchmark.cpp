@@ -728,7 +728,7 @@ std::vector<records::EpisodeRecord> current_records(const std::vector<records::E
 
 int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<EpisodeJob>& jobs,
              const std::vector<const EpisodeJob*>& chosen, const std::string& dds_xml,
-             int episodes_asked, std::vector<records::EpisodeRecord> done,
+             int episodes_asked, const std::vector<records::EpisodeRecord>& done,
              records::RecordWriter& writer, const fs::path& episodes_file,
              services::Shutdown& shutdown) {
   // what is already recorded is kept and skipped (a failed one too, unless asked to retry it)
@@ -1057,8 +1057,8 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
     return services::kExitUsage;
   }
   try {
-    return run_jobs(o, suite, jobs, chosen, dds_xml, episodes_asked, std::move(done), *writer,
-                    episodes_file, shutdown);
+    return run_jobs(o, suite, jobs, chosen, dds_xml, episodes_asked, done, *writer, episodes_file,
+                    shutdown);
   } catch (const std::exception& e) {
     std::cerr << fmt::format("\nquadnav bench: {}; what was recorded in {} is kept\n", e.what(),
                              episodes_file.string());

@@ -54,7 +54,8 @@ void ProgressBar::draw(bool final_line, const std::string& note) {
   const double frac = static_cast<double>(done_) / static_cast<double>(total_);
   // the rate of this phase's own work: what a resumed run found done took no time here
   const long fresh = done_ - already_;
-  const double eta = fresh > 0 ? elapsed * static_cast<double>(total_ - done_) / fresh : NAN;
+  const double eta =
+      fresh > 0 ? elapsed * static_cast<double>(total_ - done_) / static_cast<double>(fresh) : NAN;
   constexpr int kWidth = 24;
   const int filled = static_cast<int>(frac * kWidth);
   const std::string bar = std::string(filled, '#') + std::string(kWidth - filled, '.');
