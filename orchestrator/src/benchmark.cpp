@@ -9,6 +9,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <ctime>
 #include <deque>
 #include <fstream>
@@ -119,11 +120,19 @@ std::vector<EpisodeJob> suite_jobs(const SuiteSpec& suite, int episodes,
         // the row has one
         const size_t k = static_cast<size_t>(i) % files.size();
         scene = files[k];
-        if (type.dynamic && !scene.dynamic.enabled) {
+        if (type.dynamic && (type.movers || type.relocations) && !scene.dynamic.enabled) {
           throw std::invalid_argument(fmt::format(
-              "{}: a static scene, and suite {} has a dynamic row: give scene files made with "
-              "`quadnav scenes generate --dynamic`, or --scene-type static",
-              scene_files[k].string(), suite.name));
+              "{}: a static scene, and the '{}' row of suite {} has people or relocating "
+              "objects: give scene files made with `quadnav scenes generate --dynamic`, or "
+              "leave the row out with --scene-type",
+              scene_files[k].string(), type.name, suite.name));
+        }
+        if (type.dynamic && !scene.dynamic.enabled) {
+          // a row where only the goal moves (table3's static one): dynamic rules, no more
+          scene.dynamic = sim::DynamicRules{};
+          scene.dynamic.enabled = true;
+          scene.dynamic.relocate_objects = false;
+          scene.movers.clear();
         }
         if (!type.dynamic) {
           scene.dynamic = sim::DynamicRules{};
@@ -651,11 +660,13 @@ namespace {
 
 // Checks that `out` may take this run: it holds nothing, or this suite's episodes drawn from the
 // same scenes (a folder is one experiment; --episodes may grow or shrink it). Returns what it
-// holds. Throws std::runtime_error saying what does not fit.
-std::vector<records::EpisodeRecord> open_run_folder(const BenchOptions& o,
-                                                    const std::string& suite_name,
-                                                    const std::string& source,
-                                                    const fs::path& episodes_file) {
+// holds; with `write_marker`, records the suite and scenes in suite.txt. Throws
+// std::runtime_error saying what does not fit, having changed nothing.
+std::vector<records::EpisodeRecord> check_run_folder(const BenchOptions& o,
+                                                     const std::string& suite_name,
+                                                     const std::string& source,
+                                                     const fs::path& episodes_file,
+                                                     bool write_marker) {
   if (fs::exists(o.out) && !fs::is_directory(o.out)) {
     throw std::runtime_error(fmt::format("--out {} is a file, not a folder", o.out.string()));
   }
@@ -688,7 +699,7 @@ std::vector<records::EpisodeRecord> open_run_folder(const BenchOptions& o,
           "use another --out folder",
           o.out.string()));
     }
-    if (!held_source.empty() && held_source != source) {
+    if (!held_source.empty() && held_source != source && !done.empty()) {
       throw std::runtime_error(fmt::format(
           "{} holds episodes on other scenes ({}), and this command asks for {}: use another "
           "--out folder, or the same --seeds / --scenes",
@@ -702,9 +713,11 @@ std::vector<records::EpisodeRecord> open_run_folder(const BenchOptions& o,
                       episodes_file.string(), r.suite(), suite_name));
     }
   }
-  std::ofstream m(marker);
-  m << suite_name << "\n" << source << "\n";
-  if (!m.flush()) throw std::runtime_error(fmt::format("cannot write {}", marker.string()));
+  if (write_marker) {
+    std::ofstream m(marker);
+    m << suite_name << "\n" << source << "\n";
+    if (!m.flush()) throw std::runtime_error(fmt::format("cannot write {}", marker.string()));
+  }
   return done;
 }
 
@@ -766,10 +779,20 @@ int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<Ep
   std::atomic<bool> killed_once{false};
   ProgressBar bar;
   bar.begin("bench " + suite.name, static_cast<long>(chosen.size()), static_cast<long>(resumed));
+  bar.update(static_cast<long>(resumed));
   std::vector<records::EpisodeRecord> new_records;
   std::vector<std::string> worker_errors;
   // one worker's loop; `job` is the episode in its hands, which goes back to the queue if the
   // loop throws
+  // the episodes workers hold; one put back wakes the workers waiting on an empty queue
+  int in_hand = 0;
+  std::condition_variable handed_back;
+  auto release = [&](const EpisodeJob*& job, bool put_back) {  // with `mutex` held
+    if (put_back) queue.push_front(job);
+    job = nullptr;
+    --in_hand;
+    handed_back.notify_all();
+  };
   auto worker_loop = [&](int k, const EpisodeJob*& job) {
     const uint32_t domain = o.first_domain + static_cast<uint32_t>(k);
     std::optional<services::Participant> p;
@@ -785,10 +808,15 @@ int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<Ep
     for (;;) {
       job = nullptr;
       {
-        std::lock_guard lock(mutex);
+        std::unique_lock lock(mutex);
+        // an empty queue is the end only once no other worker holds an episode it may put back
+        while (queue.empty() && in_hand > 0 && !shutdown.requested()) {
+          handed_back.wait_for(lock, std::chrono::milliseconds(200));
+        }
         if (queue.empty() || shutdown.requested()) return;
         job = queue.front();
         queue.pop_front();
+        ++in_hand;
       }
       records::EpisodeRecord rec;
       bool cannot_start = false;
@@ -804,8 +832,7 @@ int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<Ep
                 cannot_start = true;
                 std::lock_guard lock(mutex);
                 worker_errors.push_back(e.what());
-                queue.push_front(job);
-                job = nullptr;
+                release(job, true);
                 break;
               }
               throw;
@@ -815,7 +842,7 @@ int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<Ep
               !killed_once.exchange(true)) {
             w.kill_sim();  // the test hook: this episode's worker dies under it
           }
-          rec = run_episode(w, *p, *job, scene_paths[job->index], suite,
+          rec = run_episode(w, *p, *job, scene_paths.at(job->index), suite,
                             job->index * 10 + static_cast<uint64_t>(attempt), shutdown);
           rec.set_attempt(static_cast<uint32_t>(attempt));
           break;
@@ -845,7 +872,7 @@ int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<Ep
       }
       std::lock_guard lock(mutex);
       writer.append(rec);
-      job = nullptr;
+      release(job, false);
       new_records.push_back(rec);
       ++finished;
       bar.update(static_cast<long>(resumed) + finished.load(),
@@ -856,15 +883,23 @@ int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<Ep
     const EpisodeJob* job = nullptr;
     try {
       worker_loop(k, job);
+      std::lock_guard lock(mutex);
+      if (job != nullptr) release(job, false);  // interrupted: not recorded, a rerun runs it
     } catch (const std::exception& e) {
       std::lock_guard lock(mutex);
       worker_errors.push_back(fmt::format("worker {}: {}", k, e.what()));
-      if (job != nullptr) queue.push_front(job);
+      if (job != nullptr) release(job, true);
       std::cerr << fmt::format("\nworker {} stops: {}\n", k, e.what());
     }
   };
   std::vector<std::thread> threads;
-  for (int k = 0; k < o.workers; ++k) threads.emplace_back(worker_main, k);
+  try {
+    for (int k = 0; k < o.workers; ++k) threads.emplace_back(worker_main, k);
+  } catch (const std::system_error& e) {
+    // the threads that did start finish the queue; the error is reported with the rest
+    std::lock_guard lock(mutex);
+    worker_errors.push_back(fmt::format("cannot start worker {}: {}", threads.size(), e.what()));
+  }
   for (auto& th : threads) th.join();
   bar.finish();
   writer.close();
@@ -1049,9 +1084,11 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
   std::vector<records::EpisodeRecord> done;
   std::optional<records::RecordWriter> writer;
   try {
-    done = open_run_folder(o, suite.name, source, episodes_file);
-    // a second bench on the same folder is refused here, by the file's lock
+    // checked before anything is written; then again under the record file's lock (a second
+    // bench on the same folder is refused by it), and only then is suite.txt written
+    check_run_folder(o, suite.name, source, episodes_file, false);
     writer.emplace(records::RecordWriter::open(episodes_file.string(), records::kEpisodes));
+    done = check_run_folder(o, suite.name, source, episodes_file, true);
   } catch (const std::exception& e) {
     std::cerr << "quadnav bench: " << e.what() << "\n";
     return services::kExitUsage;

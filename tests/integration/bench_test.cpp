@@ -201,7 +201,7 @@ TEST(Bench, BadInputIsRefusedAndKeepsWhatIsRecorded) {
                          "--out", (dir.path() / "t2").string()},
                         &output),
             2);
-  EXPECT_NE(output.find("room.yaml: a static scene, and suite table2 has a dynamic row"),
+  EXPECT_NE(output.find("room.yaml: a static scene, and the 'dynamic' row of suite table2"),
             std::string::npos)
       << output;
   // with --scene-type static it is taken (and the run stops at the next check, the domains)

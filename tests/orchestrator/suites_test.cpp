@@ -102,8 +102,6 @@ TEST(Suites, Table4WalksTheStraightPathWithEachSnapshot) {
     EXPECT_NEAR(j.scene.geodesic_m, 5.0, 0.5) << j.scene_type.name;
     EXPECT_EQ(j.scene.dynamic.enabled, j.scene_type.name == "dynamic");
   }
-  // its scenes are its own: scene files are refused, naming the suite
-  EXPECT_THROW(suite_jobs(s, 1, {}, {"/nonexistent.yaml"}), std::exception);
 }
 
 // episode i is the same task with the same noise seed for every policy and every run length,
@@ -158,13 +156,31 @@ TEST(Suites, SceneFilesTakeTheirRowsSwitches) {
     EXPECT_EQ(j.scene.dynamic.enabled, j.scene_type.name == "dynamic");
     EXPECT_EQ(j.scene.movers.empty(), j.scene_type.name == "static");
   }
-  try {
-    suite_jobs(s, 1, {}, {dir / "still.yaml"});
-    ADD_FAILURE() << "a static scene in the dynamic row was taken";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("still.yaml: a static scene"), std::string::npos)
-        << e.what();
+  auto refusal = [&](const char* suite, const fs::path& file) -> std::string {
+    try {
+      suite_jobs(suite_named(suite, ""), 1, {}, {file});
+    } catch (const std::invalid_argument& e) {
+      return e.what();
+    }
+    return "";
+  };
+  EXPECT_NE(refusal("table2", dir / "still.yaml")
+                .find("still.yaml: a static scene, and the "
+                      "'dynamic' row of suite table2"),
+            std::string::npos);
+  // table3's static row moves the goal alone: a static file makes it, goal moving
+  SuiteSpec table3 = suite_named("table3", "");
+  table3.scene_types.resize(1);
+  ASSERT_EQ(table3.scene_types[0].name, "static");
+  for (const auto& j : suite_jobs(table3, 2, {}, {dir / "still.yaml"})) {
+    EXPECT_TRUE(j.scene.dynamic.enabled);
+    EXPECT_TRUE(j.scene.dynamic.move_target);
+    EXPECT_FALSE(j.scene.dynamic.relocate_objects);
+    EXPECT_TRUE(j.scene.movers.empty());
   }
+  // table4 walks its own straight paths: scene files are refused, naming the suite
+  EXPECT_NE(refusal("table4", dir / "still.yaml").find("suite table4 walks its own"),
+            std::string::npos);
   fs::remove_all(dir);
 }
 
