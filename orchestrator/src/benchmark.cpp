@@ -1087,7 +1087,13 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
     // checked before anything is written; then again under the record file's lock (a second
     // bench on the same folder is refused by it), and only then is suite.txt written
     check_run_folder(o, suite.name, source, episodes_file, false);
-    writer.emplace(records::RecordWriter::open(episodes_file.string(), records::kEpisodes));
+    try {
+      writer.emplace(records::RecordWriter::open(episodes_file.string(), records::kEpisodes));
+    } catch (const records::RecordError& e) {
+      throw std::runtime_error(
+          fmt::format("cannot take {} (is another quadnav bench running on this folder?): {}",
+                      o.out.string(), e.what()));
+    }
     done = check_run_folder(o, suite.name, source, episodes_file, true);
   } catch (const std::exception& e) {
     std::cerr << "quadnav bench: " << e.what() << "\n";

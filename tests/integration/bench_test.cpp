@@ -240,6 +240,19 @@ TEST(Bench, BadInputIsRefusedAndKeepsWhatIsRecorded) {
   EXPECT_NE(output.find("written by an older quadnav bench"), std::string::npos) << output;
   EXPECT_EQ(episodes_in(older).size(), 1u);
   EXPECT_EQ(testing::read_text(older / "suite.txt"), "table2\n");
+  // a folder another bench holds (its record file open for writing)
+  const fs::path busy = dir.path() / "busy";
+  fs::create_directories(busy);
+  {
+    auto holder =
+        records::RecordWriter::open((busy / "episodes.qnrec").string(), records::kEpisodes);
+    EXPECT_EQ(
+        run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--out", busy.string()}, &output),
+        2);
+    EXPECT_NE(output.find("is another quadnav bench running on this folder?"), std::string::npos)
+        << output;
+    EXPECT_FALSE(fs::exists(busy / "suite.txt")) << "refused before writing";
+  }
 }
 
 TEST(Bench, AWorkerThatNeverBecomesHealthyEndsTheRunWithItsReason) {
