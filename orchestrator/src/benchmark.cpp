@@ -201,6 +201,9 @@ struct WorkerFailure : std::runtime_error {
 
 std::string tail_of(const fs::path& log) { return log_tail(log); }
 
+// "60", "2.5": a timeout as the user gave it
+std::string seconds(std::chrono::milliseconds t) { return fmt::format("{:g}", t.count() / 1000.0); }
+
 class WorkerSet final {
  public:
   WorkerSet(int id, uint32_t domain, fs::path dir, const BenchOptions& o)
@@ -210,7 +213,8 @@ class WorkerSet final {
         bin_(o.bin_dir),
         level_(o.log_level),
         dds_config_(o.dds_config),
-        attach_(o.attach) {
+        attach_(o.attach),
+        ready_timeout_(std::chrono::milliseconds(static_cast<int64_t>(o.ready_timeout_s * 1000))) {
     fs::create_directories(dir_);
   }
   ~WorkerSet() { stop(); }
@@ -319,7 +323,7 @@ class WorkerSet final {
     services::Topic<msg::Health> t(p);
     services::Reader<msg::Health> r(p, t, &rejects);
     std::set<std::string> ready;
-    const auto deadline = Clock::now() + std::chrono::seconds(60);
+    const auto deadline = Clock::now() + ready_timeout_;
     msg::Health h{};
     while (ready.size() < pids_.size()) {
       if (const std::string d = dead(); !d.empty()) {
@@ -331,10 +335,15 @@ class WorkerSet final {
         for (const auto& [name, pid] : pids_) {
           if (ready.count(name)) continue;
           missing += (missing.empty() ? "" : ", ") + name;
-          tails += fmt::format("\n--- {} log ends:\n{}", name, tail_of(dir_ / (name + ".log")));
+          const fs::path log_file = dir_ / (name + ".log");
+          const std::string tail = tail_of(log_file);
+          tails += tail.empty()
+                       ? fmt::format("\n--- {} wrote nothing to {}", name, log_file.string())
+                       : fmt::format("\n--- {} log ends:\n{}", name, tail);
         }
         throw WorkerFailure(
-            fmt::format("worker {}: {} never became healthy within 60 s{}", id_, missing, tails));
+            fmt::format("worker {}: {} never became healthy within {} s (--ready-timeout){}", id_,
+                        missing, seconds(ready_timeout_), tails));
       }
       while (r.take(h)) {
         const std::string name(services::field_view(h.name));
@@ -357,7 +366,7 @@ class WorkerSet final {
     const std::set<std::string> wanted{"sim_service", "controller_service", "perception_service"};
     std::map<std::string, std::map<int64_t, int>> seen;  // service -> pid -> READY samples
     std::set<std::string> ready;
-    const auto deadline = Clock::now() + std::chrono::seconds(60);
+    const auto deadline = Clock::now() + ready_timeout_;
     msg::Health h{};
     while (ready.size() < wanted.size()) {
       if (Clock::now() > deadline) {
@@ -366,9 +375,9 @@ class WorkerSet final {
           if (!ready.count(name)) missing += (missing.empty() ? "" : ", ") + name;
         }
         throw WorkerFailure(fmt::format(
-            "worker {}: no running {} on DDS domain {} within 60 s (--attach expects them "
+            "worker {}: no running {} on DDS domain {} within {} s (--attach expects them "
             "running there: check the launcher, the hosts and the DDS config)",
-            id_, missing, domain_));
+            id_, missing, domain_, seconds(ready_timeout_)));
       }
       while (r.take(h)) {
         const std::string service(services::field_view(h.service));
@@ -389,6 +398,7 @@ class WorkerSet final {
   std::string level_;
   std::string dds_config_;
   bool attach_ = false;
+  std::chrono::milliseconds ready_timeout_;
   std::map<std::string, pid_t> pids_;
   PolicySpec policy_;
   bool running_ = false;
@@ -769,10 +779,34 @@ int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<Ep
     scene_by_episode[fmt::format("{}/{}", j.scene_type.name, j.number)] = &j.scene;
   }
   const size_t resumed = chosen.size() - queue.size();
+  // each started worker's domain is this machine's alone while the run lasts: a second bench
+  // (or a launch) on the same domain would mix its topics with this one's
+  std::vector<uint32_t> domains;
+  std::vector<DomainLock> domain_locks;
+  if (o.attach) {
+    for (int k = 0; k < o.workers; ++k)
+      domains.push_back(o.first_domain + static_cast<uint32_t>(k));
+  } else if (!queue.empty()) {
+    try {
+      domain_locks = claim_domains(o.first_domain, o.workers, o.first_domain_given, o.command_line);
+    } catch (const std::exception& e) {
+      std::cerr << fmt::format("quadnav bench: {}; what is recorded in {} is kept\n", e.what(),
+                               episodes_file.string());
+      return services::kExitUsage;
+    }
+    for (const auto& l : domain_locks) domains.push_back(l.domain());
+  }
+  std::string domain_list;
+  for (const uint32_t d : domains)
+    domain_list += (domain_list.empty() ? "" : ", ") + std::to_string(d);
   std::cerr << fmt::format(
-      "quadnav bench {}: {} episodes ({} recorded, {} to run) on {} worker(s); "
+      "quadnav bench {}: {} episodes ({} recorded, {} to run) on {} worker(s){}; "
       "results in {}\n",
-      suite.name, chosen.size(), resumed, queue.size(), o.workers, o.out.string());
+      suite.name, chosen.size(), resumed, queue.size(), o.workers,
+      domains.empty()
+          ? ""
+          : fmt::format(" (DDS domain{} {})", domains.size() > 1 ? "s" : "", domain_list),
+      o.out.string());
 
   std::mutex mutex;
   std::atomic<int> finished{0};
@@ -794,7 +828,7 @@ int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<Ep
     handed_back.notify_all();
   };
   auto worker_loop = [&](int k, const EpisodeJob*& job) {
-    const uint32_t domain = o.first_domain + static_cast<uint32_t>(k);
+    const uint32_t domain = domains.at(static_cast<size_t>(k));
     std::optional<services::Participant> p;
     try {
       p.emplace(domain, dds_xml);

@@ -9,11 +9,13 @@
 #include <filesystem>
 #include <iostream>
 #include <optional>
+#include <set>
 
 #include <fmt/chrono.h>
 #include <fmt/format.h>
 
 #include "quadnav/orchestrator/benchmark.hpp"
+#include "quadnav/orchestrator/child_process.hpp"
 #include "quadnav/orchestrator/launch_set.hpp"
 #include "quadnav/orchestrator/scene_commands.hpp"
 #include "quadnav/orchestrator/supervisor.hpp"
@@ -63,6 +65,22 @@ int launch(const LaunchOptions& opts, services::Shutdown& shutdown) {
   }
   if (opts.domain >= 0) {
     for (auto& p : set.processes) p.domain = static_cast<uint32_t>(opts.domain);
+  }
+  // the set's domains are this launch's alone on this machine: a second set on one of them
+  // (another launch, a bench) would read and write the same topics
+  std::vector<orchestrator::DomainLock> domain_locks;
+  try {
+    std::set<uint32_t> domains;
+    for (const auto& p : set.processes) domains.insert(p.domain);
+    std::string command = "quadnav launch " + set.origin;
+    for (const uint32_t d : domains) {
+      for (auto& l : orchestrator::claim_domains(d, 1, true, command)) {
+        domain_locks.push_back(std::move(l));
+      }
+    }
+  } catch (const std::exception& e) {
+    std::cerr << "quadnav launch: " << e.what() << " (--domain N runs the set on another)\n";
+    return services::kExitUsage;
   }
   const fs::path run_dir = opts.run_dir.empty() ? default_run_dir(set.name) : opts.run_dir;
   try {
@@ -159,10 +177,22 @@ int main(int argc, char** argv) {
   bench_cmd->add_option("--models", models_dir,
                         "folder with nav_policy.pt, foothold_policy.pt, foothold_rl.pt and "
                         "foothold_n<N>.pt (default: the shipped models)");
+  auto* first_domain_opt =
+      bench_cmd
+          ->add_option("--first-domain", bench_opts.first_domain,
+                       "DDS domain of worker 0; worker k uses this + k (default: the first "
+                       "domains from 40 that no other process set on this machine holds)")
+          ->check(CLI::Range(0, 200));
   bench_cmd
-      ->add_option("--first-domain", bench_opts.first_domain,
-                   "DDS domain of worker 0; worker k uses this + k")
-      ->check(CLI::Range(0, 200));
+      ->add_option("--ready-timeout", bench_opts.ready_timeout_s,
+                   "seconds a worker's services have to report healthy (default: 60)")
+      ->check(CLI::Range(0.5, 3600.0));
+  std::string bench_bin_dir;
+  bench_cmd
+      ->add_option("--bin-dir", bench_bin_dir,
+                   "folder with the sim_service, controller_service and perception_service to "
+                   "start (default: the one quadnav is in)")
+      ->check(CLI::ExistingDirectory);
   bench_cmd->add_option("--policy", bench_opts.policies,
                         "run only this policy of the suite (repeatable; default: all)");
   bench_cmd->add_option("--scene-type", bench_opts.scene_types,
@@ -194,7 +224,8 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) command_line += std::string(" ") + argv[i];
   if (const int code = train_commands.run(command_line); code >= 0) return code;
   if (bench_cmd->parsed()) {
-    bench_opts.bin_dir = executable_dir();
+    bench_opts.bin_dir = bench_bin_dir.empty() ? executable_dir() : fs::absolute(bench_bin_dir);
+    bench_opts.first_domain_given = first_domain_opt->count() > 0;
     for (const auto& f : bench_scenes) bench_opts.scene_files.emplace_back(f);
     if (!models_dir.empty()) {
       bench_opts.models_dir = fs::absolute(models_dir);

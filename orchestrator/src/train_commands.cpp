@@ -431,6 +431,8 @@ int eval_foothold_command(const EvalFootholdOptions& o) {
 class DdsEnvProcesses final {
  public:
   DdsEnvProcesses(const TrainOptions& o, fs::path dir) : o_(o), dir_(std::move(dir)) {
+    // the environments' domains are this run's alone on this machine (refused when held)
+    locks_ = claim_domains(o.domain, o.dds_envs, true, "quadnav train nav --out " + o.out);
     fs::create_directories(dir_);
     std::error_code ec;
     const fs::path bin = fs::read_symlink("/proc/self/exe", ec).parent_path();
@@ -478,6 +480,7 @@ class DdsEnvProcesses final {
   }
 
  private:
+  std::vector<DomainLock> locks_;
   TrainOptions o_;
   fs::path dir_;
   std::vector<pid_t> pids_;

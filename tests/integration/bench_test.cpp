@@ -3,9 +3,11 @@
 // resumes; bad input is refused with nothing lost.
 
 #include <gtest/gtest.h>
+#include <signal.h>
 
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <set>
 
 #include "quadnav/services/record_file.hpp"
@@ -268,6 +270,81 @@ TEST(Bench, AWorkerThatNeverBecomesHealthyEndsTheRunWithItsReason) {
   EXPECT_NE(output.find("no worker could run the remaining 2 episodes"), std::string::npos)
       << output;
   EXPECT_NE(output.find("perception_service exited with 2"), std::string::npos) << output;
+}
+
+// A worker whose process hangs instead of starting (here a sim_service that only sleeps): the
+// run gives up after --ready-timeout, says which service and why, and leaves nothing running.
+TEST(Bench, AWorkerThatHangsAtStartTimesOutWithItsReason) {
+  testing::TempDir dir;
+  const fs::path bin = dir.path() / "bin";
+  fs::create_directories(bin);
+  const fs::path real = fs::path(QUADNAV_EXE).parent_path();
+  fs::create_symlink(real / "controller_service", bin / "controller_service");
+  fs::create_symlink(real / "perception_service", bin / "perception_service");
+  const fs::path hang = bin / "sim_service";
+  std::ofstream(hang) << "#!/bin/sh\nwhile :; do sleep 1; done\n";
+  fs::permissions(hang, fs::perms::owner_all);
+  std::string output;
+  auto args = bench_args(dir.path() / "out", testing::domains::kBenchFirst + 12, 1);
+  args.insert(args.end(), {"--bin-dir", bin.string(), "--ready-timeout", "3"});
+  EXPECT_EQ(run_command(args, &output, {}, std::chrono::seconds(120)), 1);
+  EXPECT_NE(output.find("sim_service never became healthy within 3 s (--ready-timeout)"),
+            std::string::npos)
+      << output;
+  EXPECT_NE(output.find("no worker could run the remaining 2 episodes"), std::string::npos)
+      << output;
+  EXPECT_TRUE(episodes_in(dir.path() / "out").empty());
+  // the hung process went with the run
+  for (const auto& entry : fs::directory_iterator("/proc")) {
+    const std::string cmdline = testing::read_text(entry.path() / "cmdline");
+    EXPECT_EQ(cmdline.find(hang.string()), std::string::npos)
+        << entry.path() << " still runs: " << cmdline;
+  }
+}
+
+// A DDS domain held by another process set on this machine (here a `quadnav launch`) is not
+// shared: a bench or a second launch given it is refused, naming the holder; once the holder
+// stops, the domain is free again.
+TEST(Bench, ADomainAnotherProcessSetHoldsIsRefusedNamingIt) {
+  testing::TempDir dir;
+  const std::map<std::string, std::string> env{
+      {"QUADNAV_LOCK_DIR", (dir.path() / "locks").string()}};
+  const uint32_t domain = testing::domains::kBenchFirst + 16;
+  const fs::path set = dir.path() / "set.yaml";
+  std::ofstream(set) << "name: holder\nprocesses:\n"
+                     << "  - {name: idle, executable: /bin/sleep, args: ['60'], health: false}\n";
+  const std::string d = std::to_string(domain);
+  testing::ChildProcess launcher({QUADNAV_EXE, "launch", set.string(), "--run-dir",
+                                  (dir.path() / "run").string(), "--domain", d},
+                                 env, (dir.path() / "launch.log").string());
+  const fs::path lock = dir.path() / "locks" / ("domain-" + d + ".lock");
+  ASSERT_TRUE(testing::wait_until(
+      [&] { return testing::read_text(lock).find("quadnav launch") != std::string::npos; },
+      std::chrono::seconds(10)));
+  const std::string holder = "pid " + std::to_string(launcher.pid()) + ": quadnav launch";
+
+  std::string output;
+  const fs::path out = dir.path() / "out";
+  EXPECT_EQ(run_command(bench_args(out, domain, 1), &output, env), 2);
+  EXPECT_NE(output.find("DDS domain " + d + " is in use on this machine by " + holder),
+            std::string::npos)
+      << output;
+  EXPECT_TRUE(episodes_in(out).empty());
+  EXPECT_EQ(run_command({QUADNAV_EXE, "launch", set.string(), "--run-dir",
+                         (dir.path() / "run2").string(), "--domain", d},
+                        &output, env),
+            2);
+  EXPECT_NE(output.find("DDS domain " + d + " is in use on this machine by " + holder),
+            std::string::npos)
+      << output;
+
+  launcher.signal(SIGINT);
+  ASSERT_TRUE(launcher.wait_exit(std::chrono::seconds(10)));
+  EXPECT_EQ(run_command({QUADNAV_EXE, "launch", set.string(), "--run-dir",
+                         (dir.path() / "run3").string(), "--domain", d, "--duration", "0.5"},
+                        &output, env),
+            0)
+      << output;
 }
 
 }  // namespace

@@ -1,11 +1,17 @@
-// Launch files: what a valid one gives, and a clear error for each kind of mistake.
+// Launch files: what a valid one gives, and a clear error for each kind of mistake; the
+// machine-wide claims on DDS domains that keep two process sets apart.
 
 #include "quadnav/orchestrator/launch_set.hpp"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
+#include <cstdlib>
 #include <fstream>
+
+#include "quadnav/orchestrator/child_process.hpp"
 
 #include "test_support.hpp"
 
@@ -98,6 +104,91 @@ TEST(LaunchSet, DdsConfigFileResolvesFromTheLaunchFolder) {
                                           "set.yaml"),
                       dir.path(), kBinDir);
   EXPECT_EQ(set.dds_config_uri, "file://" + (dir.path() / "dds.xml").string());
+}
+
+// each case claims domains in its own lock folder, so it sees no other run's claims
+class DomainLockTest : public ::testing::Test {
+ protected:
+  void SetUp() override { setenv("QUADNAV_LOCK_DIR", (dir_.path() / "locks").c_str(), 1); }
+  void TearDown() override { unsetenv("QUADNAV_LOCK_DIR"); }
+  testing::TempDir dir_;
+};
+
+TEST_F(DomainLockTest, AHeldDomainIsRefusedNamingItsHolderOrSkipped) {
+  DomainLock held;
+  std::string by;
+  ASSERT_TRUE(DomainLock::try_take(41, "quadnav bench --out runs/a", &held, &by));
+  DomainLock other;
+  EXPECT_FALSE(DomainLock::try_take(41, "quadnav bench --out runs/b", &other, &by));
+  EXPECT_THAT(by, HasSubstr("quadnav bench --out runs/a"));
+  EXPECT_THAT(by, HasSubstr("pid " + std::to_string(getpid())));
+
+  // given domains: refused, with the holder and where a free run of them starts
+  try {
+    claim_domains(40, 2, true, "quadnav bench --out runs/b");
+    ADD_FAILURE() << "domain 41 is held";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_THAT(e.what(), HasSubstr("DDS domain 41 is in use on this machine by pid"));
+    EXPECT_THAT(e.what(), HasSubstr("runs/a"));
+    EXPECT_THAT(e.what(), HasSubstr("e.g. 42"));
+  }
+  // the refused claim let go of domain 40, which it had taken first
+  {
+    DomainLock free40;
+    EXPECT_TRUE(DomainLock::try_take(40, "probe", &free40, &by));
+  }
+  // the default: the first free ones
+  const std::vector<DomainLock> got = claim_domains(40, 2, false, "quadnav bench --out runs/b");
+  ASSERT_EQ(got.size(), 2u);
+  EXPECT_EQ(got[0].domain(), 40u);
+  EXPECT_EQ(got[1].domain(), 42u);
+  EXPECT_THROW(claim_domains(231, 3, false, "x"), std::invalid_argument);
+
+  // released when the holder goes: a retake succeeds
+  held = DomainLock();
+  DomainLock again;
+  EXPECT_TRUE(DomainLock::try_take(41, "quadnav launch", &again, &by));
+}
+
+TEST_F(DomainLockTest, AnotherProcessesClaimHoldsUntilItDies) {
+  int ready[2];
+  ASSERT_EQ(pipe(ready), 0);
+  const pid_t child = fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    DomainLock mine;
+    std::string by;
+    const bool ok = DomainLock::try_take(50, "the other run", &mine, &by);
+    const char c = ok ? 'y' : 'n';
+    if (write(ready[1], &c, 1) != 1) _exit(3);
+    pause();  // until killed
+    _exit(0);
+  }
+  char c = 0;
+  ASSERT_EQ(read(ready[0], &c, 1), 1);
+  ASSERT_EQ(c, 'y');
+  std::string by;
+  DomainLock lock;
+  EXPECT_FALSE(DomainLock::try_take(50, "this run", &lock, &by));
+  EXPECT_THAT(by, HasSubstr("pid " + std::to_string(child) + ": the other run"));
+  kill(child, SIGKILL);  // no clean-up of its own: the kernel drops the lock
+  waitpid(child, nullptr, 0);
+  EXPECT_TRUE(DomainLock::try_take(50, "this run", &lock, &by));
+  close(ready[0]);
+  close(ready[1]);
+}
+
+TEST_F(DomainLockTest, AnUnusableLockFolderIsNamed) {
+  setenv("QUADNAV_LOCK_DIR", "/proc/quadnav-cannot-be-here", 1);
+  DomainLock lock;
+  std::string by;
+  try {
+    DomainLock::try_take(40, "x", &lock, &by);
+    ADD_FAILURE() << "no lock folder can be made there";
+  } catch (const std::runtime_error& e) {
+    EXPECT_THAT(e.what(), HasSubstr("/proc/quadnav-cannot-be-here/domain-40.lock"));
+    EXPECT_THAT(e.what(), HasSubstr("QUADNAV_LOCK_DIR"));
+  }
 }
 
 }  // namespace

@@ -86,7 +86,12 @@ struct BenchOptions {
   std::filesystem::path bin_dir;  ///< where the service executables are
   std::filesystem::path models_dir;
   bool models_given = false;  ///< --models was given (else models_dir is the shipped folder)
-  uint32_t first_domain = 40;  ///< worker k uses first_domain + k
+  /// Worker k's DDS domain: given (first_domain_given), first_domain + k, each refused when
+  /// another process set on this machine holds it; else the first free ones from first_domain.
+  uint32_t first_domain = 40;
+  bool first_domain_given = false;
+  /// How long a started (or, with attach, an awaited) worker's services have to report READY.
+  double ready_timeout_s = 60.0;
   /// Run on process sets that are already up (started by systemd, `quadnav launch`, compose or
   /// on other hosts) instead of starting them: worker k is the sim_service,
   /// controller_service and perception_service that report READY on first_domain + k. A
