@@ -692,12 +692,15 @@ std::vector<records::EpisodeRecord> check_run_folder(const BenchOptions& o,
     }
   }
   const fs::path marker = o.out / "suite.txt";
+  const std::string revision = fmt::format("episode revision: {}", kEpisodeRevision);
   if (fs::exists(marker)) {
     std::ifstream in(marker);
     std::string held_suite;
     std::string held_source;
+    std::string held_revision;
     std::getline(in, held_suite);
     std::getline(in, held_source);
+    std::getline(in, held_revision);
     if (held_suite != suite_name) {
       throw std::runtime_error(
           fmt::format("{} holds results of suite '{}', not '{}': use another --out folder",
@@ -715,6 +718,15 @@ std::vector<records::EpisodeRecord> check_run_folder(const BenchOptions& o,
           "--out folder, or the same --seeds / --scenes",
           o.out.string(), held_source, source));
     }
+    if (held_revision != revision && !done.empty()) {
+      throw std::runtime_error(fmt::format(
+          "{} holds episodes run by a quadnav whose episodes play out differently ({}; this "
+          "quadnav: episode revision {}; docs/benchmark.md lists the changes): their results "
+          "would not mix with this run's. Use another --out folder",
+          o.out.string(),
+          held_revision.empty() ? "no episode revision: before revision 1" : held_revision,
+          kEpisodeRevision));
+    }
   }
   for (const auto& r : done) {
     if (r.suite() != suite_name) {
@@ -725,7 +737,7 @@ std::vector<records::EpisodeRecord> check_run_folder(const BenchOptions& o,
   }
   if (write_marker) {
     std::ofstream m(marker);
-    m << suite_name << "\n" << source << "\n";
+    m << suite_name << "\n" << source << "\n" << revision << "\n";
     if (!m.flush()) throw std::runtime_error(fmt::format("cannot write {}", marker.string()));
   }
   return done;

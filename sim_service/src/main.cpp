@@ -547,6 +547,7 @@ class SimService final : public ServiceBody {
       io_->event_w.publish(e);
       ctx_->log()->warn("episode {}: the robot fell at tick {}", episode_id_, world_->tick());
     }
+    if (!r.runaway.empty()) ctx_->log()->warn("episode {}: {}", episode_id_, r.runaway);
     if (r.target_moved) {
       msg::EpisodeEvent e{};
       e.episode_id = episode_id_;

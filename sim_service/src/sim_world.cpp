@@ -4,6 +4,8 @@
 #include <cmath>
 #include <stdexcept>
 
+#include <fmt/format.h>
+
 namespace quadnav::sim {
 namespace {
 
@@ -13,6 +15,7 @@ constexpr double kHoldKd = 0.5;
 // relocated objects keep this far from the trunk centre, so none appears under the robot
 constexpr double kRelocateClearanceM = 0.4;
 constexpr int kRelocateTries = 64;
+constexpr double kMoverWaitS = 1.0;  // a person stopped by the robot waits this long once clear
 const char* const kFeet[] = {"FR_foot", "FL_foot", "HR_foot", "HL_foot"};
 
 // platform-independent uniform draws from raw generator bits
@@ -66,6 +69,7 @@ void SimWorld::reset(const Scene& scene, uint64_t seed) {
   rng_.seed(seed);
   tick_ = 0;
   fallen_ = false;
+  runaway_ = false;
   travelled_m_ = 0.0;
   next_relocation_m_ = scene.dynamic.relocate_every_m;
   touching_.clear();
@@ -77,6 +81,7 @@ void SimWorld::reset(const Scene& scene, uint64_t seed) {
   physics_->add_floor();
   for (const SceneObject& o : scene_.objects) physics_->add_object(o);
   mover_s_.assign(scene_.movers.size(), 0.0);
+  mover_wait_ticks_.assign(scene_.movers.size(), 0);
   for (const MovingObstacle& m : scene_.movers) {
     const Eigen::Vector2d p = m.waypoints_m.front();
     physics_->add_mover(m.shape, m.size_m, planar_pose(p.x(), p.y(), m.size_m.z() / 2, 0.0));
@@ -147,6 +152,7 @@ StepResult SimWorld::step() {
     accel_world_ = (v - last_v_world_) / dt;
     last_v_world_ = v;
     result.collisions = collect_collisions();
+    if (!runaway_) result.runaway = check_runaway();
   } else {
     const Eigen::Vector3d before = abstract_xy_yaw_;
     abstract_xy_yaw_.z() += command_yaw_rate_ * dt;
@@ -226,6 +232,39 @@ std::vector<Collision> SimWorld::collect_collisions() {
   return out;
 }
 
+std::string SimWorld::check_runaway() {
+  int fastest = 0;
+  double fastest_dq = 0.0;
+  for (int j = 0; j < robot_->joint_count(); ++j) {
+    if (std::abs(robot_->dq(j)) > std::abs(fastest_dq)) {
+      fastest = j;
+      fastest_dq = robot_->dq(j);
+    }
+  }
+  const double omega = robot_->base_omega_world().norm();
+  if (std::abs(fastest_dq) <= kRunawayJointRadS && omega <= kRunawayTrunkRadS &&
+      std::isfinite(fastest_dq) && std::isfinite(omega)) {
+    return {};
+  }
+  runaway_ = true;
+  std::string touching;
+  for (const Contact& c : physics_->contacts()) {
+    std::string other = "floor";
+    if (c.other == Contact::Other::kObject) other = scene_.objects[c.other_index].name;
+    if (c.other == Contact::Other::kMover) other = scene_.movers[c.other_index].name;
+    if (c.other == Contact::Other::kRobot) other = "self";
+    touching += fmt::format("{}{}:{} ({:.2f} N s)", touching.empty() ? "" : ", ",
+                            c.robot_link >= 0 ? model_->links[c.robot_link].name : "?", other,
+                            c.impulse_ns);
+  }
+  const Eigen::Vector3d p = robot_->base_pose().translation();
+  return fmt::format(
+      "physics ran away at tick {}: {} at {:.0f} rad/s, trunk turning at {:.1f} rad/s, trunk at "
+      "({:.2f}, {:.2f}, {:.2f}); touching: {}",
+      tick_, model_->links[model_->actuated[static_cast<size_t>(fastest)]].joint_name, fastest_dq,
+      omega, p.x(), p.y(), p.z(), touching.empty() ? "nothing" : touching);
+}
+
 void SimWorld::check_fall(StepResult& result) {
   if (fallen_ || config_.robot != RobotKind::kConcrete) return;
   const Eigen::Isometry3d pose = robot_->base_pose();
@@ -240,6 +279,19 @@ void SimWorld::move_movers() {
   const double dt = config_.physics.step_s;
   for (size_t i = 0; i < scene_.movers.size(); ++i) {
     const MovingObstacle& m = scene_.movers[i];
+    // a person touching the robot stops, as people do, and walks on once the robot has been
+    // clear of it for kMoverWaitS (stepping on at once would touch the robot again with every
+    // stride: a fresh collision each time). A kinematic body walking on has no limit to its
+    // force: it pushed the robot into the wall or chair behind it with impulses of hundreds
+    // of N s a step, and the physics ran away (joints past 100 rad/s, the trunk spinning at
+    // 80 rad/s).
+    const bool touching = std::any_of(touching_.begin(), touching_.end(),
+                                      [&](const auto& t) { return t.second == m.name; });
+    if (touching) mover_wait_ticks_[i] = static_cast<int>(std::lround(kMoverWaitS / dt));
+    if (mover_wait_ticks_[i] > 0) {
+      --mover_wait_ticks_[i];
+      continue;
+    }
     // there and back along the waypoints
     double total = 0.0;
     for (size_t k = 1; k < m.waypoints_m.size(); ++k)

@@ -242,6 +242,19 @@ TEST(Bench, BadInputIsRefusedAndKeepsWhatIsRecorded) {
   EXPECT_NE(output.find("written by an older quadnav bench"), std::string::npos) << output;
   EXPECT_EQ(episodes_in(older).size(), 1u);
   EXPECT_EQ(testing::read_text(older / "suite.txt"), "table2\n");
+  // one recorded before a change that makes episodes play out differently (no revision line:
+  // before people stopped at the robot), on the same scenes
+  const std::string before_revision = "table2\nscenes: seeds 2000 2001 2002 2003 2004\n";
+  const fs::path stale = folder_with("stale", "table2", before_revision);
+  EXPECT_EQ(
+      run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--out", stale.string()}, &output),
+      2);
+  EXPECT_NE(output.find("holds episodes run by a quadnav whose episodes play out differently "
+                        "(no episode revision"),
+            std::string::npos)
+      << output;
+  EXPECT_EQ(episodes_in(stale).size(), 1u);
+  EXPECT_EQ(testing::read_text(stale / "suite.txt"), before_revision);
   // a folder another bench holds (its record file open for writing)
   const fs::path busy = dir.path() / "busy";
   fs::create_directories(busy);

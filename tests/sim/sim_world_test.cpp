@@ -167,6 +167,43 @@ TEST(SimWorld, ALimpRobotFallsAndIsDetected) {
   EXPECT_TRUE(world.fallen());
 }
 
+// A person walks across the robot's side while a wall stands at its other side. A kinematic
+// person walking on would press the robot into the wall without limit (hundreds of N s a step;
+// the physics ran away, joints past 100 rad/s); one that stops while touching the robot leaves
+// it standing where it stood.
+TEST(SimWorld, APersonTouchingTheRobotStopsInsteadOfCrushingItIntoAWall) {
+  SimWorld world(concrete_config(), load_urdf(kCheetah));
+  Scene scene = empty_room();
+  scene.dynamic.enabled = true;
+  scene.dynamic.relocate_objects = false;
+  scene.objects.push_back(box("wall_0", {3.0, 0.1, 1.0}, {0.0, -0.28, 0.5}));
+  MovingObstacle person;
+  person.name = "person_0";
+  person.waypoints_m = {Eigen::Vector2d(0, 1.5), Eigen::Vector2d(0, -1.5)};
+  person.speed_mps = 0.3;
+  scene.movers.push_back(person);
+  world.reset(scene, 1);
+  for (int k = 0; k < 250; ++k) {  // settle onto the feet
+    world.set_joint_targets(stand(40, 1));
+    world.step();
+  }
+  const Eigen::Vector3d before = world.ground_truth().world_from_body.translation();
+  bool touched = false;
+  std::string runaway;
+  for (int k = 0; k < 4000; ++k) {  // 8 s: the person arrives after about 4 s
+    world.set_joint_targets(stand(40, 1));
+    const StepResult r = world.step();
+    for (const auto& c : r.collisions) touched |= c.other == "person_0";
+    if (!r.runaway.empty()) runaway = r.runaway;
+  }
+  EXPECT_TRUE(touched) << "the person never reached the robot";
+  EXPECT_EQ(runaway, "");
+  const Eigen::Vector3d after = world.ground_truth().world_from_body.translation();
+  EXPECT_LT((after - before).head<2>().norm(), 0.05)
+      << "pushed from " << before.transpose() << " to " << after.transpose();
+  EXPECT_FALSE(world.fallen());
+}
+
 // the empty room in dynamic mode with one soup can, away from the robot's path
 Scene dynamic_room_with_a_can() {
   Scene scene = empty_room();

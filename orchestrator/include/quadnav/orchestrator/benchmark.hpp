@@ -121,6 +121,13 @@ int run_benchmark(const BenchOptions& options, services::Shutdown& shutdown);
 std::string episode_key(const records::EpisodeRecord& r);
 std::string episode_key(const EpisodeJob& j);
 
+/// What an episode does, as far as a run folder is concerned: raised by every change that
+/// makes the same episode (task, noise seed, policy) play out differently (the physics, the
+/// scenes, the controller, the services' timing, the shipped models), so that a rerun on a folder
+/// recorded before it is refused instead of mixing two versions' results. docs/benchmark.md
+/// lists each revision.
+inline constexpr int kEpisodeRevision = 1;
+
 /// Success: within 2 x 0.4875 m of the goal (Ren et al. 2023, section 5.1.3).
 inline constexpr double kBenchSuccessRadiusM = 2 * 0.4875;
 

@@ -62,7 +62,14 @@ struct StepResult {
   bool fell = false;           ///< the fall detector fired this step (once per episode)
   bool objects_moved = false;  ///< dynamic mode relocated the small objects this step
   bool target_moved = false;
+  /// The first step of an episode at which the physics ran away (a joint faster than
+  /// kRunawayJointRadS or the trunk turning faster than kRunawayTrunkRadS, both far past what
+  /// the robot can do): what was fastest and every contact at that step; empty otherwise.
+  std::string runaway;
 };
+
+inline constexpr double kRunawayJointRadS = 100.0;  ///< the robot's joints reach about 40
+inline constexpr double kRunawayTrunkRadS = 30.0;
 
 struct BodyState {
   Eigen::Isometry3d world_from_body = Eigen::Isometry3d::Identity();
@@ -134,6 +141,7 @@ class SimWorld final {
   Eigen::Isometry3d camera_pose(const CameraMount& mount) const;
   Eigen::Isometry3d abstract_pose() const;
   std::vector<Collision> collect_collisions();
+  std::string check_runaway();
   void check_fall(StepResult& result);
 
   SimConfig config_;
@@ -148,6 +156,7 @@ class SimWorld final {
   std::vector<double> applied_tau_;
   uint64_t tick_ = 0;
   bool fallen_ = false;
+  bool runaway_ = false;  ///< reported this episode
   Eigen::Vector2d goal_m_ = Eigen::Vector2d::Zero();
 
   // abstract box
@@ -163,7 +172,8 @@ class SimWorld final {
   double travelled_m_ = 0.0;
   double next_relocation_m_ = 0.0;
   Eigen::Vector2d last_xy_ = Eigen::Vector2d::Zero();
-  std::vector<double> mover_s_;  // arc length along each mover's waypoint loop
+  std::vector<double> mover_s_;        // arc length along each mover's waypoint loop
+  std::vector<int> mover_wait_ticks_;  // steps each mover still stands, stopped by the robot
 
   // camera mirror ids
   struct RayLink {
