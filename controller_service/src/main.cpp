@@ -4,7 +4,10 @@
 // filter (or passes the simulator's ground truth through); smooths cmd/com_velocity and stops
 // the robot safely when commands or joint states stop arriving.
 
+#include <chrono>
 #include <cmath>
+#include <iterator>
+#include <map>
 #include <memory>
 #include <optional>
 
@@ -27,7 +30,29 @@ struct Settings {
   /// episode's last one, whose sim clock ran further) is not the robot's state now.
   int ground_truth_max_age_ms = 50;
   double estimate_rate_hz = 100.0;
+  /// Lockstep: how long a tick waits for the perception answer its joint state names (the sim
+  /// holds that answer already, so it is on its way; a longer wait means a lost sample).
+  int answer_wait_ms = 1000;
 };
+
+// The answer (cmd/com_velocity or cmd/foothold_offset) to apply at a tick, from those received
+// (keyed by source frame id), which it takes out. Not `named`: the newest, applied on arrival.
+// Named (lockstep): the answer to `frame`, or the newest one before it (the frame's
+// own was given up on); answers to later frames wait for their tick.
+template <class T>
+std::optional<T> answer_for(std::map<uint64_t, T>& received, bool named, uint64_t frame) {
+  if (received.empty()) return std::nullopt;
+  if (!named) {
+    T newest = received.rbegin()->second;
+    received.clear();
+    return newest;
+  }
+  const auto after = received.upper_bound(frame);
+  if (after == received.begin()) return std::nullopt;
+  T chosen = std::prev(after)->second;
+  received.erase(received.begin(), after);
+  return chosen;
+}
 
 Settings read_settings(const Config& c) {
   Settings s;
@@ -59,6 +84,7 @@ Settings read_settings(const Config& c) {
       c.get<int>("ground_truth_max_age_ms", s.ground_truth_max_age_ms, Range<int>{1, 5000});
   s.estimate_rate_hz =
       c.get<double>("estimate_rate_hz", s.estimate_rate_hz, Range<double>{1.0, 500.0});
+  s.answer_wait_ms = c.get<int>("answer_wait_ms", s.answer_wait_ms, Range<int>{1, 60000});
   return s;
 }
 
@@ -99,6 +125,10 @@ class ControllerService final : public ServiceBody {
     WaitSet ws(p);
     ws.attach(js_r);
     ws.attach(ctx.shutdown_guard());
+    WaitSet answers_ws(p);  // lockstep: the perception answer a joint state names
+    answers_ws.attach(com_r);
+    answers_ws.attach(off_r);
+    answers_ws.attach(ctx.shutdown_guard());
 
     auto controller = std::make_unique<LocomotionController>(settings_.control);
     LinearKalmanEstimator kalman(settings_.estimator);
@@ -109,8 +139,36 @@ class ControllerService final : public ServiceBody {
     bool have_imu = false;
     msg::GroundTruth gt{};
     bool have_gt = false;
-    msg::ComCommand com{};
-    msg::FootholdOffset off{};
+    std::map<uint64_t, msg::ComCommand> coms;  // received, by source frame id, not yet applied
+    std::map<uint64_t, msg::FootholdOffset> offsets;
+    uint64_t com_frame_applied = 0;  // lockstep: the newest frame whose answer took effect
+    uint64_t offset_frame_applied = 0;
+    RateLimiter answer_log;
+    auto drain_answers = [&] {
+      msg::ComCommand c{};
+      while (com_r.take(c)) coms[c.source_frame_id] = c;
+      msg::FootholdOffset o{};
+      while (off_r.take(o)) offsets[o.source_frame_id] = o;
+    };
+    // a frame the joint state names (the sim holds its answer) is waited for
+    auto await_answer = [&](const auto& received, uint64_t named, uint64_t applied,
+                            const char* topic) {
+      if (named == 0 || named <= applied) return;
+      auto in = [&] { return !received.empty() && received.rbegin()->first >= named; };
+      const auto give_up =
+          std::chrono::steady_clock::now() + std::chrono::milliseconds(settings_.answer_wait_ms);
+      while (!in() && !ctx.shutdown().requested() && std::chrono::steady_clock::now() < give_up) {
+        answers_ws.wait(give_up - std::chrono::steady_clock::now());
+        drain_answers();
+      }
+      uint64_t held = 0;
+      if (!in() && answer_log.allow(&held)) {
+        ctx.log()->warn(
+            "lockstep: no {} for frame {} within {} ms; going on without it ({} "
+            "similar not logged)",
+            topic, named, settings_.answer_wait_ms, held);
+      }
+    };
     msg::JointCommand out{};
     out.joint_count = msg::kNumJoints;
     double next_estimate_s = 0.0;
@@ -150,7 +208,9 @@ class ControllerService final : public ServiceBody {
         estimator_started = false;
         have_gt = false;
         next_estimate_s = 0.0;
-        com = msg::ComCommand{};
+        coms.clear();
+        offsets.clear();
+        com_frame_applied = offset_frame_applied = 0;
         ctx.clock().reset();
         ctx.log()->info("joint-state ticks restarted at {}: a new episode, controller reset",
                         js.tick);
@@ -180,20 +240,31 @@ class ControllerService final : public ServiceBody {
         }
         if (!current()) have_gt = false;  // nothing to stand on yet: no command this tick
       }
-      if (com_r.take_latest(com)) {
-        if (!controller->set_com_command({com.v_forward_mps, com.v_lateral_mps, com.yaw_rate_rad_s},
-                                         now_s)) {
-          ctx.rejects().reject("cmd/com_velocity", field_view(com.header.source),
-                               "outside the controller's limits");
+      // perception's answers: on arrival, or in lockstep at the tick the joint state names
+      // (the frame's tick plus the modelled latency), whenever they happened to arrive
+      drain_answers();
+      await_answer(coms, js.com_frame, com_frame_applied, "cmd/com_velocity");
+      await_answer(offsets, js.foothold_frame, offset_frame_applied, "cmd/foothold_offset");
+      if (!js.com_named || js.com_frame > com_frame_applied) {
+        if (const auto com = answer_for(coms, js.com_named, js.com_frame)) {
+          if (!controller->set_com_command(
+                  {com->v_forward_mps, com->v_lateral_mps, com->yaw_rate_rad_s}, now_s)) {
+            ctx.rejects().reject("cmd/com_velocity", field_view(com->header.source),
+                                 "outside the controller's limits");
+          }
         }
+        com_frame_applied = js.com_frame;
       }
-      if (off_r.take_latest(off)) {
-        std::array<Eigen::Vector3d, kLegs> a = zero_leg_vectors();
-        for (int leg = 0; leg < kLegs; ++leg) {
-          a[leg] = Eigen::Vector3d(off.offset_m[3 * leg], off.offset_m[3 * leg + 1],
-                                   off.offset_m[3 * leg + 2]);
+      if (!js.foothold_named || js.foothold_frame > offset_frame_applied) {
+        if (const auto off = answer_for(offsets, js.foothold_named, js.foothold_frame)) {
+          std::array<Eigen::Vector3d, kLegs> a = zero_leg_vectors();
+          for (int leg = 0; leg < kLegs; ++leg) {
+            a[leg] = Eigen::Vector3d(off->offset_m[3 * leg], off->offset_m[3 * leg + 1],
+                                     off->offset_m[3 * leg + 2]);
+          }
+          controller->set_foothold_offsets(a);
         }
-        controller->set_foothold_offsets(a);
+        offset_frame_applied = js.foothold_frame;
       }
 
       ControllerInput in;

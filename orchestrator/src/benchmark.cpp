@@ -236,7 +236,11 @@ class WorkerSet final {
         << "lockstep_timeout_ms: 3000\n"
         << "nav_latency_ms: " << (policy.nav_policy ? 12 : 0) << "\n"
         << "foothold_latency_ms: " << (policy.foothold ? 8 : 0) << "\n";
-    std::ofstream(dir_ / "controller.yaml") << "clock: sim\nestimator: ground_truth\n";
+    // a sim in lockstep may stand still for up to its lockstep_timeout_ms waiting on perception
+    // (a net's first inference in a fresh process takes a while): that is not a dead sim, and
+    // the damping command the controller would send for it would race the real one
+    std::ofstream(dir_ / "controller.yaml")
+        << "clock: sim\nestimator: ground_truth\nstale_state_ms: 4000\n";
     std::ofstream perception(dir_ / "perception.yaml");
     // in lockstep the sim waits for every answer, so neither policy's thread should yield
     perception << "clock: sim\nfoothold_nice: 0\nnav_enabled: "
@@ -425,9 +429,13 @@ records::EpisodeRecord run_episode(WorkerSet& w, services::Participant& p, const
   services::Writer<msg::ComCommand> com_w(p, com_t, stamp);
   services::Reader<msg::EpisodeStatus> status_r(p, status_t, &rejects);
   services::Reader<msg::EpisodeEvent> event_r(p, event_t, &rejects);
-  services::Reader<msg::GroundTruth> truth_r(p, truth_t, &rejects);
+  // every sample, not the newest: the path length and the recorded trajectory and commands must
+  // not depend on how promptly this thread runs (a run repeats exactly)
+  services::Reader<msg::GroundTruth> truth_r(p, truth_t, &rejects,
+                                             services::TopicTraits<msg::GroundTruth>::kQos, 1024);
   services::Reader<msg::NavGoal> goal_r(p, goal_t, &rejects);
-  services::Reader<msg::ComCommand> com_r(p, com_t, &rejects);
+  services::Reader<msg::ComCommand> com_r(p, com_t, &rejects,
+                                          services::TopicTraits<msg::ComCommand>::kQos, 256);
 
   auto send = [&](quadnav_msg_EpisodeCommand cmd) {
     msg::EpisodeControl c{};

@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <deque>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -31,6 +32,37 @@ namespace {
 using namespace quadnav;
 using namespace quadnav::services;
 using namespace quadnav::perception;
+
+// Lockstep (clock: sim): a front frame is paired with the state estimate stamped at least this
+// long (two 2 ms ticks) before it. Those are certainly in when the frame is: the controller sent
+// each before the joint command that let the sim go on to the frame's tick. Newer ones may or
+// may not have arrived, depending on thread timing, and taking them made runs differ.
+constexpr int64_t kSimStateLagNs = 4'000'000;
+
+// Samples kept by their sim-time stamp, so that a frame is paired with the state of its moment,
+// not with whatever came in last.
+template <class T>
+class StampedHistory final {
+ public:
+  void add(const T& sample) {
+    // an earlier stamp: the sim clock restarted with a new episode
+    if (!items_.empty() && sample.header.stamp_ns < items_.back().header.stamp_ns) items_.clear();
+    items_.push_back(sample);
+    if (items_.size() > kKeep) items_.pop_front();
+  }
+  /// The newest sample stamped at or before `stamp_ns`; nullptr when there is none.
+  const T* at_or_before(int64_t stamp_ns) const {
+    for (auto it = items_.rbegin(); it != items_.rend(); ++it) {
+      if (it->header.stamp_ns <= stamp_ns) return &*it;
+    }
+    return nullptr;
+  }
+  const T* newest() const { return items_.empty() ? nullptr : &items_.back(); }
+
+ private:
+  static constexpr size_t kKeep = 64;
+  std::deque<T> items_;
+};
 
 struct Settings {
   std::string nav_model;          ///< checkpoint path; empty: the shipped models/nav_policy.pt
@@ -184,8 +216,10 @@ class PerceptionService final : public ServiceBody {
     Topic<msg::FootholdOffset> off_t(p);
     Reader<msg::DepthFrame> depth_r(p, depth_t, &ctx.rejects());
     Reader<msg::GrayFrame> gray_r(p, gray_t, &ctx.rejects());
-    Reader<msg::StateEstimate> est_r(p, est_t, &ctx.rejects());
-    Reader<msg::NavGoal> goal_r(p, goal_t, &ctx.rejects());
+    // the navigation loop keeps the estimates and goals since its last frame (see StampedHistory)
+    Reader<msg::StateEstimate> est_r(p, est_t, &ctx.rejects(),
+                                     TopicTraits<msg::StateEstimate>::kQos, 64);
+    Reader<msg::NavGoal> goal_r(p, goal_t, &ctx.rejects(), TopicTraits<msg::NavGoal>::kQos, 8);
     Reader<msg::StateEstimate> est_foot_r(p, est_t, &ctx.rejects());
     std::optional<Topic<msg::JointState>> joint_t;
     std::optional<Reader<msg::JointState>> joint_r;
@@ -195,6 +229,23 @@ class PerceptionService final : public ServiceBody {
     }
     Topic<msg::EpisodeControl> control_t(p);
     Reader<msg::EpisodeControl> control_r(p, control_t, &ctx.rejects());
+    // the foothold threads learn each episode's seed from its goal, which the sim sends before
+    // the episode's first frame
+    Reader<msg::NavGoal> foot_goal_r(p, goal_t, &ctx.rejects());
+    auto episode_seed = [](Reader<msg::NavGoal>& r) -> std::optional<uint64_t> {
+      std::optional<uint64_t> seed;
+      msg::NavGoal g{};
+      while (r.take(g)) seed = g.seed;
+      return seed;
+    };
+    // a decision's draws come from the episode's seed and the frame's time alone, not from how
+    // many decisions this process made before (other episodes', or a late frame of the last one)
+    auto draw_seed = [](uint64_t seed, int64_t stamp_ns) {
+      uint64_t z = seed * 0x9e3779b97f4a7c15ULL + static_cast<uint64_t>(stamp_ns);
+      z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;  // SplitMix64's finaliser
+      z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+      return z ^ (z >> 31);
+    };
     Writer<msg::ComCommand> com_w(p, com_t, ctx.stamp());
     Writer<msg::FootholdOffset> off_w(p, off_t, ctx.stamp());
 
@@ -272,8 +323,10 @@ class PerceptionService final : public ServiceBody {
       bool fresh_est = false;  // a sample arrived since the last frame
       bool fresh_joints = false;
       double last_s = -1e9;
+      uint64_t foot_seed = 1;  // the episode's, from its goal
       while (!ctx.shutdown().requested()) {
         ws.wait(wait);
+        if (const auto seed = episode_seed(foot_goal_r)) foot_seed = *seed;
         fresh_est |= est_foot_r.take_latest(est);
         fresh_joints |= joint_r->take_latest(joints);
         if (!gray_r.take_latest(*frame)) continue;
@@ -305,6 +358,7 @@ class PerceptionService final : public ServiceBody {
               Eigen::Quaterniond(est.quat_world_body[0], est.quat_world_body[1],
                                  est.quat_world_body[2], est.quat_world_body[3]);
           state.body_height_m = est.p_world_m[2];  // the floor is at z = 0
+          foothold_rl_->reseed(draw_seed(foot_seed, frame->header.stamp_ns));
           const FootholdDecision d =
               foothold_rl_->decide(frame->pixels, frame->width, frame->height, state);
           foot_latency.add(d.inference_ms);
@@ -356,42 +410,75 @@ class PerceptionService final : public ServiceBody {
       ws.attach(depth_r);
       ws.attach(ctx.shutdown_guard());
       auto frame = std::make_unique<msg::DepthFrame>();
-      msg::StateEstimate est{};
-      msg::NavGoal goal{};
-      bool have_est = false;
-      bool have_goal = false;
+      StampedHistory<msg::StateEstimate> estimates;
+      StampedHistory<msg::NavGoal> goals;
+      uint64_t episode_id = UINT64_MAX;
+      dds_time_t episode_began = 0;  // the sim's source time of the episode's goal
+      uint64_t nav_seed = 1;         // the episode's, from its goal
+      const bool sim_clock = ctx.clock().kind() == Clock::Kind::kSim;
       double last_s = -1e9;
       while (!ctx.shutdown().requested()) {
         ws.wait(wait);
-        have_est |= est_r.take_latest(est);
-        have_goal |= goal_r.take_latest(goal);
-        if (!depth_r.take_latest(*frame)) continue;
+        msg::StateEstimate sample{};
+        while (est_r.take(sample)) estimates.add(sample);
+        msg::NavGoal next_goal{};
+        dds_sample_info_t info{};
+        while (goal_r.take(next_goal, &info)) {
+          if (next_goal.episode_id != episode_id) {
+            // a new episode: the sim sent its goal after every frame of the last one
+            episode_id = next_goal.episode_id;
+            episode_began = info.source_timestamp;
+            goals = StampedHistory<msg::NavGoal>();
+          }
+          goals.add(next_goal);
+          nav_seed = next_goal.seed;
+        }
+        bool got = false;
+        while (depth_r.take(*frame, &info)) got = true;
+        if (!got) continue;
+        // a late frame of the last episode: its answer is not wanted, and the new episode's map
+        // and memory must not take it in
+        if (info.source_timestamp < episode_began) continue;
         const double t = static_cast<double>(frame->header.stamp_ns) * 1e-9;
         // the policy rate, with slack: sim frames land on 2 ms ticks, 76 or 78 ms apart at 13 Hz
         if (t - last_s < period_s * 0.9 && t >= last_s) continue;
         last_s = t;
-        if (!have_goal || !have_est) {
+        // on sim time, the state and goal of the frame's moment; on the robot, the newest
+        const msg::StateEstimate* est =
+            sim_clock ? estimates.at_or_before(frame->header.stamp_ns - kSimStateLagNs)
+                      : estimates.newest();
+        const msg::NavGoal* goal =
+            sim_clock ? goals.at_or_before(frame->header.stamp_ns) : goals.newest();
+        if (goal == nullptr || est == nullptr) {
           // idle, not a fault: nothing to navigate to yet
           if (!waiting_for_goal.exchange(true)) {
-            ctx.health().set_state(quadnav_msg_HEALTH_READY, have_goal
+            ctx.health().set_state(quadnav_msg_HEALTH_READY, goal != nullptr
                                                                  ? "waiting for state/estimate"
                                                                  : "waiting for task/goal");
+          }
+          if (sim_clock && goal != nullptr) {
+            // an episode's first frame comes before any estimate: standing still answers it,
+            // so a sim in lockstep steps on, the same way every run
+            msg::ComCommand stand{};
+            stand.source_frame_id = frame->frame_id;
+            com_w.publish(stand);
           }
           continue;
         }
         if (waiting_for_goal.exchange(false)) {
           ctx.health().set_state(quadnav_msg_HEALTH_READY, "navigating");
         }
-        const Eigen::Vector2d p_xy(est.p_world_m[0], est.p_world_m[1]);
-        const double yaw = yaw_of(est.quat_world_body);
+        const Eigen::Vector2d p_xy(est->p_world_m[0], est->p_world_m[1]);
+        const double yaw = yaw_of(est->quat_world_body);
         const double v_fwd =
-            std::cos(yaw) * est.v_world_mps[0] + std::sin(yaw) * est.v_world_mps[1];
+            std::cos(yaw) * est->v_world_mps[0] + std::sin(yaw) * est->v_world_mps[1];
         NavTaskState task;
-        task.goal_world_m = {goal.goal_world_m[0], goal.goal_world_m[1]};
+        task.goal_world_m = {goal->goal_world_m[0], goal->goal_world_m[1]};
         task.pose = {p_xy.x(), p_xy.y(), yaw};
         task.v_forward_mps = v_fwd;
-        task.episode_id = goal.episode_id;
+        task.episode_id = goal->episode_id;
         try {
+          nav_->reseed(draw_seed(nav_seed, frame->header.stamp_ns));
           const NavDecision d = nav_->decide(frame->depth_m, frame->width, frame->height,
                                              frame->fov_y_deg, frame->max_range_m, task);
           nav_latency.add(d.inference_ms);
@@ -417,13 +504,16 @@ class PerceptionService final : public ServiceBody {
       ws.attach(ctx.shutdown_guard());
       auto frame = std::make_unique<msg::GrayFrame>();
       double last_s = -1e9;
+      uint64_t foot_seed = 1;  // the episode's, from its goal
       while (!ctx.shutdown().requested()) {
         ws.wait(wait);
+        if (const auto seed = episode_seed(foot_goal_r)) foot_seed = *seed;
         if (!gray_r.take_latest(*frame)) continue;
         const double t = static_cast<double>(frame->header.stamp_ns) * 1e-9;
         if (t - last_s < period_s * 0.9 && t >= last_s) continue;
         last_s = t;
         try {
+          foothold_->reseed(draw_seed(foot_seed, frame->header.stamp_ns));
           const FootholdDecision d = foothold_->decide(frame->pixels, frame->width, frame->height);
           foot_latency.add(d.inference_ms);
           msg::FootholdOffset o{};

@@ -238,4 +238,14 @@ FootholdDecision RlFootholdPolicy::decide(const uint8_t* gray, int width, int he
   return d;
 }
 
+// each policy's draws from its own stream of the episode's seed (the constants keep the three
+// streams apart, as the per-process seeds 1, 2 and 3 did)
+void NavigationPolicy::reseed(uint64_t episode_seed) { rng_.seed(episode_seed * 3 + 1); }
+void FootholdPolicy::reseed(uint64_t episode_seed) {
+  rng_.seed((episode_seed * 3 + 2) ^ 0xf007ULL);
+}
+void RlFootholdPolicy::reseed(uint64_t episode_seed) {
+  rng_.seed((episode_seed * 3 + 3) ^ 0x71ULL);
+}
+
 }  // namespace quadnav::perception

@@ -150,15 +150,17 @@ class SimService final : public ServiceBody {
       // with a one-tick delay, state k goes out only once the answer to k - 1 is in, so the
       // controller never has two states waiting (its reader keeps the last one only)
       if (lockstep && cfg_.actuation_delay_ticks == 1) wait_for_command();
+      // the perception answers due at this tick are in before its joint state goes out, which
+      // names them (com_frame, foothold_frame): the controller applies them at this very tick
+      drain_perception();
+      if (cfg_.mode == StepMode::kLockstep) wait_for_perception();
+      if (ctx.shutdown().requested()) break;
+      if (!running_) continue;  // stopped or reset while it waited
       publish_sensors();
       if (cfg_.world.robot == RobotKind::kConcrete) {
         if (lockstep && cfg_.actuation_delay_ticks == 0) wait_for_command();
         apply_joint_command();
       }
-      drain_perception();
-      if (cfg_.mode == StepMode::kLockstep) wait_for_perception();
-      if (ctx.shutdown().requested()) break;
-      if (!running_) continue;  // stopped or reset while it waited
       const StepResult r = world_->step();
       ctx.clock().advance_to(static_cast<int64_t>(std::llround(world_->time_s() * 1e9)));
       publish_events(r);
@@ -177,9 +179,12 @@ class SimService final : public ServiceBody {
  private:
   void start_episode(const Scene& scene, uint64_t seed, uint64_t episode_id) {
     world_->reset(scene, seed);
+    episode_seed_ = seed;
     episode_id_ = episode_id;
     next_front_s_ = 0.0;
     next_foothold_s_ = 0.0;
+    episode_front_frame_ = front_frames_;
+    episode_foothold_frame_ = foothold_frames_;
     next_imu_s_ = 0.0;
     next_truth_s_ = 0.0;
     next_clock_s_ = 0.0;
@@ -256,6 +261,7 @@ class SimService final : public ServiceBody {
   void publish_goal() {
     msg::NavGoal g{};
     g.episode_id = episode_id_;
+    g.seed = episode_seed_;
     g.goal_world_m[0] = world_->goal_m().x();
     g.goal_world_m[1] = world_->goal_m().y();
     io_->goal_w.publish(g);
@@ -290,6 +296,14 @@ class SimService final : public ServiceBody {
     if (cfg_.world.robot == RobotKind::kConcrete) {
       msg::JointState js{};
       js.tick = tick;
+      const bool lockstep_answers = cfg_.mode == StepMode::kLockstep;
+      js.com_named = lockstep_answers && cfg_.nav_latency_ms > 0.0;
+      js.foothold_named = lockstep_answers && cfg_.foothold_latency_ms > 0.0;
+      js.com_frame = frame_due(cfg_.nav_latency_ms, front_frames_, front_frame_tick_,
+                               episode_front_frame_, nav_received_);
+      js.foothold_frame =
+          frame_due(cfg_.foothold_latency_ms, foothold_frames_, foothold_frame_tick_,
+                    episode_foothold_frame_, foothold_received_);
       js.joint_count = static_cast<uint8_t>(world_->joint_count());
       const auto q = world_->joint_q();
       const auto dq = world_->joint_dq();
@@ -363,13 +377,30 @@ class SimService final : public ServiceBody {
     msg::ComCommand c{};
     while (io_->com_r.take(c)) {
       nav_answered_ = std::max(nav_answered_, c.source_frame_id);
+      nav_received_ = std::max(nav_received_, c.source_frame_id);
       if (cfg_.world.robot == RobotKind::kAbstract) {
         world_->set_com_command(c.v_forward_mps, c.yaw_rate_rad_s);
       }
     }
     msg::FootholdOffset o{};
-    while (io_->offset_r.take(o))
+    while (io_->offset_r.take(o)) {
       foothold_answered_ = std::max(foothold_answered_, o.source_frame_id);
+      foothold_received_ = std::max(foothold_received_, o.source_frame_id);
+    }
+  }
+
+  // Lockstep with a perception latency: the frame whose answer takes effect at this tick, the
+  // newest whose latency has passed, if its answer is in (one given up on is not named: the
+  // controller would wait for it in vain); 0 before this episode's first frame is due (and
+  // without the latency or in realtime, where com_named / foothold_named are false).
+  uint64_t frame_due(double latency_ms, uint64_t frames, uint64_t frame_tick,
+                     uint64_t episode_first, uint64_t received) const {
+    if (latency_ms <= 0.0 || cfg_.mode != StepMode::kLockstep || frames <= episode_first) return 0;
+    const auto latency_ticks =
+        static_cast<uint64_t>(std::llround(latency_ms * 1e-3 / cfg_.world.physics.step_s));
+    const uint64_t due = world_->tick() >= frame_tick + latency_ticks ? frames : frames - 1;
+    const uint64_t named = std::min(due, received);
+    return named > episode_first ? named : 0;
   }
 
   // lockstep with perception: hold sim time at frame tick + latency until its answer is in
@@ -570,12 +601,15 @@ class SimService final : public ServiceBody {
   bool running_ = false;
   bool world_ready_ = false;
   uint64_t episode_id_ = 0;
+  uint64_t episode_seed_ = 0;
   double next_front_s_ = 0, next_foothold_s_ = 0, next_imu_s_ = 0, next_truth_s_ = 0,
          next_clock_s_ = 0;
   uint64_t front_frames_ = 0, foothold_frames_ = 0;
   std::vector<std::string> held_;  // bodies touched since the last front frame
   uint64_t front_frame_tick_ = 0, foothold_frame_tick_ = 0;  // the tick each frame was taken at
-  uint64_t nav_answered_ = 0, foothold_answered_ = 0;        // newest frame ids answered
+  uint64_t nav_answered_ = 0, foothold_answered_ = 0;  // newest frame ids answered or given up
+  uint64_t nav_received_ = 0, foothold_received_ = 0;  // newest frame ids whose answer came in
+  uint64_t episode_front_frame_ = 0, episode_foothold_frame_ = 0;  // the last ids before it
   static constexpr size_t kInboxSize = 8;
   std::deque<msg::JointCommand> inbox_;
   uint64_t last_command_tick_ = UINT64_MAX;

@@ -360,5 +360,45 @@ TEST(Bench, ADomainAnotherProcessSetHoldsIsRefusedNamingIt) {
       << output;
 }
 
+// Lockstep repeats exactly: the same episodes on one worker and on two (another order, other
+// processes, other timing) give the same records, down to every trajectory point. Each answer
+// takes effect at the tick its frame plus the modelled latency names, each frame is paired with
+// the state of its moment, and the policies' draws come from the episode's seed and the frame's
+// time, never from thread timing or what a process ran before.
+TEST(Bench, ARunRepeatsExactlyWhateverTheWorkers) {
+  testing::TempDir dir;
+  auto run = [&](const std::string& name, int workers, uint32_t domain) {
+    const fs::path out = dir.path() / name;
+    auto args = bench_args(out, domain, 2);
+    args.insert(args.end(), {"--workers", std::to_string(workers)});
+    std::string output;
+    EXPECT_EQ(run_command(args, &output, {}, std::chrono::seconds(300)), 0) << output;
+    std::map<std::string, records::EpisodeRecord> by_key;
+    for (const auto& r : episodes_in(out))
+      by_key[r.policy() + "/" + std::to_string(r.episode())] = r;
+    return by_key;
+  };
+  const auto one = run("one", 1, testing::domains::kBenchFirst + 20);
+  const auto two = run("two", 2, testing::domains::kBenchFirst + 20);
+  ASSERT_EQ(one.size(), 4u);
+  ASSERT_EQ(two.size(), 4u);
+  for (const auto& [key, a] : one) {
+    ASSERT_TRUE(two.count(key)) << key;
+    const records::EpisodeRecord& b = two.at(key);
+    EXPECT_EQ(a.outcome(), b.outcome()) << key;
+    EXPECT_EQ(a.steps(), b.steps()) << key;
+    EXPECT_EQ(a.collisions(), b.collisions()) << key;
+    EXPECT_EQ(a.duration_s(), b.duration_s()) << key;
+    ASSERT_EQ(a.trajectory_xy_size(), b.trajectory_xy_size()) << key;
+    for (int i = 0; i < a.trajectory_xy_size(); ++i) {
+      ASSERT_EQ(a.trajectory_xy(i), b.trajectory_xy(i)) << key << " trajectory value " << i;
+    }
+    ASSERT_EQ(a.commands_size(), b.commands_size()) << key;
+    for (int i = 0; i < a.commands_size(); ++i) {
+      ASSERT_EQ(a.commands(i), b.commands(i)) << key << " command value " << i;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace quadnav

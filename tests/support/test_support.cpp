@@ -229,6 +229,10 @@ void fill_random(msg::Imu& s, std::mt19937_64& rng) {
 void fill_random(msg::JointState& s, std::mt19937_64& rng) {
   fill_header(s.header, rng);
   s.tick = rng();
+  s.com_named = (rng() & 1) != 0;
+  s.foothold_named = (rng() & 1) != 0;
+  s.com_frame = rng();
+  s.foothold_frame = rng();
   s.joint_count = msg::kNumJoints;
   fill(s.q_rad, rng, -3, 3);
   fill(s.dq_rad_s, rng, -30, 30);
@@ -264,6 +268,7 @@ void fill_random(msg::FootholdOffset& s, std::mt19937_64& rng) {
 void fill_random(msg::NavGoal& s, std::mt19937_64& rng) {
   fill_header(s.header, rng);
   s.episode_id = rng();
+  s.seed = rng();
   fill(s.goal_world_m, rng, -20.0, 20.0);
 }
 

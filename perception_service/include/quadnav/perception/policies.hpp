@@ -73,6 +73,9 @@ class NavigationPolicy final {
   /// multiple of the net's input side; its vertical field of view and the range that reads
   /// "nothing there") and the task state. Throws InputError for a frame or state it cannot take
   /// (and then remembers nothing of it).
+  /// Restarts the draws (action sampling, noise) from `episode_seed`, as each episode begins:
+  /// an episode's decisions then do not depend on how many came before it in this process.
+  void reseed(uint64_t episode_seed);
   NavDecision decide(const float* depth_m, int width, int height, double fov_y_deg,
                      double max_range_m, const NavTaskState& state);
   const CheckpointMeta& meta() const { return net_.meta(); }
@@ -105,6 +108,9 @@ class FootholdPolicy final {
  public:
   explicit FootholdPolicy(const std::string& checkpoint, PolicyNoise noise = {});
   /// One decision from a gray frame of the net's input size. Throws InputError otherwise.
+  /// Restarts the draws (action sampling, noise) from `episode_seed`, as each episode begins:
+  /// an episode's decisions then do not depend on how many came before it in this process.
+  void reseed(uint64_t episode_seed);
   FootholdDecision decide(const uint8_t* gray, int width, int height);
   const CheckpointMeta& meta() const { return net_.meta(); }
 
@@ -145,6 +151,9 @@ class RlFootholdPolicy final {
   /// proprioceptive input is kProprioDims long.
   explicit RlFootholdPolicy(const std::string& checkpoint, PolicyNoise noise = {});
   /// Throws InputError for a frame of another size or a bad proprioceptive state.
+  /// Restarts the draws (action sampling, noise) from `episode_seed`, as each episode begins:
+  /// an episode's decisions then do not depend on how many came before it in this process.
+  void reseed(uint64_t episode_seed);
   FootholdDecision decide(const uint8_t* gray, int width, int height, const ProprioState& state);
   const CheckpointMeta& meta() const { return net_.meta(); }
 

@@ -154,10 +154,12 @@ class Writer final {
 template <class T>
 class Reader final {
  public:
+  /// `keep_last` > 0 keeps that many samples for take() instead of the profile's history.
   Reader(const Participant& participant, const Topic<T>& topic, RejectLog* rejects,
-         QosProfile profile = TopicTraits<T>::kQos)
+         QosProfile profile = TopicTraits<T>::kQos, int keep_last = 0)
       : topic_name_(topic.name()), rejects_(rejects), scratch_(std::make_unique<T>()) {
     QosPtr qos = make_qos(profile);
+    if (keep_last > 0) dds_qset_history(qos.get(), DDS_HISTORY_KEEP_LAST, keep_last);
     const dds_entity_t r =
         dds_create_reader(participant.handle(), topic.handle(), qos.get(), nullptr);
     if (r < 0) throw DdsError("cannot create reader on '" + topic.name() + "'", r);
