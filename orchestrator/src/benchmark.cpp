@@ -13,6 +13,7 @@
 #include <ctime>
 #include <deque>
 #include <fstream>
+#include <functional>
 #include <iostream>
 #include <map>
 #include <mutex>
@@ -198,6 +199,10 @@ namespace {
 struct WorkerFailure : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
+
+// How long the orchestrator waits for an event or a command that a ground-truth sample says was
+// sent before it. Both topics are reliable, so only a dead or wedged peer runs this out.
+constexpr auto kSentBeforeTruthWait = std::chrono::seconds(2);
 
 std::string tail_of(const fs::path& log) { return log_tail(log); }
 
@@ -422,7 +427,6 @@ records::EpisodeRecord run_episode(WorkerSet& w, services::Participant& p, const
   services::Topic<msg::EpisodeStatus> status_t(p);
   services::Topic<msg::EpisodeEvent> event_t(p);
   services::Topic<msg::GroundTruth> truth_t(p);
-  services::Topic<msg::NavGoal> goal_t(p);
   services::Topic<msg::ComCommand> com_t(p);
   const services::HeaderStamp stamp{"quadnav-bench", nullptr};
   services::Writer<msg::EpisodeControl> control_w(p, control_t, stamp);
@@ -433,7 +437,6 @@ records::EpisodeRecord run_episode(WorkerSet& w, services::Participant& p, const
   // not depend on how promptly this thread runs (a run repeats exactly)
   services::Reader<msg::GroundTruth> truth_r(p, truth_t, &rejects,
                                              services::TopicTraits<msg::GroundTruth>::kQos, 1024);
-  services::Reader<msg::NavGoal> goal_r(p, goal_t, &rejects);
   services::Reader<msg::ComCommand> com_r(p, com_t, &rejects,
                                           services::TopicTraits<msg::ComCommand>::kQos, 256);
 
@@ -494,6 +497,9 @@ records::EpisodeRecord run_episode(WorkerSet& w, services::Participant& p, const
   msg::EpisodeEvent ev{};
   while (event_r.take(ev)) {
   }
+  msg::ComCommand cmd{};
+  while (com_r.take(cmd)) {
+  }
   send(quadnav_msg_EPISODE_START);
   Eigen::Vector2d goal = job.scene.goal_m;
   std::vector<Eigen::Vector2d> path{job.scene.start_m.head<2>()};
@@ -505,34 +511,78 @@ records::EpisodeRecord run_episode(WorkerSet& w, services::Participant& p, const
   uint32_t falls = 0;
   std::string outcome;
   auto last_truth = Clock::now();
-  msg::NavGoal g{};
-  msg::ComCommand cmd{};
+  // Everything is taken in the order of the episode's ticks, never in the order the topics
+  // happen to deliver: a ground-truth sample counts the events sent before it and names the
+  // command in effect, and is handled only once those are in. A run then repeats exactly.
+  std::deque<msg::EpisodeEvent> events;  // this episode's, in the order sent
+  uint32_t events_used = 0;
+  std::map<uint64_t, std::array<float, 2>> commands;  // by depth frame
+  std::vector<std::array<float, 2>> arrived;          // when the sim names no frames
+  uint64_t last_named = 0;
+  auto take_events = [&] {
+    while (event_r.take(ev)) {
+      if (ev.episode_id == episode_id) events.push_back(ev);
+    }
+  };
+  auto take_commands = [&] {
+    while (com_r.take(cmd)) {
+      const std::array<float, 2> c{static_cast<float>(cmd.v_forward_mps),
+                                   static_cast<float>(cmd.yaw_rate_rad_s)};
+      commands[cmd.source_frame_id] = c;
+      arrived.push_back(c);
+    }
+  };
+  // waits, briefly, for what a ground-truth sample says was sent before it
+  auto await_sent = [&](const std::function<bool()>& in, const char* what) {
+    const auto deadline = Clock::now() + kSentBeforeTruthWait;
+    while (!in()) {
+      if (Clock::now() > deadline) {
+        throw WorkerFailure(fmt::format(
+            "domain {}: ground truth at {:.3f} s names {} that never arrived within {} ms",
+            w.domain(), t, what,
+            std::chrono::duration_cast<std::chrono::milliseconds>(kSentBeforeTruthWait).count()));
+      }
+      std::this_thread::sleep_for(std::chrono::microseconds(200));
+      take_events();
+      take_commands();
+    }
+  };
   services::WaitSet truth_ws(p);
   truth_ws.attach(truth_r);
   while (outcome.empty()) {
     if (shutdown.requested()) throw WorkerFailure("interrupted");
     bool any = false;
-    while (goal_r.take(g)) {
-      if (g.episode_id == episode_id) goal = Eigen::Vector2d(g.goal_world_m[0], g.goal_world_m[1]);
-    }
-    while (event_r.take(ev)) {
-      if (ev.episode_id != episode_id) continue;
-      if (ev.kind == quadnav_msg_EVENT_COLLISION) {
-        ++collisions;
-        stuck.collision(t, std::string(services::field_view(ev.other)));
-      } else if (ev.kind == quadnav_msg_EVENT_FALL) {
-        ++falls;
-      }
-    }
-    while (com_r.take(cmd)) {
-      if (job.policy.nav_policy) {
-        rec.add_commands(static_cast<float>(cmd.v_forward_mps));
-        rec.add_commands(static_cast<float>(cmd.yaw_rate_rad_s));
-      }
-    }
+    take_events();
+    take_commands();
     while (truth_r.take(gt)) {
       any = true;
       t = static_cast<double>(gt.header.stamp_ns) * 1e-9;
+      await_sent([&] { return events_used + events.size() >= gt.episode_events; },
+                 fmt::format("{} episode events", gt.episode_events).c_str());
+      for (; events_used < gt.episode_events; ++events_used) {
+        const msg::EpisodeEvent e = events.front();
+        events.pop_front();
+        if (e.kind == quadnav_msg_EVENT_COLLISION) {
+          ++collisions;
+          stuck.collision(t, std::string(services::field_view(e.other)));
+        } else if (e.kind == quadnav_msg_EVENT_FALL) {
+          ++falls;
+        } else if (e.kind == quadnav_msg_EVENT_TARGET_MOVED) {
+          goal = Eigen::Vector2d(e.p_world_m[0], e.p_world_m[1]);
+        }
+      }
+      if (job.policy.nav_policy && gt.com_frame != 0 && gt.com_frame != last_named) {
+        await_sent([&] { return commands.count(gt.com_frame) > 0; },
+                   fmt::format("the command of depth frame {}", gt.com_frame).c_str());
+        // every command that took effect since the last sample, in frame order
+        for (auto it = commands.upper_bound(last_named);
+             it != commands.end() && it->first <= gt.com_frame; ++it) {
+          if (last_named == 0 && it->first != gt.com_frame) continue;  // an earlier episode's
+          rec.add_commands(it->second[0]);
+          rec.add_commands(it->second[1]);
+        }
+        last_named = gt.com_frame;
+      }
       const Eigen::Vector2d xy(gt.p_world_m[0], gt.p_world_m[1]);
       if ((xy - path.back()).norm() > 0.02) {
         path_m += (xy - path.back()).norm();
@@ -575,6 +625,13 @@ records::EpisodeRecord run_episode(WorkerSet& w, services::Participant& p, const
             fmt::format("no state/ground_truth from domain {} for 15 s", w.domain()));
       }
       truth_ws.wait(std::chrono::milliseconds(5));  // blocks, so the stack keeps the cores
+    }
+  }
+  if (job.policy.nav_policy && last_named == 0) {
+    // a sim that names no frames (realtime, or no modelled latency): the commands as they came
+    for (const auto& c : arrived) {
+      rec.add_commands(c[0]);
+      rec.add_commands(c[1]);
     }
   }
   send(quadnav_msg_EPISODE_STOP);

@@ -220,12 +220,14 @@ class PerceptionService final : public ServiceBody {
     Reader<msg::StateEstimate> est_r(p, est_t, &ctx.rejects(),
                                      TopicTraits<msg::StateEstimate>::kQos, 64);
     Reader<msg::NavGoal> goal_r(p, goal_t, &ctx.rejects(), TopicTraits<msg::NavGoal>::kQos, 8);
-    Reader<msg::StateEstimate> est_foot_r(p, est_t, &ctx.rejects());
+    // the foothold baselines pair frames with state the same way
+    Reader<msg::StateEstimate> est_foot_r(p, est_t, &ctx.rejects(),
+                                          TopicTraits<msg::StateEstimate>::kQos, 64);
     std::optional<Topic<msg::JointState>> joint_t;
     std::optional<Reader<msg::JointState>> joint_r;
     if (foothold_rl_) {  // only the RL baseline reads the joints
       joint_t.emplace(p);
-      joint_r.emplace(p, *joint_t, &ctx.rejects());
+      joint_r.emplace(p, *joint_t, &ctx.rejects(), TopicTraits<msg::JointState>::kQos, 64);
     }
     Topic<msg::EpisodeControl> control_t(p);
     Reader<msg::EpisodeControl> control_r(p, control_t, &ctx.rejects());
@@ -254,8 +256,26 @@ class PerceptionService final : public ServiceBody {
     std::atomic<uint64_t> bad_frames{0};
     std::atomic<bool> waiting_for_goal{true};
     const double period_s = 1.0 / s_.rate_hz;
+    // lockstep in simulation: frames meet the state of their moment (see kSimStateLagNs)
+    const bool sim_clock = ctx.clock().kind() == Clock::Kind::kSim;
     const auto wait = std::chrono::milliseconds(100);
     RateLimiter bad_frame_log;
+    // Lockstep waits for the answer to every frame: one that cannot be computed (the episode's
+    // first, before any estimate; a refused one) is answered with no offset or a stand, so the
+    // sim steps on at once and the same way every run, not after lockstep_timeout_ms.
+    auto answer_no_offset = [&](uint64_t frame_id) {
+      if (!sim_clock) return;
+      msg::FootholdOffset o{};
+      o.source_frame_id = frame_id;
+      for (auto& l : o.label) l = -1;
+      off_w.publish(o);
+    };
+    auto answer_stand = [&](uint64_t frame_id) {
+      if (!sim_clock) return;
+      msg::ComCommand stand{};
+      stand.source_frame_id = frame_id;
+      com_w.publish(stand);
+    };
 
     // the Heuristic baseline: the heightmap of each episode's scene at its start, from the
     // scene file episode/control names
@@ -266,8 +286,7 @@ class PerceptionService final : public ServiceBody {
       ws.attach(ctx.shutdown_guard());
       auto frame = std::make_unique<msg::GrayFrame>();
       msg::EpisodeControl control{};
-      msg::StateEstimate est{};
-      bool have_est = false;
+      StampedHistory<msg::StateEstimate> estimates;
       std::unique_ptr<HeightMap> map;
       double last_s = -1e9;
       while (!ctx.shutdown().requested()) {
@@ -282,16 +301,23 @@ class PerceptionService final : public ServiceBody {
             ctx.log()->error("heuristic footholds: cannot read the scene {}: {}", path, e.what());
           }
         }
-        have_est |= est_foot_r.take_latest(est);
+        msg::StateEstimate sample{};
+        while (est_foot_r.take(sample)) estimates.add(sample);
         if (!gray_r.take_latest(*frame)) continue;
         const double t = static_cast<double>(frame->header.stamp_ns) * 1e-9;
         if (t - last_s < period_s * 0.9 && t >= last_s) continue;
         last_s = t;
-        if (!map || !have_est) continue;
+        const msg::StateEstimate* est =
+            sim_clock ? estimates.at_or_before(frame->header.stamp_ns - kSimStateLagNs)
+                      : estimates.newest();
+        if (!map || est == nullptr) {
+          answer_no_offset(frame->frame_id);
+          continue;
+        }
         const auto t0 = std::chrono::steady_clock::now();
-        const FrontOffsets a = heuristic_offsets(*map, {est.p_world_m[0], est.p_world_m[1]},
-                                                 yaw_of(est.quat_world_body),
-                                                 {est.v_world_mps[0], est.v_world_mps[1]});
+        const FrontOffsets a = heuristic_offsets(*map, {est->p_world_m[0], est->p_world_m[1]},
+                                                 yaw_of(est->quat_world_body),
+                                                 {est->v_world_mps[0], est->v_world_mps[1]});
         foot_latency.add(
             std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
                 .count());
@@ -306,11 +332,11 @@ class PerceptionService final : public ServiceBody {
       }
     };
 
-    // the RL baseline: the gray frame with the latest joint state and state estimate, the
-    // proprioception the policy was trained on. Both must have moved on since the previous
-    // frame (by arrival, not stamp: the controller stamps with its own clock, which in sim mode
-    // does not advance); a frame whose proprioception is missing, not fresh within
-    // kProprioWait of the frame, or impossible is refused and counted.
+    // the RL baseline: the gray frame with a joint state and a state estimate, the
+    // proprioception the policy was trained on. On sim time, those stamped two ticks before the
+    // frame, as the navigation loop pairs them (a run repeats exactly); on the robot, the newest,
+    // both of which must have moved on since the previous frame, by arrival. A frame whose
+    // proprioception is missing, stale (kProprioWait) or impossible is refused and counted.
     auto rl_loop = [&] {
       set_torch_threads(s_.threads_per_net);  // per thread: see nets.hpp
       constexpr auto kProprioWait = std::chrono::milliseconds(50);
@@ -318,8 +344,20 @@ class PerceptionService final : public ServiceBody {
       ws.attach(gray_r);
       ws.attach(ctx.shutdown_guard());
       auto frame = std::make_unique<msg::GrayFrame>();
-      msg::StateEstimate est{};
-      msg::JointState joints{};
+      StampedHistory<msg::StateEstimate> estimates;
+      StampedHistory<msg::JointState> joint_states;
+      auto take_proprio = [&](bool* fresh_est, bool* fresh_joints) {
+        msg::StateEstimate e{};
+        while (est_foot_r.take(e)) {
+          estimates.add(e);
+          *fresh_est = true;
+        }
+        msg::JointState j{};
+        while (joint_r->take(j)) {
+          joint_states.add(j);
+          *fresh_joints = true;
+        }
+      };
       bool fresh_est = false;  // a sample arrived since the last frame
       bool fresh_joints = false;
       double last_s = -1e9;
@@ -327,37 +365,55 @@ class PerceptionService final : public ServiceBody {
       while (!ctx.shutdown().requested()) {
         ws.wait(wait);
         if (const auto seed = episode_seed(foot_goal_r)) foot_seed = *seed;
-        fresh_est |= est_foot_r.take_latest(est);
-        fresh_joints |= joint_r->take_latest(joints);
+        take_proprio(&fresh_est, &fresh_joints);
         if (!gray_r.take_latest(*frame)) continue;
         const double t = static_cast<double>(frame->header.stamp_ns) * 1e-9;
         if (t - last_s < period_s * 0.9 && t >= last_s) continue;
         last_s = t;
-        // the frame may overtake the state written at its tick: give that a moment to arrive
-        const auto deadline = std::chrono::steady_clock::now() + kProprioWait;
-        while ((!fresh_est || !fresh_joints) && std::chrono::steady_clock::now() < deadline &&
-               !ctx.shutdown().requested()) {
-          std::this_thread::sleep_for(std::chrono::milliseconds(1));
-          fresh_est |= est_foot_r.take_latest(est);
-          fresh_joints |= joint_r->take_latest(joints);
+        if (!sim_clock) {
+          // the frame may overtake the state written at its tick: give that a moment to arrive
+          const auto deadline = std::chrono::steady_clock::now() + kProprioWait;
+          while ((!fresh_est || !fresh_joints) && std::chrono::steady_clock::now() < deadline &&
+                 !ctx.shutdown().requested()) {
+            std::this_thread::sleep_for(std::chrono::milliseconds(1));
+            take_proprio(&fresh_est, &fresh_joints);
+          }
+        }
+        const int64_t at = frame->header.stamp_ns - kSimStateLagNs;
+        if (sim_clock &&
+            (estimates.at_or_before(at) == nullptr || joint_states.at_or_before(at) == nullptr)) {
+          answer_no_offset(frame->frame_id);  // the episode's first frame: no state yet
+          continue;
         }
         try {
-          if (!fresh_est || !fresh_joints) {
-            throw InputError(fmt::format("no {} since the last frame",
-                                         fresh_est ? "sensor/joint_state" : "state/estimate"));
+          const msg::StateEstimate* est = sim_clock   ? estimates.at_or_before(at)
+                                          : fresh_est ? estimates.newest()
+                                                      : nullptr;
+          const msg::JointState* joints = sim_clock      ? joint_states.at_or_before(at)
+                                          : fresh_joints ? joint_states.newest()
+                                                         : nullptr;
+          const int64_t stale_ns =
+              std::chrono::duration_cast<std::chrono::nanoseconds>(kProprioWait).count();
+          if (sim_clock && est != nullptr && at - est->header.stamp_ns > stale_ns) est = nullptr;
+          if (sim_clock && joints != nullptr && at - joints->header.stamp_ns > stale_ns)
+            joints = nullptr;
+          if (est == nullptr || joints == nullptr) {
+            throw InputError(fmt::format(
+                "no {} {}", est != nullptr ? "sensor/joint_state" : "state/estimate",
+                sim_clock ? "stamped within 50 ms before the frame" : "since the last frame"));
           }
           fresh_est = fresh_joints = false;
           ProprioState state;
           for (int j = 0; j < 12; ++j) {
-            state.q_rad[j] = joints.q_rad[j];
-            state.dq_rad_s[j] = joints.dq_rad_s[j];
+            state.q_rad[j] = joints->q_rad[j];
+            state.dq_rad_s[j] = joints->dq_rad_s[j];
           }
           state.v_world_mps =
-              Eigen::Vector3d(est.v_world_mps[0], est.v_world_mps[1], est.v_world_mps[2]);
+              Eigen::Vector3d(est->v_world_mps[0], est->v_world_mps[1], est->v_world_mps[2]);
           state.world_from_body =
-              Eigen::Quaterniond(est.quat_world_body[0], est.quat_world_body[1],
-                                 est.quat_world_body[2], est.quat_world_body[3]);
-          state.body_height_m = est.p_world_m[2];  // the floor is at z = 0
+              Eigen::Quaterniond(est->quat_world_body[0], est->quat_world_body[1],
+                                 est->quat_world_body[2], est->quat_world_body[3]);
+          state.body_height_m = est->p_world_m[2];  // the floor is at z = 0
           foothold_rl_->reseed(draw_seed(foot_seed, frame->header.stamp_ns));
           const FootholdDecision d =
               foothold_rl_->decide(frame->pixels, frame->width, frame->height, state);
@@ -376,6 +432,7 @@ class PerceptionService final : public ServiceBody {
             ctx.log()->error("gray frame {} refused: {} ({} bad frames so far, {} not logged)",
                              frame->frame_id, e.what(), bad_frames.load(), held);
           }
+          answer_no_offset(frame->frame_id);
         }
       }
     };
@@ -415,7 +472,6 @@ class PerceptionService final : public ServiceBody {
       uint64_t episode_id = UINT64_MAX;
       dds_time_t episode_began = 0;  // the sim's source time of the episode's goal
       uint64_t nav_seed = 1;         // the episode's, from its goal
-      const bool sim_clock = ctx.clock().kind() == Clock::Kind::kSim;
       double last_s = -1e9;
       while (!ctx.shutdown().requested()) {
         ws.wait(wait);
@@ -456,13 +512,7 @@ class PerceptionService final : public ServiceBody {
                                                                  ? "waiting for state/estimate"
                                                                  : "waiting for task/goal");
           }
-          if (sim_clock && goal != nullptr) {
-            // an episode's first frame comes before any estimate: standing still answers it,
-            // so a sim in lockstep steps on, the same way every run
-            msg::ComCommand stand{};
-            stand.source_frame_id = frame->frame_id;
-            com_w.publish(stand);
-          }
+          if (goal != nullptr) answer_stand(frame->frame_id);  // the episode's first frame
           continue;
         }
         if (waiting_for_goal.exchange(false)) {
@@ -493,6 +543,7 @@ class PerceptionService final : public ServiceBody {
             ctx.log()->error("depth frame {} refused: {} ({} bad frames so far, {} not logged)",
                              frame->frame_id, e.what(), bad_frames.load(), held);
           }
+          answer_stand(frame->frame_id);
         }
       }
     };
@@ -533,6 +584,7 @@ class PerceptionService final : public ServiceBody {
             ctx.log()->error("gray frame {} refused: {} ({} bad frames so far, {} not logged)",
                              frame->frame_id, e.what(), bad_frames.load(), held);
           }
+          answer_no_offset(frame->frame_id);
         }
       }
     };

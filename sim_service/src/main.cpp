@@ -181,6 +181,7 @@ class SimService final : public ServiceBody {
     world_->reset(scene, seed);
     episode_seed_ = seed;
     episode_id_ = episode_id;
+    episode_events_ = 0;
     next_front_s_ = 0.0;
     next_foothold_s_ = 0.0;
     episode_front_frame_ = front_frames_;
@@ -231,6 +232,7 @@ class SimService final : public ServiceBody {
     const RobotKind asked =
         c.model == quadnav_msg_ROBOT_ABSTRACT ? RobotKind::kAbstract : RobotKind::kConcrete;
     episode_id_ = c.episode_id;
+    episode_events_ = 0;
     if (asked != cfg_.world.robot) {
       fail_reset(fmt::format("this sim_service runs the {} robot; restart it with robot: {}",
                              cfg_.world.robot == RobotKind::kConcrete ? "concrete" : "abstract",
@@ -255,7 +257,7 @@ class SimService final : public ServiceBody {
     e.episode_id = episode_id_;
     e.kind = quadnav_msg_EVENT_RESET_FAILED;
     set_field(e.other, why);
-    io_->event_w.publish(e);
+    publish_event(e);
   }
 
   void publish_goal() {
@@ -289,9 +291,11 @@ class SimService final : public ServiceBody {
     }
     // the state before the joint state of the same tick: a controller on ground truth, woken by
     // the joint state, finds the state of its moment already in
+    const uint64_t com_frame = frame_due(cfg_.nav_latency_ms, front_frames_, front_frame_tick_,
+                                         episode_front_frame_, nav_received_);
     if (t + 1e-9 >= next_truth_s_) {
       next_truth_s_ += 1.0 / cfg_.ground_truth_rate_hz;
-      publish_truth();
+      publish_truth(com_frame);
     }
     if (cfg_.world.robot == RobotKind::kConcrete) {
       msg::JointState js{};
@@ -299,8 +303,7 @@ class SimService final : public ServiceBody {
       const bool lockstep_answers = cfg_.mode == StepMode::kLockstep;
       js.com_named = lockstep_answers && cfg_.nav_latency_ms > 0.0;
       js.foothold_named = lockstep_answers && cfg_.foothold_latency_ms > 0.0;
-      js.com_frame = frame_due(cfg_.nav_latency_ms, front_frames_, front_frame_tick_,
-                               episode_front_frame_, nav_received_);
+      js.com_frame = com_frame;
       js.foothold_frame =
           frame_due(cfg_.foothold_latency_ms, foothold_frames_, foothold_frame_tick_,
                     episode_foothold_frame_, foothold_received_);
@@ -354,10 +357,18 @@ class SimService final : public ServiceBody {
     }
   }
 
-  void publish_truth() {
+  // every episode event goes out here, counted, so ground truth can say how many came before it
+  void publish_event(msg::EpisodeEvent& e) {
+    ++episode_events_;
+    io_->event_w.publish(e);
+  }
+
+  void publish_truth(uint64_t com_frame) {
     const BodyState s = world_->ground_truth();
     msg::GroundTruth gt{};
     gt.tick = world_->tick();
+    gt.episode_events = episode_events_;
+    gt.com_frame = com_frame;
     for (int i = 0; i < 3; ++i) {
       gt.p_world_m[i] = s.world_from_body.translation()[i];
       gt.v_world_mps[i] = s.v_world_mps[i];
@@ -549,7 +560,7 @@ class SimService final : public ServiceBody {
       e.kind = quadnav_msg_EVENT_CONTACT_HELD;
       e.tick = tick;
       set_field(e.other, other);
-      io_->event_w.publish(e);
+      publish_event(e);
     }
     held_.clear();
   }
@@ -565,7 +576,7 @@ class SimService final : public ServiceBody {
       for (int i = 0; i < 3; ++i) e.p_world_m[i] = c.point_world_m[i];
       set_field(e.other, c.robot_link + ":" + c.other);
       e.magnitude = c.impulse_ns;
-      io_->event_w.publish(e);
+      publish_event(e);
     }
     if (r.fell) {
       msg::EpisodeEvent e{};
@@ -575,7 +586,7 @@ class SimService final : public ServiceBody {
       const Eigen::Vector3d p = world_->ground_truth().world_from_body.translation();
       for (int i = 0; i < 3; ++i) e.p_world_m[i] = p[i];
       set_field(e.other, "trunk");
-      io_->event_w.publish(e);
+      publish_event(e);
       ctx_->log()->warn("episode {}: the robot fell at tick {}", episode_id_, world_->tick());
     }
     if (!r.runaway.empty()) ctx_->log()->warn("episode {}: {}", episode_id_, r.runaway);
@@ -587,7 +598,7 @@ class SimService final : public ServiceBody {
       e.p_world_m[0] = world_->goal_m().x();
       e.p_world_m[1] = world_->goal_m().y();
       set_field(e.other, "goal");
-      io_->event_w.publish(e);
+      publish_event(e);
       publish_goal();
     }
   }
@@ -601,6 +612,7 @@ class SimService final : public ServiceBody {
   bool running_ = false;
   bool world_ready_ = false;
   uint64_t episode_id_ = 0;
+  uint32_t episode_events_ = 0;  // events of this episode sent so far (GroundTruth names them)
   uint64_t episode_seed_ = 0;
   double next_front_s_ = 0, next_foothold_s_ = 0, next_imu_s_ = 0, next_truth_s_ = 0,
          next_clock_s_ = 0;

@@ -9,6 +9,8 @@
 #include <fstream>
 #include <map>
 #include <set>
+#include <sstream>
+#include <string>
 
 #include "quadnav/services/record_file.hpp"
 #include "records.pb.h"
@@ -25,12 +27,13 @@ std::vector<records::EpisodeRecord> episodes_in(const fs::path& out) {
                                                    records::kEpisodes);
 }
 
-std::vector<std::string> bench_args(const fs::path& out, uint32_t first_domain, int episodes) {
+std::vector<std::string> bench_args(const fs::path& out, uint32_t first_domain, int episodes,
+                                    const std::string& suite = "ablation-cameras") {
   // scene 2001 task 0: a short, reachable goal keeps the episodes to seconds
-  return {QUADNAV_EXE,        "bench",          "--suite",
-          "ablation-cameras", "--episodes",     std::to_string(episodes),
-          "--seeds",          "1003",           "--out",
-          out.string(),       "--first-domain", std::to_string(first_domain)};
+  return {QUADNAV_EXE,  "bench",          "--suite",
+          suite,        "--episodes",     std::to_string(episodes),
+          "--seeds",    "1003",           "--out",
+          out.string(), "--first-domain", std::to_string(first_domain)};
 }
 
 TEST(Bench, TwoEpisodesEndToEndWriteRecordsAndAReport) {
@@ -365,39 +368,67 @@ TEST(Bench, ADomainAnotherProcessSetHoldsIsRefusedNamingIt) {
 // takes effect at the tick its frame plus the modelled latency names, each frame is paired with
 // the state of its moment, and the policies' draws come from the episode's seed and the frame's
 // time, never from thread timing or what a process ran before.
-TEST(Bench, ARunRepeatsExactlyWhateverTheWorkers) {
+void expect_same_runs(const std::string& suite, int episodes, const std::vector<std::string>& extra,
+                      uint32_t domain) {
   testing::TempDir dir;
-  auto run = [&](const std::string& name, int workers, uint32_t domain) {
+  auto run = [&](const std::string& name, int workers) {
     const fs::path out = dir.path() / name;
-    auto args = bench_args(out, domain, 2);
+    auto args = bench_args(out, domain, episodes, suite);
+    args.insert(args.end(), extra.begin(), extra.end());
     args.insert(args.end(), {"--workers", std::to_string(workers)});
     std::string output;
     EXPECT_EQ(run_command(args, &output, {}, std::chrono::seconds(300)), 0) << output;
     std::map<std::string, records::EpisodeRecord> by_key;
     for (const auto& r : episodes_in(out))
-      by_key[r.policy() + "/" + std::to_string(r.episode())] = r;
+      by_key[r.policy() + "/" + r.scene_type() + "/" + std::to_string(r.episode())] = r;
     return by_key;
   };
-  const auto one = run("one", 1, testing::domains::kBenchFirst + 20);
-  const auto two = run("two", 2, testing::domains::kBenchFirst + 20);
+  // on a mismatch, what the services warned of (a lockstep wait that ran out, a refused frame)
+  auto warnings = [&] {
+    std::string out = "\nwarnings and errors in the workers' logs:\n";
+    for (const auto& entry : fs::recursive_directory_iterator(dir.path())) {
+      if (entry.path().extension() != ".log") continue;
+      std::istringstream lines(testing::read_text(entry.path()));
+      for (std::string line; std::getline(lines, line);) {
+        if (line.find("[warning]") != std::string::npos ||
+            line.find("[error]") != std::string::npos)
+          out += entry.path().lexically_relative(dir.path()).string() + ": " + line + "\n";
+      }
+    }
+    return out;
+  };
+  const auto one = run("one", 1);
+  const auto two = run("two", 2);
   ASSERT_EQ(one.size(), 4u);
   ASSERT_EQ(two.size(), 4u);
   for (const auto& [key, a] : one) {
-    ASSERT_TRUE(two.count(key)) << key;
+    ASSERT_TRUE(two.count(key)) << key << warnings();
     const records::EpisodeRecord& b = two.at(key);
-    EXPECT_EQ(a.outcome(), b.outcome()) << key;
-    EXPECT_EQ(a.steps(), b.steps()) << key;
-    EXPECT_EQ(a.collisions(), b.collisions()) << key;
-    EXPECT_EQ(a.duration_s(), b.duration_s()) << key;
-    ASSERT_EQ(a.trajectory_xy_size(), b.trajectory_xy_size()) << key;
+    EXPECT_EQ(a.outcome(), b.outcome()) << key << warnings();
+    EXPECT_EQ(a.steps(), b.steps()) << key << warnings();
+    EXPECT_EQ(a.collisions(), b.collisions()) << key << warnings();
+    EXPECT_EQ(a.duration_s(), b.duration_s()) << key << warnings();
+    ASSERT_EQ(a.trajectory_xy_size(), b.trajectory_xy_size()) << key << warnings();
     for (int i = 0; i < a.trajectory_xy_size(); ++i) {
-      ASSERT_EQ(a.trajectory_xy(i), b.trajectory_xy(i)) << key << " trajectory value " << i;
+      ASSERT_EQ(a.trajectory_xy(i), b.trajectory_xy(i))
+          << key << " trajectory value " << i << warnings();
     }
-    ASSERT_EQ(a.commands_size(), b.commands_size()) << key;
+    ASSERT_EQ(a.commands_size(), b.commands_size()) << key << warnings();
     for (int i = 0; i < a.commands_size(); ++i) {
-      ASSERT_EQ(a.commands(i), b.commands(i)) << key << " command value " << i;
+      ASSERT_EQ(a.commands(i), b.commands(i)) << key << " command value " << i << warnings();
     }
   }
+}
+
+TEST(Bench, ARunRepeatsExactlyWhateverTheWorkers) {
+  expect_same_runs("ablation-cameras", 2, {}, testing::domains::kBenchFirst + 20);
+}
+
+// the foothold baselines too: the heuristic's heightmap and the RL policy's proprioception are
+// read at the frame's moment
+TEST(Bench, TheFootholdBaselinesRepeatExactlyToo) {
+  expect_same_runs("table2", 1, {"--policy", "heuristic", "--policy", "rl"},
+                   testing::domains::kBenchFirst + 24);
 }
 
 }  // namespace

@@ -63,7 +63,8 @@ inline constexpr uint32_t kDdsNavEnvContacts = 135;
 // integration/perception_service_test: foothold_mode fixed
 inline constexpr uint32_t kPerceptionServiceFixed = 136;
 /// `quadnav bench` workers use kBenchFirst + k; each test gets its own block of 4
-/// (0, 4, 8: the bench tests; 12: the hung worker; 16: the held domain; 20: runs that repeat)
+/// (0, 4, 8: the bench tests; 12: the hung worker; 16: the held domain; 20, 24: runs that
+/// repeat)
 inline constexpr uint32_t kBenchFirst = 160;
 }  // namespace domains
 
