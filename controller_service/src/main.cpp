@@ -79,7 +79,7 @@ Settings read_settings(const Config& c) {
   k.mpc.horizon = c.get<int>("mpc_horizon", k.mpc.horizon, Range<int>{2, 30});
   s.ground_truth =
       c.get_choice("estimator", "kalman", {"kalman", "ground_truth"}) == "ground_truth";
-  s.stale_state_ms = c.get<int>("stale_state_ms", s.stale_state_ms, Range<int>{5, 5000});
+  s.stale_state_ms = c.get<int>("stale_state_ms", s.stale_state_ms, Range<int>{5, 60000});
   s.ground_truth_max_age_ms =
       c.get<int>("ground_truth_max_age_ms", s.ground_truth_max_age_ms, Range<int>{1, 5000});
   s.estimate_rate_hz =

@@ -238,14 +238,16 @@ class WorkerSet final {
     }
     std::ofstream(dir_ / "sim.yaml")
         << "mode: lockstep\nclock: sim\nautostart: false\n"
-        << "lockstep_timeout_ms: 3000\n"
+        << "lockstep_timeout_ms: 10000\n"
         << "nav_latency_ms: " << (policy.nav_policy ? 12 : 0) << "\n"
         << "foothold_latency_ms: " << (policy.foothold ? 8 : 0) << "\n";
-    // a sim in lockstep may stand still for up to its lockstep_timeout_ms waiting on perception
-    // (a net's first inference in a fresh process takes a while): that is not a dead sim, and
-    // the damping command the controller would send for it would race the real one
+    // Lockstep waits up to 10 s for an answer: one later than that makes the sim step on
+    // without it, and the episode then plays out as it would not on a quieter machine. A sim
+    // standing still that long waiting on perception (a machine busy with other work) is not a
+    // dead one, so the controller's stale_state_ms is longer still: the damping command it
+    // sends for a dead sim would race the real one.
     std::ofstream(dir_ / "controller.yaml")
-        << "clock: sim\nestimator: ground_truth\nstale_state_ms: 4000\n";
+        << "clock: sim\nestimator: ground_truth\nstale_state_ms: 12000\n";
     std::ofstream perception(dir_ / "perception.yaml");
     // in lockstep the sim waits for every answer, so neither policy's thread should yield
     perception << "clock: sim\nfoothold_nice: 0\nnav_enabled: "
@@ -433,10 +435,11 @@ records::EpisodeRecord run_episode(WorkerSet& w, services::Participant& p, const
   services::Writer<msg::ComCommand> com_w(p, com_t, stamp);
   services::Reader<msg::EpisodeStatus> status_r(p, status_t, &rejects);
   services::Reader<msg::EpisodeEvent> event_r(p, event_t, &rejects);
-  // every sample, not the newest: the path length and the recorded trajectory and commands must
-  // not depend on how promptly this thread runs (a run repeats exactly)
+  // every sample, not the newest, and none lost on the way: the path length and the recorded
+  // trajectory and commands must not depend on how promptly this thread runs (a run repeats
+  // exactly)
   services::Reader<msg::GroundTruth> truth_r(p, truth_t, &rejects,
-                                             services::TopicTraits<msg::GroundTruth>::kQos, 1024);
+                                             services::QosProfile::kSensorComplete, 1024);
   services::Reader<msg::ComCommand> com_r(p, com_t, &rejects,
                                           services::TopicTraits<msg::ComCommand>::kQos, 256);
 
@@ -532,21 +535,21 @@ records::EpisodeRecord run_episode(WorkerSet& w, services::Participant& p, const
       arrived.push_back(c);
     }
   };
-  // waits, briefly, for what a ground-truth sample says was sent before it
-  auto await_sent = [&](const std::function<bool()>& in, const char* what) {
+  // waits, briefly, for what a ground-truth sample says was sent before it; false if it never
+  // came
+  auto await_sent = [&](const std::function<bool()>& in) {
     const auto deadline = Clock::now() + kSentBeforeTruthWait;
     while (!in()) {
-      if (Clock::now() > deadline) {
-        throw WorkerFailure(fmt::format(
-            "domain {}: ground truth at {:.3f} s names {} that never arrived within {} ms",
-            w.domain(), t, what,
-            std::chrono::duration_cast<std::chrono::milliseconds>(kSentBeforeTruthWait).count()));
-      }
+      if (Clock::now() > deadline) return false;
       std::this_thread::sleep_for(std::chrono::microseconds(200));
       take_events();
       take_commands();
     }
+    return true;
   };
+  const auto wait_ms =
+      std::chrono::duration_cast<std::chrono::milliseconds>(kSentBeforeTruthWait).count();
+  bool command_missing = false;
   services::WaitSet truth_ws(p);
   truth_ws.attach(truth_r);
   while (outcome.empty()) {
@@ -557,8 +560,13 @@ records::EpisodeRecord run_episode(WorkerSet& w, services::Participant& p, const
     while (truth_r.take(gt)) {
       any = true;
       t = static_cast<double>(gt.header.stamp_ns) * 1e-9;
-      await_sent([&] { return events_used + events.size() >= gt.episode_events; },
-                 fmt::format("{} episode events", gt.episode_events).c_str());
+      if (!await_sent([&] { return events_used + events.size() >= gt.episode_events; })) {
+        // events are kept whole (reliable, keep all): only a sim gone or wedged loses them
+        throw WorkerFailure(fmt::format(
+            "domain {}: ground truth at {:.3f} s counts {} episode events, {} arrived within {} "
+            "ms",
+            w.domain(), t, gt.episode_events, events_used + events.size(), wait_ms));
+      }
       for (; events_used < gt.episode_events; ++events_used) {
         const msg::EpisodeEvent e = events.front();
         events.pop_front();
@@ -572,8 +580,15 @@ records::EpisodeRecord run_episode(WorkerSet& w, services::Participant& p, const
         }
       }
       if (job.policy.nav_policy && gt.com_frame != 0 && gt.com_frame != last_named) {
-        await_sent([&] { return commands.count(gt.com_frame) > 0; },
-                   fmt::format("the command of depth frame {}", gt.com_frame).c_str());
+        if (!await_sent([&] { return commands.count(gt.com_frame) > 0; }) && !command_missing) {
+          // the sim had it, so perception sent it: a perception killed mid-send, say. The
+          // episode goes on; its record lacks that command.
+          command_missing = true;
+          std::cerr << fmt::format(
+              "\nepisode {} ({}): the command of depth frame {} never reached the orchestrator "
+              "within {} ms; the record's commands leave it out\n",
+              job.number, job.policy.name, gt.com_frame, wait_ms);
+        }
         // every command that took effect since the last sample, in frame order
         for (auto it = commands.upper_bound(last_named);
              it != commands.end() && it->first <= gt.com_frame; ++it) {

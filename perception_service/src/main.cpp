@@ -217,12 +217,14 @@ class PerceptionService final : public ServiceBody {
     Reader<msg::DepthFrame> depth_r(p, depth_t, &ctx.rejects());
     Reader<msg::GrayFrame> gray_r(p, gray_t, &ctx.rejects());
     // the navigation loop keeps the estimates and goals since its last frame (see StampedHistory)
-    Reader<msg::StateEstimate> est_r(p, est_t, &ctx.rejects(),
-                                     TopicTraits<msg::StateEstimate>::kQos, 64);
+    // (on sim time every one of them: the pairing must not depend on a sample lost on the way)
+    const QosProfile est_qos = ctx.clock().kind() == Clock::Kind::kSim
+                                   ? QosProfile::kSensorComplete
+                                   : TopicTraits<msg::StateEstimate>::kQos;
+    Reader<msg::StateEstimate> est_r(p, est_t, &ctx.rejects(), est_qos, 64);
     Reader<msg::NavGoal> goal_r(p, goal_t, &ctx.rejects(), TopicTraits<msg::NavGoal>::kQos, 8);
     // the foothold baselines pair frames with state the same way
-    Reader<msg::StateEstimate> est_foot_r(p, est_t, &ctx.rejects(),
-                                          TopicTraits<msg::StateEstimate>::kQos, 64);
+    Reader<msg::StateEstimate> est_foot_r(p, est_t, &ctx.rejects(), est_qos, 64);
     std::optional<Topic<msg::JointState>> joint_t;
     std::optional<Reader<msg::JointState>> joint_r;
     if (foothold_rl_) {  // only the RL baseline reads the joints
@@ -589,6 +591,7 @@ class PerceptionService final : public ServiceBody {
       }
     };
 
+    warm_up(ctx);
     ctx.health().set_state(quadnav_msg_HEALTH_READY, "policies loaded; waiting for task/goal");
     ctx.log()->info(
         "navigation policy {}; foothold policy {}; {} Hz",
@@ -635,6 +638,47 @@ class PerceptionService final : public ServiceBody {
   }
 
  private:
+  // A net's first passes in a process are slow (TorchScript profiles, then optimises the
+  // graph). Run before READY on blank inputs, they cost the first frame of the first episode
+  // nothing; a sim in lockstep would otherwise wait out that first answer. The navigation
+  // policy's memory is keyed by episode, so the blank one it saw is dropped with its own id.
+  void warm_up(ServiceContext& ctx) {
+    constexpr int kPasses = 3;
+    const auto t0 = std::chrono::steady_clock::now();
+    try {
+      for (int k = 0; k < kPasses; ++k) {
+        if (nav_) {
+          const int side = nav_->meta().input_width;
+          const std::vector<float> depth(static_cast<size_t>(side) * side, 4.0f);
+          NavTaskState task;
+          task.goal_world_m = {3.0, 0.0};
+          task.episode_id = UINT64_MAX;
+          nav_->decide(depth.data(), side, side, 60.0, 4.0, task);
+        }
+        if (foothold_) {
+          const int w = foothold_->meta().input_width, h = foothold_->meta().input_height;
+          const std::vector<uint8_t> gray(static_cast<size_t>(w) * h, 128);
+          foothold_->decide(gray.data(), w, h);
+        }
+        if (foothold_rl_) {
+          const int w = foothold_rl_->meta().input_width, h = foothold_rl_->meta().input_height;
+          const std::vector<uint8_t> gray(static_cast<size_t>(w) * h, 128);
+          ProprioState state;
+          state.body_height_m = 0.29;
+          foothold_rl_->decide(gray.data(), w, h, state);
+        }
+      }
+    } catch (const std::exception& e) {
+      // not fatal: the real frames say what is wrong with them, frame by frame
+      ctx.log()->warn("warming the nets up failed: {}", e.what());
+      return;
+    }
+    ctx.log()->info(
+        "nets warmed up in {:.0f} ms ({} passes each)",
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count(),
+        kPasses);
+  }
+
   Settings s_;
   std::unique_ptr<NavigationPolicy> nav_;
   std::unique_ptr<FootholdPolicy> foothold_;

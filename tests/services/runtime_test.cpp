@@ -75,6 +75,28 @@ TEST(Qos, ProfilesMatchTheTable) {
   EXPECT_EQ(hist, DDS_HISTORY_KEEP_ALL);
   ASSERT_TRUE(dds_qget_reliability(event.get(), &rel, &block));
   EXPECT_EQ(rel, DDS_RELIABILITY_RELIABLE);
+  // camera frames stay best effort; state-stream writers offer what a kSensorComplete reader
+  // asks, and keep samples for repair
+  auto frame_writer = make_writer_qos(QosProfile::kSensor);
+  ASSERT_TRUE(dds_qget_reliability(frame_writer.get(), &rel, &block));
+  EXPECT_EQ(rel, DDS_RELIABILITY_BEST_EFFORT);
+  auto stream_reader = make_qos(QosProfile::kStateStream);
+  ASSERT_TRUE(dds_qget_reliability(stream_reader.get(), &rel, &block));
+  EXPECT_EQ(rel, DDS_RELIABILITY_BEST_EFFORT);
+  auto sensor_writer = make_writer_qos(QosProfile::kStateStream);
+  ASSERT_TRUE(dds_qget_reliability(sensor_writer.get(), &rel, &block));
+  EXPECT_EQ(rel, DDS_RELIABILITY_RELIABLE);
+  ASSERT_TRUE(dds_qget_history(sensor_writer.get(), &hist, &depth));
+  EXPECT_EQ(depth, kWriterRepairDepth);
+  auto complete = make_qos(QosProfile::kSensorComplete);
+  ASSERT_TRUE(dds_qget_reliability(complete.get(), &rel, &block));
+  EXPECT_EQ(rel, DDS_RELIABILITY_RELIABLE);
+  auto command_writer = make_writer_qos(QosProfile::kCommand);
+  ASSERT_TRUE(dds_qget_history(command_writer.get(), &hist, &depth));
+  EXPECT_EQ(depth, kWriterRepairDepth);
+  auto state_writer = make_writer_qos(QosProfile::kState);
+  ASSERT_TRUE(dds_qget_history(state_writer.get(), &hist, &depth));
+  EXPECT_EQ(depth, 1);  // a late joiner gets the newest state, not a backlog
 }
 
 TEST(DdsConfig, ResolutionOrderAndErrors) {

@@ -117,7 +117,7 @@ class Writer final {
   Writer(const Participant& participant, const Topic<T>& topic, HeaderStamp stamp,
          QosProfile profile = TopicTraits<T>::kQos)
       : stamp_(std::move(stamp)), topic_name_(topic.name()) {
-    QosPtr qos = make_qos(profile);
+    QosPtr qos = make_writer_qos(profile);
     const dds_entity_t w =
         dds_create_writer(participant.handle(), topic.handle(), qos.get(), nullptr);
     if (w < 0) throw DdsError("cannot create writer on '" + topic.name() + "'", w);

@@ -54,8 +54,8 @@ QUADNAV_TOPIC(GrayFrame, "sensor/foothold_gray", QosProfile::kSensor);
 QUADNAV_TOPIC(Imu, "sensor/imu", QosProfile::kSensor);
 // reliable: in lockstep a lost joint state would stall the tick until the timeout
 QUADNAV_TOPIC(JointState, "sensor/joint_state", QosProfile::kCommand);
-QUADNAV_TOPIC(StateEstimate, "state/estimate", QosProfile::kSensor);
-QUADNAV_TOPIC(GroundTruth, "state/ground_truth", QosProfile::kSensor);
+QUADNAV_TOPIC(StateEstimate, "state/estimate", QosProfile::kStateStream);
+QUADNAV_TOPIC(GroundTruth, "state/ground_truth", QosProfile::kStateStream);
 QUADNAV_TOPIC(ComCommand, "cmd/com_velocity", QosProfile::kCommand);
 QUADNAV_TOPIC(FootholdOffset, "cmd/foothold_offset", QosProfile::kCommand);
 QUADNAV_TOPIC(JointCommand, "cmd/joint", QosProfile::kCommand);
