@@ -29,6 +29,7 @@
 #include "quadnav/orchestrator/metrics.hpp"
 #include "quadnav/orchestrator/progress.hpp"
 #include "quadnav/orchestrator/report.hpp"
+#include "quadnav/perception/policies.hpp"
 #include "quadnav/services/dds.hpp"
 #include "quadnav/services/dds_config.hpp"
 #include "quadnav/services/logging.hpp"
@@ -368,8 +369,12 @@ class WorkerSet final {
 
   // attach mode: the three services already run somewhere on this domain. A READY (or
   // DEGRADED) health counts only from a process seen publishing twice, so the last sample of
-  // one that just died (still held by DDS until its lease ends) does not.
+  // one that just died (still held by DDS until its lease ends) does not. A perception that
+  // runs other policies than the one asked for is refused: its episodes would be scored under
+  // the wrong name.
   void wait_attached(services::Participant& p) {
+    const std::string want_role =
+        perception::perception_role(policy_.nav_policy, policy_.foothold, policy_.foothold_mode);
     services::Logger log = services::make_logger("bench", spdlog::level::warn);
     services::RejectLog rejects(log);
     services::Topic<msg::Health> t(p);
@@ -396,6 +401,15 @@ class WorkerSet final {
         const bool up =
             h.state == quadnav_msg_HEALTH_READY || h.state == quadnav_msg_HEALTH_DEGRADED;
         if (!wanted.count(service) || !up) continue;
+        const std::string role(services::field_view(h.role));
+        if (service == "perception_service" && role != want_role) {
+          throw WorkerFailure(fmt::format(
+              "worker {}: the perception_service on DDS domain {} (pid {}) runs {}, but policy "
+              "{} needs {}: restart it with that policy's perception config (docs/deploy.md), "
+              "or pass the --policy it runs",
+              id_, domain_, h.pid, role.empty() ? "an unnamed role (an older build?)" : role,
+              policy_.name, want_role));
+        }
         if (++seen[service][h.pid] >= 2) ready.insert(service);
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
@@ -419,29 +433,59 @@ double yaw_of(const double (&q)[4]) {
   return std::atan2(2.0 * (q[0] * q[3] + q[1] * q[2]), 1.0 - 2.0 * (q[2] * q[2] + q[3] * q[3]));
 }
 
+// The orchestrator's end of a worker's episodes, made once per worker before its services
+// start. A reader made per episode could miss the episode's first samples: a remote writer
+// sends to a new reader only once discovery has told it of the reader, and with volatile
+// durability what it sent before is gone. Made this early, the readers are matched while the
+// worker waits for its services' health.
+struct EpisodeIo {
+  explicit EpisodeIo(services::Participant& p)
+      : log(services::make_logger("bench", spdlog::level::warn)),
+        rejects(log),
+        control_t(p),
+        status_t(p),
+        event_t(p),
+        truth_t(p),
+        com_t(p),
+        control_w(p, control_t, stamp),
+        com_w(p, com_t, stamp),
+        status_r(p, status_t, &rejects),
+        event_r(p, event_t, &rejects),
+        // every sample, not the newest, and none lost on the way: the path length and the
+        // recorded trajectory and commands must not depend on how promptly this thread runs
+        // (a run repeats exactly)
+        truth_r(p, truth_t, &rejects, services::QosProfile::kSensorComplete, 1024),
+        com_r(p, com_t, &rejects, services::TopicTraits<msg::ComCommand>::kQos, 256),
+        truth_ws(p) {
+    truth_ws.attach(truth_r);
+  }
+  services::Logger log;
+  services::RejectLog rejects;
+  services::Topic<msg::EpisodeControl> control_t;
+  services::Topic<msg::EpisodeStatus> status_t;
+  services::Topic<msg::EpisodeEvent> event_t;
+  services::Topic<msg::GroundTruth> truth_t;
+  services::Topic<msg::ComCommand> com_t;
+  const services::HeaderStamp stamp{"quadnav-bench", nullptr};
+  services::Writer<msg::EpisodeControl> control_w;
+  services::Writer<msg::ComCommand> com_w;
+  services::Reader<msg::EpisodeStatus> status_r;
+  services::Reader<msg::EpisodeEvent> event_r;
+  services::Reader<msg::GroundTruth> truth_r;
+  services::Reader<msg::ComCommand> com_r;
+  services::WaitSet truth_ws;
+};
+
 // one episode over DDS on a running worker; throws WorkerFailure when the worker stops answering
-records::EpisodeRecord run_episode(WorkerSet& w, services::Participant& p, const EpisodeJob& job,
+records::EpisodeRecord run_episode(WorkerSet& w, EpisodeIo& io, const EpisodeJob& job,
                                    const fs::path& scene_path, const SuiteSpec& suite,
                                    uint64_t episode_id, const services::Shutdown& shutdown) {
-  services::Logger log = services::make_logger("bench", spdlog::level::warn);
-  services::RejectLog rejects(log);
-  services::Topic<msg::EpisodeControl> control_t(p);
-  services::Topic<msg::EpisodeStatus> status_t(p);
-  services::Topic<msg::EpisodeEvent> event_t(p);
-  services::Topic<msg::GroundTruth> truth_t(p);
-  services::Topic<msg::ComCommand> com_t(p);
-  const services::HeaderStamp stamp{"quadnav-bench", nullptr};
-  services::Writer<msg::EpisodeControl> control_w(p, control_t, stamp);
-  services::Writer<msg::ComCommand> com_w(p, com_t, stamp);
-  services::Reader<msg::EpisodeStatus> status_r(p, status_t, &rejects);
-  services::Reader<msg::EpisodeEvent> event_r(p, event_t, &rejects);
-  // every sample, not the newest, and none lost on the way: the path length and the recorded
-  // trajectory and commands must not depend on how promptly this thread runs (a run repeats
-  // exactly)
-  services::Reader<msg::GroundTruth> truth_r(p, truth_t, &rejects,
-                                             services::QosProfile::kSensorComplete, 1024);
-  services::Reader<msg::ComCommand> com_r(p, com_t, &rejects,
-                                          services::TopicTraits<msg::ComCommand>::kQos, 256);
+  auto& control_w = io.control_w;
+  auto& com_w = io.com_w;
+  auto& status_r = io.status_r;
+  auto& event_r = io.event_r;
+  auto& truth_r = io.truth_r;
+  auto& com_r = io.com_r;
 
   auto send = [&](quadnav_msg_EpisodeCommand cmd) {
     msg::EpisodeControl c{};
@@ -550,8 +594,6 @@ records::EpisodeRecord run_episode(WorkerSet& w, services::Participant& p, const
   const auto wait_ms =
       std::chrono::duration_cast<std::chrono::milliseconds>(kSentBeforeTruthWait).count();
   bool command_missing = false;
-  services::WaitSet truth_ws(p);
-  truth_ws.attach(truth_r);
   while (outcome.empty()) {
     if (shutdown.requested()) throw WorkerFailure("interrupted");
     bool any = false;
@@ -639,7 +681,7 @@ records::EpisodeRecord run_episode(WorkerSet& w, services::Participant& p, const
         throw WorkerFailure(
             fmt::format("no state/ground_truth from domain {} for 15 s", w.domain()));
       }
-      truth_ws.wait(std::chrono::milliseconds(5));  // blocks, so the stack keeps the cores
+      io.truth_ws.wait(std::chrono::milliseconds(5));  // blocks, so the stack keeps the cores
     }
   }
   if (job.policy.nav_policy && last_named == 0) {
@@ -930,6 +972,7 @@ int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<Ep
           fmt::format("worker {}: no DDS participant on domain {}: {}", k, domain, e.what()));
       return;
     }
+    EpisodeIo io(*p);  // before the services start: see EpisodeIo
     WorkerSet w(k, domain, o.out / "workers" / std::to_string(k), o);
     for (;;) {
       job = nullptr;
@@ -968,7 +1011,7 @@ int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<Ep
               !killed_once.exchange(true)) {
             w.kill_sim();  // the test hook: this episode's worker dies under it
           }
-          rec = run_episode(w, *p, *job, scene_paths.at(job->index), suite,
+          rec = run_episode(w, io, *job, scene_paths.at(job->index), suite,
                             job->index * 10 + static_cast<uint64_t>(attempt), shutdown);
           rec.set_attempt(static_cast<uint32_t>(attempt));
           break;

@@ -206,6 +206,7 @@ class PerceptionService final : public ServiceBody {
   }
 
   int run(ServiceContext& ctx) override {
+    ctx.health().set_role(perception_role(s_.nav_enabled, s_.foothold_enabled, s_.foothold_mode));
     set_torch_threads(s_.threads_per_net);
     Participant& p = ctx.participant();
     Topic<msg::DepthFrame> depth_t(p);
@@ -514,7 +515,10 @@ class PerceptionService final : public ServiceBody {
                                                                  ? "waiting for state/estimate"
                                                                  : "waiting for task/goal");
           }
-          if (goal != nullptr) answer_stand(frame->frame_id);  // the episode's first frame
+          // on sim time every frame is answered (the sim waits for it): the episode's first
+          // frame has no state of its moment yet, and one that came before the episode's goal
+          // (a reader just matched) gets the answer the first frame gets anyway
+          answer_stand(frame->frame_id);
           continue;
         }
         if (waiting_for_goal.exchange(false)) {

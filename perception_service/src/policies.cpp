@@ -248,4 +248,9 @@ void RlFootholdPolicy::reseed(uint64_t episode_seed) {
   rng_.seed((episode_seed * 3 + 3) ^ 0x71ULL);
 }
 
+std::string perception_role(bool nav, bool foothold, const std::string& foothold_mode) {
+  return std::string("nav:") + (nav ? "on" : "off") +
+         " foothold:" + (foothold ? foothold_mode : "off");
+}
+
 }  // namespace quadnav::perception

@@ -56,6 +56,11 @@ void HealthReporter::set_state(quadnav_msg_HealthState state, const std::string&
   publish();
 }
 
+void HealthReporter::set_role(const std::string& role) {
+  std::lock_guard lock(mutex_);
+  role_ = role;
+}
+
 void HealthReporter::publish() {
   std::lock_guard lock(mutex_);
   msg::Health h{};
@@ -67,6 +72,7 @@ void HealthReporter::publish() {
   h.samples_rejected = rejects_.total();
   h.deadline_misses = deadline_misses_.load();
   set_field(h.message, message_);
+  set_field(h.role, role_);
   writer_.publish(h);
   notify_systemd(h.state);
 }

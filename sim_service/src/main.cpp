@@ -23,6 +23,11 @@ using namespace quadnav;
 using namespace quadnav::services;
 using namespace quadnav::sim;
 
+// lockstep: how long the sim waits for a perception answer before it sends the frame again
+constexpr auto kFrameResendPeriod = std::chrono::milliseconds(500);
+// lockstep: how long an episode's start waits for the peers' readers and writers to match
+constexpr auto kPeerMatchWait = std::chrono::milliseconds(3000);
+
 // topics and their samples, allocated once
 struct Io {
   explicit Io(ServiceContext& ctx)
@@ -213,6 +218,7 @@ class SimService final : public ServiceBody {
           break;
         case quadnav_msg_EPISODE_START:
           if (world_ready_) {
+            if (cfg_.mode == StepMode::kLockstep) await_lockstep_peers();
             running_ = true;
             publish_status(quadnav_msg_EPISODE_RUNNING, "started");
           } else {
@@ -224,6 +230,41 @@ class SimService final : public ServiceBody {
           publish_status(quadnav_msg_EPISODE_IDLE, "stopped");
           break;
       }
+    }
+  }
+
+  // Lockstep waits on the controller and perception for every tick and frame, and what it
+  // sends them is volatile: a sample written before a peer's reader is matched never reaches
+  // it, and the sim would then wait out its lockstep timeout. Processes started together
+  // (a bench worker set) may still be matching each other when the first episode starts, so
+  // the first tick waits, briefly, until each writer the sim waits on has a reader.
+  void await_lockstep_peers() {
+    const bool concrete = cfg_.world.robot == RobotKind::kConcrete;
+    auto missing = [&] {
+      std::string m;
+      auto need = [&](bool wanted, int matched, const char* what) {
+        if (wanted && matched < 1) m += (m.empty() ? "" : ", ") + std::string(what);
+      };
+      need(concrete, io_->joint_w.matched(), "sensor/joint_state (controller_service)");
+      need(concrete, io_->jcmd_r.matched(), "cmd/joint (controller_service)");
+      need(cfg_.nav_latency_ms > 0.0, io_->depth_w.matched(), "sensor/front_depth (perception)");
+      need(cfg_.nav_latency_ms > 0.0, io_->com_r.matched(), "cmd/com_velocity (perception)");
+      need(cfg_.foothold_latency_ms > 0.0, io_->gray_w.matched(),
+           "sensor/foothold_gray (perception)");
+      need(cfg_.foothold_latency_ms > 0.0, io_->offset_r.matched(),
+           "cmd/foothold_offset (perception)");
+      return m;
+    };
+    const auto deadline = std::chrono::steady_clock::now() + kPeerMatchWait;
+    std::string m = missing();
+    while (!m.empty() && std::chrono::steady_clock::now() < deadline &&
+           !ctx_->shutdown().requested()) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      m = missing();
+    }
+    if (!m.empty()) {
+      ctx_->log()->warn("lockstep: nobody reads or writes {} after {} ms; starting anyway", m,
+                        kPeerMatchWait.count());
     }
   }
 
@@ -428,8 +469,9 @@ class SimService final : public ServiceBody {
                  foothold_answered_);
     };
     if (!waiting()) return;
-    const auto deadline =
-        std::chrono::steady_clock::now() + std::chrono::milliseconds(cfg_.lockstep_timeout_ms);
+    const auto wait_began = std::chrono::steady_clock::now();
+    const auto deadline = wait_began + std::chrono::milliseconds(cfg_.lockstep_timeout_ms);
+    auto next_resend = wait_began;
     while (waiting() && !ctx_->shutdown().requested()) {
       const auto now = std::chrono::steady_clock::now();
       if (now >= deadline) {
@@ -445,13 +487,39 @@ class SimService final : public ServiceBody {
         foothold_answered_ = foothold_frames_;
         return;
       }
+      // Camera frames are best effort: one lost on the way (a socket buffer full, or a reader
+      // not yet matched when the episode's first frame went out) would hold the sim until the
+      // deadline, and the episode would then play out without its answer. So an unanswered
+      // frame goes out again now and then; perception answers a frame once (it skips one
+      // stamped as the last it took).
+      if (now >= next_resend) {
+        if (next_resend > wait_began) resend_unanswered();
+        next_resend = now + kFrameResendPeriod;
+      }
       // blocks until an answer or a control sample is in: no polling beside the nets it waits on
       io_->answers.wait(std::min<std::chrono::steady_clock::duration>(
-          deadline - now, std::chrono::milliseconds(5)));
+          std::min(deadline, next_resend) - now, std::chrono::milliseconds(5)));
       drain_perception();
       // an episode/control (a STOP at the episode's end, a RESET) ends the wait
       handle_control();
       if (!running_) return;
+    }
+  }
+
+  // the newest front and foothold frames again, where their answers are still out
+  void resend_unanswered() {
+    uint64_t suppressed = 0;
+    if (resend_log_.allow(&suppressed)) {
+      ctx_->log()->warn(
+          "lockstep: no perception answer to frame {} (front) / {} (foothold) after {} ms; "
+          "sending it again ({} similar not logged)",
+          front_frames_, foothold_frames_, kFrameResendPeriod.count(), suppressed);
+    }
+    if (cfg_.nav_latency_ms > 0.0 && front_frames_ > nav_answered_) {
+      io_->depth_w.publish(*io_->depth);
+    }
+    if (cfg_.foothold_latency_ms > 0.0 && foothold_frames_ > foothold_answered_) {
+      io_->gray_w.publish(*io_->gray);
     }
   }
 
@@ -629,6 +697,7 @@ class SimService final : public ServiceBody {
   bool damping_ = false;                  ///< the motor watchdog holds the joints damped
   RateLimiter timeout_log_;
   RateLimiter perception_log_;
+  RateLimiter resend_log_;
 };
 
 }  // namespace

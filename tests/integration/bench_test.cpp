@@ -58,6 +58,9 @@ TEST(Bench, TwoEpisodesEndToEndWriteRecordsAndAReport) {
   EXPECT_TRUE(fs::exists(out / "report.md"));
   EXPECT_TRUE(fs::exists(out / "metrics.png"));
   EXPECT_NE(output.find("report:"), std::string::npos) << output;
+  // nothing was killed, so every command that took effect is in the record (a reader made
+  // too late for an episode's first samples once lost some)
+  EXPECT_EQ(output.find("never reached"), std::string::npos) << output;
 }
 
 TEST(Bench, AKilledWorkerCostsARetryAndARerunResumes) {
@@ -316,6 +319,32 @@ TEST(Bench, AWorkerThatHangsAtStartTimesOutWithItsReason) {
     EXPECT_EQ(cmdline.find(hang.string()), std::string::npos)
         << entry.path() << " still runs: " << cmdline;
   }
+}
+
+// `--attach` scores the services already running on a domain under the --policy given; a
+// perception_service running other policies (here Front-Only's: no foothold net) would have
+// its episodes recorded under the wrong name, so the run is refused naming both, before any
+// episode.
+TEST(Bench, AnAttachedPerceptionRunningOtherPoliciesIsRefused) {
+  testing::TempDir dir;
+  const uint32_t domain = testing::domains::kBenchFirst + 28;
+  const fs::path config = dir.path() / "perception.yaml";
+  std::ofstream(config) << "clock: sim\nnav_enabled: true\nfoothold_enabled: false\n";
+  testing::ChildProcess perception({PERCEPTION_SERVICE_EXE, "--domain", std::to_string(domain),
+                                    "--dds-config", "loopback", "--config", config.string()},
+                                   {}, (dir.path() / "perception.log").string());
+  std::string output;
+  const fs::path out = dir.path() / "out";
+  EXPECT_EQ(run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--attach", "--policy", "ours",
+                         "--scene-type", "static", "--episodes", "1", "--first-domain",
+                         std::to_string(domain), "--ready-timeout", "60", "--out", out.string()},
+                        &output, {}, std::chrono::seconds(300)),
+            1);
+  EXPECT_NE(output.find("runs nav:on foothold:off, but policy ours needs nav:on "
+                        "foothold:policy"),
+            std::string::npos)
+      << output;
+  EXPECT_TRUE(episodes_in(out).empty());
 }
 
 // A DDS domain held by another process set on this machine (here a `quadnav launch`) is not

@@ -227,7 +227,9 @@ TEST(NavNet, PpoRaisesTheReturnOnAToyTask) {
   PpoConfig pc;
   pc.epochs = 4;
   pc.minibatch = 64;
-  pc.learning_rate = 1e-3;
+  // 1e-3 let one action's probability collapse before its reward was found on some machines
+  // (seed 7 stalled at 0.78 on an AVX-512 CPU); at 3e-4 seven seeds end at 0.98-1.00
+  pc.learning_rate = 3e-4;
   for (int it = 0; it < 40; ++it) {
     PpoBatch b;
     mean_reward(&b);

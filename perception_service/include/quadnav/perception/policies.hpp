@@ -168,4 +168,10 @@ class RlFootholdPolicy final {
 Eigen::Vector2d goal_in_body(const Eigen::Vector2d& goal_world_m, const Eigen::Vector2d& p_world_m,
                              double yaw_rad);
 
+/// What a perception_service runs, as its Health `role` says: "nav:on foothold:policy",
+/// "nav:on foothold:off", "nav:off foothold:heuristic", ... (`foothold_mode` is policy,
+/// heuristic, rl or fixed). An orchestrator attached to running services compares it with the
+/// policy it was asked to score.
+std::string perception_role(bool nav, bool foothold, const std::string& foothold_mode);
+
 }  // namespace quadnav::perception

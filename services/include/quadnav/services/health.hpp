@@ -25,6 +25,8 @@ class HealthReporter final {
 
   void set_state(quadnav_msg_HealthState state, const std::string& message = {});
   quadnav_msg_HealthState state() const { return state_.load(); }
+  /// What the service was configured to run, sent in every sample from now on (Health.role).
+  void set_role(const std::string& role);
   /// Counted by the service whenever a deadline passes unmet (e.g. a lockstep timeout).
   void count_deadline_miss() { ++deadline_misses_; }
 
@@ -42,9 +44,10 @@ class HealthReporter final {
   int64_t start_ns_;
   std::atomic<quadnav_msg_HealthState> state_{quadnav_msg_HEALTH_STARTING};
   std::atomic<uint64_t> deadline_misses_{0};
-  std::mutex mutex_;  // guards message_, stop_ and publishing
+  std::mutex mutex_;  // guards message_, role_, stop_ and publishing
   std::condition_variable cv_;
   std::string message_;
+  std::string role_;
   bool stop_ = false;
   bool notified_ready_ = false;
   std::thread thread_;
