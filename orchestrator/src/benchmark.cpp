@@ -197,6 +197,65 @@ std::vector<EpisodeJob> suite_jobs(const SuiteSpec& suite, int episodes,
 
 namespace {
 
+// What the three services of a worker set running `policy` are configured with: the files
+// WorkerSet::start writes, and `quadnav bench --configs-only` writes for sets started by
+// others (compose, systemd, quadnav launch) that --attach then uses.
+std::map<std::string, std::string> worker_configs(const PolicySpec& policy,
+                                                  const fs::path& models_dir) {
+  std::map<std::string, std::string> files;
+  files["sim.yaml"] = fmt::format(
+      "mode: lockstep\nclock: sim\nautostart: false\nlockstep_timeout_ms: 10000\n"
+      "nav_latency_ms: {}\nfoothold_latency_ms: {}\n",
+      policy.nav_policy ? 12 : 0, policy.foothold ? 8 : 0);
+  // Lockstep waits up to 10 s for an answer: one later than that makes the sim step on without
+  // it, and the episode then plays out as it would not on a quieter machine. A sim standing
+  // still that long waiting on perception (a machine busy with other work) is not a dead one,
+  // so the controller's stale_state_ms is longer still: the damping command it sends for a
+  // dead sim would race the real one.
+  files["controller.yaml"] = "clock: sim\nestimator: ground_truth\nstale_state_ms: 12000\n";
+  // in lockstep the sim waits for every answer, so neither policy's thread should yield
+  std::string perception = fmt::format(
+      "clock: sim\nfoothold_nice: 0\nnav_enabled: {}\nfoothold_enabled: {}\nfoothold_mode: {}\n",
+      policy.nav_policy, policy.foothold, policy.foothold_mode);
+  if (policy.foothold && policy.foothold_mode == "fixed") {
+    const char* keys[] = {"fr_x", "fr_y", "fl_x", "fl_y"};
+    for (int k = 0; k < 4; ++k) {
+      perception += fmt::format("foothold_fixed_{}_m: {}\n", keys[k],
+                                policy.fixed_offsets_m[static_cast<size_t>(k)]);
+    }
+  }
+  // the RL baseline's checkpoint has its own key
+  const char* model_key = policy.foothold_mode == "rl" ? "foothold_rl_model" : "foothold_model";
+  if (policy.foothold && !policy.foothold_model.empty()) {
+    perception += fmt::format("{}: {}\n", model_key, policy.foothold_model);
+  }
+  if (!models_dir.empty() && policy.nav_policy) {
+    perception += fmt::format("nav_model: {}\n", (models_dir / "nav_policy.pt").string());
+  }
+  if (policy.foothold && policy.foothold_model.empty() && !models_dir.empty()) {
+    if (policy.foothold_mode == "policy") {
+      perception +=
+          fmt::format("foothold_model: {}\n", (models_dir / "foothold_policy.pt").string());
+    } else if (policy.foothold_mode == "rl") {
+      perception +=
+          fmt::format("foothold_rl_model: {}\n", (models_dir / "foothold_rl.pt").string());
+    }
+  }
+  files["perception.yaml"] = perception;
+  return files;
+}
+
+void write_worker_configs(const PolicySpec& policy, const fs::path& models_dir,
+                          const fs::path& dir) {
+  for (const auto& [name, text] : worker_configs(policy, models_dir)) {
+    const fs::path path = dir / name;
+    std::ofstream out(path);
+    out << text;
+    out.close();
+    if (!out) throw std::runtime_error(fmt::format("cannot write {}", path.string()));
+  }
+}
+
 struct WorkerFailure : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
@@ -237,48 +296,7 @@ class WorkerSet final {
       running_ = true;
       return;
     }
-    std::ofstream(dir_ / "sim.yaml")
-        << "mode: lockstep\nclock: sim\nautostart: false\n"
-        << "lockstep_timeout_ms: 10000\n"
-        << "nav_latency_ms: " << (policy.nav_policy ? 12 : 0) << "\n"
-        << "foothold_latency_ms: " << (policy.foothold ? 8 : 0) << "\n";
-    // Lockstep waits up to 10 s for an answer: one later than that makes the sim step on
-    // without it, and the episode then plays out as it would not on a quieter machine. A sim
-    // standing still that long waiting on perception (a machine busy with other work) is not a
-    // dead one, so the controller's stale_state_ms is longer still: the damping command it
-    // sends for a dead sim would race the real one.
-    std::ofstream(dir_ / "controller.yaml")
-        << "clock: sim\nestimator: ground_truth\nstale_state_ms: 12000\n";
-    std::ofstream perception(dir_ / "perception.yaml");
-    // in lockstep the sim waits for every answer, so neither policy's thread should yield
-    perception << "clock: sim\nfoothold_nice: 0\nnav_enabled: "
-               << (policy.nav_policy ? "true" : "false")
-               << "\nfoothold_enabled: " << (policy.foothold ? "true" : "false")
-               << "\nfoothold_mode: " << policy.foothold_mode << "\n";
-    if (policy.foothold && policy.foothold_mode == "fixed") {
-      const char* keys[] = {"fr_x", "fr_y", "fl_x", "fl_y"};
-      for (int k = 0; k < 4; ++k) {
-        perception << fmt::format("foothold_fixed_{}_m: {}\n", keys[k],
-                                  policy.fixed_offsets_m[static_cast<size_t>(k)]);
-      }
-    }
-    // the RL baseline's checkpoint has its own key
-    const char* model_key = policy.foothold_mode == "rl" ? "foothold_rl_model" : "foothold_model";
-    if (policy.foothold && !policy.foothold_model.empty()) {
-      perception << model_key << ": " << policy.foothold_model << "\n";
-    }
-    if (!o.models_dir.empty() && policy.nav_policy) {
-      perception << "nav_model: " << (o.models_dir / "nav_policy.pt").string() << "\n";
-    }
-    if (policy.foothold && policy.foothold_mode == "policy" && policy.foothold_model.empty() &&
-        !o.models_dir.empty()) {
-      perception << "foothold_model: " << (o.models_dir / "foothold_policy.pt").string() << "\n";
-    }
-    if (policy.foothold && policy.foothold_mode == "rl" && policy.foothold_model.empty() &&
-        !o.models_dir.empty()) {
-      perception << "foothold_rl_model: " << (o.models_dir / "foothold_rl.pt").string() << "\n";
-    }
-    perception.close();
+    write_worker_configs(policy, o.models_dir, dir_);
     for (const char* name : {"sim_service", "controller_service", "perception_service"}) {
       spawn(name);
     }
@@ -1152,6 +1170,19 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
     if (seeds.empty()) seeds.assign(sim::kTestSeeds.begin(), sim::kTestSeeds.end());
     check_filter("--policy", "policy", o.policies, suite.policies,
                  [](const PolicySpec& x) { return x.name; });
+    if (o.configs_only) {
+      if (o.policies.size() != 1) {
+        throw std::invalid_argument(
+            "--configs-only writes one policy's service configs: give exactly one --policy");
+      }
+      const auto it = std::find_if(suite.policies.begin(), suite.policies.end(),
+                                   [&](const PolicySpec& x) { return x.name == o.policies[0]; });
+      fs::create_directories(o.out);
+      write_worker_configs(*it, o.models_dir, o.out);
+      std::cout << fmt::format("{} {}: sim.yaml, controller.yaml, perception.yaml in {}\n",
+                               suite.name, it->name, o.out.string());
+      return services::kExitOk;
+    }
     check_filter("--scene-type", "scene type", o.scene_types, suite.scene_types,
                  [](const SceneType& x) { return x.name; });
     const auto selected = [&](const std::vector<std::string>& only, const std::string& name) {

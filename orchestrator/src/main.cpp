@@ -201,6 +201,11 @@ int main(int argc, char** argv) {
                       "run on worker process sets already up on domains first-domain + k "
                       "(systemd, quadnav launch, compose, other hosts) instead of starting "
                       "them; needs one --policy");
+  bench_cmd->add_flag("--configs-only", bench_opts.configs_only,
+                      "write the sim.yaml, controller.yaml and perception.yaml the workers of the "
+                      "one --policy get (model paths under --models) to OUT and run nothing: for "
+                      "process sets started by compose, systemd or quadnav launch and used with "
+                      "--attach");
   bench_cmd->add_option("--dds-config", bench_opts.dds_config,
                         "Cyclone DDS XML file, 'loopback' or 'env', for the orchestrator and "
                         "the workers it starts (default: loopback)");

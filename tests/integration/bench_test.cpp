@@ -321,6 +321,54 @@ TEST(Bench, AWorkerThatHangsAtStartTimesOutWithItsReason) {
   }
 }
 
+// `--configs-only` writes the service configs a policy's workers get, for sets started by
+// compose, systemd or quadnav launch; it runs nothing and needs exactly one policy.
+TEST(Bench, ConfigsOnlyWritesWhatAPolicysWorkersGet) {
+  testing::TempDir dir;
+  const fs::path out = dir.path() / "rl";
+  std::string output;
+  ASSERT_EQ(run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--policy", "rl",
+                         "--configs-only", "--models", "/opt/models", "--out", out.string()},
+                        &output),
+            0)
+      << output;
+  const std::string sim = testing::read_text(out / "sim.yaml");
+  EXPECT_NE(sim.find("mode: lockstep\n"), std::string::npos) << sim;
+  EXPECT_NE(sim.find("nav_latency_ms: 12\n"), std::string::npos) << sim;
+  EXPECT_NE(sim.find("foothold_latency_ms: 8\n"), std::string::npos) << sim;
+  const std::string controller = testing::read_text(out / "controller.yaml");
+  EXPECT_NE(controller.find("estimator: ground_truth\n"), std::string::npos) << controller;
+  const std::string perception = testing::read_text(out / "perception.yaml");
+  EXPECT_NE(perception.find("foothold_mode: rl\n"), std::string::npos) << perception;
+  EXPECT_NE(perception.find("foothold_rl_model: /opt/models/foothold_rl.pt\n"), std::string::npos)
+      << perception;
+  EXPECT_NE(perception.find("nav_model: /opt/models/nav_policy.pt\n"), std::string::npos)
+      << perception;
+  EXPECT_FALSE(fs::exists(out / "episodes.qnrec"));
+
+  const fs::path base = dir.path() / "base";
+  ASSERT_EQ(run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--policy", "base-nav",
+                         "--configs-only", "--out", base.string()},
+                        &output),
+            0)
+      << output;
+  const std::string base_sim = testing::read_text(base / "sim.yaml");
+  EXPECT_NE(base_sim.find("foothold_latency_ms: 0\n"), std::string::npos) << base_sim;
+  EXPECT_NE(testing::read_text(base / "perception.yaml").find("foothold_enabled: false\n"),
+            std::string::npos);
+
+  EXPECT_EQ(run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--configs-only", "--out",
+                         (dir.path() / "none").string()},
+                        &output),
+            2);
+  EXPECT_NE(output.find("give exactly one --policy"), std::string::npos) << output;
+  EXPECT_EQ(run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--policy", "nope",
+                         "--configs-only", "--out", (dir.path() / "none").string()},
+                        &output),
+            2);
+  EXPECT_NE(output.find("--policy nope: no such policy"), std::string::npos) << output;
+}
+
 // `--attach` scores the services already running on a domain under the --policy given; a
 // perception_service running other policies (here Front-Only's: no foothold net) would have
 // its episodes recorded under the wrong name, so the run is refused naming both, before any

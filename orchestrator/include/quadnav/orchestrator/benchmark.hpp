@@ -109,6 +109,10 @@ struct BenchOptions {
   bool retry_failed = false;
   /// Test hook: after this many finished episodes, SIGKILL worker 0's sim_service once.
   int kill_worker_after = -1;
+  /// Write the configs the services of the one policy's workers get (sim.yaml,
+  /// controller.yaml, perception.yaml) to `out` and run nothing: for process sets started by
+  /// others (compose, systemd, quadnav launch) that attach then uses.
+  bool configs_only = false;
 };
 
 /// Runs the suite into options.out: episodes.qnrec (one EpisodeRecord per finished episode),
