@@ -32,12 +32,14 @@
 #include "quadnav/perception/policies.hpp"
 #include "quadnav/services/dds.hpp"
 #include "quadnav/services/dds_config.hpp"
+#include "quadnav/services/health.hpp"
 #include "quadnav/services/logging.hpp"
 #include "quadnav/services/record_file.hpp"
 #include "quadnav/services/service_app.hpp"
 #include "quadnav/sim/scene_generator.hpp"
 #include "quadnav/sim/scene_io.hpp"
 #include "quadnav/sim/scene_split.hpp"
+#include "quadnav/sim/sim_config.hpp"
 
 namespace quadnav::orchestrator {
 namespace fs = std::filesystem;
@@ -200,13 +202,18 @@ namespace {
 // What the three services of a worker set running `policy` are configured with: the files
 // WorkerSet::start writes, and `quadnav bench --configs-only` writes for sets started by
 // others (compose, systemd, quadnav launch) that --attach then uses.
+// The paper's latencies (12 ms navigation, 8 ms foothold) a policy's sim waits on in lockstep;
+// 0 for a net it does not run.
+int nav_latency_ms(const PolicySpec& policy) { return policy.nav_policy ? 12 : 0; }
+int foothold_latency_ms(const PolicySpec& policy) { return policy.foothold ? 8 : 0; }
+
 std::map<std::string, std::string> worker_configs(const PolicySpec& policy,
                                                   const fs::path& models_dir) {
   std::map<std::string, std::string> files;
   files["sim.yaml"] = fmt::format(
       "mode: lockstep\nclock: sim\nautostart: false\nlockstep_timeout_ms: 10000\n"
       "nav_latency_ms: {}\nfoothold_latency_ms: {}\n",
-      policy.nav_policy ? 12 : 0, policy.foothold ? 8 : 0);
+      nav_latency_ms(policy), foothold_latency_ms(policy));
   // Lockstep waits up to 10 s for an answer: one later than that makes the sim step on without
   // it, and the episode then plays out as it would not on a quieter machine. A sim standing
   // still that long waiting on perception (a machine busy with other work) is not a dead one,
@@ -353,6 +360,10 @@ class WorkerSet final {
     services::Topic<msg::Health> t(p);
     services::Reader<msg::Health> r(p, t, &rejects);
     std::set<std::string> ready;
+    // READY twice: the first READY sample may come a moment after the process matched its
+    // peers' readers, before they have matched its writers (see perception_service's READY)
+    std::map<std::string, int> ready_samples;
+    std::map<std::string, std::string> last_health;  // for the error: what it said last
     const auto deadline = Clock::now() + ready_timeout_;
     msg::Health h{};
     while (ready.size() < pids_.size()) {
@@ -365,6 +376,9 @@ class WorkerSet final {
         for (const auto& [name, pid] : pids_) {
           if (ready.count(name)) continue;
           missing += (missing.empty() ? "" : ", ") + name;
+          if (const auto it = last_health.find(name); it != last_health.end()) {
+            missing += " (last health: " + it->second + ")";
+          }
           const fs::path log_file = dir_ / (name + ".log");
           const std::string tail = tail_of(log_file);
           tails += tail.empty()
@@ -377,7 +391,10 @@ class WorkerSet final {
       }
       while (r.take(h)) {
         const std::string name(services::field_view(h.name));
-        if (pids_.count(name) && h.pid == pids_[name] && h.state == quadnav_msg_HEALTH_READY) {
+        if (!pids_.count(name) || h.pid != pids_[name]) continue;
+        last_health[name] =
+            fmt::format("{}, {}", services::to_string(h.state), services::field_view(h.message));
+        if (h.state == quadnav_msg_HEALTH_READY && ++ready_samples[name] >= 2) {
           ready.insert(name);
         }
       }
@@ -391,8 +408,12 @@ class WorkerSet final {
   // runs other policies than the one asked for is refused: its episodes would be scored under
   // the wrong name.
   void wait_attached(services::Participant& p) {
-    const std::string want_role =
-        perception::perception_role(policy_.nav_policy, policy_.foothold, policy_.foothold_mode);
+    // what the services must run for this policy, as their Health `role` says it
+    const std::map<std::string, std::string> want_role{
+        {"perception_service",
+         perception::perception_role(policy_.nav_policy, policy_.foothold, policy_.foothold_mode)},
+        {"sim_service", sim::sim_role(sim::StepMode::kLockstep, nav_latency_ms(policy_),
+                                      foothold_latency_ms(policy_))}};
     services::Logger log = services::make_logger("bench", spdlog::level::warn);
     services::RejectLog rejects(log);
     services::Topic<msg::Health> t(p);
@@ -418,17 +439,20 @@ class WorkerSet final {
         // DEGRADED runs too: a controller whose sim just restarted waits for joint states
         const bool up =
             h.state == quadnav_msg_HEALTH_READY || h.state == quadnav_msg_HEALTH_DEGRADED;
-        if (!wanted.count(service) || !up) continue;
+        if (!wanted.count(service)) continue;
+        // the role is known from the start (a sample before it is set says nothing yet)
         const std::string role(services::field_view(h.role));
-        if (service == "perception_service" && role != want_role) {
+        if (const auto want = want_role.find(service);
+            want != want_role.end() && (up || !role.empty()) && role != want->second) {
           throw WorkerFailure(fmt::format(
-              "worker {}: the perception_service on DDS domain {} (pid {}) runs {}, but policy "
-              "{} needs {}: restart it with that policy's perception config (docs/deploy.md), "
-              "or pass the --policy it runs",
-              id_, domain_, h.pid, role.empty() ? "an unnamed role (an older build?)" : role,
-              policy_.name, want_role));
+              "worker {}: the {} on DDS domain {} (pid {}) runs {}, but policy {} needs {}: "
+              "restart it with the config `quadnav bench --suite S --policy {} --configs-only` "
+              "writes (docs/deploy.md), or pass the --policy it runs",
+              id_, service, domain_, h.pid,
+              role.empty() ? "an unnamed role (an older build?)" : role, policy_.name, want->second,
+              policy_.name));
         }
-        if (++seen[service][h.pid] >= 2) ready.insert(service);
+        if (up && ++seen[service][h.pid] >= 2) ready.insert(service);
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
     }

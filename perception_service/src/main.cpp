@@ -38,6 +38,13 @@ using namespace quadnav::perception;
 // each before the joint command that let the sim go on to the frame's tick. Newer ones may or
 // may not have arrived, depending on thread timing, and taking them made runs differ.
 constexpr int64_t kSimStateLagNs = 4'000'000;
+// "Certainly in" holds while no datagram is lost: a lost estimate is sent again, and the state
+// readers (reliable) deliver in order, so the estimates after it wait for the repair. A frame
+// is therefore paired only once a sample stamped after its pairing moment is in (no earlier
+// one can still come), waiting up to kSimStateWait for it. One stamped more than
+// kSimStateAheadNs after the frame belongs to the last episode (the sim clock restarted).
+constexpr auto kSimStateWait = std::chrono::seconds(2);
+constexpr int64_t kSimStateAheadNs = 1'000'000'000;
 
 // Samples kept by their sim-time stamp, so that a frame is paired with the state of its moment,
 // not with whatever came in last.
@@ -58,6 +65,11 @@ class StampedHistory final {
     return nullptr;
   }
   const T* newest() const { return items_.empty() ? nullptr : &items_.back(); }
+  /// Whether a sample stamped after `at_ns` (and not after `frame_ns` + kSimStateAheadNs) is in.
+  bool past(int64_t at_ns, int64_t frame_ns) const {
+    return !items_.empty() && items_.back().header.stamp_ns > at_ns &&
+           items_.back().header.stamp_ns <= frame_ns + kSimStateAheadNs;
+  }
 
  private:
   static constexpr size_t kKeep = 64;
@@ -279,6 +291,27 @@ class PerceptionService final : public ServiceBody {
       stand.source_frame_id = frame_id;
       com_w.publish(stand);
     };
+    // on sim time: until `complete()` (the state past the frame's pairing moment is in; see
+    // kSimStateWait), taking with `take`; a warning when it never comes
+    RateLimiter state_wait_log;
+    auto await_state = [&](const auto& complete, const auto& take, uint64_t frame_id) {
+      if (!sim_clock || complete()) return;
+      const auto deadline = std::chrono::steady_clock::now() + kSimStateWait;
+      while (!complete() && std::chrono::steady_clock::now() < deadline &&
+             !ctx.shutdown().requested()) {
+        std::this_thread::sleep_for(std::chrono::microseconds(200));
+        take();
+      }
+      uint64_t held = 0;
+      if (!complete() && state_wait_log.allow(&held)) {
+        ctx.log()->warn(
+            "frame {}: no state stamped after its moment within {} s (is the controller "
+            "publishing state/estimate at 100 Hz?); pairing it with what is in ({} similar not "
+            "logged)",
+            frame_id, std::chrono::duration_cast<std::chrono::seconds>(kSimStateWait).count(),
+            held);
+      }
+    };
 
     // the Heuristic baseline: the heightmap of each episode's scene at its start, from the
     // scene file episode/control names
@@ -305,11 +338,20 @@ class PerceptionService final : public ServiceBody {
           }
         }
         msg::StateEstimate sample{};
-        while (est_foot_r.take(sample)) estimates.add(sample);
+        auto take_estimates = [&] {
+          while (est_foot_r.take(sample)) estimates.add(sample);
+        };
+        take_estimates();
         if (!gray_r.take_latest(*frame)) continue;
         const double t = static_cast<double>(frame->header.stamp_ns) * 1e-9;
         if (t - last_s < period_s * 0.9 && t >= last_s) continue;
         last_s = t;
+        await_state(
+            [&] {
+              return estimates.past(frame->header.stamp_ns - kSimStateLagNs,
+                                    frame->header.stamp_ns);
+            },
+            take_estimates, frame->frame_id);
         const msg::StateEstimate* est =
             sim_clock ? estimates.at_or_before(frame->header.stamp_ns - kSimStateLagNs)
                       : estimates.newest();
@@ -383,6 +425,12 @@ class PerceptionService final : public ServiceBody {
           }
         }
         const int64_t at = frame->header.stamp_ns - kSimStateLagNs;
+        await_state(
+            [&] {
+              return estimates.past(at, frame->header.stamp_ns) &&
+                     joint_states.past(at, frame->header.stamp_ns);
+            },
+            [&] { take_proprio(&fresh_est, &fresh_joints); }, frame->frame_id);
         if (sim_clock &&
             (estimates.at_or_before(at) == nullptr || joint_states.at_or_before(at) == nullptr)) {
           answer_no_offset(frame->frame_id);  // the episode's first frame: no state yet
@@ -478,20 +526,25 @@ class PerceptionService final : public ServiceBody {
       double last_s = -1e9;
       while (!ctx.shutdown().requested()) {
         ws.wait(wait);
-        msg::StateEstimate sample{};
-        while (est_r.take(sample)) estimates.add(sample);
         msg::NavGoal next_goal{};
         dds_sample_info_t info{};
         while (goal_r.take(next_goal, &info)) {
           if (next_goal.episode_id != episode_id) {
-            // a new episode: the sim sent its goal after every frame of the last one
+            // a new episode: the sim sent its goal after every frame (and the controller every
+            // estimate) of the last one, and before any of this one's; goals are taken first
             episode_id = next_goal.episode_id;
             episode_began = info.source_timestamp;
             goals = StampedHistory<msg::NavGoal>();
+            estimates = StampedHistory<msg::StateEstimate>();
           }
           goals.add(next_goal);
           nav_seed = next_goal.seed;
         }
+        msg::StateEstimate sample{};
+        auto take_estimates = [&] {
+          while (est_r.take(sample)) estimates.add(sample);
+        };
+        take_estimates();
         bool got = false;
         while (depth_r.take(*frame, &info)) got = true;
         if (!got) continue;
@@ -502,6 +555,12 @@ class PerceptionService final : public ServiceBody {
         // the policy rate, with slack: sim frames land on 2 ms ticks, 76 or 78 ms apart at 13 Hz
         if (t - last_s < period_s * 0.9 && t >= last_s) continue;
         last_s = t;
+        await_state(
+            [&] {
+              return estimates.past(frame->header.stamp_ns - kSimStateLagNs,
+                                    frame->header.stamp_ns);
+            },
+            take_estimates, frame->frame_id);
         // on sim time, the state and goal of the frame's moment; on the robot, the newest
         const msg::StateEstimate* est =
             sim_clock ? estimates.at_or_before(frame->header.stamp_ns - kSimStateLagNs)
@@ -596,6 +655,37 @@ class PerceptionService final : public ServiceBody {
     };
 
     warm_up(ctx);
+    if (sim_clock) {
+      // Lockstep pairs each frame with the state of its moment, and what the peers send is
+      // volatile: an estimate sent before this process's reader is matched never arrives, and
+      // a frame would then meet an older one than on a rerun. So on sim time this process is
+      // READY (what a bench worker waits for) only once every stream it reads has a writer and
+      // each answer it sends a reader.
+      auto missing = [&] {
+        std::string m;
+        auto need = [&](bool wanted, int matched, const char* what) {
+          if (wanted && matched < 1) m += (m.empty() ? "" : ", ") + std::string(what);
+        };
+        const bool foothold = s_.foothold_enabled;
+        need(s_.nav_enabled, depth_r.matched(), "sensor/front_depth");
+        need(foothold, gray_r.matched(), "sensor/foothold_gray");
+        need(true, est_r.matched(), "state/estimate");
+        need(foothold, est_foot_r.matched(), "state/estimate");
+        need(true, goal_r.matched(), "task/goal");
+        need(joint_r.has_value(), joint_r ? joint_r->matched() : 0, "sensor/joint_state");
+        need(s_.nav_enabled, com_w.matched(), "cmd/com_velocity readers");
+        need(foothold, off_w.matched(), "cmd/foothold_offset readers");
+        return m;
+      };
+      std::string last;
+      for (std::string m = missing(); !m.empty() && !ctx.shutdown().requested(); m = missing()) {
+        if (m != last) {
+          ctx.health().set_state(quadnav_msg_HEALTH_STARTING, "waiting for its peers: " + m);
+          last = m;
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      }
+    }
     ctx.health().set_state(quadnav_msg_HEALTH_READY, "policies loaded; waiting for task/goal");
     ctx.log()->info(
         "navigation policy {}; foothold policy {}; {} Hz",

@@ -141,6 +141,7 @@ class SimService final : public ServiceBody {
       running_ = true;
       publish_status(quadnav_msg_EPISODE_RUNNING, "autostart");
     }
+    ctx.health().set_role(sim_role(cfg_.mode, cfg_.nav_latency_ms, cfg_.foothold_latency_ms));
     ctx.health().set_state(quadnav_msg_HEALTH_READY,
                            cfg_.mode == StepMode::kLockstep ? "lockstep" : "realtime");
     auto next_tick = std::chrono::steady_clock::now();

@@ -94,6 +94,12 @@ SimServiceConfig read_sim_config(const Config& c) {
   return s;
 }
 
+std::string sim_role(StepMode mode, double nav_latency_ms, double foothold_latency_ms) {
+  return fmt::format("{} nav:{}ms foothold:{}ms",
+                     mode == StepMode::kLockstep ? "lockstep" : "realtime", nav_latency_ms,
+                     foothold_latency_ms);
+}
+
 std::string find_data_file(const std::string& relative) {
   std::vector<std::filesystem::path> tried;
   if (const char* dir = std::getenv("QUADNAV_DATA_DIR"))

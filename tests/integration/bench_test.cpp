@@ -370,10 +370,10 @@ TEST(Bench, ConfigsOnlyWritesWhatAPolicysWorkersGet) {
 }
 
 // `--attach` scores the services already running on a domain under the --policy given; a
-// perception_service running other policies (here Front-Only's: no foothold net) would have
-// its episodes recorded under the wrong name, so the run is refused naming both, before any
-// episode.
-TEST(Bench, AnAttachedPerceptionRunningOtherPoliciesIsRefused) {
+// perception_service running other policies (here Front-Only's: no foothold net), or a sim not
+// waiting on the answers the policy's records depend on, would have its episodes recorded under
+// the wrong name, so the run is refused naming both, before any episode.
+TEST(Bench, AnAttachedSetRunningOtherPoliciesIsRefused) {
   testing::TempDir dir;
   const uint32_t domain = testing::domains::kBenchFirst + 28;
   const fs::path config = dir.path() / "perception.yaml";
@@ -393,6 +393,29 @@ TEST(Bench, AnAttachedPerceptionRunningOtherPoliciesIsRefused) {
             std::string::npos)
       << output;
   EXPECT_TRUE(episodes_in(out).empty());
+  // a sim that does not wait for the foothold answers Ours' records depend on, likewise
+  const uint32_t sim_domain = domain + 1;
+  const fs::path sim_config = dir.path() / "sim.yaml";
+  std::ofstream(sim_config) << "mode: lockstep\nclock: sim\nautostart: false\n"
+                               "nav_latency_ms: 12\nfoothold_latency_ms: 0\n";
+  testing::ChildProcess sim({SIM_SERVICE_EXE, "--domain", std::to_string(sim_domain),
+                             "--dds-config", "loopback", "--config", sim_config.string()},
+                            {}, (dir.path() / "sim.log").string());
+  const fs::path out2 = dir.path() / "out2";
+  EXPECT_EQ(
+      run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--attach", "--policy", "ours",
+                   "--scene-type", "static", "--episodes", "1", "--first-domain",
+                   std::to_string(sim_domain), "--ready-timeout", "60", "--out", out2.string()},
+                  &output, {}, std::chrono::seconds(300)),
+      1);
+  EXPECT_NE(output.find("the sim_service on DDS domain " + std::to_string(sim_domain)),
+            std::string::npos)
+      << output;
+  EXPECT_NE(output.find("runs lockstep nav:12ms foothold:0ms, but policy ours needs lockstep "
+                        "nav:12ms foothold:8ms"),
+            std::string::npos)
+      << output;
+  EXPECT_TRUE(episodes_in(out2).empty());
 }
 
 // A DDS domain held by another process set on this machine (here a `quadnav launch`) is not

@@ -64,7 +64,7 @@ inline constexpr uint32_t kDdsNavEnvContacts = 135;
 inline constexpr uint32_t kPerceptionServiceFixed = 136;
 /// `quadnav bench` workers use kBenchFirst + k; each test gets its own block of 4
 /// (0, 4, 8: the bench tests; 12: the hung worker; 16: the held domain; 20, 24: runs that
-/// repeat)
+/// repeat; 28, 29: attached sets running other policies)
 inline constexpr uint32_t kBenchFirst = 160;
 }  // namespace domains
 
