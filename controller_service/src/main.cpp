@@ -11,6 +11,8 @@
 #include <memory>
 #include <optional>
 
+#include <spdlog/fmt/fmt.h>
+
 #include "quadnav/controller/locomotion_controller.hpp"
 #include "quadnav/controller/state_estimator.hpp"
 #include "quadnav/services/service_app.hpp"
@@ -84,6 +86,17 @@ Settings read_settings(const Config& c) {
       c.get<int>("ground_truth_max_age_ms", s.ground_truth_max_age_ms, Range<int>{1, 5000});
   s.estimate_rate_hz =
       c.get<double>("estimate_rate_hz", s.estimate_rate_hz, Range<double>{1.0, 500.0});
+  // on sim time perception pairs each camera frame with the estimate of the frame's moment and
+  // waits for it while the sim stands still at the frame's tick plus its latency (8 ms for the
+  // foothold frames): an estimate must come at least every 10 ms, or every frame waits out
+  // perception's 2 s and pairs with an older one
+  if (c.get_choice("clock", "wall", {"sim", "wall"}) == "sim" && s.estimate_rate_hz < 100.0) {
+    throw ConfigError(fmt::format(
+        "{}: {} Hz is too slow with clock: sim: perception pairs every camera frame with the "
+        "estimate of its moment, so on sim time the controller must publish at least 100 Hz "
+        "(the default)",
+        c.where("estimate_rate_hz"), s.estimate_rate_hz));
+  }
   s.answer_wait_ms = c.get<int>("answer_wait_ms", s.answer_wait_ms, Range<int>{1, 60000});
   return s;
 }

@@ -46,6 +46,44 @@ constexpr int64_t kSimStateLagNs = 4'000'000;
 constexpr auto kSimStateWait = std::chrono::seconds(2);
 constexpr int64_t kSimStateAheadNs = 1'000'000'000;
 
+// Which episode a perception loop is in, from the goals the sim sends at each episode's start
+// (before any of its frames; a moving target's later goals keep the episode's id).
+class EpisodeTracker final {
+ public:
+  /// Takes every goal waiting; true when one began a new episode.
+  bool take(services::Reader<msg::NavGoal>& goals) {
+    bool began = false;
+    msg::NavGoal g{};
+    dds_sample_info_t info{};
+    while (goals.take(g, &info)) {
+      seed_ = g.seed;
+      if (g.episode_id != id_) {
+        id_ = g.episode_id;
+        began_at_ = info.source_timestamp;
+        began = true;
+      }
+    }
+    return began;
+  }
+  uint64_t seed() const { return seed_; }
+  /// Whether a frame the sim wrote at `source_timestamp` belongs to an episode before this one
+  /// (one still on its way when the new episode began): its answer is not wanted.
+  bool before(dds_time_t source_timestamp) const { return source_timestamp < began_at_; }
+
+ private:
+  uint64_t id_ = UINT64_MAX;
+  uint64_t seed_ = 1;
+  dds_time_t began_at_ = 0;
+};
+
+// Takes every sample waiting and keeps the newest valid one, with its sample info.
+template <class T>
+bool take_newest(services::Reader<T>& reader, T& out, dds_sample_info_t* info) {
+  bool any = false;
+  while (reader.take(out, info)) any = true;
+  return any;
+}
+
 // Samples kept by their sim-time stamp, so that a frame is paired with the state of its moment,
 // not with whatever came in last.
 template <class T>
@@ -249,12 +287,6 @@ class PerceptionService final : public ServiceBody {
     // the foothold threads learn each episode's seed from its goal, which the sim sends before
     // the episode's first frame
     Reader<msg::NavGoal> foot_goal_r(p, goal_t, &ctx.rejects());
-    auto episode_seed = [](Reader<msg::NavGoal>& r) -> std::optional<uint64_t> {
-      std::optional<uint64_t> seed;
-      msg::NavGoal g{};
-      while (r.take(g)) seed = g.seed;
-      return seed;
-    };
     // a decision's draws come from the episode's seed and the frame's time alone, not from how
     // many decisions this process made before (other episodes', or a late frame of the last one)
     auto draw_seed = [](uint64_t seed, int64_t stamp_ns) {
@@ -273,6 +305,15 @@ class PerceptionService final : public ServiceBody {
     const double period_s = 1.0 / s_.rate_hz;
     // lockstep in simulation: frames meet the state of their moment (see kSimStateLagNs)
     const bool sim_clock = ctx.clock().kind() == Clock::Kind::kSim;
+    // On the robot, frames closer than the policy's period (with slack) to the last one taken
+    // are left. On sim time every frame is answered (the sim stands still until it is), at the
+    // camera's rate, and only a frame sent again is left (the same stamp as the last one taken:
+    // its answer is out). Sim frames land on 2 ms ticks, 76 or 78 ms apart at 13 Hz; a frame
+    // left unanswered held the sim for the 500 ms until it was sent again.
+    auto skip_frame = [&](double t, double last_t) {
+      if (sim_clock) return t == last_t;
+      return t - last_t < period_s * 0.9 && t >= last_t;
+    };
     const auto wait = std::chrono::milliseconds(100);
     RateLimiter bad_frame_log;
     // Lockstep waits for the answer to every frame: one that cannot be computed (the episode's
@@ -291,19 +332,32 @@ class PerceptionService final : public ServiceBody {
       stand.source_frame_id = frame_id;
       com_w.publish(stand);
     };
-    // on sim time: until `complete()` (the state past the frame's pairing moment is in; see
-    // kSimStateWait), taking with `take`; a warning when it never comes
+    // On sim time: until `complete()` (the state past the frame's pairing moment is in; see
+    // kSimStateWait), taking with `take`; a warning when it never comes. `state_ws` wakes on
+    // the readers `take` drains, on the next episode's start and on shutdown: the sim stands
+    // still until the answer is out, so every microsecond of this wait is one the whole set
+    // waits too. False when the frame is not to be answered: shutdown, or `new_episode()` (a
+    // new episode began: the sim stopped the one of this frame, perhaps before any state
+    // after it went out, and the new episode's first frame must not wait out the 2 s). The
+    // caller then forgets the frame: were it the new episode's own, taken a moment before its
+    // goal, the sim sends it again after 500 ms.
     RateLimiter state_wait_log;
-    auto await_state = [&](const auto& complete, const auto& take, uint64_t frame_id) {
-      if (!sim_clock || complete()) return;
+    auto await_state = [&](WaitSet& state_ws, const auto& complete, const auto& take,
+                           const auto& new_episode, uint64_t frame_id) {
+      if (!sim_clock || complete()) return true;
       const auto deadline = std::chrono::steady_clock::now() + kSimStateWait;
-      while (!complete() && std::chrono::steady_clock::now() < deadline &&
-             !ctx.shutdown().requested()) {
-        std::this_thread::sleep_for(std::chrono::microseconds(200));
+      for (;;) {
+        const auto left = deadline - std::chrono::steady_clock::now();
+        if (left <= std::chrono::steady_clock::duration::zero()) break;
+        state_ws.wait(std::min<std::chrono::nanoseconds>(left, std::chrono::milliseconds(10)));
+        // goals before states, as in the loops: the new episode's goal went out before any of
+        // its states, which would otherwise be taken into the old episode's history
+        if (ctx.shutdown().requested() || new_episode()) return false;
         take();
+        if (complete()) return true;
       }
       uint64_t held = 0;
-      if (!complete() && state_wait_log.allow(&held)) {
+      if (state_wait_log.allow(&held)) {
         ctx.log()->warn(
             "frame {}: no state stamped after its moment within {} s (is the controller "
             "publishing state/estimate at 100 Hz?); pairing it with what is in ({} similar not "
@@ -311,6 +365,7 @@ class PerceptionService final : public ServiceBody {
             frame_id, std::chrono::duration_cast<std::chrono::seconds>(kSimStateWait).count(),
             held);
       }
+      return true;
     };
 
     // the Heuristic baseline: the heightmap of each episode's scene at its start, from the
@@ -320,15 +375,22 @@ class PerceptionService final : public ServiceBody {
       ws.attach(gray_r);
       ws.attach(control_r);
       ws.attach(ctx.shutdown_guard());
+      WaitSet state_ws(p);
+      state_ws.attach(est_foot_r);
+      state_ws.attach(control_r);
+      state_ws.attach(foot_goal_r);
+      state_ws.attach(ctx.shutdown_guard());
       auto frame = std::make_unique<msg::GrayFrame>();
       msg::EpisodeControl control{};
       StampedHistory<msg::StateEstimate> estimates;
       std::unique_ptr<HeightMap> map;
       double last_s = -1e9;
-      while (!ctx.shutdown().requested()) {
-        ws.wait(wait);
+      // true when a RESET (a new episode) came: its scene's heightmap is loaded
+      auto take_control = [&] {
+        bool reset = false;
         while (control_r.take(control)) {
           if (control.command != quadnav_msg_EPISODE_RESET) continue;
+          reset = true;
           const std::string path(field_view(control.scene_path));
           try {
             map = std::make_unique<HeightMap>(sim::read_scene(path));
@@ -337,21 +399,37 @@ class PerceptionService final : public ServiceBody {
             ctx.log()->error("heuristic footholds: cannot read the scene {}: {}", path, e.what());
           }
         }
+        return reset;
+      };
+      EpisodeTracker episode;
+      auto new_episode = [&] {
+        take_control();
+        return episode.take(foot_goal_r);
+      };
+      while (!ctx.shutdown().requested()) {
+        ws.wait(wait);
+        new_episode();
         msg::StateEstimate sample{};
         auto take_estimates = [&] {
           while (est_foot_r.take(sample)) estimates.add(sample);
         };
         take_estimates();
-        if (!gray_r.take_latest(*frame)) continue;
+        dds_sample_info_t info{};
+        if (!take_newest(gray_r, *frame, &info)) continue;
+        if (sim_clock && episode.before(info.source_timestamp)) continue;  // the last episode's
         const double t = static_cast<double>(frame->header.stamp_ns) * 1e-9;
-        if (t - last_s < period_s * 0.9 && t >= last_s) continue;
+        if (skip_frame(t, last_s)) continue;
         last_s = t;
-        await_state(
-            [&] {
-              return estimates.past(frame->header.stamp_ns - kSimStateLagNs,
-                                    frame->header.stamp_ns);
-            },
-            take_estimates, frame->frame_id);
+        if (!await_state(
+                state_ws,
+                [&] {
+                  return estimates.past(frame->header.stamp_ns - kSimStateLagNs,
+                                        frame->header.stamp_ns);
+                },
+                take_estimates, new_episode, frame->frame_id)) {
+          last_s = -1e9;  // forgotten (see await_state)
+          continue;
+        }
         const msg::StateEstimate* est =
             sim_clock ? estimates.at_or_before(frame->header.stamp_ns - kSimStateLagNs)
                       : estimates.newest();
@@ -388,6 +466,11 @@ class PerceptionService final : public ServiceBody {
       WaitSet ws(p);
       ws.attach(gray_r);
       ws.attach(ctx.shutdown_guard());
+      WaitSet state_ws(p);
+      state_ws.attach(est_foot_r);
+      state_ws.attach(*joint_r);
+      state_ws.attach(foot_goal_r);
+      state_ws.attach(ctx.shutdown_guard());
       auto frame = std::make_unique<msg::GrayFrame>();
       StampedHistory<msg::StateEstimate> estimates;
       StampedHistory<msg::JointState> joint_states;
@@ -406,14 +489,17 @@ class PerceptionService final : public ServiceBody {
       bool fresh_est = false;  // a sample arrived since the last frame
       bool fresh_joints = false;
       double last_s = -1e9;
-      uint64_t foot_seed = 1;  // the episode's, from its goal
+      EpisodeTracker episode;
+      auto take_goals = [&] { return episode.take(foot_goal_r); };
       while (!ctx.shutdown().requested()) {
         ws.wait(wait);
-        if (const auto seed = episode_seed(foot_goal_r)) foot_seed = *seed;
+        take_goals();
         take_proprio(&fresh_est, &fresh_joints);
-        if (!gray_r.take_latest(*frame)) continue;
+        dds_sample_info_t info{};
+        if (!take_newest(gray_r, *frame, &info)) continue;
+        if (sim_clock && episode.before(info.source_timestamp)) continue;  // the last episode's
         const double t = static_cast<double>(frame->header.stamp_ns) * 1e-9;
-        if (t - last_s < period_s * 0.9 && t >= last_s) continue;
+        if (skip_frame(t, last_s)) continue;
         last_s = t;
         if (!sim_clock) {
           // the frame may overtake the state written at its tick: give that a moment to arrive
@@ -425,12 +511,16 @@ class PerceptionService final : public ServiceBody {
           }
         }
         const int64_t at = frame->header.stamp_ns - kSimStateLagNs;
-        await_state(
-            [&] {
-              return estimates.past(at, frame->header.stamp_ns) &&
-                     joint_states.past(at, frame->header.stamp_ns);
-            },
-            [&] { take_proprio(&fresh_est, &fresh_joints); }, frame->frame_id);
+        if (!await_state(
+                state_ws,
+                [&] {
+                  return estimates.past(at, frame->header.stamp_ns) &&
+                         joint_states.past(at, frame->header.stamp_ns);
+                },
+                [&] { take_proprio(&fresh_est, &fresh_joints); }, take_goals, frame->frame_id)) {
+          last_s = -1e9;  // forgotten (see await_state)
+          continue;
+        }
         if (sim_clock &&
             (estimates.at_or_before(at) == nullptr || joint_states.at_or_before(at) == nullptr)) {
           answer_no_offset(frame->frame_id);  // the episode's first frame: no state yet
@@ -465,7 +555,7 @@ class PerceptionService final : public ServiceBody {
               Eigen::Quaterniond(est->quat_world_body[0], est->quat_world_body[1],
                                  est->quat_world_body[2], est->quat_world_body[3]);
           state.body_height_m = est->p_world_m[2];  // the floor is at z = 0
-          foothold_rl_->reseed(draw_seed(foot_seed, frame->header.stamp_ns));
+          foothold_rl_->reseed(draw_seed(episode.seed(), frame->header.stamp_ns));
           const FootholdDecision d =
               foothold_rl_->decide(frame->pixels, frame->width, frame->height, state);
           foot_latency.add(d.inference_ms);
@@ -499,7 +589,7 @@ class PerceptionService final : public ServiceBody {
         ws.wait(wait);
         if (!gray_r.take_latest(*frame)) continue;
         const double t = static_cast<double>(frame->header.stamp_ns) * 1e-9;
-        if (t - last_s < period_s * 0.9 && t >= last_s) continue;
+        if (skip_frame(t, last_s)) continue;
         last_s = t;
         msg::FootholdOffset o{};
         o.source_frame_id = frame->frame_id;
@@ -517,6 +607,10 @@ class PerceptionService final : public ServiceBody {
       WaitSet ws(p);
       ws.attach(depth_r);
       ws.attach(ctx.shutdown_guard());
+      WaitSet state_ws(p);
+      state_ws.attach(est_r);
+      state_ws.attach(goal_r);
+      state_ws.attach(ctx.shutdown_guard());
       auto frame = std::make_unique<msg::DepthFrame>();
       StampedHistory<msg::StateEstimate> estimates;
       StampedHistory<msg::NavGoal> goals;
@@ -524,22 +618,30 @@ class PerceptionService final : public ServiceBody {
       dds_time_t episode_began = 0;  // the sim's source time of the episode's goal
       uint64_t nav_seed = 1;         // the episode's, from its goal
       double last_s = -1e9;
-      while (!ctx.shutdown().requested()) {
-        ws.wait(wait);
+      // takes the goals that came; true when one began a new episode
+      auto take_goals = [&] {
+        bool began = false;
         msg::NavGoal next_goal{};
-        dds_sample_info_t info{};
-        while (goal_r.take(next_goal, &info)) {
+        dds_sample_info_t goal_info{};
+        while (goal_r.take(next_goal, &goal_info)) {
           if (next_goal.episode_id != episode_id) {
             // a new episode: the sim sent its goal after every frame (and the controller every
             // estimate) of the last one, and before any of this one's; goals are taken first
+            began = true;
             episode_id = next_goal.episode_id;
-            episode_began = info.source_timestamp;
+            episode_began = goal_info.source_timestamp;
             goals = StampedHistory<msg::NavGoal>();
             estimates = StampedHistory<msg::StateEstimate>();
           }
           goals.add(next_goal);
           nav_seed = next_goal.seed;
         }
+        return began;
+      };
+      while (!ctx.shutdown().requested()) {
+        ws.wait(wait);
+        take_goals();
+        dds_sample_info_t info{};
         msg::StateEstimate sample{};
         auto take_estimates = [&] {
           while (est_r.take(sample)) estimates.add(sample);
@@ -552,15 +654,18 @@ class PerceptionService final : public ServiceBody {
         // and memory must not take it in
         if (info.source_timestamp < episode_began) continue;
         const double t = static_cast<double>(frame->header.stamp_ns) * 1e-9;
-        // the policy rate, with slack: sim frames land on 2 ms ticks, 76 or 78 ms apart at 13 Hz
-        if (t - last_s < period_s * 0.9 && t >= last_s) continue;
+        if (skip_frame(t, last_s)) continue;
         last_s = t;
-        await_state(
-            [&] {
-              return estimates.past(frame->header.stamp_ns - kSimStateLagNs,
-                                    frame->header.stamp_ns);
-            },
-            take_estimates, frame->frame_id);
+        if (!await_state(
+                state_ws,
+                [&] {
+                  return estimates.past(frame->header.stamp_ns - kSimStateLagNs,
+                                        frame->header.stamp_ns);
+                },
+                take_estimates, take_goals, frame->frame_id)) {
+          last_s = -1e9;  // forgotten (see await_state)
+          continue;
+        }
         // on sim time, the state and goal of the frame's moment; on the robot, the newest
         const msg::StateEstimate* est =
             sim_clock ? estimates.at_or_before(frame->header.stamp_ns - kSimStateLagNs)
@@ -620,16 +725,16 @@ class PerceptionService final : public ServiceBody {
       ws.attach(ctx.shutdown_guard());
       auto frame = std::make_unique<msg::GrayFrame>();
       double last_s = -1e9;
-      uint64_t foot_seed = 1;  // the episode's, from its goal
+      EpisodeTracker episode;  // the episode's seed, from its goal
       while (!ctx.shutdown().requested()) {
         ws.wait(wait);
-        if (const auto seed = episode_seed(foot_goal_r)) foot_seed = *seed;
+        episode.take(foot_goal_r);
         if (!gray_r.take_latest(*frame)) continue;
         const double t = static_cast<double>(frame->header.stamp_ns) * 1e-9;
-        if (t - last_s < period_s * 0.9 && t >= last_s) continue;
+        if (skip_frame(t, last_s)) continue;
         last_s = t;
         try {
-          foothold_->reseed(draw_seed(foot_seed, frame->header.stamp_ns));
+          foothold_->reseed(draw_seed(episode.seed(), frame->header.stamp_ns));
           const FootholdDecision d = foothold_->decide(frame->pixels, frame->width, frame->height);
           foot_latency.add(d.inference_ms);
           msg::FootholdOffset o{};

@@ -221,12 +221,14 @@ class SimService final : public ServiceBody {
           if (world_ready_) {
             if (cfg_.mode == StepMode::kLockstep) await_lockstep_peers();
             running_ = true;
+            wall_ = WallShare{std::chrono::steady_clock::now(), {}, {}, world_->time_s()};
             publish_status(quadnav_msg_EPISODE_RUNNING, "started");
           } else {
             publish_status(quadnav_msg_EPISODE_FAILED, "start before a successful reset");
           }
           break;
         case quadnav_msg_EPISODE_STOP:
+          if (running_) log_wall_share();
           running_ = false;
           publish_status(quadnav_msg_EPISODE_IDLE, "stopped");
           break;
@@ -471,6 +473,11 @@ class SimService final : public ServiceBody {
     };
     if (!waiting()) return;
     const auto wait_began = std::chrono::steady_clock::now();
+    struct Count {
+      std::chrono::steady_clock::time_point began;
+      std::chrono::steady_clock::duration* into;
+      ~Count() { *into += std::chrono::steady_clock::now() - began; }
+    } count{wait_began, &wall_.perception};
     const auto deadline = wait_began + std::chrono::milliseconds(cfg_.lockstep_timeout_ms);
     auto next_resend = wait_began;
     while (waiting() && !ctx_->shutdown().requested()) {
@@ -516,11 +523,14 @@ class SimService final : public ServiceBody {
           "sending it again ({} similar not logged)",
           front_frames_, foothold_frames_, kFrameResendPeriod.count(), suppressed);
     }
+    // the same sample, header and all: restamped with the sim's time now (its tick plus the
+    // latency), it read as a newer frame, which perception paired with an estimate the
+    // controller could not yet have sent, and each frame after it then waited 2.5 s
     if (cfg_.nav_latency_ms > 0.0 && front_frames_ > nav_answered_) {
-      io_->depth_w.publish(*io_->depth);
+      io_->depth_w.write_raw(*io_->depth);
     }
     if (cfg_.foothold_latency_ms > 0.0 && foothold_frames_ > foothold_answered_) {
-      io_->gray_w.publish(*io_->gray);
+      io_->gray_w.write_raw(*io_->gray);
     }
   }
 
@@ -544,18 +554,40 @@ class SimService final : public ServiceBody {
     }
   }
 
+  void log_wall_share() const {
+    if (cfg_.mode != StepMode::kLockstep) return;
+    using Seconds = std::chrono::duration<double>;
+    const double wall_s = Seconds(std::chrono::steady_clock::now() - wall_.began).count();
+    if (wall_s <= 0.0) return;
+    const double controller = Seconds(wall_.controller).count() / wall_s;
+    const double perception = Seconds(wall_.perception).count() / wall_s;
+    ctx_->log()->info(
+        "episode {}: {:.2f} sim s in {:.2f} wall s ({:.1f}x); of the wall time the sim waited "
+        "{:.0f}% for the controller, {:.0f}% for perception, and stepped, rendered and "
+        "published {:.0f}%",
+        episode_id_, world_->time_s() - wall_.sim_began_s, wall_s,
+        (world_->time_s() - wall_.sim_began_s) / wall_s, 100.0 * controller, 100.0 * perception,
+        100.0 * (1.0 - controller - perception));
+  }
+
   void wait_for_command() {
     const std::optional<uint64_t> k = wanted_tick();
     if (!k) return;
-    const auto deadline =
-        std::chrono::steady_clock::now() + std::chrono::milliseconds(cfg_.lockstep_timeout_ms);
+    drain_commands();
+    if (inbox_has(*k)) return;
+    const auto began = std::chrono::steady_clock::now();
+    const auto deadline = began + std::chrono::milliseconds(cfg_.lockstep_timeout_ms);
     for (;;) {
-      drain_commands();
-      if (inbox_has(*k) || ctx_->shutdown().requested()) return;
       const auto now = std::chrono::steady_clock::now();
       if (now >= deadline) break;
       io_->waitset.wait(deadline - now);
+      drain_commands();
+      if (inbox_has(*k) || ctx_->shutdown().requested()) {
+        wall_.controller += std::chrono::steady_clock::now() - began;
+        return;
+      }
     }
+    wall_.controller += std::chrono::steady_clock::now() - began;
     ctx_->health().count_deadline_miss();
     uint64_t suppressed = 0;
     if (timeout_log_.allow(&suppressed)) {
@@ -696,6 +728,14 @@ class SimService final : public ServiceBody {
   uint64_t last_command_tick_ = UINT64_MAX;
   uint64_t last_command_world_tick_ = 0;  ///< the sim tick at which the last command came in
   bool damping_ = false;                  ///< the motor watchdog holds the joints damped
+  /// Lockstep: where a run's wall time goes, logged at each STOP (info): waiting for the
+  /// controller's joint commands, waiting for perception's answers, and the rest (stepping,
+  /// rendering, publishing). It tells a user which process holds the loop back.
+  struct WallShare {
+    std::chrono::steady_clock::time_point began;
+    std::chrono::steady_clock::duration controller{}, perception{};
+    double sim_began_s = 0.0;
+  } wall_;
   RateLimiter timeout_log_;
   RateLimiter perception_log_;
   RateLimiter resend_log_;

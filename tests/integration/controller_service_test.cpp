@@ -174,5 +174,25 @@ TEST(ControllerService, OnGroundTruthItIgnoresThePreviousEpisodesLastState) {
   EXPECT_TRUE(controller.running());
 }
 
+TEST(ControllerService, RefusesAnEstimateRateTooSlowForSimTime) {
+  testing::TempDir dir;
+  const auto slow_sim = dir.path() / "slow_sim.yaml";
+  std::ofstream(slow_sim) << "clock: sim\nestimate_rate_hz: 50\n";
+  const auto slow_wall = dir.path() / "slow_wall.yaml";
+  std::ofstream(slow_wall) << "clock: wall\nestimate_rate_hz: 50\n";
+  std::string output;
+  EXPECT_EQ(testing::run_command({CONTROLLER_SERVICE_EXE, "--config", slow_sim.string(), "--check"},
+                                 &output),
+            2)
+      << output;
+  EXPECT_NE(output.find("key 'estimate_rate_hz'"), std::string::npos) << output;
+  EXPECT_NE(output.find("at least 100 Hz"), std::string::npos) << output;
+  // on the wall clock perception pairs frames with the newest estimate: any rate will do
+  EXPECT_EQ(testing::run_command(
+                {CONTROLLER_SERVICE_EXE, "--config", slow_wall.string(), "--check"}, &output),
+            0)
+      << output;
+}
+
 }  // namespace
 }  // namespace quadnav

@@ -16,6 +16,7 @@
 #include "quadnav/perception/foothold_rl.hpp"
 #include "quadnav/perception/nav_env.hpp"
 #include "quadnav/perception/nets.hpp"
+#include "quadnav/services/clock.hpp"
 #include "quadnav/services/dds.hpp"
 #include "quadnav/services/logging.hpp"
 #include "test_support.hpp"
@@ -392,6 +393,141 @@ TEST(PerceptionService, TheFixedReferenceAnswersEveryFrameWithItsOffsetsAndNeeds
                 .find("foothold policy fixed (FR -0.075 +0.050, FL -0.025 -0.050 m)"),
             std::string::npos)
       << testing::read_text(dir.path() / "perception.log");
+}
+
+// On sim time a front frame waits (up to 2 s) for an estimate stamped after its moment. The
+// last frame of an episode may never get one (the sim stopped right after it): the next
+// episode's goal ends that wait, so the new episode's first frame is answered at once, not
+// after the 2 s. And every frame is answered, at the camera's rate, whatever `rate_hz` says;
+// one sent again with the same stamp is not answered twice.
+TEST(PerceptionService, OnSimTimeANewEpisodeEndsTheWaitForTheLastOnesState) {
+  const uint32_t domain = testing::domains::kPerceptionServiceEpisodes;
+  testing::TempDir dir;
+  write_models(dir.path());
+  const auto cfg = dir.path() / "perception.yaml";
+  std::ofstream(cfg) << "clock: sim\nnav_model: " << (dir.path() / "nav.pt").string()
+                     << "\nfoothold_enabled: false\nrate_hz: 5\n";
+  testing::ChildProcess service(
+      {PERCEPTION_SERVICE_EXE, "--domain", std::to_string(domain), "--dds-config", "loopback",
+       "--config", cfg.string(), "--log-level", "info"},
+      {}, (dir.path() / "perception.log").string());
+
+  Logger log = make_logger("perception_service_test", spdlog::level::warn);
+  RejectLog rejects(log);
+  Participant p(domain, testing::loopback_config());
+  Topic<msg::DepthFrame> depth_t(p);
+  Topic<msg::StateEstimate> est_t(p);
+  Topic<msg::NavGoal> goal_t(p);
+  Topic<msg::ComCommand> com_t(p);
+  Topic<msg::Health> health_t(p);
+  Clock clock(Clock::Kind::kSim);
+  const HeaderStamp stamp{"test-sim", &clock};
+  Writer<msg::DepthFrame> depth_w(p, depth_t, stamp);
+  Writer<msg::StateEstimate> est_w(p, est_t, stamp);
+  Writer<msg::NavGoal> goal_w(p, goal_t, stamp);
+  Reader<msg::ComCommand> com_r(p, com_t, &rejects);
+  Reader<msg::Health> health_r(p, health_t, &rejects);
+  // READY once its peers are matched: the estimates, frames and goals it reads, the commands
+  ASSERT_TRUE(wait_until(
+      [&] {
+        msg::Health h{};
+        while (health_r.take(h)) {
+          if (field_view(h.name) == "perception_service" && h.state == quadnav_msg_HEALTH_READY)
+            return true;
+        }
+        return false;
+      },
+      std::chrono::seconds(30)))
+      << "perception_service never became READY";
+
+  auto at = [&](int64_t ms) {
+    if (ms == 0) clock.reset();
+    clock.advance_to(ms * 1'000'000);
+  };
+  auto goal_of = [&](uint64_t episode) {
+    msg::NavGoal goal{};
+    goal.episode_id = episode;
+    goal.seed = 7;
+    goal.goal_world_m[0] = 3.0;
+    goal_w.publish(goal);
+  };
+  msg::StateEstimate est{};
+  est.quat_world_body[0] = 1.0;
+  est.p_world_m[2] = 0.29;
+  auto estimate = [&] { est_w.publish(est); };
+  auto depth = std::make_unique<msg::DepthFrame>();
+  uint64_t id = 0;
+  auto frame = [&] {
+    *depth = msg::DepthFrame{};
+    depth->frame_id = ++id;
+    depth->width = depth->height = 128;
+    depth->fov_y_deg = 60;
+    depth->min_range_m = 0.5f;
+    depth->max_range_m = 5.0f;
+    for (int i = 0; i < 128 * 128; ++i) depth->depth_m[i] = 3.0f;
+    depth_w.publish(*depth);
+    return id;
+  };
+  msg::ComCommand c{};
+  auto answered = [&](uint64_t frame_id, std::chrono::milliseconds within) {
+    return wait_until(
+        [&] {
+          while (com_r.take(c)) {
+            if (c.source_frame_id == frame_id) return true;
+          }
+          return false;
+        },
+        within);
+  };
+
+  // episode 1: estimates every 10 ms up to 100 ms, then frames 77 ms apart (faster than
+  // rate_hz 5): each one answered once its estimate is in
+  at(0);
+  goal_of(1);
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  for (int ms = 0; ms <= 100; ms += 10) {
+    at(ms);
+    estimate();
+  }
+  at(100);
+  const uint64_t first = frame();
+  ASSERT_TRUE(answered(first, std::chrono::seconds(10))) << "the first frame was not answered";
+  at(170);
+  estimate();
+  at(177);
+  const uint64_t second = frame();
+  at(180);
+  estimate();
+  ASSERT_TRUE(answered(second, std::chrono::seconds(5)))
+      << "a frame 77 ms after the last was not answered";
+  // the same frame again (same stamp): not answered twice
+  depth_w.write_raw(*depth);
+  EXPECT_FALSE(answered(second, std::chrono::milliseconds(300)));
+
+  // its last frame: no estimate after it comes (the sim stopped the episode)
+  at(254);
+  const uint64_t last = frame();
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  // episode 2 begins: its goal, an estimate and its first frame are answered at once
+  at(0);
+  goal_of(2);
+  estimate();
+  const auto began = std::chrono::steady_clock::now();
+  const uint64_t next = frame();
+  at(10);
+  estimate();
+  ASSERT_TRUE(answered(next, std::chrono::seconds(5)));
+  EXPECT_LT(std::chrono::steady_clock::now() - began, std::chrono::milliseconds(1500))
+      << "the new episode's first frame waited out the last episode's 2 s";
+  EXPECT_FALSE(answered(last, std::chrono::milliseconds(100)))
+      << "the last episode's frame was answered";
+
+  service.signal(SIGTERM);
+  int status = 0;
+  ASSERT_TRUE(service.wait_exit(std::chrono::seconds(5), &status));
+  const std::string text = testing::read_text(dir.path() / "perception.log");
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << "status " << status << "\n" << text;
+  EXPECT_EQ(text.find("no state stamped after its moment"), std::string::npos) << text;
 }
 
 }  // namespace

@@ -112,5 +112,81 @@ TEST(SimService, StandsInLockstepWithAControllerAndSurvivesBadInput) {
   EXPECT_TRUE(sim.running());
 }
 
+// Lockstep with a perception latency: a frame whose answer does not come is sent again as it
+// was (the same id and stamp: restamped, it read as a newer frame and perception paired it
+// with an estimate the controller could not have sent yet), and sim time stands at the
+// frame's tick plus the latency until the answer is in.
+TEST(SimService, SendsAnUnansweredFrameAgainAsItWas) {
+  constexpr uint32_t domain = testing::domains::kSimServiceResend;
+  testing::TempDir dir;
+  const auto config = dir.path() / "sim.yaml";
+  std::ofstream(config) << "mode: lockstep\nclock: sim\nscene_seed: 1000\n"
+                           "lockstep_timeout_ms: 20000\nnav_latency_ms: 12\n";
+  const std::string dom = std::to_string(domain);
+  testing::ChildProcess controller(
+      {STAND_CONTROLLER_EXE, "--domain", dom, "--dds-config", "loopback", "--log-level", "warn"},
+      {}, (dir.path() / "controller.log").string());
+  testing::ChildProcess sim({SIM_SERVICE_EXE, "--domain", dom, "--dds-config", "loopback",
+                             "--config", config.string(), "--log-level", "error"},
+                            {}, (dir.path() / "sim.log").string());
+
+  Logger log = make_logger("sim_service_test", spdlog::level::warn);
+  RejectLog rejects(log);
+  Participant p(domain, testing::loopback_config());
+  Topic<msg::DepthFrame> depth_t(p);
+  Topic<msg::ComCommand> com_t(p);
+  Topic<msg::GroundTruth> truth_t(p);
+  Reader<msg::DepthFrame> depth(p, depth_t, &rejects);
+  Reader<msg::GroundTruth> truth(p, truth_t, &rejects);
+  Writer<msg::ComCommand> answers(p, com_t, HeaderStamp{"test", nullptr});
+  auto frame = std::make_unique<msg::DepthFrame>();
+  auto answer = [&](uint64_t frame_id) {
+    msg::ComCommand stand{};
+    stand.source_frame_id = frame_id;
+    answers.publish(stand);
+  };
+  // frames newer than the last one answered (a copy of an answered one may still arrive)
+  uint64_t answered = 0;
+  auto next_frame = [&](std::chrono::milliseconds within) {
+    return wait_until([&] { return depth.take(*frame) && frame->frame_id > answered; }, within);
+  };
+
+  // answer a few frames (the sim started before this reader matched may not have had one)
+  for (int i = 0; i < 3; ++i) {
+    ASSERT_TRUE(next_frame(std::chrono::seconds(30))) << "no depth frame";
+    answered = frame->frame_id;
+    answer(answered);
+  }
+  // this one stays unanswered: it comes again after 500 ms, as it was
+  ASSERT_TRUE(next_frame(std::chrono::seconds(10)));
+  const uint64_t id = frame->frame_id;
+  const int64_t stamp = frame->header.stamp_ns;
+  const uint64_t seq = frame->header.seq;
+  const auto taken = std::chrono::steady_clock::now();
+  ASSERT_TRUE(next_frame(std::chrono::seconds(5))) << "the unanswered frame was not sent again";
+  EXPECT_GE(std::chrono::steady_clock::now() - taken, std::chrono::milliseconds(300));
+  EXPECT_EQ(frame->frame_id, id);
+  EXPECT_EQ(frame->header.stamp_ns, stamp) << "sent again with another stamp";
+  EXPECT_EQ(frame->header.seq, seq);
+  // sim time stands at the frame's tick plus the 12 ms latency (6 ticks) meanwhile
+  msg::GroundTruth gt{};
+  while (truth.take(gt)) {
+  }
+  EXPECT_LE(gt.header.stamp_ns, stamp + 12'000'000);
+  // once answered, the sim goes on to the next frame, one camera period later
+  answer(id);
+  ASSERT_TRUE(wait_until(
+      [&] {
+        if (!depth.take(*frame)) return false;
+        if (frame->frame_id == id) return false;  // a copy still on its way
+        return true;
+      },
+      std::chrono::seconds(10)))
+      << "the sim did not go on once the frame was answered";
+  EXPECT_EQ(frame->frame_id, id + 1);
+  EXPECT_NEAR(static_cast<double>(frame->header.stamp_ns - stamp) * 1e-9, 1.0 / 13.0, 0.003);
+  EXPECT_TRUE(sim.running());
+}
+
 }  // namespace
 }  // namespace quadnav
