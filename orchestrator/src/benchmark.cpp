@@ -1,5 +1,7 @@
 #include "quadnav/orchestrator/benchmark.hpp"
 
+#include <pthread.h>
+#include <sched.h>
 #include <signal.h>
 #include <sys/prctl.h>
 #include <sys/wait.h>
@@ -278,9 +280,10 @@ std::string seconds(std::chrono::milliseconds t) { return fmt::format("{:g}", t.
 
 class WorkerSet final {
  public:
-  WorkerSet(int id, uint32_t domain, fs::path dir, const BenchOptions& o)
+  WorkerSet(int id, uint32_t domain, fs::path dir, const BenchOptions& o, std::vector<int> cpus)
       : id_(id),
         domain_(domain),
+        cpus_(std::move(cpus)),
         dir_(std::move(dir)),
         bin_(o.bin_dir),
         level_(o.log_level),
@@ -347,6 +350,7 @@ class WorkerSet final {
     l.config = dir_ / (name.substr(0, name.find('_')) + ".yaml");
     l.log = dir_ / (name + ".log");
     l.log_level = level_;
+    l.cpus = cpus_;
     try {
       pids_[name] = spawn_service(l);
     } catch (const std::exception& e) {
@@ -460,6 +464,7 @@ class WorkerSet final {
 
   int id_;
   uint32_t domain_;
+  std::vector<int> cpus_;  ///< where its services run; empty: anywhere
   fs::path dir_;
   fs::path bin_;
   std::string level_;
@@ -975,13 +980,23 @@ int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<Ep
   std::string domain_list;
   for (const uint32_t d : domains)
     domain_list += (domain_list.empty() ? "" : ", ") + std::to_string(d);
+  // each started set on its own CPUs (see worker_cpu_sets); attached ones run where they run
+  const std::vector<std::vector<int>> cpu_sets = o.attach || o.cpu_affinity == "off"
+                                                     ? std::vector<std::vector<int>>(o.workers)
+                                                     : worker_cpu_sets(allowed_cpus(), o.workers);
+  std::string cpu_list;
+  for (const auto& set : cpu_sets) {
+    if (set.empty()) continue;
+    cpu_list += cpu_list.empty() ? "; CPUs " : " | ";
+    for (size_t i = 0; i < set.size(); ++i) cpu_list += (i ? "," : "") + std::to_string(set[i]);
+  }
   std::cerr << fmt::format(
       "quadnav bench {}: {} episodes ({} recorded, {} to run) on {} worker(s){}; "
       "results in {}\n",
       suite.name, chosen.size(), resumed, queue.size(), o.workers,
-      domains.empty()
-          ? ""
-          : fmt::format(" (DDS domain{} {})", domains.size() > 1 ? "s" : "", domain_list),
+      domains.empty() ? ""
+                      : fmt::format(" (DDS domain{} {}{})", domains.size() > 1 ? "s" : "",
+                                    domain_list, cpu_list),
       o.out.string());
 
   std::mutex mutex;
@@ -1005,6 +1020,14 @@ int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<Ep
   };
   auto worker_loop = [&](int k, const EpisodeJob*& job) {
     const uint32_t domain = domains.at(static_cast<size_t>(k));
+    // this thread, and the DDS threads its participant's domain starts (they inherit the
+    // mask), on the set's CPUs: the ground truth it reads at every tick stays on that core
+    if (const auto& cpus = cpu_sets.at(static_cast<size_t>(k)); !cpus.empty()) {
+      cpu_set_t mask;
+      CPU_ZERO(&mask);
+      for (const int cpu : cpus) CPU_SET(cpu, &mask);
+      pthread_setaffinity_np(pthread_self(), sizeof mask, &mask);
+    }
     std::optional<services::Participant> p;
     try {
       p.emplace(domain, dds_xml);
@@ -1015,7 +1038,7 @@ int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<Ep
       return;
     }
     EpisodeIo io(*p);  // before the services start: see EpisodeIo
-    WorkerSet w(k, domain, o.out / "workers" / std::to_string(k), o);
+    WorkerSet w(k, domain, o.out / "workers" / std::to_string(k), o, cpu_sets.at(k));
     for (;;) {
       job = nullptr;
       {
@@ -1161,8 +1184,8 @@ int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<Ep
     std::cerr << "quadnav bench: writing the report: " << e.what() << "\n";
     return services::kExitFailure;
   }
-  std::cout << summary_table(aggregate(all)) << "report: " << (o.out / "report.md").string()
-            << "\n";
+  std::cout << summary_table(aggregate(all)) << "report: " << (o.out / "report.md").string() << "\n"
+            << worker_summary(new_records, o.out.string());
   // failed episodes fail the run however many runs ago they were recorded
   std::set<std::string> wanted;
   for (const EpisodeJob* j : chosen) wanted.insert(episode_key(*j));

@@ -1,6 +1,7 @@
 #include "quadnav/orchestrator/child_process.hpp"
 
 #include <fcntl.h>
+#include <sched.h>
 #include <signal.h>
 #include <sys/file.h>
 #include <sys/prctl.h>
@@ -8,6 +9,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstdlib>
@@ -29,12 +31,23 @@ pid_t spawn_service(const ServiceLaunch& l) {
   const std::string domain = std::to_string(l.domain);
   const std::string config = l.config.string();
   const std::string log = l.log.string();
+  cpu_set_t cpus;
+  CPU_ZERO(&cpus);
+  for (const int cpu : l.cpus) {
+    if (cpu < 0 || cpu >= CPU_SETSIZE) {
+      throw std::runtime_error(fmt::format("cannot run {} on CPU {}: no such CPU", exe, cpu));
+    }
+    CPU_SET(cpu, &cpus);
+  }
   const pid_t pid = fork();
   if (pid < 0) throw std::runtime_error("cannot fork " + exe);
   if (pid == 0) {
     setpgid(0, 0);
     prctl(PR_SET_PDEATHSIG, SIGKILL);
     services::Shutdown::restore_signal_mask();
+    // a mask the kernel refuses (CPUs gone offline since) leaves the service where its
+    // parent runs: slower, not wrong
+    if (!l.cpus.empty()) sched_setaffinity(0, sizeof cpus, &cpus);
     std::FILE* out = std::fopen(log.c_str(), "a");
     if (out != nullptr) {
       dup2(fileno(out), STDOUT_FILENO);
@@ -48,6 +61,36 @@ pid_t spawn_service(const ServiceLaunch& l) {
   }
   setpgid(pid, pid);
   return pid;
+}
+
+std::vector<int> allowed_cpus() {
+  std::vector<int> cpus;
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  if (sched_getaffinity(0, sizeof set, &set) != 0) return cpus;
+  for (int cpu = 0; cpu < CPU_SETSIZE; ++cpu) {
+    if (CPU_ISSET(cpu, &set)) cpus.push_back(cpu);
+  }
+  return cpus;
+}
+
+std::vector<std::vector<int>> worker_cpu_sets(const std::vector<int>& cpus, int workers) {
+  std::vector<std::vector<int>> sets(static_cast<size_t>(std::max(workers, 0)));
+  const size_t n = cpus.size();
+  if (workers < 2 || n < 2) return sets;
+  const auto w = static_cast<size_t>(workers);
+  if (n < w) {
+    for (size_t k = 0; k < w; ++k) sets[k] = {cpus[k % n]};
+    return sets;
+  }
+  size_t next = 0;
+  for (size_t k = 0; k < w; ++k) {
+    const size_t take = n / w + (k < n % w ? 1 : 0);
+    sets[k].assign(cpus.begin() + static_cast<std::ptrdiff_t>(next),
+                   cpus.begin() + static_cast<std::ptrdiff_t>(next + take));
+    next += take;
+  }
+  return sets;
 }
 
 void stop_service(pid_t pid, std::chrono::milliseconds grace) {

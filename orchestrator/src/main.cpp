@@ -169,6 +169,12 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 1000000));
   bench_cmd->add_option("--workers", bench_opts.workers, "parallel process sets (default: 1)")
       ->check(CLI::Range(1, 64));
+  bench_cmd
+      ->add_option("--cpu-affinity", bench_opts.cpu_affinity,
+                   "auto: with 2 or more workers, each started set runs on its own share of "
+                   "the CPUs quadnav may use (2 workers on 2 cores: one core each); off: "
+                   "wherever the kernel puts them (default: auto)")
+      ->check(CLI::IsMember({"auto", "off"}));
   bench_cmd->add_option("--scenes", bench_scenes, "scene files to use instead of the test seeds")
       ->check(CLI::ExistingFile);
   bench_cmd->add_option("--seeds", bench_opts.seeds,

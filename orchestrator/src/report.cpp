@@ -582,4 +582,50 @@ void write_report(const ReportInput& input) {
   write_text(dir / "report.md", report_markdown(input, table, plots));
 }
 
+std::string worker_summary(const std::vector<records::EpisodeRecord>& records,
+                           const std::string& out_dir) {
+  struct Share {
+    size_t episodes = 0;
+    double sim_s = 0.0;
+    double wall_s = 0.0;
+    double rate() const { return wall_s > 0.0 ? sim_s / wall_s : 0.0; }
+  };
+  std::map<uint32_t, Share> by_worker;
+  for (const auto& r : records) {
+    Share& s = by_worker[r.worker()];
+    ++s.episodes;
+    if (r.outcome() == "failed") continue;
+    s.sim_s += r.duration_s();
+    s.wall_s += r.wall_s();
+  }
+  if (by_worker.empty()) return {};
+  std::string out = "workers:";
+  bool first = true;
+  for (const auto& [worker, s] : by_worker) {
+    out += first ? fmt::format(" {}: {} episodes at {:.1f} sim s per wall s", worker, s.episodes,
+                               s.rate())
+                 : fmt::format("; {}: {} at {:.1f}", worker, s.episodes, s.rate());
+    first = false;
+  }
+  out += "\n";
+  for (const auto& [worker, s] : by_worker) {
+    std::vector<double> others;
+    for (const auto& [other, o] : by_worker) {
+      if (other != worker && o.wall_s > 0.0) others.push_back(o.rate());
+    }
+    if (others.empty() || s.wall_s <= 0.0) continue;
+    std::sort(others.begin(), others.end());
+    const size_t n = others.size();
+    const double median = n % 2 == 1 ? others[n / 2] : 0.5 * (others[n / 2 - 1] + others[n / 2]);
+    if (s.rate() < 0.5 * median) {
+      out += fmt::format(
+          "warning: worker {} ran at {:.1f} sim s per wall s, under half the others' {:.1f}: "
+          "its services' logs are in {}\n",
+          worker, s.rate(), median,
+          (fs::path(out_dir) / "workers" / std::to_string(worker)).string());
+    }
+  }
+  return out;
+}
+
 }  // namespace quadnav::orchestrator

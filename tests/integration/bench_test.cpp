@@ -58,6 +58,7 @@ TEST(Bench, TwoEpisodesEndToEndWriteRecordsAndAReport) {
   EXPECT_TRUE(fs::exists(out / "report.md"));
   EXPECT_TRUE(fs::exists(out / "metrics.png"));
   EXPECT_NE(output.find("report:"), std::string::npos) << output;
+  EXPECT_NE(output.find("workers: 0: 2 episodes at "), std::string::npos) << output;
   // nothing was killed, so every command that took effect is in the record (a reader made
   // too late for an episode's first samples once lost some)
   EXPECT_EQ(output.find("never reached"), std::string::npos) << output;

@@ -50,7 +50,7 @@ TEST(ControllerService, WalksOnCommandOverDdsAndStopsWhenCommandsStop) {
   const double x0 = gt.p_world_m[0], y0 = gt.p_world_m[1];
   const double yaw0 = 2 * std::atan2(gt.quat_world_body[3], gt.quat_world_body[0]);
   // 0.3 m/s forward for 4 s of sim time; lockstep runs ~10x faster than real time, so a command
-  // goes out every 2 ms of wall time to stay well inside the 0.5 s (sim time) deadline
+  // goes out every few ms of wall time to stay well inside the 0.5 s (sim time) deadline
   const uint64_t until = gt.tick + 2000;
   msg::ComCommand c{};
   c.v_forward_mps = 0.3;
@@ -58,7 +58,7 @@ TEST(ControllerService, WalksOnCommandOverDdsAndStopsWhenCommandsStop) {
       [&] {
         com.publish(c);
         return wait_until([&] { return truth.take_latest(gt) && gt.tick >= until; },
-                          std::chrono::milliseconds(50));
+                          std::chrono::milliseconds(2));
       },
       std::chrono::seconds(120)));
   const double travelled =

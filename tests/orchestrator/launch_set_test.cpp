@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 
 #include "quadnav/orchestrator/child_process.hpp"
@@ -18,6 +19,7 @@
 namespace quadnav::orchestrator {
 namespace {
 
+namespace fs = std::filesystem;
 using services::Config;
 using services::ConfigError;
 using ::testing::HasSubstr;
@@ -189,6 +191,40 @@ TEST_F(DomainLockTest, AnUnusableLockFolderIsNamed) {
     EXPECT_THAT(e.what(), HasSubstr("/proc/quadnav-cannot-be-here/domain-40.lock"));
     EXPECT_THAT(e.what(), HasSubstr("QUADNAV_LOCK_DIR"));
   }
+}
+
+TEST(WorkerCpuSets, OneWorkerRunsAnywhereMoreShareTheCpus) {
+  using Sets = std::vector<std::vector<int>>;
+  // one worker, or one CPU: nothing pinned
+  EXPECT_EQ(worker_cpu_sets({0, 1}, 1), Sets({{}}));
+  EXPECT_EQ(worker_cpu_sets({3}, 2), Sets({{}, {}}));
+  // as many or more CPUs than workers: even runs, the first ones a CPU longer
+  EXPECT_EQ(worker_cpu_sets({0, 1}, 2), Sets({{0}, {1}}));
+  EXPECT_EQ(worker_cpu_sets({0, 1, 2, 3}, 2), Sets({{0, 1}, {2, 3}}));
+  EXPECT_EQ(worker_cpu_sets({2, 3, 5, 7, 8}, 2), Sets({{2, 3, 5}, {7, 8}}));
+  // more workers than CPUs: round the CPUs
+  EXPECT_EQ(worker_cpu_sets({4, 6}, 3), Sets({{4}, {6}, {4}}));
+}
+
+TEST(SpawnService, RunsOnTheCpusItIsGiven) {
+  testing::TempDir dir;
+  const fs::path exe = dir.path() / "report_cpus";
+  std::ofstream(exe) << "#!/bin/sh\ngrep Cpus_allowed_list /proc/self/status\n";
+  fs::permissions(exe, fs::perms::owner_all);
+  const std::vector<int> cpus = allowed_cpus();
+  ASSERT_FALSE(cpus.empty());
+  ServiceLaunch l;
+  l.exe = exe;
+  l.log = dir.path() / "out.log";
+  l.cpus = {cpus.back()};
+  const pid_t pid = spawn_service(l);
+  int status = 0;
+  ASSERT_EQ(waitpid(pid, &status, 0), pid);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << log_tail(l.log);
+  EXPECT_THAT(log_tail(l.log), HasSubstr("Cpus_allowed_list:\t" + std::to_string(cpus.back())));
+
+  l.cpus = {-1};
+  EXPECT_THROW(spawn_service(l), std::runtime_error);
 }
 
 }  // namespace

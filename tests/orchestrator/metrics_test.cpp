@@ -529,5 +529,32 @@ TEST(WriteReport, NamesThePathItCannotWrite) {
   }
 }
 
+TEST(WorkerSummary, RatesEachWorkerAndFlagsOneThatCrawls) {
+  auto ran = [](uint32_t worker, double sim_s, double wall_s, const std::string& outcome) {
+    records::EpisodeRecord r = episode("ours", "static", outcome, 5.0, 5.0, 100, 0);
+    r.set_worker(worker);
+    r.set_duration_s(sim_s);
+    r.set_wall_s(wall_s);
+    return r;
+  };
+  EXPECT_EQ(worker_summary({}, "/out"), "");
+  // two workers at about the same rate; a failed episode's times are left out of the rate
+  const std::string even =
+      worker_summary({ran(0, 20.0, 1.0, "success"), ran(1, 30.0, 2.0, "crash"),
+                      ran(1, 15.0, 0.5, "success"), ran(0, 1.0, 50.0, "failed")},
+                     "/out");
+  EXPECT_EQ(even, "workers: 0: 2 episodes at 20.0 sim s per wall s; 1: 2 at 18.0\n");
+  // worker 2 at 1 sim s per wall s against the others' 20: named, with its log folder
+  const std::string crawl = worker_summary(
+      {ran(0, 20.0, 1.0, "success"), ran(1, 40.0, 2.0, "success"), ran(2, 10.0, 10.0, "timeout")},
+      "/out");
+  EXPECT_THAT(crawl, HasSubstr("; 2: 1 at 1.0\n"));
+  EXPECT_THAT(crawl, HasSubstr("warning: worker 2 ran at 1.0 sim s per wall s, under half the "
+                               "others' 20.0: its services' logs are in /out/workers/2\n"));
+  EXPECT_THAT(crawl, Not(HasSubstr("worker 0 ran")));
+  // one worker: nothing to compare with
+  EXPECT_THAT(worker_summary({ran(0, 1.0, 10.0, "success")}, "/out"), Not(HasSubstr("warning")));
+}
+
 }  // namespace
 }  // namespace quadnav::orchestrator

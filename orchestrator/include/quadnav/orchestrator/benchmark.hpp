@@ -97,6 +97,10 @@ struct BenchOptions {
   /// controller_service and perception_service that report READY on first_domain + k. A
   /// running perception_service cannot be reconfigured, so this needs exactly one policy.
   bool attach = false;
+  /// auto: with 2 or more started workers, each set's processes (and the orchestrator's
+  /// thread for it) run on their own share of the CPUs (worker_cpu_sets); off: wherever the
+  /// kernel puts them. Attached workers are never pinned.
+  std::string cpu_affinity = "auto";
   std::vector<std::string> policies;     ///< run only these policies; empty: all of the suite
   std::vector<std::string> scene_types;  ///< run only these scene types; empty: all
   /// The orchestrator's DDS config (and the started workers'): a file, 'loopback' or 'env'.

@@ -19,11 +19,25 @@ struct ServiceLaunch {
   std::filesystem::path config;  ///< --config
   std::filesystem::path log;     ///< stdout and stderr, appended
   std::string log_level = "info";
+  /// The CPUs the process (and every thread it starts) may run on; empty: as its parent may.
+  std::vector<int> cpus;
 };
 
-/// Forks and execs the service; returns its pid (also its process group). Throws
-/// std::runtime_error when it cannot fork. An exec failure shows as exit 127 with the reason in
-/// the log.
+/// The CPUs this process may run on (its affinity mask), in ascending order.
+std::vector<int> allowed_cpus();
+
+/// How `workers` process sets share `cpus` (see allowed_cpus): none pinned (an empty list for
+/// each) with one worker or one CPU, where a set's three processes gain from running on every
+/// core at once; else each set on its own CPUs, `cpus` split into `workers` runs as even as
+/// they can be (4 CPUs, 2 workers: {0, 1} and {2, 3}), or with more workers than CPUs worker k
+/// on CPU k mod the count. A set in lockstep hands every tick from process to process: on one
+/// core those hand-offs need no idle core woken, and two sets stop queueing behind each other
+/// (docs/benchmarks.md, "benchmark").
+std::vector<std::vector<int>> worker_cpu_sets(const std::vector<int>& cpus, int workers);
+
+/// Forks and execs the service, on `launch.cpus` when given; returns its pid (also its process
+/// group). Throws std::runtime_error when it cannot fork or when a CPU is out of range. An exec
+/// failure shows as exit 127 with the reason in the log.
 pid_t spawn_service(const ServiceLaunch& launch);
 
 /// SIGTERM to the process group, SIGKILL after `grace`; reaps it. No-op for pid <= 0.

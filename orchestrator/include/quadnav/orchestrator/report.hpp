@@ -91,6 +91,15 @@ struct ReportInput {
 /// header naming them. Text fields are quoted when they hold a comma, quote or line break.
 std::string episodes_csv(const std::vector<records::EpisodeRecord>& episodes);
 
+/// How each worker of a run did, for the end of `quadnav bench`: "workers: 0: 186 episodes at
+/// 21.3 sim s per wall s; 1: 214 at 20.9" (sim time over wall time of its episodes that ran,
+/// failed ones left out), then a warning line for each worker under half the median rate of
+/// the others, naming `out_dir`/workers/K where its services' logs are: a worker set that
+/// crawls (its services waiting out a timeout at every frame, say) shows there. Empty without
+/// records.
+std::string worker_summary(const std::vector<records::EpisodeRecord>& records,
+                           const std::string& out_dir);
+
 /// Writes into `input.out_dir` (created when missing):
 ///   results.json              results_json()
 ///   report.md                 title, date, the command to rerun, the suite's table laid out
