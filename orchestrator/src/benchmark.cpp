@@ -278,12 +278,57 @@ std::string tail_of(const fs::path& log) { return log_tail(log); }
 // "60", "2.5": a timeout as the user gave it
 std::string seconds(std::chrono::milliseconds t) { return fmt::format("{:g}", t.count() / 1000.0); }
 
+// Which CPUs each started worker set runs on (worker_cpu_sets), and how the CPUs of a worker
+// that is done pass to the sets still running: without that, a run's last episodes would
+// leave a core idle while one set works on one core.
+class CpuShare final {
+ public:
+  explicit CpuShare(std::vector<std::vector<int>> sets)
+      : sets_(std::move(sets)), done_(sets_.size(), false), pids_(sets_.size()) {}
+
+  std::vector<int> cpus(int k) const {
+    std::lock_guard lock(mutex_);
+    return sets_.at(static_cast<size_t>(k));
+  }
+  void started(int k, pid_t pid) {
+    std::lock_guard lock(mutex_);
+    pids_.at(static_cast<size_t>(k)).push_back(pid);
+  }
+  void stopped(int k, pid_t pid) {
+    std::lock_guard lock(mutex_);
+    auto& v = pids_.at(static_cast<size_t>(k));
+    v.erase(std::remove(v.begin(), v.end(), pid), v.end());
+  }
+  /// Worker k takes no more episodes: its CPUs join those of every set still running, whose
+  /// processes move onto them at once (each thread of each), and whose next starts use them.
+  void done(int k) {
+    std::lock_guard lock(mutex_);
+    const auto me = static_cast<size_t>(k);
+    if (done_.at(me) || sets_[me].empty()) return;
+    done_[me] = true;
+    for (size_t other = 0; other < sets_.size(); ++other) {
+      if (done_[other]) continue;
+      std::vector<int>& set = sets_[other];
+      set.insert(set.end(), sets_[me].begin(), sets_[me].end());
+      std::sort(set.begin(), set.end());
+      set.erase(std::unique(set.begin(), set.end()), set.end());
+      for (const pid_t pid : pids_[other]) set_process_cpus(pid, set);
+    }
+  }
+
+ private:
+  mutable std::mutex mutex_;
+  std::vector<std::vector<int>> sets_;
+  std::vector<bool> done_;
+  std::vector<std::vector<pid_t>> pids_;
+};
+
 class WorkerSet final {
  public:
-  WorkerSet(int id, uint32_t domain, fs::path dir, const BenchOptions& o, std::vector<int> cpus)
+  WorkerSet(int id, uint32_t domain, fs::path dir, const BenchOptions& o, CpuShare& cpus)
       : id_(id),
         domain_(domain),
-        cpus_(std::move(cpus)),
+        cpus_(cpus),
         dir_(std::move(dir)),
         bin_(o.bin_dir),
         level_(o.log_level),
@@ -319,6 +364,7 @@ class WorkerSet final {
       if (pid > 0) kill(-pid, SIGTERM);  // all at once, then each waited for
     }
     for (auto& [name, pid] : pids_) {
+      cpus_.stopped(id_, pid);
       stop_service(pid);
       pid = -1;
     }
@@ -350,9 +396,10 @@ class WorkerSet final {
     l.config = dir_ / (name.substr(0, name.find('_')) + ".yaml");
     l.log = dir_ / (name + ".log");
     l.log_level = level_;
-    l.cpus = cpus_;
+    l.cpus = cpus_.cpus(id_);
     try {
       pids_[name] = spawn_service(l);
+      cpus_.started(id_, pids_[name]);
     } catch (const std::exception& e) {
       throw WorkerFailure(fmt::format("worker {}: {}", id_, e.what()));
     }
@@ -464,7 +511,7 @@ class WorkerSet final {
 
   int id_;
   uint32_t domain_;
-  std::vector<int> cpus_;  ///< where its services run; empty: anywhere
+  CpuShare& cpus_;  // where its services run
   fs::path dir_;
   fs::path bin_;
   std::string level_;
@@ -984,6 +1031,7 @@ int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<Ep
   const std::vector<std::vector<int>> cpu_sets = o.attach || o.cpu_affinity == "off"
                                                      ? std::vector<std::vector<int>>(o.workers)
                                                      : worker_cpu_sets(allowed_cpus(), o.workers);
+  CpuShare cpu_share(cpu_sets);
   std::string cpu_list;
   for (const auto& set : cpu_sets) {
     if (set.empty()) continue;
@@ -1038,12 +1086,13 @@ int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<Ep
       return;
     }
     EpisodeIo io(*p);  // before the services start: see EpisodeIo
-    WorkerSet w(k, domain, o.out / "workers" / std::to_string(k), o, cpu_sets.at(k));
+    WorkerSet w(k, domain, o.out / "workers" / std::to_string(k), o, cpu_share);
     for (;;) {
       job = nullptr;
       {
         std::unique_lock lock(mutex);
         // an empty queue is the end only once no other worker holds an episode it may put back
+        if (queue.empty() && in_hand > 0) cpu_share.done(k);  // the others may use its CPUs
         while (queue.empty() && in_hand > 0 && !shutdown.requested()) {
           handed_back.wait_for(lock, std::chrono::milliseconds(200));
         }
@@ -1125,6 +1174,7 @@ int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<Ep
       if (job != nullptr) release(job, true);
       std::cerr << fmt::format("\nworker {} stops: {}\n", k, e.what());
     }
+    cpu_share.done(k);  // its services have stopped: the others may use its CPUs
   };
   std::vector<std::thread> threads;
   try {

@@ -14,6 +14,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
@@ -61,6 +62,27 @@ pid_t spawn_service(const ServiceLaunch& l) {
   }
   setpgid(pid, pid);
   return pid;
+}
+
+bool set_process_cpus(pid_t pid, const std::vector<int>& cpus) {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  for (const int cpu : cpus) {
+    if (cpu < 0 || cpu >= CPU_SETSIZE) return false;
+    CPU_SET(cpu, &set);
+  }
+  std::error_code ec;
+  bool all = true;
+  bool any = false;
+  for (const auto& task :
+       std::filesystem::directory_iterator(fmt::format("/proc/{}/task", pid), ec)) {
+    const pid_t tid = static_cast<pid_t>(std::atoi(task.path().filename().c_str()));
+    if (tid <= 0) continue;
+    any = true;
+    // a thread that ended meanwhile is no failure
+    if (sched_setaffinity(tid, sizeof set, &set) != 0 && errno != ESRCH) all = false;
+  }
+  return any && all;
 }
 
 std::vector<int> allowed_cpus() {

@@ -12,6 +12,8 @@
 #include <filesystem>
 #include <fstream>
 
+#include <fmt/format.h>
+
 #include "quadnav/orchestrator/child_process.hpp"
 
 #include "test_support.hpp"
@@ -225,6 +227,45 @@ TEST(SpawnService, RunsOnTheCpusItIsGiven) {
 
   l.cpus = {-1};
   EXPECT_THROW(spawn_service(l), std::runtime_error);
+}
+
+// the CPUs of a worker that is done pass to a set still running: all of its threads move
+TEST(SetProcessCpus, MovesEveryThreadOfARunningProcess) {
+  const std::vector<int> cpus = allowed_cpus();
+  if (cpus.size() < 2) GTEST_SKIP() << "one CPU: nothing to move to";
+  testing::TempDir dir;
+  const fs::path exe = dir.path() / "wait";
+  std::ofstream(exe) << "#!/bin/sh\nexec sleep 30\n";
+  fs::permissions(exe, fs::perms::owner_all);
+  ServiceLaunch l;
+  l.exe = exe;
+  l.log = dir.path() / "out.log";
+  l.cpus = {cpus.front()};
+  const pid_t pid = spawn_service(l);
+  // the child sets its mask before it execs: wait for the exec
+  ASSERT_TRUE(testing::wait_until(
+      [&] {
+        std::ifstream cmdline("/proc/" + std::to_string(pid) + "/cmdline");
+        std::string argv0;
+        std::getline(cmdline, argv0, '\0');
+        return argv0 == "sleep";
+      },
+      std::chrono::seconds(10)));
+  auto allowed = [&] {
+    std::ifstream status("/proc/" + std::to_string(pid) + "/status");
+    std::string line;
+    while (std::getline(status, line)) {
+      if (line.rfind("Cpus_allowed_list:", 0) == 0) return line.substr(line.find('\t') + 1);
+    }
+    return std::string();
+  };
+  EXPECT_EQ(allowed(), std::to_string(cpus.front()));
+  EXPECT_TRUE(set_process_cpus(pid, {cpus[0], cpus[1]}));
+  EXPECT_EQ(allowed(), cpus[1] == cpus[0] + 1 ? fmt::format("{}-{}", cpus[0], cpus[1])
+                                              : fmt::format("{},{}", cpus[0], cpus[1]));
+  EXPECT_FALSE(set_process_cpus(pid, {-1}));
+  stop_service(pid);
+  EXPECT_FALSE(set_process_cpus(pid, cpus)) << "the process is gone";
 }
 
 }  // namespace

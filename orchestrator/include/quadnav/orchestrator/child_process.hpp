@@ -40,6 +40,10 @@ std::vector<std::vector<int>> worker_cpu_sets(const std::vector<int>& cpus, int 
 /// failure shows as exit 127 with the reason in the log.
 pid_t spawn_service(const ServiceLaunch& launch);
 
+/// Moves every thread of process `pid` onto `cpus` (as spawn_service's `cpus`). False when
+/// the process is gone or the kernel refuses the mask.
+bool set_process_cpus(pid_t pid, const std::vector<int>& cpus);
+
 /// SIGTERM to the process group, SIGKILL after `grace`; reaps it. No-op for pid <= 0.
 void stop_service(pid_t pid, std::chrono::milliseconds grace = std::chrono::seconds(3));
 
