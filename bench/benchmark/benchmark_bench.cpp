@@ -16,6 +16,8 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <map>
+#include <utility>
 #include <vector>
 
 #include <fmt/chrono.h>
@@ -39,6 +41,15 @@ struct Run {
   // the foothold-front episodes alone: the loop with the foothold net in it
   double foothold_sim_s = 0.0;
   double foothold_wall_s = 0.0;
+  std::map<uint32_t, std::pair<double, double>> by_worker;  ///< sim s, wall s in its episodes
+  /// The sets' rates inside their episodes, summed: the throughput of a long run, where
+  /// start-up, the scenes written before, the report after and the last episode's wait weigh
+  /// nothing.
+  double in_episode_rate() const {
+    double rate = 0.0;
+    for (const auto& [worker, t] : by_worker) rate += t.second > 0 ? t.first / t.second : 0.0;
+    return rate;
+  }
 };
 
 Run bench(const fs::path& quadnav, const fs::path& out, int workers, int episodes,
@@ -87,6 +98,8 @@ Run bench(const fs::path& quadnav, const fs::path& out, int workers, int episode
     r.sim_s += e.duration_s();
     r.episode_wall_s += e.wall_s();
     r.success += e.outcome() == "success" ? 1 : 0;
+    r.by_worker[e.worker()].first += e.duration_s();
+    r.by_worker[e.worker()].second += e.wall_s();
     if (e.policy() == "foothold-front") {
       r.foothold_sim_s += e.duration_s();
       r.foothold_wall_s += e.wall_s();
@@ -175,6 +188,9 @@ int main(int argc, char** argv) {
         "  \"speedup_2_over_1\": {:.2f},\n"
         "  \"sim_s_per_wall_s_1\": {:.2f},\n  \"sim_s_per_wall_s_2\": {:.2f},\n"
         "  \"sim_speedup_2_over_1\": {:.2f},\n"
+        "  \"sim_s_per_wall_s_in_episodes_1\": {:.2f},\n"
+        "  \"sim_s_per_wall_s_in_episodes_2\": {:.2f},\n"
+        "  \"sim_speedup_in_episodes\": {:.2f},\n"
         "  \"cpu_s_per_sim_s_1\": {:.3f},\n  \"cpu_s_per_sim_s_2\": {:.3f},\n"
         "  \"full_stack_rtf\": {:.2f},\n  \"full_stack_rtf_backbone\": \"{}\",\n"
         "  \"full_stack_rtf_resnet34\": {},\n  \"full_stack_rtf_both_policies\": {:.2f},\n"
@@ -182,7 +198,9 @@ int main(int argc, char** argv) {
         "  \"wall_s_1\": {:.1f},\n  \"wall_s_2\": {:.1f},\n  \"wall_s_resnet34\": {},\n"
         "  \"notes\": \"ablation-cameras suite (front-only and foothold-front) on one scene; "
         "episodes per minute include process start-up; sim_s_per_wall_s is simulated time "
-        "over the whole run's wall time, cpu_s_per_sim_s the CPU (user + system) of every "
+        "over the whole run's wall time, sim_s_per_wall_s_in_episodes each set's rate inside its "
+        "episodes summed over the sets (what a long run approaches), cpu_s_per_sim_s the CPU (user "
+        "+ system) of every "
         "process over simulated time; full_stack_rtf is sim time over wall time inside the "
         "foothold-front episodes of the 1-worker run (the shipped foothold net, "
         "full_stack_rtf_backbone), lockstep with 12/8 ms perception latency; "
@@ -193,8 +211,10 @@ int main(int argc, char** argv) {
         fmt::gmtime(std::time(nullptr)), episodes, seeds, dds_config,
         skip_resnet34 ? " --skip-resnet34" : "", dds_config, per_min(one), per_min(two),
         per_min(one) > 0 ? per_min(two) / per_min(one) : 0.0, sim_rate(one), sim_rate(two),
-        sim_rate(one) > 0 ? sim_rate(two) / sim_rate(one) : 0.0, cpu_rate(one), cpu_rate(two),
-        rtf(one), shipped_backbone,
+        sim_rate(one) > 0 ? sim_rate(two) / sim_rate(one) : 0.0, one.in_episode_rate(),
+        two.in_episode_rate(),
+        one.in_episode_rate() > 0 ? two.in_episode_rate() / one.in_episode_rate() : 0.0,
+        cpu_rate(one), cpu_rate(two), rtf(one), shipped_backbone,
         skip_resnet34 ? std::string("null") : fmt::format("{:.2f}", rtf(r34)), rtf_all(one),
         one.episodes, one.success, two.success, one.wall_s, two.wall_s,
         skip_resnet34 ? std::string("null") : fmt::format("{:.1f}", r34.wall_s));

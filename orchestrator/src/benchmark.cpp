@@ -977,6 +977,29 @@ std::vector<records::EpisodeRecord> current_records(const std::vector<records::E
   return out;
 }
 
+}  // namespace
+
+std::deque<const EpisodeJob*>::iterator pick_job(std::deque<const EpisodeJob*>& queue, int worker,
+                                                 const std::vector<std::string>& policy_of) {
+  const std::string& mine = policy_of.at(static_cast<size_t>(worker));
+  auto of_policy = [&](const std::string& name) {
+    return std::find_if(queue.begin(), queue.end(),
+                        [&](const EpisodeJob* j) { return j->policy.name == name; });
+  };
+  if (!mine.empty()) {
+    if (const auto same = of_policy(mine); same != queue.end()) return same;
+  }
+  const auto unclaimed = std::find_if(queue.begin(), queue.end(), [&](const EpisodeJob* j) {
+    for (size_t other = 0; other < policy_of.size(); ++other) {
+      if (static_cast<int>(other) != worker && policy_of[other] == j->policy.name) return false;
+    }
+    return true;
+  });
+  return unclaimed != queue.end() ? unclaimed : queue.begin();
+}
+
+namespace {
+
 int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<EpisodeJob>& jobs,
              const std::vector<const EpisodeJob*>& chosen, const std::string& dds_xml,
              int episodes_asked, const std::vector<records::EpisodeRecord>& done,
@@ -1059,6 +1082,7 @@ int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<Ep
   // loop throws
   // the episodes workers hold; one put back wakes the workers waiting on an empty queue
   int in_hand = 0;
+  std::vector<std::string> policy_of(static_cast<size_t>(o.workers));  // each one's last pick
   std::condition_variable handed_back;
   auto release = [&](const EpisodeJob*& job, bool put_back) {  // with `mutex` held
     if (put_back) queue.push_front(job);
@@ -1097,8 +1121,10 @@ int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<Ep
           handed_back.wait_for(lock, std::chrono::milliseconds(200));
         }
         if (queue.empty() || shutdown.requested()) return;
-        job = queue.front();
-        queue.pop_front();
+        const auto pick = pick_job(queue, k, policy_of);
+        job = *pick;
+        queue.erase(pick);
+        policy_of[static_cast<size_t>(k)] = job->policy.name;
         ++in_hand;
       }
       records::EpisodeRecord rec;

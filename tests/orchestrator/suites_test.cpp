@@ -9,6 +9,7 @@
 #include <array>
 #include <cstdio>
 #include <cstdlib>
+#include <deque>
 #include <filesystem>
 #include <map>
 #include <string>
@@ -236,6 +237,32 @@ TEST(StuckDetector, EndsAnEpisodeStoppedAgainstABodyAndNamesTheBody) {
   }
   quiet.collision(40.0, "");  // an unnamed body
   EXPECT_EQ(quiet.update(40.01, Eigen::Vector2d(1.0, 0.0)), "stuck against an obstacle for 15 s");
+}
+
+TEST(PickJob, AWorkerKeepsToItsPolicyAndTwoStartOnTwo) {
+  std::vector<EpisodeJob> jobs(6);
+  const char* policy[] = {"base-nav", "base-nav", "base-nav", "ours", "ours", "heuristic"};
+  for (size_t i = 0; i < jobs.size(); ++i) {
+    jobs[i].index = i;
+    jobs[i].policy.name = policy[i];
+  }
+  std::deque<const EpisodeJob*> queue;
+  for (const auto& j : jobs) queue.push_back(&j);
+  std::vector<std::string> policy_of(2);
+  auto take = [&](int worker) {
+    const auto it = pick_job(queue, worker, policy_of);
+    const EpisodeJob* j = *it;
+    queue.erase(it);
+    policy_of[static_cast<size_t>(worker)] = j->policy.name;
+    return j->index;
+  };
+  EXPECT_EQ(take(0), 0u);  // the front
+  EXPECT_EQ(take(1), 3u);  // not base-nav, which worker 0 runs: the first of another policy
+  EXPECT_EQ(take(1), 4u);  // its own policy, ahead of the front
+  EXPECT_EQ(take(0), 1u);
+  EXPECT_EQ(take(1), 5u);  // ours ran out: a policy nobody runs, not worker 0's base-nav
+  EXPECT_EQ(take(1), 2u);  // nothing else left: the front, whoever runs it
+  EXPECT_TRUE(queue.empty());
 }
 
 }  // namespace

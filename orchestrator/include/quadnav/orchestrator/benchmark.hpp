@@ -76,6 +76,14 @@ std::vector<EpisodeJob> suite_jobs(const SuiteSpec& suite, int episodes,
                                    const std::vector<uint64_t>& seeds,
                                    const std::vector<std::filesystem::path>& scene_files);
 
+/// The episode worker `worker` takes next from a non-empty `queue`, given each worker's
+/// policy (`policy_of`, "" before its first): the first of its own policy; else the first of
+/// a policy no other worker runs; else the front. A worker then restarts its services only
+/// when its policy runs out, not whenever the queue's order changes policy, and two workers
+/// start on two policies rather than share one and both restart for the next.
+std::deque<const EpisodeJob*>::iterator pick_job(std::deque<const EpisodeJob*>& queue, int worker,
+                                                 const std::vector<std::string>& policy_of);
+
 struct BenchOptions {
   std::string suite;
   int episodes = -1;  ///< per cell; -1: the suite's default
