@@ -2,8 +2,12 @@
 // episodes with 1 and with 2 workers (episodes per minute, and their ratio), and reports the
 // full stack's real-time factor in lockstep (sim time over wall time inside episodes) with the
 // quick profile's foothold net and with the paper's ResNet34 (latency only: its weights are
-// fresh, so its success is not measured here). Writes bench-results/benchmark.json.
+// fresh, so its success is not measured here). The 1- and 2-worker runs alternate `--repeats`
+// times (1, 2, 1, 2, ...) and are pooled: a host whose speed drifts by a fifth within minutes
+// moves both alike, and each pair's ratio is reported beside the pooled one to show the spread.
+// Writes bench-results/benchmark.json.
 
+#include <sched.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -22,6 +26,7 @@
 
 #include <fmt/chrono.h>
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include "quadnav/perception/nets.hpp"
 #include "quadnav/services/record_file.hpp"
@@ -50,7 +55,25 @@ struct Run {
     for (const auto& [worker, t] : by_worker) rate += t.second > 0 ? t.first / t.second : 0.0;
     return rate;
   }
+  /// Adds another run of the same configuration: rates over the sum are the pooled rates.
+  void add(const Run& o) {
+    wall_s += o.wall_s;
+    cpu_s += o.cpu_s;
+    episodes += o.episodes;
+    sim_s += o.sim_s;
+    episode_wall_s += o.episode_wall_s;
+    success += o.success;
+    foothold_sim_s += o.foothold_sim_s;
+    foothold_wall_s += o.foothold_wall_s;
+    for (const auto& [worker, t] : o.by_worker) {
+      by_worker[worker].first += t.first;
+      by_worker[worker].second += t.second;
+    }
+  }
 };
+
+double per_min(const Run& r) { return r.wall_s > 0 ? 60.0 * r.episodes / r.wall_s : 0.0; }
+double ratio(double a, double b) { return b > 0 ? a / b : 0.0; }
 
 Run bench(const fs::path& quadnav, const fs::path& out, int workers, int episodes,
           const std::string& seeds, const fs::path& models, uint32_t domain,
@@ -126,6 +149,11 @@ int main(int argc, char** argv) {
   app.add_option("--dds-config", dds_config,
                  "loopback or a Cyclone XML file, for every process of the runs (quadnav "
                  "bench refuses shared memory: docs/runtime.md)");
+  int repeats = 2;
+  app.add_option("--repeats", repeats,
+                 "how many times the 1- and 2-worker runs alternate (pooled; each pair's ratio "
+                 "is reported too)")
+      ->check(CLI::Range(1, 20));
   bool skip_resnet34 = false;
   app.add_flag("--skip-resnet34", skip_resnet34,
                "leave out the third run (one worker with the paper's ResNet34)");
@@ -141,10 +169,24 @@ int main(int argc, char** argv) {
     const fs::path work =
         fs::temp_directory_path() / fmt::format("quadnav-bench-episodes-{}", getpid());
     fs::create_directories(work);
-    std::cerr << "bench_benchmark: 1 worker\n";
-    const Run one = bench(quadnav, work / "w1", 1, episodes, seeds, {}, domain, dds_config);
-    std::cerr << "bench_benchmark: 2 workers\n";
-    const Run two = bench(quadnav, work / "w2", 2, episodes, seeds, {}, domain + 4, dds_config);
+    Run one;
+    Run two;
+    std::vector<double> pair_speedups;
+    std::vector<double> walls_1;
+    std::vector<double> walls_2;
+    for (int k = 0; k < repeats; ++k) {
+      std::cerr << fmt::format("bench_benchmark: 1 worker (run {} of {})\n", k + 1, repeats);
+      const Run a = bench(quadnav, work / "w1", 1, episodes, seeds, {}, domain, dds_config);
+      std::cerr << fmt::format("bench_benchmark: 2 workers (run {} of {})\n", k + 1, repeats);
+      const Run b = bench(quadnav, work / "w2", 2, episodes, seeds, {}, domain + 4, dds_config);
+      pair_speedups.push_back(ratio(per_min(b), per_min(a)));
+      walls_1.push_back(a.wall_s);
+      walls_2.push_back(b.wall_s);
+      std::cerr << fmt::format("bench_benchmark: {:.1f} and {:.1f} episodes/min: {:.2f}x\n",
+                               per_min(a), per_min(b), pair_speedups.back());
+      one.add(a);
+      two.add(b);
+    }
     // the paper's ResNet34 in place of the quick foothold net, for its cost in the loop
     const fs::path models = work / "resnet34";
     fs::create_directories(models);
@@ -162,7 +204,6 @@ int main(int argc, char** argv) {
       r34 = bench(quadnav, work / "r34", 1, episodes, seeds, models, domain + 8, dds_config);
     }
     fs::remove_all(work, ec);
-    auto per_min = [](const Run& r) { return r.wall_s > 0 ? 60.0 * r.episodes / r.wall_s : 0.0; };
     // the real-time factor of the full stack: foothold-front episodes only, since front-only
     // runs no foothold net and would dilute the backbone's cost by half
     auto rtf = [](const Run& r) {
@@ -180,24 +221,41 @@ int main(int argc, char** argv) {
     // wall second is the throughput that does not depend on it
     auto sim_rate = [](const Run& r) { return r.wall_s > 0 ? r.sim_s / r.wall_s : 0.0; };
     auto cpu_rate = [](const Run& r) { return r.sim_s > 0 ? r.cpu_s / r.sim_s : 0.0; };
+    // the CPUs this process may use (taskset or a cgroup narrows them): what quadnav bench pins to
+    cpu_set_t mask;
+    CPU_ZERO(&mask);
+    const int cores = sched_getaffinity(0, sizeof(mask), &mask) == 0
+                          ? CPU_COUNT(&mask)
+                          : static_cast<int>(sysconf(_SC_NPROCESSORS_ONLN));
     const std::string json = fmt::format(
         "{{\n  \"bench\": \"benchmark\",\n  \"date\": \"{:%Y-%m-%dT%H:%M:%SZ}\",\n"
-        "  \"command\": \"build/bin/bench_benchmark --episodes {} --seeds {} --dds-config {}{}\",\n"
+        "  \"command\": \"build/bin/bench_benchmark --episodes {} --seeds {} --dds-config "
+        "{}{}{}\",\n"
         "  \"dds_config\": \"{}\",\n"
         "  \"episodes_per_min_1\": {:.2f},\n  \"episodes_per_min_2\": {:.2f},\n"
-        "  \"speedup_2_over_1\": {:.2f},\n"
+        "  \"speedup_2_over_1\": {:.2f},\n  \"speedup_2_over_1_each_pair\": [{:.2f}],\n"
+        "  \"repeats\": {},\n"
         "  \"sim_s_per_wall_s_1\": {:.2f},\n  \"sim_s_per_wall_s_2\": {:.2f},\n"
         "  \"sim_speedup_2_over_1\": {:.2f},\n"
         "  \"sim_s_per_wall_s_in_episodes_1\": {:.2f},\n"
         "  \"sim_s_per_wall_s_in_episodes_2\": {:.2f},\n"
         "  \"sim_speedup_in_episodes\": {:.2f},\n"
         "  \"cpu_s_per_sim_s_1\": {:.3f},\n  \"cpu_s_per_sim_s_2\": {:.3f},\n"
+        "  \"cores_busy_1\": {:.2f},\n  \"cores_busy_2\": {:.2f},\n  \"cores\": {},\n"
+
         "  \"full_stack_rtf\": {:.2f},\n  \"full_stack_rtf_backbone\": \"{}\",\n"
         "  \"full_stack_rtf_resnet34\": {},\n  \"full_stack_rtf_both_policies\": {:.2f},\n"
         "  \"episodes_each\": {},\n  \"success_1\": {},\n  \"success_2\": {},\n"
-        "  \"wall_s_1\": {:.1f},\n  \"wall_s_2\": {:.1f},\n  \"wall_s_resnet34\": {},\n"
+        "  \"wall_s_1\": [{:.1f}],\n  \"wall_s_2\": [{:.1f}],\n  \"wall_s_resnet34\": {},\n"
         "  \"notes\": \"ablation-cameras suite (front-only and foothold-front) on one scene; "
-        "episodes per minute include process start-up; sim_s_per_wall_s is simulated time "
+        "the 1- and 2-worker runs alternate `repeats` times and are pooled "
+        "(speedup_2_over_1_each_pair: "
+        "each pair alone; episodes_each per run, success_* over every run, wall_s_* each run's); "
+        "episodes per minute include process start-up; cores_busy_* is the CPU of every process "
+        "over the run's wall time, of the `cores` this process may use (one set alone keeping "
+        "c of them busy leaves room for at most cores / c times its rate at the same CPU per "
+        "simulated second); sim_s_per_wall_s is simulated "
+        "time "
         "over the whole run's wall time, sim_s_per_wall_s_in_episodes each set's rate inside its "
         "episodes summed over the sets (what a long run approaches), cpu_s_per_sim_s the CPU (user "
         "+ system) of every "
@@ -209,14 +267,17 @@ int main(int argc, char** argv) {
         "too\",\n"
         "  \"target\": \"speedup_2_over_1 >= 1.6\"\n}}\n",
         fmt::gmtime(std::time(nullptr)), episodes, seeds, dds_config,
+        repeats != 2 ? fmt::format(" --repeats {}", repeats) : std::string(),
         skip_resnet34 ? " --skip-resnet34" : "", dds_config, per_min(one), per_min(two),
-        per_min(one) > 0 ? per_min(two) / per_min(one) : 0.0, sim_rate(one), sim_rate(two),
-        sim_rate(one) > 0 ? sim_rate(two) / sim_rate(one) : 0.0, one.in_episode_rate(),
-        two.in_episode_rate(),
+        ratio(per_min(two), per_min(one)), fmt::join(pair_speedups, ", "), repeats, sim_rate(one),
+        sim_rate(two), sim_rate(one) > 0 ? sim_rate(two) / sim_rate(one) : 0.0,
+        one.in_episode_rate(), two.in_episode_rate(),
         one.in_episode_rate() > 0 ? two.in_episode_rate() / one.in_episode_rate() : 0.0,
-        cpu_rate(one), cpu_rate(two), rtf(one), shipped_backbone,
+        cpu_rate(one), cpu_rate(two), ratio(one.cpu_s, one.wall_s), ratio(two.cpu_s, two.wall_s),
+        cores, rtf(one), shipped_backbone,
         skip_resnet34 ? std::string("null") : fmt::format("{:.2f}", rtf(r34)), rtf_all(one),
-        one.episodes, one.success, two.success, one.wall_s, two.wall_s,
+        one.episodes / repeats, one.success, two.success, fmt::join(walls_1, ", "),
+        fmt::join(walls_2, ", "),
         skip_resnet34 ? std::string("null") : fmt::format("{:.1f}", r34.wall_s));
     const fs::path out(out_path);
     if (out.has_parent_path()) fs::create_directories(out.parent_path());
