@@ -4,9 +4,13 @@
 // filter (or passes the simulator's ground truth through); smooths cmd/com_velocity and stops
 // the robot safely when commands or joint states stop arriving.
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
+#include <deque>
 #include <iterator>
+#include <limits>
 #include <map>
 #include <memory>
 #include <optional>
@@ -32,9 +36,53 @@ struct Settings {
   /// episode's last one, whose sim clock ran further) is not the robot's state now.
   int ground_truth_max_age_ms = 50;
   double estimate_rate_hz = 100.0;
+  bool sim_clock = false;  ///< clock: sim (the sim's stamps) rather than wall
+  /// On sim time: send only the estimates camera frames pair with (FrameEstimates), not all.
+  bool estimates_for_frames = true;
   /// Lockstep: how long a tick waits for the perception answer its joint state names (the sim
   /// holds that answer already, so it is on its way; a longer wait means a lost sample).
   int answer_wait_ms = 1000;
+};
+
+// On sim time perception pairs each camera frame with the newest estimate stamped
+// msg::kFrameStateLagNs before the frame. Sending only those spares both services most of the
+// 100 estimates a sim second: each is sent once the joint state says a frame is taken, with the
+// promise (complete_to_ns) that perception has it and need not wait for a later one.
+class FrameEstimates final {
+ public:
+  /// An estimate made (stamped) at its tick, kept for the frames to come.
+  void made(const msg::StateEstimate& e) {
+    recent_.push_back(e);
+    if (recent_.size() > kKeep) recent_.pop_front();
+  }
+  /// A frame was taken at `frame_ns`: its estimate is owed.
+  void frame_taken(int64_t frame_ns) {
+    owed_ = true;
+    owed_to_ns_ = std::max(owed_to_ns_, frame_ns - msg::kFrameStateLagNs);
+  }
+  /// The estimate owed, once one has been made: the newest at or before the frame's pairing
+  /// moment, promising none follows it up to then. Before any (an episode's first frame), the
+  /// first after it: perception then knows there is none to pair with.
+  std::optional<msg::StateEstimate> take_owed() {
+    if (!owed_ || recent_.empty()) return std::nullopt;
+    std::optional<msg::StateEstimate> e;
+    for (auto it = recent_.rbegin(); it != recent_.rend() && !e; ++it) {
+      if (it->header.stamp_ns <= owed_to_ns_) {
+        e = *it;
+        e->complete_to_ns = owed_to_ns_;
+      }
+    }
+    if (!e) e = recent_.front();
+    owed_ = false;
+    return e;
+  }
+  void reset() { *this = FrameEstimates(); }
+
+ private:
+  static constexpr size_t kKeep = 4;  // estimates 10 ms apart; frames pair with one 4-14 ms old
+  std::deque<msg::StateEstimate> recent_;
+  bool owed_ = false;
+  int64_t owed_to_ns_ = std::numeric_limits<int64_t>::min();
 };
 
 // The answer (cmd/com_velocity or cmd/foothold_offset) to apply at a tick, from those received
@@ -86,15 +134,18 @@ Settings read_settings(const Config& c) {
       c.get<int>("ground_truth_max_age_ms", s.ground_truth_max_age_ms, Range<int>{1, 5000});
   s.estimate_rate_hz =
       c.get<double>("estimate_rate_hz", s.estimate_rate_hz, Range<double>{1.0, 500.0});
-  // on sim time perception pairs each camera frame with the estimate of the frame's moment and
-  // waits for it while the sim stands still at the frame's tick plus its latency (8 ms for the
-  // foothold frames): an estimate must come at least every 10 ms, or every frame waits out
-  // perception's 2 s and pairs with an older one
-  if (c.get_choice("clock", "wall", {"sim", "wall"}) == "sim" && s.estimate_rate_hz < 100.0) {
+  s.sim_clock = c.get_choice("clock", "wall", {"sim", "wall"}) == "sim";
+  s.estimates_for_frames = c.get_choice("sim_estimates", "frames", {"frames", "all"}) == "frames";
+  // with every estimate sent on sim time, perception pairs a frame once the estimate after its
+  // moment is in, and waits for it while the sim stands still at the frame's tick plus its
+  // latency (8 ms for the foothold frames): one must come at least every 10 ms, or every frame
+  // waits out perception's 2 s and pairs with an older one
+  if (s.sim_clock && !s.estimates_for_frames && s.estimate_rate_hz < 100.0) {
     throw ConfigError(fmt::format(
-        "{}: {} Hz is too slow with clock: sim: perception pairs every camera frame with the "
-        "estimate of its moment, so on sim time the controller must publish at least 100 Hz "
-        "(the default)",
+        "{}: {} Hz is too slow with clock: sim and sim_estimates: all: perception pairs every "
+        "camera frame once the estimate after the frame's moment is in, so the controller must "
+        "publish at least 100 Hz (the default), or send only the frames' estimates "
+        "(sim_estimates: frames, the default)",
         c.where("estimate_rate_hz"), s.estimate_rate_hz));
   }
   s.answer_wait_ms = c.get<int>("answer_wait_ms", s.answer_wait_ms, Range<int>{1, 60000});
@@ -185,6 +236,8 @@ class ControllerService final : public ServiceBody {
     msg::JointCommand out{};
     out.joint_count = msg::kNumJoints;
     double next_estimate_s = 0.0;
+    const bool estimates_for_frames = settings_.sim_clock && settings_.estimates_for_frames;
+    FrameEstimates frame_estimates;
     bool stale = false;
     uint64_t last_tick = 0;
     ctx.health().set_state(quadnav_msg_HEALTH_READY,
@@ -221,6 +274,7 @@ class ControllerService final : public ServiceBody {
         estimator_started = false;
         have_gt = false;
         next_estimate_s = 0.0;
+        frame_estimates.reset();
         coms.clear();
         offsets.clear();
         com_frame_applied = offset_frame_applied = 0;
@@ -231,6 +285,7 @@ class ControllerService final : public ServiceBody {
       last_tick = js.tick;
       // with `clock: sim` the joint states carry sim time: what this service's stamps say too
       ctx.clock().advance_to(js.header.stamp_ns);
+      if (estimates_for_frames && js.frame_taken) frame_estimates.frame_taken(js.header.stamp_ns);
       const double now_s = static_cast<double>(js.header.stamp_ns) * 1e-9;
       if (imu_r) have_imu |= imu_r->take_latest(imu);
       if (gt_r) {
@@ -314,7 +369,16 @@ class ControllerService final : public ServiceBody {
       publish(cmd_w, out, controller->update(in), js.tick);
       if (now_s + 1e-9 >= next_estimate_s) {
         next_estimate_s = now_s + 1.0 / settings_.estimate_rate_hz;
-        publish_estimate(est_w, in.state, *controller);
+        msg::StateEstimate e = estimate(in.state, *controller);
+        if (estimates_for_frames) {
+          est_w.stamp(e);
+          frame_estimates.made(e);
+        } else {
+          est_w.publish(e);
+        }
+      }
+      if (estimates_for_frames) {
+        if (const auto e = frame_estimates.take_owed()) est_w.write_raw(*e);
       }
     }
     return kExitOk;
@@ -334,8 +398,7 @@ class ControllerService final : public ServiceBody {
     w.publish(out);
   }
 
-  static void publish_estimate(Writer<msg::StateEstimate>& w, const EstimatorOutput& s,
-                               const LocomotionController& c) {
+  static msg::StateEstimate estimate(const EstimatorOutput& s, const LocomotionController& c) {
     msg::StateEstimate e{};
     for (int i = 0; i < 3; ++i) {
       e.p_world_m[i] = s.p_world_m[i];
@@ -352,7 +415,7 @@ class ControllerService final : public ServiceBody {
       for (int i = 0; i < 3; ++i) e.p_feet_world_m[3 * leg + i] = s.p_feet_world_m[leg][i];
       e.contact[leg] = phases[leg].stance;
     }
-    w.publish(e);
+    return e;
   }
 
   Settings settings_;

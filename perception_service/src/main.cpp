@@ -33,16 +33,16 @@ using namespace quadnav;
 using namespace quadnav::services;
 using namespace quadnav::perception;
 
-// Lockstep (clock: sim): a front frame is paired with the state estimate stamped at least this
-// long (two 2 ms ticks) before it. Those are certainly in when the frame is: the controller sent
-// each before the joint command that let the sim go on to the frame's tick. Newer ones may or
-// may not have arrived, depending on thread timing, and taking them made runs differ.
-constexpr int64_t kSimStateLagNs = 4'000'000;
-// "Certainly in" holds while no datagram is lost: a lost estimate is sent again, and the state
-// readers (reliable) deliver in order, so the estimates after it wait for the repair. A frame
-// is therefore paired only once a sample stamped after its pairing moment is in (no earlier
-// one can still come), waiting up to kSimStateWait for it. One stamped more than
-// kSimStateAheadNs after the frame belongs to the last episode (the sim clock restarted).
+// Lockstep (clock: sim): a frame is paired with the newest state estimate stamped at least
+// msg::kFrameStateLagNs (two 2 ms ticks) before it, not with the newest in: which of the newer
+// ones had arrived depended on thread timing, and taking them made runs differ.
+constexpr int64_t kSimStateLagNs = msg::kFrameStateLagNs;
+// A frame is paired once that estimate is certainly in, waiting up to kSimStateWait for it:
+// once a later one is in, or one promising that none follows it up to the pairing moment
+// (complete_to_ns: a controller on sim time sends only the estimates frames pair with). The
+// state readers are reliable and deliver in order, so no earlier one can still come. One
+// stamped more than kSimStateAheadNs after the frame belongs to the last episode (the sim clock
+// restarted).
 constexpr auto kSimStateWait = std::chrono::seconds(2);
 constexpr int64_t kSimStateAheadNs = 1'000'000'000;
 
@@ -84,6 +84,16 @@ bool take_newest(services::Reader<T>& reader, T& out, dds_sample_info_t* info) {
   return any;
 }
 
+// The moment up to which the samples in so far hold the newest one at or before any moment:
+// a sample's stamp, or an estimate's promise that no other follows it until then.
+int64_t complete_to(const msg::StateEstimate& s) {
+  return std::max(s.header.stamp_ns, s.complete_to_ns);
+}
+template <class T>
+int64_t complete_to(const T& s) {
+  return s.header.stamp_ns;
+}
+
 // Samples kept by their sim-time stamp, so that a frame is paired with the state of its moment,
 // not with whatever came in last.
 template <class T>
@@ -103,10 +113,14 @@ class StampedHistory final {
     return nullptr;
   }
   const T* newest() const { return items_.empty() ? nullptr : &items_.back(); }
-  /// Whether a sample stamped after `at_ns` (and not after `frame_ns` + kSimStateAheadNs) is in.
+  /// Whether the newest sample at or before `at_ns` is certainly in: one stamped after it is, or
+  /// one that promises none follows it up to `at_ns` (and the newest is not stamped after
+  /// `frame_ns` + kSimStateAheadNs).
   bool past(int64_t at_ns, int64_t frame_ns) const {
-    return !items_.empty() && items_.back().header.stamp_ns > at_ns &&
-           items_.back().header.stamp_ns <= frame_ns + kSimStateAheadNs;
+    if (items_.empty()) return false;
+    const T& newest = items_.back();
+    const bool complete = newest.header.stamp_ns > at_ns || complete_to(newest) >= at_ns;
+    return complete && newest.header.stamp_ns <= frame_ns + kSimStateAheadNs;
   }
 
  private:

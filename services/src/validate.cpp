@@ -157,6 +157,11 @@ Rejection validate(const msg::JointState& s) {
 
 Rejection validate(const msg::StateEstimate& s) {
   if (auto r = validate(s.header)) return r;
+  if (s.complete_to_ns != 0 && s.complete_to_ns < s.header.stamp_ns) {
+    // a promise about estimates after this one cannot end before it
+    return fmt::format("complete_to_ns = {} is before the sample's stamp_ns = {} (0: none)",
+                       s.complete_to_ns, s.header.stamp_ns);
+  }
   return check_body_state(s);
 }
 

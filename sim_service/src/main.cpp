@@ -351,6 +351,8 @@ class SimService final : public ServiceBody {
       js.foothold_frame =
           frame_due(cfg_.foothold_latency_ms, foothold_frames_, foothold_frame_tick_,
                     episode_foothold_frame_, foothold_received_);
+      // taken below, after the joint state: the controller sends the frame's estimate meanwhile
+      js.frame_taken = t + 1e-9 >= next_front_s_ || t + 1e-9 >= next_foothold_s_;
       js.joint_count = static_cast<uint8_t>(world_->joint_count());
       const auto q = world_->joint_q();
       const auto dq = world_->joint_dq();

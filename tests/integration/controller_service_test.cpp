@@ -7,6 +7,7 @@
 #include <csignal>
 #include <fstream>
 #include <thread>
+#include <vector>
 
 #include "quadnav/services/clock.hpp"
 #include "quadnav/services/dds.hpp"
@@ -157,6 +158,7 @@ TEST(ControllerService, OnGroundTruthItIgnoresThePreviousEpisodesLastState) {
   for (uint64_t tick = 0; tick < 50; ++tick) {
     sim_clock.advance_to(static_cast<int64_t>(tick) * 2'000'000);
     js.tick = tick;
+    js.frame_taken = tick % 5 == 0;  // the estimates that go out on sim time: the frames'
     gt.tick = tick;
     js_w.publish(js);
     // the new state comes late, but within the controller's 50 ms
@@ -174,10 +176,87 @@ TEST(ControllerService, OnGroundTruthItIgnoresThePreviousEpisodesLastState) {
   EXPECT_TRUE(controller.running());
 }
 
+TEST(ControllerService, OnSimTimeSendsOnlyTheEstimatesFramesPairWith) {
+  // Estimates are made every 10 ms; frames are taken at ticks 0, 38 and 76 (0, 76, 152 ms).
+  // Perception pairs each with the newest estimate stamped 4 ms before it, so the controller
+  // sends just those, each promising that none follows it up to that moment.
+  const uint32_t domain = testing::domains::kControllerFrameEstimates;
+  testing::TempDir dir;
+  const auto ctl_cfg = dir.path() / "controller.yaml";
+  std::ofstream(ctl_cfg) << "clock: sim\nestimator: ground_truth\n";
+  testing::ChildProcess controller(
+      {CONTROLLER_SERVICE_EXE, "--domain", std::to_string(domain), "--dds-config", "loopback",
+       "--config", ctl_cfg.string(), "--log-level", "warn"},
+      {}, (dir.path() / "controller.log").string());
+  Logger log = make_logger("controller_service_test", spdlog::level::warn);
+  RejectLog rejects(log);
+  Participant p(domain, testing::loopback_config());
+  Topic<msg::JointState> js_t(p);
+  Topic<msg::GroundTruth> gt_t(p);
+  Topic<msg::JointCommand> cmd_t(p);
+  Topic<msg::StateEstimate> est_t(p);
+  Clock sim_clock(Clock::Kind::kSim);
+  const HeaderStamp stamp{"test-sim", &sim_clock};
+  Writer<msg::JointState> js_w(p, js_t, stamp);
+  Writer<msg::GroundTruth> gt_w(p, gt_t, stamp);
+  Reader<msg::JointCommand> cmd_r(p, cmd_t, &rejects, QosProfile::kCommand);
+  Reader<msg::StateEstimate> est_r(p, est_t, &rejects, QosProfile::kSensorComplete, 64);
+  ASSERT_TRUE(
+      wait_until([&] { return js_w.matched() > 0 && gt_w.matched() > 0 && est_r.matched() > 0; },
+                 std::chrono::seconds(10)));
+
+  msg::GroundTruth gt{};
+  gt.quat_world_body[0] = 1.0;
+  gt.p_world_m[2] = 0.29;
+  msg::JointState js{};
+  js.joint_count = msg::kNumJoints;
+  std::vector<msg::StateEstimate> sent;
+  msg::StateEstimate e{};
+  msg::JointCommand cmd{};
+  for (uint64_t tick = 0; tick <= 80; ++tick) {
+    sim_clock.advance_to(static_cast<int64_t>(tick) * 2'000'000);
+    gt.tick = tick;
+    gt.p_world_m[0] = 0.001 * static_cast<double>(tick);  // which tick an estimate is of
+    gt_w.publish(gt);
+    js.tick = tick;
+    js.frame_taken = tick == 0 || tick == 38 || tick == 76;
+    js_w.publish(js);
+    // lockstep: the next tick once this one is answered
+    ASSERT_TRUE(wait_until([&] { return cmd_r.take_latest(cmd) && cmd.tick == tick; },
+                           std::chrono::seconds(10)))
+        << "no cmd/joint for tick " << tick << "\n"
+        << testing::read_text((dir.path() / "controller.log").string());
+    while (est_r.take(e)) sent.push_back(e);
+  }
+  wait_until(
+      [&] {
+        while (est_r.take(e)) sent.push_back(e);
+        return sent.size() >= 3;
+      },
+      std::chrono::seconds(5));
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));  // and nothing more comes
+  while (est_r.take(e)) sent.push_back(e);
+  ASSERT_EQ(sent.size(), 3u) << "estimates sent for 3 frames";
+  // tick 0: none stamped before -4 ms, so the first after it, with no promise
+  EXPECT_EQ(sent[0].header.stamp_ns, 0);
+  EXPECT_EQ(sent[0].complete_to_ns, 0);
+  // 76 ms: the estimate of 70 ms (tick 35), complete to 72 ms
+  EXPECT_EQ(sent[1].header.stamp_ns, 70'000'000);
+  EXPECT_NEAR(sent[1].p_world_m[0], 0.035, 1e-9);
+  EXPECT_EQ(sent[1].complete_to_ns, 72'000'000);
+  // 152 ms: the estimate of 140 ms (tick 70), complete to 148 ms
+  EXPECT_EQ(sent[2].header.stamp_ns, 140'000'000);
+  EXPECT_NEAR(sent[2].p_world_m[0], 0.070, 1e-9);
+  EXPECT_EQ(sent[2].complete_to_ns, 148'000'000);
+  EXPECT_TRUE(controller.running());
+}
+
 TEST(ControllerService, RefusesAnEstimateRateTooSlowForSimTime) {
   testing::TempDir dir;
   const auto slow_sim = dir.path() / "slow_sim.yaml";
-  std::ofstream(slow_sim) << "clock: sim\nestimate_rate_hz: 50\n";
+  std::ofstream(slow_sim) << "clock: sim\nsim_estimates: all\nestimate_rate_hz: 50\n";
+  const auto frames_sim = dir.path() / "frames_sim.yaml";
+  std::ofstream(frames_sim) << "clock: sim\nestimate_rate_hz: 50\n";
   const auto slow_wall = dir.path() / "slow_wall.yaml";
   std::ofstream(slow_wall) << "clock: wall\nestimate_rate_hz: 50\n";
   std::string output;
@@ -187,6 +266,11 @@ TEST(ControllerService, RefusesAnEstimateRateTooSlowForSimTime) {
       << output;
   EXPECT_NE(output.find("key 'estimate_rate_hz'"), std::string::npos) << output;
   EXPECT_NE(output.find("at least 100 Hz"), std::string::npos) << output;
+  // sending only the frames' estimates, perception need not wait for the next one
+  EXPECT_EQ(testing::run_command(
+                {CONTROLLER_SERVICE_EXE, "--config", frames_sim.string(), "--check"}, &output),
+            0)
+      << output;
   // on the wall clock perception pairs frames with the newest estimate: any rate will do
   EXPECT_EQ(testing::run_command(
                 {CONTROLLER_SERVICE_EXE, "--config", slow_wall.string(), "--check"}, &output),

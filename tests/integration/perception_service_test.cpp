@@ -522,6 +522,28 @@ TEST(PerceptionService, OnSimTimeANewEpisodeEndsTheWaitForTheLastOnesState) {
   EXPECT_FALSE(answered(last, std::chrono::milliseconds(100)))
       << "the last episode's frame was answered";
 
+  // the estimate a frame pairs with (stamped 4 ms or more before it) is certainly in once a
+  // later one is, or once one promises none follows it up to then (complete_to_ns, what a
+  // controller on sim time sends): without either the frame waits
+  at(300);
+  estimate();
+  at(310);
+  const uint64_t waits = frame();
+  EXPECT_FALSE(answered(waits, std::chrono::milliseconds(300)))
+      << "a frame was paired before its estimate was certainly in";
+  msg::StateEstimate promise = est;  // the same estimate (stamped 300 ms), now with a promise
+  promise.complete_to_ns = 306'000'000;
+  est_w.write_raw(promise);
+  ASSERT_TRUE(answered(waits, std::chrono::milliseconds(1500)))
+      << "a promise up to the frame's pairing moment did not end its wait";
+  at(500);
+  est.complete_to_ns = 506'000'000;
+  estimate();
+  at(510);
+  const uint64_t promised = frame();
+  ASSERT_TRUE(answered(promised, std::chrono::milliseconds(1500)))
+      << "a frame whose estimate came with a promise waited for a later one";
+
   service.signal(SIGTERM);
   int status = 0;
   ASSERT_TRUE(service.wait_exit(std::chrono::seconds(5), &status));

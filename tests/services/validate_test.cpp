@@ -116,6 +116,18 @@ TEST(Validate, QuaternionMustBeUnit) {
   EXPECT_THAT(validate(s).value_or(""), HasSubstr("norm"));
 }
 
+TEST(Validate, AnEstimatesPromiseCannotEndBeforeItsStamp) {
+  std::mt19937_64 rng(7);
+  msg::StateEstimate s{};
+  testing::fill_random(s, rng);
+  s.complete_to_ns = 0;  // no promise
+  EXPECT_FALSE(validate(s).has_value());
+  s.complete_to_ns = s.header.stamp_ns;
+  EXPECT_FALSE(validate(s).has_value());
+  s.complete_to_ns = s.header.stamp_ns - 1;
+  EXPECT_THAT(validate(s).value_or(""), HasSubstr("complete_to_ns"));
+}
+
 TEST(Validate, EnumOutOfRangeIsRefused) {
   std::mt19937_64 rng(8);
   msg::EpisodeEvent e{};

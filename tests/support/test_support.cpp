@@ -233,6 +233,7 @@ void fill_random(msg::JointState& s, std::mt19937_64& rng) {
   s.foothold_named = (rng() & 1) != 0;
   s.com_frame = rng();
   s.foothold_frame = rng();
+  s.frame_taken = (rng() & 1) != 0;
   s.joint_count = msg::kNumJoints;
   fill(s.q_rad, rng, -3, 3);
   fill(s.dq_rad_s, rng, -30, 30);
@@ -242,6 +243,9 @@ void fill_random(msg::JointState& s, std::mt19937_64& rng) {
 void fill_random(msg::StateEstimate& s, std::mt19937_64& rng) {
   fill_header(s.header, rng);
   fill_body(s, rng);
+  // no promise, or one up to a moment at most a second after the sample's own
+  s.complete_to_ns =
+      (rng() & 1) != 0 ? s.header.stamp_ns + static_cast<int64_t>(rng() % 1'000'000'000) : 0;
 }
 
 void fill_random(msg::GroundTruth& s, std::mt19937_64& rng) {

@@ -129,7 +129,9 @@ class Writer final {
     stamp_header(sample.header, stamp_, ++seq_);
     return dds_write(writer_.handle(), &sample) >= 0;
   }
-  /// Writes exactly what it is given: for relays and for tests of bad input.
+  /// Stamps the header as publish() would, for a sample written later with write_raw.
+  void stamp(T& sample) { stamp_header(sample.header, stamp_, ++seq_); }
+  /// Writes exactly what it is given: for samples stamped before, relays and tests of bad input.
   bool write_raw(const T& sample) { return dds_write(writer_.handle(), &sample) >= 0; }
 
   /// Number of readers currently matched.

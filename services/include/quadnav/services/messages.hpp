@@ -3,6 +3,8 @@
 
 #include <quadnav.h>
 
+#include <cstdint>
+
 #include "quadnav/services/qos.hpp"
 
 namespace quadnav::msg {
@@ -30,6 +32,11 @@ inline constexpr int kNumJoints = quadnav_msg_NUM_JOINTS;
 inline constexpr int kNumLegs = quadnav_msg_NUM_LEGS;
 inline constexpr int kDepthMaxPixels = quadnav_msg_DEPTH_MAX_PIXELS;
 inline constexpr int kGrayMaxPixels = quadnav_msg_GRAY_MAX_PIXELS;
+
+/// On sim time, perception pairs a camera frame with the newest state/estimate stamped at least
+/// this long (two 2 ms ticks) before the frame; the controller sends that one when the joint
+/// state says a frame is taken (JointState frame_taken, StateEstimate complete_to_ns).
+inline constexpr int64_t kFrameStateLagNs = 4'000'000;
 
 }  // namespace quadnav::msg
 
