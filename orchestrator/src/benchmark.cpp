@@ -272,6 +272,10 @@ struct WorkerFailure : std::runtime_error {
 // How long the orchestrator waits for an event or a command that a ground-truth sample says was
 // sent before it. Both topics are reliable, so only a dead or wedged peer runs this out.
 constexpr auto kSentBeforeTruthWait = std::chrono::seconds(2);
+// During an episode: how long the orchestrator sleeps when no ground truth is in, and how often
+// it checks that the worker's services still run.
+constexpr auto kTruthBatchWait = std::chrono::milliseconds(1);
+constexpr auto kLivenessCheckPeriod = std::chrono::milliseconds(100);
 
 std::string tail_of(const fs::path& log) { return log_tail(log); }
 
@@ -549,10 +553,7 @@ struct EpisodeIo {
         // recorded trajectory and commands must not depend on how promptly this thread runs
         // (a run repeats exactly)
         truth_r(p, truth_t, &rejects, services::QosProfile::kSensorComplete, 1024),
-        com_r(p, com_t, &rejects, services::TopicTraits<msg::ComCommand>::kQos, 256),
-        truth_ws(p) {
-    truth_ws.attach(truth_r);
-  }
+        com_r(p, com_t, &rejects, services::TopicTraits<msg::ComCommand>::kQos, 256) {}
   services::Logger log;
   services::RejectLog rejects;
   services::Topic<msg::EpisodeControl> control_t;
@@ -567,7 +568,6 @@ struct EpisodeIo {
   services::Reader<msg::EpisodeEvent> event_r;
   services::Reader<msg::GroundTruth> truth_r;
   services::Reader<msg::ComCommand> com_r;
-  services::WaitSet truth_ws;
 };
 
 // one episode over DDS on a running worker; throws WorkerFailure when the worker stops answering
@@ -652,6 +652,7 @@ records::EpisodeRecord run_episode(WorkerSet& w, EpisodeIo& io, const EpisodeJob
   uint32_t falls = 0;
   std::string outcome;
   auto last_truth = Clock::now();
+  auto next_liveness_check = last_truth;
   // Everything is taken in the order of the episode's ticks, never in the order the topics
   // happen to deliver: a ground-truth sample counts the events sent before it and names the
   // command in effect, and is handled only once those are in. A run then repeats exactly.
@@ -770,12 +771,22 @@ records::EpisodeRecord run_episode(WorkerSet& w, EpisodeIo& io, const EpisodeJob
     if (any) {
       last_truth = Clock::now();
     } else {
-      if (const std::string d = w.dead(); !d.empty()) throw WorkerFailure(d);
-      if (Clock::now() - last_truth > std::chrono::seconds(15)) {
+      const auto now = Clock::now();
+      if (now >= next_liveness_check) {
+        next_liveness_check = now + kLivenessCheckPeriod;
+        if (const std::string d = w.dead(); !d.empty()) throw WorkerFailure(d);
+      }
+      if (now - last_truth > std::chrono::seconds(15)) {
         throw WorkerFailure(
             fmt::format("no state/ground_truth from domain {} for 15 s", w.domain()));
       }
-      io.truth_ws.wait(std::chrono::milliseconds(5));  // blocks, so the stack keeps the cores
+      // Ground truth comes hundreds of times a wall second. Woken for each sample (a waitset),
+      // this thread and the receive thread paid a futex round trip per sample, and a waitpid
+      // per service when none was in: system calls, dear in a VM guest, that took CPU from the
+      // sets. A short sleep (blocking, so the stack keeps the cores) takes them in batches; the
+      // record is the same, as samples are handled in tick order, and an episode's end is seen
+      // at most that much later.
+      std::this_thread::sleep_for(kTruthBatchWait);
     }
   }
   if (job.policy.nav_policy && last_named == 0) {
