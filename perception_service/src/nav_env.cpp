@@ -251,6 +251,22 @@ void NavLocalMap::see(const Eigen::Vector3d& pose, const float* depth_m, int wid
 NavLocalMap::Field NavLocalMap::field_to(const Eigen::Vector2d& goal_m,
                                          const Eigen::Vector2d& from_m, double robot_radius_m,
                                          double horizon_m) const {
+  return search(goal_m, from_m, robot_radius_m, horizon_m, -1);
+}
+
+namespace {
+// the octile distance between two cells in hundredths of a metre (10 along an axis, 14
+// diagonally per 0.1 m cell): no way between them is shorter
+uint32_t octile(int a, int b, int side) {
+  const int dx = std::abs(a % side - b % side);
+  const int dy = std::abs(a / side - b / side);
+  return static_cast<uint32_t>(14 * std::min(dx, dy) + 10 * std::abs(dx - dy));
+}
+}  // namespace
+
+NavLocalMap::Field NavLocalMap::search(const Eigen::Vector2d& goal_m, const Eigen::Vector2d& from_m,
+                                       double robot_radius_m, double horizon_m,
+                                       int near_cost) const {
   Field f;
   f.map_ = this;
   f.goal_m_ = goal_m;
@@ -292,17 +308,28 @@ NavLocalMap::Field NavLocalMap::field_to(const Eigen::Vector2d& goal_m,
       if (i >= 0 && std::hypot(dx, dy) <= 2.0) blocked[i] = 0;
     }
   }
-  // integer octile costs (10 along an axis, 14 diagonally), so ties break the same everywhere;
-  // as no step costs 15 or more, 15 buckets by cost modulo 15 order the search (Dial's queue)
-  constexpr uint32_t kBuckets = 15;
+  // integer octile costs (10 along an axis, 14 diagonally), so ties break the same everywhere.
+  // Cells are settled in the order of their cost plus `guess`: 0 (Dijkstra), or, with
+  // near_cost >= 0, how much farther than near_cost the robot's cell is. That guess never
+  // exceeds the way left to any cell within near_cost of the robot, and changes by no more than
+  // a step's cost from cell to cell, so those cells settle with the costs Dijkstra gives them
+  // while the search leaves the rest of the map alone (A*). A step raises cost + guess by 0 to
+  // 28, so 29 buckets by that sum modulo 29 order the search (Dial's queue).
+  constexpr uint32_t kBuckets = 29;
   f.cost_.assign(n, Field::kUnreached);
   uint32_t* cost = f.cost_.data();
   std::array<std::vector<int>, kBuckets> bucket;
   const int robot = cell_index(from_m);
+  const bool guided = near_cost >= 0 && robot >= 0;
+  auto guess = [&](int i) -> uint32_t {
+    if (!guided) return 0;
+    const uint32_t d = octile(i, robot, kMapSide);
+    return d > static_cast<uint32_t>(near_cost) ? d - static_cast<uint32_t>(near_cost) : 0;
+  };
   uint32_t stop_at = Field::kUnreached;
   size_t queued = 1;
   cost[goal] = 0;
-  bucket[0].push_back(goal);
+  bucket[guess(goal) % kBuckets].push_back(goal);
   // the 8 neighbours: offset in x, in y, and the step's cost
   static constexpr std::array<std::array<int, 3>, 8> kSteps = {{{-1, -1, 14},
                                                                 {0, -1, 10},
@@ -312,11 +339,15 @@ NavLocalMap::Field NavLocalMap::field_to(const Eigen::Vector2d& goal_m,
                                                                 {-1, 1, 14},
                                                                 {0, 1, 10},
                                                                 {1, 1, 14}}};
-  for (uint32_t c = 0; queued > 0 && c <= stop_at; ++c) {
-    std::vector<int>& now = bucket[c % kBuckets];
-    for (const int i : now) {  // nothing is added to this bucket while it is read
+  for (uint32_t key = guess(goal); queued > 0 && key <= stop_at; ++key) {
+    std::vector<int>& now = bucket[key % kBuckets];
+    // guided, a step straight toward the robot keeps cost + guess: such a cell joins the bucket
+    // being read, and is read in this pass (by index: the vector may grow meanwhile)
+    for (size_t q = 0; q < now.size(); ++q) {
+      const int i = now[q];
       --queued;
-      if (cost[i] != c) continue;
+      const uint32_t c = cost[i];
+      if (c + guess(i) != key) continue;  // queued again since at a lower cost
       if (i == robot && std::isfinite(horizon_m)) {
         stop_at = c + static_cast<uint32_t>(std::ceil(horizon_m / (0.1 * kMapCellM)));
       }
@@ -336,15 +367,20 @@ NavLocalMap::Field NavLocalMap::field_to(const Eigen::Vector2d& goal_m,
         const uint32_t nc = c + static_cast<uint32_t>(step);
         if (nc < cost[j]) {
           cost[j] = nc;
-          bucket[nc % kBuckets].push_back(j);
+          bucket[(nc + guess(j)) % kBuckets].push_back(j);
           ++queued;
         }
       }
     }
     now.clear();
   }
-  // a cell the search stopped before settling may hold a cost that is not yet its own
+  // a cell the search stopped before settling may hold a cost that is not yet its own; guided,
+  // so may one farther than near_cost from the robot, whatever its cost (see distance_m)
   f.settled_up_to_ = stop_at;
+  if (guided) {
+    f.near_cell_ = robot;
+    f.near_cost_ = static_cast<uint32_t>(near_cost);
+  }
   return f;
 }
 
@@ -354,6 +390,9 @@ double NavLocalMap::Field::distance_m(const Eigen::Vector2d& xy_m) const {
   if (i < 0) return std::numeric_limits<double>::infinity();
   const uint32_t c = cost_[static_cast<size_t>(i)];
   if (c == kUnreached || c > settled_up_to_) return std::numeric_limits<double>::infinity();
+  if (near_cell_ >= 0 && octile(i, near_cell_, kMapSide) > near_cost_) {
+    return std::numeric_limits<double>::infinity();  // a guided search's field ends there
+  }
   // metres as a float, as the field has always held them
   const double d = static_cast<float>(c * (0.1 * kMapCellM));
   // from the cell's centre on: smooth enough for choosing among bearings 0.6 m away
@@ -374,8 +413,17 @@ void NavLocalMap::write_plan(const Eigen::Vector3d& pose, const Eigen::Vector2d&
   constexpr double kProbeM = 0.5;
   const Eigen::Vector2d at = pose.head<2>();
   const double straight = (goal_m - at).norm();
-  // a probe can gain at most kProbeM, so the search need not go farther than that past the robot
-  const Field field = field_to(goal_m, at, kPlanRadiusM, kProbeM + 0.1);
+  // a probe can gain at most kProbeM, so the search need not go farther than that past the
+  // robot; and only the robot's and the probes' cells are read, so it goes toward them only
+  uint32_t near_cost = 0;
+  const int robot = cell_index(at);
+  for (int k = 0; k < kSectors && robot >= 0; ++k) {
+    const double bearing = pose.z() + k * kSectorRad;
+    const int probe =
+        cell_index(at + kProbeM * Eigen::Vector2d(std::cos(bearing), std::sin(bearing)));
+    if (probe >= 0) near_cost = std::max(near_cost, octile(probe, robot, kMapSide));
+  }
+  const Field field = search(goal_m, at, kPlanRadiusM, kProbeM + 0.1, static_cast<int>(near_cost));
   const double here = field.distance_m(at);
   const bool known = std::isfinite(here);
   for (int k = 0; k < kSectors; ++k) {

@@ -405,6 +405,51 @@ TEST(NavLocalMap, ItsFieldGoesAroundWhatWasSeenAndThroughWhatWasNot) {
   EXPECT_STREQ(to_string(NavTeacher::kSeen), "seen");
 }
 
+TEST(NavLocalMap, ItsPlanIsWhatTheWholeFieldGivesWhereverTheRobotStands) {
+  // write_plan searches only toward the robot's cell and its probes' (A*): what it writes must
+  // be what the whole search gives at those cells, to the bit, from anywhere on a cluttered map
+  NavLocalMap map;
+  const auto wall = wall_frame(1.2);
+  for (const Eigen::Vector3d& seen :
+       {Eigen::Vector3d(0.0, 0.0, 0.0), Eigen::Vector3d(0.0, 0.0, 1.6),
+        Eigen::Vector3d(1.0, 1.0, -2.4), Eigen::Vector3d(-1.0, 0.5, 3.1)}) {
+    map.see(seen, wall.data(), 128, 128, 60.0, 5.0);
+  }
+  constexpr double kProbeM = 0.5;
+  const double radius = sim::kDefaultRobotRadiusM;
+  int compared = 0;
+  int detours = 0;
+  for (const Eigen::Vector2d& goal : {Eigen::Vector2d(3.0, 0.2), Eigen::Vector2d(-2.5, 2.0)}) {
+    for (double x = -2.0; x <= 2.0; x += 0.37) {
+      for (double y = -2.0; y <= 2.0; y += 0.41) {
+        const Eigen::Vector3d pose(x, y, 0.3 * x - 0.7 * y);
+        std::array<float, kNavPlanDims> plan{};
+        map.write_plan(pose, goal, plan.data());
+        const NavLocalMap::Field whole = map.field_to(goal, pose.head<2>(), radius, kProbeM + 0.1);
+        const double here = whole.distance_m(pose.head<2>());
+        const double straight = (goal - pose.head<2>()).norm();
+        const bool known = std::isfinite(here);
+        for (int k = 0; k < NavLocalMap::kSectors; ++k) {
+          const double bearing = pose.z() + k * 2.0 * M_PI / NavLocalMap::kSectors;
+          const Eigen::Vector2d probe =
+              pose.head<2>() + kProbeM * Eigen::Vector2d(std::cos(bearing), std::sin(bearing));
+          const double there = known ? whole.distance_m(probe) : (goal - probe).norm();
+          const double gain = std::isfinite(there) ? (known ? here : straight) - there : -kProbeM;
+          EXPECT_EQ(plan[k], static_cast<float>(std::clamp(gain / kProbeM, -1.0, 1.0)))
+              << "sector " << k << " at (" << x << ", " << y << ")";
+        }
+        const float detour =
+            static_cast<float>(known ? std::clamp((here - straight) / kGoalScaleM, 0.0, 1.0) : 0.0);
+        EXPECT_EQ(plan[NavLocalMap::kSectors], detour) << "at (" << x << ", " << y << ")";
+        ++compared;
+        detours += detour > 0.01f ? 1 : 0;
+      }
+    }
+  }
+  EXPECT_GT(compared, 200);
+  EXPECT_GT(detours, 20) << "the walls should stand in the way from many of the poses";
+}
+
 TEST(NavLocalMap, ItsPlanTurnsRoundTheWallItSawAndGoesStraightWhereItSawNothing) {
   const Eigen::Vector3d pose(0.0, 0.0, 0.0);  // facing +x
   const double wall_x = 0.23 + 1.5;

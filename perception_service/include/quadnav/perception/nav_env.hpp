@@ -169,6 +169,9 @@ class NavLocalMap final {
     // above settled_up_to_ is one the search stopped before settling: unknown
     std::vector<uint32_t> cost_;
     uint32_t settled_up_to_ = kUnreached;
+    // a guided search (NavLocalMap::search): the cells within near_cost_ of this one only
+    int near_cell_ = -1;
+    uint32_t near_cost_ = 0;
     std::vector<uint8_t> blocked_;  // per cell
   };
   /// 8-connected Dijkstra (octile costs) from `goal_m` over the map's 200 x 200 cells, for a
@@ -188,6 +191,11 @@ class NavLocalMap final {
 
  private:
   int cell_index(const Eigen::Vector2d& xy_m) const;  // -1 outside
+  /// field_to; with near_cost >= 0 the field holds only the cells within that octile cost
+  /// (hundredths of a metre) of from_m's, each as field_to gives it, and the search goes toward
+  /// them (far fewer cells settled: write_plan reads no others).
+  Field search(const Eigen::Vector2d& goal_m, const Eigen::Vector2d& from_m, double robot_radius_m,
+               double horizon_m, int near_cost) const;
   void mark(const Eigen::Vector2d& xy_m, int evidence);
   std::vector<uint8_t> cells_;  // 0 never seen; 1..15 evidence, occupied above kNeutral
   Eigen::Vector2d origin_m_ = Eigen::Vector2d::Zero();
