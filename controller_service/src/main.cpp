@@ -9,10 +9,13 @@
 #include <cmath>
 #include <cstdint>
 #include <deque>
+#include <exception>
+#include <functional>
 #include <iterator>
 #include <limits>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <optional>
 
 #include <spdlog/fmt/fmt.h>
@@ -174,11 +177,8 @@ class ControllerService final : public ServiceBody {
     // samples would cost this process (and the machine) a wake-up each for nothing
     std::optional<Reader<msg::Imu>> imu_r;
     std::optional<Reader<msg::GroundTruth>> gt_r;
-    WaitSet gt_ws(p);
     if (settings_.ground_truth) {
       gt_r.emplace(p, gt_t, &ctx.rejects());
-      gt_ws.attach(*gt_r);
-      gt_ws.attach(ctx.shutdown_guard());
     } else {
       imu_r.emplace(p, imu_t, &ctx.rejects());
     }
@@ -186,19 +186,23 @@ class ControllerService final : public ServiceBody {
     Reader<msg::FootholdOffset> off_r(p, off_t, &ctx.rejects());
     Writer<msg::JointCommand> cmd_w(p, cmd_t, ctx.stamp());
     Writer<msg::StateEstimate> est_w(p, est_t, ctx.stamp());
-    WaitSet ws(p);
-    ws.attach(js_r);
-    ws.attach(ctx.shutdown_guard());
-    WaitSet answers_ws(p);  // lockstep: the perception answer a joint state names
-    answers_ws.attach(com_r);
-    answers_ws.attach(off_r);
-    answers_ws.attach(ctx.shutdown_guard());
 
+    // A joint state is answered on the DDS receive thread that delivers it (listeners), not by
+    // a thread woken for it: in lockstep that is one thread hand-off less per tick. When what
+    // the tick needs is not in yet (the ground truth of its moment, the perception answer the
+    // joint state names) it stays pending, and the sample that completes it answers it; this
+    // thread only gives up on what never comes and damps the joints when joint states stop.
+    using SteadyClock = std::chrono::steady_clock;
+    std::mutex mutex;  // everything below; the receive thread and this one both step the tick
     auto controller = std::make_unique<LocomotionController>(settings_.control);
     LinearKalmanEstimator kalman(settings_.estimator);
     GroundTruthEstimator passthrough;
     bool estimator_started = false;
     msg::JointState js{};
+    bool pending = false;  // js still to be answered
+    SteadyClock::time_point pending_since{};
+    bool waited_truth = false, waited_com = false, waited_offset = false;  // each logged once
+    auto last_state_at = SteadyClock::now();
     msg::Imu imu{};
     bool have_imu = false;
     msg::GroundTruth gt{};
@@ -214,24 +218,22 @@ class ControllerService final : public ServiceBody {
       msg::FootholdOffset o{};
       while (off_r.take(o)) offsets[o.source_frame_id] = o;
     };
-    // a frame the joint state names (the sim holds its answer) is waited for
-    auto await_answer = [&](const auto& received, uint64_t named, uint64_t applied,
-                            const char* topic) {
-      if (named == 0 || named <= applied) return;
-      auto in = [&] { return !received.empty() && received.rbegin()->first >= named; };
-      const auto give_up =
-          std::chrono::steady_clock::now() + std::chrono::milliseconds(settings_.answer_wait_ms);
-      while (!in() && !ctx.shutdown().requested() && std::chrono::steady_clock::now() < give_up) {
-        answers_ws.wait(give_up - std::chrono::steady_clock::now());
-        drain_answers();
-      }
+    // a frame the joint state names (the sim holds its answer, so it is on its way) is waited
+    // for up to answer_wait_ms
+    auto answer_in = [&](const auto& received, uint64_t named, uint64_t applied, bool* gave_up,
+                         SteadyClock::time_point now, const char* topic) {
+      if (named == 0 || named <= applied) return true;
+      if (!received.empty() && received.rbegin()->first >= named) return true;
+      if (now < pending_since + std::chrono::milliseconds(settings_.answer_wait_ms)) return false;
       uint64_t held = 0;
-      if (!in() && answer_log.allow(&held)) {
+      if (!*gave_up && answer_log.allow(&held)) {
         ctx.log()->warn(
             "lockstep: no {} for frame {} within {} ms; going on without it ({} "
             "similar not logged)",
             topic, named, settings_.answer_wait_ms, held);
       }
+      *gave_up = true;
+      return true;
     };
     msg::JointCommand out{};
     out.joint_count = msg::kNumJoints;
@@ -240,28 +242,13 @@ class ControllerService final : public ServiceBody {
     FrameEstimates frame_estimates;
     bool stale = false;
     uint64_t last_tick = 0;
-    ctx.health().set_state(quadnav_msg_HEALTH_READY,
-                           settings_.ground_truth ? "ground-truth state" : "kalman state");
 
-    while (!ctx.shutdown().requested()) {
-      if (ws.wait(std::chrono::milliseconds(settings_.stale_state_ms)) == 0 ||
-          !js_r.take_latest(js)) {
-        if (ctx.shutdown().requested()) break;
-        if (!stale && last_tick > 0) {
-          // no joint state: the robot's joints are only damped until states come back
-          stale = true;
-          ctx.health().set_state(quadnav_msg_HEALTH_DEGRADED, "no joint state: damping mode");
-          ctx.log()->warn("no sensor/joint_state for {} ms: damping mode",
-                          settings_.stale_state_ms);
-          ControllerInput hold;
-          for (int leg = 0; leg < kLegs; ++leg) {
-            hold.q_rad[leg] =
-                Eigen::Vector3d(js.q_rad[3 * leg], js.q_rad[3 * leg + 1], js.q_rad[3 * leg + 2]);
-          }
-          publish(cmd_w, out, controller->damping(hold), last_tick);
-        }
-        continue;
-      }
+    // takes the newest joint state, if one came, as the tick to answer
+    auto accept = [&](SteadyClock::time_point now) {
+      if (!js_r.take_latest(js)) return;
+      pending = true;
+      pending_since = last_state_at = now;
+      waited_truth = waited_com = waited_offset = false;
       if (stale) {
         stale = false;
         ctx.health().set_state(quadnav_msg_HEALTH_READY, "joint states back");
@@ -286,7 +273,9 @@ class ControllerService final : public ServiceBody {
       // with `clock: sim` the joint states carry sim time: what this service's stamps say too
       ctx.clock().advance_to(js.header.stamp_ns);
       if (estimates_for_frames && js.frame_taken) frame_estimates.frame_taken(js.header.stamp_ns);
-      const double now_s = static_cast<double>(js.header.stamp_ns) * 1e-9;
+    };
+    // whether the pending tick has what it needs, or has waited long enough for it
+    auto ready = [&](SteadyClock::time_point now) {
       if (imu_r) have_imu |= imu_r->take_latest(imu);
       if (gt_r) {
         // the state of this joint state's moment: the sim publishes it in the same tick, so in
@@ -294,25 +283,29 @@ class ControllerService final : public ServiceBody {
         // episode's last sample, never taken, is seconds ahead on the restarted sim clock)
         // would have the controller plan footholds from where the robot stood before the reset
         const int64_t max_age_ns = int64_t{settings_.ground_truth_max_age_ms} * 1000000;
-        auto current = [&] {
-          const int64_t age = js.header.stamp_ns - gt.header.stamp_ns;
-          return have_gt && age >= -max_age_ns && age <= max_age_ns;
-        };
         have_gt |= gt_r->take_latest(gt);
-        const auto give_up = std::chrono::steady_clock::now() +
-                             std::chrono::milliseconds(settings_.ground_truth_max_age_ms);
-        while (!current() && !ctx.shutdown().requested() &&
-               std::chrono::steady_clock::now() < give_up) {
-          gt_ws.wait(give_up - std::chrono::steady_clock::now());
-          have_gt |= gt_r->take_latest(gt);
+        const int64_t age = js.header.stamp_ns - gt.header.stamp_ns;
+        if (!have_gt || age < -max_age_ns || age > max_age_ns) {
+          if (!waited_truth &&
+              now < pending_since + std::chrono::milliseconds(settings_.ground_truth_max_age_ms)) {
+            return false;
+          }
+          waited_truth = true;
+          have_gt = false;  // nothing to stand on yet: no command this tick
         }
-        if (!current()) have_gt = false;  // nothing to stand on yet: no command this tick
       }
       // perception's answers: on arrival, or in lockstep at the tick the joint state names
       // (the frame's tick plus the modelled latency), whenever they happened to arrive
       drain_answers();
-      await_answer(coms, js.com_frame, com_frame_applied, "cmd/com_velocity");
-      await_answer(offsets, js.foothold_frame, offset_frame_applied, "cmd/foothold_offset");
+      return answer_in(coms, js.com_frame, com_frame_applied, &waited_com, now,
+                       "cmd/com_velocity") &&
+             answer_in(offsets, js.foothold_frame, offset_frame_applied, &waited_offset, now,
+                       "cmd/foothold_offset");
+    };
+    // answers the pending tick
+    auto answer = [&] {
+      pending = false;
+      const double now_s = static_cast<double>(js.header.stamp_ns) * 1e-9;
       if (!js.com_named || js.com_frame > com_frame_applied) {
         if (const auto com = answer_for(coms, js.com_named, js.com_frame)) {
           if (!controller->set_com_command(
@@ -344,7 +337,7 @@ class ControllerService final : public ServiceBody {
                                            js.dq_rad_s[3 * leg + 2]);
       }
       if (settings_.ground_truth) {
-        if (!have_gt) continue;  // nothing to stand on yet
+        if (!have_gt) return;  // nothing to stand on yet
         EstimatorOutput truth;
         truth.p_world_m = Eigen::Vector3d(gt.p_world_m[0], gt.p_world_m[1], gt.p_world_m[2]);
         truth.v_world_mps =
@@ -354,7 +347,7 @@ class ControllerService final : public ServiceBody {
             Eigen::Vector3d(gt.omega_body_rad_s[0], gt.omega_body_rad_s[1], gt.omega_body_rad_s[2]);
         in.state = passthrough.update(truth);
       } else {
-        if (!have_imu) continue;
+        if (!have_imu) return;
         const EstimatorInput e = controller->estimator_input(
             in, quat(imu.quat_world_body),
             Eigen::Vector3d(imu.accel_body_mps2[0], imu.accel_body_mps2[1], imu.accel_body_mps2[2]),
@@ -380,7 +373,90 @@ class ControllerService final : public ServiceBody {
       if (estimates_for_frames) {
         if (const auto e = frame_estimates.take_owed()) est_w.write_raw(*e);
       }
+    };
+    // on any sample that may complete the tick: a joint state, its ground truth, an answer
+    std::exception_ptr failure;      // thrown on the receive thread, rethrown here
+    GuardCondition left_pending(p);  // a tick waits: this thread is to give up on it in time
+    auto step = [&] {
+      std::lock_guard lock(mutex);
+      if (failure) return;
+      try {
+        const auto now = SteadyClock::now();
+        accept(now);
+        // a newer joint state that came meanwhile replaces one still pending, as the newest is
+        // taken; in lockstep the sim sends the next only once this one is answered
+        while (pending && ready(now)) {
+          answer();
+          accept(now);
+        }
+        if (pending) left_pending.trigger();
+      } catch (...) {
+        failure = std::current_exception();
+        ctx.shutdown().request();
+      }
+    };
+    // the listeners go before anything they use does
+    struct Unlisten {
+      std::function<void()> undo;
+      ~Unlisten() { undo(); }
+    } unlisten{[&] {
+      js_r.on_data(nullptr);
+      if (gt_r) gt_r->on_data(nullptr);
+      com_r.on_data(nullptr);
+      off_r.on_data(nullptr);
+    }};
+    js_r.on_data(step);
+    if (gt_r) gt_r->on_data(step);
+    com_r.on_data(step);
+    off_r.on_data(step);
+    ctx.health().set_state(quadnav_msg_HEALTH_READY,
+                           settings_.ground_truth ? "ground-truth state" : "kalman state");
+    step();  // what came before the listeners
+
+    WaitSet ws(p);
+    ws.attach(left_pending);
+    ws.attach(ctx.shutdown_guard());
+    const auto stale_after = std::chrono::milliseconds(settings_.stale_state_ms);
+    const auto give_up_after = std::chrono::milliseconds(
+        std::min(settings_.ground_truth_max_age_ms, settings_.answer_wait_ms));
+    // the next moment something may fall due: a pending tick's first give-up (then every
+    // millisecond until it is answered), the damping; at most a second on, as deadlines move
+    auto next_wake = [&](SteadyClock::time_point now) {
+      const auto soon = now + std::chrono::milliseconds(1);
+      SteadyClock::time_point due = now + std::chrono::seconds(1);
+      if (pending) {
+        due = std::min(due, std::max(pending_since + give_up_after, soon));
+      } else if (!stale && last_tick > 0) {
+        due = std::min(due, std::max(last_state_at + stale_after, soon));
+      }
+      return due;
+    };
+    auto wake_at = SteadyClock::now();
+    while (!ctx.shutdown().requested()) {
+      ws.wait(std::max<SteadyClock::duration>(wake_at - SteadyClock::now(),
+                                              SteadyClock::duration::zero()));
+      std::lock_guard lock(mutex);
+      if (failure) break;
+      left_pending.clear();
+      const auto now = SteadyClock::now();
+      if (pending && ready(now)) answer();  // given up on what it waited for
+      if (!pending && !stale && last_tick > 0 && now - last_state_at >= stale_after) {
+        // no joint state: the robot's joints are only damped until states come back
+        stale = true;
+        ctx.health().set_state(quadnav_msg_HEALTH_DEGRADED, "no joint state: damping mode");
+        ctx.log()->warn("no sensor/joint_state for {} ms: damping mode", settings_.stale_state_ms);
+        ControllerInput hold;
+        for (int leg = 0; leg < kLegs; ++leg) {
+          hold.q_rad[leg] =
+              Eigen::Vector3d(js.q_rad[3 * leg], js.q_rad[3 * leg + 1], js.q_rad[3 * leg + 2]);
+        }
+        publish(cmd_w, out, controller->damping(hold), last_tick);
+      }
+      wake_at = next_wake(now);
     }
+    unlisten.undo();
+    unlisten.undo = [] {};
+    if (failure) std::rethrow_exception(failure);
     return kExitOk;
   }
 

@@ -210,9 +210,23 @@ TEST(ControllerService, OnSimTimeSendsOnlyTheEstimatesFramesPairWith) {
   gt.p_world_m[2] = 0.29;
   msg::JointState js{};
   js.joint_count = msg::kNumJoints;
+  msg::JointCommand cmd{};
+  // a writer matched is not yet a reader that knows it: until a tick is answered (its ground
+  // truth and joint state both in), one the sequence below does not count, at 10 s of sim time
+  ASSERT_TRUE(wait_until(
+      [&] {
+        sim_clock.advance_to(10'000'000'000);
+        gt.tick = js.tick = 5000;
+        gt_w.publish(gt);
+        js_w.publish(js);
+        return wait_until([&] { return cmd_r.take_latest(cmd) && cmd.tick == 5000; },
+                          std::chrono::milliseconds(200));
+      },
+      std::chrono::seconds(20)))
+      << testing::read_text((dir.path() / "controller.log").string());
+  sim_clock.reset();  // the sequence starts a new episode: the controller resets
   std::vector<msg::StateEstimate> sent;
   msg::StateEstimate e{};
-  msg::JointCommand cmd{};
   for (uint64_t tick = 0; tick <= 80; ++tick) {
     sim_clock.advance_to(static_cast<int64_t>(tick) * 2'000'000);
     gt.tick = tick;

@@ -9,6 +9,7 @@
 #include <chrono>
 #include <cstdint>
 #include <cstring>
+#include <functional>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -198,6 +199,26 @@ class Reader final {
     return any;
   }
 
+  /// Calls `on_data` on the DDS receive thread each time samples arrive (a listener), instead
+  /// of a thread woken through a waitset: one thread hand-off less per sample. It must not
+  /// block: that thread delivers every other sample of this participant too. Null removes it,
+  /// waiting for a call in progress to end.
+  void on_data(std::function<void()> on_data) {
+    if (!on_data) {
+      dds_set_listener(reader_.handle(), nullptr);  // waits for a callback in progress
+      on_data_.reset();
+      return;
+    }
+    auto f = std::make_unique<std::function<void()>>(std::move(on_data));
+    dds_listener_t* listener = dds_create_listener(f.get());
+    dds_lset_data_available(
+        listener, [](dds_entity_t, void* arg) { (*static_cast<std::function<void()>*>(arg))(); });
+    const dds_return_t rc = dds_set_listener(reader_.handle(), listener);
+    dds_delete_listener(listener);
+    if (rc < 0) throw DdsError("cannot listen on '" + topic_name_ + "'", rc);
+    on_data_ = std::move(f);  // the one replaced is no longer called: set_listener returned
+  }
+
   int matched() const {
     dds_subscription_matched_status_t status{};
     if (dds_get_subscription_matched_status(reader_.handle(), &status) < 0) return 0;
@@ -211,6 +232,7 @@ class Reader final {
   std::string topic_name_;
   RejectLog* rejects_;
   std::unique_ptr<T> scratch_;
+  std::unique_ptr<std::function<void()>> on_data_;  // outlives reader_, whose listener calls it
   Entity reader_;
   uint64_t rejected_ = 0;
 };
