@@ -1,11 +1,17 @@
 # perception_service: the learned half. `quadnav_nets` holds libtorch behind a torch-free header
 # (nets.hpp), so only nets.cpp pays libtorch's compile time.
 find_package(Torch REQUIRED)
+find_package(BLAS REQUIRED)
+
+# The frozen nets the policies decide with: libtorch-free, on BLAS (frozen_net.hpp).
+add_library(quadnav_frozen_net STATIC src/frozen_net.cpp)
+target_include_directories(quadnav_frozen_net PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(quadnav_frozen_net PUBLIC fmt::fmt ${BLAS_LIBRARIES} PRIVATE quadnav_options)
 
 add_library(quadnav_nets STATIC src/nets.cpp src/checkpoint_meta.cpp)
 target_include_directories(quadnav_nets PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_include_directories(quadnav_nets SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})
-target_link_libraries(quadnav_nets PUBLIC fmt::fmt PRIVATE torch quadnav_options quadnav_git_commit)
+target_link_libraries(quadnav_nets PUBLIC fmt::fmt quadnav_frozen_net PRIVATE torch quadnav_options quadnav_git_commit)
 
 
 # What trains the policies in-process: the navigation environment and PPO, the foothold data

@@ -79,6 +79,7 @@ quadnav_test(controller_walking_test SOURCES controller/walking_test.cpp LIBS qu
 quadnav_test(integration_controller_service_test SOURCES integration/controller_service_test.cpp
   DEPENDS sim_service controller_service)
 
+quadnav_test(perception_frozen_net_test SOURCES perception/frozen_net_test.cpp LIBS quadnav_frozen_net)
 quadnav_test(perception_nets_test SOURCES perception/nets_test.cpp LIBS quadnav_learning TORCH)
 quadnav_test(perception_learning_test SOURCES perception/learning_test.cpp LIBS quadnav_learning TORCH)
 quadnav_test(perception_foothold_rl_test SOURCES perception/foothold_rl_test.cpp LIBS quadnav_learning TORCH)

@@ -1,6 +1,7 @@
-// bench_perception: inference latency of both networks, as a bare forward in this process and
-// through perception_service over loopback DDS (frame published -> command received), in the
-// same run, with 1 and 2 libtorch threads. Writes bench-results/perception.json.
+// bench_perception: inference latency of both networks, as a bare forward in this process
+// (libtorch's, and the frozen copy the policies decide with) and through perception_service
+// over loopback DDS (frame published -> command received), in the same run, with 1 and 2
+// threads. Writes bench-results/perception.json.
 //
 // Pairs measured: the paper's nets (the 128 px depth policy and ResNet34) and the quick
 // profile's (64 px depth policy and the small CNN). Weights are freshly initialised: latency
@@ -77,18 +78,22 @@ void write_models(const Pair& pair, const fs::path& dir) {
 
 struct Raw {
   double nav_p50 = 0, foot_p50 = 0;
+  double nav_frozen_p50 = 0, foot_frozen_p50 = 0;  ///< raw_forward: the frozen copies too
 };
 
+// back to back: libtorch's forward, then the frozen copy the policies decide with
 Raw raw_forward(const fs::path& dir, int threads, int iterations) {
   perception::set_torch_threads(threads);
   perception::NavNet nav = perception::NavNet::load((dir / "nav.pt").string());
   perception::FootholdNet foot = perception::FootholdNet::load((dir / "foot.pt").string());
+  perception::FrozenNavNet nav_frozen = nav.frozen();
+  perception::FrozenFootholdNet foot_frozen = foot.frozen();
   const int s = nav.spec().depth_size;
   std::vector<float> depth(static_cast<size_t>(s) * s, 0.6f);
   std::vector<float> task(static_cast<size_t>(nav.spec().task_dims), 0.1f);
   std::vector<uint8_t> gray(64 * 64, 100);
   std::vector<float> logits;
-  std::vector<double> a, b;
+  std::vector<double> a, b, fa, fb;
   for (int i = 0; i < iterations + 5; ++i) {
     auto t0 = Clock::now();
     nav.forward(depth.data(), task.data(), 1, &logits, nullptr);
@@ -97,38 +102,48 @@ Raw raw_forward(const fs::path& dir, int threads, int iterations) {
     foot.logits(gray.data(), 1);
     if (i >= 5) b.push_back(ms_since(t0));
   }
-  return {percentile(a, 0.5), percentile(b, 0.5)};
+  for (int i = 0; i < iterations + 5; ++i) {
+    auto t0 = Clock::now();
+    nav_frozen.forward(depth.data(), task.data(), &logits, nullptr);
+    if (i >= 5) fa.push_back(ms_since(t0));
+    t0 = Clock::now();
+    foot_frozen.forward(gray.data(), &logits);
+    if (i >= 5) fb.push_back(ms_since(t0));
+  }
+  return {percentile(a, 0.5), percentile(b, 0.5), percentile(fa, 0.5), percentile(fb, 0.5)};
 }
 
-// the bare forwards on the service's schedule: both nets at once, one thread each, one forward
-// per period. A forward after 100 ms of idle runs on cold caches (and, on a shared machine, on
-// a core another process just had), which a back-to-back loop never sees; this is the reference
-// the service's overhead is measured against.
+// the frozen forwards (what the service decides with) on the service's schedule: both nets at
+// once, one thread each, one forward per period. A forward after 100 ms of idle runs on cold
+// caches (and, on a shared machine, on a core another process just had), which a back-to-back
+// loop never sees; this is the reference the service's overhead is measured against.
 Raw paced_forward(const fs::path& dir, int threads, int iterations, double rate_hz) {
   perception::set_torch_threads(threads);
-  perception::NavNet nav = perception::NavNet::load((dir / "nav.pt").string());
-  perception::FootholdNet foot = perception::FootholdNet::load((dir / "foot.pt").string());
-  const int s = nav.spec().depth_size;
+  perception::FrozenNavNet nav = perception::NavNet::load((dir / "nav.pt").string()).frozen();
+  perception::FrozenFootholdNet foot =
+      perception::FootholdNet::load((dir / "foot.pt").string()).frozen();
+  const int s = nav.depth_size;
   const auto period = std::chrono::duration<double>(1.0 / rate_hz);
   const auto start = Clock::now() + std::chrono::milliseconds(50);
   std::vector<double> a, b;
   std::thread nav_thread([&] {
     perception::set_torch_threads(threads);  // the OpenMP team size is per thread
     std::vector<float> depth(static_cast<size_t>(s) * s, 0.6f);
-    std::vector<float> task(static_cast<size_t>(nav.spec().task_dims), 0.1f);
+    std::vector<float> task(static_cast<size_t>(nav.task_dims), 0.1f);
     std::vector<float> logits;
     for (int i = 0; i < iterations + 5; ++i) {
       std::this_thread::sleep_until(start + i * period);
       const auto t0 = Clock::now();
-      nav.forward(depth.data(), task.data(), 1, &logits, nullptr);
+      nav.forward(depth.data(), task.data(), &logits, nullptr);
       if (i >= 5) a.push_back(ms_since(t0));
     }
   });
   std::vector<uint8_t> gray(64 * 64, 100);
+  std::vector<float> logits;
   for (int i = 0; i < iterations + 5; ++i) {
     std::this_thread::sleep_until(start + i * period);
     const auto t0 = Clock::now();
-    foot.logits(gray.data(), 1);
+    foot.forward(gray.data(), &logits);
     if (i >= 5) b.push_back(ms_since(t0));
   }
   nav_thread.join();
@@ -348,10 +363,14 @@ int main(int argc, char** argv) {
             "     \"foothold_hot_p50_ms\": {:.3f}, \"foothold_raw_p50_ms\": {:.3f}, "
             "\"foothold_service_forward_p50_ms\": {:.3f}, \"foothold_service_p50_ms\": {:.3f}, "
             "\"foothold_service_p99_ms\": {:.3f}, \"foothold_service_over_raw\": {:.2f},\n"
+            "     \"nav_frozen_hot_p50_ms\": {:.3f}, \"nav_frozen_over_libtorch\": {:.2f}, "
+            "\"foothold_frozen_hot_p50_ms\": {:.3f}, \"foothold_frozen_over_libtorch\": {:.2f},\n"
             "     \"frames_sent\": {}, \"nav_answered\": {}, \"foothold_answered\": {}}}",
             rows.empty() ? "" : ",\n", pair.name, pair.depth_size, pair.backbone, threads,
             hot.nav_p50, raw.nav_p50, s.nav_inside_p50, s.nav_p50, s.nav_p99, nav_ratio,
             hot.foot_p50, raw.foot_p50, s.foot_inside_p50, s.foot_p50, s.foot_p99, foot_ratio,
+            hot.nav_frozen_p50, hot.nav_p50 > 0 ? hot.nav_frozen_p50 / hot.nav_p50 : 0.0,
+            hot.foot_frozen_p50, hot.foot_p50 > 0 ? hot.foot_frozen_p50 / hot.foot_p50 : 0.0,
             s.sent, s.answered_nav, s.answered_foot);
       }
     }
@@ -382,9 +401,10 @@ int main(int argc, char** argv) {
         "  \"service_over_raw\": {:.2f},\n"
         "  \"service_over_raw_means\": \"worst p50 ratio of the paper's nets: time from "
         "publishing a frame to receiving its answer, over the bare forward run on the service's "
-        "schedule (both nets at once, one forward per frame period) in this process. *_hot_*: "
-        "the same forward back to back; *_service_forward_*: the forward as the service timed "
-        "it\",\n"
+        "schedule (both nets at once, one forward per frame period) in this process, as the "
+        "service runs it: the frozen copy (frozen_net.hpp). *_hot_*: libtorch's forward back to "
+        "back; *_frozen_hot_*: the frozen copy back to back, *_frozen_over_libtorch the ratio "
+        "of the two; *_service_forward_*: the forward as the service timed it\",\n"
         "  \"runs\": [\n{}\n  ],\n"
         "  \"quick_nav_alone\": {},\n"
         "  \"reference\": \"Ren et al. 2023: 12 ms (navigation) and 8 ms (foothold) on a TITAN X, "

@@ -237,6 +237,9 @@ class PerceptionService final : public ServiceBody {
     s_.foothold_nice = c.get<int>("foothold_nice", s_.foothold_nice, Range<int>{0, 19});
     s_.stats_period_s = c.get<double>("stats_period_s", 10.0, Range<double>{0.5, 3600.0});
     c.finish();  // unknown keys first: they may be a misspelt model key
+    // loading builds each net before its weights come in (an orthogonal init, a QR in
+    // OpenBLAS): sized first, OpenBLAS's pool thread does not spin through it (0.25 s of CPU)
+    set_torch_threads(s_.threads_per_net);
     // a missing or mismatched checkpoint is a configuration error: nothing starts
     if (s_.nav_enabled) {
       try {

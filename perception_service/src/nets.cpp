@@ -20,6 +20,7 @@
 #include <fmt/format.h>
 
 #include "quadnav/perception/checkpoint_meta.hpp"
+#include "quadnav/perception/frozen_net.hpp"
 
 namespace quadnav::perception {
 namespace {
@@ -352,6 +353,96 @@ struct FootholdRlModuleImpl : nn::Module {
 };
 TORCH_MODULE(FootholdRlModule);
 
+// ---- frozen copies (frozen_net.hpp) ---------------------------------------------------------
+
+std::vector<float> float_values(const torch::Tensor& t) {
+  const torch::Tensor c = t.detach().to(torch::kFloat).contiguous();
+  return {c.data_ptr<float>(), c.data_ptr<float>() + c.numel()};
+}
+
+// A square convolution with one stride and padding in both directions, and the batch norm
+// after it (eval mode: its running statistics) folded into its weights and bias.
+FrozenConv freeze_conv(const nn::Conv2dImpl& conv, const nn::BatchNorm2dImpl* bn, bool relu) {
+  const auto& o = conv.options;
+  const auto* pad = c10::get_if<torch::ExpandingArray<2>>(&o.padding());
+  if (pad == nullptr || (*o.kernel_size())[0] != (*o.kernel_size())[1] ||
+      (*o.stride())[0] != (*o.stride())[1] || (**pad)[0] != (**pad)[1] || (*o.dilation())[0] != 1 ||
+      (*o.dilation())[1] != 1 || o.groups() != 1) {
+    throw std::invalid_argument(
+        "freeze: a convolution that is not square, or is dilated, "
+        "grouped or padded by mode");
+  }
+  FrozenConv c;
+  c.in = static_cast<int>(o.in_channels());
+  c.out = static_cast<int>(o.out_channels());
+  c.kernel = static_cast<int>((*o.kernel_size())[0]);
+  c.stride = static_cast<int>((*o.stride())[0]);
+  c.pad = static_cast<int>((**pad)[0]);
+  c.relu = relu;
+  c.weight = float_values(conv.weight);
+  c.bias = conv.bias.defined() ? float_values(conv.bias) : std::vector<float>(c.out, 0.0f);
+  if (bn != nullptr) {
+    const std::vector<float> mean = float_values(bn->running_mean);
+    const std::vector<float> var = float_values(bn->running_var);
+    const std::vector<float> gamma = float_values(bn->weight);
+    const std::vector<float> beta = float_values(bn->bias);
+    const size_t per = c.weight.size() / static_cast<size_t>(c.out);
+    for (size_t k = 0; k < static_cast<size_t>(c.out); ++k) {
+      const float scale = gamma[k] / std::sqrt(var[k] + static_cast<float>(bn->options.eps()));
+      for (size_t i = 0; i < per; ++i) c.weight[k * per + i] *= scale;
+      c.bias[k] = (c.bias[k] - mean[k]) * scale + beta[k];
+    }
+  }
+  return c;
+}
+
+FrozenLinear freeze_linear(const nn::Linear& l, bool relu) {
+  FrozenLinear f;
+  f.in = static_cast<int>(l->options.in_features());
+  f.out = static_cast<int>(l->options.out_features());
+  f.relu = relu;
+  f.weight = float_values(l->weight);
+  f.bias = float_values(l->bias);
+  return f;
+}
+
+template <typename Block>
+FrozenFeatures freeze_sequential(const nn::Sequential& seq) {
+  FrozenFeatures f;
+  const auto children = seq->children();
+  for (size_t i = 0; i < children.size(); ++i) {
+    const auto& m = children[i];
+    if (const auto* conv = m->as<nn::Conv2dImpl>()) {
+      const nn::BatchNorm2dImpl* bn =
+          i + 1 < children.size() ? children[i + 1]->as<nn::BatchNorm2dImpl>() : nullptr;
+      if (bn != nullptr) ++i;
+      const bool relu = i + 1 < children.size() && children[i + 1]->as<nn::ReLUImpl>() != nullptr;
+      if (relu) ++i;
+      f.add_conv(freeze_conv(*conv, bn, relu));
+    } else if (const auto* pool = m->as<nn::MaxPool2dImpl>()) {
+      const auto& o = pool->options;
+      if ((*o.kernel_size())[0] != 3 || (*o.stride())[0] != 2 || (*o.padding())[0] != 1) {
+        throw std::invalid_argument("freeze: a max pool other than 3x3, stride 2, padding 1");
+      }
+      f.add_max_pool();
+    } else if (const auto* block = m->as<Block>()) {
+      std::optional<FrozenConv> down;
+      if (block->down) {
+        const auto parts = block->down->children();
+        down = freeze_conv(*parts.at(0)->template as<nn::Conv2dImpl>(),
+                           parts.at(1)->template as<nn::BatchNorm2dImpl>(), false);
+      }
+      f.add_residual(freeze_conv(*block->conv1, block->bn1.get(), true),
+                     freeze_conv(*block->conv2, block->bn2.get(), false), std::move(down));
+    } else if (m->as<nn::AdaptiveAvgPool2dImpl>() != nullptr) {
+      f.add_global_avg_pool();
+    } else if (m->as<nn::FlattenImpl>() == nullptr) {
+      throw std::invalid_argument("freeze: a layer the frozen nets do not have: " + m->name());
+    }
+  }
+  return f;
+}
+
 }  // namespace
 
 void set_torch_threads(int threads) {
@@ -455,6 +546,25 @@ void NavNet::forward(const float* depth, const float* task, int n, std::vector<f
   v = v.contiguous();
   if (logits) logits->assign(lg.data_ptr<float>(), lg.data_ptr<float>() + lg.numel());
   if (values) values->assign(v.data_ptr<float>(), v.data_ptr<float>() + v.numel());
+}
+
+FrozenNavNet NavNet::frozen() const {
+  std::lock_guard lock(impl_->forward_mutex);
+  torch::NoGradGuard guard;
+  const NavModuleImpl& m = *impl_->net;
+  FrozenNavNet f;
+  f.depth_size = impl_->spec.depth_size;
+  f.task_dims = impl_->spec.task_dims;
+  f.encoder.add_conv(freeze_conv(*m.conv1, nullptr, true));
+  f.encoder.add_conv(freeze_conv(*m.conv2, nullptr, true));
+  f.encoder.add_conv(freeze_conv(*m.conv3, nullptr, true));
+  f.task1 = freeze_linear(m.task1, true);
+  f.task2 = freeze_linear(m.task2, true);
+  f.merge1 = freeze_linear(m.merge1, true);
+  f.merge2 = freeze_linear(m.merge2, true);
+  f.pi = freeze_linear(m.pi, false);
+  f.v = freeze_linear(m.v, false);
+  return f;
 }
 
 UpdateStats NavNet::ppo_update(const PpoBatch& b, const PpoConfig& c, uint64_t seed) {
@@ -624,6 +734,16 @@ std::vector<float> FootholdNet::logits(const uint8_t* gray, int n) const {
   return {out.data_ptr<float>(), out.data_ptr<float>() + out.numel()};
 }
 
+FrozenFootholdNet FootholdNet::frozen() const {
+  std::lock_guard lock(impl_->mutex);
+  torch::NoGradGuard guard;
+  FrozenFootholdNet f;
+  f.input_size = impl_->spec.input_size;
+  f.features = freeze_sequential<BasicBlockImpl>(impl_->net->features);
+  f.fc = freeze_linear(impl_->net->fc, false);
+  return f;
+}
+
 UpdateStats FootholdNet::train(const std::vector<uint8_t>& gray, const std::vector<int64_t>& labels,
                                const ClassifierTrainConfig& c, uint64_t seed,
                                const std::function<bool(int, double, double)>& progress) {
@@ -761,6 +881,23 @@ void FootholdRlNet::forward(const uint8_t* gray, const float* proprio, int n,
   v = v.contiguous();
   if (logits) logits->assign(lg.data_ptr<float>(), lg.data_ptr<float>() + lg.numel());
   if (values) values->assign(v.data_ptr<float>(), v.data_ptr<float>() + v.numel());
+}
+
+FrozenFootholdRlNet FootholdRlNet::frozen() const {
+  std::lock_guard lock(impl_->mutex);
+  torch::NoGradGuard guard;
+  const FootholdRlModuleImpl& m = *impl_->net;
+  FrozenFootholdRlNet f;
+  f.input_size = impl_->spec.input_size;
+  f.proprio_dims = impl_->spec.proprio_dims;
+  f.features = freeze_sequential<BasicBlockImpl>(m.features);
+  f.proprio1 = freeze_linear(m.proprio1, true);
+  f.proprio2 = freeze_linear(m.proprio2, true);
+  f.merge1 = freeze_linear(m.merge1, true);
+  f.merge2 = freeze_linear(m.merge2, true);
+  f.pi = freeze_linear(m.pi, false);
+  f.v = freeze_linear(m.v, false);
+  return f;
 }
 
 UpdateStats FootholdRlNet::ppo_update(const FootholdRlBatch& b, const PpoConfig& c, uint64_t seed) {

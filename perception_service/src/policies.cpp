@@ -31,6 +31,7 @@ Eigen::Vector2d goal_in_body(const Eigen::Vector2d& goal_world_m, const Eigen::V
 NavigationPolicy::NavigationPolicy(const std::string& checkpoint, PolicyNoise noise,
                                    NavActionChoice choice, double temperature)
     : net_(NavNet::load(checkpoint)),
+      frozen_(net_.frozen()),
       noise_(noise),
       choice_(choice),
       temperature_(temperature),
@@ -104,9 +105,9 @@ NavDecision NavigationPolicy::decide(const float* depth_m, int width, int height
     recall_.see(state.pose, frame_.data(), width, height, fov_y_deg, max_range_m);
   }
   recall_.write_task(memory_, state.pose, state.goal_world_m, task.data() + kNavTaskDims);
-  std::vector<float> logits;
   const auto t0 = std::chrono::steady_clock::now();
-  net_.forward(input_.data(), task.data(), 1, &logits, nullptr);
+  frozen_.forward(input_.data(), task.data(), &logits_, nullptr);
+  const std::vector<float>& logits = logits_;
   NavDecision d;
   d.inference_ms = ms_since(t0);
   if (choice_ == NavActionChoice::kSample) {
@@ -136,7 +137,10 @@ NavDecision NavigationPolicy::decide(const float* depth_m, int width, int height
 }
 
 FootholdPolicy::FootholdPolicy(const std::string& checkpoint, PolicyNoise noise)
-    : net_(FootholdNet::load(checkpoint)), noise_(noise), rng_(noise.seed ^ 0xf007ULL) {}
+    : net_(FootholdNet::load(checkpoint)),
+      frozen_(net_.frozen()),
+      noise_(noise),
+      rng_(noise.seed ^ 0xf007ULL) {}
 
 FootholdDecision FootholdPolicy::decide(const uint8_t* gray, int width, int height) {
   const int side = net_.spec().input_size;
@@ -150,10 +154,10 @@ FootholdDecision FootholdPolicy::decide(const uint8_t* gray, int width, int heig
     for (uint8_t& p : input_) p = static_cast<uint8_t>(std::clamp(p + g(rng_), 0.0, 255.0));
   }
   const auto t0 = std::chrono::steady_clock::now();
-  const std::vector<float> logits = net_.logits(input_.data(), 1);
+  frozen_.forward(input_.data(), &logits_);
   FootholdDecision d;
   d.inference_ms = ms_since(t0);
-  d.label = argmax(logits);
+  d.label = argmax(logits_);
   const auto& table = net_.meta().label_positions;
   for (int i = 0; i < 6; ++i) d.offsets[i] = static_cast<float>(table[d.label * 6 + i]);
   if (noise_.output > 0.0) {
@@ -199,7 +203,10 @@ std::array<float, kProprioDims> proprio_observation(const ProprioState& s) {
 }
 
 RlFootholdPolicy::RlFootholdPolicy(const std::string& checkpoint, PolicyNoise noise)
-    : net_(FootholdRlNet::load(checkpoint)), noise_(noise), rng_(noise.seed ^ 0x71ULL) {
+    : net_(FootholdRlNet::load(checkpoint)),
+      frozen_(net_.frozen()),
+      noise_(noise),
+      rng_(noise.seed ^ 0x71ULL) {
   require_meta(net_.meta(), checkpoint, "foothold_rl");
   if (net_.spec().proprio_dims != kProprioDims) {
     throw CheckpointError(
@@ -221,12 +228,11 @@ FootholdDecision RlFootholdPolicy::decide(const uint8_t* gray, int width, int he
     std::normal_distribution<double> g(0.0, noise_.input * 255.0);
     for (uint8_t& p : input_) p = static_cast<uint8_t>(std::clamp(p + g(rng_), 0.0, 255.0));
   }
-  std::vector<float> logits;
   const auto t0 = std::chrono::steady_clock::now();
-  net_.forward(input_.data(), proprio.data(), 1, &logits, nullptr);
+  frozen_.forward(input_.data(), proprio.data(), &logits_, nullptr);
   FootholdDecision d;
   d.inference_ms = ms_since(t0);
-  d.label = argmax(logits);
+  d.label = argmax(logits_);
   const auto& table = net_.meta().label_positions;
   for (int i = 0; i < 6; ++i) d.offsets[i] = static_cast<float>(table[d.label * 6 + i]);
   if (noise_.output > 0.0) {

@@ -124,6 +124,70 @@ TEST(FootholdNet, OverfitsATinyBatch) {
   EXPECT_EQ(right, 16) << "eval-mode predictions disagree with training";
 }
 
+// The frozen copies the policies decide with give what libtorch gives, to float rounding:
+// the navigation net, every foothold backbone (batch norm trained away from its initial
+// statistics, so folding it is tested), the RL foothold net.
+void expect_same_logits(const std::vector<float>& frozen, const std::vector<float>& torch_out) {
+  ASSERT_EQ(frozen.size(), torch_out.size());
+  for (size_t i = 0; i < frozen.size(); ++i) {
+    EXPECT_NEAR(frozen[i], torch_out[i], 2e-4 * (1.0 + std::abs(torch_out[i]))) << "logit " << i;
+  }
+}
+
+TEST(FrozenNets, DecideAsTheLibtorchForwardPassDoes) {
+  for (int side : {64, 128}) {
+    NavNetSpec spec;
+    spec.depth_size = side;
+    spec.task_dims = 7;
+    const NavNet net(spec, 5);
+    FrozenNavNet frozen = net.frozen();
+    for (uint64_t seed : {1u, 2u}) {
+      const auto depth = random_floats(static_cast<size_t>(side) * side, seed, 0.0f, 1.0f);
+      const auto task = random_floats(7, seed + 10, -1.0f, 1.0f);
+      std::vector<float> logits, values, frozen_logits;
+      float value = 0.0f;
+      net.forward(depth.data(), task.data(), 1, &logits, &values);
+      frozen.forward(depth.data(), task.data(), &frozen_logits, &value);
+      SCOPED_TRACE(testing::Message() << "nav, side " << side);
+      expect_same_logits(frozen_logits, logits);
+      EXPECT_NEAR(value, values.at(0), 2e-4 * (1.0 + std::abs(values[0])));
+    }
+  }
+
+  std::mt19937_64 rng(9);
+  std::uniform_int_distribution<int> level(0, 255);
+  std::vector<uint8_t> gray(8 * 64 * 64);
+  for (uint8_t& g : gray) g = static_cast<uint8_t>(level(rng));
+  std::vector<int64_t> labels{0, 1, 2, 3, 0, 1, 2, 3};
+  for (const std::string& backbone : foothold_backbones()) {
+    FootholdNetSpec spec;
+    spec.backbone = backbone;
+    FootholdNet net(spec, 4);
+    ClassifierTrainConfig tc;
+    tc.epochs = 1;
+    tc.batch = 4;
+    net.train(gray, labels, tc, 2);  // moves the batch norms' running statistics
+    FrozenFootholdNet frozen = net.frozen();
+    for (int i = 0; i < 2; ++i) {
+      std::vector<float> frozen_logits;
+      frozen.forward(gray.data() + i * 64 * 64, &frozen_logits);
+      SCOPED_TRACE(testing::Message() << "foothold " << backbone << ", image " << i);
+      expect_same_logits(frozen_logits, net.logits(gray.data() + i * 64 * 64, 1));
+    }
+  }
+
+  const FootholdRlNet rl(FootholdRlNetSpec{}, 6);
+  FrozenFootholdRlNet frozen_rl = rl.frozen();
+  const auto proprio = random_floats(static_cast<size_t>(rl.spec().proprio_dims), 3, -1.0f, 1.0f);
+  std::vector<float> logits, values, frozen_logits;
+  float value = 0.0f;
+  rl.forward(gray.data(), proprio.data(), 1, &logits, &values);
+  frozen_rl.forward(gray.data(), proprio.data(), &frozen_logits, &value);
+  SCOPED_TRACE("foothold rl");
+  expect_same_logits(frozen_logits, logits);
+  EXPECT_NEAR(value, values.at(0), 2e-4 * (1.0 + std::abs(values[0])));
+}
+
 TEST(NavNet, BehaviourCloningOverfitsATinyBatch) {
   NavNetSpec spec;
   spec.depth_size = 64;

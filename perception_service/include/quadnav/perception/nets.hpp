@@ -11,6 +11,8 @@
 #include <string>
 #include <vector>
 
+#include "quadnav/perception/frozen_net.hpp"
+
 namespace quadnav::perception {
 
 /// A checkpoint that is missing, corrupt, of the other model, or does not match what the caller
@@ -119,6 +121,10 @@ class NavNet final {
   void forward(const float* depth, const float* task, int n, std::vector<float>* logits,
                std::vector<float>* values) const;
 
+  /// A copy of the weights as they are now, for deciding on one frame at a time without
+  /// libtorch (frozen_net.hpp).
+  FrozenNavNet frozen() const;
+
   /// Clipped-surrogate PPO on `batch` for config.epochs passes in shuffled minibatches.
   UpdateStats ppo_update(const PpoBatch& batch, const PpoConfig& config, uint64_t seed);
 
@@ -173,6 +179,9 @@ class FootholdNet final {
 
   /// Class logits (n * classes) for n images of input_size^2 gray levels (0-255).
   std::vector<float> logits(const uint8_t* gray, int n) const;
+
+  /// A copy of the weights as they are now, batch norm as in eval mode (frozen_net.hpp).
+  FrozenFootholdNet frozen() const;
 
   /// Supervised training on n labelled images; `progress` (may be empty) is called after each
   /// epoch with (epoch, mean loss, training accuracy) and may return false to stop early.
@@ -233,6 +242,9 @@ class FootholdRlNet final {
   /// Action logits (n * actions) and values (n) for n samples, without gradients.
   void forward(const uint8_t* gray, const float* proprio, int n, std::vector<float>* logits,
                std::vector<float>* values) const;
+
+  /// A copy of the weights as they are now (frozen_net.hpp).
+  FrozenFootholdRlNet frozen() const;
 
   /// Clipped-surrogate PPO on `batch`, as NavNet::ppo_update.
   UpdateStats ppo_update(const FootholdRlBatch& batch, const PpoConfig& config, uint64_t seed);

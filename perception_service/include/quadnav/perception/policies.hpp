@@ -85,6 +85,8 @@ class NavigationPolicy final {
 
  private:
   NavNet net_;
+  FrozenNavNet frozen_;  // what decides: net_'s weights without libtorch
+  std::vector<float> logits_;
   NavActionGrid actions_;
   PolicyNoise noise_;
   NavActionChoice choice_;
@@ -116,6 +118,8 @@ class FootholdPolicy final {
 
  private:
   FootholdNet net_;
+  FrozenFootholdNet frozen_;  // what decides: net_'s weights without libtorch
+  std::vector<float> logits_;
   PolicyNoise noise_;
   std::mt19937_64 rng_;
   std::vector<uint8_t> input_;
@@ -159,6 +163,8 @@ class RlFootholdPolicy final {
 
  private:
   FootholdRlNet net_;
+  FrozenFootholdRlNet frozen_;  // what decides: net_'s weights without libtorch
+  std::vector<float> logits_;
   PolicyNoise noise_;
   std::mt19937_64 rng_;
   std::vector<uint8_t> input_;
