@@ -77,16 +77,26 @@ double ratio(double a, double b) { return b > 0 ? a / b : 0.0; }
 
 Run bench(const fs::path& quadnav, const fs::path& out, int workers, int episodes,
           const std::string& seeds, const fs::path& models, uint32_t domain,
-          const std::string& dds_config) {
+          const std::string& dds_config, int actuation_delay_ticks) {
   fs::remove_all(out);
-  std::vector<std::string> args{quadnav.string(), "bench",
-                                "--suite",        "ablation-cameras",
-                                "--episodes",     std::to_string(episodes),
-                                "--workers",      std::to_string(workers),
-                                "--seeds",        seeds,
-                                "--out",          out.string(),
-                                "--first-domain", std::to_string(domain),
-                                "--dds-config",   dds_config};
+  std::vector<std::string> args{quadnav.string(),
+                                "bench",
+                                "--suite",
+                                "ablation-cameras",
+                                "--episodes",
+                                std::to_string(episodes),
+                                "--workers",
+                                std::to_string(workers),
+                                "--seeds",
+                                seeds,
+                                "--out",
+                                out.string(),
+                                "--first-domain",
+                                std::to_string(domain),
+                                "--dds-config",
+                                dds_config,
+                                "--actuation-delay-ticks",
+                                std::to_string(actuation_delay_ticks)};
   if (!models.empty()) args.insert(args.end(), {"--models", models.string()});
   std::vector<char*> argv;
   for (auto& a : args) argv.push_back(a.data());
@@ -154,6 +164,11 @@ int main(int argc, char** argv) {
                  "how many times the 1- and 2-worker runs alternate (pooled; each pair's ratio "
                  "is reported too)")
       ->check(CLI::Range(1, 20));
+  int delay = 1;
+  app.add_option("--actuation-delay-ticks", delay,
+                 "the sims' actuation_delay_ticks (quadnav bench --actuation-delay-ticks): 0 "
+                 "makes one set run serially, which bounds what a second set can add less")
+      ->check(CLI::Range(0, 1));
   bool skip_resnet34 = false;
   app.add_flag("--skip-resnet34", skip_resnet34,
                "leave out the third run (one worker with the paper's ResNet34)");
@@ -176,9 +191,10 @@ int main(int argc, char** argv) {
     std::vector<double> walls_2;
     for (int k = 0; k < repeats; ++k) {
       std::cerr << fmt::format("bench_benchmark: 1 worker (run {} of {})\n", k + 1, repeats);
-      const Run a = bench(quadnav, work / "w1", 1, episodes, seeds, {}, domain, dds_config);
+      const Run a = bench(quadnav, work / "w1", 1, episodes, seeds, {}, domain, dds_config, delay);
       std::cerr << fmt::format("bench_benchmark: 2 workers (run {} of {})\n", k + 1, repeats);
-      const Run b = bench(quadnav, work / "w2", 2, episodes, seeds, {}, domain + 4, dds_config);
+      const Run b =
+          bench(quadnav, work / "w2", 2, episodes, seeds, {}, domain + 4, dds_config, delay);
       pair_speedups.push_back(ratio(per_min(b), per_min(a)));
       walls_1.push_back(a.wall_s);
       walls_2.push_back(b.wall_s);
@@ -201,7 +217,7 @@ int main(int argc, char** argv) {
     Run r34;
     if (!skip_resnet34) {
       std::cerr << "bench_benchmark: 1 worker with ResNet34\n";
-      r34 = bench(quadnav, work / "r34", 1, episodes, seeds, models, domain + 8, dds_config);
+      r34 = bench(quadnav, work / "r34", 1, episodes, seeds, models, domain + 8, dds_config, delay);
     }
     fs::remove_all(work, ec);
     // the real-time factor of the full stack: foothold-front episodes only, since front-only
@@ -230,8 +246,8 @@ int main(int argc, char** argv) {
     const std::string json = fmt::format(
         "{{\n  \"bench\": \"benchmark\",\n  \"date\": \"{:%Y-%m-%dT%H:%M:%SZ}\",\n"
         "  \"command\": \"build/bin/bench_benchmark --episodes {} --seeds {} --dds-config "
-        "{}{}{}\",\n"
-        "  \"dds_config\": \"{}\",\n"
+        "{}{}{}{}\",\n"
+        "  \"dds_config\": \"{}\",\n  \"actuation_delay_ticks\": {},\n"
         "  \"episodes_per_min_1\": {:.2f},\n  \"episodes_per_min_2\": {:.2f},\n"
         "  \"speedup_2_over_1\": {:.2f},\n  \"speedup_2_over_1_each_pair\": [{:.2f}],\n"
         "  \"repeats\": {},\n"
@@ -264,14 +280,18 @@ int main(int argc, char** argv) {
         "full_stack_rtf_backbone), lockstep with 12/8 ms perception latency; "
         "full_stack_rtf_resnet34 the same with the paper's ResNet34 in its place, fresh "
         "weights (latency only); full_stack_rtf_both_policies counts the front-only episodes "
-        "too\",\n"
+        "too; actuation_delay_ticks is the sims' (1: a command acts a tick after its state, "
+        "so the sim steps while the controller computes and one set keeps more than a core "
+        "busy; 0: one set runs serially)\",\n"
         "  \"target\": \"speedup_2_over_1 >= 1.6\"\n}}\n",
         fmt::gmtime(std::time(nullptr)), episodes, seeds, dds_config,
         repeats != 2 ? fmt::format(" --repeats {}", repeats) : std::string(),
-        skip_resnet34 ? " --skip-resnet34" : "", dds_config, per_min(one), per_min(two),
-        ratio(per_min(two), per_min(one)), fmt::join(pair_speedups, ", "), repeats, sim_rate(one),
-        sim_rate(two), sim_rate(one) > 0 ? sim_rate(two) / sim_rate(one) : 0.0,
-        one.in_episode_rate(), two.in_episode_rate(),
+        skip_resnet34 ? " --skip-resnet34" : "",
+        delay != 1 ? fmt::format(" --actuation-delay-ticks {}", delay) : std::string(), dds_config,
+        delay, per_min(one), per_min(two), ratio(per_min(two), per_min(one)),
+        fmt::join(pair_speedups, ", "), repeats, sim_rate(one), sim_rate(two),
+        sim_rate(one) > 0 ? sim_rate(two) / sim_rate(one) : 0.0, one.in_episode_rate(),
+        two.in_episode_rate(),
         one.in_episode_rate() > 0 ? two.in_episode_rate() / one.in_episode_rate() : 0.0,
         cpu_rate(one), cpu_rate(two), ratio(one.cpu_s, one.wall_s), ratio(two.cpu_s, two.wall_s),
         cores, rtf(one), shipped_backbone,

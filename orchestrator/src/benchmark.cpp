@@ -210,12 +210,13 @@ int nav_latency_ms(const PolicySpec& policy) { return policy.nav_policy ? 12 : 0
 int foothold_latency_ms(const PolicySpec& policy) { return policy.foothold ? 8 : 0; }
 
 std::map<std::string, std::string> worker_configs(const PolicySpec& policy,
-                                                  const fs::path& models_dir) {
+                                                  const fs::path& models_dir,
+                                                  int actuation_delay_ticks) {
   std::map<std::string, std::string> files;
   files["sim.yaml"] = fmt::format(
       "mode: lockstep\nclock: sim\nautostart: false\nlockstep_timeout_ms: 10000\n"
-      "nav_latency_ms: {}\nfoothold_latency_ms: {}\n",
-      nav_latency_ms(policy), foothold_latency_ms(policy));
+      "nav_latency_ms: {}\nfoothold_latency_ms: {}\nactuation_delay_ticks: {}\n",
+      nav_latency_ms(policy), foothold_latency_ms(policy), actuation_delay_ticks);
   // Lockstep waits up to 10 s for an answer: one later than that makes the sim step on without
   // it, and the episode then plays out as it would not on a quieter machine. A sim standing
   // still that long waiting on perception (a machine busy with other work) is not a dead one,
@@ -255,8 +256,8 @@ std::map<std::string, std::string> worker_configs(const PolicySpec& policy,
 }
 
 void write_worker_configs(const PolicySpec& policy, const fs::path& models_dir,
-                          const fs::path& dir) {
-  for (const auto& [name, text] : worker_configs(policy, models_dir)) {
+                          int actuation_delay_ticks, const fs::path& dir) {
+  for (const auto& [name, text] : worker_configs(policy, models_dir, actuation_delay_ticks)) {
     const fs::path path = dir / name;
     std::ofstream out(path);
     out << text;
@@ -273,8 +274,10 @@ struct WorkerFailure : std::runtime_error {
 // sent before it. Both topics are reliable, so only a dead or wedged peer runs this out.
 constexpr auto kSentBeforeTruthWait = std::chrono::seconds(2);
 // During an episode: how long the orchestrator sleeps when no ground truth is in, and how often
-// it checks that the worker's services still run.
-constexpr auto kTruthBatchWait = std::chrono::milliseconds(1);
+// it checks that the worker's services still run. 4 ms is 60-80 samples a batch at 15-20 sim s
+// per wall s (the reader keeps 1024) and 250 wake-ups a wall second per worker, each of which
+// takes a pinned set's core for a moment; an episode's end is seen at most that much later.
+constexpr auto kTruthBatchWait = std::chrono::milliseconds(4);
 constexpr auto kLivenessCheckPeriod = std::chrono::milliseconds(100);
 
 std::string tail_of(const fs::path& log) { return log_tail(log); }
@@ -355,7 +358,7 @@ class WorkerSet final {
       running_ = true;
       return;
     }
-    write_worker_configs(policy, o.models_dir, dir_);
+    write_worker_configs(policy, o.models_dir, o.actuation_delay_ticks, dir_);
     for (const char* name : {"sim_service", "controller_service", "perception_service"}) {
       spawn(name);
     }
@@ -920,6 +923,7 @@ std::vector<records::EpisodeRecord> check_run_folder(const BenchOptions& o,
   }
   const fs::path marker = o.out / "suite.txt";
   const std::string revision = fmt::format("episode revision: {}", kEpisodeRevision);
+  const std::string delay = fmt::format("actuation delay ticks: {}", o.actuation_delay_ticks);
   if (fs::exists(marker)) {
     std::ifstream in(marker);
     std::string held_suite;
@@ -928,6 +932,9 @@ std::vector<records::EpisodeRecord> check_run_folder(const BenchOptions& o,
     std::getline(in, held_suite);
     std::getline(in, held_source);
     std::getline(in, held_revision);
+    std::string held_delay;
+    std::getline(in, held_delay);
+    if (held_delay.empty()) held_delay = "actuation delay ticks: 1";  // written before the option
     if (held_suite != suite_name) {
       throw std::runtime_error(
           fmt::format("{} holds results of suite '{}', not '{}': use another --out folder",
@@ -954,6 +961,14 @@ std::vector<records::EpisodeRecord> check_run_folder(const BenchOptions& o,
           held_revision.empty() ? "no episode revision: before revision 1" : held_revision,
           kEpisodeRevision));
     }
+    if (held_delay != delay && !done.empty()) {
+      throw std::runtime_error(fmt::format(
+          "{} holds episodes run with the sim's actuation_delay_ticks {}, and this command asks "
+          "for {}: their episodes play out differently. Use another --out folder, or "
+          "--actuation-delay-ticks {}",
+          o.out.string(), held_delay.substr(held_delay.rfind(' ') + 1), o.actuation_delay_ticks,
+          held_delay.substr(held_delay.rfind(' ') + 1)));
+    }
   }
   for (const auto& r : done) {
     if (r.suite() != suite_name) {
@@ -964,7 +979,7 @@ std::vector<records::EpisodeRecord> check_run_folder(const BenchOptions& o,
   }
   if (write_marker) {
     std::ofstream m(marker);
-    m << suite_name << "\n" << source << "\n" << revision << "\n";
+    m << suite_name << "\n" << source << "\n" << revision << "\n" << delay << "\n";
     if (!m.flush()) throw std::runtime_error(fmt::format("cannot write {}", marker.string()));
   }
   return done;
@@ -1312,7 +1327,7 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
       const auto it = std::find_if(suite.policies.begin(), suite.policies.end(),
                                    [&](const PolicySpec& x) { return x.name == o.policies[0]; });
       fs::create_directories(o.out);
-      write_worker_configs(*it, o.models_dir, o.out);
+      write_worker_configs(*it, o.models_dir, o.actuation_delay_ticks, o.out);
       std::cout << fmt::format("{} {}: sim.yaml, controller.yaml, perception.yaml in {}\n",
                                suite.name, it->name, o.out.string());
       return services::kExitOk;
@@ -1366,6 +1381,11 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
           "--attach runs on services that are already configured, so it runs one policy: give "
           "--policy NAME (suite {} has: {}) and configure perception_service for it",
           suite.name, names));
+    }
+    if (o.attach && o.actuation_delay_ticks != 1) {
+      throw std::invalid_argument(
+          "--actuation-delay-ticks sets the sims quadnav bench starts; an attached set's "
+          "sim.yaml sets its own (write it with --configs-only --actuation-delay-ticks N)");
     }
     services::refuse_shared_memory(o.dds_config, "quadnav bench");
     dds_xml = services::resolve_dds_config(o.dds_config);

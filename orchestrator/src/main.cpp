@@ -175,6 +175,13 @@ int main(int argc, char** argv) {
                    "the CPUs quadnav may use (2 workers on 2 cores: one core each); off: "
                    "wherever the kernel puts them (default: auto)")
       ->check(CLI::IsMember({"auto", "off"}));
+  bench_cmd
+      ->add_option("--actuation-delay-ticks", bench_opts.actuation_delay_ticks,
+                   "ticks from a state to its joint command taking effect in the sims started: "
+                   "1 as on the robot (the sim steps while the controller computes, so one set "
+                   "keeps two cores partly busy), 0 at once (one set runs serially); a folder "
+                   "holds one value (default: 1)")
+      ->check(CLI::Range(0, 1));
   bench_cmd->add_option("--scenes", bench_scenes, "scene files to use instead of the test seeds")
       ->check(CLI::ExistingFile);
   bench_cmd->add_option("--seeds", bench_opts.seeds,

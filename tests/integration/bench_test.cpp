@@ -262,6 +262,25 @@ TEST(Bench, BadInputIsRefusedAndKeepsWhatIsRecorded) {
       << output;
   EXPECT_EQ(episodes_in(stale).size(), 1u);
   EXPECT_EQ(testing::read_text(stale / "suite.txt"), before_revision);
+  // one run with the sims' actuation delay at 0: a rerun must ask for 0 too
+  const std::string serial =
+      "table2\nscenes: seeds 2000 2001 2002 2003 2004\nepisode revision: 2\n"
+      "actuation delay ticks: 0\n";
+  const fs::path delayed = folder_with("delayed", "table2", serial);
+  EXPECT_EQ(
+      run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--out", delayed.string()}, &output),
+      2);
+  EXPECT_NE(output.find("holds episodes run with the sim's actuation_delay_ticks 0, and this "
+                        "command asks for 1"),
+            std::string::npos)
+      << output;
+  EXPECT_EQ(episodes_in(delayed).size(), 1u);
+  EXPECT_EQ(testing::read_text(delayed / "suite.txt"), serial);
+  EXPECT_EQ(run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--actuation-delay-ticks", "2",
+                         "--out", (dir.path() / "two").string()},
+                        &output),
+            2);
+  EXPECT_NE(output.find("--actuation-delay-ticks"), std::string::npos) << output;
   // a folder another bench holds (its record file open for writing)
   const fs::path busy = dir.path() / "busy";
   fs::create_directories(busy);
@@ -355,6 +374,22 @@ TEST(Bench, ConfigsOnlyWritesWhatAPolicysWorkersGet) {
       << output;
   const std::string base_sim = testing::read_text(base / "sim.yaml");
   EXPECT_NE(base_sim.find("foothold_latency_ms: 0\n"), std::string::npos) << base_sim;
+  EXPECT_NE(base_sim.find("actuation_delay_ticks: 1\n"), std::string::npos) << base_sim;
+  const fs::path serial = dir.path() / "serial";
+  ASSERT_EQ(
+      run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--policy", "base-nav",
+                   "--configs-only", "--actuation-delay-ticks", "0", "--out", serial.string()},
+                  &output),
+      0)
+      << output;
+  EXPECT_NE(testing::read_text(serial / "sim.yaml").find("actuation_delay_ticks: 0\n"),
+            std::string::npos);
+  EXPECT_EQ(
+      run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--policy", "base-nav", "--attach",
+                   "--actuation-delay-ticks", "0", "--out", (dir.path() / "attached").string()},
+                  &output),
+      2);
+  EXPECT_NE(output.find("an attached set's sim.yaml sets its own"), std::string::npos) << output;
   EXPECT_NE(testing::read_text(base / "perception.yaml").find("foothold_enabled: false\n"),
             std::string::npos);
 

@@ -5,3 +5,4 @@ autostart: false
 lockstep_timeout_ms: 10000
 nav_latency_ms: 12
 foothold_latency_ms: 8
+actuation_delay_ticks: 1

@@ -109,6 +109,11 @@ struct BenchOptions {
   /// thread for it) run on their own share of the CPUs (worker_cpu_sets); off: wherever the
   /// kernel puts them. Attached workers are never pinned.
   std::string cpu_affinity = "auto";
+  /// The sim's actuation_delay_ticks in every started set (and --configs-only's sim.yaml): 1,
+  /// as on the robot, applies the answer to a state one tick later, so the sim steps while the
+  /// controller computes and one set is a two-stage pipeline; 0 applies it at once, and one
+  /// set runs serially. Episodes play out differently, so a folder holds one value.
+  int actuation_delay_ticks = 1;
   std::vector<std::string> policies;     ///< run only these policies; empty: all of the suite
   std::vector<std::string> scene_types;  ///< run only these scene types; empty: all
   /// The orchestrator's DDS config (and the started workers'): a file, 'loopback' or 'env'.
