@@ -7,7 +7,10 @@
 # Two stages: `build` installs the packages of scripts/bootstrap (the project's only package
 # list) and builds; the runtime stage installs only the packages holding the libraries the
 # executables load (deploy/compose/runtime-packages), so compilers and headers stay behind.
-# Untested here: no Docker engine runs on the project's machines (deploy/compose/README.md).
+# Warnings do not fail the image's build (QUADNAV_WERROR=OFF): the tests' RelWithDebInfo build
+# keeps -Werror, and an optimiser's false positive at -O3 (GCC 12 once reported -Wrestrict
+# inside libstdc++ here) should not stop a deployment.
+# CI builds it and runs a benchmark on it (deploy/compose/smoke-here, deploy/compose/README.md).
 
 FROM debian:bookworm AS build
 ARG JOBS=4
@@ -19,7 +22,7 @@ RUN scripts/bootstrap --packages-only && rm -rf /var/lib/apt/lists/*
 COPY . .
 RUN --mount=type=cache,target=/root/.cache/ccache \
     QUADNAV_BUILD_DIR=/src/build-image QUADNAV_JOBS="$JOBS" \
-    QUADNAV_CMAKE_ARGS="-DCMAKE_BUILD_TYPE=Release -DQUADNAV_BUILD_TESTS=OFF -DQUADNAV_BUILD_BENCH=OFF" \
+    QUADNAV_CMAKE_ARGS="-DCMAKE_BUILD_TYPE=Release -DQUADNAV_BUILD_TESTS=OFF -DQUADNAV_BUILD_BENCH=OFF -DQUADNAV_WERROR=OFF" \
     scripts/bootstrap
 # the layout an install has: bin/ and share/quadnav/ (models, robots) side by side, which is
 # where the executables look for their data (exe/../share/quadnav)

@@ -82,7 +82,8 @@ std::string encode_meta(const CheckpointMeta& m) {
   line("classes", std::to_string(m.classes));
   std::string labels;
   for (size_t i = 0; i < m.label_positions.size(); ++i) {
-    labels += (i ? "," : "") + fmt::format("{:.17g}", m.label_positions[i]);
+    if (i > 0) labels += ',';
+    labels += fmt::format("{:.17g}", m.label_positions[i]);
   }
   line("label_positions", labels);
   line("input_offset", fmt::format("{:.17g}", m.input_offset));
