@@ -118,3 +118,6 @@ quadnav_test(integration_fault_test SOURCES integration/fault_test.cpp TIMEOUT 4
 add_test(NAME deploy_compose_check
   COMMAND ${PROJECT_SOURCE_DIR}/tests/deploy/compose_check $<TARGET_FILE_DIR:quadnav>)
 set_tests_properties(deploy_compose_check PROPERTIES TIMEOUT 120 LABELS torch)
+add_test(NAME deploy_compose_pinned_check
+  COMMAND ${PROJECT_SOURCE_DIR}/tests/deploy/compose_pinned_check $<TARGET_FILE_DIR:quadnav>)
+set_tests_properties(deploy_compose_pinned_check PROPERTIES TIMEOUT 120 LABELS torch)
