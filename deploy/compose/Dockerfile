@@ -21,8 +21,8 @@ COPY scripts/bootstrap scripts/bootstrap
 RUN scripts/bootstrap --packages-only && rm -rf /var/lib/apt/lists/*
 COPY . .
 RUN --mount=type=cache,target=/root/.cache/ccache \
-    QUADNAV_BUILD_DIR=/src/build-image QUADNAV_JOBS="$JOBS" \
-    QUADNAV_CMAKE_ARGS="-DCMAKE_BUILD_TYPE=Release -DQUADNAV_BUILD_TESTS=OFF -DQUADNAV_BUILD_BENCH=OFF -DQUADNAV_WERROR=OFF" \
+    QUADNAV_BUILD_DIR=/src/build-image QUADNAV_JOBS="$JOBS" QUADNAV_WERROR=OFF \
+    QUADNAV_CMAKE_ARGS="-DCMAKE_BUILD_TYPE=Release -DQUADNAV_BUILD_TESTS=OFF -DQUADNAV_BUILD_BENCH=OFF" \
     scripts/bootstrap
 # the layout an install has: bin/ and share/quadnav/ (models, robots) side by side, which is
 # where the executables look for their data (exe/../share/quadnav)
