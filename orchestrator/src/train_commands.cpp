@@ -200,7 +200,8 @@ TrainCommands::TrainCommands(CLI::App& app) {
       "concrete robot walks 5 m straight paths with small objects at 0.3 m/s; A_t is random with "
       "probability epsilon (0.75) or the classifier's; collision-free steps go to "
       "OUT/foothold_buffer.qnrec; after the first 1000 samples the 4 most frequent label pairs "
-      "become the classes, then the net is updated every 100 samples until 2000. Writes "
+      "become the classes (with the quick and test profiles beside class 0, no adaptation: "
+      "--nominal-class), then the net is updated every 100 samples until 2000. Writes "
       "OUT/foothold_policy.pt, OUT/foothold_n<N>.pt (Table 4's n-step snapshots) and "
       "OUT/foothold_log.csv; rerun on the same OUT to continue.");
   foothold_
@@ -211,6 +212,18 @@ TrainCommands::TrainCommands(CLI::App& app) {
       ->check(CLI::Range(1, 1000000));
   foothold_->add_option("--epochs", foothold_opts_.epochs, "epochs per update")
       ->check(CLI::Range(1, 10000));
+  foothold_
+      ->add_option("--indoor-share", foothold_opts_.indoor_share,
+                   "share of episodes that walk a generated indoor scene (rooms, furniture, "
+                   "small objects) to its goal along the planner's heading instead of a straight "
+                   "path (default: the profile's)")
+      ->check(CLI::Range(0.0, 1.0));
+  foothold_
+      ->add_option("--nominal-class", foothold_opts_.nominal_class,
+                   "on: class 0 is no adaptation (the MPC's footholds) beside the most frequent "
+                   "pairs, 5 classes; off: the paper's 4 most frequent pairs (default: the "
+                   "profile's)")
+      ->check(CLI::IsMember({"on", "off"}));
   foothold_rl_ = train->add_subcommand(
       "foothold-rl",
       "The RL foothold baseline: the same walking rig as `train foothold` (5 m straight paths "
@@ -606,6 +619,11 @@ int train_foothold_command(const TrainOptions& o, const std::string& command_lin
     c.warmup_samples = std::min(c.warmup_samples, o.samples);
   }
   if (o.epochs > 0) c.train.epochs = o.epochs;
+  if (o.indoor_share >= 0.0) c.indoor_share = o.indoor_share;
+  if (!o.nominal_class.empty()) {
+    c.nominal_class = o.nominal_class == "on";
+    c.net.classes = c.nominal_class ? 5 : 4;
+  }
   c.threads = o.threads;
   c.seed = o.seed;
   ProgressBar bar;

@@ -130,7 +130,10 @@ FootholdTrainConfig foothold_profile(const std::string& name) {
     throw std::invalid_argument(
         fmt::format("unknown training profile '{}' (paper, quick, test)", name));
   }
-  c.net.classes = 4;
+  // quick and test (the shipped policy's recipe) add the nominal class; paper keeps the
+  // paper's four frequent pairs (docs/perception.md, "The nominal class")
+  c.nominal_class = name != "paper";
+  c.net.classes = c.nominal_class ? 5 : 4;
   return c;
 }
 
@@ -146,16 +149,61 @@ FootholdCollector::FootholdCollector(const FootholdTrainConfig& config,
   }
 }
 
-void FootholdCollector::new_episode() {
-  sim::StraightPathOptions opt;
-  opt.seed = config_.scene_seeds.empty()
-                 ? kFootholdTrainSeed + (rng_() % 1000000ULL)
-                 : config_.scene_seeds[episode_ % config_.scene_seeds.size()];
-  opt.length_m = config_.path_length_m;
+namespace {
+
+// Indoor episodes: the planner's heading is refreshed every this many ticks (50 Hz), and an
+// episode ends within this of the goal or after this long without this much progress.
+constexpr int kPlanEveryTicks = 10;
+constexpr double kIndoorGoalRadiusM = 0.5;
+constexpr double kStuckWindowS = 10.0;
+constexpr double kStuckProgressM = 0.2;
+
+double wrap_angle(double a) { return std::remainder(a, 2.0 * M_PI); }
+
+}  // namespace
+
+bool FootholdCollector::start_indoor_episode() {
+  sim::GeneratorOptions opt;
+  opt.seed = kFootholdIndoorSeed + rng_() % 500000ULL;
+  opt.task = static_cast<uint32_t>(rng_() % 8);
   opt.dynamic = std::uniform_real_distribution<double>(0, 1)(rng_) < config_.dynamic_share;
+  sim::Scene scene;
+  try {
+    scene = sim::generate_scene(opt);
+  } catch (const std::runtime_error&) {
+    return false;  // no valid layout for this draw: the caller draws again
+  }
+  grid_ = std::make_unique<sim::OccupancyGrid>(scene);
+  field_ = std::make_unique<sim::GeodesicField>(*grid_, scene.goal_m);
+  goal_m_ = scene.goal_m;
   scene_seed_ = opt.seed;
-  rig_.reset(sim::generate_straight_path_scene(opt), rng_());
+  rig_.reset(scene, rng_());
+  ticks_since_plan_ = kPlanEveryTicks;
+  return true;
+}
+
+void FootholdCollector::new_episode() {
+  // the draw only when indoor episodes are asked for, so straight-path runs repeat as before
+  indoor_ = config_.scene_seeds.empty() && config_.indoor_share > 0.0 &&
+            std::uniform_real_distribution<double>(0, 1)(rng_) < config_.indoor_share;
+  bool started = false;
+  for (int attempt = 0; indoor_ && !started && attempt < 20; ++attempt) {
+    started = start_indoor_episode();
+  }
+  if (!started) {
+    indoor_ = false;
+    sim::StraightPathOptions opt;
+    opt.seed = config_.scene_seeds.empty()
+                   ? kFootholdTrainSeed + (rng_() % 1000000ULL)
+                   : config_.scene_seeds[episode_ % config_.scene_seeds.size()];
+    opt.length_m = config_.path_length_m;
+    opt.dynamic = std::uniform_real_distribution<double>(0, 1)(rng_) < config_.dynamic_share;
+    scene_seed_ = opt.seed;
+    rig_.reset(sim::generate_straight_path_scene(opt), rng_());
+  }
   episode_start_s_ = rig_.world().time_s();
+  progress_from_m_ = rig_.pose().head<2>();
+  progress_since_s_ = episode_start_s_;
   was_stance_ = {true, true};
   ++episode_;
   need_episode_ = false;
@@ -168,10 +216,37 @@ void FootholdCollector::new_episode() {
 
 void FootholdCollector::drive() {
   const Eigen::Vector3d p = rig_.pose();
+  if (indoor_) {
+    // the privileged planner's command, as the navigation policy was cloned from it: full speed
+    // when heading its way, slow or turning on the spot when not
+    if (++ticks_since_plan_ >= kPlanEveryTicks) {
+      ticks_since_plan_ = 0;
+      indoor_heading_rad_ = expert_heading(*field_, *grid_, p.head<2>(), p.z());
+    }
+    const double err = wrap_angle(indoor_heading_rad_ - p.z());
+    const double yaw_rate = std::clamp(2.0 * err, -kMaxNavYawRateRadS, kMaxNavYawRateRadS);
+    const double v = std::abs(err) < 0.3 ? config_.speed_mps : std::abs(err) < 0.7 ? 0.1 : 0.0;
+    rig_.controller().set_com_command({v, 0.0, yaw_rate}, rig_.world().time_s());
+    return;
+  }
   // hold the line y = 0 heading +x: the controller has no lateral feedback of its own
   const double yaw_rate =
       std::clamp(-1.5 * p.y() - 2.0 * p.z(), -kMaxNavYawRateRadS, kMaxNavYawRateRadS);
   rig_.controller().set_com_command({config_.speed_mps, 0.0, yaw_rate}, rig_.world().time_s());
+}
+
+bool FootholdCollector::episode_over(const Eigen::Vector3d& p, double now_s) {
+  if (!indoor_) {
+    return p.x() > config_.path_length_m + 0.5 ||
+           now_s - episode_start_s_ > config_.episode_timeout_s;
+  }
+  if ((p.head<2>() - progress_from_m_).norm() > kStuckProgressM) {
+    progress_from_m_ = p.head<2>();
+    progress_since_s_ = now_s;
+  }
+  return (p.head<2>() - goal_m_).norm() < kIndoorGoalRadiusM ||
+         now_s - progress_since_s_ > kStuckWindowS ||
+         now_s - episode_start_s_ > config_.indoor_timeout_s;
 }
 
 const std::vector<uint8_t>& FootholdCollector::observe() {
@@ -249,8 +324,7 @@ FootholdStep FootholdCollector::act(const FrontOffsets& a) {
     step.forward_speed_mps = heading.dot((p - start).head<2>()) / step.duration_s;
   }
   if (step.fell) ++falls_;
-  if (step.fell || p.x() > config_.path_length_m + 0.5 ||
-      rig_.world().time_s() - episode_start_s_ > config_.episode_timeout_s) {
+  if (step.fell || episode_over(p, rig_.world().time_s())) {
     need_episode_ = true;
     step.episode_end = true;
   }
@@ -345,6 +419,8 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     meta.label_positions = classes;
     meta.trained_samples = samples;
     meta.extra["epsilon"] = fmt::format("{}", c.epsilon);
+    meta.extra["indoor_share"] = fmt::format("{}", c.indoor_share);
+    meta.extra["nominal_class"] = c.nominal_class ? "true" : "false";
     meta.extra["epochs_per_update"] = std::to_string(c.train.epochs);
     meta.extra["classes_from_first_samples"] = std::to_string(c.warmup_samples);
     n.save(path.string(), meta, with_optimizer);
@@ -377,7 +453,13 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
   auto pick_classes = [&] {
     const std::vector<records::FootholdSample> first(buffer.begin(),
                                                      buffer.begin() + c.warmup_samples);
-    classes = choose_classes(first, c.net.classes);
+    if (c.nominal_class) {
+      classes = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+      const std::vector<double> frequent = choose_classes(first, c.net.classes - 1);
+      classes.insert(classes.end(), frequent.begin(), frequent.end());
+    } else {
+      classes = choose_classes(first, c.net.classes);
+    }
     FootholdLogRow row;
     row.event = "classes";
     row.samples = c.warmup_samples;
@@ -393,11 +475,13 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     pick_classes();
     if (fs::exists(latest)) {
       net = std::make_unique<FootholdNet>(FootholdNet::load(latest.string()));
-      if (net->meta().profile != c.profile || net->spec().backbone != c.net.backbone) {
+      if (net->meta().profile != c.profile || net->spec().backbone != c.net.backbone ||
+          net->spec().classes != c.net.classes) {
         throw std::runtime_error(fmt::format(
-            "{}: holds a '{}' {} run; this is a '{}' {} run: use "
-            "another --out folder",
-            latest.string(), net->meta().profile, net->spec().backbone, c.profile, c.net.backbone));
+            "{}: holds a '{}' {} run with {} classes; this is a '{}' {} run with {} classes "
+            "(--nominal-class): use another --out folder",
+            latest.string(), net->meta().profile, net->spec().backbone, net->spec().classes,
+            c.profile, c.net.backbone, c.net.classes));
       }
       meta.updates = net->meta().updates;
     } else {

@@ -68,6 +68,39 @@ TEST(TrainFoothold, ResumesAfterAKillAndKeepsEveryIntactSampleOfATornBuffer) {
   EXPECT_TRUE(fs::exists(out / "foothold_n16.pt"));
 }
 
+TEST(TrainFoothold, TheNominalClassIsNoAdaptationBesideTheFrequentPairs) {
+  testing::TempDir dir;
+  const fs::path out = dir.path() / "foot";
+  std::string output;
+  ASSERT_EQ(
+      run_command({QUADNAV_EXE, "train", "foothold", "--profile", "test", "--out", out.string(),
+                   "--threads", "1", "--nominal-class", "on", "--indoor-share", "0.5"},
+                  &output, {}, std::chrono::seconds(120)),
+      0)
+      << output;
+  // class 0 is the MPC's own footholds, then the four most frequent pairs
+  const size_t at =
+      output.find("classes from the first 24 samples: (+0.000 +0.000 | +0.000 +0.000) (");
+  ASSERT_NE(at, std::string::npos) << output;
+  const std::string line = output.substr(at, output.find('\n', at) - at);
+  EXPECT_EQ(std::count(line.begin(), line.end(), '('), 5) << line;
+  EXPECT_TRUE(fs::exists(out / "foothold_policy.pt"));
+  // the folder holds a 5-class run: the paper's 4 classes cannot continue it
+  EXPECT_EQ(
+      run_command({QUADNAV_EXE, "train", "foothold", "--profile", "test", "--out", out.string(),
+                   "--threads", "1", "--nominal-class", "off", "--samples", "60"},
+                  &output, {}, std::chrono::seconds(60)),
+      1);
+  EXPECT_NE(output.find("with 5 classes; this is a 'test' small run with 4 classes"),
+            std::string::npos)
+      << output;
+  EXPECT_EQ(run_command({QUADNAV_EXE, "train", "foothold", "--profile", "test", "--out",
+                         out.string(), "--indoor-share", "1.5"},
+                        &output),
+            2);
+  EXPECT_NE(output.find("--indoor-share"), std::string::npos) << output;
+}
+
 TEST(TrainNav, ResumesFromItsLatestCheckpointAndRefusesAnotherProfilesFolder) {
   testing::TempDir dir;
   const fs::path out = dir.path() / "nav";

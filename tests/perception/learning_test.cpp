@@ -661,4 +661,37 @@ TEST(FootholdCollector, StepsEndAtFrontFootLiftOffAndObjectsUnderFootCollide) {
   EXPECT_EQ(collector.steps(), 200u);
 }
 
+TEST(FootholdCollector, IndoorEpisodesWalkGeneratedScenesTowardsTheirGoals) {
+  const sim::RobotModel model =
+      sim::load_urdf(std::string(QUADNAV_ROBOTS_DIR) + "/mini_cheetah.urdf");
+  FootholdTrainConfig cfg = foothold_profile("test");
+  cfg.indoor_share = 1.0;
+  FootholdCollector collector(cfg, model, 5);
+  collector.observe();
+  const uint64_t seed = collector.scene_seed();
+  EXPECT_GE(seed, kFootholdIndoorSeed);
+  EXPECT_LT(seed, kFootholdIndoorSeed + 500000);
+  // the planner's heading takes the robot nearer its goal: the geodesic distance shrinks
+  const sim::Scene& scene = collector.rig().world().scene();
+  const sim::OccupancyGrid grid(scene);
+  const sim::GeodesicField field(grid, scene.goal_m);
+  const double before = field.distance_m(collector.rig().pose().head<2>());
+  ASSERT_TRUE(std::isfinite(before));
+  int steps = 0;
+  for (; steps < 60; ++steps) {
+    const FootholdStep s = collector.next_step(nullptr, nullptr);
+    EXPECT_FALSE(s.fell);
+    if (s.episode_end) break;
+  }
+  const double after = field.distance_m(collector.rig().pose().head<2>());
+  EXPECT_LT(after, before - 0.5) << "60 steps from " << before << " m to " << after << " m";
+  EXPECT_EQ(collector.scene_seed(), seed) << "the episode ended early";
+  // the share is a draw per episode: 0 keeps every episode on the straight path
+  cfg.indoor_share = 0.0;
+  FootholdCollector straight(cfg, model, 5);
+  straight.observe();
+  EXPECT_GE(straight.scene_seed(), kFootholdTrainSeed);
+  EXPECT_LT(straight.scene_seed(), kFootholdTrainSeed + 1000000);
+}
+
 }  // namespace

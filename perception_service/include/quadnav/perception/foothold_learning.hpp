@@ -17,6 +17,7 @@
 
 #include "quadnav/perception/nets.hpp"
 #include "quadnav/perception/walking_rig.hpp"
+#include "quadnav/sim/occupancy.hpp"
 #include "records.pb.h"
 
 namespace quadnav::perception {
@@ -58,7 +59,13 @@ struct FootholdTrainConfig {
   FootholdNetSpec net;        ///< backbone, input size (the foothold camera's), 4 classes
   double epsilon = 0.75;      ///< the paper's greedy factor
   int warmup_samples = 1000;  ///< collected before the first update; classes chosen from them
-  int update_every = 100;     ///< new samples between updates
+  /// Class 0 is no adaptation (the MPC's own footholds) and the rest are the most frequent
+  /// pairs, net.classes in all. A random A_t near zero is nearest to it, so on open floor,
+  /// where every class steps free, it is the one most collision-free samples carry, and the
+  /// net moves the feet only where the image shows the nominal footholds collide. false: the
+  /// paper's rule, every class a frequent pair.
+  bool nominal_class = false;
+  int update_every = 100;  ///< new samples between updates
   int total_samples = 2000;
   ClassifierTrainConfig train;  ///< epochs per update, batch 32, lr 1e-4
   /// Buffer sizes at which a policy trained on that many samples is kept (Table 4's n-step).
@@ -67,6 +74,12 @@ struct FootholdTrainConfig {
   double path_length_m = 5.0;
   double dynamic_share = 0.5;  ///< of the scenes, with objects relocating as the robot walks
   double episode_timeout_s = 30.0;
+  /// Of the episodes, those that walk a generated indoor scene (rooms, furniture, YCB objects,
+  /// the benchmark's kind) from its start to its goal along the privileged planner's heading,
+  /// turning and slowing as navigation does, instead of a straight path. 0: straight paths
+  /// only, as the paper's foothold study.
+  double indoor_share = 0.0;
+  double indoor_timeout_s = 60.0;  ///< an indoor episode ends here if the goal is not reached
   /// Empty: each episode draws its scene seed from kFootholdTrainSeed on. Otherwise episodes
   /// walk these straight-path seeds in turn (an evaluation on held-out scenes).
   std::vector<uint64_t> scene_seeds;
@@ -101,7 +114,9 @@ class FootholdCollector final {
 
  private:
   void new_episode();
-  void drive();  // the heading command that keeps the robot on the straight path
+  void drive();  // the command: along the straight path, or the planner's heading indoors
+  bool start_indoor_episode();  // draws an indoor scene; false when the draw has no scene
+  bool episode_over(const Eigen::Vector3d& pose, double now_s);  // path end, goal, stuck, time
 
   FootholdTrainConfig config_;
   WalkingRig rig_;
@@ -115,10 +130,22 @@ class FootholdCollector final {
   std::array<bool, 2> was_stance_{true, true};
   std::vector<uint8_t> gray_;  // the image of the last observe()
   bool need_episode_ = true;
+  // indoor episodes: the scene's static grid and the geodesic field towards its goal
+  bool indoor_ = false;
+  std::unique_ptr<sim::OccupancyGrid> grid_;
+  std::unique_ptr<sim::GeodesicField> field_;
+  Eigen::Vector2d goal_m_ = Eigen::Vector2d::Zero();
+  double indoor_heading_rad_ = 0.0;  // the planner's heading, refreshed every few ticks
+  int ticks_since_plan_ = 0;
+  Eigen::Vector2d progress_from_m_ = Eigen::Vector2d::Zero();  // where it last made progress
+  double progress_since_s_ = 0.0;
 };
 
 /// Seeds of the straight-path scenes the trainer walks (Table 4 evaluates on others).
 inline constexpr uint64_t kFootholdTrainSeed = 300000;
+/// Seeds of the indoor scenes it walks (`indoor_share`): 5000000-5499999, apart from the test
+/// seeds, the navigation trainer's and evaluations' ranges and the straight paths'.
+inline constexpr uint64_t kFootholdIndoorSeed = 5000000;
 
 struct FootholdLogRow {
   std::string event;  ///< update | snapshot | classes
