@@ -224,6 +224,10 @@ TrainCommands::TrainCommands(CLI::App& app) {
                    "pairs, 5 classes; off: the paper's 4 most frequent pairs (default: the "
                    "profile's)")
       ->check(CLI::IsMember({"on", "off"}));
+  foothold_
+      ->add_option("--path-objects", foothold_opts_.path_objects,
+                   "YCB objects lying on each straight path (default: the profile's, 5)")
+      ->check(CLI::Range(1, 40));
   foothold_rl_ = train->add_subcommand(
       "foothold-rl",
       "The RL foothold baseline: the same walking rig as `train foothold` (5 m straight paths "
@@ -620,6 +624,7 @@ int train_foothold_command(const TrainOptions& o, const std::string& command_lin
   }
   if (o.epochs > 0) c.train.epochs = o.epochs;
   if (o.indoor_share >= 0.0) c.indoor_share = o.indoor_share;
+  if (o.path_objects > 0) c.path_objects = o.path_objects;
   if (!o.nominal_class.empty()) {
     c.nominal_class = o.nominal_class == "on";
     c.net.classes = c.nominal_class ? 5 : 4;

@@ -197,6 +197,7 @@ void FootholdCollector::new_episode() {
                    ? kFootholdTrainSeed + (rng_() % 1000000ULL)
                    : config_.scene_seeds[episode_ % config_.scene_seeds.size()];
     opt.length_m = config_.path_length_m;
+    opt.objects = config_.path_objects;
     opt.dynamic = std::uniform_real_distribution<double>(0, 1)(rng_) < config_.dynamic_share;
     scene_seed_ = opt.seed;
     rig_.reset(sim::generate_straight_path_scene(opt), rng_());
@@ -421,6 +422,7 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     meta.extra["epsilon"] = fmt::format("{}", c.epsilon);
     meta.extra["indoor_share"] = fmt::format("{}", c.indoor_share);
     meta.extra["nominal_class"] = c.nominal_class ? "true" : "false";
+    meta.extra["path_objects"] = std::to_string(c.path_objects);
     meta.extra["epochs_per_update"] = std::to_string(c.train.epochs);
     meta.extra["classes_from_first_samples"] = std::to_string(c.warmup_samples);
     n.save(path.string(), meta, with_optimizer);

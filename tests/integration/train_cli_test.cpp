@@ -72,11 +72,11 @@ TEST(TrainFoothold, TheNominalClassIsNoAdaptationBesideTheFrequentPairs) {
   testing::TempDir dir;
   const fs::path out = dir.path() / "foot";
   std::string output;
-  ASSERT_EQ(
-      run_command({QUADNAV_EXE, "train", "foothold", "--profile", "test", "--out", out.string(),
-                   "--threads", "1", "--nominal-class", "on", "--indoor-share", "0.5"},
-                  &output, {}, std::chrono::seconds(120)),
-      0)
+  ASSERT_EQ(run_command({QUADNAV_EXE, "train", "foothold", "--profile", "test", "--out",
+                         out.string(), "--threads", "1", "--nominal-class", "on", "--indoor-share",
+                         "0.5", "--path-objects", "8"},
+                        &output, {}, std::chrono::seconds(120)),
+            0)
       << output;
   // class 0 is the MPC's own footholds, then the four most frequent pairs
   const size_t at =
@@ -99,6 +99,11 @@ TEST(TrainFoothold, TheNominalClassIsNoAdaptationBesideTheFrequentPairs) {
                         &output),
             2);
   EXPECT_NE(output.find("--indoor-share"), std::string::npos) << output;
+  EXPECT_EQ(run_command({QUADNAV_EXE, "train", "foothold", "--profile", "test", "--out",
+                         out.string(), "--path-objects", "0"},
+                        &output),
+            2);
+  EXPECT_NE(output.find("--path-objects"), std::string::npos) << output;
 }
 
 TEST(TrainNav, ResumesFromItsLatestCheckpointAndRefusesAnotherProfilesFolder) {

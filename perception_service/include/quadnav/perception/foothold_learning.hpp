@@ -18,6 +18,7 @@
 #include "quadnav/perception/nets.hpp"
 #include "quadnav/perception/walking_rig.hpp"
 #include "quadnav/sim/occupancy.hpp"
+#include "quadnav/sim/scene_generator.hpp"
 #include "records.pb.h"
 
 namespace quadnav::perception {
@@ -72,6 +73,7 @@ struct FootholdTrainConfig {
   std::vector<int> snapshots{100, 300, 500, 900, 1500};
   double speed_mps = 0.3;
   double path_length_m = 5.0;
+  int path_objects = sim::kSmallObjectsPerScene;  ///< objects lying on each straight path
   double dynamic_share = 0.5;  ///< of the scenes, with objects relocating as the robot walks
   double episode_timeout_s = 30.0;
   /// Of the episodes, those that walk a generated indoor scene (rooms, furniture, YCB objects,
