@@ -9,6 +9,7 @@
 #include <fstream>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <regex>
 #include <set>
 #include <sstream>
@@ -99,6 +100,41 @@ std::vector<std::string> joint_names_in_document_order(const std::string& xml) {
   return names;
 }
 
+// Where `text` stops being well-formed UTF-8 (or holds a NUL), if it does. TinyXML, under
+// urdfdom, steps over a multi-byte character by its lead byte's length without checking the
+// bytes it skips, so a stray lead byte near the end reads past the text (found by urdf_fuzz).
+std::optional<size_t> first_bad_utf8(const std::string& text) {
+  const auto* b = reinterpret_cast<const unsigned char*>(text.data());
+  const size_t n = text.size();
+  for (size_t i = 0; i < n;) {
+    const unsigned char c = b[i];
+    size_t len = 0;
+    if (c == 0) return i;
+    if (c < 0x80) {
+      len = 1;
+    } else if (c >= 0xC2 && c <= 0xDF) {
+      len = 2;
+    } else if (c >= 0xE0 && c <= 0xEF) {
+      len = 3;
+    } else if (c >= 0xF0 && c <= 0xF4) {
+      len = 4;
+    } else {
+      return i;  // a continuation byte without a lead, or a lead UTF-8 does not have
+    }
+    if (i + len > n) return i;
+    for (size_t k = 1; k < len; ++k) {
+      if ((b[i + k] & 0xC0) != 0x80) return i;
+    }
+    // no overlong three- and four-byte forms, no surrogates, nothing past U+10FFFF
+    if ((c == 0xE0 && b[i + 1] < 0xA0) || (c == 0xED && b[i + 1] > 0x9F) ||
+        (c == 0xF0 && b[i + 1] < 0x90) || (c == 0xF4 && b[i + 1] > 0x8F)) {
+      return i;
+    }
+    i += len;
+  }
+  return std::nullopt;
+}
+
 }  // namespace
 
 int RobotModel::link_index(const std::string& link_name) const {
@@ -115,6 +151,11 @@ double RobotModel::total_mass_kg() const {
 }
 
 RobotModel parse_urdf(const std::string& xml, const std::string& origin) {
+  if (const std::optional<size_t> bad = first_bad_utf8(xml)) {
+    throw UrdfError(fmt::format("{}: byte {} (0x{:02x}) is {}: a URDF file is UTF-8 text", origin,
+                                *bad, static_cast<unsigned char>(xml[*bad]),
+                                xml[*bad] == '\0' ? "a NUL" : "not well-formed UTF-8"));
+  }
   urdf::ModelInterfaceSharedPtr urdf_model;
   CollectingHandler handler;
   {

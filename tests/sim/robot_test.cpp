@@ -106,6 +106,26 @@ TEST(Urdf, BadUrdfNamesTheElement) {
   EXPECT_THROW(load_urdf("/nonexistent/robot.urdf"), UrdfError);
 }
 
+// found by tests/fuzz/urdf_fuzz: TinyXML (under urdfdom) read past the text after a stray
+// UTF-8 lead byte; such text is refused, naming the byte, before it reaches the parser
+TEST(Urdf, TextThatIsNotUtf8IsRefusedByItsByte) {
+  const std::string base =
+      "<robot name='r'><link name='base'><inertial><mass value='1'/>"
+      "<inertia ixx='1' iyy='1' izz='1' ixy='0' ixz='0' iyz='0'/></inertial></link></robot>";
+  EXPECT_EQ(parse_urdf("<!-- caf\xc3\xa9, \xe2\x82\xac, \xf0\x9f\x90\x95 -->" + base, "ok.urdf")
+                .links.size(),
+            1u)
+      << "well-formed multi-byte characters parse";
+  EXPECT_THAT(urdf_error(base + "<!-- \xde"),
+              HasSubstr("bad.urdf: byte 150 (0xde) is not well-formed UTF-8"));
+  EXPECT_THAT(urdf_error("<!-- \xde\xde\xde -->" + base), HasSubstr("byte 5 (0xde)"));
+  EXPECT_THAT(urdf_error("<!-- \x80 -->" + base), HasSubstr("byte 5 (0x80)"));
+  EXPECT_THAT(urdf_error("<!-- \xc0\xaf -->" + base), HasSubstr("byte 5 (0xc0)"));
+  EXPECT_THAT(urdf_error("<!-- \xed\xa0\x80 -->" + base), HasSubstr("byte 5 (0xed)"));
+  EXPECT_THAT(urdf_error(std::string("<!-- \0 -->", 10) + base),
+              HasSubstr("byte 5 (0x00) is a NUL"));
+}
+
 // found by tests/fuzz/urdf_fuzz: urdfdom accepts a link that is the child of two joints
 TEST(Urdf, LinksThatDoNotFormATreeAreRefused) {
   const std::string base =
