@@ -712,7 +712,9 @@ records::EpisodeRecord run_episode(WorkerSet& w, EpisodeIo& io, const EpisodeJob
         events.pop_front();
         if (e.kind == quadnav_msg_EVENT_COLLISION) {
           ++collisions;
-          stuck.collision(t, std::string(services::field_view(e.other)));
+          const std::string other(services::field_view(e.other));
+          rec.add_collision_contacts(other);
+          stuck.collision(t, other);
         } else if (e.kind == quadnav_msg_EVENT_FALL) {
           ++falls;
         } else if (e.kind == quadnav_msg_EVENT_TARGET_MOVED) {

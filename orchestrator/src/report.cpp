@@ -469,6 +469,45 @@ std::string paired_markdown(const ReportInput& input, const PaperTable& table) {
       reference, rows);
 }
 
+// which part of the robot touched, per policy: foothold adaptation is meant to keep the feet
+// (and the shanks above them) off small obstacles, the navigation policy the trunk off walls
+std::string body_parts_markdown(const ReportInput& input, const PaperTable& table) {
+  std::string rows;
+  for (const std::string& scene_type : scene_order(table, input.results)) {
+    for (const std::string& policy : policy_order(table, input.results)) {
+      BodyPartCounts sum;
+      uint64_t steps = 0;
+      size_t episodes = 0;
+      bool complete = true;
+      for (const records::EpisodeRecord& r : input.episodes) {
+        if (r.policy() != policy || r.scene_type() != scene_type || is_failed(r)) continue;
+        const std::optional<BodyPartCounts> c = collisions_by_part(r);
+        if (!c) {
+          complete = false;
+          break;
+        }
+        sum.feet += c->feet;
+        sum.legs += c->legs;
+        sum.trunk += c->trunk;
+        steps += r.steps();
+        ++episodes;
+      }
+      if (!complete || episodes == 0 || steps == 0) continue;
+      const double n = static_cast<double>(steps);
+      rows += fmt::format("| {} | {} | {} | {} ({:.3f}) | {} ({:.3f}) | {} ({:.3f}) |\n",
+                          scene_type, policy, episodes, sum.feet, sum.feet / n, sum.legs,
+                          sum.legs / n, sum.trunk, sum.trunk / n);
+    }
+  }
+  if (rows.empty()) return "";
+  return "\n## Where the robot touched\n\nCollisions by the link that touched, summed over "
+         "the episodes that ran, with collisions per step in parentheses: feet (the toe "
+         "spheres), legs (abad links, thighs, shanks) and the trunk. A cell whose records "
+         "predate this count is left out.\n\n| Obstacles | Policy | Episodes | Feet | Legs | "
+         "Trunk |\n|---|---|---|---|---|---|\n" +
+         rows;
+}
+
 std::string report_markdown(const ReportInput& input, const PaperTable& table,
                             const std::vector<std::string>& plots) {
   std::string out = fmt::format("# quadnav benchmark: {}\n\n", input.suite);
@@ -488,6 +527,7 @@ std::string report_markdown(const ReportInput& input, const PaperTable& table,
                            scene_type, cell->episodes, cell->failed);
 
   out += paired_markdown(input, table);
+  out += body_parts_markdown(input, table);
 
   if (!plots.empty()) {
     out += "\n## Plots\n\n";
@@ -536,6 +576,34 @@ double paper_value(const PaperTable& table, std::string_view scene_type, std::st
   return kNaN;
 }
 
+BodyPart body_part(std::string_view link) {
+  if (link == "trunk") return BodyPart::kTrunk;
+  constexpr std::string_view kFoot = "_foot";
+  if (link.size() >= kFoot.size() && link.substr(link.size() - kFoot.size()) == kFoot) {
+    return BodyPart::kFoot;
+  }
+  return BodyPart::kLeg;
+}
+
+std::optional<BodyPartCounts> collisions_by_part(const records::EpisodeRecord& r) {
+  if (static_cast<uint32_t>(r.collision_contacts_size()) != r.collisions()) return std::nullopt;
+  BodyPartCounts c;
+  for (const std::string& contact : r.collision_contacts()) {
+    switch (body_part(std::string_view(contact).substr(0, contact.find(':')))) {
+      case BodyPart::kFoot:
+        ++c.feet;
+        break;
+      case BodyPart::kLeg:
+        ++c.legs;
+        break;
+      case BodyPart::kTrunk:
+        ++c.trunk;
+        break;
+    }
+  }
+  return c;
+}
+
 std::string episodes_csv(const std::vector<records::EpisodeRecord>& episodes) {
   auto text = [](const std::string& s) {
     if (s.find_first_of(",\"\r\n") == std::string::npos) return s;
@@ -545,13 +613,19 @@ std::string episodes_csv(const std::vector<records::EpisodeRecord>& episodes) {
   };
   std::string out =
       "episode,policy,scene_type,scene_seed,task,outcome,reason,spl,geodesic_m,path_m,steps,"
-      "collisions,falls,duration_s,wall_s,worker,attempt\n";
+      "collisions,falls,duration_s,wall_s,worker,attempt,collisions_feet,collisions_legs,"
+      "collisions_trunk\n";
   for (const records::EpisodeRecord& r : episodes) {
-    out += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", r.episode(),
+    // a record from before the links were kept leaves the three counts empty
+    std::string parts = ",,";
+    if (const std::optional<BodyPartCounts> c = collisions_by_part(r)) {
+      parts = fmt::format("{},{},{}", c->feet, c->legs, c->trunk);
+    }
+    out += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", r.episode(),
                        text(r.policy()), text(r.scene_type()), r.scene_seed(), r.task(),
                        text(r.outcome()), text(r.reason()), r.spl(), r.geodesic_m(), r.path_m(),
                        r.steps(), r.collisions(), r.falls(), r.duration_s(), r.wall_s(), r.worker(),
-                       r.attempt());
+                       r.attempt(), parts);
   }
   return out;
 }

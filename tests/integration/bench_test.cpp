@@ -50,6 +50,11 @@ TEST(Bench, TwoEpisodesEndToEndWriteRecordsAndAReport) {
     EXPECT_GT(e.steps(), 0u);
     EXPECT_GT(e.trajectory_xy_size(), 2);
     EXPECT_GT(e.geodesic_m(), 0.0);
+    // every collision names the robot link that touched and what it touched
+    EXPECT_EQ(static_cast<uint32_t>(e.collision_contacts_size()), e.collisions());
+    for (const std::string& c : e.collision_contacts()) {
+      EXPECT_NE(c.find(':'), std::string::npos) << c;
+    }
   }
   const std::string json = testing::read_text(out / "results.json");
   EXPECT_NE(json.find("\"front-only\""), std::string::npos) << json;
@@ -543,6 +548,10 @@ void expect_same_runs(const std::string& suite, int episodes, const std::vector<
     EXPECT_EQ(a.outcome(), b.outcome()) << key << warnings();
     EXPECT_EQ(a.steps(), b.steps()) << key << warnings();
     EXPECT_EQ(a.collisions(), b.collisions()) << key << warnings();
+    EXPECT_EQ(
+        std::vector<std::string>(a.collision_contacts().begin(), a.collision_contacts().end()),
+        std::vector<std::string>(b.collision_contacts().begin(), b.collision_contacts().end()))
+        << key << warnings();
     EXPECT_EQ(a.duration_s(), b.duration_s()) << key << warnings();
     ASSERT_EQ(a.trajectory_xy_size(), b.trajectory_xy_size()) << key << warnings();
     for (int i = 0; i < a.trajectory_xy_size(); ++i) {

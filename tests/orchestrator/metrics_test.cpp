@@ -413,6 +413,42 @@ ReportInput report_input(const std::string& suite, const std::vector<std::string
   return in;
 }
 
+TEST(BodyParts, LinksNameTheFeetTheTrunkAndTheRestOfTheLegs) {
+  EXPECT_EQ(body_part("FR_foot"), BodyPart::kFoot);
+  EXPECT_EQ(body_part("HL_foot"), BodyPart::kFoot);
+  EXPECT_EQ(body_part("trunk"), BodyPart::kTrunk);
+  EXPECT_EQ(body_part("FL_shank"), BodyPart::kLeg);
+  EXPECT_EQ(body_part("HR_abad_link"), BodyPart::kLeg);
+  EXPECT_EQ(body_part("foot"), BodyPart::kLeg);  // no leg prefix: not one of the toe spheres
+}
+
+TEST(WriteReport, CollisionsByBodyPartWhenEveryRecordNamesItsLinks) {
+  TempDir tmp;
+  const fs::path dir = tmp.path() / "report";
+  ReportInput in = report_input("table2", {"ours", "base-nav"}, {"static"}, dir);
+  for (records::EpisodeRecord& r : in.episodes) {
+    r.set_collisions(3);
+    r.set_steps(100);
+    for (const char* c : {"FR_foot:banana_0", "FL_shank:wall_2_a", "trunk:chair_1_leg_0"}) {
+      r.add_collision_contacts(c);
+    }
+  }
+  // one base-nav record lacks a link: its cell is left out, not counted short
+  in.episodes.back().set_collisions(4);
+  ASSERT_EQ(in.episodes.back().policy(), "base-nav");
+  in.results = aggregate(in.episodes);
+  write_report(in);
+
+  const std::string md = read_text(dir / "report.md");
+  EXPECT_THAT(md, HasSubstr("## Where the robot touched"));
+  EXPECT_THAT(md, HasSubstr("| static | ours | 2 | 2 (0.010) | 2 (0.010) | 2 (0.010) |"));
+  EXPECT_EQ(line_starting(md, "| static | base-nav | 2 |"), "") << md;
+  const std::vector<std::string> csv = lines_of(read_text(dir / "episodes.csv"));
+  ASSERT_EQ(csv.size(), in.episodes.size() + 1);
+  EXPECT_THAT(csv[1], ::testing::EndsWith(",1,1,1"));
+  EXPECT_THAT(csv.back(), ::testing::EndsWith(",,,"));
+}
+
 TEST(WriteReport, Table2FilesAndPaperNumbers) {
   TempDir tmp;
   const fs::path dir = tmp.path() / "report";
@@ -438,7 +474,8 @@ TEST(WriteReport, Table2FilesAndPaperNumbers) {
   ASSERT_EQ(csv.size(), in.episodes.size() + 1);
   EXPECT_EQ(csv[0],
             "episode,policy,scene_type,scene_seed,task,outcome,reason,spl,geodesic_m,path_m,"
-            "steps,collisions,falls,duration_s,wall_s,worker,attempt");
+            "steps,collisions,falls,duration_s,wall_s,worker,attempt,collisions_feet,"
+            "collisions_legs,collisions_trunk");
   EXPECT_THAT(csv[1], HasSubstr(",ours,static,7,0,"));
   EXPECT_THAT(md, HasSubstr("2026-12-20T10:00:00Z"));
   EXPECT_THAT(md, HasSubstr("quadnav bench table2"));

@@ -86,9 +86,26 @@ struct ReportInput {
   std::function<std::optional<sim::Scene>(const records::EpisodeRecord&)> scene_of;
 };
 
+/// Where a collision touched the robot, by its URDF link: a foot ("*_foot", the toe sphere),
+/// the trunk ("trunk"), or the rest of a leg (abad link, thigh, shank).
+enum class BodyPart { kFoot, kLeg, kTrunk };
+BodyPart body_part(std::string_view link);
+
+struct BodyPartCounts {
+  uint32_t feet = 0;
+  uint32_t legs = 0;
+  uint32_t trunk = 0;
+};
+
+/// A record's collisions by body part; nothing when its links do not account for every
+/// collision (a record written before they were kept).
+std::optional<BodyPartCounts> collisions_by_part(const records::EpisodeRecord& r);
+
 /// One line per record: episode, policy, scene_type, scene_seed, task, outcome, reason, spl,
-/// geodesic_m, path_m, steps, collisions, falls, duration_s, wall_s, worker, attempt, after a
-/// header naming them. Text fields are quoted when they hold a comma, quote or line break.
+/// geodesic_m, path_m, steps, collisions, falls, duration_s, wall_s, worker, attempt,
+/// collisions_feet, collisions_legs, collisions_trunk (the last three empty for a record
+/// without its collisions' links), after a header naming them. Text fields are quoted when
+/// they hold a comma, quote or line break.
 std::string episodes_csv(const std::vector<records::EpisodeRecord>& episodes);
 
 /// How each worker of a run did, for the end of `quadnav bench`: "workers: 0: 186 episodes at
