@@ -193,6 +193,17 @@ TrainCommands::TrainCommands(CLI::App& app) {
       ->check(CLI::IsMember({"rl", "classifier", "zero", "random", "fixed"}));
   eval_foothold_->add_option("--threads", eval_foothold_opts_.threads, "libtorch threads")
       ->check(CLI::Range(1, 64));
+  eval_foothold_
+      ->add_option("--foothold-rule", eval_foothold_opts_.foothold_rule,
+                   "how the classifier arm picks its class, as perception_service's "
+                   "foothold_rule: most_likely (default) or collision_free")
+      ->check(CLI::IsMember({"most_likely", "collision_free"}));
+  eval_foothold_opts_.foothold_nominal_margin = perception::kDefaultNominalMarginNats;
+  eval_foothold_
+      ->add_option("--foothold-nominal-margin", eval_foothold_opts_.foothold_nominal_margin,
+                   "as perception_service's foothold_nominal_margin: how many nats another class "
+                   "must beat the no-adaptation class by (default 1, the service's)")
+      ->check(CLI::Range(0.0, 50.0));
 
   foothold_ = train->add_subcommand(
       "foothold",
@@ -410,8 +421,10 @@ int eval_foothold_command(const EvalFootholdOptions& o) {
     const uint64_t seed = perception::foothold_rl_eval_seed(o.seed);
     using Arm = perception::RlEvalArm;
     auto walk = [&](Arm arm, int fixed_class, const std::string& name) {
+      const perception::FootholdRule rule{o.foothold_rule == "collision_free",
+                                          o.foothold_nominal_margin};
       const auto ev = perception::evaluate_foothold_rl(c, model, &rl, arm, o.decisions, seed,
-                                                       &classifier, fixed_class);
+                                                       &classifier, fixed_class, rule);
       std::cout << fmt::format(
           "{}: {} decisions: collision-free {:.3f}, falls/step {:.4f}, reward {:.3f}, speed "
           "{:.3f} m/s, offsets changed at {:.2f} of decisions\n",

@@ -91,6 +91,41 @@ int nearest_class(const std::vector<double>& classes, const float* o) {
   return best;
 }
 
+std::vector<double> exploration_shares(const std::vector<double>& classes, int grid) {
+  const size_t k = classes.size() / 6;
+  if (k == 0 || classes.size() != 6 * k || grid < 2) {
+    throw std::invalid_argument(fmt::format(
+        "exploration_shares: a class table of 6 values a class and a grid of at least 2 (got {} "
+        "values, grid {})",
+        classes.size(), grid));
+  }
+  // the grid's cell centres over [-0.1, 0.1]^2, each pulled in to the 0.1 m disc as the
+  // collector's draw is: every point stands for the same share of the draw
+  std::vector<Eigen::Vector2f> foot;
+  for (int i = 0; i < grid; ++i) {
+    for (int j = 0; j < grid; ++j) {
+      Eigen::Vector2f a(-0.1f + 0.2f * (static_cast<float>(i) + 0.5f) / static_cast<float>(grid),
+                        -0.1f + 0.2f * (static_cast<float>(j) + 0.5f) / static_cast<float>(grid));
+      if (a.norm() > 0.1f) a *= 0.1f / a.norm();
+      foot.push_back(a);
+    }
+  }
+  std::vector<double> counts(k, 0.0);
+  float o[6] = {0, 0, 0, 0, 0, 0};
+  for (const Eigen::Vector2f& fr : foot) {
+    o[0] = fr.x();
+    o[1] = fr.y();
+    for (const Eigen::Vector2f& fl : foot) {
+      o[3] = fl.x();
+      o[4] = fl.y();
+      counts[static_cast<size_t>(nearest_class(classes, o))] += 1.0;
+    }
+  }
+  const double total = static_cast<double>(foot.size()) * static_cast<double>(foot.size());
+  for (double& c : counts) c /= total;
+  return counts;
+}
+
 std::optional<records::FootholdSample> annotate(const FootholdStep& step, uint64_t scene_seed,
                                                 uint64_t episode, uint64_t step_index) {
   if (step.collided || step.fell || step.gray.empty()) return std::nullopt;

@@ -159,7 +159,8 @@ void append_csv(const fs::path& file, const FootholdRlLogRow& r) {
 
 FootholdRlEval evaluate_foothold_rl(const FootholdRlTrainConfig& c, const sim::RobotModel& model,
                                     const FootholdRlNet* net, RlEvalArm arm, int steps,
-                                    uint64_t seed, const FootholdNet* classifier, int fixed_class) {
+                                    uint64_t seed, const FootholdNet* classifier, int fixed_class,
+                                    const FootholdRule& rule) {
   if (arm == RlEvalArm::kPolicy && net == nullptr) {
     throw std::invalid_argument("evaluate_foothold_rl: the policy arm needs a net");
   }
@@ -175,6 +176,11 @@ FootholdRlEval evaluate_foothold_rl(const FootholdRlTrainConfig& c, const sim::R
         fmt::format("evaluate_foothold_rl: fixed class {} is not one of the classifier's 0..{}",
                     fixed_class, classifier->spec().classes - 1));
   }
+  const bool nominal = uses_classifier && has_nominal_class(classifier->meta().label_positions);
+  const std::vector<double> log_shares =
+      uses_classifier && rule.collision_free
+          ? foothold_log_shares(classifier->meta().label_positions)
+          : std::vector<double>{};
   FootholdCollector env(collector_config(c), model, seed);
   std::mt19937_64 rng(seed ^ 0xe7a1ULL);
   FootholdRlEval ev;
@@ -196,8 +202,11 @@ FootholdRlEval evaluate_foothold_rl(const FootholdRlTrainConfig& c, const sim::R
       offsets = action_offsets(static_cast<int>(rng() % kRlFootholdActions));
     } else if (uses_classifier) {
       const auto& table = classifier->meta().label_positions;
-      const int cls =
-          arm == RlEvalArm::kFixed ? fixed_class : argmax(classifier->logits(gray.data(), 1));
+      int cls = fixed_class;
+      if (arm == RlEvalArm::kClassifier) {
+        logits = classifier->logits(gray.data(), 1);
+        cls = foothold_class(logits, rule, log_shares, nominal);
+      }
       for (int i = 0; i < 6; ++i) offsets[i] = static_cast<float>(table[cls * 6 + i]);
     }
     if (k > 0 && offsets != previous) ++changed;

@@ -138,6 +138,7 @@ struct Settings {
   /// proprioception) | fixed (the same offsets for every frame: what not looking is worth)
   std::string foothold_mode = "policy";
   FrontOffsets fixed_offsets{};  ///< foothold_mode fixed: FR x, y, z, FL x, y, z (z stays 0)
+  FootholdRule foothold_rule;    ///< foothold_mode policy: how the classifier's outputs decide
   /// sample (as validated in training) | most_likely
   std::string nav_actions = "sample";
   double nav_temperature = 1.0;  ///< nav_actions sample: softmax(logits / nav_temperature)
@@ -168,6 +169,38 @@ void lower_thread_priority(int more, const Logger& log) {
 std::string model_path(const std::string& configured, const std::string& shipped) {
   return configured.empty() ? sim::find_data_file("models/" + shipped) : configured;
 }
+
+// which foothold class each decision took, reported as shares every stats period: how often
+// the feet are moved at all (class 0 of a table with the nominal class moves none)
+class LabelLog final {
+ public:
+  void add(int label) {
+    std::lock_guard lock(mutex_);
+    if (label < 0) return;
+    if (static_cast<size_t>(label) >= counts_.size()) counts_.resize(label + 1, 0);
+    ++counts_[static_cast<size_t>(label)];
+  }
+  void report(const Logger& log) {
+    std::vector<uint64_t> c;
+    {
+      std::lock_guard lock(mutex_);
+      c.swap(counts_);
+    }
+    uint64_t total = 0;
+    for (const uint64_t n : c) total += n;
+    if (total == 0) return;
+    std::string shares;
+    for (size_t k = 0; k < c.size(); ++k) {
+      shares += fmt::format("{}{} {:.0f}%", k == 0 ? "" : ", ", k,
+                            100.0 * static_cast<double>(c[k]) / static_cast<double>(total));
+    }
+    log->info("foothold classes over {} decisions: {}", total, shares);
+  }
+
+ private:
+  std::mutex mutex_;
+  std::vector<uint64_t> counts_;
+};
 
 // inference times of one net, reported as percentiles every stats period
 class LatencyLog final {
@@ -201,6 +234,9 @@ double yaw_of(const double (&q)[4]) {
   return std::atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z));
 }
 
+// the paper's rule, with a nominal class kept unless another beats it by a margin
+constexpr const char* kDefaultFootholdRule = "most_likely";
+
 class PerceptionService final : public ServiceBody {
  public:
   void configure(const Config& c) override {
@@ -224,6 +260,11 @@ class PerceptionService final : public ServiceBody {
         throw ConfigError(c.where(key) + ": only foothold_mode fixed holds fixed offsets");
       }
     }
+    s_.foothold_rule.collision_free =
+        c.get_choice("foothold_rule", kDefaultFootholdRule, {"most_likely", "collision_free"}) ==
+        "collision_free";
+    s_.foothold_rule.nominal_margin = c.get<double>(
+        "foothold_nominal_margin", kDefaultNominalMarginNats, Range<double>{0.0, 50.0});
     s_.nav_actions = c.get_choice("nav_actions", "sample", {"sample", "most_likely"});
     s_.nav_temperature =
         c.get<double>("nav_temperature", s_.nav_temperature, Range<double>{0.01, 100.0});
@@ -255,8 +296,8 @@ class PerceptionService final : public ServiceBody {
     if (s_.foothold_enabled && s_.foothold_mode == "policy") {
       try {
         const std::string foot = model_path(s_.foothold_model, "foothold_policy.pt");
-        foothold_ =
-            std::make_unique<FootholdPolicy>(foot, PolicyNoise{s_.input_noise, s_.output_noise, 2});
+        foothold_ = std::make_unique<FootholdPolicy>(
+            foot, PolicyNoise{s_.input_noise, s_.output_noise, 2}, s_.foothold_rule);
       } catch (const std::exception& e) {
         throw ConfigError(c.where("foothold_model") + ": " + e.what());
       }
@@ -317,6 +358,7 @@ class PerceptionService final : public ServiceBody {
 
     LatencyLog nav_latency("navigation");
     LatencyLog foot_latency("foothold");
+    LabelLog foot_labels;
     std::atomic<uint64_t> bad_frames{0};
     std::atomic<bool> waiting_for_goal{true};
     const double period_s = 1.0 / s_.rate_hz;
@@ -754,6 +796,7 @@ class PerceptionService final : public ServiceBody {
           foothold_->reseed(draw_seed(episode.seed(), frame->header.stamp_ns));
           const FootholdDecision d = foothold_->decide(frame->pixels, frame->width, frame->height);
           foot_latency.add(d.inference_ms);
+          foot_labels.add(d.label);
           msg::FootholdOffset o{};
           o.source_frame_id = frame->frame_id;
           // FR, FL from the policy; the hind feet imitate them (section 4.1)
@@ -843,6 +886,7 @@ class PerceptionService final : public ServiceBody {
       if (std::chrono::steady_clock::now() >= next_report) {
         nav_latency.report(ctx.log());
         foot_latency.report(ctx.log());
+        foot_labels.report(ctx.log());
         next_report += std::chrono::milliseconds(static_cast<int64_t>(s_.stats_period_s * 1000));
       }
     }
@@ -850,6 +894,7 @@ class PerceptionService final : public ServiceBody {
     if (foot_thread) foot_thread->join();
     nav_latency.report(ctx.log());
     foot_latency.report(ctx.log());
+    foot_labels.report(ctx.log());
     return kExitOk;
   }
 
@@ -915,7 +960,9 @@ int main(int argc, char** argv) {
        "the shipped models/), foothold_enabled, foothold_mode (policy | heuristic | rl: the RL "
        "baseline, which also reads sensor/joint_state | fixed: the offsets foothold_fixed_fr_x_m, "
        "foothold_fixed_fr_y_m, foothold_fixed_fl_x_m, foothold_fixed_fl_y_m for every frame), "
-       "nav_enabled, rate_hz, "
+       "foothold_rule (most_likely | collision_free: the class most likely to step free, the "
+       "exploration draw's share divided out), foothold_nominal_margin (how far another class "
+       "must beat the no-adaptation class), nav_enabled, rate_hz, "
        "input_noise, output_noise (the paper's 0.01), "
        "threads_per_net, stats_period_s. See docs/perception.md."},
       body);

@@ -7,6 +7,7 @@
 #include <fmt/format.h>
 
 #include "quadnav/perception/checkpoint_meta.hpp"
+#include "quadnav/perception/foothold_learning.hpp"
 
 namespace quadnav::perception {
 namespace {
@@ -136,11 +137,65 @@ NavDecision NavigationPolicy::decide(const float* depth_m, int width, int height
   return d;
 }
 
-FootholdPolicy::FootholdPolicy(const std::string& checkpoint, PolicyNoise noise)
+FootholdPolicy::FootholdPolicy(const std::string& checkpoint, PolicyNoise noise, FootholdRule rule)
     : net_(FootholdNet::load(checkpoint)),
       frozen_(net_.frozen()),
+      rule_(rule),
       noise_(noise),
-      rng_(noise.seed ^ 0xf007ULL) {}
+      rng_(noise.seed ^ 0xf007ULL) {
+  const auto& table = net_.meta().label_positions;
+  if (table.size() != 6u * static_cast<size_t>(net_.spec().classes)) {
+    throw CheckpointError(fmt::format("{}: its class table holds {} values; {} classes need {}",
+                                      checkpoint, table.size(), net_.spec().classes,
+                                      6 * net_.spec().classes));
+  }
+  nominal_ = has_nominal_class(table);
+  if (rule_.collision_free) {
+    try {
+      log_shares_ = foothold_log_shares(table);
+    } catch (const std::invalid_argument& e) {
+      throw CheckpointError(fmt::format("{}: {}", checkpoint, e.what()));
+    }
+  }
+}
+
+bool has_nominal_class(const std::vector<double>& classes) {
+  return classes.size() >= 6 &&
+         std::all_of(classes.begin(), classes.begin() + 6, [](double v) { return v == 0.0; });
+}
+
+std::vector<double> foothold_log_shares(const std::vector<double>& classes) {
+  std::vector<double> out;
+  for (const double q : exploration_shares(classes)) {
+    if (q <= 0.0) {
+      throw std::invalid_argument(fmt::format(
+          "class {} gets no share of the exploration draw, so foothold_rule: collision_free "
+          "cannot weigh it; use foothold_rule: most_likely",
+          out.size()));
+    }
+    out.push_back(std::log(q));
+  }
+  return out;
+}
+
+int foothold_class(std::vector<float>& logits, const FootholdRule& rule,
+                   const std::vector<double>& log_shares, bool nominal) {
+  if (rule.collision_free) {
+    if (log_shares.size() != logits.size()) {
+      throw std::invalid_argument(fmt::format("foothold_class: {} log shares for {} classes",
+                                              log_shares.size(), logits.size()));
+    }
+    for (size_t c = 0; c < logits.size(); ++c) {
+      logits[c] = static_cast<float>(logits[c] - log_shares[c]);
+    }
+  }
+  int label = argmax(logits);
+  if (nominal && label != 0 &&
+      logits[static_cast<size_t>(label)] - logits[0] <= rule.nominal_margin) {
+    label = 0;
+  }
+  return label;
+}
 
 FootholdDecision FootholdPolicy::decide(const uint8_t* gray, int width, int height) {
   const int side = net_.spec().input_size;
@@ -157,7 +212,7 @@ FootholdDecision FootholdPolicy::decide(const uint8_t* gray, int width, int heig
   frozen_.forward(input_.data(), &logits_);
   FootholdDecision d;
   d.inference_ms = ms_since(t0);
-  d.label = argmax(logits_);
+  d.label = foothold_class(logits_, rule_, log_shares_, nominal_);
   const auto& table = net_.meta().label_positions;
   for (int i = 0; i < 6; ++i) d.offsets[i] = static_cast<float>(table[d.label * 6 + i]);
   if (noise_.output > 0.0) {

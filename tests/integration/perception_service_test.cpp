@@ -326,6 +326,19 @@ TEST(PerceptionService, TheRlBaselineAnswersAGrayFrameOnceItHasTheProprioception
       << out;
 }
 
+TEST(PerceptionService, AFootholdRuleOrMarginOutOfItsSetIsRefusedByItsKey) {
+  testing::TempDir dir;
+  const auto cfg = dir.path() / "perception.yaml";
+  std::string out;
+  std::ofstream(cfg) << "nav_enabled: false\nfoothold_rule: safest\n";
+  EXPECT_EQ(testing::run_command({PERCEPTION_SERVICE_EXE, "--config", cfg.string()}, &out), 2);
+  EXPECT_NE(out.find("foothold_rule"), std::string::npos) << out;
+  EXPECT_NE(out.find("collision_free"), std::string::npos) << out;  // what it may be
+  std::ofstream(cfg) << "nav_enabled: false\nfoothold_nominal_margin: -1\n";
+  EXPECT_EQ(testing::run_command({PERCEPTION_SERVICE_EXE, "--config", cfg.string()}, &out), 2);
+  EXPECT_NE(out.find("foothold_nominal_margin"), std::string::npos) << out;
+}
+
 TEST(PerceptionService, TheFixedReferenceAnswersEveryFrameWithItsOffsetsAndNeedsAllFour) {
   testing::TempDir dir;
   const auto cfg = dir.path() / "perception.yaml";

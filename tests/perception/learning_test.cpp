@@ -77,6 +77,83 @@ TEST(Annotation, ClassesAreTheMostFrequentPairsAndSamplesMapToTheNearest) {
   EXPECT_THROW(choose_classes(samples, 6), std::invalid_argument);
 }
 
+TEST(Annotation, ExplorationSharesAreWhereTheDrawLands) {
+  // one class: the whole draw
+  EXPECT_EQ(exploration_shares(std::vector<double>(6, 0.0)), std::vector<double>{1.0});
+  // FR forward or back, mirror images of each other: half each
+  const std::vector<double> two = {0.05, 0, 0, 0, 0, 0, -0.05, 0, 0, 0, 0, 0};
+  const auto halves = exploration_shares(two);
+  ASSERT_EQ(halves.size(), 2u);
+  EXPECT_NEAR(halves[0], 0.5, 1e-9);
+  EXPECT_NEAR(halves[1], 0.5, 1e-9);
+  // no adaptation beside a corner pair: the nominal class holds most of the draw
+  const std::vector<double> corner = {0, 0, 0, 0, 0, 0, 0.075, 0.05, 0, 0.075, 0.05, 0};
+  const auto shares = exploration_shares(corner, 64);
+  EXPECT_GT(shares[0], 0.8);
+  EXPECT_NEAR(shares[0] + shares[1], 1.0, 1e-9);
+  EXPECT_NEAR(exploration_shares(corner, 32)[0], shares[0], 0.01);  // the grid has converged
+  EXPECT_THROW(exploration_shares({0.0, 0.0}), std::invalid_argument);
+  EXPECT_THROW(exploration_shares(corner, 1), std::invalid_argument);
+}
+
+TEST(FootholdRule, TheCollisionFreeRuleDividesOutTheDrawAndTheMarginKeepsTheNominalClass) {
+  quadnav::testing::TempDir dir;
+  FootholdNetSpec spec;
+  spec.backbone = "small";
+  spec.classes = 5;
+  FootholdNet net(spec, 3);
+  CheckpointMeta meta;
+  // the shipped checkpoint's kind of table: no adaptation, then four label pairs
+  // clang-format off
+  meta.label_positions = {0,      0,     0, 0,      0,     0,
+                          0.025,  0.05,  0, -0.075, 0.05,  0,
+                          -0.075, -0.05, 0, -0.025, -0.05, 0,
+                          0.025,  -0.05, 0, -0.025, 0.05,  0,
+                          -0.075, 0.05,  0, -0.075, 0.05,  0};
+  // clang-format on
+  const std::string path = (dir.path() / "foot.pt").string();
+  net.save(path, meta, false);
+
+  const FootholdPolicy likely(path);
+  const FootholdPolicy free(path, {}, FootholdRule{true, 0.0});
+  EXPECT_TRUE(likely.log_shares().empty());
+  const std::vector<double> q = exploration_shares(meta.label_positions);
+  ASSERT_EQ(free.log_shares().size(), 5u);
+  for (int c = 0; c < 5; ++c) EXPECT_DOUBLE_EQ(free.log_shares()[c], std::log(q[c]));
+
+  int rules_differ = 0;
+  for (const uint8_t level : {20, 90, 160, 240}) {
+    std::vector<uint8_t> frame(static_cast<size_t>(spec.input_size) * spec.input_size, level);
+    for (size_t i = 0; i < frame.size(); i += 7) frame[i] = static_cast<uint8_t>(255 - level);
+    const std::vector<float> logits = net.logits(frame.data(), 1);
+    std::vector<double> scores(logits.begin(), logits.end());
+    for (int c = 0; c < 5; ++c) scores[c] -= std::log(q[c]);
+    const int want_free =
+        static_cast<int>(std::max_element(scores.begin(), scores.end()) - scores.begin());
+    const int want_likely =
+        static_cast<int>(std::max_element(logits.begin(), logits.end()) - logits.begin());
+    rules_differ += want_free != want_likely ? 1 : 0;
+    const int side = spec.input_size;
+    FootholdPolicy a(path), b(path, {}, FootholdRule{true, 0.0});
+    FootholdPolicy m(path, {}, FootholdRule{false, 50.0});
+    EXPECT_EQ(a.decide(frame.data(), side, side).label, want_likely) << int(level);
+    EXPECT_EQ(b.decide(frame.data(), side, side).label, want_free) << int(level);
+    const FootholdDecision kept = m.decide(frame.data(), side, side);
+    EXPECT_EQ(kept.label, 0) << int(level);  // no class beats the nominal one by 50
+    for (float o : kept.offsets) EXPECT_EQ(o, 0.0f);
+  }
+  EXPECT_GT(rules_differ, 0) << "no frame where dividing out the draw changes the class";
+
+  // without a nominal class the margin has nothing to keep
+  meta.label_positions[0] = 0.025;
+  net.save(path, meta, false);
+  std::vector<uint8_t> frame(static_cast<size_t>(spec.input_size) * spec.input_size, 90);
+  const std::vector<float> logits = net.logits(frame.data(), 1);
+  FootholdPolicy m(path, {}, FootholdRule{false, 50.0});
+  EXPECT_EQ(m.decide(frame.data(), spec.input_size, spec.input_size).label,
+            std::max_element(logits.begin(), logits.end()) - logits.begin());
+}
+
 sim::Scene open_room(const Eigen::Vector2d& goal) {
   sim::Scene s;
   s.seed = 1;

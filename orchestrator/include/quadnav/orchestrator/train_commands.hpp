@@ -60,6 +60,9 @@ struct EvalFootholdOptions {
   /// rl, classifier, zero, random, fixed (one arm per classifier class, held whatever it sees)
   std::vector<std::string> arms{"rl", "classifier", "zero", "random"};
   int threads = 1;
+  /// the classifier arm's decision, as perception_service's keys of the same names
+  std::string foothold_rule = "most_likely";
+  double foothold_nominal_margin = 0.0;  ///< TrainCommands sets the service's default
 };
 
 class TrainCommands final {

@@ -38,6 +38,12 @@ int label_pair(const float* offset6_m);
 std::vector<double> choose_classes(const std::vector<records::FootholdSample>& samples, int k);
 /// The class whose offsets are nearest to `offset6_m` (Euclidean over both feet's xy).
 int nearest_class(const std::vector<double>& classes, const float* offset6_m);
+/// The share of the exploration draw (each front foot's A_t uniform in [-0.1, 0.1]^2 m,
+/// pulled in to 0.1 m from the nominal foothold, as the collector draws it) that
+/// nearest_class puts in each class of `classes`: the prior q_c of a class among samples
+/// that step free when the offset does not matter. Integrated over a grid of `grid` x
+/// `grid` points per foot; the shares sum to 1.
+std::vector<double> exploration_shares(const std::vector<double>& classes, int grid = 32);
 
 /// One step's outcome, as Algorithm 1 sees it. A step is one swing of a front foot.
 struct FootholdStep {

@@ -81,12 +81,15 @@ struct FootholdRlEval {
 
 /// `steps` decisions on the rig (the scenes drawn from `seed`) with the actions of `arm`.
 /// `net` is needed for kPolicy, `classifier` for kClassifier and kFixed (which holds its class
-/// `fixed_class`); otherwise either may be null. Throws std::invalid_argument when the arm's
-/// net is missing or `fixed_class` is not one of the classifier's classes.
+/// `fixed_class`); otherwise either may be null. kClassifier picks its class by `rule`, as
+/// perception_service does (the default: the paper's most likely class). Throws
+/// std::invalid_argument when the arm's net is missing or `fixed_class` is not one of the
+/// classifier's classes.
 FootholdRlEval evaluate_foothold_rl(const FootholdRlTrainConfig& config,
                                     const sim::RobotModel& model, const FootholdRlNet* net,
                                     RlEvalArm arm, int steps, uint64_t seed,
-                                    const FootholdNet* classifier = nullptr, int fixed_class = -1);
+                                    const FootholdNet* classifier = nullptr, int fixed_class = -1,
+                                    const FootholdRule& rule = {});
 
 /// The scene seed of the trainer's final evaluation for a run seeded `seed`, so that
 /// `quadnav eval foothold` can repeat it.

@@ -106,19 +106,55 @@ struct FootholdDecision {
   double inference_ms = 0.0;
 };
 
+/// How the foothold classifier's outputs become a class.
+struct FootholdRule {
+  /// false: the most likely class (the paper). true: the class most likely to step free.
+  /// Algorithm 1 keeps a sample only when its step was collision-free, so the net learns
+  /// p(c | image, free), proportional to P(free | image, c) q_c with q_c the share of the
+  /// exploration draw that lands in class c (exploration_shares); the class that most likely
+  /// steps free maximises logit_c - log q_c.
+  bool collision_free = false;
+  /// With a nominal class (class 0 moves no foot): another class only when its score (logit,
+  /// or logit - log q_c) beats class 0's by more than this, so weak evidence leaves the feet
+  /// where the controller puts them. 0: no preference.
+  double nominal_margin = 0.0;
+};
+
+/// perception_service's foothold_nominal_margin unless configured (and `quadnav eval
+/// foothold`'s): chosen on unseen selection seeds, checked on others (docs/benchmarks.md,
+/// "foothold decision rule").
+inline constexpr double kDefaultNominalMarginNats = 1.0;
+
+/// The class `rule` picks from a classifier's `logits` (changed in place into the scores it
+/// compared): `log_shares` (log q_c, exploration_shares) is needed under collision_free,
+/// `nominal` says class 0 moves no foot. What FootholdPolicy and the walking rig decide by.
+int foothold_class(std::vector<float>& logits, const FootholdRule& rule,
+                   const std::vector<double>& log_shares, bool nominal);
+/// log q_c of each class of a class table (6 values a class); throws std::invalid_argument
+/// naming the class when no exploration draw lands in one.
+std::vector<double> foothold_log_shares(const std::vector<double>& classes);
+/// Whether class 0 of a class table moves no foot.
+bool has_nominal_class(const std::vector<double>& classes);
+
 class FootholdPolicy final {
  public:
-  explicit FootholdPolicy(const std::string& checkpoint, PolicyNoise noise = {});
+  explicit FootholdPolicy(const std::string& checkpoint, PolicyNoise noise = {},
+                          FootholdRule rule = {});
   /// One decision from a gray frame of the net's input size. Throws InputError otherwise.
   /// Restarts the draws (action sampling, noise) from `episode_seed`, as each episode begins:
   /// an episode's decisions then do not depend on how many came before it in this process.
   void reseed(uint64_t episode_seed);
   FootholdDecision decide(const uint8_t* gray, int width, int height);
   const CheckpointMeta& meta() const { return net_.meta(); }
+  /// log q_c per class when the rule is collision_free (else empty).
+  const std::vector<double>& log_shares() const { return log_shares_; }
 
  private:
   FootholdNet net_;
   FrozenFootholdNet frozen_;  // what decides: net_'s weights without libtorch
+  FootholdRule rule_;
+  bool nominal_ = false;  // class 0 moves no foot
+  std::vector<double> log_shares_;
   std::vector<float> logits_;
   PolicyNoise noise_;
   std::mt19937_64 rng_;
