@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <set>
 #include <stdexcept>
 #include <system_error>
 #include <utility>
@@ -469,6 +470,25 @@ std::string paired_markdown(const ReportInput& input, const PaperTable& table) {
       reference, rows);
 }
 
+// a record's foot collisions with objects of its scene marked steppable
+uint32_t feet_on_steppable(const records::EpisodeRecord& r, const sim::Scene& scene) {
+  std::set<std::string_view> steppable;
+  for (const sim::SceneObject& o : scene.objects) {
+    if (o.steppable) steppable.insert(o.name);
+  }
+  uint32_t n = 0;
+  for (const std::string& contact : r.collision_contacts()) {
+    const size_t colon = contact.find(':');
+    if (colon == std::string::npos) continue;
+    const std::string_view link = std::string_view(contact).substr(0, colon);
+    if (body_part(link) == BodyPart::kFoot &&
+        steppable.count(std::string_view(contact).substr(colon + 1)) > 0) {
+      ++n;
+    }
+  }
+  return n;
+}
+
 // which part of the robot touched, per policy: foothold adaptation is meant to keep the feet
 // (and the shanks above them) off small obstacles, the navigation policy the trunk off walls
 std::string body_parts_markdown(const ReportInput& input, const PaperTable& table) {
@@ -476,6 +496,8 @@ std::string body_parts_markdown(const ReportInput& input, const PaperTable& tabl
   for (const std::string& scene_type : scene_order(table, input.results)) {
     for (const std::string& policy : policy_order(table, input.results)) {
       BodyPartCounts sum;
+      uint32_t feet_steppable = 0;
+      bool scenes_known = static_cast<bool>(input.scene_of);
       uint64_t steps = 0;
       size_t episodes = 0;
       bool complete = true;
@@ -491,20 +513,31 @@ std::string body_parts_markdown(const ReportInput& input, const PaperTable& tabl
         sum.trunk += c->trunk;
         steps += r.steps();
         ++episodes;
+        if (!scenes_known || c->feet == 0) continue;
+        const std::optional<sim::Scene> scene = input.scene_of(r);
+        if (!scene) {
+          scenes_known = false;
+          continue;
+        }
+        feet_steppable += feet_on_steppable(r, *scene);
       }
       if (!complete || episodes == 0 || steps == 0) continue;
       const double n = static_cast<double>(steps);
-      rows += fmt::format("| {} | {} | {} | {} ({:.3f}) | {} ({:.3f}) | {} ({:.3f}) |\n",
-                          scene_type, policy, episodes, sum.feet, sum.feet / n, sum.legs,
+      const std::string steppable =
+          scenes_known ? fmt::format("{} ({:.3f})", feet_steppable, feet_steppable / n) : "-";
+      rows += fmt::format("| {} | {} | {} | {} ({:.3f}) | {} | {} ({:.3f}) | {} ({:.3f}) |\n",
+                          scene_type, policy, episodes, sum.feet, sum.feet / n, steppable, sum.legs,
                           sum.legs / n, sum.trunk, sum.trunk / n);
     }
   }
   if (rows.empty()) return "";
   return "\n## Where the robot touched\n\nCollisions by the link that touched, summed over "
          "the episodes that ran, with collisions per step in parentheses: feet (the toe "
-         "spheres), legs (abad links, thighs, shanks) and the trunk. A cell whose records "
-         "predate this count is left out.\n\n| Obstacles | Policy | Episodes | Feet | Legs | "
-         "Trunk |\n|---|---|---|---|---|---|\n" +
+         "spheres), of them the feet on steppable objects (the small objects low enough to "
+         "step over, which foothold adaptation is for; - when a scene is not at hand), legs "
+         "(abad links, thighs, shanks) and the trunk. A cell whose records predate this count "
+         "is left out.\n\n| Obstacles | Policy | Episodes | Feet | Feet on steppable objects | "
+         "Legs | Trunk |\n|---|---|---|---|---|---|---|\n" +
          rows;
 }
 

@@ -427,26 +427,44 @@ TEST(WriteReport, CollisionsByBodyPartWhenEveryRecordNamesItsLinks) {
   const fs::path dir = tmp.path() / "report";
   ReportInput in = report_input("table2", {"ours", "base-nav"}, {"static"}, dir);
   for (records::EpisodeRecord& r : in.episodes) {
-    r.set_collisions(3);
+    r.set_collisions(4);
     r.set_steps(100);
-    for (const char* c : {"FR_foot:banana_0", "FL_shank:wall_2_a", "trunk:chair_1_leg_0"}) {
+    for (const char* c :
+         {"FR_foot:banana_0", "HL_foot:wall_0", "FL_shank:banana_0", "trunk:chair_0_seat"}) {
       r.add_collision_contacts(c);
     }
   }
   // one base-nav record lacks a link: its cell is left out, not counted short
-  in.episodes.back().set_collisions(4);
+  in.episodes.back().set_collisions(5);
+  // the banana is a small object the robot could step over; the wall is not
+  in.scene_of = [](const records::EpisodeRecord&) {
+    sim::Scene s = small_scene();
+    sim::SceneObject banana;
+    banana.name = "banana_0";
+    banana.kind = "ycb_banana";
+    banana.steppable = true;
+    s.objects.push_back(banana);
+    return std::optional(s);
+  };
   ASSERT_EQ(in.episodes.back().policy(), "base-nav");
   in.results = aggregate(in.episodes);
   write_report(in);
 
   const std::string md = read_text(dir / "report.md");
   EXPECT_THAT(md, HasSubstr("## Where the robot touched"));
-  EXPECT_THAT(md, HasSubstr("| static | ours | 2 | 2 (0.010) | 2 (0.010) | 2 (0.010) |"));
+  // feet 4 (2 on the banana), legs 2, trunk 2 over 200 steps
+  EXPECT_THAT(md,
+              HasSubstr("| static | ours | 2 | 4 (0.020) | 2 (0.010) | 2 (0.010) | 2 (0.010) |"));
   EXPECT_EQ(line_starting(md, "| static | base-nav | 2 |"), "") << md;
   const std::vector<std::string> csv = lines_of(read_text(dir / "episodes.csv"));
   ASSERT_EQ(csv.size(), in.episodes.size() + 1);
-  EXPECT_THAT(csv[1], ::testing::EndsWith(",1,1,1"));
+  EXPECT_THAT(csv[1], ::testing::EndsWith(",2,1,1"));
   EXPECT_THAT(csv.back(), ::testing::EndsWith(",,,"));
+
+  // without the scenes the steppable count is not guessed
+  in.scene_of = nullptr;
+  write_report(in);
+  EXPECT_THAT(read_text(dir / "report.md"), HasSubstr("| static | ours | 2 | 4 (0.020) | - |"));
 }
 
 TEST(WriteReport, Table2FilesAndPaperNumbers) {
