@@ -187,10 +187,12 @@ TrainCommands::TrainCommands(CLI::App& app) {
       ->add_option("--arms", eval_foothold_opts_.arms,
                    "which to walk, comma-separated: rl, classifier, zero, random, "
                    "fixed (one arm per classifier class, held whatever the camera "
-                   "sees: what the offsets are worth without looking); default "
-                   "rl,classifier,zero,random")
+                   "sees: what the offsets are worth without looking), oracle (each "
+                   "lift-off walked once per class of the classifier's table on a copy of the "
+                   "rig, then with the counterfactual label's class: the most a classifier of "
+                   "that table can reach); default rl,classifier,zero,random")
       ->delimiter(',')
-      ->check(CLI::IsMember({"rl", "classifier", "zero", "random", "fixed"}));
+      ->check(CLI::IsMember({"rl", "classifier", "zero", "random", "fixed", "oracle"}));
   eval_foothold_->add_option("--threads", eval_foothold_opts_.threads, "libtorch threads")
       ->check(CLI::Range(1, 64));
   eval_foothold_
@@ -235,6 +237,13 @@ TrainCommands::TrainCommands(CLI::App& app) {
                    "pairs, 5 classes; off: the paper's 4 most frequent pairs (default: the "
                    "profile's)")
       ->check(CLI::IsMember({"on", "off"}));
+  foothold_
+      ->add_option("--labels", foothold_opts_.labels,
+                   "algorithm1: the paper's auto-annotation (the A_t of a collision-free step); "
+                   "counterfactual: every lift-off is walked once per class on a forked copy of "
+                   "the rig, labelled no adaptation when that steps free, else the fastest class "
+                   "that does; 9 classes (default: the profile's)")
+      ->check(CLI::IsMember({"algorithm1", "counterfactual"}));
   foothold_
       ->add_option("--path-objects", foothold_opts_.path_objects,
                    "YCB objects lying on each straight path (default: the profile's, 5)")
@@ -440,6 +449,8 @@ int eval_foothold_command(const EvalFootholdOptions& o) {
         walk(Arm::kZero, -1, "zero");
       } else if (a == "random") {
         walk(Arm::kRandom, -1, "random");
+      } else if (a == "oracle") {
+        walk(Arm::kOracle, -1, "oracle (counterfactual labels of " + cls_path + "'s classes)");
       } else {
         const auto& table = classifier.meta().label_positions;
         for (int k = 0; k < classifier.spec().classes; ++k) {
@@ -642,6 +653,15 @@ int train_foothold_command(const TrainOptions& o, const std::string& command_lin
     c.nominal_class = o.nominal_class == "on";
     c.net.classes = c.nominal_class ? 5 : 4;
   }
+  if (!o.labels.empty()) c.labels = perception::parse_foothold_labels(o.labels);
+  if (c.labels == perception::FootholdLabels::kCounterfactual) {
+    if (!o.nominal_class.empty()) {
+      std::cerr << "quadnav train foothold: --nominal-class chooses between Algorithm 1's class "
+                   "tables; counterfactual labels have their own (class 0 is no adaptation)\n";
+      return services::kExitUsage;
+    }
+    c.net.classes = static_cast<int>(perception::counterfactual_classes().size() / 6);
+  }
   c.threads = o.threads;
   c.seed = o.seed;
   ProgressBar bar;
@@ -657,7 +677,9 @@ int train_foothold_command(const TrainOptions& o, const std::string& command_lin
   auto on_row = [&](const perception::FootholdLogRow& r) {
     if (!phase.empty()) bar.finish();
     phase.clear();
-    if (r.event == "classes") {
+    if (r.event == "classes" && r.samples == 0) {
+      std::cerr << fmt::format("classes (counterfactual labels): {}\n", r.path);
+    } else if (r.event == "classes") {
       std::cerr << fmt::format("classes from the first {} samples: {}\n", r.samples, r.path);
     } else if (r.event == "update" || r.event == "snapshot") {
       std::cerr << fmt::format(

@@ -9,6 +9,12 @@
 #include <map>
 #include <stdexcept>
 
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+
 #include <fmt/format.h>
 
 #include "quadnav/perception/checkpoint_meta.hpp"
@@ -141,6 +147,49 @@ std::optional<records::FootholdSample> annotate(const FootholdStep& step, uint64
   s.set_step(step_index);
   s.set_greedy(step.greedy);
   return s;
+}
+
+std::vector<double> counterfactual_classes() {
+  std::vector<double> classes(6, 0.0);
+  for (const Eigen::Vector2d& p : foothold_label_positions()) {
+    classes.insert(classes.end(), {p.x(), p.y(), 0.0, p.x(), -p.y(), 0.0});
+  }
+  return classes;
+}
+
+int counterfactual_label(const std::vector<ClassOutcome>& outcomes) {
+  auto is_free = [](const ClassOutcome& o) { return o.known && !o.collided && !o.fell; };
+  if (outcomes.empty() || !outcomes[0].known) return -1;
+  if (is_free(outcomes[0])) return 0;
+  int best = -1;
+  for (size_t c = 1; c < outcomes.size(); ++c) {
+    if (!is_free(outcomes[c])) continue;
+    if (best < 0 ||
+        outcomes[c].forward_speed_mps > outcomes[static_cast<size_t>(best)].forward_speed_mps) {
+      best = static_cast<int>(c);
+    }
+  }
+  return best;
+}
+
+uint32_t free_class_mask(const std::vector<ClassOutcome>& outcomes) {
+  uint32_t mask = 0;
+  for (size_t c = 0; c < outcomes.size() && c < 32; ++c) {
+    const ClassOutcome& o = outcomes[c];
+    if (o.known && !o.collided && !o.fell) mask |= 1u << c;
+  }
+  return mask;
+}
+
+FootholdLabels parse_foothold_labels(const std::string& name) {
+  if (name == "algorithm1") return FootholdLabels::kAlgorithm1;
+  if (name == "counterfactual") return FootholdLabels::kCounterfactual;
+  throw std::invalid_argument(
+      fmt::format("unknown foothold labels '{}' (algorithm1, counterfactual)", name));
+}
+
+std::string to_string(FootholdLabels labels) {
+  return labels == FootholdLabels::kCounterfactual ? "counterfactual" : "algorithm1";
 }
 
 // ---- profiles -------------------------------------------------------------------------------
@@ -332,6 +381,20 @@ FootholdStep FootholdCollector::act(const FrontOffsets& a) {
   rig_.controller().set_foothold_offsets(offsets);
   const Eigen::Vector3d start = rig_.pose();
   const double start_s = rig_.world().time_s();
+  // the legs in swing at this lift-off: a front foot and its diagonal hind foot
+  std::array<bool, controller::kLegs> swinging{};
+  {
+    const auto phases = rig_.controller().gait().phases();
+    for (int leg = 0; leg < controller::kLegs; ++leg) swinging[leg] = !phases[leg].stance;
+  }
+  auto swing_link = [&](const std::string& link) {
+    static constexpr std::array<const char*, controller::kLegs> kPrefix = {"FR_", "FL_", "HR_",
+                                                                           "HL_"};
+    for (int leg = 0; leg < controller::kLegs; ++leg) {
+      if (swinging[leg] && link.rfind(kPrefix[leg], 0) == 0) return true;
+    }
+    return false;
+  };
 
   // run to the next lift-off of a front foot: that ends this step
   const int max_ticks = 2 * static_cast<int>(rig_.controller().gait().pattern().period_s / 0.002);
@@ -339,7 +402,9 @@ FootholdStep FootholdCollector::act(const FrontOffsets& a) {
     drive();
     const sim::StepResult r = rig_.tick();
     for (const auto& c : r.collisions) {
-      if (c.other != "floor") step.collided = true;
+      if (c.other == "floor") continue;
+      step.collided = true;
+      if (c.started && swing_link(c.robot_link)) step.swing_collided = true;
     }
     if (r.fell) step.fell = true;
     const auto phases = rig_.controller().gait().phases();
@@ -366,6 +431,101 @@ FootholdStep FootholdCollector::act(const FrontOffsets& a) {
   }
   gray_.clear();
   return step;
+}
+
+namespace {
+
+// what a forked copy sends back: its step's outcome
+struct OutcomeMessage {
+  uint8_t collided = 0;
+  uint8_t fell = 0;
+  double forward_speed_mps = 0.0;
+};
+
+bool read_all(int fd, void* buffer, size_t n) {
+  auto* p = static_cast<char*>(buffer);
+  while (n > 0) {
+    const ssize_t r = ::read(fd, p, n);
+    if (r < 0 && errno == EINTR) continue;
+    if (r <= 0) return false;
+    p += r;
+    n -= static_cast<size_t>(r);
+  }
+  return true;
+}
+
+}  // namespace
+
+std::vector<ClassOutcome> FootholdCollector::try_classes(const std::vector<double>& classes) {
+  if (gray_.empty()) observe();
+  const size_t k = classes.size() / 6;
+  std::vector<ClassOutcome> outcomes(k);
+  // one copy of the process per class, all at once: each walks the same step from the same
+  // state (the rig repeats exactly), so the outcomes differ only by the class
+  std::vector<pid_t> pids(k, -1);
+  std::vector<int> fds(k, -1);
+  auto reap = [&] {
+    for (size_t c = 0; c < k; ++c) {
+      if (fds[c] >= 0) ::close(fds[c]);
+      if (pids[c] > 0) {
+        int status = 0;
+        while (::waitpid(pids[c], &status, 0) < 0 && errno == EINTR) {
+        }
+      }
+    }
+  };
+  for (size_t c = 0; c < k; ++c) {
+    int pipe_fds[2];
+    if (::pipe(pipe_fds) != 0) {
+      const int err = errno;
+      reap();
+      throw std::runtime_error(
+          fmt::format("counterfactual labels: pipe failed: {}", std::strerror(err)));
+    }
+    const pid_t pid = ::fork();
+    if (pid < 0) {
+      const int err = errno;
+      ::close(pipe_fds[0]);
+      ::close(pipe_fds[1]);
+      reap();
+      throw std::runtime_error(fmt::format(
+          "counterfactual labels: cannot fork a copy of the walking rig: {}", std::strerror(err)));
+    }
+    if (pid == 0) {
+      // the copy: walk this class's step, report, and leave without running any destructor
+      // or flushing anything the parent owns
+      ::close(pipe_fds[0]);
+      FrontOffsets a{};
+      for (int i = 0; i < 6; ++i)
+        a[static_cast<size_t>(i)] = static_cast<float>(classes[c * 6 + static_cast<size_t>(i)]);
+      const FootholdStep step = act(a);
+      OutcomeMessage m;
+      m.collided = step.swing_collided ? 1 : 0;
+      m.fell = step.fell ? 1 : 0;
+      m.forward_speed_mps = step.forward_speed_mps;
+      const bool ok = ::write(pipe_fds[1], &m, sizeof m) == static_cast<ssize_t>(sizeof m);
+      ::_exit(ok ? 0 : 1);
+    }
+    ::close(pipe_fds[1]);
+    pids[c] = pid;
+    fds[c] = pipe_fds[0];
+  }
+  for (size_t c = 0; c < k; ++c) {
+    OutcomeMessage m;
+    const bool got = read_all(fds[c], &m, sizeof m);
+    ::close(fds[c]);
+    fds[c] = -1;
+    int status = 0;
+    while (::waitpid(pids[c], &status, 0) < 0 && errno == EINTR) {
+    }
+    pids[c] = -1;
+    if (!got || !WIFEXITED(status) || WEXITSTATUS(status) != 0) continue;
+    outcomes[c].known = true;
+    outcomes[c].collided = m.collided != 0;
+    outcomes[c].fell = m.fell != 0;
+    outcomes[c].forward_speed_mps = m.forward_speed_mps;
+  }
+  return outcomes;
 }
 
 // ---- Algorithm 1 ----------------------------------------------------------------------------
@@ -413,6 +573,12 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
         "foothold training: warm-up, update interval and total samples "
         "must be positive, total >= warm-up");
   }
+  const bool counterfactual = c.labels == FootholdLabels::kCounterfactual;
+  if (counterfactual && c.net.classes != static_cast<int>(counterfactual_classes().size() / 6)) {
+    throw std::invalid_argument(
+        fmt::format("foothold training: counterfactual labels train {} classes, the net has {}",
+                    counterfactual_classes().size() / 6, c.net.classes));
+  }
   const fs::path out_dir(out_dir_s);
   fs::create_directories(out_dir);
   const fs::path buffer_path = out_dir / "foothold_buffer.qnrec";
@@ -456,7 +622,8 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     meta.trained_samples = samples;
     meta.extra["epsilon"] = fmt::format("{}", c.epsilon);
     meta.extra["indoor_share"] = fmt::format("{}", c.indoor_share);
-    meta.extra["nominal_class"] = c.nominal_class ? "true" : "false";
+    meta.extra["nominal_class"] = c.nominal_class || counterfactual ? "true" : "false";
+    meta.extra["labels"] = to_string(c.labels);
     meta.extra["path_objects"] = std::to_string(c.path_objects);
     meta.extra["epochs_per_update"] = std::to_string(c.train.epochs);
     meta.extra["classes_from_first_samples"] = std::to_string(c.warmup_samples);
@@ -488,9 +655,11 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     if (on_row) on_row(row);
   };
   auto pick_classes = [&] {
-    const std::vector<records::FootholdSample> first(buffer.begin(),
-                                                     buffer.begin() + c.warmup_samples);
-    if (c.nominal_class) {
+    const std::vector<records::FootholdSample> first(
+        buffer.begin(), buffer.begin() + std::min<size_t>(buffer.size(), c.warmup_samples));
+    if (counterfactual) {
+      classes = counterfactual_classes();
+    } else if (c.nominal_class) {
       classes = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
       const std::vector<double> frequent = choose_classes(first, c.net.classes - 1);
       classes.insert(classes.end(), frequent.begin(), frequent.end());
@@ -499,7 +668,7 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     }
     FootholdLogRow row;
     row.event = "classes";
-    row.samples = c.warmup_samples;
+    row.samples = counterfactual ? 0 : c.warmup_samples;
     for (int k = 0; k < c.net.classes; ++k) {
       row.path += fmt::format("{}({:+.3f} {:+.3f} | {:+.3f} {:+.3f})", k ? " " : "", classes[k * 6],
                               classes[k * 6 + 1], classes[k * 6 + 3], classes[k * 6 + 4]);
@@ -508,8 +677,18 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     if (on_row) on_row(row);
   };
 
+  for (size_t i = 0; i < buffer.size(); ++i) {
+    if (buffer[i].counterfactual() != counterfactual) {
+      throw std::runtime_error(fmt::format(
+          "{}: record {} has {} labels; this is a run with {} labels (--labels): use another "
+          "--out folder",
+          buffer_path.string(), i, buffer[i].counterfactual() ? "counterfactual" : "algorithm1",
+          to_string(c.labels)));
+    }
+  }
+  if (counterfactual) pick_classes();  // a fixed table, known before the first step
   if (static_cast<int>(buffer.size()) >= c.warmup_samples) {
-    pick_classes();
+    if (classes.empty()) pick_classes();
     if (fs::exists(latest)) {
       net = std::make_unique<FootholdNet>(FootholdNet::load(latest.string()));
       if (net->meta().profile != c.profile || net->spec().backbone != c.net.backbone ||
@@ -527,18 +706,70 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     }
   }
 
+  // counterfactual labels: the rig walks with a random class (epsilon) or the net's, and every
+  // lift-off is labelled by what each class would have done from it
+  std::mt19937_64 pick_rng(c.seed * 104729ULL + buffer.size());
+  uint64_t unlabelled = 0;
+  auto counterfactual_step = [&]() -> std::optional<records::FootholdSample> {
+    const std::vector<uint8_t> gray = collector.observe();
+    const std::vector<ClassOutcome> outcomes = collector.try_classes(classes);
+    const int k = static_cast<int>(outcomes.size());
+    int walk = static_cast<int>(pick_rng() % static_cast<uint64_t>(k));
+    const bool explore = !net || std::uniform_real_distribution<double>(0, 1)(pick_rng) < c.epsilon;
+    if (!explore) {
+      const std::vector<float> logits = net->logits(gray.data(), 1);
+      walk = static_cast<int>(std::max_element(logits.begin(), logits.end()) - logits.begin());
+    }
+    FrontOffsets a{};
+    for (int i = 0; i < 6; ++i)
+      a[static_cast<size_t>(i)] = static_cast<float>(classes[static_cast<size_t>(walk * 6 + i)]);
+    collector.act(a);
+    const int label = counterfactual_label(outcomes);
+    if (label < 0) {
+      ++unlabelled;
+      return std::nullopt;
+    }
+    // most lift-offs step free with no adaptation: keep a share of them, which lowers class
+    // 0's logit by log(1 / share) against the others (perception_service's nominal margin
+    // puts it back)
+    if (label == 0 &&
+        std::uniform_real_distribution<double>(0, 1)(pick_rng) >= c.counterfactual_nominal_keep) {
+      return std::nullopt;
+    }
+    records::FootholdSample s;
+    s.set_width(static_cast<uint32_t>(side));
+    s.set_height(static_cast<uint32_t>(side));
+    s.set_gray(gray.data(), gray.size());
+    for (int i = 0; i < 6; ++i)
+      s.add_offset_m(static_cast<float>(classes[static_cast<size_t>(label * 6 + i)]));
+    s.set_label(label);
+    s.set_scene_seed(collector.scene_seed());
+    s.set_episode(collector.episode());
+    s.set_step(collector.steps());
+    s.set_greedy(!explore);
+    s.set_free_classes(free_class_mask(outcomes));
+    s.set_counterfactual(true);
+    return s;
+  };
+
   // lines 2-17: collect, and update every `update_every` new samples after the warm-up
   size_t since_update = 0;
   while (static_cast<int>(buffer.size()) < c.total_samples) {
-    const FootholdStep step = collector.next_step(net.get(), classes.empty() ? nullptr : &classes);
-    auto sample = annotate(step, collector.scene_seed(), collector.episode(), collector.steps());
+    std::optional<records::FootholdSample> sample;
+    if (counterfactual) {
+      sample = counterfactual_step();
+    } else {
+      const FootholdStep step =
+          collector.next_step(net.get(), classes.empty() ? nullptr : &classes);
+      sample = annotate(step, collector.scene_seed(), collector.episode(), collector.steps());
+    }
     if (!sample) continue;
     writer.append(*sample);
     buffer.push_back(std::move(*sample));
     ++since_update;
     if (progress) progress("collect", static_cast<int>(buffer.size()), c.total_samples);
-    if (static_cast<int>(buffer.size()) == c.warmup_samples && classes.empty()) {
-      pick_classes();
+    if (static_cast<int>(buffer.size()) == c.warmup_samples && !net) {
+      if (classes.empty()) pick_classes();
       net = std::make_unique<FootholdNet>(c.net, c.seed);
       update(buffer.size());
       since_update = 0;
@@ -548,6 +779,14 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     }
   }
   writer.close();
+  if (counterfactual && unlabelled > 0 && on_row) {
+    FootholdLogRow row;
+    row.event = fmt::format(
+        "counterfactual labels: {} lift-offs left out, no class of the table stepped free",
+        unlabelled);
+    row.samples = static_cast<int>(buffer.size());
+    on_row(row);
+  }
   if (classes.empty()) pick_classes();
   if (!net) {
     net = std::make_unique<FootholdNet>(c.net, c.seed);

@@ -94,6 +94,8 @@ std::string to_string(RlEvalArm arm) {
       return "classifier";
     case RlEvalArm::kFixed:
       return "fixed";
+    case RlEvalArm::kOracle:
+      return "oracle";
   }
   return "unknown";
 }
@@ -164,7 +166,8 @@ FootholdRlEval evaluate_foothold_rl(const FootholdRlTrainConfig& c, const sim::R
   if (arm == RlEvalArm::kPolicy && net == nullptr) {
     throw std::invalid_argument("evaluate_foothold_rl: the policy arm needs a net");
   }
-  const bool uses_classifier = arm == RlEvalArm::kClassifier || arm == RlEvalArm::kFixed;
+  const bool uses_classifier =
+      arm == RlEvalArm::kClassifier || arm == RlEvalArm::kFixed || arm == RlEvalArm::kOracle;
   if (uses_classifier && (classifier == nullptr || classifier->meta().label_positions.size() !=
                                                        6u * classifier->spec().classes)) {
     throw std::invalid_argument(
@@ -206,6 +209,8 @@ FootholdRlEval evaluate_foothold_rl(const FootholdRlTrainConfig& c, const sim::R
       if (arm == RlEvalArm::kClassifier) {
         logits = classifier->logits(gray.data(), 1);
         cls = foothold_class(logits, rule, log_shares, nominal);
+      } else if (arm == RlEvalArm::kOracle) {
+        cls = std::max(0, counterfactual_label(env.try_classes(table)));
       }
       for (int i = 0; i < 6; ++i) offsets[i] = static_cast<float>(table[cls * 6 + i]);
     }

@@ -106,6 +106,59 @@ TEST(TrainFoothold, TheNominalClassIsNoAdaptationBesideTheFrequentPairs) {
   EXPECT_NE(output.find("--path-objects"), std::string::npos) << output;
 }
 
+TEST(TrainFoothold, CounterfactualLabelsAreClassesOfTheirOwnTableAndDoNotMixWithAlgorithm1) {
+  testing::TempDir dir;
+  const fs::path out = dir.path() / "foot";
+  std::string output;
+  ASSERT_EQ(
+      run_command({QUADNAV_EXE, "train", "foothold", "--profile", "test", "--out", out.string(),
+                   "--threads", "1", "--labels", "counterfactual", "--path-objects", "12"},
+                  &output, {}, std::chrono::seconds(180)),
+      0)
+      << output;
+  EXPECT_NE(output.find("classes (counterfactual labels): (+0.000 +0.000 | +0.000 +0.000) "
+                        "(-0.075 -0.050 | -0.075 +0.050)"),
+            std::string::npos)
+      << output;
+  const auto samples = records::read_all<records::FootholdSample>(
+      (out / "foothold_buffer.qnrec").string(), records::kFootholdSamples);
+  ASSERT_EQ(samples.size(), 40u);
+  for (const auto& s : samples) {
+    EXPECT_TRUE(s.counterfactual());
+    ASSERT_GE(s.label(), 0);
+    ASSERT_LT(s.label(), 9);
+    // the label's class stepped free, and class 0 is the label whenever it did
+    EXPECT_TRUE(s.free_classes() >> s.label() & 1u) << s.free_classes() << " " << s.label();
+    if (s.free_classes() & 1u) {
+      EXPECT_EQ(s.label(), 0);
+    }
+    ASSERT_EQ(s.offset_m_size(), 6);
+    if (s.label() == 0) {
+      EXPECT_EQ(s.offset_m(0), 0.0f);
+    }
+  }
+  EXPECT_TRUE(fs::exists(out / "foothold_policy.pt"));
+  // an Algorithm 1 run cannot continue the folder, and the nominal-class switch has no say
+  EXPECT_EQ(run_command({QUADNAV_EXE, "train", "foothold", "--profile", "test", "--out",
+                         out.string(), "--threads", "1", "--samples", "60"},
+                        &output, {}, std::chrono::seconds(60)),
+            1);
+  EXPECT_NE(output.find("record 0 has counterfactual labels; this is a run with algorithm1 labels"),
+            std::string::npos)
+      << output;
+  EXPECT_EQ(run_command({QUADNAV_EXE, "train", "foothold", "--profile", "test", "--out",
+                         (dir.path() / "other").string(), "--labels", "counterfactual",
+                         "--nominal-class", "on"},
+                        &output),
+            2);
+  EXPECT_NE(output.find("counterfactual labels have their own"), std::string::npos) << output;
+  EXPECT_EQ(run_command({QUADNAV_EXE, "train", "foothold", "--profile", "test", "--out",
+                         (dir.path() / "other").string(), "--labels", "hindsight"},
+                        &output),
+            2);
+  EXPECT_NE(output.find("--labels"), std::string::npos) << output;
+}
+
 TEST(TrainNav, ResumesFromItsLatestCheckpointAndRefusesAnotherProfilesFolder) {
   testing::TempDir dir;
   const fs::path out = dir.path() / "nav";

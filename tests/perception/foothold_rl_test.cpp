@@ -6,6 +6,7 @@
 #include <cmath>
 #include <filesystem>
 
+#include "quadnav/perception/foothold_learning.hpp"
 #include "quadnav/perception/foothold_rl.hpp"
 #include "quadnav/perception/policies.hpp"
 #include "test_support.hpp"
@@ -239,6 +240,26 @@ TEST(FootholdRlEnv, TheRigsProprioceptionIsAcceptedAndStepsCarryTheirSpeed) {
                  std::invalid_argument)
         << bad;
   }
+  // the counterfactual oracle walks, at each lift-off, a class that steps free when one does:
+  // over the same scenes it collides no more often than no adaptation
+  FootholdNetSpec cs;
+  cs.backbone = "small";
+  cs.classes = 9;
+  FootholdNet counterfactual(cs, 4);
+  CheckpointMeta cm;
+  cm.label_positions = counterfactual_classes();
+  counterfactual.save((dir.path() / "cf.pt").string(), cm, false);
+  const FootholdNet cf = FootholdNet::load((dir.path() / "cf.pt").string());
+  const FootholdRlEval zero100 = evaluate_foothold_rl(c, model, nullptr, RlEvalArm::kZero, 100, 5);
+  const FootholdRlEval oracle =
+      evaluate_foothold_rl(c, model, nullptr, RlEvalArm::kOracle, 100, 5, &cf);
+  std::printf("100 decisions: oracle %.3f collision-free, no offset %.3f\n", oracle.collision_free,
+              zero100.collision_free);
+  EXPECT_GE(oracle.collision_free, zero100.collision_free);
+  EXPECT_GT(oracle.changed_share, 0.0) << "the oracle never moved a foot";
+  EXPECT_THROW(evaluate_foothold_rl(c, model, nullptr, RlEvalArm::kOracle, 1, 5),
+               std::invalid_argument)
+      << "the oracle needs a class table";
 }
 
 }  // namespace

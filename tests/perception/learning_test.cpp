@@ -738,6 +738,93 @@ TEST(FootholdCollector, StepsEndAtFrontFootLiftOffAndObjectsUnderFootCollide) {
   EXPECT_EQ(collector.steps(), 200u);
 }
 
+TEST(Counterfactual, TheTableIsNoAdaptationThenEveryLabelPositionMirrored) {
+  const std::vector<double> t = counterfactual_classes();
+  ASSERT_EQ(t.size(), 9u * 6u);
+  for (int i = 0; i < 6; ++i) EXPECT_EQ(t[static_cast<size_t>(i)], 0.0);
+  const auto& p = foothold_label_positions();
+  for (size_t c = 1; c < 9; ++c) {
+    EXPECT_EQ(t[c * 6 + 0], p[c - 1].x());
+    EXPECT_EQ(t[c * 6 + 1], p[c - 1].y());
+    EXPECT_EQ(t[c * 6 + 3], p[c - 1].x());
+    EXPECT_EQ(t[c * 6 + 4], -p[c - 1].y());
+    EXPECT_EQ(t[c * 6 + 2], 0.0);
+    EXPECT_EQ(t[c * 6 + 5], 0.0);
+    // a sample carrying a class's offsets is trained on that class
+    std::array<float, 6> o{};
+    for (int i = 0; i < 6; ++i)
+      o[static_cast<size_t>(i)] = static_cast<float>(t[c * 6 + static_cast<size_t>(i)]);
+    EXPECT_EQ(nearest_class(t, o.data()), static_cast<int>(c));
+  }
+}
+
+TEST(Counterfactual, LabelsNoAdaptationWhenItStepsFreeElseTheFastestFreeClass) {
+  auto outcome = [](bool collided, double speed, bool fell = false) {
+    ClassOutcome o;
+    o.known = true;
+    o.collided = collided;
+    o.fell = fell;
+    o.forward_speed_mps = speed;
+    return o;
+  };
+  std::vector<ClassOutcome> o = {outcome(false, 0.1), outcome(false, 0.3), outcome(true, 0.4)};
+  EXPECT_EQ(counterfactual_label(o), 0);  // free with no adaptation, however slow
+  EXPECT_EQ(free_class_mask(o), 0b011u);
+  o[0].collided = true;
+  EXPECT_EQ(counterfactual_label(o), 1);  // class 2 is faster but collided
+  o[2] = outcome(false, 0.4);
+  EXPECT_EQ(counterfactual_label(o), 2);
+  o[1] = outcome(false, 0.4);
+  EXPECT_EQ(counterfactual_label(o), 1);  // a tie goes to the lower index
+  o[1].fell = true;
+  o[2].known = false;
+  EXPECT_EQ(counterfactual_label(o), -1);  // nothing known to step free
+  EXPECT_EQ(free_class_mask(o), 0u);
+  o = {ClassOutcome{}, outcome(false, 0.3)};
+  EXPECT_EQ(counterfactual_label(o), -1);  // class 0's outcome unknown: no label
+  EXPECT_EQ(counterfactual_label({}), -1);
+}
+
+TEST(FootholdCollector, EveryClassWalksTheStepOnACopyOfTheRigAsTheRigItselfWould) {
+  const sim::RobotModel model =
+      sim::load_urdf(std::string(QUADNAV_ROBOTS_DIR) + "/mini_cheetah.urdf");
+  FootholdTrainConfig cfg = foothold_profile("test");
+  cfg.path_objects = 12;
+  FootholdCollector collector(cfg, model, 11);
+  const std::vector<double> table = counterfactual_classes();
+  int informative = 0;
+  int swing_collisions = 0;
+  for (int k = 0; k < 60; ++k) {
+    collector.observe();
+    const Eigen::Vector3d before = collector.rig().pose();
+    const double t = collector.rig().world().time_s();
+    const std::vector<ClassOutcome> outcomes = collector.try_classes(table);
+    ASSERT_EQ(outcomes.size(), 9u);
+    // the copies walked; the rig did not
+    EXPECT_EQ(collector.rig().world().time_s(), t);
+    EXPECT_EQ(collector.rig().pose(), before);
+    for (const ClassOutcome& o : outcomes) ASSERT_TRUE(o.known);
+    const uint32_t mask = free_class_mask(outcomes);
+    informative += mask != 0u && mask != 0x1ffu ? 1 : 0;
+    // the rig walking a class itself does what its copy reported
+    const size_t c = static_cast<size_t>(k % 9);
+    FrontOffsets a{};
+    for (size_t i = 0; i < 6; ++i) a[i] = static_cast<float>(table[c * 6 + i]);
+    const FootholdStep step = collector.act(a);
+    EXPECT_EQ(step.swing_collided, outcomes[c].collided) << "lift-off " << k << ", class " << c;
+    EXPECT_EQ(step.forward_speed_mps, outcomes[c].forward_speed_mps) << "lift-off " << k;
+    swing_collisions += step.swing_collided ? 1 : 0;
+    if (step.swing_collided) {
+      EXPECT_TRUE(step.collided);
+    }
+  }
+  std::printf(
+      "60 lift-offs: %d where the class decided whether the step collided, %d swing "
+      "collisions walked\n",
+      informative, swing_collisions);
+  EXPECT_GT(informative, 0) << "no lift-off where the class mattered";
+}
+
 TEST(FootholdCollector, IndoorEpisodesWalkGeneratedScenesTowardsTheirGoals) {
   const sim::RobotModel model =
       sim::load_urdf(std::string(QUADNAV_ROBOTS_DIR) + "/mini_cheetah.urdf");

@@ -45,12 +45,34 @@ int nearest_class(const std::vector<double>& classes, const float* offset6_m);
 /// `grid` points per foot; the shares sum to 1.
 std::vector<double> exploration_shares(const std::vector<double>& classes, int grid = 32);
 
+/// The class table of counterfactual labels: class 0 no adaptation, then both front feet at
+/// each of the 8 label positions, mirrored across the body so that a class moves the right and
+/// the left foot the same way relative to the trunk (FR at (x, y), FL at (x, -y)): 9 classes.
+std::vector<double> counterfactual_classes();
+
+/// What one class of the table did from one lift-off to the next, walked on a copy of the rig.
+struct ClassOutcome {
+  bool known = false;     ///< the copy finished the step and reported back
+  bool collided = false;  ///< FootholdStep::swing_collided: the swinging legs touched an object
+  bool fell = false;
+  double forward_speed_mps = 0.0;
+};
+/// The counterfactual label of a lift-off: class 0 when its step was collision-free, else the
+/// collision-free class that walked fastest (ties to the lower index); -1 when no class of the
+/// table stepped free or class 0's outcome is unknown.
+int counterfactual_label(const std::vector<ClassOutcome>& outcomes);
+/// Bit c set: class c's step was collision-free and known.
+uint32_t free_class_mask(const std::vector<ClassOutcome>& outcomes);
+
 /// One step's outcome, as Algorithm 1 sees it. A step is one swing of a front foot.
 struct FootholdStep {
   std::vector<uint8_t> gray;  ///< the foothold image at lift-off
   FrontOffsets offsets{};     ///< A_t applied during the step
   bool greedy = false;        ///< A_t came from the policy
   bool collided = false;      ///< a robot link touched an obstacle during the step
+  /// A link of the legs that lifted off at the step's start (a front foot and its diagonal
+  /// hind foot) began to touch an obstacle during the step: what this step's A_t can change.
+  bool swing_collided = false;
   bool fell = false;
   double duration_s = 0.0;         ///< lift-off to the next front-foot lift-off
   double forward_speed_mps = 0.0;  ///< trunk displacement along its lift-off heading / duration
@@ -61,8 +83,27 @@ struct FootholdStep {
 std::optional<records::FootholdSample> annotate(const FootholdStep& step, uint64_t scene_seed,
                                                 uint64_t episode, uint64_t step_index);
 
+/// How the trainer labels a lift-off's image.
+enum class FootholdLabels {
+  /// Algorithm 1: the A_t the step was walked with, kept only when the step was collision-free.
+  kAlgorithm1,
+  /// Every class of counterfactual_classes() walks the step on a forked copy of the rig, and
+  /// the image is labelled with counterfactual_label() (docs/perception.md, "Counterfactual
+  /// labels").
+  kCounterfactual,
+};
+/// "algorithm1" or "counterfactual"; throws std::invalid_argument naming the choices.
+FootholdLabels parse_foothold_labels(const std::string& name);
+std::string to_string(FootholdLabels labels);
+
 struct FootholdTrainConfig {
   std::string profile = "quick";
+  FootholdLabels labels = FootholdLabels::kAlgorithm1;
+  /// Counterfactual labels: the share of the samples labelled class 0 that the buffer keeps.
+  /// e^-1 = 0.368: class 0's logit comes out 1 nat low, which perception_service's default
+  /// nominal margin (1 nat) takes back, and the buffer holds about three times as many
+  /// lift-offs where no adaptation collides.
+  double counterfactual_nominal_keep = 0.36787944117144233;
   FootholdNetSpec net;        ///< backbone, input size (the foothold camera's), 4 classes
   double epsilon = 0.75;      ///< the paper's greedy factor
   int warmup_samples = 1000;  ///< collected before the first update; classes chosen from them
@@ -112,6 +153,11 @@ class FootholdCollector final {
   /// next front-foot lift-off. The returned step carries the image of the last observe().
   const std::vector<uint8_t>& observe();
   FootholdStep act(const FrontOffsets& offsets);
+  /// After observe(): walks the step once per class of `classes` (6 values a class), each on
+  /// a forked copy of this process, and reports what each did. The rig itself does not move.
+  /// Throws std::runtime_error when the process cannot fork; a copy that dies leaves its
+  /// outcome unknown.
+  std::vector<ClassOutcome> try_classes(const std::vector<double>& classes);
   /// The robot and its controller (joint and trunk state at the last observe(), for instance).
   const WalkingRig& rig() const { return rig_; }
   uint64_t episode() const { return episode_; }

@@ -65,8 +65,11 @@ FootholdRlTrainConfig foothold_rl_profile(const std::string& name);
 /// How the actions of an evaluation are chosen: the RL policy's most likely action, no
 /// offset, a uniformly random action of the 9, the supervised classifier's (Algorithm 1's)
 /// most likely class, or one of the classifier's classes whatever the image (kFixed: what
-/// the offsets alone are worth, without looking).
-enum class RlEvalArm { kPolicy, kZero, kRandom, kClassifier, kFixed };
+/// the offsets alone are worth, without looking), or the counterfactual oracle (kOracle: every
+/// class of the classifier's table walked on a copy of the rig at each lift-off, and the rig
+/// walks counterfactual_label()'s class, no adaptation when none steps free: what a classifier
+/// that learned those labels perfectly would walk).
+enum class RlEvalArm { kPolicy, kZero, kRandom, kClassifier, kFixed, kOracle };
 std::string to_string(RlEvalArm arm);
 
 struct FootholdRlEval {
