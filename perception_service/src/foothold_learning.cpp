@@ -493,17 +493,23 @@ std::vector<ClassOutcome> FootholdCollector::try_classes(const std::vector<doubl
     }
     if (pid == 0) {
       // the copy: walk this class's step, report, and leave without running any destructor
-      // or flushing anything the parent owns
+      // or flushing anything the parent owns; an exception must not unwind into the
+      // parent's code either, so it ends the copy with no outcome
       ::close(pipe_fds[0]);
-      FrontOffsets a{};
-      for (int i = 0; i < 6; ++i)
-        a[static_cast<size_t>(i)] = static_cast<float>(classes[c * 6 + static_cast<size_t>(i)]);
-      const FootholdStep step = act(a);
-      OutcomeMessage m;
-      m.collided = step.swing_collided ? 1 : 0;
-      m.fell = step.fell ? 1 : 0;
-      m.forward_speed_mps = step.forward_speed_mps;
-      const bool ok = ::write(pipe_fds[1], &m, sizeof m) == static_cast<ssize_t>(sizeof m);
+      bool ok = false;
+      try {
+        FrontOffsets a{};
+        for (int i = 0; i < 6; ++i)
+          a[static_cast<size_t>(i)] = static_cast<float>(classes[c * 6 + static_cast<size_t>(i)]);
+        const FootholdStep step = act(a);
+        OutcomeMessage m;
+        m.collided = step.swing_collided ? 1 : 0;
+        m.fell = step.fell ? 1 : 0;
+        m.forward_speed_mps = step.forward_speed_mps;
+        ok = ::write(pipe_fds[1], &m, sizeof m) == static_cast<ssize_t>(sizeof m);
+      } catch (...) {
+        ok = false;
+      }
       ::_exit(ok ? 0 : 1);
     }
     ::close(pipe_fds[1]);
@@ -519,7 +525,10 @@ std::vector<ClassOutcome> FootholdCollector::try_classes(const std::vector<doubl
     while (::waitpid(pids[c], &status, 0) < 0 && errno == EINTR) {
     }
     pids[c] = -1;
-    if (!got || !WIFEXITED(status) || WEXITSTATUS(status) != 0) continue;
+    if (!got || !WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+      ++lost_copies_;
+      continue;
+    }
     outcomes[c].known = true;
     outcomes[c].collided = m.collided != 0;
     outcomes[c].fell = m.fell != 0;
@@ -722,7 +731,8 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     }
     FrontOffsets a{};
     for (int i = 0; i < 6; ++i)
-      a[static_cast<size_t>(i)] = static_cast<float>(classes[static_cast<size_t>(walk * 6 + i)]);
+      a[static_cast<size_t>(i)] =
+          static_cast<float>(classes[static_cast<size_t>(walk) * 6 + static_cast<size_t>(i)]);
     collector.act(a);
     const int label = counterfactual_label(outcomes);
     if (label < 0) {
@@ -741,7 +751,8 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     s.set_height(static_cast<uint32_t>(side));
     s.set_gray(gray.data(), gray.size());
     for (int i = 0; i < 6; ++i)
-      s.add_offset_m(static_cast<float>(classes[static_cast<size_t>(label * 6 + i)]));
+      s.add_offset_m(
+          static_cast<float>(classes[static_cast<size_t>(label) * 6 + static_cast<size_t>(i)]));
     s.set_label(label);
     s.set_scene_seed(collector.scene_seed());
     s.set_episode(collector.episode());
@@ -779,11 +790,12 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     }
   }
   writer.close();
-  if (counterfactual && unlabelled > 0 && on_row) {
+  if (counterfactual && (unlabelled > 0 || collector.lost_copies() > 0) && on_row) {
     FootholdLogRow row;
     row.event = fmt::format(
-        "counterfactual labels: {} lift-offs left out, no class of the table stepped free",
-        unlabelled);
+        "counterfactual labels: {} lift-offs left out, no class of the table known to step free "
+        "({} copies of the rig died before reporting)",
+        unlabelled, collector.lost_copies());
     row.samples = static_cast<int>(buffer.size());
     on_row(row);
   }

@@ -165,6 +165,8 @@ class FootholdCollector final {
   uint64_t steps() const { return steps_; }
   uint64_t collisions() const { return collided_steps_; }
   uint64_t falls() const { return falls_; }
+  /// Copies of try_classes() that died or did not report.
+  uint64_t lost_copies() const { return lost_copies_; }
 
  private:
   void new_episode();
@@ -180,6 +182,7 @@ class FootholdCollector final {
   uint64_t steps_ = 0;
   uint64_t collided_steps_ = 0;
   uint64_t falls_ = 0;
+  uint64_t lost_copies_ = 0;
   double episode_start_s_ = 0.0;
   std::array<bool, 2> was_stance_{true, true};
   std::vector<uint8_t> gray_;  // the image of the last observe()
