@@ -125,10 +125,13 @@ ControllerOutput LocomotionController::update(const ControllerInput& in) {
         s.start_m = in.state.p_world_m + r * p_foot;
         s.height_m = config_.swing_height_m;
         s.duration_s = gait_.swing_duration_s();
+        swing_offsets_[leg] = offsets_.at(leg);
       }
+      const Eigen::Vector3d& offset =
+          config_.foothold.latch_at_lift_off ? swing_offsets_[leg] : offsets_.at(leg);
       footholds_[leg] = plan_foothold(config_.foothold, config_.geometry, leg, in.state.p_world_m,
                                       yaw, in.state.v_world_mps, v_des_world, cmd.yaw_rate_rad_s,
-                                      ph.remaining_s, gait_.stance_duration_s(), offsets_.at(leg));
+                                      ph.remaining_s, gait_.stance_duration_s(), offset);
       s.end_m = footholds_[leg] + Eigen::Vector3d(0, 0, config_.geometry.foot_radius_m);
       Eigen::Vector3d p_w, v_w;
       s.evaluate(ph.progress, &p_w, &v_w);

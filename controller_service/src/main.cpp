@@ -117,6 +117,8 @@ Settings read_settings(const Config& c) {
   k.body_height_m = c.get<double>("body_height_m", k.body_height_m, Range<double>{0.15, 0.4});
   k.swing_height_m = c.get<double>("swing_height_m", k.swing_height_m, Range<double>{0.0, 0.15});
   k.foothold.hind_imitate_front = c.get<bool>("hind_imitate_front", true);
+  k.foothold.latch_at_lift_off =
+      c.get<bool>("latch_offsets_at_lift_off", k.foothold.latch_at_lift_off);
   k.foothold.max_offset_xy_m = c.get<double>("max_offset_xy_m", 0.1, Range<double>{0.0, 0.2});
   k.foothold.max_offset_z_m = c.get<double>("max_offset_z_m", 0.03, Range<double>{0.0, 0.1});
   k.smoother.deadline_s =

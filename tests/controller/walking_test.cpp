@@ -221,6 +221,56 @@ TEST(Walking, StepsPastAnObstacleWithAnOffsetSchedule) {
   EXPECT_LE(2 * with_schedule, without);
 }
 
+// An offset that arrives mid-swing: a latching controller finishes the swing on the offset it
+// lifted off with and plans the foot's next swing with the new one; the replanning controller
+// moves the swinging foot's target at once.
+TEST(Walking, LatchedOffsetsHoldForTheSwingTheyLiftedOffWith) {
+  ControllerConfig latched;
+  latched.foothold.latch_at_lift_off = true;
+  Rig a(latched);  // latches, and is given the offset
+  Rig b(latched);  // latches, and is never given one
+  Rig c;           // replans, and is given the offset
+  std::array<Eigen::Vector3d, kLegs> offsets = zero_leg_vectors();
+  offsets[kFR] = Eigen::Vector3d(0.0, 0.05, 0.0);  // the hind feet imitate: HR gets it too
+  enum class Stage { kWalking, kSwinging, kWaitingForLiftOff, kDone } stage = Stage::kWalking;
+  bool fr_was_stance = true;
+  for (int k = 0; k < 5000 && stage != Stage::kDone; ++k) {
+    for (Rig* r : {&a, &b, &c}) r->controller().set_com_command({0.3, 0, 0}, r->world().time_s());
+    const LegPhase fr = a.controller().gait().phases()[kFR];
+    // two seconds in, halfway through a swing of FR: the offset arrives
+    if (stage == Stage::kWalking && k > 1000 && !fr.stance && fr.progress > 0.5) {
+      a.controller().set_foothold_offsets(offsets);
+      c.controller().set_foothold_offsets(offsets);
+      stage = Stage::kSwinging;
+    }
+    for (Rig* r : {&a, &b, &c}) ASSERT_FALSE(r->tick().fell);
+    const LegPhase now = a.controller().gait().phases()[kFR];
+    if (stage == Stage::kSwinging) {
+      // the rest of the swing: a plans exactly what b does, c moves the foot 5 cm left
+      const Eigen::Vector3d pa = a.controller().planned_footholds()[kFR];
+      const Eigen::Vector3d pb = b.controller().planned_footholds()[kFR];
+      const Eigen::Vector3d pc = c.controller().planned_footholds()[kFR];
+      ASSERT_EQ(pa, pb) << "tick " << k;
+      const double yaw = yaw_of(c.body().world_from_body);
+      const Eigen::Vector2d shift = Eigen::Rotation2Dd(-yaw) * (pc - pb).head<2>();
+      EXPECT_NEAR(shift.y(), 0.05, 0.02) << "tick " << k;
+      if (now.stance) stage = Stage::kWaitingForLiftOff;
+    } else if (stage == Stage::kWaitingForLiftOff && fr_was_stance && !now.stance) {
+      // FR lifts off again; its first swing tick is planned with the offset
+      ASSERT_TRUE(a.tick().fell == false && b.tick().fell == false);
+      const double yaw = yaw_of(a.body().world_from_body);
+      const Eigen::Vector2d shift =
+          Eigen::Rotation2Dd(-yaw) *
+          (a.controller().planned_footholds()[kFR] - b.controller().planned_footholds()[kFR])
+              .head<2>();
+      EXPECT_NEAR(shift.y(), 0.05, 0.02);
+      stage = Stage::kDone;
+    }
+    fr_was_stance = now.stance;
+  }
+  EXPECT_EQ(stage, Stage::kDone) << "FR never swung again after the offset arrived";
+}
+
 TEST(Walking, KalmanEstimatorDriftOverTenMetres) {
   Rig rig;
   LinearKalmanEstimator kalman{EstimatorConfig{}};

@@ -16,6 +16,9 @@ struct FootholdConfig {
   double raibert_gain_s = 0.03;    ///< feedback on the velocity error, k (v - v_des)
   bool hind_imitate_front = true;  ///< hind feet copy the front feet's offsets, as the paper does
   double max_step_m = 0.25;        ///< the nominal step is clamped to this from the hip
+  /// Each swing keeps the offset in force at its lift-off, as the foothold trainer decides
+  /// once per step; false: every swing tick replans with the newest offset.
+  bool latch_at_lift_off = false;
 };
 
 /// The adaptation offsets A_t per leg (body-yaw frame), clamped and mirrored as configured.

@@ -102,6 +102,7 @@ class LocomotionController final {
   std::array<Eigen::Vector3d, kLegs> forces_world_n_ = zero_leg_vectors();
   std::array<Eigen::Vector3d, kLegs> footholds_ = zero_leg_vectors();
   std::array<SwingTrajectory, kLegs> swings_{};
+  std::array<Eigen::Vector3d, kLegs> swing_offsets_ = zero_leg_vectors();  ///< latched at lift-off
   std::array<bool, kLegs> was_stance_{true, true, true, true};
   uint64_t tick_ = 0;
   uint64_t mpc_failures_ = 0;

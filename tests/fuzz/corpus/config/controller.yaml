@@ -8,6 +8,7 @@ joint_gains: sim
 body_height_m: 0.28
 swing_height_m: 0.06
 hind_imitate_front: true
+latch_offsets_at_lift_off: false
 max_offset_xy_m: 0.1
 mpc_horizon: 10
 estimator: kalman
