@@ -245,6 +245,13 @@ TrainCommands::TrainCommands(CLI::App& app) {
                    "that does; 9 classes (default: the profile's)")
       ->check(CLI::IsMember({"algorithm1", "counterfactual"}));
   foothold_
+      ->add_option("--label-rule", foothold_opts_.label_rule,
+                   "with --labels counterfactual, the class a lift-off that collides with no "
+                   "adaptation is trained on: fastest (the free class that walked fastest, the "
+                   "default) or nearest (the free class that moves the feet least); applied to "
+                   "the whole buffer at every update")
+      ->check(CLI::IsMember({"fastest", "nearest"}));
+  foothold_
       ->add_option("--path-objects", foothold_opts_.path_objects,
                    "YCB objects lying on each straight path (default: the profile's, 5)")
       ->check(CLI::Range(1, 40));
@@ -661,6 +668,12 @@ int train_foothold_command(const TrainOptions& o, const std::string& command_lin
       return services::kExitUsage;
     }
     c.net.classes = static_cast<int>(perception::counterfactual_classes().size() / 6);
+    if (!o.label_rule.empty())
+      c.counterfactual_rule = perception::parse_counterfactual_rule(o.label_rule);
+  } else if (!o.label_rule.empty()) {
+    std::cerr << "quadnav train foothold: --label-rule chooses among counterfactual labels; "
+                 "it needs --labels counterfactual\n";
+    return services::kExitUsage;
   }
   c.threads = o.threads;
   c.seed = o.seed;

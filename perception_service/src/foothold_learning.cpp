@@ -181,6 +181,32 @@ uint32_t free_class_mask(const std::vector<ClassOutcome>& outcomes) {
   return mask;
 }
 
+int nearest_free_label(uint32_t free_mask, const std::vector<double>& classes) {
+  if (free_mask & 1u) return 0;
+  int best = -1;
+  double best_m = 0.0;
+  for (size_t c = 1; c < classes.size() / 6 && c < 32; ++c) {
+    if (!(free_mask >> c & 1u)) continue;
+    const double m = std::hypot(classes[c * 6], classes[c * 6 + 1]);
+    if (best < 0 || m < best_m - 1e-9) {
+      best = static_cast<int>(c);
+      best_m = m;
+    }
+  }
+  return best;
+}
+
+CounterfactualRule parse_counterfactual_rule(const std::string& name) {
+  if (name == "fastest") return CounterfactualRule::kFastest;
+  if (name == "nearest") return CounterfactualRule::kNearest;
+  throw std::invalid_argument(
+      fmt::format("unknown counterfactual label rule '{}' (fastest, nearest)", name));
+}
+
+std::string to_string(CounterfactualRule rule) {
+  return rule == CounterfactualRule::kNearest ? "nearest" : "fastest";
+}
+
 FootholdLabels parse_foothold_labels(const std::string& name) {
   if (name == "algorithm1") return FootholdLabels::kAlgorithm1;
   if (name == "counterfactual") return FootholdLabels::kCounterfactual;
@@ -553,8 +579,8 @@ void append_csv(const fs::path& file, const FootholdLogRow& r) {
 
 // images and class labels of the first n samples
 void training_set(const std::vector<records::FootholdSample>& buffer, size_t n,
-                  const std::vector<double>& classes, int side, std::vector<uint8_t>* gray,
-                  std::vector<int64_t>* labels) {
+                  const std::vector<double>& classes, int side, CounterfactualRule rule,
+                  std::vector<uint8_t>* gray, std::vector<int64_t>* labels) {
   gray->clear();
   labels->clear();
   for (size_t i = 0; i < n && i < buffer.size(); ++i) {
@@ -566,8 +592,16 @@ void training_set(const std::vector<records::FootholdSample>& buffer, size_t n,
           "and 6",
           i, s.width(), s.height(), s.offset_m_size(), side, side));
     }
+    int label = nearest_class(classes, s.offset_m().data());
+    if (s.counterfactual() && rule == CounterfactualRule::kNearest) {
+      label = nearest_free_label(s.free_classes(), classes);
+      if (label < 0) {
+        throw std::runtime_error(fmt::format(
+            "experience buffer record {}: a counterfactual sample with no free class", i));
+      }
+    }
     gray->insert(gray->end(), s.gray().begin(), s.gray().end());
-    labels->push_back(nearest_class(classes, s.offset_m().data()));
+    labels->push_back(label);
   }
 }
 
@@ -633,6 +667,7 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     meta.extra["indoor_share"] = fmt::format("{}", c.indoor_share);
     meta.extra["nominal_class"] = c.nominal_class || counterfactual ? "true" : "false";
     meta.extra["labels"] = to_string(c.labels);
+    if (counterfactual) meta.extra["label_rule"] = to_string(c.counterfactual_rule);
     meta.extra["path_objects"] = std::to_string(c.path_objects);
     meta.extra["epochs_per_update"] = std::to_string(c.train.epochs);
     meta.extra["classes_from_first_samples"] = std::to_string(c.warmup_samples);
@@ -641,7 +676,7 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
   auto update = [&](size_t n_samples) {
     std::vector<uint8_t> gray;
     std::vector<int64_t> labels;
-    training_set(buffer, n_samples, classes, side, &gray, &labels);
+    training_set(buffer, n_samples, classes, side, c.counterfactual_rule, &gray, &labels);
     const UpdateStats st =
         net->train(gray, labels, c.train, c.seed + n_samples, [&](int epoch, double, double) {
           if (progress) progress(fmt::format("update at {}", n_samples), epoch, c.train.epochs);
@@ -815,7 +850,8 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     FootholdNet snap(c.net, c.seed + static_cast<uint64_t>(n));
     std::vector<uint8_t> gray;
     std::vector<int64_t> labels;
-    training_set(buffer, static_cast<size_t>(n), classes, side, &gray, &labels);
+    training_set(buffer, static_cast<size_t>(n), classes, side, c.counterfactual_rule, &gray,
+                 &labels);
     // as many optimiser steps as the main run spent on its updates, at least one pass a round
     ClassifierTrainConfig tc = c.train;
     tc.epochs = std::max(c.train.epochs, c.train.epochs * c.total_samples / std::max(1, n) / 4);

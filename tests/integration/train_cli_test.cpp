@@ -157,6 +157,25 @@ TEST(TrainFoothold, CounterfactualLabelsAreClassesOfTheirOwnTableAndDoNotMixWith
                         &output),
             2);
   EXPECT_NE(output.find("--labels"), std::string::npos) << output;
+  EXPECT_EQ(run_command({QUADNAV_EXE, "train", "foothold", "--profile", "test", "--out",
+                         (dir.path() / "other").string(), "--label-rule", "nearest"},
+                        &output),
+            2);
+  EXPECT_NE(output.find("it needs --labels counterfactual"), std::string::npos) << output;
+  EXPECT_EQ(run_command({QUADNAV_EXE, "train", "foothold", "--profile", "test", "--out",
+                         (dir.path() / "other").string(), "--labels", "counterfactual",
+                         "--label-rule", "closest"},
+                        &output),
+            2);
+  EXPECT_NE(output.find("--label-rule"), std::string::npos) << output;
+  // the same buffer trains by the nearest rule: the folder continues with one more update
+  ASSERT_EQ(run_command({QUADNAV_EXE, "train", "foothold", "--profile", "test", "--out",
+                         out.string(), "--threads", "1", "--labels", "counterfactual",
+                         "--label-rule", "nearest", "--path-objects", "12", "--samples", "56"},
+                        &output, {}, std::chrono::seconds(180)),
+            0)
+      << output;
+  EXPECT_NE(output.find("update at 56"), std::string::npos) << output;
 }
 
 TEST(TrainNav, ResumesFromItsLatestCheckpointAndRefusesAnotherProfilesFolder) {

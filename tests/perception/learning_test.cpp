@@ -785,6 +785,19 @@ TEST(Counterfactual, LabelsNoAdaptationWhenItStepsFreeElseTheFastestFreeClass) {
   EXPECT_EQ(counterfactual_label({}), -1);
 }
 
+TEST(Counterfactual, TheNearestRuleTakesTheFreeClassThatMovesTheFeetLeast) {
+  const std::vector<double> t = counterfactual_classes();
+  // class c is bit c; classes 2, 3, 6, 7 move FR by 25 mm along x, 1, 4, 5, 8 by 75 mm
+  EXPECT_EQ(nearest_free_label(0b1'0000'0001u, t), 0);  // no adaptation steps free
+  EXPECT_EQ(nearest_free_label(0b1'0001'0010u, t), 1);  // 1, 4, 8: all 75 mm; the lowest
+  EXPECT_EQ(nearest_free_label(0b1'0100'0010u, t), 6);  // 6 is 25 mm, 1 and 8 are 75 mm
+  EXPECT_EQ(nearest_free_label(0b0'1000'0000u, t), 7);
+  EXPECT_EQ(nearest_free_label(0u, t), -1);
+  EXPECT_EQ(parse_counterfactual_rule("nearest"), CounterfactualRule::kNearest);
+  EXPECT_EQ(to_string(parse_counterfactual_rule("fastest")), "fastest");
+  EXPECT_THROW(parse_counterfactual_rule("closest"), std::invalid_argument);
+}
+
 TEST(FootholdCollector, EveryClassWalksTheStepOnACopyOfTheRigAsTheRigItselfWould) {
   const sim::RobotModel model =
       sim::load_urdf(std::string(QUADNAV_ROBOTS_DIR) + "/mini_cheetah.urdf");

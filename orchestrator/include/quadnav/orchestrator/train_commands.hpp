@@ -31,6 +31,7 @@ struct TrainOptions {
   double indoor_share = -1;   ///< foothold: share of indoor episodes; < 0: the profile's
   std::string nominal_class;  ///< foothold: "on" | "off" | "" (the profile's)
   std::string labels;         ///< foothold: "algorithm1" | "counterfactual" | "" (the profile's)
+  std::string label_rule;     ///< foothold, counterfactual labels: "fastest" | "nearest" | ""
   int path_objects = -1;      ///< foothold: objects per straight path; < 0: the profile's
   uint64_t steps = 0;         ///< foothold-rl: decisions in all (0: the profile's)
   int dds_envs = 0;       ///< nav: environments on sim_service processes over DDS (0: in-process)

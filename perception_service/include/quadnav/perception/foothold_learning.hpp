@@ -63,6 +63,10 @@ struct ClassOutcome {
 int counterfactual_label(const std::vector<ClassOutcome>& outcomes);
 /// Bit c set: class c's step was collision-free and known.
 uint32_t free_class_mask(const std::vector<ClassOutcome>& outcomes);
+/// The label by the "nearest" rule from a sample's free-class mask: class 0 when it stepped
+/// free, else the free class whose front feet move least from the nominal footholds (the
+/// length of FR's x, y offset in `classes`; ties to the lower index); -1 when the mask is 0.
+int nearest_free_label(uint32_t free_mask, const std::vector<double>& classes);
 
 /// One step's outcome, as Algorithm 1 sees it. A step is one swing of a front foot.
 struct FootholdStep {
@@ -96,6 +100,17 @@ enum class FootholdLabels {
 FootholdLabels parse_foothold_labels(const std::string& name);
 std::string to_string(FootholdLabels labels);
 
+/// Which free class a counterfactual lift-off that collides with no adaptation is trained on.
+/// The buffer stores the fastest rule's label and every sample's free classes, so either rule
+/// trains from the same buffer; the rule is applied when the training set is built.
+enum class CounterfactualRule {
+  kFastest,  ///< counterfactual_label(): the free class that walked fastest (the stored label)
+  kNearest,  ///< nearest_free_label(): the free class that moves the feet least
+};
+/// "fastest" or "nearest"; throws std::invalid_argument naming the choices.
+CounterfactualRule parse_counterfactual_rule(const std::string& name);
+std::string to_string(CounterfactualRule rule);
+
 struct FootholdTrainConfig {
   std::string profile = "quick";
   FootholdLabels labels = FootholdLabels::kAlgorithm1;
@@ -104,6 +119,7 @@ struct FootholdTrainConfig {
   /// nominal margin (1 nat) takes back, and the buffer holds about three times as many
   /// lift-offs where no adaptation collides.
   double counterfactual_nominal_keep = 0.36787944117144233;
+  CounterfactualRule counterfactual_rule = CounterfactualRule::kFastest;
   FootholdNetSpec net;        ///< backbone, input size (the foothold camera's), 4 classes
   double epsilon = 0.75;      ///< the paper's greedy factor
   int warmup_samples = 1000;  ///< collected before the first update; classes chosen from them
