@@ -200,11 +200,11 @@ TrainCommands::TrainCommands(CLI::App& app) {
                    "how the classifier arm picks its class, as perception_service's "
                    "foothold_rule: most_likely (default) or collision_free")
       ->check(CLI::IsMember({"most_likely", "collision_free"}));
-  eval_foothold_opts_.foothold_nominal_margin = perception::kDefaultNominalMarginNats;
   eval_foothold_
       ->add_option("--foothold-nominal-margin", eval_foothold_opts_.foothold_nominal_margin,
                    "as perception_service's foothold_nominal_margin: how many nats another class "
-                   "must beat the no-adaptation class by (default 1, the service's)")
+                   "must beat the no-adaptation class by (default: the classifier checkpoint's, "
+                   "as the service's)")
       ->check(CLI::Range(0.0, 50.0));
 
   foothold_ = train->add_subcommand(
@@ -251,6 +251,12 @@ TrainCommands::TrainCommands(CLI::App& app) {
                    "default) or nearest (the free class that moves the feet least); applied to "
                    "the whole buffer at every update")
       ->check(CLI::IsMember({"fastest", "nearest"}));
+  foothold_
+      ->add_option("--nominal-margin", foothold_opts_.nominal_margin,
+                   "recorded in every checkpoint of the run: how many nats another class must "
+                   "beat the no-adaptation class by before perception_service moves the feet, "
+                   "unless its foothold_nominal_margin says otherwise (default 1)")
+      ->check(CLI::Range(0.0, 50.0));
   foothold_
       ->add_option("--path-objects", foothold_opts_.path_objects,
                    "YCB objects lying on each straight path (default: the profile's, 5)")
@@ -436,9 +442,11 @@ int eval_foothold_command(const EvalFootholdOptions& o) {
     }
     const uint64_t seed = perception::foothold_rl_eval_seed(o.seed);
     using Arm = perception::RlEvalArm;
+    const double margin = o.foothold_nominal_margin >= 0.0
+                              ? o.foothold_nominal_margin
+                              : perception::checkpoint_nominal_margin(classifier.meta(), cls_path);
     auto walk = [&](Arm arm, int fixed_class, const std::string& name) {
-      const perception::FootholdRule rule{o.foothold_rule == "collision_free",
-                                          o.foothold_nominal_margin};
+      const perception::FootholdRule rule{o.foothold_rule == "collision_free", margin};
       const auto ev = perception::evaluate_foothold_rl(c, model, &rl, arm, o.decisions, seed,
                                                        &classifier, fixed_class, rule);
       std::cout << fmt::format(
@@ -451,7 +459,8 @@ int eval_foothold_command(const EvalFootholdOptions& o) {
       if (a == "rl") {
         walk(Arm::kPolicy, -1, "rl " + rl_path);
       } else if (a == "classifier") {
-        walk(Arm::kClassifier, -1, "classifier " + cls_path);
+        walk(Arm::kClassifier, -1,
+             fmt::format("classifier {} (nominal margin {} nats)", cls_path, margin));
       } else if (a == "zero") {
         walk(Arm::kZero, -1, "zero");
       } else if (a == "random") {
@@ -656,6 +665,7 @@ int train_foothold_command(const TrainOptions& o, const std::string& command_lin
   if (o.epochs > 0) c.train.epochs = o.epochs;
   if (o.indoor_share >= 0.0) c.indoor_share = o.indoor_share;
   if (o.path_objects > 0) c.path_objects = o.path_objects;
+  if (o.nominal_margin >= 0.0) c.nominal_margin = o.nominal_margin;
   if (!o.nominal_class.empty()) {
     c.nominal_class = o.nominal_class == "on";
     c.net.classes = c.nominal_class ? 5 : 4;

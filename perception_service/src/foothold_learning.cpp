@@ -9,10 +9,12 @@
 #include <map>
 #include <stdexcept>
 
+#include <poll.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <cerrno>
+#include <csignal>
 #include <cstring>
 
 #include <fmt/format.h>
@@ -494,12 +496,16 @@ std::vector<ClassOutcome> FootholdCollector::try_classes(const std::vector<doubl
     for (size_t c = 0; c < k; ++c) {
       if (fds[c] >= 0) ::close(fds[c]);
       if (pids[c] > 0) {
+        ::kill(pids[c], SIGKILL);
         int status = 0;
         while (::waitpid(pids[c], &status, 0) < 0 && errno == EINTR) {
         }
       }
     }
   };
+  const auto deadline =
+      std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                             std::chrono::duration<double>(config_.copy_timeout_s));
   for (size_t c = 0; c < k; ++c) {
     int pipe_fds[2];
     if (::pipe(pipe_fds) != 0) {
@@ -542,23 +548,63 @@ std::vector<ClassOutcome> FootholdCollector::try_classes(const std::vector<doubl
     pids[c] = pid;
     fds[c] = pipe_fds[0];
   }
-  for (size_t c = 0; c < k; ++c) {
-    OutcomeMessage m;
-    const bool got = read_all(fds[c], &m, sizeof m);
+
+  // a copy's report is one write of a few bytes: it arrives whole, or the pipe closes without
+  // it when the copy dies; a copy that has not reported by the deadline is killed
+  auto finish = [&](size_t c, bool reported, const OutcomeMessage& m, bool timed_out) {
     ::close(fds[c]);
     fds[c] = -1;
+    if (!reported) ::kill(pids[c], SIGKILL);
     int status = 0;
     while (::waitpid(pids[c], &status, 0) < 0 && errno == EINTR) {
     }
     pids[c] = -1;
-    if (!got || !WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-      ++lost_copies_;
-      continue;
+    if (reported && WIFEXITED(status) && WEXITSTATUS(status) == 0) {
+      outcomes[c].known = true;
+      outcomes[c].collided = m.collided != 0;
+      outcomes[c].fell = m.fell != 0;
+      outcomes[c].forward_speed_mps = m.forward_speed_mps;
+      return;
     }
-    outcomes[c].known = true;
-    outcomes[c].collided = m.collided != 0;
-    outcomes[c].fell = m.fell != 0;
-    outcomes[c].forward_speed_mps = m.forward_speed_mps;
+    ++lost_copies_;
+    if (timed_out) {
+      last_copy_failure_ =
+          fmt::format("class {}'s copy did not report within {} s", c, config_.copy_timeout_s);
+    } else if (WIFSIGNALED(status)) {
+      last_copy_failure_ = fmt::format("class {}'s copy was killed by signal {} ({})", c,
+                                       WTERMSIG(status), ::strsignal(WTERMSIG(status)));
+    } else {
+      last_copy_failure_ = fmt::format("class {}'s copy exited with status {} without a report", c,
+                                       WIFEXITED(status) ? WEXITSTATUS(status) : -1);
+    }
+  };
+  size_t open = k;
+  while (open > 0) {
+    std::vector<pollfd> waiting;
+    std::vector<size_t> which;
+    for (size_t c = 0; c < k; ++c) {
+      if (fds[c] < 0) continue;
+      waiting.push_back(pollfd{fds[c], POLLIN, 0});
+      which.push_back(c);
+    }
+    const auto left =
+        std::chrono::ceil<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+    const int ready = left.count() > 0
+                          ? ::poll(waiting.data(), waiting.size(), static_cast<int>(left.count()))
+                          : 0;
+    if (ready < 0 && errno == EINTR) continue;
+    if (ready <= 0) {
+      // the deadline passed (or poll failed): whoever has not reported is lost
+      for (size_t c : which) finish(c, false, OutcomeMessage{}, true);
+      break;
+    }
+    for (size_t i = 0; i < waiting.size(); ++i) {
+      if (waiting[i].revents == 0) continue;
+      OutcomeMessage m;
+      const bool got = read_all(waiting[i].fd, &m, sizeof m);
+      finish(which[i], got, m, false);
+      --open;
+    }
   }
   return outcomes;
 }
@@ -616,6 +662,15 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
         "foothold training: warm-up, update interval and total samples "
         "must be positive, total >= warm-up");
   }
+  if (!(c.nominal_margin >= 0.0 && c.nominal_margin <= 50.0)) {
+    throw std::invalid_argument(fmt::format(
+        "foothold training: the nominal margin must be in [0, 50] nats, not {}", c.nominal_margin));
+  }
+  if (!(c.copy_timeout_s > 0.0) || !std::isfinite(c.copy_timeout_s)) {
+    throw std::invalid_argument(fmt::format(
+        "foothold training: the copies' timeout must be a positive number of seconds, not {}",
+        c.copy_timeout_s));
+  }
   const bool counterfactual = c.labels == FootholdLabels::kCounterfactual;
   if (counterfactual && c.net.classes != static_cast<int>(counterfactual_classes().size() / 6)) {
     throw std::invalid_argument(
@@ -668,6 +723,7 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     meta.extra["nominal_class"] = c.nominal_class || counterfactual ? "true" : "false";
     meta.extra["labels"] = to_string(c.labels);
     if (counterfactual) meta.extra["label_rule"] = to_string(c.counterfactual_rule);
+    meta.extra["nominal_margin"] = fmt::format("{}", c.nominal_margin);
     meta.extra["path_objects"] = std::to_string(c.path_objects);
     meta.extra["epochs_per_update"] = std::to_string(c.train.epochs);
     meta.extra["classes_from_first_samples"] = std::to_string(c.warmup_samples);
@@ -754,9 +810,22 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
   // lift-off is labelled by what each class would have done from it
   std::mt19937_64 pick_rng(c.seed * 104729ULL + buffer.size());
   uint64_t unlabelled = 0;
+  // a few copies lost now and then cost a few lift-offs; copies lost at every lift-off (no
+  // memory for them, a step that never ends) would collect nothing for ever
+  constexpr int kLostInARow = 10;
+  int lost_in_a_row = 0;
   auto counterfactual_step = [&]() -> std::optional<records::FootholdSample> {
     const std::vector<uint8_t> gray = collector.observe();
+    const uint64_t lost_before = collector.lost_copies();
     const std::vector<ClassOutcome> outcomes = collector.try_classes(classes);
+    lost_in_a_row = collector.lost_copies() > lost_before ? lost_in_a_row + 1 : 0;
+    if (lost_in_a_row >= kLostInARow) {
+      throw std::runtime_error(fmt::format(
+          "counterfactual labels: copies of the walking rig were lost at {} lift-offs in a row "
+          "({} in all; the last: {}); the {} samples collected are kept in {}",
+          lost_in_a_row, collector.lost_copies(), collector.last_copy_failure(), buffer.size(),
+          buffer_path.string()));
+    }
     const int k = static_cast<int>(outcomes.size());
     int walk = static_cast<int>(pick_rng() % static_cast<uint64_t>(k));
     const bool explore = !net || std::uniform_real_distribution<double>(0, 1)(pick_rng) < c.epsilon;

@@ -263,6 +263,8 @@ class PerceptionService final : public ServiceBody {
     s_.foothold_rule.collision_free =
         c.get_choice("foothold_rule", kDefaultFootholdRule, {"most_likely", "collision_free"}) ==
         "collision_free";
+    // unless configured, each checkpoint decides by the margin it was trained for
+    s_.foothold_rule.checkpoint_margin = !c.find<double>("foothold_nominal_margin").has_value();
     s_.foothold_rule.nominal_margin = c.get<double>(
         "foothold_nominal_margin", kDefaultNominalMarginNats, Range<double>{0.0, 50.0});
     s_.nav_actions = c.get_choice("nav_actions", "sample", {"sample", "most_likely"});
@@ -857,7 +859,10 @@ class PerceptionService final : public ServiceBody {
         nav_ ? fmt::format("{} px, {} actions, profile {}, commit {}", nav_->meta().input_width,
                            nav_->meta().classes, nav_->meta().profile, nav_->meta().git_commit)
              : std::string("off"),
-        foothold_ ? foothold_->meta().backbone + " " + foothold_->meta().profile
+        foothold_
+            ? fmt::format("{} {}, nominal margin {} nats ({})", foothold_->meta().backbone,
+                          foothold_->meta().profile, foothold_->rule().nominal_margin,
+                          s_.foothold_rule.checkpoint_margin ? "the checkpoint's" : "configured")
         : s_.foothold_enabled && s_.foothold_mode == "fixed"
             ? fmt::format("fixed (FR {:+.3f} {:+.3f}, FL {:+.3f} {:+.3f} m)", s_.fixed_offsets[0],
                           s_.fixed_offsets[1], s_.fixed_offsets[3], s_.fixed_offsets[4])
@@ -962,7 +967,7 @@ int main(int argc, char** argv) {
        "foothold_fixed_fr_y_m, foothold_fixed_fl_x_m, foothold_fixed_fl_y_m for every frame), "
        "foothold_rule (most_likely | collision_free: the class most likely to step free, the "
        "exploration draw's share divided out), foothold_nominal_margin (how far another class "
-       "must beat the no-adaptation class), nav_enabled, rate_hz, "
+       "must beat the no-adaptation class; default the checkpoint's), nav_enabled, rate_hz, "
        "input_noise, output_noise (the paper's 0.01), "
        "threads_per_net, stats_period_s. See docs/perception.md."},
       body);

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 
 #include <fmt/format.h>
 
@@ -150,6 +151,10 @@ FootholdPolicy::FootholdPolicy(const std::string& checkpoint, PolicyNoise noise,
                                       6 * net_.spec().classes));
   }
   nominal_ = has_nominal_class(table);
+  if (rule_.checkpoint_margin) {
+    rule_.nominal_margin = checkpoint_nominal_margin(net_.meta(), checkpoint);
+    rule_.checkpoint_margin = false;
+  }
   if (rule_.collision_free) {
     try {
       log_shares_ = foothold_log_shares(table);
@@ -157,6 +162,18 @@ FootholdPolicy::FootholdPolicy(const std::string& checkpoint, PolicyNoise noise,
       throw CheckpointError(fmt::format("{}: {}", checkpoint, e.what()));
     }
   }
+}
+
+double checkpoint_nominal_margin(const CheckpointMeta& meta, const std::string& path) {
+  const auto it = meta.extra.find("nominal_margin");
+  if (it == meta.extra.end()) return kDefaultNominalMarginNats;
+  char* end = nullptr;
+  const double m = std::strtod(it->second.c_str(), &end);
+  if (it->second.empty() || end == nullptr || *end != '\0' || !(m >= 0.0 && m <= 50.0)) {
+    throw CheckpointError(fmt::format(
+        "{}: its nominal_margin '{}' is not a number of nats in [0, 50]", path, it->second));
+  }
+  return m;
 }
 
 bool has_nominal_class(const std::vector<double>& classes) {

@@ -168,14 +168,26 @@ TEST(TrainFoothold, CounterfactualLabelsAreClassesOfTheirOwnTableAndDoNotMixWith
                         &output),
             2);
   EXPECT_NE(output.find("--label-rule"), std::string::npos) << output;
+  EXPECT_EQ(run_command({QUADNAV_EXE, "train", "foothold", "--profile", "test", "--out",
+                         (dir.path() / "other").string(), "--nominal-margin", "-1"},
+                        &output),
+            2);
+  EXPECT_NE(output.find("--nominal-margin"), std::string::npos) << output;
+  // the checkpoints record the margin they decide by (the metadata is stored uncompressed)
+  EXPECT_NE(testing::read_text(out / "foothold_policy.pt").find("extra.nominal_margin\t1\n"),
+            std::string::npos);
   // the same buffer trains by the nearest rule: the folder continues with one more update
   ASSERT_EQ(run_command({QUADNAV_EXE, "train", "foothold", "--profile", "test", "--out",
                          out.string(), "--threads", "1", "--labels", "counterfactual",
-                         "--label-rule", "nearest", "--path-objects", "12", "--samples", "56"},
+                         "--label-rule", "nearest", "--path-objects", "12", "--samples", "56",
+                         "--nominal-margin", "0"},
                         &output, {}, std::chrono::seconds(180)),
             0)
       << output;
   EXPECT_NE(output.find("update at 56"), std::string::npos) << output;
+  const std::string policy = testing::read_text(out / "foothold_policy.pt");
+  EXPECT_NE(policy.find("extra.nominal_margin\t0\n"), std::string::npos);
+  EXPECT_NE(policy.find("extra.label_rule\tnearest\n"), std::string::npos);
 }
 
 TEST(TrainNav, ResumesFromItsLatestCheckpointAndRefusesAnotherProfilesFolder) {

@@ -10,6 +10,10 @@
 #include <cmath>
 #include <filesystem>
 
+#include <sys/wait.h>
+
+#include <cerrno>
+
 #include "quadnav/perception/foothold_learning.hpp"
 #include "quadnav/perception/nav_env.hpp"
 #include "quadnav/perception/nav_training.hpp"
@@ -152,6 +156,63 @@ TEST(FootholdRule, TheCollisionFreeRuleDividesOutTheDrawAndTheMarginKeepsTheNomi
   FootholdPolicy m(path, {}, FootholdRule{false, 50.0});
   EXPECT_EQ(m.decide(frame.data(), spec.input_size, spec.input_size).label,
             std::max_element(logits.begin(), logits.end()) - logits.begin());
+}
+
+TEST(FootholdRule, EachCheckpointDecidesByTheMarginItRecordsUnlessTheCallerSetsOne) {
+  quadnav::testing::TempDir dir;
+  FootholdNetSpec spec;
+  spec.backbone = "small";
+  spec.classes = 9;
+  FootholdNet net(spec, 5);
+  CheckpointMeta meta;
+  meta.label_positions = counterfactual_classes();
+  const std::string path = (dir.path() / "foot.pt").string();
+  const int side = spec.input_size;
+  FootholdRule from_checkpoint;
+  from_checkpoint.checkpoint_margin = true;
+
+  // none recorded (a checkpoint from before the field): the default
+  net.save(path, meta, false);
+  EXPECT_EQ(checkpoint_nominal_margin(FootholdNet::load(path).meta(), path),
+            kDefaultNominalMarginNats);
+  EXPECT_EQ(FootholdPolicy(path, {}, from_checkpoint).rule().nominal_margin,
+            kDefaultNominalMarginNats);
+
+  // 50 recorded: no class beats no adaptation, unless the caller decides by its own margin
+  meta.extra["nominal_margin"] = "50";
+  net.save(path, meta, false);
+  FootholdPolicy kept(path, {}, from_checkpoint);
+  FootholdPolicy argmax(path, {}, FootholdRule{false, 0.0});
+  EXPECT_EQ(kept.rule().nominal_margin, 50.0);
+  EXPECT_FALSE(kept.rule().checkpoint_margin);
+  EXPECT_EQ(argmax.rule().nominal_margin, 0.0);
+  int moved = 0;
+  for (const uint8_t level : {20, 60, 90, 130, 160, 200, 240}) {
+    std::vector<uint8_t> frame(static_cast<size_t>(side) * side, level);
+    for (size_t i = 0; i < frame.size(); i += 5) frame[i] = static_cast<uint8_t>(255 - level);
+    const std::vector<float> logits = net.logits(frame.data(), 1);
+    const int want =
+        static_cast<int>(std::max_element(logits.begin(), logits.end()) - logits.begin());
+    EXPECT_EQ(kept.decide(frame.data(), side, side).label, 0) << int(level);
+    EXPECT_EQ(argmax.decide(frame.data(), side, side).label, want) << int(level);
+    moved += want != 0 ? 1 : 0;
+  }
+  EXPECT_GT(moved, 0) << "no frame where the most likely class moves the feet";
+
+  for (const char* bad : {"-1", "51", "one", "", "1x"}) {
+    meta.extra["nominal_margin"] = bad;
+    net.save(path, meta, false);
+    try {
+      FootholdPolicy p(path, {}, from_checkpoint);
+      FAIL() << "nominal_margin '" << bad << "' was accepted";
+    } catch (const CheckpointError& e) {
+      EXPECT_NE(std::string(e.what()).find(path + ": its nominal_margin '" + bad + "'"),
+                std::string::npos)
+          << e.what();
+    }
+    // a caller with its own margin does not read it
+    EXPECT_NO_THROW(FootholdPolicy(path, {}, FootholdRule{false, 1.0}));
+  }
 }
 
 sim::Scene open_room(const Eigen::Vector2d& goal) {
@@ -836,6 +897,65 @@ TEST(FootholdCollector, EveryClassWalksTheStepOnACopyOfTheRigAsTheRigItselfWould
       "collisions walked\n",
       informative, swing_collisions);
   EXPECT_GT(informative, 0) << "no lift-off where the class mattered";
+}
+
+TEST(FootholdCollector, CopiesThatDoNotReportInTimeAreKilledAndTheirOutcomesLeftUnknown) {
+  const sim::RobotModel model =
+      sim::load_urdf(std::string(QUADNAV_ROBOTS_DIR) + "/mini_cheetah.urdf");
+  FootholdTrainConfig cfg = foothold_profile("test");
+  // past before the first copy is forked: every copy is killed whatever it did
+  cfg.copy_timeout_s = 1e-6;
+  FootholdCollector collector(cfg, model, 11);
+  collector.observe();
+  const Eigen::Vector3d before = collector.rig().pose();
+  const double t = collector.rig().world().time_s();
+  EXPECT_TRUE(collector.last_copy_failure().empty());
+  const std::vector<ClassOutcome> outcomes = collector.try_classes(counterfactual_classes());
+  ASSERT_EQ(outcomes.size(), 9u);
+  for (const ClassOutcome& o : outcomes) EXPECT_FALSE(o.known);
+  EXPECT_EQ(counterfactual_label(outcomes), -1);
+  EXPECT_EQ(free_class_mask(outcomes), 0u);
+  EXPECT_EQ(collector.lost_copies(), 9u);
+  EXPECT_NE(collector.last_copy_failure().find("copy did not report within 1e-06 s"),
+            std::string::npos)
+      << collector.last_copy_failure();
+  // every copy was reaped, and the rig is where it was and walks on
+  errno = 0;
+  EXPECT_EQ(::waitpid(-1, nullptr, WNOHANG), -1);
+  EXPECT_EQ(errno, ECHILD);
+  EXPECT_EQ(collector.rig().world().time_s(), t);
+  EXPECT_EQ(collector.rig().pose(), before);
+  const FootholdStep step = collector.act(FrontOffsets{});
+  EXPECT_GT(collector.rig().world().time_s(), t);
+  EXPECT_GT(step.duration_s, 0.0);
+}
+
+TEST(TrainFoothold, CopiesLostAtEveryLiftOffEndTheRunWithTheReasonInsteadOfCollectingForEver) {
+  quadnav::testing::TempDir dir;
+  const std::string urdf = std::string(QUADNAV_ROBOTS_DIR) + "/mini_cheetah.urdf";
+  FootholdTrainConfig cfg = foothold_profile("test");
+  cfg.labels = FootholdLabels::kCounterfactual;
+  cfg.net.classes = 9;
+  cfg.nominal_class = false;
+  cfg.threads = 1;
+  cfg.copy_timeout_s = 1e-6;
+  try {
+    train_foothold(cfg, (dir.path() / "foot").string(), urdf, "test", nullptr, nullptr);
+    FAIL() << "a run whose copies were all lost finished";
+  } catch (const std::runtime_error& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("lost at 10 lift-offs in a row (90 in all; the last: class 8's copy did "
+                        "not report within 1e-06 s); the 0 samples collected are kept in"),
+              std::string::npos)
+        << what;
+  }
+  EXPECT_EQ(::waitpid(-1, nullptr, WNOHANG), -1);
+  for (double bad : {0.0, -1.0, std::nan("")}) {
+    cfg.copy_timeout_s = bad;
+    EXPECT_THROW(train_foothold(cfg, (dir.path() / "bad").string(), urdf, "test", nullptr, nullptr),
+                 std::invalid_argument)
+        << bad;
+  }
 }
 
 TEST(FootholdCollector, IndoorEpisodesWalkGeneratedScenesTowardsTheirGoals) {

@@ -120,6 +120,9 @@ struct FootholdTrainConfig {
   /// lift-offs where no adaptation collides.
   double counterfactual_nominal_keep = 0.36787944117144233;
   CounterfactualRule counterfactual_rule = CounterfactualRule::kFastest;
+  /// Recorded in every checkpoint as `nominal_margin`: the margin perception_service and
+  /// `quadnav eval foothold` decide by unless told otherwise (FootholdRule).
+  double nominal_margin = kDefaultNominalMarginNats;
   FootholdNetSpec net;        ///< backbone, input size (the foothold camera's), 4 classes
   double epsilon = 0.75;      ///< the paper's greedy factor
   int warmup_samples = 1000;  ///< collected before the first update; classes chosen from them
@@ -145,6 +148,10 @@ struct FootholdTrainConfig {
   /// only, as the paper's foothold study.
   double indoor_share = 0.0;
   double indoor_timeout_s = 60.0;  ///< an indoor episode ends here if the goal is not reached
+  /// Counterfactual labels: a copy of the rig that has not reported its step this many
+  /// seconds after the copies were forked is killed and its outcome left unknown (a step
+  /// takes about 10 ms of one core), so a copy that never ends cannot stall the collection.
+  double copy_timeout_s = 60.0;
   /// Empty: each episode draws its scene seed from kFootholdTrainSeed on. Otherwise episodes
   /// walk these straight-path seeds in turn (an evaluation on held-out scenes).
   std::vector<uint64_t> scene_seeds;
@@ -171,8 +178,9 @@ class FootholdCollector final {
   FootholdStep act(const FrontOffsets& offsets);
   /// After observe(): walks the step once per class of `classes` (6 values a class), each on
   /// a forked copy of this process, and reports what each did. The rig itself does not move.
-  /// Throws std::runtime_error when the process cannot fork; a copy that dies leaves its
-  /// outcome unknown.
+  /// Throws std::runtime_error when the process cannot fork; a copy that dies, or that has not
+  /// reported within FootholdTrainConfig::copy_timeout_s (it is killed then), leaves its
+  /// outcome unknown, and no copy outlives the call.
   std::vector<ClassOutcome> try_classes(const std::vector<double>& classes);
   /// The robot and its controller (joint and trunk state at the last observe(), for instance).
   const WalkingRig& rig() const { return rig_; }
@@ -183,6 +191,9 @@ class FootholdCollector final {
   uint64_t falls() const { return falls_; }
   /// Copies of try_classes() that died or did not report.
   uint64_t lost_copies() const { return lost_copies_; }
+  /// Why the last lost copy was lost (its class, and the signal, exit status or timeout);
+  /// empty while none was.
+  const std::string& last_copy_failure() const { return last_copy_failure_; }
 
  private:
   void new_episode();
@@ -199,6 +210,7 @@ class FootholdCollector final {
   uint64_t collided_steps_ = 0;
   uint64_t falls_ = 0;
   uint64_t lost_copies_ = 0;
+  std::string last_copy_failure_;
   double episode_start_s_ = 0.0;
   std::array<bool, 2> was_stance_{true, true};
   std::vector<uint8_t> gray_;  // the image of the last observe()

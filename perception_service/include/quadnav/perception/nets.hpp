@@ -43,6 +43,12 @@ struct CheckpointMeta {
   std::map<std::string, std::string> extra;  ///< free-form notes (training curve summary, ...)
 };
 
+/// The nominal margin of a foothold checkpoint that records none (those trained before
+/// `quadnav train foothold --nominal-margin` existed), and that command's default: chosen for
+/// Algorithm 1's classifier on unseen selection seeds, checked on others (docs/benchmarks.md,
+/// "foothold decision rule").
+inline constexpr double kDefaultNominalMarginNats = 1.0;
+
 /// Threads libtorch uses inside one forward or backward pass, for the calling thread. The
 /// OpenMP team size is per thread: a thread that did not call this runs oneDNN's convolutions
 /// on every core, whatever the main thread set. Every thread that runs a net calls it first.

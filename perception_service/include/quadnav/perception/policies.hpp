@@ -118,12 +118,16 @@ struct FootholdRule {
   /// or logit - log q_c) beats class 0's by more than this, so weak evidence leaves the feet
   /// where the controller puts them. 0: no preference.
   double nominal_margin = 0.0;
+  /// true: FootholdPolicy takes nominal_margin from its checkpoint
+  /// (checkpoint_nominal_margin()), whatever the field above says.
+  bool checkpoint_margin = false;
 };
 
-/// perception_service's foothold_nominal_margin unless configured (and `quadnav eval
-/// foothold`'s): chosen on unseen selection seeds, checked on others (docs/benchmarks.md,
-/// "foothold decision rule").
-inline constexpr double kDefaultNominalMarginNats = 1.0;
+/// The margin a foothold checkpoint is meant to decide by: its metadata's `nominal_margin`,
+/// kDefaultNominalMarginNats when it records none. perception_service and `quadnav eval
+/// foothold` decide by it unless told otherwise. Throws CheckpointError naming `path` when the
+/// value is not a number in [0, 50].
+double checkpoint_nominal_margin(const CheckpointMeta& meta, const std::string& path);
 
 /// The class `rule` picks from a classifier's `logits` (changed in place into the scores it
 /// compared): `log_shares` (log q_c, exploration_shares) is needed under collision_free,
@@ -146,6 +150,8 @@ class FootholdPolicy final {
   void reseed(uint64_t episode_seed);
   FootholdDecision decide(const uint8_t* gray, int width, int height);
   const CheckpointMeta& meta() const { return net_.meta(); }
+  /// The rule it decides by, the checkpoint's margin filled in.
+  const FootholdRule& rule() const { return rule_; }
   /// log q_c per class when the rule is collision_free (else empty).
   const std::vector<double>& log_shares() const { return log_shares_; }
 
