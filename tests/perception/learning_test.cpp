@@ -7,12 +7,11 @@
 
 #include <algorithm>
 #include <array>
+#include <cerrno>
 #include <cmath>
 #include <filesystem>
 
 #include <sys/wait.h>
-
-#include <cerrno>
 
 #include "quadnav/perception/foothold_learning.hpp"
 #include "quadnav/perception/nav_env.hpp"
