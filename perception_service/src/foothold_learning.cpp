@@ -485,9 +485,32 @@ bool read_all(int fd, void* buffer, size_t n) {
 }  // namespace
 
 std::vector<ClassOutcome> FootholdCollector::try_classes(const std::vector<double>& classes) {
+  return try_classes_walking(classes, std::nullopt, nullptr);
+}
+
+std::vector<ClassOutcome> FootholdCollector::try_classes(const std::vector<double>& classes,
+                                                         size_t walk, FootholdStep& walked) {
+  if (walk >= classes.size() / 6) {
+    throw std::out_of_range(fmt::format("try_classes: class {} of {}", walk, classes.size() / 6));
+  }
+  return try_classes_walking(classes, walk, &walked);
+}
+
+std::vector<ClassOutcome> FootholdCollector::try_classes_walking(const std::vector<double>& classes,
+                                                                 std::optional<size_t> walk,
+                                                                 FootholdStep* walked) {
   if (gray_.empty()) observe();
   const size_t k = classes.size() / 6;
   std::vector<ClassOutcome> outcomes(k);
+  auto offsets_of = [&](size_t c) {
+    FrontOffsets a{};
+    for (size_t i = 0; i < 6; ++i) a[i] = static_cast<float>(classes[c * 6 + i]);
+    return a;
+  };
+  // the copy's last calls, resolved here: a lazily bound symbol would be looked up again in
+  // every copy, over every library this process has loaded
+  static void (*const exit_now)(int) = &::_exit;
+  static ssize_t (*const write_to)(int, const void*, size_t) = &::write;
   // one copy of the process per class, all at once: each walks the same step from the same
   // state (the rig repeats exactly), so the outcomes differ only by the class
   std::vector<pid_t> pids(k, -1);
@@ -507,6 +530,7 @@ std::vector<ClassOutcome> FootholdCollector::try_classes(const std::vector<doubl
       std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::nanoseconds>(
                                              std::chrono::duration<double>(config_.copy_timeout_s));
   for (size_t c = 0; c < k; ++c) {
+    if (walk && c == *walk) continue;
     int pipe_fds[2];
     if (::pipe(pipe_fds) != 0) {
       const int err = errno;
@@ -530,23 +554,34 @@ std::vector<ClassOutcome> FootholdCollector::try_classes(const std::vector<doubl
       ::close(pipe_fds[0]);
       bool ok = false;
       try {
-        FrontOffsets a{};
-        for (int i = 0; i < 6; ++i)
-          a[static_cast<size_t>(i)] = static_cast<float>(classes[c * 6 + static_cast<size_t>(i)]);
-        const FootholdStep step = act(a);
+        const FootholdStep step = act(offsets_of(c));
         OutcomeMessage m;
         m.collided = step.swing_collided ? 1 : 0;
         m.fell = step.fell ? 1 : 0;
         m.forward_speed_mps = step.forward_speed_mps;
-        ok = ::write(pipe_fds[1], &m, sizeof m) == static_cast<ssize_t>(sizeof m);
+        ok = write_to(pipe_fds[1], &m, sizeof m) == static_cast<ssize_t>(sizeof m);
       } catch (...) {
         ok = false;
       }
-      ::_exit(ok ? 0 : 1);
+      exit_now(ok ? 0 : 1);
     }
     ::close(pipe_fds[1]);
     pids[c] = pid;
     fds[c] = pipe_fds[0];
+  }
+  if (walk) {
+    // the rig walks its own class beside the copies, from the state they were forked from
+    try {
+      *walked = act(offsets_of(*walk));
+    } catch (...) {
+      reap();
+      throw;
+    }
+    ClassOutcome& own = outcomes[*walk];
+    own.known = true;
+    own.collided = walked->swing_collided;
+    own.fell = walked->fell;
+    own.forward_speed_mps = walked->forward_speed_mps;
   }
 
   // a copy's report is one write of a few bytes: it arrives whole, or the pipe closes without
@@ -578,7 +613,7 @@ std::vector<ClassOutcome> FootholdCollector::try_classes(const std::vector<doubl
                                        WIFEXITED(status) ? WEXITSTATUS(status) : -1);
     }
   };
-  size_t open = k;
+  size_t open = walk ? k - 1 : k;
   while (open > 0) {
     std::vector<pollfd> waiting;
     std::vector<size_t> which;
@@ -816,8 +851,19 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
   int lost_in_a_row = 0;
   auto counterfactual_step = [&]() -> std::optional<records::FootholdSample> {
     const std::vector<uint8_t> gray = collector.observe();
+    // the class the rig walks on with: drawn (epsilon) or the net's; the rig walks it itself
+    // while the copies walk the others
+    const int k = static_cast<int>(classes.size() / 6);
+    int walk = static_cast<int>(pick_rng() % static_cast<uint64_t>(k));
+    const bool explore = !net || std::uniform_real_distribution<double>(0, 1)(pick_rng) < c.epsilon;
+    if (!explore) {
+      const std::vector<float> logits = net->logits(gray.data(), 1);
+      walk = static_cast<int>(std::max_element(logits.begin(), logits.end()) - logits.begin());
+    }
     const uint64_t lost_before = collector.lost_copies();
-    const std::vector<ClassOutcome> outcomes = collector.try_classes(classes);
+    FootholdStep walked;
+    const std::vector<ClassOutcome> outcomes =
+        collector.try_classes(classes, static_cast<size_t>(walk), walked);
     lost_in_a_row = collector.lost_copies() > lost_before ? lost_in_a_row + 1 : 0;
     if (lost_in_a_row >= kLostInARow) {
       throw std::runtime_error(fmt::format(
@@ -826,19 +872,11 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
           lost_in_a_row, collector.lost_copies(), collector.last_copy_failure(), buffer.size(),
           buffer_path.string()));
     }
-    const int k = static_cast<int>(outcomes.size());
-    int walk = static_cast<int>(pick_rng() % static_cast<uint64_t>(k));
-    const bool explore = !net || std::uniform_real_distribution<double>(0, 1)(pick_rng) < c.epsilon;
-    if (!explore) {
-      const std::vector<float> logits = net->logits(gray.data(), 1);
-      walk = static_cast<int>(std::max_element(logits.begin(), logits.end()) - logits.begin());
-    }
-    FrontOffsets a{};
-    for (int i = 0; i < 6; ++i)
-      a[static_cast<size_t>(i)] =
-          static_cast<float>(classes[static_cast<size_t>(walk) * 6 + static_cast<size_t>(i)]);
-    collector.act(a);
-    const int label = counterfactual_label(outcomes);
+    // a lift-off some copy did not report on has no label: the class it walked may have been
+    // the free one, or the fastest
+    const bool all_known = std::all_of(outcomes.begin(), outcomes.end(),
+                                       [](const ClassOutcome& o) { return o.known; });
+    const int label = all_known ? counterfactual_label(outcomes) : -1;
     if (label < 0) {
       ++unlabelled;
       return std::nullopt;

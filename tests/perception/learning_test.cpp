@@ -898,6 +898,49 @@ TEST(FootholdCollector, EveryClassWalksTheStepOnACopyOfTheRigAsTheRigItselfWould
   EXPECT_GT(informative, 0) << "no lift-off where the class mattered";
 }
 
+TEST(FootholdCollector, TheRigWalkingOneClassBesideTheCopiesGetsWhatACopyOfItWould) {
+  const sim::RobotModel model =
+      sim::load_urdf(std::string(QUADNAV_ROBOTS_DIR) + "/mini_cheetah.urdf");
+  FootholdTrainConfig cfg = foothold_profile("test");
+  cfg.path_objects = 12;
+  // two rigs from one seed walk the same lift-offs: one tries every class on copies and then
+  // walks one, the other walks that class itself beside copies of the other eight
+  FootholdCollector copies_only(cfg, model, 11);
+  FootholdCollector walking(cfg, model, 11);
+  const std::vector<double> table = counterfactual_classes();
+  int collided = 0;
+  for (int k = 0; k < 40; ++k) {
+    copies_only.observe();
+    walking.observe();
+    ASSERT_EQ(walking.rig().pose(), copies_only.rig().pose()) << "lift-off " << k;
+    const size_t c = static_cast<size_t>((k * 5) % 9);
+    const std::vector<ClassOutcome> expected = copies_only.try_classes(table);
+    FrontOffsets a{};
+    for (size_t i = 0; i < 6; ++i) a[i] = static_cast<float>(table[c * 6 + i]);
+    const FootholdStep step = copies_only.act(a);
+    FootholdStep walked;
+    const std::vector<ClassOutcome> got = walking.try_classes(table, c, walked);
+    ASSERT_EQ(got.size(), expected.size());
+    for (size_t j = 0; j < got.size(); ++j) {
+      EXPECT_TRUE(got[j].known);
+      EXPECT_EQ(got[j].collided, expected[j].collided) << "lift-off " << k << ", class " << j;
+      EXPECT_EQ(got[j].fell, expected[j].fell) << "lift-off " << k << ", class " << j;
+      EXPECT_EQ(got[j].forward_speed_mps, expected[j].forward_speed_mps) << "lift-off " << k;
+    }
+    EXPECT_EQ(walked.swing_collided, step.swing_collided) << "lift-off " << k;
+    EXPECT_EQ(walked.duration_s, step.duration_s) << "lift-off " << k;
+    EXPECT_EQ(walked.episode_end, step.episode_end) << "lift-off " << k;
+    EXPECT_EQ(walked.gray, step.gray) << "lift-off " << k;
+    EXPECT_EQ(walking.rig().pose(), copies_only.rig().pose()) << "lift-off " << k;
+    collided += step.swing_collided ? 1 : 0;
+  }
+  EXPECT_EQ(walking.lost_copies(), 0u);
+  std::printf("40 lift-offs, %d walked into an object\n", collided);
+  FootholdStep unused;
+  EXPECT_THROW(walking.try_classes(table, 9, unused), std::out_of_range);
+  EXPECT_EQ(::waitpid(-1, nullptr, WNOHANG), -1);
+}
+
 TEST(FootholdCollector, CopiesThatDoNotReportInTimeAreKilledAndTheirOutcomesLeftUnknown) {
   const sim::RobotModel model =
       sim::load_urdf(std::string(QUADNAV_ROBOTS_DIR) + "/mini_cheetah.urdf");
@@ -943,8 +986,12 @@ TEST(TrainFoothold, CopiesLostAtEveryLiftOffEndTheRunWithTheReasonInsteadOfColle
     FAIL() << "a run whose copies were all lost finished";
   } catch (const std::runtime_error& e) {
     const std::string what = e.what();
-    EXPECT_NE(what.find("lost at 10 lift-offs in a row (90 in all; the last: class 8's copy did "
-                        "not report within 1e-06 s); the 0 samples collected are kept in"),
+    // the rig walks one class itself at each lift-off: 8 copies a lift-off were lost
+    EXPECT_NE(what.find("lost at 10 lift-offs in a row (80 in all; the last: class "),
+              std::string::npos)
+        << what;
+    EXPECT_NE(what.find("'s copy did not report within 1e-06 s); the 0 samples collected are "
+                        "kept in"),
               std::string::npos)
         << what;
   }

@@ -182,6 +182,12 @@ class FootholdCollector final {
   /// reported within FootholdTrainConfig::copy_timeout_s (it is killed then), leaves its
   /// outcome unknown, and no copy outlives the call.
   std::vector<ClassOutcome> try_classes(const std::vector<double>& classes);
+  /// try_classes(), but the rig itself walks class `walk` (as act() would) while the copies
+  /// walk the others: one copy fewer, and the rig's own step is its class's outcome (the rig
+  /// repeats exactly, so a copy would have reported the same). Returns the rig's step in
+  /// `walked`. Throws std::out_of_range for a `walk` outside the classes.
+  std::vector<ClassOutcome> try_classes(const std::vector<double>& classes, size_t walk,
+                                        FootholdStep& walked);
   /// The robot and its controller (joint and trunk state at the last observe(), for instance).
   const WalkingRig& rig() const { return rig_; }
   uint64_t episode() const { return episode_; }
@@ -196,6 +202,8 @@ class FootholdCollector final {
   const std::string& last_copy_failure() const { return last_copy_failure_; }
 
  private:
+  std::vector<ClassOutcome> try_classes_walking(const std::vector<double>& classes,
+                                                std::optional<size_t> walk, FootholdStep* walked);
   void new_episode();
   void drive();  // the command: along the straight path, or the planner's heading indoors
   bool start_indoor_episode();  // draws an indoor scene; false when the draw has no scene
