@@ -133,8 +133,14 @@ TrainCommands::TrainCommands(CLI::App& app) {
   eval_nav_->add_option("--model", eval_opts_.model, "navigation checkpoint")
       ->check(CLI::ExistingFile);
   eval_nav_->add_option("--episodes", eval_opts_.episodes, "episodes (one scene each)")
-      ->check(CLI::Range(1, 100000));
-  eval_nav_->add_option("--first-seed", eval_opts_.first_seed, "scene seed of the first episode");
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  eval_nav_
+      ->add_option("--first-seed", eval_opts_.first_seed,
+                   "scene seed of the first episode; the default 900000 starts the validation "
+                   "scenes `train nav` keeps its best checkpoint by: score a policy on others "
+                   "(960000 on, say)")
+      ->capture_default_str();
   CLI::Option* sample = eval_nav_->add_flag("--sample", eval_opts_.sample,
                                             "sample actions instead of the most likely");
   eval_nav_
@@ -340,8 +346,10 @@ TrainCommands::TrainCommands(CLI::App& app) {
   nav_->add_option("--domain", nav_opts_.domain,
                    "with --dds-envs: DDS domain of the first environment (the others follow)")
       ->check(CLI::Range(0, 200));
-  nav_->add_option("--dds-config", nav_opts_.dds_config,
-                   "with --dds-envs: loopback (default), lan or a Cyclone XML file");
+  nav_->add_option(
+      "--dds-config", nav_opts_.dds_config,
+      "with --dds-envs: loopback (default), env ($CYCLONEDDS_URI) or a Cyclone XML file "
+      "(deploy/cyclonedds/lan.xml for a LAN)");
 }
 
 int TrainCommands::run(const std::string& command_line) const {

@@ -10,6 +10,7 @@
 
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 
 #include "test_support.hpp"
 
@@ -30,6 +31,31 @@ TEST(Systemd, UnitsInstallAndVerifyWithoutWarnings) {
             0)
       << out;
   EXPECT_TRUE(fs::exists(dir.path() / "etc" / "quadnav.env"));
+  EXPECT_TRUE(fs::exists(dir.path() / "etc" / "cyclonedds-lan.xml"));
+  EXPECT_TRUE(fs::exists(dir.path() / "etc" / "shm.xml"));
+  // the configs the units name are installed too, and each passes its service's --check
+  const fs::path bindir = fs::path(SIM_SERVICE_EXE).parent_path();
+  for (const std::string service : {"perception", "controller", "sim"}) {
+    const fs::path config = dir.path() / "etc" / (service + ".yaml");
+    ASSERT_TRUE(fs::exists(config)) << config;
+    EXPECT_EQ(testing::run_command({(bindir / (service + "_service")).string(), "--config",
+                                    config.string(), "--check"},
+                                   &out),
+              0)
+        << out;
+  }
+  // a config already there is kept
+  {
+    std::ofstream edited(dir.path() / "etc" / "controller.yaml");
+    edited << "joint_gains: real\n";
+  }
+  ASSERT_EQ(testing::run_command({std::string(QUADNAV_SOURCE_DIR) + "/deploy/systemd/install",
+                                  "--bindir", bindir.string(), "--unitdir", units.string(),
+                                  "--etcdir", (dir.path() / "etc").string(), "--no-reload"},
+                                 &out),
+            0)
+      << out;
+  EXPECT_EQ(testing::read_text(dir.path() / "etc" / "controller.yaml"), "joint_gains: real\n");
   // a template is verified through an instance
   fs::copy_file(units / "quadnav-sim@.service", units / "quadnav-sim@41.service");
   const std::vector<std::string> verify{
