@@ -109,6 +109,7 @@ std::vector<EpisodeJob> suite_jobs(const SuiteSpec& suite, int episodes,
                                    const std::vector<uint64_t>& seeds,
                                    const std::vector<fs::path>& scene_files) {
   std::vector<sim::Scene> files;
+  files.reserve(scene_files.size());
   for (const auto& f : scene_files) files.push_back(sim::read_scene(f));  // throws naming the file
   std::vector<EpisodeJob> jobs;
   std::map<std::string, sim::Scene> cache;
@@ -332,10 +333,12 @@ class CpuShare final {
 
 class WorkerSet final {
  public:
-  WorkerSet(int id, uint32_t domain, fs::path dir, const BenchOptions& o, CpuShare& cpus)
+  WorkerSet(int id, uint32_t domain, fs::path dir, const BenchOptions& o, CpuShare& cpus,
+            const services::Shutdown& shutdown)
       : id_(id),
         domain_(domain),
         cpus_(cpus),
+        shutdown_(shutdown),
         dir_(std::move(dir)),
         bin_(o.bin_dir),
         level_(o.log_level),
@@ -383,6 +386,7 @@ class WorkerSet final {
   std::string dead() {
     for (auto& [name, pid] : pids_) {
       if (const std::string why = exit_reason(pid); !why.empty()) {
+        cpus_.stopped(id_, pid);  // reaped: its pid may soon be another process's
         pid = -1;
         return fmt::format("{} {} (log: {})", name, why, (dir_ / (name + ".log")).string());
       }
@@ -425,6 +429,7 @@ class WorkerSet final {
     const auto deadline = Clock::now() + ready_timeout_;
     msg::Health h{};
     while (ready.size() < pids_.size()) {
+      if (shutdown_.requested()) throw WorkerFailure(fmt::format("worker {}: interrupted", id_));
       if (const std::string d = dead(); !d.empty()) {
         throw WorkerFailure(fmt::format("worker {}: {} while starting", id_, d));
       }
@@ -482,6 +487,7 @@ class WorkerSet final {
     const auto deadline = Clock::now() + ready_timeout_;
     msg::Health h{};
     while (ready.size() < wanted.size()) {
+      if (shutdown_.requested()) throw WorkerFailure(fmt::format("worker {}: interrupted", id_));
       if (Clock::now() > deadline) {
         std::string missing;
         for (const auto& name : wanted) {
@@ -518,7 +524,8 @@ class WorkerSet final {
 
   int id_;
   uint32_t domain_;
-  CpuShare& cpus_;  // where its services run
+  CpuShare& cpus_;                      // where its services run
+  const services::Shutdown& shutdown_;  // Ctrl-C ends a wait for the services at once
   fs::path dir_;
   fs::path bin_;
   std::string level_;
@@ -627,6 +634,7 @@ records::EpisodeRecord run_episode(WorkerSet& w, EpisodeIo& io, const EpisodeJob
   rec.set_start_x(job.scene.start_m.x());
   rec.set_start_y(job.scene.start_m.y());
   rec.set_worker(static_cast<uint32_t>(w.id()));
+  for (const std::string& c : job.policy.checkpoints) rec.add_checkpoints(c);
   const auto wall0 = Clock::now();
   std::string why;
   send(quadnav_msg_EPISODE_RESET);
@@ -900,15 +908,101 @@ std::string StuckDetector::update(double t_s, const Eigen::Vector2d& xy) {
 
 namespace {
 
+// `s` with every byte that is not part of a whole UTF-8 character replaced by '?'
+std::string valid_utf8(const std::string& s) {
+  std::string out;
+  out.reserve(s.size());
+  for (size_t i = 0; i < s.size();) {
+    const auto c = static_cast<unsigned char>(s[i]);
+    const size_t n = c < 0x80           ? 1
+                     : (c >> 5) == 0x6  ? 2
+                     : (c >> 4) == 0xe  ? 3
+                     : (c >> 3) == 0x1e ? 4
+                                        : 0;
+    bool whole = n > 0 && i + n <= s.size();
+    for (size_t k = 1; whole && k < n; ++k) {
+      whole = (static_cast<unsigned char>(s[i + k]) & 0xc0) == 0x80;
+    }
+    if (whole) {
+      out.append(s, i, n);
+      i += n;
+    } else {
+      out += '?';
+      ++i;
+    }
+  }
+  return out;
+}
+
+// Protobuf will not read back a string field that is not UTF-8, and text from DDS is cut at a
+// byte limit, perhaps inside a character (a scene object's name, a reason naming a path): every
+// string of a record is made whole before it is written.
+void make_strings_valid(records::EpisodeRecord& r) {
+  r.set_policy(valid_utf8(r.policy()));
+  r.set_outcome(valid_utf8(r.outcome()));
+  r.set_reason(valid_utf8(r.reason()));
+  r.set_suite(valid_utf8(r.suite()));
+  r.set_scene_type(valid_utf8(r.scene_type()));
+  for (auto& c : *r.mutable_collision_contacts()) c = valid_utf8(c);
+  for (auto& c : *r.mutable_checkpoints()) c = valid_utf8(c);
+}
+
+// FNV-1a over the file's bytes, as 16 hex digits: enough to tell two checkpoints apart
+std::string file_digest(const fs::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  if (!in) throw std::runtime_error(fmt::format("cannot read {}", file.string()));
+  uint64_t h = 1469598103934665603ULL;
+  std::vector<char> buffer(1 << 16);
+  while (in) {
+    in.read(buffer.data(), static_cast<std::streamsize>(buffer.size()));
+    for (std::streamsize i = 0; i < in.gcount(); ++i) {
+      h ^= static_cast<unsigned char>(buffer[static_cast<size_t>(i)]);
+      h *= 1099511628211ULL;
+    }
+  }
+  return fmt::format("{:016x}", h);
+}
+
+// The checkpoints a policy's perception_service loads (as worker_configs names them), each as
+// "file=digest": what its episodes are run with.
+std::map<std::string, std::vector<std::string>> model_digests(const SuiteSpec& suite,
+                                                              const std::set<std::string>& chosen,
+                                                              const fs::path& models_dir) {
+  std::map<std::string, std::vector<std::string>> out;
+  std::vector<std::string>* into = nullptr;
+  auto add = [&](const fs::path& file) {
+    into->push_back(fmt::format("{}={}", file.filename().string(), file_digest(file)));
+  };
+  // no folder: the services load the shipped ones, where they find them
+  auto in_models = [&](const std::string& name) {
+    return models_dir.empty() ? fs::path(sim::find_data_file("models/" + name)) : models_dir / name;
+  };
+  for (const auto& pol : suite.policies) {
+    if (!chosen.count(pol.name)) continue;
+    into = &out[pol.name];
+    if (pol.nav_policy) add(in_models("nav_policy.pt"));
+    if (!pol.foothold) continue;
+    if (!pol.foothold_model.empty()) {
+      add(pol.foothold_model);
+    } else if (pol.foothold_mode == "policy") {
+      add(in_models("foothold_policy.pt"));
+    } else if (pol.foothold_mode == "rl") {
+      add(in_models("foothold_rl.pt"));
+    }
+  }
+  return out;
+}
+
 // Checks that `out` may take this run: it holds nothing, or this suite's episodes drawn from the
-// same scenes (a folder is one experiment; --episodes may grow or shrink it). Returns what it
-// holds; with `write_marker`, records the suite and scenes in suite.txt. Throws
-// std::runtime_error saying what does not fit, having changed nothing.
-std::vector<records::EpisodeRecord> check_run_folder(const BenchOptions& o,
-                                                     const std::string& suite_name,
-                                                     const std::string& source,
-                                                     const fs::path& episodes_file,
-                                                     bool write_marker) {
+// same scenes, and the policies this run runs have their recorded episodes' checkpoints (a
+// folder is one experiment; --episodes may grow or shrink it, and policies may be added).
+// Returns what it holds; with `write_marker`, records the suite and scenes in suite.txt.
+// `models` is the run's checkpoints by policy (empty with --attach, whose services load their
+// own). Throws std::runtime_error saying what does not fit, having changed nothing.
+std::vector<records::EpisodeRecord> check_run_folder(
+    const BenchOptions& o, const std::string& suite_name, const std::string& source,
+    const std::map<std::string, std::vector<std::string>>& models, const fs::path& episodes_file,
+    bool write_marker) {
   if (fs::exists(o.out) && !fs::is_directory(o.out)) {
     throw std::runtime_error(fmt::format("--out {} is a file, not a folder", o.out.string()));
   }
@@ -979,10 +1073,36 @@ std::vector<records::EpisodeRecord> check_run_folder(const BenchOptions& o,
                       episodes_file.string(), r.suite(), suite_name));
     }
   }
+  for (const auto& r : done) {
+    // an episode of a policy this run runs, recorded with other bytes under a checkpoint's name
+    const auto now = models.find(r.policy());
+    if (now == models.end()) continue;
+    for (const std::string& held : r.checkpoints()) {
+      const std::string name = held.substr(0, held.find('='));
+      for (const std::string& mine : now->second) {
+        if (mine.substr(0, mine.find('=')) != name || mine == held) continue;
+        throw std::runtime_error(fmt::format(
+            "{} holds episodes of '{}' run with another {} ({}; this run's: {}): their results "
+            "would not mix with this run's. Use another --out folder, or --models with the "
+            "checkpoints that folder was run with",
+            o.out.string(), r.policy(), name, held.substr(name.size() + 1),
+            mine.substr(name.size() + 1)));
+      }
+    }
+  }
   if (write_marker) {
-    std::ofstream m(marker);
-    m << suite_name << "\n" << source << "\n" << revision << "\n" << delay << "\n";
-    if (!m.flush()) throw std::runtime_error(fmt::format("cannot write {}", marker.string()));
+    // written aside and renamed over the old one: a kill mid-write leaves the old marker whole
+    const fs::path aside = o.out / "suite.txt.new";
+    {
+      std::ofstream m(aside);
+      m << suite_name << "\n" << source << "\n" << revision << "\n" << delay << "\n";
+      if (!m.flush()) throw std::runtime_error(fmt::format("cannot write {}", aside.string()));
+    }
+    std::error_code ec;
+    fs::rename(aside, marker, ec);
+    if (ec) {
+      throw std::runtime_error(fmt::format("cannot replace {}: {}", marker.string(), ec.message()));
+    }
   }
   return done;
 }
@@ -1138,7 +1258,7 @@ int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<Ep
       return;
     }
     EpisodeIo io(*p);  // before the services start: see EpisodeIo
-    WorkerSet w(k, domain, o.out / "workers" / std::to_string(k), o, cpu_share);
+    WorkerSet w(k, domain, o.out / "workers" / std::to_string(k), o, cpu_share, shutdown);
     for (;;) {
       job = nullptr;
       {
@@ -1207,6 +1327,7 @@ int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<Ep
         std::cerr << fmt::format("\nworker {} stops: its processes did not start twice\n", k);
         return;
       }
+      make_strings_valid(rec);
       std::lock_guard lock(mutex);
       writer.append(rec);
       release(job, false);
@@ -1232,7 +1353,9 @@ int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<Ep
   };
   std::vector<std::thread> threads;
   try {
-    for (int k = 0; k < o.workers; ++k) threads.emplace_back(worker_main, k);
+    // nothing left to run (every episode recorded): no worker, so no domain is needed
+    const int starting = queue.empty() ? 0 : o.workers;
+    for (int k = 0; k < starting; ++k) threads.emplace_back(worker_main, k);
   } catch (const std::system_error& e) {
     // the threads that did start finish the queue; the error is reported with the rest
     std::lock_guard lock(mutex);
@@ -1312,8 +1435,9 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
   std::vector<EpisodeJob> jobs;
   std::vector<const EpisodeJob*> chosen;  // the jobs this run asks for (--policy, --scene-type)
   std::string dds_xml;
-  std::string source;      // what the episodes are drawn from, as the folder records it
-  int episodes_asked = 0;  // per policy and scene type
+  std::string source;  // what the episodes are drawn from, as the folder records it
+  std::map<std::string, std::vector<std::string>> models;  // "file=digest" by policy
+  int episodes_asked = 0;                                  // per policy and scene type
   try {
     suite = suite_named(o.suite, o.models_dir);
     const int episodes = o.episodes > 0 ? o.episodes : suite.default_episodes;
@@ -1427,6 +1551,11 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
                               need, trained_by));
       }
     }
+    // attached services load their own checkpoints, which this host cannot see
+    if (!o.attach) {
+      models = model_digests(suite, chosen_policies, o.models_dir);
+      for (auto& j : jobs) j.policy.checkpoints = models[j.policy.name];
+    }
   } catch (const std::exception& e) {
     std::cerr << "quadnav bench: " << e.what() << "\n";
     return services::kExitUsage;
@@ -1442,7 +1571,7 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
   try {
     // checked before anything is written; then again under the record file's lock (a second
     // bench on the same folder is refused by it), and only then is suite.txt written
-    check_run_folder(o, suite.name, source, episodes_file, false);
+    check_run_folder(o, suite.name, source, models, episodes_file, false);
     try {
       writer.emplace(records::RecordWriter::open(episodes_file.string(), records::kEpisodes));
     } catch (const records::RecordError& e) {
@@ -1450,7 +1579,7 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
           fmt::format("cannot take {} (is another quadnav bench running on this folder?): {}",
                       o.out.string(), e.what()));
     }
-    done = check_run_folder(o, suite.name, source, episodes_file, true);
+    done = check_run_folder(o, suite.name, source, models, episodes_file, true);
   } catch (const std::exception& e) {
     std::cerr << "quadnav bench: " << e.what() << "\n";
     return services::kExitUsage;

@@ -40,26 +40,41 @@ pid_t spawn_service(const ServiceLaunch& l) {
     }
     CPU_SET(cpu, &cpus);
   }
+  // the log is opened here, close-on-exec (the service gets it as stdout and stderr only)
+  const int out = open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
+  if (out < 0) {
+    throw std::runtime_error(
+        fmt::format("cannot open {}'s log {}: {}", exe, log, std::strerror(errno)));
+  }
+  const std::string exec_failed = "cannot run " + exe + "\n";
+  const pid_t parent = getpid();
   const pid_t pid = fork();
-  if (pid < 0) throw std::runtime_error("cannot fork " + exe);
+  if (pid < 0) {
+    const int err = errno;
+    close(out);
+    throw std::runtime_error(fmt::format("cannot fork {}: {}", exe, std::strerror(err)));
+  }
   if (pid == 0) {
     setpgid(0, 0);
     prctl(PR_SET_PDEATHSIG, SIGKILL);
+    if (getppid() != parent) _exit(1);  // the parent died before the line above
+    // the parent's handlers forward to a thread this process does not have: a stop signal
+    // before the exec must stop it, not vanish
+    signal(SIGINT, SIG_DFL);
+    signal(SIGTERM, SIG_DFL);
     services::Shutdown::restore_signal_mask();
     // a mask the kernel refuses (CPUs gone offline since) leaves the service where its
     // parent runs: slower, not wrong
     if (!l.cpus.empty()) sched_setaffinity(0, sizeof cpus, &cpus);
-    std::FILE* out = std::fopen(log.c_str(), "a");
-    if (out != nullptr) {
-      dup2(fileno(out), STDOUT_FILENO);
-      dup2(fileno(out), STDERR_FILENO);
-    }
+    dup2(out, STDOUT_FILENO);
+    dup2(out, STDERR_FILENO);
     execl(exe.c_str(), exe.c_str(), "--domain", domain.c_str(), "--dds-config",
           l.dds_config.c_str(), "--config", config.c_str(), "--log-level", l.log_level.c_str(),
           static_cast<char*>(nullptr));
-    std::fprintf(stderr, "cannot run %s\n", exe.c_str());
+    [[maybe_unused]] const ssize_t n = write(STDERR_FILENO, exec_failed.data(), exec_failed.size());
     _exit(127);
   }
+  close(out);
   setpgid(pid, pid);
   return pid;
 }
@@ -171,6 +186,8 @@ bool DomainLock::try_take(uint32_t domain, const std::string& holder, DomainLock
                     "QUADNAV_LOCK_DIR to a writable folder)",
                     file.string(), std::strerror(errno)));
   }
+  // every user takes the same locks: not the umask's 0644 (the owner alone may change it)
+  (void)fchmod(fd, 0666);
   if (flock(fd, LOCK_EX | LOCK_NB) != 0) {
     const int err = errno;
     if (err == EWOULDBLOCK) *held_by = read_holder(fd);

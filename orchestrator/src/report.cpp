@@ -211,9 +211,12 @@ std::string table_markdown(const PaperTable& table, const Results& results) {
     for (const std::string& policy : policies) out += row("", policy);
   }
 
-  out += with_paper ? "\nEach cell: ours ± half the 95% confidence interval, the paper's value in "
-                      "parentheses.\n"
-                    : "\nEach cell: ours ± half the 95% confidence interval.\n";
+  out += with_paper
+             ? "\nEach cell: this run's value ± half the 95% confidence interval, the paper's "
+               "value in parentheses. The paper counts collision points per step, quadnav the "
+               "starts of contact per step (docs/benchmark.md), so only the collisions' trends "
+               "compare with the paper's.\n"
+             : "\nEach cell: this run's value ± half the 95% confidence interval.\n";
   out +=
       "Success and crash rates are fractions of the episodes run, with Wilson intervals; SPL is "
       "the mean over episodes (normal approximation); Collisions are collisions per step pooled "

@@ -132,10 +132,14 @@ void Supervisor::start(Child& child) {
         fmt::format("cannot start '{}': fork failed: {}", spec.name, std::strerror(errno)));
   }
   if (pid == 0) {
+    // in its own group before any signal can reach it, with the default actions: the parent's
+    // handlers forward to a thread this process does not have
+    setpgid(0, 0);
+    signal(SIGINT, SIG_DFL);
+    signal(SIGTERM, SIG_DFL);
     services::Shutdown::restore_signal_mask();
     prctl(PR_SET_PDEATHSIG, SIGKILL);
     if (getppid() != parent) _exit(126);
-    setpgid(0, 0);
     dup2(log_fd, STDOUT_FILENO);
     dup2(log_fd, STDERR_FILENO);
     if (chdir(cwd.c_str()) != 0) {
@@ -307,8 +311,10 @@ void Supervisor::stop_all() {
       int status = 0;
       const pid_t r = waitpid(child.pid, &status, WNOHANG);
       if (r == child.pid || (r < 0 && errno == ECHILD)) {
-        log_->info("{} stopped ({})", child.spec->name, describe_status(status));
-        event("exited", &child, describe_status(status));
+        // ECHILD: reaped elsewhere, its status unknown
+        const std::string how = r == child.pid ? describe_status(status) : "status unknown";
+        log_->info("{} stopped ({})", child.spec->name, how);
+        event("exited", &child, how);
         child.pid = -1;
       } else {
         running = true;

@@ -12,6 +12,7 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <string_view>
 #include <thread>
 #include <vector>
 
@@ -393,6 +394,22 @@ class PerceptionService final : public ServiceBody {
       stand.source_frame_id = frame_id;
       com_w.publish(stand);
     };
+    // A frame that gets no decision: refused (bad input), or not decided (not the frame's
+    // fault: a net that cannot run, memory). Counted, logged at a limited rate and answered
+    // safely (no offset, or a stand), and the service goes on rather than end its thread.
+    auto not_answered = [&](const char* frame_kind, uint64_t frame_id, const char* how,
+                            const std::exception& e) {
+      ++bad_frames;
+      if (uint64_t held = 0; bad_frame_log.allow(&held)) {
+        ctx.log()->error("{} frame {} {}: {} ({} bad frames so far, {} not logged)", frame_kind,
+                         frame_id, how, e.what(), bad_frames.load(), held);
+      }
+      if (std::string_view(frame_kind) == "gray") {
+        answer_no_offset(frame_id);
+      } else {
+        answer_stand(frame_id);
+      }
+    };
     // On sim time: until `complete()` (the state past the frame's pairing moment is in; see
     // kSimStateWait), taking with `take`; a warning when it never comes. `state_ws` wakes on
     // the readers `take` drains, on the next episode's start and on shutdown: the sim stands
@@ -629,12 +646,9 @@ class PerceptionService final : public ServiceBody {
           for (auto& l : o.label) l = static_cast<int16_t>(d.label);
           off_w.publish(o);
         } catch (const InputError& e) {
-          ++bad_frames;
-          if (uint64_t held = 0; bad_frame_log.allow(&held)) {
-            ctx.log()->error("gray frame {} refused: {} ({} bad frames so far, {} not logged)",
-                             frame->frame_id, e.what(), bad_frames.load(), held);
-          }
-          answer_no_offset(frame->frame_id);
+          not_answered("gray", frame->frame_id, "refused", e);
+        } catch (const std::exception& e) {
+          not_answered("gray", frame->frame_id, "not decided", e);
         }
       }
     };
@@ -769,12 +783,9 @@ class PerceptionService final : public ServiceBody {
           c.yaw_rate_rad_s = d.yaw_rate_rad_s;
           com_w.publish(c);
         } catch (const InputError& e) {
-          ++bad_frames;
-          if (uint64_t held = 0; bad_frame_log.allow(&held)) {
-            ctx.log()->error("depth frame {} refused: {} ({} bad frames so far, {} not logged)",
-                             frame->frame_id, e.what(), bad_frames.load(), held);
-          }
-          answer_stand(frame->frame_id);
+          not_answered("depth", frame->frame_id, "refused", e);
+        } catch (const std::exception& e) {
+          not_answered("depth", frame->frame_id, "not decided", e);
         }
       }
     };
@@ -811,12 +822,9 @@ class PerceptionService final : public ServiceBody {
           for (auto& l : o.label) l = static_cast<int16_t>(d.label);
           off_w.publish(o);
         } catch (const InputError& e) {
-          ++bad_frames;
-          if (uint64_t held = 0; bad_frame_log.allow(&held)) {
-            ctx.log()->error("gray frame {} refused: {} ({} bad frames so far, {} not logged)",
-                             frame->frame_id, e.what(), bad_frames.load(), held);
-          }
-          answer_no_offset(frame->frame_id);
+          not_answered("gray", frame->frame_id, "refused", e);
+        } catch (const std::exception& e) {
+          not_answered("gray", frame->frame_id, "not decided", e);
         }
       }
     };
@@ -873,7 +881,6 @@ class PerceptionService final : public ServiceBody {
                               : std::string("off"),
         s_.rate_hz);
     std::optional<std::thread> nav_thread;
-    if (nav_) nav_thread.emplace(nav_loop);
     std::optional<std::thread> foot_thread;
     auto foot = [&](const auto& loop) {
       foot_thread.emplace([&, loop] {
@@ -881,10 +888,18 @@ class PerceptionService final : public ServiceBody {
         loop();
       });
     };
-    if (foothold_) foot(foothold_loop);
-    if (s_.foothold_enabled && s_.foothold_mode == "heuristic") foot(heuristic_loop);
-    if (s_.foothold_enabled && s_.foothold_mode == "fixed") foot(fixed_loop);
-    if (foothold_rl_) foot(rl_loop);
+    try {
+      if (nav_) nav_thread.emplace(nav_loop);
+      if (foothold_) foot(foothold_loop);
+      if (s_.foothold_enabled && s_.foothold_mode == "heuristic") foot(heuristic_loop);
+      if (s_.foothold_enabled && s_.foothold_mode == "fixed") foot(fixed_loop);
+      if (foothold_rl_) foot(rl_loop);
+    } catch (...) {
+      // the second thread could not start: the first is stopped and joined, not abandoned
+      ctx.shutdown().request();
+      if (nav_thread) nav_thread->join();
+      throw;
+    }
     auto next_report = std::chrono::steady_clock::now() +
                        std::chrono::milliseconds(static_cast<int64_t>(s_.stats_period_s * 1000));
     while (!ctx.shutdown().wait_for(std::chrono::milliseconds(50))) {  // wakes at the signal
@@ -962,13 +977,14 @@ int main(int argc, char** argv) {
        "task/goal -> cmd/com_velocity) and the foothold policy (sensor/foothold_gray -> "
        "cmd/foothold_offset), in parallel at up to rate_hz (13). Outputs carry the frame id they "
        "came from. Config keys: nav_model, foothold_model, foothold_rl_model (checkpoints; default "
-       "the shipped models/), foothold_enabled, foothold_mode (policy | heuristic | rl: the RL "
+       "the shipped ones in <bin>/../share/quadnav/models or $QUADNAV_DATA_DIR/models), "
+       "foothold_enabled, foothold_mode (policy | heuristic | rl: the RL "
        "baseline, which also reads sensor/joint_state | fixed: the offsets foothold_fixed_fr_x_m, "
        "foothold_fixed_fr_y_m, foothold_fixed_fl_x_m, foothold_fixed_fl_y_m for every frame), "
        "foothold_rule (most_likely | collision_free: the class most likely to step free, the "
        "exploration draw's share divided out), foothold_nominal_margin (how far another class "
-       "must beat the no-adaptation class; default the checkpoint's), nav_enabled, rate_hz, "
-       "input_noise, output_noise (the paper's 0.01), "
-       "threads_per_net, stats_period_s. See docs/perception.md."},
+       "must beat the no-adaptation class; default the checkpoint's), nav_enabled, nav_actions "
+       "(sample | most_likely), nav_temperature, rate_hz, input_noise, output_noise (the "
+       "paper's 0.01), threads_per_net, foothold_nice, stats_period_s. See docs/perception.md."},
       body);
 }

@@ -40,6 +40,39 @@ constexpr CrcTables kCrcTables = make_crc_tables();
 
 std::string errno_text(int err) { return std::generic_category().message(err); }
 
+// Copies bytes [from, to) of the open file `path` to the first free `path`.damaged.N and
+// returns that name; throws RecordError when it cannot, before anything is cut off.
+std::string keep_aside(int fd, const std::string& path, uint64_t from, uint64_t to) {
+  std::string name;
+  int out = -1;
+  for (int n = 1; n < 1000 && out < 0; ++n) {
+    name = path + ".damaged." + std::to_string(n);
+    out = ::open(name.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+    if (out < 0 && errno != EEXIST) break;
+  }
+  if (out < 0) {
+    throw RecordError(path + ": damaged records found, and they cannot be kept aside in " + name +
+                      " (" + errno_text(errno) + "): nothing was cut off");
+  }
+  std::array<char, 1 << 16> buffer{};
+  for (uint64_t at = from; at < to;) {
+    const ssize_t got = ::pread(fd, buffer.data(), std::min<uint64_t>(buffer.size(), to - at),
+                                static_cast<off_t>(at));
+    if (got <= 0 || ::write(out, buffer.data(), static_cast<size_t>(got)) != got) {
+      const int err = got < 0 ? errno : EIO;
+      ::close(out);
+      throw RecordError(path + ": damaged records found, and copying them to " + name +
+                        " failed (" + errno_text(err) + "): nothing was cut off");
+    }
+    at += static_cast<uint64_t>(got);
+  }
+  if (::fsync(out) != 0 || ::close(out) != 0) {
+    throw RecordError(path + ": cannot write " + name + " (" + errno_text(errno) +
+                      "): nothing was cut off");
+  }
+  return name;
+}
+
 void put_le32(char* out, uint32_t v) {
   for (int i = 0; i < 4; ++i) out[i] = static_cast<char>((v >> (8 * i)) & 0xFFu);
 }
@@ -310,6 +343,15 @@ RecordWriter RecordWriter::open(const std::string& path, uint32_t kind, WriterOp
   const uint64_t size = file_size(writer.fd_, path);
   check_header(writer.fd_, path, kind, size);
   writer.recovered_ = scan(writer.fd_, path, size, nullptr);
+  // a record cut short at the end is what a crash mid-append leaves; anything else (a CRC
+  // mismatch, a length past the limit) is damage with whole records perhaps behind it, so the
+  // bytes cut off are kept aside first
+  const bool torn_tail = writer.recovered_.problem.find(": truncated ") != std::string::npos;
+  if (writer.recovered_.intact_bytes < size && !torn_tail) {
+    const std::string aside = keep_aside(writer.fd_, path, writer.recovered_.intact_bytes, size);
+    writer.recovered_.problem += "; the " + std::to_string(size - writer.recovered_.intact_bytes) +
+                                 " bytes cut off are kept in " + aside;
+  }
   if (writer.recovered_.intact_bytes < size) {
     if (::ftruncate(writer.fd_, static_cast<off_t>(writer.recovered_.intact_bytes)) != 0 ||
         ::fdatasync(writer.fd_) != 0) {

@@ -11,6 +11,7 @@
 #include <set>
 #include <sstream>
 #include <string>
+#include <thread>
 
 #include "quadnav/services/record_file.hpp"
 #include "records.pb.h"
@@ -137,6 +138,38 @@ TEST(Bench, AKilledWorkerCostsARetryAndARerunResumes) {
   EXPECT_NE(output.find("holds episodes on other scenes (scenes: seeds 1003)"), std::string::npos)
       << output;
   EXPECT_EQ(episodes_in(out).size(), 8u);
+  // so are other checkpoints: each record names what its perception_service loaded, and
+  // another foothold_policy.pt for the policy that loaded one is refused, the records kept
+  bool named = false;
+  for (const auto& e : episodes_in(out)) {
+    if (e.outcome() == "failed") continue;
+    ASSERT_GE(e.checkpoints_size(), 1) << e.policy();
+    EXPECT_EQ(e.checkpoints(0).rfind("nav_policy.pt=", 0), 0u) << e.checkpoints(0);
+    if (e.policy() == "foothold-front") {
+      ASSERT_EQ(e.checkpoints_size(), 2);
+      EXPECT_EQ(e.checkpoints(1).rfind("foothold_policy.pt=", 0), 0u) << e.checkpoints(1);
+      named = true;
+    }
+  }
+  EXPECT_TRUE(named);
+  const fs::path shipped =
+      fs::path(QUADNAV_EXE).parent_path().parent_path() / "share" / "quadnav" / "models";
+  const fs::path swapped = dir.path() / "swapped";
+  fs::create_directories(swapped);
+  fs::copy_file(shipped / "nav_policy.pt", swapped / "nav_policy.pt");
+  fs::copy_file(shipped / "foothold_n100.pt", swapped / "foothold_policy.pt");
+  auto other_net = bench_args(out, testing::domains::kBenchFirst + 4, 3);
+  other_net.insert(other_net.end(), {"--models", swapped.string()});
+  EXPECT_EQ(run_command(other_net, &output), 2) << output;
+  EXPECT_NE(output.find("holds episodes of 'foothold-front' run with another foothold_policy.pt ("),
+            std::string::npos)
+      << output;
+  EXPECT_EQ(episodes_in(out).size(), 8u);
+  // front-only loads no foothold net: with the same navigation policy it runs on
+  auto front_only = other_net;
+  front_only.insert(front_only.end(), {"--policy", "front-only"});
+  ASSERT_EQ(run_command(front_only, &output, {}, std::chrono::seconds(120)), 0) << output;
+  EXPECT_NE(output.find("(3 recorded, 0 to run)"), std::string::npos) << output;
 }
 
 TEST(Bench, BadInputIsRefusedAndKeepsWhatIsRecorded) {
@@ -338,7 +371,20 @@ TEST(Bench, AWorkerThatHangsAtStartTimesOutWithItsReason) {
   EXPECT_NE(output.find("no worker could run the remaining 2 episodes"), std::string::npos)
       << output;
   EXPECT_TRUE(episodes_in(dir.path() / "out").empty());
-  // the hung process went with the run
+  // Ctrl-C while a worker waits for its services ends the run at once, not at the timeout
+  auto waiting = bench_args(dir.path() / "out2", testing::domains::kBenchFirst + 12, 1);
+  waiting.insert(waiting.end(), {"--bin-dir", bin.string(), "--ready-timeout", "300"});
+  {
+    testing::ChildProcess bench(waiting);
+    const fs::path sim_log = dir.path() / "out2" / "workers" / "0" / "sim_service.log";
+    ASSERT_TRUE(testing::wait_until([&] { return fs::exists(sim_log); }, std::chrono::seconds(60)));
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+    bench.signal(SIGINT);
+    EXPECT_TRUE(bench.wait_exit(std::chrono::seconds(20)))
+        << "Ctrl-C waited for the services' --ready-timeout";
+  }
+  EXPECT_TRUE(episodes_in(dir.path() / "out2").empty());
+  // the hung processes went with the runs
   for (const auto& entry : fs::directory_iterator("/proc")) {
     const std::string cmdline = testing::read_text(entry.path() / "cmdline");
     EXPECT_EQ(cmdline.find(hang.string()), std::string::npos)

@@ -286,6 +286,17 @@ TEST_F(RecordFileTest, FlippedByteStopsReadingBeforeItsRecord) {
   EXPECT_THAT(
       read_records(path, kFootholdSamples, [](std::string_view, uint64_t) { return true; }).problem,
       StartsWith("record 4 at byte " + std::to_string(ends[3]) + ": "));
+
+  // a writer cuts the damage off, keeping it aside first: the whole records behind the bad one
+  // are in path.damaged.1, byte for byte, and the writer says where
+  {
+    auto writer = RecordWriter::open(path, kFootholdSamples);
+    EXPECT_EQ(writer.recovered().records, 4u);
+    EXPECT_THAT(writer.recovered().problem,
+                HasSubstr("bytes cut off are kept in " + path + ".damaged.1"));
+  }
+  EXPECT_EQ(read_bytes(path + ".damaged.1"), bytes.substr(ends[3]));
+  EXPECT_EQ(size_of(path), ends[3]);
 }
 
 TEST_F(RecordFileTest, ZeroFilledTailIsNotTakenForRecords) {
@@ -339,11 +350,26 @@ TEST_F(RecordFileTest, UnparsablePayloadCountsAsCorrupt) {
   ReadResult r;
   EXPECT_EQ(read_all<FootholdSample>(path, kFootholdSamples, &r).size(), 3u);
   EXPECT_EQ(r.problem, "record 3 at byte " + std::to_string(ends[2]) +
-                           ": payload does not parse as quadnav.records.FootholdSample");
+                           ": payload does not parse as quadnav.records.FootholdSample; skipped");
   EXPECT_EQ(r.records, 3u);
-  EXPECT_EQ(r.intact_bytes, ends[2]);
-  EXPECT_EQ(r.dropped_bytes, kRecordHeaderBytes + 4);
+  // whole and CRC-valid: the file's intact part holds it, as a writer sees it
+  EXPECT_EQ(r.intact_bytes, ends[2] + kRecordHeaderBytes + 4);
+  EXPECT_EQ(r.dropped_bytes, 0u);
   EXPECT_FALSE(r.stopped);
+
+  // a writer appends after it, and what it appends is read: the unparsable record hides nothing
+  {
+    auto writer = RecordWriter::open(path, kFootholdSamples);
+    EXPECT_EQ(writer.recovered().records, 4u);
+    writer.append(random_samples(1, 8).front());
+    writer.close();
+  }
+  EXPECT_EQ(read_all<FootholdSample>(path, kFootholdSamples, &r).size(), 4u);
+  EXPECT_EQ(r.problem, "record 3 at byte " + std::to_string(ends[2]) +
+                           ": payload does not parse as quadnav.records.FootholdSample; skipped");
+  write_bytes(path, read_bytes(path) + frame(std::string(4, '\xff')));
+  EXPECT_EQ(read_all<FootholdSample>(path, kFootholdSamples, &r).size(), 4u);
+  EXPECT_NE(r.problem.find("; skipped, with 1 more"), std::string::npos) << r.problem;
 }
 
 TEST_F(RecordFileTest, CallbackCanStopEarly) {

@@ -28,6 +28,9 @@ struct PolicySpec {
   bool nav_policy = true;  ///< false: the orchestrator drives straight at 0.3 m/s (Table 4)
   /// foothold_mode fixed: FR x, FR y, FL x, FL y in metres, held for every frame
   std::array<double, 4> fixed_offsets_m{};
+  /// What the run's perception_service loads for it, as "file=digest" (EpisodeRecord's
+  /// `checkpoints`); filled by run_benchmark, empty with --attach.
+  std::vector<std::string> checkpoints{};
 };
 
 /// How the scenes of one row of a table are made.

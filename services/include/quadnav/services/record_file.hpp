@@ -110,9 +110,12 @@ using RecordCallback = std::function<bool(std::string_view payload, uint64_t ind
 /// torn tail.
 ReadResult read_records(const std::string& path, uint32_t kind, const RecordCallback& on_record);
 
-/// Every intact record of `path` parsed as `Msg`. A payload that does not parse counts as
-/// corrupt: reading stops in front of it and `result->problem` says so. Throws as
-/// read_records(). `result`, when given, receives what the pass found.
+/// Every intact record of `path` parsed as `Msg`. A whole, CRC-valid payload that does not
+/// parse (a record its writer could not read back, say with a string cut inside a character)
+/// is skipped and the records after it are read, as a RecordWriter keeps it and appends after
+/// it; `result->problem` names the first such record and counts the others. Throws as
+/// read_records(). `result`, when given, receives what the pass found (`records`: those
+/// parsed).
 template <class Msg>
 std::vector<Msg> read_all(const std::string& path, uint32_t kind, ReadResult* result = nullptr);
 
@@ -188,25 +191,29 @@ template <class Msg>
 std::vector<Msg> read_all(const std::string& path, uint32_t kind, ReadResult* result) {
   std::vector<Msg> out;
   uint64_t offset = kFileHeaderBytes;  // of the record being parsed
-  bool unparsable = false;
+  uint64_t index = 0;
+  uint64_t unparsable = 0;
+  std::string first_unparsable;
   ReadResult pass = read_records(path, kind, [&](std::string_view payload, uint64_t) {
     Msg msg;
-    if (!msg.ParseFromArray(payload.data(), static_cast<int>(payload.size()))) {
-      unparsable = true;
-      return false;
+    if (msg.ParseFromArray(payload.data(), static_cast<int>(payload.size()))) {
+      out.push_back(std::move(msg));
+    } else if (unparsable++ == 0) {
+      first_unparsable = "record " + std::to_string(index) + " at byte " + std::to_string(offset) +
+                         ": payload does not parse as " + Msg().GetTypeName();
     }
-    out.push_back(std::move(msg));
     offset += kRecordHeaderBytes + payload.size();
+    ++index;
     return true;
   });
-  if (unparsable) {
-    pass.problem = "record " + std::to_string(out.size()) + " at byte " + std::to_string(offset) +
-                   ": payload does not parse as " + Msg().GetTypeName();
-    pass.records = out.size();
-    pass.intact_bytes = offset;
-    pass.dropped_bytes = pass.file_bytes - offset;
-    pass.stopped = false;
+  if (unparsable > 0) {
+    const std::string skipped = unparsable == 1
+                                    ? "; skipped"
+                                    : "; skipped, with " + std::to_string(unparsable - 1) + " more";
+    pass.problem = pass.problem.empty() ? first_unparsable + skipped
+                                        : first_unparsable + skipped + "; then " + pass.problem;
   }
+  pass.records = out.size();
   if (result != nullptr) *result = std::move(pass);
   return out;
 }
