@@ -79,3 +79,11 @@ endif()
 if(QUADNAV_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
+
+# `cmake --install build --prefix /usr/local` (docs/deploy.md): the three services and the CLI,
+# and the data they look for beside their folder, PREFIX/share/quadnav (the shipped models and
+# the robot's URDF; QUADNAV_DATA_DIR overrides it)
+install(TARGETS sim_service controller_service perception_service quadnav foothold_rig
+  RUNTIME DESTINATION bin)
+install(DIRECTORY perception_service/models/ DESTINATION share/quadnav/models)
+install(DIRECTORY sim_service/robots DESTINATION share/quadnav)

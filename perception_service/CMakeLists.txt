@@ -16,12 +16,24 @@ target_link_libraries(quadnav_nets PUBLIC fmt::fmt quadnav_frozen_net PRIVATE to
 
 # What trains the policies in-process: the navigation environment and PPO, the foothold data
 # collection (Algorithm 1). Torch-free apart from linking quadnav_nets.
-add_library(quadnav_learning STATIC src/foothold_learning.cpp src/foothold_rl.cpp src/nav_env.cpp src/nav_training.cpp
-  src/heuristic_foothold.cpp src/policies.cpp
-  src/walking_rig.cpp)
+# The walking rig and its collector without libtorch: the foothold trainer's counterfactual
+# copies are forked from `foothold_rig`, a process small enough that a fork costs half of one
+# of quadnav's (docs/perception.md, "Counterfactual labels").
+add_library(quadnav_foothold_rig STATIC src/foothold_collector.cpp src/foothold_rig.cpp
+  src/nav_env.cpp src/walking_rig.cpp)
+target_include_directories(quadnav_foothold_rig PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(quadnav_foothold_rig PUBLIC quadnav_sim quadnav_controller
+  quadnav_records PRIVATE quadnav_options)
+
+add_executable(foothold_rig src/foothold_rig_main.cpp)
+target_link_libraries(foothold_rig PRIVATE quadnav_foothold_rig quadnav_options)
+
+add_library(quadnav_learning STATIC src/foothold_learning.cpp src/foothold_rl.cpp src/nav_training.cpp
+  src/heuristic_foothold.cpp src/policies.cpp)
 target_include_directories(quadnav_learning PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(quadnav_learning PUBLIC quadnav_nets quadnav_sim quadnav_controller quadnav_records
-  PRIVATE quadnav_options)
+target_link_libraries(quadnav_learning PUBLIC quadnav_nets quadnav_foothold_rig quadnav_sim
+  quadnav_controller quadnav_records PRIVATE quadnav_options)
+add_dependencies(quadnav_learning foothold_rig)
 
 add_executable(perception_service src/main.cpp)
 target_link_libraries(perception_service PRIVATE quadnav_learning quadnav_services quadnav_options)

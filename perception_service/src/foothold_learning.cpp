@@ -20,6 +20,7 @@
 #include <fmt/format.h>
 
 #include "quadnav/perception/checkpoint_meta.hpp"
+#include "quadnav/perception/foothold_rig.hpp"
 #include "quadnav/perception/nav_env.hpp"
 #include "quadnav/services/record_file.hpp"
 #include "quadnav/sim/scene_generator.hpp"
@@ -77,8 +78,8 @@ std::vector<double> choose_classes(const std::vector<records::FootholdSample>& s
   const auto& p = foothold_label_positions();
   for (int i = 0; i < k; ++i) {
     const int pair = order[static_cast<size_t>(i)].first;
-    const Eigen::Vector2d r = p[pair / 8];
-    const Eigen::Vector2d l = p[pair % 8];
+    const Eigen::Vector2d& r = p[pair / 8];
+    const Eigen::Vector2d& l = p[pair % 8];
     classes.insert(classes.end(), {r.x(), r.y(), 0.0, l.x(), l.y(), 0.0});
   }
   return classes;
@@ -249,126 +250,7 @@ FootholdTrainConfig foothold_profile(const std::string& name) {
   return c;
 }
 
-// ---- collector ------------------------------------------------------------------------------
-
-FootholdCollector::FootholdCollector(const FootholdTrainConfig& config,
-                                     const sim::RobotModel& model, uint64_t seed)
-    : config_(config), rig_(controller::ControllerConfig{}, model), rng_(seed) {
-  const auto& in = rig_.world().config().foothold.intrinsics;
-  if (in.width != config.net.input_size || in.height != config.net.input_size) {
-    throw std::invalid_argument(fmt::format("foothold net input {} px, but the camera gives {}x{}",
-                                            config.net.input_size, in.width, in.height));
-  }
-}
-
-namespace {
-
-// Indoor episodes: the planner's heading is refreshed every this many ticks (50 Hz), and an
-// episode ends within this of the goal or after this long without this much progress.
-constexpr int kPlanEveryTicks = 10;
-constexpr double kIndoorGoalRadiusM = 0.5;
-constexpr double kStuckWindowS = 10.0;
-constexpr double kStuckProgressM = 0.2;
-
-double wrap_angle(double a) { return std::remainder(a, 2.0 * M_PI); }
-
-}  // namespace
-
-bool FootholdCollector::start_indoor_episode() {
-  sim::GeneratorOptions opt;
-  opt.seed = kFootholdIndoorSeed + rng_() % 500000ULL;
-  opt.task = static_cast<uint32_t>(rng_() % 8);
-  opt.dynamic = std::uniform_real_distribution<double>(0, 1)(rng_) < config_.dynamic_share;
-  sim::Scene scene;
-  try {
-    scene = sim::generate_scene(opt);
-  } catch (const std::runtime_error&) {
-    return false;  // no valid layout for this draw: the caller draws again
-  }
-  grid_ = std::make_unique<sim::OccupancyGrid>(scene);
-  field_ = std::make_unique<sim::GeodesicField>(*grid_, scene.goal_m);
-  goal_m_ = scene.goal_m;
-  scene_seed_ = opt.seed;
-  rig_.reset(scene, rng_());
-  ticks_since_plan_ = kPlanEveryTicks;
-  return true;
-}
-
-void FootholdCollector::new_episode() {
-  // the draw only when indoor episodes are asked for, so straight-path runs repeat as before
-  indoor_ = config_.scene_seeds.empty() && config_.indoor_share > 0.0 &&
-            std::uniform_real_distribution<double>(0, 1)(rng_) < config_.indoor_share;
-  bool started = false;
-  for (int attempt = 0; indoor_ && !started && attempt < 20; ++attempt) {
-    started = start_indoor_episode();
-  }
-  if (!started) {
-    indoor_ = false;
-    sim::StraightPathOptions opt;
-    opt.seed = config_.scene_seeds.empty()
-                   ? kFootholdTrainSeed + (rng_() % 1000000ULL)
-                   : config_.scene_seeds[episode_ % config_.scene_seeds.size()];
-    opt.length_m = config_.path_length_m;
-    opt.objects = config_.path_objects;
-    opt.dynamic = std::uniform_real_distribution<double>(0, 1)(rng_) < config_.dynamic_share;
-    scene_seed_ = opt.seed;
-    rig_.reset(sim::generate_straight_path_scene(opt), rng_());
-  }
-  episode_start_s_ = rig_.world().time_s();
-  progress_from_m_ = rig_.pose().head<2>();
-  progress_since_s_ = episode_start_s_;
-  was_stance_ = {true, true};
-  ++episode_;
-  need_episode_ = false;
-  // let it stand up and start trotting before the first recorded step
-  for (int k = 0; k < 150; ++k) {
-    drive();
-    rig_.tick();
-  }
-}
-
-void FootholdCollector::drive() {
-  const Eigen::Vector3d p = rig_.pose();
-  if (indoor_) {
-    // the privileged planner's command, as the navigation policy was cloned from it: full speed
-    // when heading its way, slow or turning on the spot when not
-    if (++ticks_since_plan_ >= kPlanEveryTicks) {
-      ticks_since_plan_ = 0;
-      indoor_heading_rad_ = expert_heading(*field_, *grid_, p.head<2>(), p.z());
-    }
-    const double err = wrap_angle(indoor_heading_rad_ - p.z());
-    const double yaw_rate = std::clamp(2.0 * err, -kMaxNavYawRateRadS, kMaxNavYawRateRadS);
-    const double v = std::abs(err) < 0.3 ? config_.speed_mps : std::abs(err) < 0.7 ? 0.1 : 0.0;
-    rig_.controller().set_com_command({v, 0.0, yaw_rate}, rig_.world().time_s());
-    return;
-  }
-  // hold the line y = 0 heading +x: the controller has no lateral feedback of its own
-  const double yaw_rate =
-      std::clamp(-1.5 * p.y() - 2.0 * p.z(), -kMaxNavYawRateRadS, kMaxNavYawRateRadS);
-  rig_.controller().set_com_command({config_.speed_mps, 0.0, yaw_rate}, rig_.world().time_s());
-}
-
-bool FootholdCollector::episode_over(const Eigen::Vector3d& p, double now_s) {
-  if (!indoor_) {
-    return p.x() > config_.path_length_m + 0.5 ||
-           now_s - episode_start_s_ > config_.episode_timeout_s;
-  }
-  if ((p.head<2>() - progress_from_m_).norm() > kStuckProgressM) {
-    progress_from_m_ = p.head<2>();
-    progress_since_s_ = now_s;
-  }
-  return (p.head<2>() - goal_m_).norm() < kIndoorGoalRadiusM ||
-         now_s - progress_since_s_ > kStuckWindowS ||
-         now_s - episode_start_s_ > config_.indoor_timeout_s;
-}
-
-const std::vector<uint8_t>& FootholdCollector::observe() {
-  if (need_episode_) new_episode();
-  const auto& in = rig_.world().config().foothold.intrinsics;
-  gray_.resize(static_cast<size_t>(in.width) * in.height);
-  rig_.world().render_foothold(gray_.data());
-  return gray_;
-}
+// ---- collector (the rest is foothold_collector.cpp) -----------------------------------------
 
 FootholdStep FootholdCollector::next_step(const FootholdNet* policy,
                                           const std::vector<double>* classes) {
@@ -382,9 +264,10 @@ FootholdStep FootholdCollector::next_step(const FootholdNet* policy,
     for (int foot = 0; foot < 2; ++foot) {
       Eigen::Vector2f a(u(rng_), u(rng_));
       if (a.norm() > 0.1f) a *= 0.1f / a.norm();  // what the controller would clamp it to
-      offsets[3 * foot] = a.x();
-      offsets[3 * foot + 1] = a.y();
-      offsets[3 * foot + 2] = 0.0f;
+      const size_t at = 3 * static_cast<size_t>(foot);
+      offsets[at] = a.x();
+      offsets[at + 1] = a.y();
+      offsets[at + 2] = 0.0f;
     }
   } else {
     const std::vector<float> logits = policy->logits(gray.data(), 1);
@@ -394,254 +277,6 @@ FootholdStep FootholdCollector::next_step(const FootholdNet* policy,
   FootholdStep step = act(offsets);
   step.greedy = !explore;
   return step;
-}
-
-FootholdStep FootholdCollector::act(const FrontOffsets& a) {
-  if (gray_.empty()) observe();
-  FootholdStep step;
-  step.gray = gray_;
-  step.offsets = a;
-  std::array<Eigen::Vector3d, controller::kLegs> offsets = controller::zero_leg_vectors();
-  offsets[kFR] = Eigen::Vector3d(a[0], a[1], a[2]);
-  offsets[kFL] = Eigen::Vector3d(a[3], a[4], a[5]);
-  offsets[kHR] = offsets[kFR];
-  offsets[kHL] = offsets[kFL];
-  rig_.controller().set_foothold_offsets(offsets);
-  const Eigen::Vector3d start = rig_.pose();
-  const double start_s = rig_.world().time_s();
-  // the legs in swing at this lift-off: a front foot and its diagonal hind foot
-  std::array<bool, controller::kLegs> swinging{};
-  {
-    const auto phases = rig_.controller().gait().phases();
-    for (int leg = 0; leg < controller::kLegs; ++leg) swinging[leg] = !phases[leg].stance;
-  }
-  auto swing_link = [&](const std::string& link) {
-    static constexpr std::array<const char*, controller::kLegs> kPrefix = {"FR_", "FL_", "HR_",
-                                                                           "HL_"};
-    for (int leg = 0; leg < controller::kLegs; ++leg) {
-      if (swinging[leg] && link.rfind(kPrefix[leg], 0) == 0) return true;
-    }
-    return false;
-  };
-
-  // run to the next lift-off of a front foot: that ends this step
-  const int max_ticks = 2 * static_cast<int>(rig_.controller().gait().pattern().period_s / 0.002);
-  for (int k = 0; k < max_ticks; ++k) {
-    drive();
-    const sim::StepResult r = rig_.tick();
-    for (const auto& c : r.collisions) {
-      if (c.other == "floor") continue;
-      step.collided = true;
-      if (c.started && swing_link(c.robot_link)) step.swing_collided = true;
-    }
-    if (r.fell) step.fell = true;
-    const auto phases = rig_.controller().gait().phases();
-    bool lift_off = false;
-    for (int foot = 0; foot < 2; ++foot) {
-      const int leg = foot == 0 ? kFR : kFL;
-      if (was_stance_[foot] && !phases[leg].stance) lift_off = true;
-      was_stance_[foot] = phases[leg].stance;
-    }
-    if (lift_off && k > 5) break;
-  }
-  ++steps_;
-  if (step.collided) ++collided_steps_;
-  const Eigen::Vector3d p = rig_.pose();
-  step.duration_s = rig_.world().time_s() - start_s;
-  if (step.duration_s > 0.0) {
-    const Eigen::Vector2d heading(std::cos(start.z()), std::sin(start.z()));
-    step.forward_speed_mps = heading.dot((p - start).head<2>()) / step.duration_s;
-  }
-  if (step.fell) ++falls_;
-  if (step.fell || episode_over(p, rig_.world().time_s())) {
-    need_episode_ = true;
-    step.episode_end = true;
-  }
-  gray_.clear();
-  return step;
-}
-
-namespace {
-
-// what a forked copy sends back: its step's outcome
-struct OutcomeMessage {
-  uint8_t collided = 0;
-  uint8_t fell = 0;
-  double forward_speed_mps = 0.0;
-};
-
-bool read_all(int fd, void* buffer, size_t n) {
-  auto* p = static_cast<char*>(buffer);
-  while (n > 0) {
-    const ssize_t r = ::read(fd, p, n);
-    if (r < 0 && errno == EINTR) continue;
-    if (r <= 0) return false;
-    p += r;
-    n -= static_cast<size_t>(r);
-  }
-  return true;
-}
-
-}  // namespace
-
-std::vector<ClassOutcome> FootholdCollector::try_classes(const std::vector<double>& classes) {
-  return try_classes_walking(classes, std::nullopt, nullptr);
-}
-
-std::vector<ClassOutcome> FootholdCollector::try_classes(const std::vector<double>& classes,
-                                                         size_t walk, FootholdStep& walked) {
-  if (walk >= classes.size() / 6) {
-    throw std::out_of_range(fmt::format("try_classes: class {} of {}", walk, classes.size() / 6));
-  }
-  return try_classes_walking(classes, walk, &walked);
-}
-
-std::vector<ClassOutcome> FootholdCollector::try_classes_walking(const std::vector<double>& classes,
-                                                                 std::optional<size_t> walk,
-                                                                 FootholdStep* walked) {
-  if (gray_.empty()) observe();
-  const size_t k = classes.size() / 6;
-  std::vector<ClassOutcome> outcomes(k);
-  auto offsets_of = [&](size_t c) {
-    FrontOffsets a{};
-    for (size_t i = 0; i < 6; ++i) a[i] = static_cast<float>(classes[c * 6 + i]);
-    return a;
-  };
-  // the copy's last calls, resolved here: a lazily bound symbol would be looked up again in
-  // every copy, over every library this process has loaded
-  static void (*const exit_now)(int) = &::_exit;
-  static ssize_t (*const write_to)(int, const void*, size_t) = &::write;
-  // one copy of the process per class, all at once: each walks the same step from the same
-  // state (the rig repeats exactly), so the outcomes differ only by the class
-  std::vector<pid_t> pids(k, -1);
-  std::vector<int> fds(k, -1);
-  auto reap = [&] {
-    for (size_t c = 0; c < k; ++c) {
-      if (fds[c] >= 0) ::close(fds[c]);
-      if (pids[c] > 0) {
-        ::kill(pids[c], SIGKILL);
-        int status = 0;
-        while (::waitpid(pids[c], &status, 0) < 0 && errno == EINTR) {
-        }
-      }
-    }
-  };
-  const auto deadline =
-      std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::nanoseconds>(
-                                             std::chrono::duration<double>(config_.copy_timeout_s));
-  for (size_t c = 0; c < k; ++c) {
-    if (walk && c == *walk) continue;
-    int pipe_fds[2];
-    if (::pipe(pipe_fds) != 0) {
-      const int err = errno;
-      reap();
-      throw std::runtime_error(
-          fmt::format("counterfactual labels: pipe failed: {}", std::strerror(err)));
-    }
-    const pid_t pid = ::fork();
-    if (pid < 0) {
-      const int err = errno;
-      ::close(pipe_fds[0]);
-      ::close(pipe_fds[1]);
-      reap();
-      throw std::runtime_error(fmt::format(
-          "counterfactual labels: cannot fork a copy of the walking rig: {}", std::strerror(err)));
-    }
-    if (pid == 0) {
-      // the copy: walk this class's step, report, and leave without running any destructor
-      // or flushing anything the parent owns; an exception must not unwind into the
-      // parent's code either, so it ends the copy with no outcome
-      ::close(pipe_fds[0]);
-      bool ok = false;
-      try {
-        const FootholdStep step = act(offsets_of(c));
-        OutcomeMessage m;
-        m.collided = step.swing_collided ? 1 : 0;
-        m.fell = step.fell ? 1 : 0;
-        m.forward_speed_mps = step.forward_speed_mps;
-        ok = write_to(pipe_fds[1], &m, sizeof m) == static_cast<ssize_t>(sizeof m);
-      } catch (...) {
-        ok = false;
-      }
-      exit_now(ok ? 0 : 1);
-    }
-    ::close(pipe_fds[1]);
-    pids[c] = pid;
-    fds[c] = pipe_fds[0];
-  }
-  if (walk) {
-    // the rig walks its own class beside the copies, from the state they were forked from
-    try {
-      *walked = act(offsets_of(*walk));
-    } catch (...) {
-      reap();
-      throw;
-    }
-    ClassOutcome& own = outcomes[*walk];
-    own.known = true;
-    own.collided = walked->swing_collided;
-    own.fell = walked->fell;
-    own.forward_speed_mps = walked->forward_speed_mps;
-  }
-
-  // a copy's report is one write of a few bytes: it arrives whole, or the pipe closes without
-  // it when the copy dies; a copy that has not reported by the deadline is killed
-  auto finish = [&](size_t c, bool reported, const OutcomeMessage& m, bool timed_out) {
-    ::close(fds[c]);
-    fds[c] = -1;
-    if (!reported) ::kill(pids[c], SIGKILL);
-    int status = 0;
-    while (::waitpid(pids[c], &status, 0) < 0 && errno == EINTR) {
-    }
-    pids[c] = -1;
-    if (reported && WIFEXITED(status) && WEXITSTATUS(status) == 0) {
-      outcomes[c].known = true;
-      outcomes[c].collided = m.collided != 0;
-      outcomes[c].fell = m.fell != 0;
-      outcomes[c].forward_speed_mps = m.forward_speed_mps;
-      return;
-    }
-    ++lost_copies_;
-    if (timed_out) {
-      last_copy_failure_ =
-          fmt::format("class {}'s copy did not report within {} s", c, config_.copy_timeout_s);
-    } else if (WIFSIGNALED(status)) {
-      last_copy_failure_ = fmt::format("class {}'s copy was killed by signal {} ({})", c,
-                                       WTERMSIG(status), ::strsignal(WTERMSIG(status)));
-    } else {
-      last_copy_failure_ = fmt::format("class {}'s copy exited with status {} without a report", c,
-                                       WIFEXITED(status) ? WEXITSTATUS(status) : -1);
-    }
-  };
-  size_t open = walk ? k - 1 : k;
-  while (open > 0) {
-    std::vector<pollfd> waiting;
-    std::vector<size_t> which;
-    for (size_t c = 0; c < k; ++c) {
-      if (fds[c] < 0) continue;
-      waiting.push_back(pollfd{fds[c], POLLIN, 0});
-      which.push_back(c);
-    }
-    const auto left =
-        std::chrono::ceil<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
-    const int ready = left.count() > 0
-                          ? ::poll(waiting.data(), waiting.size(), static_cast<int>(left.count()))
-                          : 0;
-    if (ready < 0 && errno == EINTR) continue;
-    if (ready <= 0) {
-      // the deadline passed (or poll failed): whoever has not reported is lost
-      for (size_t c : which) finish(c, false, OutcomeMessage{}, true);
-      break;
-    }
-    for (size_t i = 0; i < waiting.size(); ++i) {
-      if (waiting[i].revents == 0) continue;
-      OutcomeMessage m;
-      const bool got = read_all(waiting[i].fd, &m, sizeof m);
-      finish(which[i], got, m, false);
-      --open;
-    }
-  }
-  return outcomes;
 }
 
 // ---- Algorithm 1 ----------------------------------------------------------------------------
@@ -741,7 +376,36 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
       records::RecordWriter::open(buffer_path.string(), records::kFootholdSamples);
 
   const sim::RobotModel model = sim::load_urdf(robot_urdf);
-  FootholdCollector collector(c, model, c.seed * 7919ULL + buffer.size());
+  const uint64_t rig_seed = c.seed * 7919ULL + buffer.size();
+  // Algorithm 1 walks its steps here. Counterfactual labels fork the rig once per class at
+  // every lift-off, which costs half as much from the small foothold_rig process (beside this
+  // executable) as from this one; it walks the same lift-offs bit for bit. Made when the first
+  // lift-off is collected.
+  std::optional<FootholdCollector> collector;
+  if (!counterfactual) collector.emplace(c, model, rig_seed);
+  std::unique_ptr<FootholdRig> rig;
+  auto the_rig = [&]() -> FootholdRig& {
+    if (rig) return *rig;
+    const std::string helper = find_foothold_rig();
+    if (helper.empty()) {
+      rig = local_foothold_rig(c, model, rig_seed);
+      FootholdLogRow row;
+      row.event =
+          "counterfactual labels: no foothold_rig beside this executable; the copies are forked "
+          "from this process, about 1.4 times slower";
+      row.samples = static_cast<int>(buffer.size());
+      if (on_row) on_row(row);
+    } else {
+      rig = spawn_foothold_rig(helper, c, robot_urdf, rig_seed);
+    }
+    return *rig;
+  };
+  auto steps_walked = [&]() -> uint64_t {
+    return collector ? collector->steps() : rig ? rig->steps() : 0;
+  };
+  auto steps_collided = [&]() -> uint64_t {
+    return collector ? collector->collisions() : rig ? rig->collisions() : 0;
+  };
   const int side = c.net.input_size;
   std::unique_ptr<FootholdNet> net;
   std::vector<double> classes;
@@ -778,10 +442,9 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     FootholdLogRow row;
     row.event = "update";
     row.samples = static_cast<int>(n_samples);
-    row.steps = collector.steps();
-    row.success_share = collector.steps()
-                            ? 1.0 - static_cast<double>(collector.collisions()) / collector.steps()
-                            : 0.0;
+    row.steps = steps_walked();
+    row.success_share =
+        steps_walked() ? 1.0 - static_cast<double>(steps_collided()) / steps_walked() : 0.0;
     row.loss = st.policy_loss;
     row.accuracy = st.accuracy;
     row.elapsed_s = elapsed();
@@ -804,7 +467,7 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     FootholdLogRow row;
     row.event = "classes";
     row.samples = counterfactual ? 0 : c.warmup_samples;
-    for (int k = 0; k < c.net.classes; ++k) {
+    for (size_t k = 0; k < static_cast<size_t>(c.net.classes); ++k) {
       row.path += fmt::format("{}({:+.3f} {:+.3f} | {:+.3f} {:+.3f})", k ? " " : "", classes[k * 6],
                               classes[k * 6 + 1], classes[k * 6 + 3], classes[k * 6 + 4]);
     }
@@ -850,7 +513,8 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
   constexpr int kLostInARow = 10;
   int lost_in_a_row = 0;
   auto counterfactual_step = [&]() -> std::optional<records::FootholdSample> {
-    const std::vector<uint8_t> gray = collector.observe();
+    FootholdRig& walker = the_rig();
+    const std::vector<uint8_t> gray = walker.observe();
     // the class the rig walks on with: drawn (epsilon) or the net's; the rig walks it itself
     // while the copies walk the others
     const int k = static_cast<int>(classes.size() / 6);
@@ -860,16 +524,16 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
       const std::vector<float> logits = net->logits(gray.data(), 1);
       walk = static_cast<int>(std::max_element(logits.begin(), logits.end()) - logits.begin());
     }
-    const uint64_t lost_before = collector.lost_copies();
+    const uint64_t lost_before = walker.lost_copies();
     FootholdStep walked;
     const std::vector<ClassOutcome> outcomes =
-        collector.try_classes(classes, static_cast<size_t>(walk), walked);
-    lost_in_a_row = collector.lost_copies() > lost_before ? lost_in_a_row + 1 : 0;
+        walker.try_classes(classes, static_cast<size_t>(walk), walked);
+    lost_in_a_row = walker.lost_copies() > lost_before ? lost_in_a_row + 1 : 0;
     if (lost_in_a_row >= kLostInARow) {
       throw std::runtime_error(fmt::format(
           "counterfactual labels: copies of the walking rig were lost at {} lift-offs in a row "
           "({} in all; the last: {}); the {} samples collected are kept in {}",
-          lost_in_a_row, collector.lost_copies(), collector.last_copy_failure(), buffer.size(),
+          lost_in_a_row, walker.lost_copies(), walker.last_copy_failure(), buffer.size(),
           buffer_path.string()));
     }
     // a lift-off some copy did not report on has no label: the class it walked may have been
@@ -896,9 +560,9 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
       s.add_offset_m(
           static_cast<float>(classes[static_cast<size_t>(label) * 6 + static_cast<size_t>(i)]));
     s.set_label(label);
-    s.set_scene_seed(collector.scene_seed());
-    s.set_episode(collector.episode());
-    s.set_step(collector.steps());
+    s.set_scene_seed(walker.scene_seed());
+    s.set_episode(walker.episode());
+    s.set_step(walker.steps());
     s.set_greedy(!explore);
     s.set_free_classes(free_class_mask(outcomes));
     s.set_counterfactual(true);
@@ -913,8 +577,8 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
       sample = counterfactual_step();
     } else {
       const FootholdStep step =
-          collector.next_step(net.get(), classes.empty() ? nullptr : &classes);
-      sample = annotate(step, collector.scene_seed(), collector.episode(), collector.steps());
+          collector->next_step(net.get(), classes.empty() ? nullptr : &classes);
+      sample = annotate(step, collector->scene_seed(), collector->episode(), collector->steps());
     }
     if (!sample) continue;
     writer.append(*sample);
@@ -932,12 +596,13 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     }
   }
   writer.close();
-  if (counterfactual && (unlabelled > 0 || collector.lost_copies() > 0) && on_row) {
+  const uint64_t lost = rig ? rig->lost_copies() : 0;
+  if (counterfactual && (unlabelled > 0 || lost > 0) && on_row) {
     FootholdLogRow row;
     row.event = fmt::format(
         "counterfactual labels: {} lift-offs left out, no class of the table known to step free "
-        "({} copies of the rig died before reporting)",
-        unlabelled, collector.lost_copies());
+        "or a copy lost ({} copies of the rig died before reporting)",
+        unlabelled, lost);
     row.samples = static_cast<int>(buffer.size());
     on_row(row);
   }

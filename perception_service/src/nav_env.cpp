@@ -637,6 +637,11 @@ double spl(bool success, double shortest_m, double taken_m) {
 uint64_t draw_training_scene_seed(uint64_t& state, uint64_t first, uint64_t count) {
   for (;;) {
     const uint64_t seed = first + splitmix(state) % std::max<uint64_t>(1, count);
+    // a range holding nothing else would loop for ever: then only the test seeds are kept out
+    const bool held_out_range =
+        seed >= kNavHeldOutSeedFirst && seed < kNavHeldOutSeedEnd &&
+        (first < kNavHeldOutSeedFirst || first + count > kNavHeldOutSeedEnd);
+    if (held_out_range) continue;
     if (std::find(sim::kTestSeeds.begin(), sim::kTestSeeds.end(), seed) == sim::kTestSeeds.end()) {
       return seed;
     }

@@ -14,6 +14,7 @@
 #include <sys/wait.h>
 
 #include "quadnav/perception/foothold_learning.hpp"
+#include "quadnav/perception/foothold_rig.hpp"
 #include "quadnav/perception/nav_env.hpp"
 #include "quadnav/perception/nav_training.hpp"
 #include "quadnav/perception/policies.hpp"
@@ -858,6 +859,31 @@ TEST(Counterfactual, TheNearestRuleTakesTheFreeClassThatMovesTheFeetLeast) {
   EXPECT_THROW(parse_counterfactual_rule("closest"), std::invalid_argument);
 }
 
+TEST(NavTraining, SceneSeedsKeepOutOfTheTestValidationAndEvaluationScenes) {
+  uint64_t state = 17;
+  int below = 0;
+  int above = 0;
+  for (int k = 0; k < 200000; ++k) {
+    // NavEnv's range: 100000 + [0, 10^6)
+    const uint64_t seed = draw_training_scene_seed(state, 100000, 1000000);
+    ASSERT_GE(seed, 100000u);
+    ASSERT_LT(seed, 1100000u);
+    ASSERT_FALSE(seed >= kNavHeldOutSeedFirst && seed < kNavHeldOutSeedEnd) << seed;
+    below += seed < kNavHeldOutSeedFirst ? 1 : 0;
+    above += seed >= kNavHeldOutSeedEnd ? 1 : 0;
+  }
+  EXPECT_GT(below, 150000);
+  EXPECT_GT(above, 15000);
+  // a range of nothing but test seeds and held-out ones still draws (the test seeds kept out)
+  for (int k = 0; k < 100; ++k) {
+    const uint64_t s = draw_training_scene_seed(state, 2003, 3);
+    EXPECT_EQ(s, 2005u);
+    const uint64_t h = draw_training_scene_seed(state, 950000, 10);
+    EXPECT_GE(h, 950000u);
+    EXPECT_LT(h, 950010u);
+  }
+}
+
 TEST(FootholdCollector, EveryClassWalksTheStepOnACopyOfTheRigAsTheRigItselfWould) {
   const sim::RobotModel model =
       sim::load_urdf(std::string(QUADNAV_ROBOTS_DIR) + "/mini_cheetah.urdf");
@@ -938,6 +964,87 @@ TEST(FootholdCollector, TheRigWalkingOneClassBesideTheCopiesGetsWhatACopyOfItWou
   std::printf("40 lift-offs, %d walked into an object\n", collided);
   FootholdStep unused;
   EXPECT_THROW(walking.try_classes(table, 9, unused), std::out_of_range);
+  EXPECT_EQ(::waitpid(-1, nullptr, WNOHANG), -1);
+}
+
+TEST(FootholdRig, AFootholdRigProcessWalksWhatTheRigInThisProcessWalks) {
+  const std::string urdf = std::string(QUADNAV_ROBOTS_DIR) + "/mini_cheetah.urdf";
+  const sim::RobotModel model = sim::load_urdf(urdf);
+  FootholdTrainConfig cfg = foothold_profile("test");
+  cfg.path_objects = 12;
+  cfg.dynamic_share = 0.5;
+  const std::string exe = find_foothold_rig();
+  ASSERT_FALSE(exe.empty()) << "foothold_rig is built beside the tests";
+  const auto local = local_foothold_rig(cfg, model, 11);
+  const auto remote = spawn_foothold_rig(exe, cfg, urdf, 11);
+  EXPECT_EQ(local->where(), "this process");
+  EXPECT_EQ(remote->where().rfind("foothold_rig (pid ", 0), 0u) << remote->where();
+  const std::vector<double> table = counterfactual_classes();
+  for (int k = 0; k < 30; ++k) {
+    ASSERT_EQ(remote->observe(), local->observe()) << "lift-off " << k;
+    const size_t walk = static_cast<size_t>((k * 5) % 9);
+    FootholdStep here;
+    FootholdStep there;
+    const std::vector<ClassOutcome> a = local->try_classes(table, walk, here);
+    const std::vector<ClassOutcome> b = remote->try_classes(table, walk, there);
+    ASSERT_EQ(a.size(), b.size());
+    for (size_t c = 0; c < a.size(); ++c) {
+      EXPECT_EQ(a[c].known, b[c].known) << "lift-off " << k << ", class " << c;
+      EXPECT_EQ(a[c].collided, b[c].collided) << "lift-off " << k << ", class " << c;
+      EXPECT_EQ(a[c].fell, b[c].fell) << "lift-off " << k << ", class " << c;
+      EXPECT_EQ(a[c].forward_speed_mps, b[c].forward_speed_mps) << "lift-off " << k;
+    }
+    EXPECT_EQ(here.collided, there.collided) << "lift-off " << k;
+    EXPECT_EQ(here.swing_collided, there.swing_collided) << "lift-off " << k;
+    EXPECT_EQ(here.episode_end, there.episode_end) << "lift-off " << k;
+    EXPECT_EQ(here.duration_s, there.duration_s) << "lift-off " << k;
+    EXPECT_EQ(here.forward_speed_mps, there.forward_speed_mps) << "lift-off " << k;
+    EXPECT_EQ(here.gray, there.gray) << "lift-off " << k;
+    EXPECT_EQ(local->scene_seed(), remote->scene_seed());
+    EXPECT_EQ(local->episode(), remote->episode());
+    EXPECT_EQ(local->steps(), remote->steps());
+    EXPECT_EQ(local->collisions(), remote->collisions());
+    EXPECT_EQ(remote->lost_copies(), 0u);
+  }
+  EXPECT_GT(local->episode(), 0u) << "30 lift-offs should cross an episode";
+}
+
+TEST(FootholdRig, ARigProcessThatDiesOrCannotStartIsNamedWithWhy) {
+  const std::string urdf = std::string(QUADNAV_ROBOTS_DIR) + "/mini_cheetah.urdf";
+  FootholdTrainConfig cfg = foothold_profile("test");
+  const std::string exe = find_foothold_rig();
+  ASSERT_FALSE(exe.empty());
+  {
+    const auto remote = spawn_foothold_rig(exe, cfg, urdf, 3);
+    remote->observe();
+    const std::string where = remote->where();
+    const pid_t pid = static_cast<pid_t>(std::stol(where.substr(where.find("pid ") + 4)));
+    ASSERT_EQ(::kill(pid, SIGKILL), 0);
+    FootholdStep walked;
+    try {
+      remote->try_classes(counterfactual_classes(), 0, walked);
+      FAIL() << "a dead rig answered";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find("was killed by signal 9"), std::string::npos)
+          << e.what();
+      EXPECT_NE(std::string(e.what()).find("while walking the classes"), std::string::npos)
+          << e.what();
+    }
+  }
+  errno = 0;
+  EXPECT_EQ(::waitpid(-1, nullptr, WNOHANG), -1) << "the dead rig was reaped";
+  EXPECT_EQ(errno, ECHILD);
+  // a robot it cannot load: its own error, named, and it leaves
+  try {
+    spawn_foothold_rig(exe, cfg, "/nonexistent/robot.urdf", 3);
+    FAIL() << "a rig without its robot started";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("setting up"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("/nonexistent/robot.urdf"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(::waitpid(-1, nullptr, WNOHANG), -1);
+  // and a program that is not a rig answers nothing it can read
+  EXPECT_THROW(spawn_foothold_rig("/bin/true", cfg, urdf, 3), std::runtime_error);
   EXPECT_EQ(::waitpid(-1, nullptr, WNOHANG), -1);
 }
 

@@ -293,8 +293,13 @@ class NavEnvironment {
   virtual double path_length_m() const = 0;
 };
 
+/// Scene seeds navigation training never draws: the validation scenes it keeps its best
+/// checkpoint by (900000 on) and the unseen sets policies are scored on (950000, 960000-990149).
+inline constexpr uint64_t kNavHeldOutSeedFirst = 900000;
+inline constexpr uint64_t kNavHeldOutSeedEnd = 1000000;
+
 /// Draws the next training scene seed from `state`: in [first, first + count), never a
-/// held-out test seed.
+/// held-out test seed nor one in [kNavHeldOutSeedFirst, kNavHeldOutSeedEnd).
 uint64_t draw_training_scene_seed(uint64_t& state, uint64_t first, uint64_t count);
 
 /// The reward of eq. 1-3 for one step and whether it ends the episode; `d_prev_m` is updated.
