@@ -82,6 +82,8 @@ quadnav_test(integration_controller_service_test SOURCES integration/controller_
 quadnav_test(perception_frozen_net_test SOURCES perception/frozen_net_test.cpp LIBS quadnav_frozen_net)
 quadnav_test(perception_nets_test SOURCES perception/nets_test.cpp LIBS quadnav_learning TORCH)
 quadnav_test(perception_learning_test SOURCES perception/learning_test.cpp LIBS quadnav_learning TORCH)
+quadnav_test(perception_foothold_rig_test SOURCES perception/foothold_rig_test.cpp
+  LIBS quadnav_foothold_rig DEPENDS foothold_rig)
 quadnav_test(perception_foothold_rl_test SOURCES perception/foothold_rl_test.cpp LIBS quadnav_learning TORCH)
 quadnav_test(integration_perception_service_test SOURCES integration/perception_service_test.cpp
   LIBS quadnav_learning DEPENDS perception_service TORCH)

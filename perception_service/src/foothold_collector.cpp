@@ -1,5 +1,6 @@
-// The walking rig's collector (Algorithm 1, lines 3-9): episodes on straight paths or indoor
-// scenes, the step to the next front-foot lift-off, and the counterfactual copies of a step.
+// The foothold labels and class tables, the training profiles, and the walking rig's collector
+// (Algorithm 1, lines 3-9): episodes on straight paths or indoor scenes, the step to the next
+// front-foot lift-off, and the counterfactual copies of a step.
 // No net here: the helper process `foothold_rig` (foothold_rig_main.cpp) runs this without
 // libtorch.
 #include <poll.h>
@@ -25,6 +26,224 @@ using controller::kFL;
 using controller::kFR;
 using controller::kHL;
 using controller::kHR;
+
+// ---- labels ---------------------------------------------------------------------------------
+
+const std::array<Eigen::Vector2d, 8>& foothold_label_positions() {
+  static const std::array<Eigen::Vector2d, 8> positions = [] {
+    std::array<Eigen::Vector2d, 8> p;
+    int k = 0;
+    for (double y : {-0.05, 0.05}) {
+      for (double x : {-0.075, -0.025, 0.025, 0.075}) p[k++] = Eigen::Vector2d(x, y);
+    }
+    return p;
+  }();
+  return positions;
+}
+
+int nearest_label(const Eigen::Vector2d& a) {
+  const auto& p = foothold_label_positions();
+  int best = 0;
+  for (int i = 1; i < 8; ++i) {
+    if ((p[i] - a).squaredNorm() < (p[best] - a).squaredNorm() - 1e-15) best = i;
+  }
+  return best;
+}
+
+int label_pair(const float* o) {
+  return nearest_label(Eigen::Vector2d(o[0], o[1])) * 8 +
+         nearest_label(Eigen::Vector2d(o[3], o[4]));
+}
+
+std::vector<double> choose_classes(const std::vector<records::FootholdSample>& samples, int k) {
+  std::map<int, int> counts;
+  for (const auto& s : samples) {
+    if (s.offset_m_size() != 6) continue;
+    ++counts[label_pair(s.offset_m().data())];
+  }
+  if (static_cast<int>(counts.size()) < k) {
+    throw std::invalid_argument(fmt::format(
+        "choose_classes: only {} distinct label pairs among {} samples, {} classes wanted",
+        counts.size(), samples.size(), k));
+  }
+  std::vector<std::pair<int, int>> order(counts.begin(), counts.end());
+  std::stable_sort(order.begin(), order.end(),
+                   [](const auto& a, const auto& b) { return a.second > b.second; });
+  std::vector<double> classes;
+  const auto& p = foothold_label_positions();
+  for (int i = 0; i < k; ++i) {
+    const int pair = order[static_cast<size_t>(i)].first;
+    const Eigen::Vector2d& r = p[pair / 8];
+    const Eigen::Vector2d& l = p[pair % 8];
+    classes.insert(classes.end(), {r.x(), r.y(), 0.0, l.x(), l.y(), 0.0});
+  }
+  return classes;
+}
+
+int nearest_class(const std::vector<double>& classes, const float* o) {
+  int best = 0;
+  double best_d = std::numeric_limits<double>::infinity();
+  for (size_t c = 0; c * 6 + 5 < classes.size(); ++c) {
+    const double* q = &classes[c * 6];
+    const double d = std::pow(q[0] - o[0], 2) + std::pow(q[1] - o[1], 2) +
+                     std::pow(q[3] - o[3], 2) + std::pow(q[4] - o[4], 2);
+    if (d < best_d - 1e-15) {
+      best_d = d;
+      best = static_cast<int>(c);
+    }
+  }
+  return best;
+}
+
+std::vector<double> exploration_shares(const std::vector<double>& classes, int grid) {
+  const size_t k = classes.size() / 6;
+  if (k == 0 || classes.size() != 6 * k || grid < 2) {
+    throw std::invalid_argument(fmt::format(
+        "exploration_shares: a class table of 6 values a class and a grid of at least 2 (got {} "
+        "values, grid {})",
+        classes.size(), grid));
+  }
+  // the grid's cell centres over [-0.1, 0.1]^2, each pulled in to the 0.1 m disc as the
+  // collector's draw is: every point stands for the same share of the draw
+  std::vector<Eigen::Vector2f> foot;
+  for (int i = 0; i < grid; ++i) {
+    for (int j = 0; j < grid; ++j) {
+      Eigen::Vector2f a(-0.1f + 0.2f * (static_cast<float>(i) + 0.5f) / static_cast<float>(grid),
+                        -0.1f + 0.2f * (static_cast<float>(j) + 0.5f) / static_cast<float>(grid));
+      if (a.norm() > 0.1f) a *= 0.1f / a.norm();
+      foot.push_back(a);
+    }
+  }
+  std::vector<double> counts(k, 0.0);
+  float o[6] = {0, 0, 0, 0, 0, 0};
+  for (const Eigen::Vector2f& fr : foot) {
+    o[0] = fr.x();
+    o[1] = fr.y();
+    for (const Eigen::Vector2f& fl : foot) {
+      o[3] = fl.x();
+      o[4] = fl.y();
+      counts[static_cast<size_t>(nearest_class(classes, o))] += 1.0;
+    }
+  }
+  const double total = static_cast<double>(foot.size()) * static_cast<double>(foot.size());
+  for (double& c : counts) c /= total;
+  return counts;
+}
+
+std::optional<records::FootholdSample> annotate(const FootholdStep& step, uint64_t scene_seed,
+                                                uint64_t episode, uint64_t step_index) {
+  if (step.collided || step.fell || step.gray.empty()) return std::nullopt;
+  records::FootholdSample s;
+  const int side = static_cast<int>(std::lround(std::sqrt(static_cast<double>(step.gray.size()))));
+  s.set_width(static_cast<uint32_t>(side));
+  s.set_height(static_cast<uint32_t>(side));
+  s.set_gray(step.gray.data(), step.gray.size());
+  for (float v : step.offsets) s.add_offset_m(v);
+  s.set_label(label_pair(step.offsets.data()));
+  s.set_scene_seed(scene_seed);
+  s.set_episode(episode);
+  s.set_step(step_index);
+  s.set_greedy(step.greedy);
+  return s;
+}
+
+std::vector<double> counterfactual_classes() {
+  std::vector<double> classes(6, 0.0);
+  for (const Eigen::Vector2d& p : foothold_label_positions()) {
+    classes.insert(classes.end(), {p.x(), p.y(), 0.0, p.x(), -p.y(), 0.0});
+  }
+  return classes;
+}
+
+int counterfactual_label(const std::vector<ClassOutcome>& outcomes) {
+  auto is_free = [](const ClassOutcome& o) { return o.known && !o.collided && !o.fell; };
+  if (outcomes.empty() || !outcomes[0].known) return -1;
+  if (is_free(outcomes[0])) return 0;
+  int best = -1;
+  for (size_t c = 1; c < outcomes.size(); ++c) {
+    if (!is_free(outcomes[c])) continue;
+    if (best < 0 ||
+        outcomes[c].forward_speed_mps > outcomes[static_cast<size_t>(best)].forward_speed_mps) {
+      best = static_cast<int>(c);
+    }
+  }
+  return best;
+}
+
+uint32_t free_class_mask(const std::vector<ClassOutcome>& outcomes) {
+  uint32_t mask = 0;
+  for (size_t c = 0; c < outcomes.size() && c < 32; ++c) {
+    const ClassOutcome& o = outcomes[c];
+    if (o.known && !o.collided && !o.fell) mask |= 1u << c;
+  }
+  return mask;
+}
+
+int nearest_free_label(uint32_t free_mask, const std::vector<double>& classes) {
+  if (free_mask & 1u) return 0;
+  int best = -1;
+  double best_m = 0.0;
+  for (size_t c = 1; c < classes.size() / 6 && c < 32; ++c) {
+    if (!(free_mask >> c & 1u)) continue;
+    const double m = std::hypot(classes[c * 6], classes[c * 6 + 1]);
+    if (best < 0 || m < best_m - 1e-9) {
+      best = static_cast<int>(c);
+      best_m = m;
+    }
+  }
+  return best;
+}
+
+CounterfactualRule parse_counterfactual_rule(const std::string& name) {
+  if (name == "fastest") return CounterfactualRule::kFastest;
+  if (name == "nearest") return CounterfactualRule::kNearest;
+  throw std::invalid_argument(
+      fmt::format("unknown counterfactual label rule '{}' (fastest, nearest)", name));
+}
+
+std::string to_string(CounterfactualRule rule) {
+  return rule == CounterfactualRule::kNearest ? "nearest" : "fastest";
+}
+
+FootholdLabels parse_foothold_labels(const std::string& name) {
+  if (name == "algorithm1") return FootholdLabels::kAlgorithm1;
+  if (name == "counterfactual") return FootholdLabels::kCounterfactual;
+  throw std::invalid_argument(
+      fmt::format("unknown foothold labels '{}' (algorithm1, counterfactual)", name));
+}
+
+std::string to_string(FootholdLabels labels) {
+  return labels == FootholdLabels::kCounterfactual ? "counterfactual" : "algorithm1";
+}
+
+// ---- profiles -------------------------------------------------------------------------------
+
+FootholdTrainConfig foothold_profile(const std::string& name) {
+  FootholdTrainConfig c;
+  c.profile = name;
+  if (name == "paper") {
+    c.net.backbone = "resnet34";
+    c.train.epochs = 100;
+  } else if (name == "quick") {
+    c.net.backbone = "small";
+    c.train.epochs = 15;
+  } else if (name == "test") {
+    c.net.backbone = "small";
+    c.train.epochs = 2;
+    c.warmup_samples = 24;
+    c.update_every = 8;
+    c.total_samples = 40;
+    c.snapshots = {16, 32};
+  } else {
+    throw std::invalid_argument(
+        fmt::format("unknown training profile '{}' (paper, quick, test)", name));
+  }
+  // quick and test (the shipped policy's recipe) add the nominal class; paper keeps the
+  // paper's four frequent pairs (docs/perception.md, "The nominal class")
+  c.nominal_class = name != "paper";
+  c.net.classes = c.nominal_class ? 5 : 4;
+  return c;
+}
 
 // ---- collector ------------------------------------------------------------------------------
 
