@@ -44,6 +44,17 @@ const std::string& input_path() {
   return path;
 }
 
+std::string read_file(const std::string& path) {
+  std::string out;
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return out;
+  char buffer[4096];
+  for (ssize_t n; (n = ::read(fd, buffer, sizeof buffer)) > 0;)
+    out.append(buffer, static_cast<size_t>(n));
+  ::close(fd);
+  return out;
+}
+
 void write_file(const std::string& path, std::string_view bytes) {
   const char* data = bytes.data();
   const size_t size = bytes.size();
@@ -93,7 +104,7 @@ void read_as(const std::string& path, uint32_t kind, size_t size) {
   }
   check_result(framing, size);
 
-  // as the trainers and the bench read them: a payload that does not parse ends the pass
+  // as the trainers and the bench read them: a payload that does not parse is skipped
   records::ReadResult parsed;
   const auto messages = records::read_all<Msg>(path, kind, &parsed);
   check_result(parsed, size);
@@ -104,10 +115,21 @@ void read_as(const std::string& path, uint32_t kind, size_t size) {
       records::read_records(path, kind, [](std::string_view, uint64_t) { return false; });
   expect(first.records == (framing.records > 0 ? 1u : 0u), "a stopped pass ends after one record");
 
-  // recovery: a writer keeps the intact records and cuts the rest off
+  // recovery: a writer keeps the intact records and cuts the rest off, copying damage (anything
+  // but a record cut short at the end) aside first: exactly the bytes it cuts
+  const std::string before = read_file(path);
+  const std::string aside = path + ".damaged.1";
   records::RecordWriter writer = records::RecordWriter::open(path, kind, {.sync_every = 0});
   const uint64_t kept = writer.recovered().records;
+  const bool kept_aside = writer.recovered().problem.find("kept in " + aside) != std::string::npos;
   writer.close();
+  if (kept_aside) {
+    expect(read_file(aside) == before.substr(framing.intact_bytes),
+           "the bytes kept aside are those the writer cut off");
+    ::unlink(aside.c_str());
+  } else {
+    expect(::access(aside.c_str(), F_OK) != 0, "nothing is kept aside unless the writer says so");
+  }
   const records::ReadResult after =
       records::read_records(path, kind, [](std::string_view, uint64_t) { return true; });
   if (kept != framing.records || !after.clean() || after.records != kept ||
