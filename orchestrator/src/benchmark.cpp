@@ -906,9 +906,6 @@ std::string StuckDetector::update(double t_s, const Eigen::Vector2d& xy) {
   return fmt::format("stuck against {} for 15 s", last_body_.empty() ? "an obstacle" : last_body_);
 }
 
-namespace {
-
-// `s` with every byte that is not part of a whole UTF-8 character replaced by '?'
 std::string valid_utf8(const std::string& s) {
   std::string out;
   out.reserve(s.size());
@@ -933,6 +930,8 @@ std::string valid_utf8(const std::string& s) {
   }
   return out;
 }
+
+namespace {
 
 // Protobuf will not read back a string field that is not UTF-8, and text from DDS is cut at a
 // byte limit, perhaps inside a character (a scene object's name, a reason naming a path): every

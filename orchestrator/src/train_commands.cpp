@@ -170,7 +170,8 @@ TrainCommands::TrainCommands(CLI::App& app) {
                       "dynamic scenes: people walking, small objects relocating each metre the "
                       "robot walks (as the benchmark's dynamic rows); default static");
   eval_nav_->add_option("--threads", eval_opts_.threads, "libtorch threads")
-      ->check(CLI::Range(1, 64));
+      ->check(CLI::Range(1, 64))
+      ->capture_default_str();
 
   eval_foothold_ = eval->add_subcommand(
       "foothold",
@@ -288,10 +289,14 @@ TrainCommands::TrainCommands(CLI::App& app) {
   for (auto [cmd, o] : {std::pair{nav_, &nav_opts_}, std::pair{foothold_, &foothold_opts_},
                         std::pair{foothold_rl_, &foothold_rl_opts_}}) {
     cmd->add_option("--profile", o->profile, "paper | quick | test")
-        ->check(CLI::IsMember({"paper", "quick", "test"}));
+        ->check(CLI::IsMember({"paper", "quick", "test"}))
+        ->capture_default_str();
     cmd->add_option("--out", o->out, "output folder")->required();
-    cmd->add_option("--threads", o->threads, "libtorch threads")->check(CLI::Range(1, 64));
-    cmd->add_option("--seed", o->seed, "seed of weights, scenes and sampling");
+    cmd->add_option("--threads", o->threads, "libtorch threads")
+        ->check(CLI::Range(1, 64))
+        ->capture_default_str();
+    cmd->add_option("--seed", o->seed, "seed of weights, scenes and sampling")
+        ->capture_default_str();
   }
   nav_->add_option("--minutes", nav_opts_.minutes,
                    "stop PPO once the run has taken this much wall time, resumed parts "
@@ -345,7 +350,8 @@ TrainCommands::TrainCommands(CLI::App& app) {
       ->check(CLI::Range(1, 64));
   nav_->add_option("--domain", nav_opts_.domain,
                    "with --dds-envs: DDS domain of the first environment (the others follow)")
-      ->check(CLI::Range(0, 200));
+      ->check(CLI::Range(0, 200))
+      ->capture_default_str();
   nav_->add_option(
       "--dds-config", nav_opts_.dds_config,
       "with --dds-envs: loopback (default), env ($CYCLONEDDS_URI) or a Cyclone XML file "

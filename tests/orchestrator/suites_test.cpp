@@ -20,6 +20,7 @@
 #include "quadnav/orchestrator/progress.hpp"
 #include "quadnav/sim/scene_generator.hpp"
 #include "quadnav/sim/scene_io.hpp"
+#include "records.pb.h"
 
 namespace {
 
@@ -266,3 +267,25 @@ TEST(PickJob, AWorkerKeepsToItsPolicyAndTwoStartOnTwo) {
 }
 
 }  // namespace
+
+// A record's strings are made whole before the bench writes it: text cut inside a character
+// (a scene object's name at the sim's 63-byte limit) would make the record unreadable.
+TEST(Records, StringsCutInsideACharacterAreMadeWholeSoTheRecordReadsBack) {
+  const std::string name = "chair_caf\xc3\xa9_leg_0";  // "café" in UTF-8
+  const std::string cut = "FR_foot:chair_caf\xc3";     // cut after the first byte of "é"
+  EXPECT_EQ(valid_utf8(name), name);
+  EXPECT_EQ(valid_utf8(cut), "FR_foot:chair_caf?");
+  EXPECT_EQ(valid_utf8("a\xf0\x9f\x90\xb1z"), "a\xf0\x9f\x90\xb1z");  // a four-byte character
+  EXPECT_EQ(valid_utf8("a\xf0\x9f\x90"), "a???");                     // the same, cut
+  EXPECT_EQ(valid_utf8("\x80\xbf\xff"), "???");                       // no lead byte
+  EXPECT_EQ(valid_utf8(""), "");
+  quadnav::records::EpisodeRecord bad;
+  bad.add_collision_contacts(cut);
+  const std::string bytes = bad.SerializeAsString();
+  quadnav::records::EpisodeRecord back;
+  EXPECT_FALSE(back.ParseFromString(bytes)) << "Protobuf reads a string that is not UTF-8";
+  quadnav::records::EpisodeRecord good;
+  good.add_collision_contacts(valid_utf8(cut));
+  ASSERT_TRUE(back.ParseFromString(good.SerializeAsString()));
+  EXPECT_EQ(back.collision_contacts(0), "FR_foot:chair_caf?");
+}

@@ -140,6 +140,12 @@ struct BenchOptions {
 /// already holds this suite. Returns the exit code: 0 done, 1 failed, 2 bad input.
 int run_benchmark(const BenchOptions& options, services::Shutdown& shutdown);
 
+/// `s` with every byte that is not part of a whole UTF-8 character replaced by '?'. The bench
+/// passes every string of an episode record through it before writing: Protobuf will not read
+/// back a string field that is not UTF-8, and text from DDS is cut at a byte limit, perhaps
+/// inside a character.
+std::string valid_utf8(const std::string& s);
+
 /// What identifies a recorded episode across runs of one folder: policy, scene type, episode
 /// number, scene seed and task. A rerun skips the jobs whose key is recorded.
 std::string episode_key(const records::EpisodeRecord& r);
