@@ -244,10 +244,14 @@ class ControllerService final : public ServiceBody {
     FrameEstimates frame_estimates;
     bool stale = false;
     uint64_t last_tick = 0;
+    // a joint state came: from then on, none for stale_state_ms means damping (on hardware every
+    // tick is 0, so the tick cannot say it)
+    bool have_state = false;
 
     // takes the newest joint state, if one came, as the tick to answer
     auto accept = [&](SteadyClock::time_point now) {
       if (!js_r.take_latest(js)) return;
+      have_state = true;
       pending = true;
       pending_since = last_state_at = now;
       waited_truth = waited_com = waited_offset = false;
@@ -428,7 +432,7 @@ class ControllerService final : public ServiceBody {
       SteadyClock::time_point due = now + std::chrono::seconds(1);
       if (pending) {
         due = std::min(due, std::max(pending_since + give_up_after, soon));
-      } else if (!stale && last_tick > 0) {
+      } else if (!stale && have_state) {
         due = std::min(due, std::max(last_state_at + stale_after, soon));
       }
       return due;
@@ -442,7 +446,7 @@ class ControllerService final : public ServiceBody {
       left_pending.clear();
       const auto now = SteadyClock::now();
       if (pending && ready(now)) answer();  // given up on what it waited for
-      if (!pending && !stale && last_tick > 0 && now - last_state_at >= stale_after) {
+      if (!pending && !stale && have_state && now - last_state_at >= stale_after) {
         // no joint state: the robot's joints are only damped until states come back
         stale = true;
         ctx.health().set_state(quadnav_msg_HEALTH_DEGRADED, "no joint state: damping mode");

@@ -110,6 +110,12 @@ int run_service(int argc, char** argv, const ServiceInfo& info, ServiceBody& bod
     int code = kExitFailure;
     try {
       code = body.run(ctx);
+    } catch (const DdsError& e) {
+      // the service's own topics, readers and writers are made in run(): a refusal there (a
+      // DDS Security permission, say) is DDS that could not be set up, as documented
+      logger->error("{}", e.what());
+      ctx.health().set_state(quadnav_msg_HEALTH_FAILED, e.what());
+      return kExitDdsError;
     } catch (const std::exception& e) {
       logger->error("stopped by an error: {}", e.what());
       ctx.health().set_state(quadnav_msg_HEALTH_FAILED, e.what());

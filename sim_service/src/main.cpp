@@ -122,6 +122,12 @@ class SimService final : public ServiceBody {
       } catch (const UrdfError& e) {
         throw ConfigError(config.where("urdf") + ": " + e.what());
       }
+      // checked here, so --check refuses it too (SimWorld would, after DDS is up)
+      if (cfg_.world.initial_q_rad.size() != model_->actuated.size()) {
+        throw ConfigError(fmt::format("{}: {} joint angles, but the robot has {} joints",
+                                      config.where("initial_q_rad"),
+                                      cfg_.world.initial_q_rad.size(), model_->actuated.size()));
+      }
     }
     if (!cfg_.scene_path.empty()) default_scene_ = read_scene(cfg_.scene_path);
   }
@@ -138,6 +144,9 @@ class SimService final : public ServiceBody {
         default_scene_ = generate_scene(options);
       }
       start_episode(*default_scene_, cfg_.episode_seed, 0);
+      // as after a reset: STOP then START resumes it, and the lockstep log measures from here
+      world_ready_ = true;
+      wall_ = WallShare{std::chrono::steady_clock::now(), {}, {}, world_->time_s()};
       running_ = true;
       publish_status(quadnav_msg_EPISODE_RUNNING, "autostart");
     }

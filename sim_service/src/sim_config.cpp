@@ -1,5 +1,6 @@
 #include "quadnav/sim/sim_config.hpp"
 
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <stdexcept>
@@ -75,12 +76,21 @@ SimServiceConfig read_sim_config(const Config& c) {
   if (!q.empty()) {
     s.world.initial_q_rad.clear();
     for (const auto& v : q) {
+      // the whole text a finite number (stod alone takes "nan", "inf" and "0.8abc")
+      size_t used = 0;
+      double angle = 0.0;
       try {
-        s.world.initial_q_rad.push_back(std::stod(v));
+        angle = std::stod(v, &used);
       } catch (const std::exception&) {
-        throw services::ConfigError(c.where("initial_q_rad") + ": '" + v + "' is not a number");
+        used = 0;
       }
+      if (used != v.size() || !std::isfinite(angle)) {
+        throw services::ConfigError(c.where("initial_q_rad") + ": '" + v +
+                                    "' is not a finite number");
+      }
+      s.world.initial_q_rad.push_back(angle);
     }
+
   } else {
     for (int leg = 0; leg < 4; ++leg)
       s.world.initial_q_rad.insert(s.world.initial_q_rad.end(), {0.0, 0.8, -1.6});

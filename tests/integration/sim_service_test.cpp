@@ -190,3 +190,31 @@ TEST(SimService, SendsAnUnansweredFrameAgainAsItWas) {
 
 }  // namespace
 }  // namespace quadnav
+
+// `--check` refuses joint angles the robot cannot take, as a start would, before DDS is up:
+// too few for its joints, or text that is not a finite number
+TEST(SimService, CheckRefusesInitialJointAnglesTheRobotCannotTake) {
+  quadnav::testing::TempDir dir;
+  const auto check = [&](const std::string& yaml, std::string* out) {
+    const auto file = dir.path() / "sim.yaml";
+    std::ofstream(file) << yaml;
+    return quadnav::testing::run_command({SIM_SERVICE_EXE, "--config", file.string(), "--check"},
+                                         out);
+  };
+  std::string out;
+  EXPECT_EQ(check("initial_q_rad: [0, 0.8]\n", &out), 2) << out;
+  EXPECT_NE(out.find("'initial_q_rad': 2 joint angles, but the robot has 12 joints"),
+            std::string::npos)
+      << out;
+  for (const std::string bad : {"nan", "inf", "0.8abc"}) {
+    EXPECT_EQ(
+        check("initial_q_rad: [" + bad + ", 0.8, -1.6, 0, 0.8, -1.6, 0, 0.8, -1.6, 0, 0.8, -1.6]\n",
+              &out),
+        2)
+        << bad << ": " << out;
+    EXPECT_NE(out.find("'" + bad + "' is not a finite number"), std::string::npos) << out;
+  }
+  EXPECT_EQ(
+      check("initial_q_rad: [0, 0.8, -1.6, 0, 0.8, -1.6, 0, 0.8, -1.6, 0, 0.8, -1.6]\n", &out), 0)
+      << out;
+}
