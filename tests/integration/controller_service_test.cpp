@@ -111,6 +111,77 @@ TEST(ControllerService, WalksOnCommandOverDdsAndStopsWhenCommandsStop) {
   EXPECT_TRUE(controller_health_is(quadnav_msg_HEALTH_READY));
 }
 
+TEST(ControllerService, OnHardwareWhereEveryTickIsZeroItDampsWhenJointStatesStop) {
+  // the robot's drivers stamp every joint state with tick 0 (docs/contract.md): the damping
+  // after stale_state_ms must not wait for a tick above 0 (it did until 2026-12-24)
+  const uint32_t domain = testing::domains::kControllerHardwareTicks;
+  testing::TempDir dir;
+  const auto ctl_cfg = dir.path() / "controller.yaml";
+  std::ofstream(ctl_cfg) << "estimator: ground_truth\n";
+  testing::ChildProcess controller(
+      {CONTROLLER_SERVICE_EXE, "--domain", std::to_string(domain), "--dds-config", "loopback",
+       "--config", ctl_cfg.string(), "--log-level", "warn"},
+      {}, (dir.path() / "controller.log").string());
+  Logger log = make_logger("controller_service_test", spdlog::level::warn);
+  RejectLog rejects(log);
+  Participant p(domain, testing::loopback_config());
+  Topic<msg::JointState> js_t(p);
+  Topic<msg::GroundTruth> gt_t(p);
+  Topic<msg::JointCommand> cmd_t(p);
+  Topic<msg::Health> health_t(p);
+  const HeaderStamp stamp{"test-robot", nullptr};
+  Writer<msg::JointState> js_w(p, js_t, stamp);
+  Writer<msg::GroundTruth> gt_w(p, gt_t, stamp);
+  Reader<msg::JointCommand> cmds(p, cmd_t, &rejects);
+  Reader<msg::Health> health(p, health_t, &rejects);
+  ASSERT_TRUE(wait_until([&] { return js_w.matched() > 0 && gt_w.matched() > 0; },
+                         std::chrono::seconds(10)));
+  msg::JointState js{};
+  js.joint_count = msg::kNumJoints;
+  for (int leg = 0; leg < 4; ++leg) {
+    js.q_rad[3 * leg + 1] = 0.8;
+    js.q_rad[3 * leg + 2] = -1.6;
+  }
+  msg::GroundTruth gt{};
+  gt.quat_world_body[0] = 1.0;
+  gt.p_world_m[2] = 0.29;
+  // 0.4 s of joint states at 500 Hz, every one tick 0, then none
+  for (int k = 0; k < 200; ++k) {
+    gt_w.publish(gt);
+    js_w.publish(js);
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  msg::JointCommand last{};
+  int answered = 0;
+  bool damping = false;
+  wait_until(
+      [&] {
+        while (cmds.take(last)) {
+          ++answered;
+          damping =
+              last.kp_nm_rad[0] == 0.0 && last.kd_nm_s_rad[0] > 0.0 && last.tau_ff_nm[0] == 0.0;
+        }
+        return damping;
+      },
+      std::chrono::seconds(5));
+  EXPECT_GT(answered, 0) << testing::read_text((dir.path() / "controller.log").string());
+  EXPECT_TRUE(damping) << "no damping command after the joint states stopped; log: "
+                       << testing::read_text((dir.path() / "controller.log").string());
+  msg::Health h{};
+  EXPECT_TRUE(wait_until(
+      [&] {
+        while (health.take(h)) {
+          if (field_view(h.name) == "controller_service" &&
+              h.state == quadnav_msg_HEALTH_DEGRADED) {
+            return true;
+          }
+        }
+        return false;
+      },
+      std::chrono::seconds(5)));
+  EXPECT_TRUE(controller.running());
+}
+
 TEST(ControllerService, OnGroundTruthItIgnoresThePreviousEpisodesLastState) {
   // An episode ends, the sim resets (its clock back to 0) and the controller's reader still
   // holds the last ground truth of the episode before: 5 m away, stamped 10 s. The first joint

@@ -68,6 +68,8 @@ inline constexpr uint32_t kSimServiceResend = 137;
 inline constexpr uint32_t kPerceptionServiceEpisodes = 138;
 // integration/controller_service_test: on sim time, the estimates frames pair with
 inline constexpr uint32_t kControllerFrameEstimates = 139;
+// integration/controller_service_test: joint states whose tick is 0, as on hardware, stop
+inline constexpr uint32_t kControllerHardwareTicks = 140;
 /// `quadnav bench` workers use kBenchFirst + k; each test gets its own block of 4
 /// (0, 4, 8: the bench tests; 12: the hung worker; 16: the held domain; 20, 24: runs that
 /// repeat; 28, 29: attached sets running other policies)
