@@ -27,6 +27,7 @@ endif()
 
 add_library(quadnav_sim STATIC
   src/image_io.cpp
+  src/joint_commands.cpp
   src/occupancy.cpp
   src/physics.cpp
   src/renderer.cpp

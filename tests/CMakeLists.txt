@@ -66,6 +66,7 @@ quadnav_test(sim_robot_test SOURCES sim/robot_test.cpp LIBS quadnav_sim)
 target_compile_definitions(sim_robot_test PRIVATE QUADNAV_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/sim/data")
 quadnav_test(sim_renderer_test SOURCES sim/renderer_test.cpp LIBS quadnav_sim)
 quadnav_test(sim_world_test SOURCES sim/sim_world_test.cpp LIBS quadnav_sim)
+quadnav_test(sim_joint_commands_test SOURCES sim/joint_commands_test.cpp LIBS quadnav_sim)
 quadnav_test(integration_sim_service_test SOURCES integration/sim_service_test.cpp
   DEPENDS sim_service stand_controller)
 quadnav_test(sim_scene_test SOURCES sim/scene_test.cpp LIBS quadnav_sim)

@@ -203,7 +203,8 @@ class ControllerService final : public ServiceBody {
     msg::JointState js{};
     bool pending = false;  // js still to be answered
     SteadyClock::time_point pending_since{};
-    bool waited_truth = false, waited_com = false, waited_offset = false;  // each logged once
+    // each given up on once per tick
+    bool waited_truth = false, waited_imu = false, waited_com = false, waited_offset = false;
     auto last_state_at = SteadyClock::now();
     msg::Imu imu{};
     bool have_imu = false;
@@ -254,7 +255,7 @@ class ControllerService final : public ServiceBody {
       have_state = true;
       pending = true;
       pending_since = last_state_at = now;
-      waited_truth = waited_com = waited_offset = false;
+      waited_truth = waited_imu = waited_com = waited_offset = false;
       if (stale) {
         stale = false;
         ctx.health().set_state(quadnav_msg_HEALTH_READY, "joint states back");
@@ -282,20 +283,30 @@ class ControllerService final : public ServiceBody {
     };
     // whether the pending tick has what it needs, or has waited long enough for it
     auto ready = [&](SteadyClock::time_point now) {
-      if (imu_r) have_imu |= imu_r->take_latest(imu);
+      const int64_t max_age_ns = int64_t{settings_.ground_truth_max_age_ms} * 1000000;
+      const auto waited_long = [&] {
+        return now >= pending_since + std::chrono::milliseconds(settings_.ground_truth_max_age_ms);
+      };
+      if (imu_r) {
+        // the sim publishes it with the joint state; one stamped ahead of this tick is the
+        // previous episode's last sample on the restarted sim clock, and would start the
+        // estimator from how the robot moved before the reset
+        have_imu |= imu_r->take_latest(imu);
+        if (have_imu && imu.header.stamp_ns - js.header.stamp_ns > max_age_ns) have_imu = false;
+        if (!have_imu) {
+          if (!waited_imu && !waited_long()) return false;
+          waited_imu = true;  // none to estimate from yet: no command this tick
+        }
+      }
       if (gt_r) {
         // the state of this joint state's moment: the sim publishes it in the same tick, so in
         // lockstep it is in or on its way; one stamped far from this tick (the previous
         // episode's last sample, never taken, is seconds ahead on the restarted sim clock)
         // would have the controller plan footholds from where the robot stood before the reset
-        const int64_t max_age_ns = int64_t{settings_.ground_truth_max_age_ms} * 1000000;
         have_gt |= gt_r->take_latest(gt);
         const int64_t age = js.header.stamp_ns - gt.header.stamp_ns;
         if (!have_gt || age < -max_age_ns || age > max_age_ns) {
-          if (!waited_truth &&
-              now < pending_since + std::chrono::milliseconds(settings_.ground_truth_max_age_ms)) {
-            return false;
-          }
+          if (!waited_truth && !waited_long()) return false;
           waited_truth = true;
           have_gt = false;  // nothing to stand on yet: no command this tick
         }
@@ -407,11 +418,13 @@ class ControllerService final : public ServiceBody {
       ~Unlisten() { undo(); }
     } unlisten{[&] {
       js_r.on_data(nullptr);
+      if (imu_r) imu_r->on_data(nullptr);
       if (gt_r) gt_r->on_data(nullptr);
       com_r.on_data(nullptr);
       off_r.on_data(nullptr);
     }};
     js_r.on_data(step);
+    if (imu_r) imu_r->on_data(step);
     if (gt_r) gt_r->on_data(step);
     com_r.on_data(step);
     off_r.on_data(step);

@@ -12,6 +12,7 @@
 #include <thread>
 
 #include "quadnav/services/service_app.hpp"
+#include "quadnav/sim/joint_commands.hpp"
 #include "quadnav/sim/scene_generator.hpp"
 #include "quadnav/sim/scene_io.hpp"
 #include "quadnav/sim/sim_config.hpp"
@@ -58,13 +59,15 @@ struct Io {
         com_r(p, com_t, &ctx.rejects()),
         offset_r(p, offset_t, &ctx.rejects()),
         control_r(p, control_t, &ctx.rejects()),
-        waitset(p),
+        commands(p),
+        idle(p),
         answers(p),
         depth(std::make_unique<msg::DepthFrame>()),
         gray(std::make_unique<msg::GrayFrame>()) {
-    waitset.attach(jcmd_r);
-    waitset.attach(control_r);
-    waitset.attach(ctx.shutdown_guard());
+    commands.attach(jcmd_r);
+    commands.attach(ctx.shutdown_guard());
+    idle.attach(control_r);
+    idle.attach(ctx.shutdown_guard());
     answers.attach(com_r);
     answers.attach(offset_r);
     answers.attach(control_r);
@@ -97,8 +100,13 @@ struct Io {
   Reader<msg::ComCommand> com_r;
   Reader<msg::FootholdOffset> offset_r;
   Reader<msg::EpisodeControl> control_r;
-  WaitSet waitset;
-  WaitSet answers;  ///< perception's answers and episode/control: lockstep with perception
+  // A reader wakes its waitset for as long as it holds a sample not yet taken, so each wait
+  // watches only what it takes: a cmd/joint left unread while the episode is stopped, or an
+  // episode/control left for the next tick while a command is awaited, would otherwise turn
+  // the wait into a spin on a core.
+  WaitSet commands;  ///< cmd/joint: lockstep with the controller
+  WaitSet idle;      ///< episode/control: stopped, awaiting a reset or start
+  WaitSet answers;   ///< perception's answers and episode/control: lockstep with perception
   std::unique_ptr<msg::DepthFrame> depth;
   std::unique_ptr<msg::GrayFrame> gray;
 };
@@ -157,7 +165,7 @@ class SimService final : public ServiceBody {
     while (!ctx.shutdown().requested()) {
       handle_control();
       if (!running_) {
-        io_->waitset.wait(std::chrono::milliseconds(50));
+        io_->idle.wait(std::chrono::milliseconds(50));
         continue;
       }
       const bool lockstep =
@@ -208,6 +216,11 @@ class SimService final : public ServiceBody {
     last_command_world_tick_ = 0;
     if (damping_) ctx_->health().set_state(quadnav_msg_HEALTH_READY, "new episode");
     damping_ = false;
+    // commands still unread answer the last episode's joint states: its ticks ran higher than
+    // this one's will for a while, and realtime takes the highest tick
+    msg::JointCommand stale{};
+    while (io_->jcmd_r.take(stale)) {
+    }
     inbox_.clear();
     held_.clear();
     ctx_->clock().reset();
@@ -591,7 +604,7 @@ class SimService final : public ServiceBody {
     for (;;) {
       const auto now = std::chrono::steady_clock::now();
       if (now >= deadline) break;
-      io_->waitset.wait(deadline - now);
+      io_->commands.wait(deadline - now);
       drain_commands();
       if (inbox_has(*k) || ctx_->shutdown().requested()) {
         wall_.controller += std::chrono::steady_clock::now() - began;
@@ -609,15 +622,10 @@ class SimService final : public ServiceBody {
     }
   }
 
-  // lockstep: the answer to the wanted tick (else the newest older one); realtime: the newest
   void apply_joint_command() {
     drain_commands();
-    const std::optional<uint64_t> k = wanted_tick();
-    const msg::JointCommand* chosen = nullptr;
-    for (const msg::JointCommand& c : inbox_) {
-      if (cfg_.mode == StepMode::kLockstep && (!k || c.tick > *k)) continue;
-      if (chosen == nullptr || c.tick >= chosen->tick) chosen = &c;
-    }
+    const msg::JointCommand* chosen =
+        choose_joint_command(inbox_, cfg_.mode, wanted_tick(), world_->tick());
     if (chosen == nullptr || chosen->tick == last_command_tick_) {
       watch_motor_commands();
       return;

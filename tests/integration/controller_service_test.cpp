@@ -247,6 +247,67 @@ TEST(ControllerService, OnGroundTruthItIgnoresThePreviousEpisodesLastState) {
   EXPECT_TRUE(controller.running());
 }
 
+TEST(ControllerService, OnTheKalmanEstimatorItIgnoresThePreviousEpisodesLastImuSample) {
+  // As above, with the IMU: the reader still holds the old episode's last sample, stamped
+  // 10 s and turned a quarter turn. The first joint state of the new episode comes before its
+  // own IMU sample; the estimator must start from that one, not from the old orientation.
+  const uint32_t domain = testing::domains::kControllerKalmanReset;
+  testing::TempDir dir;
+  const auto ctl_cfg = dir.path() / "controller.yaml";
+  std::ofstream(ctl_cfg) << "clock: sim\nestimator: kalman\n";
+  testing::ChildProcess controller(
+      {CONTROLLER_SERVICE_EXE, "--domain", std::to_string(domain), "--dds-config", "loopback",
+       "--config", ctl_cfg.string(), "--log-level", "warn"},
+      {}, (dir.path() / "controller.log").string());
+  Logger log = make_logger("controller_service_test", spdlog::level::warn);
+  RejectLog rejects(log);
+  Participant p(domain, testing::loopback_config());
+  Topic<msg::JointState> js_t(p);
+  Topic<msg::Imu> imu_t(p);
+  Topic<msg::StateEstimate> est_t(p);
+  Clock sim_clock(Clock::Kind::kSim);
+  const HeaderStamp stamp{"test-sim", &sim_clock};
+  Writer<msg::JointState> js_w(p, js_t, stamp);
+  Writer<msg::Imu> imu_w(p, imu_t, stamp);
+  Reader<msg::StateEstimate> est_r(p, est_t, &rejects);
+  ASSERT_TRUE(wait_until([&] { return js_w.matched() > 0 && imu_w.matched() > 0; },
+                         std::chrono::seconds(10)));
+
+  msg::Imu imu{};
+  imu.accel_body_mps2[2] = 9.81;
+  imu.quat_world_body[0] = std::sqrt(0.5);  // yaw +90 degrees
+  imu.quat_world_body[3] = std::sqrt(0.5);
+  sim_clock.advance_to(10'000'000'000);
+  imu_w.publish(imu);  // the old episode's last sample
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+
+  sim_clock.reset();
+  imu.quat_world_body[0] = 1.0;
+  imu.quat_world_body[3] = 0.0;
+  msg::JointState js{};
+  js.joint_count = msg::kNumJoints;
+  int estimates = 0;
+  msg::StateEstimate e{};
+  for (uint64_t tick = 0; tick < 50; ++tick) {
+    sim_clock.advance_to(static_cast<int64_t>(tick) * 2'000'000);
+    js.tick = tick;
+    js.frame_taken = tick % 5 == 0;
+    js_w.publish(js);
+    // the new sample comes late, but within the controller's 50 ms
+    std::this_thread::sleep_for(std::chrono::milliseconds(tick == 0 ? 20 : 2));
+    imu_w.publish(imu);
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    while (est_r.take(e)) {
+      ++estimates;
+      EXPECT_LT(std::abs(e.quat_world_body[3]), 0.1)
+          << "the estimate is turned (quaternion z " << e.quat_world_body[3]
+          << "): the previous episode's orientation";
+    }
+  }
+  EXPECT_GT(estimates, 0) << testing::read_text((dir.path() / "controller.log").string());
+  EXPECT_TRUE(controller.running());
+}
+
 TEST(ControllerService, OnSimTimeSendsOnlyTheEstimatesFramesPairWith) {
   // Estimates are made every 10 ms; frames are taken at ticks 0, 38 and 76 (0, 76, 152 ms).
   // Perception pairs each with the newest estimate stamped 4 ms before it, so the controller

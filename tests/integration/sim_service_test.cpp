@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <thread>
 
 #include "quadnav/services/dds.hpp"
 #include "quadnav/services/logging.hpp"
@@ -185,6 +186,96 @@ TEST(SimService, SendsAnUnansweredFrameAgainAsItWas) {
       << "the sim did not go on once the frame was answered";
   EXPECT_EQ(frame->frame_id, id + 1);
   EXPECT_NEAR(static_cast<double>(frame->header.stamp_ns - stamp) * 1e-9, 1.0 / 13.0, 0.003);
+  EXPECT_TRUE(sim.running());
+}
+
+// A DDS reader wakes a waitset for as long as it holds a sample not yet taken: a wait that
+// watched a topic it does not take turned into a spin on a core. How much CPU the sim uses
+// over a couple of seconds tells the two apart by far (a spin uses about a core's second per
+// second, a sleeping sim a few milliseconds).
+constexpr auto kCpuWindow = std::chrono::seconds(2);
+constexpr double kSleepingCpuS = 0.4;
+
+double cpu_over_window(pid_t pid) {
+  const double before = testing::cpu_seconds(pid);
+  std::this_thread::sleep_for(kCpuWindow);
+  const double after = testing::cpu_seconds(pid);
+  EXPECT_GE(before, 0.0) << "cannot read the sim's CPU time";
+  return after - before;
+}
+
+// stopped (no autostart), with a cmd/joint it leaves unread: it sleeps until a reset or start
+TEST(SimService, AStoppedSimSleepsThoughACommandIsWaiting) {
+  constexpr uint32_t domain = testing::domains::kSimServiceIdle;
+  testing::TempDir dir;
+  const auto config = dir.path() / "sim.yaml";
+  std::ofstream(config) << "mode: lockstep\nclock: sim\nautostart: false\n";
+  const std::string dom = std::to_string(domain);
+  testing::ChildProcess sim({SIM_SERVICE_EXE, "--domain", dom, "--dds-config", "loopback",
+                             "--config", config.string(), "--log-level", "warn"},
+                            {}, (dir.path() / "sim.log").string());
+  Logger log = make_logger("sim_service_test", spdlog::level::warn);
+  RejectLog rejects(log);
+  Participant p(domain, testing::loopback_config());
+  Topic<msg::Health> health_t(p);
+  Topic<msg::JointCommand> cmd_t(p);
+  Reader<msg::Health> health(p, health_t, &rejects);
+  Writer<msg::JointCommand> cmd(p, cmd_t, HeaderStamp{"test", nullptr});
+  msg::Health h{};
+  ASSERT_TRUE(wait_until(
+      [&] {
+        while (health.take(h)) {
+          if (field_view(h.name) == "sim_service" && h.state == quadnav_msg_HEALTH_READY) {
+            return true;
+          }
+        }
+        return false;
+      },
+      std::chrono::seconds(30)))
+      << "the sim did not come up";
+  ASSERT_TRUE(wait_until([&] { return cmd.matched() >= 1; }, std::chrono::seconds(10)));
+  msg::JointCommand c{};
+  c.joint_count = msg::kNumJoints;
+  for (int i = 0; i < 5; ++i) {
+    cmd.publish(c);
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_LT(cpu_over_window(sim.pid()), kSleepingCpuS);
+  EXPECT_TRUE(sim.running());
+}
+
+// running in lockstep with no controller, so waiting for the first tick's command, with an
+// episode/control sample in that it handles at the next tick: it sleeps out the wait
+TEST(SimService, WaitingOnADeadControllerItSleepsThoughAControlSampleIsWaiting) {
+  constexpr uint32_t domain = testing::domains::kSimServiceDeadController;
+  testing::TempDir dir;
+  const auto config = dir.path() / "sim.yaml";
+  std::ofstream(config) << "mode: lockstep\nclock: sim\nscene_seed: 1000\n"
+                           "lockstep_timeout_ms: 30000\n";
+  const std::string dom = std::to_string(domain);
+  testing::ChildProcess sim({SIM_SERVICE_EXE, "--domain", dom, "--dds-config", "loopback",
+                             "--config", config.string(), "--log-level", "error"},
+                            {}, (dir.path() / "sim.log").string());
+  Logger log = make_logger("sim_service_test", spdlog::level::warn);
+  RejectLog rejects(log);
+  Participant p(domain, testing::loopback_config());
+  Topic<msg::GroundTruth> truth_t(p);
+  Topic<msg::EpisodeControl> control_t(p);
+  Reader<msg::GroundTruth> truth(p, truth_t, &rejects);
+  Writer<msg::EpisodeControl> control(p, control_t, HeaderStamp{"test", nullptr});
+  msg::GroundTruth gt{};
+  ASSERT_TRUE(wait_until([&] { return truth.take_latest(gt); }, std::chrono::seconds(30)))
+      << "the sim did not start stepping";
+  ASSERT_TRUE(wait_until([&] { return control.matched() >= 1; }, std::chrono::seconds(10)));
+  msg::EpisodeControl stop{};
+  stop.command = quadnav_msg_EPISODE_STOP;
+  control.publish(stop);
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  EXPECT_LT(cpu_over_window(sim.pid()), kSleepingCpuS);
+  // still waiting on the first command: no tick went by
+  while (truth.take(gt)) {
+  }
+  EXPECT_LE(gt.tick, 1u);
   EXPECT_TRUE(sim.running());
 }
 

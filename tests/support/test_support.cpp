@@ -192,6 +192,25 @@ bool process_alive(pid_t pid) {
          content[close_paren + 2] != 'Z';
 }
 
+double cpu_seconds(pid_t pid) {
+  std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
+  std::string content;
+  std::getline(stat, content);
+  // the fields after the name in parentheses (which may hold spaces): state is the 3rd field,
+  // utime and stime the 14th and 15th
+  const size_t close_paren = content.rfind(')');
+  if (close_paren == std::string::npos) return -1.0;
+  std::istringstream fields(content.substr(close_paren + 1));
+  std::string field;
+  double ticks = 0.0;
+  int i = 3;
+  for (; i <= 15 && fields >> field; ++i) {
+    if (i >= 14) ticks += std::stod(field);
+  }
+  if (i <= 15) return -1.0;
+  return ticks / static_cast<double>(sysconf(_SC_CLK_TCK));
+}
+
 void fill_random(msg::Clock& s, std::mt19937_64& rng) {
   fill_header(s.header, rng);
   s.tick = rng();

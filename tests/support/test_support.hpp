@@ -70,6 +70,11 @@ inline constexpr uint32_t kPerceptionServiceEpisodes = 138;
 inline constexpr uint32_t kControllerFrameEstimates = 139;
 // integration/controller_service_test: joint states whose tick is 0, as on hardware, stop
 inline constexpr uint32_t kControllerHardwareTicks = 140;
+// integration/sim_service_test: a stopped sim, and one waiting on a dead controller, sleep
+inline constexpr uint32_t kSimServiceIdle = 141;
+inline constexpr uint32_t kSimServiceDeadController = 142;
+// integration/controller_service_test: Kalman mode does not start from the last episode's IMU
+inline constexpr uint32_t kControllerKalmanReset = 143;
 /// `quadnav bench` workers use kBenchFirst + k; each test gets its own block of 4
 /// (0, 4, 8: the bench tests; 12: the hung worker; 16: the held domain; 20, 24: runs that
 /// repeat; 28, 29: attached sets running other policies)
@@ -128,6 +133,10 @@ class TempDir final {
 
 /// True while a process with this pid exists (and is not a zombie of ours).
 bool process_alive(pid_t pid);
+
+/// The CPU time (user and system) a live process has used so far, in seconds; -1 when it
+/// cannot be read.
+double cpu_seconds(pid_t pid);
 
 // Valid samples with every field set from `rng`, for round trips.
 void fill_random(msg::Clock& s, std::mt19937_64& rng);
