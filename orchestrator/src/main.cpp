@@ -184,8 +184,10 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 1));
   bench_cmd->add_option("--scenes", bench_scenes, "scene files to use instead of the test seeds")
       ->check(CLI::ExistingFile);
-  bench_cmd->add_option("--seeds", bench_opts.seeds,
-                        "scene seeds (default: the held-out test seeds 2000-2004)");
+  bench_cmd
+      ->add_option("--seeds", bench_opts.seeds,
+                   "scene seeds (default: the held-out test seeds 2000-2004)")
+      ->check(CLI::NonNegativeNumber);
   bench_cmd->add_option("--out", bench_opts.out, "output folder")->required();
   bench_cmd->add_option("--models", models_dir,
                         "folder with nav_policy.pt, foothold_policy.pt, foothold_rl.pt and "

@@ -65,7 +65,9 @@ SceneCommands::SceneCommands(CLI::App& app) {
       "small objects, "
       "start and goal 3-7 m apart with the geodesic shortest path. Deterministic per seed and "
       "task.");
-  generate_->add_option("--seed", generate_opts_.seed, "scene seed")->required();
+  generate_->add_option("--seed", generate_opts_.seed, "scene seed")
+      ->required()
+      ->check(CLI::NonNegativeNumber);
   generate_->add_option("--task", generate_opts_.task,
                         "PointNav task of the seed (default 0, the seed's own scene): task N > 0 "
                         "keeps task 0's walls, doorways and furniture and draws another start, "
@@ -93,7 +95,8 @@ SceneCommands::SceneCommands(CLI::App& app) {
   frames_->add_option("--out", frames_opts_.out, "folder for the PNG files")->required();
   frames_->add_option("--frames", frames_opts_.frames, "frames to dump, at 13 Hz of sim time")
       ->check(CLI::Range(1, 10000));
-  frames_->add_option("--seed", frames_opts_.seed, "episode seed (camera noise, dynamic mode)");
+  frames_->add_option("--seed", frames_opts_.seed, "episode seed (camera noise, dynamic mode)")
+      ->check(CLI::NonNegativeNumber);
 }
 
 int SceneCommands::run() const {

@@ -32,6 +32,31 @@ namespace fs = std::filesystem;
 
 namespace {
 
+// One bar per phase of a long run (a DAgger round, a PPO rollout, the collection between two
+// updates). A phase that begins part-way (the collection after an update counts the buffer
+// from 0, a resumed run) fills the bar with what was done before without counting it towards
+// the rate, so the ETA is that of the work left.
+class PhaseBar {
+ public:
+  void update(const std::string& phase, int done, int total) {
+    if (phase != phase_) {
+      end();
+      phase_ = phase;
+      bar_.begin(phase, total, std::max(0, done - 1));
+    }
+    bar_.update(done);
+  }
+  /// Ends the open phase's line, before other output.
+  void end() {
+    if (!phase_.empty()) bar_.finish();
+    phase_.clear();
+  }
+
+ private:
+  ProgressBar bar_;
+  std::string phase_;
+};
+
 // a training log as columns: header name -> values, rows filtered by `keep`
 std::map<std::string, std::vector<std::string>> read_csv(
     const fs::path& file,
@@ -140,6 +165,7 @@ TrainCommands::TrainCommands(CLI::App& app) {
                    "scene seed of the first episode; the default 900000 starts the validation "
                    "scenes `train nav` keeps its best checkpoint by: score a policy on others "
                    "(960000 on, say)")
+      ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   CLI::Option* sample = eval_nav_->add_flag("--sample", eval_opts_.sample,
                                             "sample actions instead of the most likely");
@@ -184,9 +210,13 @@ TrainCommands::TrainCommands(CLI::App& app) {
   eval_foothold_->add_option("--classifier", eval_foothold_opts_.classifier,
                              "classifier checkpoint (default: the shipped foothold_policy.pt)");
   eval_foothold_->add_option("--decisions", eval_foothold_opts_.decisions, "decisions per arm")
-      ->check(CLI::Range(1, 1000000));
-  eval_foothold_->add_option("--seed", eval_foothold_opts_.seed,
-                             "the training seed whose final evaluation scenes to use");
+      ->check(CLI::Range(1, 1000000))
+      ->capture_default_str();
+  eval_foothold_
+      ->add_option("--seed", eval_foothold_opts_.seed,
+                   "the training seed whose final evaluation scenes to use")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   eval_foothold_->add_flag("--held-out", eval_foothold_opts_.held_out,
                            "walk the straight paths of the held-out test seeds (as table4: "
                            "seed x 1000 + task, tasks 0-3) instead of training-range draws");
@@ -201,7 +231,8 @@ TrainCommands::TrainCommands(CLI::App& app) {
       ->delimiter(',')
       ->check(CLI::IsMember({"rl", "classifier", "zero", "random", "fixed", "oracle"}));
   eval_foothold_->add_option("--threads", eval_foothold_opts_.threads, "libtorch threads")
-      ->check(CLI::Range(1, 64));
+      ->check(CLI::Range(1, 64))
+      ->capture_default_str();
   eval_foothold_
       ->add_option("--foothold-rule", eval_foothold_opts_.foothold_rule,
                    "how the classifier arm picks its class, as perception_service's "
@@ -296,6 +327,7 @@ TrainCommands::TrainCommands(CLI::App& app) {
         ->check(CLI::Range(1, 64))
         ->capture_default_str();
     cmd->add_option("--seed", o->seed, "seed of weights, scenes and sampling")
+        ->check(CLI::NonNegativeNumber)
         ->capture_default_str();
   }
   nav_->add_option("--minutes", nav_opts_.minutes,
@@ -398,39 +430,51 @@ int eval_nav_command(const EvalNavOptions& o) {
       csv << "seed,outcome,steps,spl,collisions,geodesic_m\n";
     }
     if (!o.plot_dir.empty()) fs::create_directories(o.plot_dir);
-    std::function<void(const perception::NavEpisodeTrace&)> on_episode;
-    if (csv.is_open() || !o.plot_dir.empty()) {
-      on_episode = [&](const perception::NavEpisodeTrace& t) {
-        const char* outcome = t.success ? "success" : t.stuck ? "stuck" : "moving";
-        if (csv.is_open()) {
-          csv << fmt::format("{},{},{},{:.4f},{},{:.3f}\n", t.scene->seed, outcome, t.steps, t.spl,
-                             t.collisions, t.geodesic_m)
-              << std::flush;
-        }
-        if (o.plot_dir.empty()) return;
-        plot::Path2 path{o.model.empty() ? "planner" : "policy", {}, plot::palette(0)};
-        for (const Eigen::Vector2d& p : t.path) path.xy.emplace_back(p.x(), p.y());
-        const fs::path file =
-            fs::path(o.plot_dir) / fmt::format("episode_{}_{}.png", t.scene->seed, outcome);
-        write_scene_top_view(
-            file, fmt::format("scene seed {}: {} after {} steps", t.scene->seed, outcome, t.steps),
-            *t.scene, {path}, {t.scene->start_m.x(), t.scene->start_m.y()},
-            {t.goal_m.x(), t.goal_m.y()});
-      };
-    }
+    ProgressBar bar;
+    bar.begin("episodes", o.episodes);
+    int episodes_done = 0;
+    const std::function<void(const perception::NavEpisodeTrace&)> on_episode =
+        [&](const perception::NavEpisodeTrace& t) {
+          bar.update(++episodes_done);
+          const char* outcome = t.success ? "success" : t.stuck ? "stuck" : "moving";
+          if (csv.is_open()) {
+            csv << fmt::format("{},{},{},{:.4f},{},{:.3f}\n", t.scene->seed, outcome, t.steps,
+                               t.spl, t.collisions, t.geodesic_m)
+                << std::flush;
+          }
+          if (o.plot_dir.empty()) return;
+          plot::Path2 path{o.model.empty() ? "planner" : "policy", {}, plot::palette(0)};
+          for (const Eigen::Vector2d& p : t.path) path.xy.emplace_back(p.x(), p.y());
+          const fs::path file =
+              fs::path(o.plot_dir) / fmt::format("episode_{}_{}.png", t.scene->seed, outcome);
+          write_scene_top_view(
+              file,
+              fmt::format("scene seed {}: {} after {} steps", t.scene->seed, outcome, t.steps),
+              *t.scene, {path}, {t.scene->start_m.x(), t.scene->start_m.y()},
+              {t.goal_m.x(), t.goal_m.y()});
+        };
+    const services::Shutdown& shutdown = services::Shutdown::install();
     const auto ev = perception::evaluate_nav(net.get(), actions, env, o.episodes, o.first_seed,
-                                             o.sample ? o.temperature : 0.0, o.dynamic, on_episode);
+                                             o.sample ? o.temperature : 0.0, o.dynamic, on_episode,
+                                             [&] { return shutdown.requested(); });
+    bar.finish();
+    if (ev.episodes < o.episodes) {
+      std::cerr << fmt::format(
+          "quadnav eval nav: stopped after {} of {} episodes; what follows covers those\n",
+          ev.episodes, o.episodes);
+    }
     std::cout << fmt::format(
         "{}: {} {}episodes (scene seeds {}..{}): success {:.3f}, SPL {:.3f}, "
         "collisions/step {:.3f}, mean steps {:.0f}\n"
         "  failures: out of time stuck {:.3f}, out of time moving {:.3f}; mean start-goal "
         "geodesic: successes {:.2f} m, failures {:.2f} m\n",
         o.model.empty() ? fmt::format("planner ({})", o.planner) : o.model, ev.episodes,
-        o.dynamic ? "dynamic " : "", o.first_seed, o.first_seed + o.episodes - 1, ev.success,
-        ev.spl, ev.collisions_per_step, ev.mean_steps, ev.timeout_stuck, ev.timeout_moving,
-        ev.mean_geodesic_success_m, ev.mean_geodesic_failure_m);
+        o.dynamic ? "dynamic " : "", o.first_seed, o.first_seed + std::max(ev.episodes, 1) - 1,
+        ev.success, ev.spl, ev.collisions_per_step, ev.mean_steps, ev.timeout_stuck,
+        ev.timeout_moving, ev.mean_geodesic_success_m, ev.mean_geodesic_failure_m);
     if (!o.plot_dir.empty()) std::cout << "top views of the episodes: " << o.plot_dir << "\n";
     if (csv.is_open()) std::cout << "one row per episode: " << o.csv << "\n";
+    if (ev.episodes < o.episodes) return services::kExitFailure;  // stopped: not what was asked
   } catch (const std::exception& e) {
     std::cerr << "quadnav eval nav: " << e.what() << "\n";
     return services::kExitFailure;
@@ -459,10 +503,19 @@ int eval_foothold_command(const EvalFootholdOptions& o) {
     const double margin = o.foothold_nominal_margin >= 0.0
                               ? o.foothold_nominal_margin
                               : perception::checkpoint_nominal_margin(classifier.meta(), cls_path);
+    const services::Shutdown& shutdown = services::Shutdown::install();
     auto walk = [&](Arm arm, int fixed_class, const std::string& name) {
+      if (shutdown.requested()) return;
       const perception::FootholdRule rule{o.foothold_rule == "collision_free", margin};
-      const auto ev = perception::evaluate_foothold_rl(c, model, &rl, arm, o.decisions, seed,
-                                                       &classifier, fixed_class, rule);
+      const auto ev =
+          perception::evaluate_foothold_rl(c, model, &rl, arm, o.decisions, seed, &classifier,
+                                           fixed_class, rule, [&] { return shutdown.requested(); });
+      if (ev.steps < o.decisions) {
+        std::cerr << fmt::format(
+            "quadnav eval foothold: stopped after {} of {} decisions; this arm's line covers "
+            "those\n",
+            ev.steps, o.decisions);
+      }
       std::cout << fmt::format(
           "{}: {} decisions: collision-free {:.3f}, falls/step {:.4f}, reward {:.3f}, speed "
           "{:.3f} m/s, offsets changed at {:.2f} of decisions\n",
@@ -491,6 +544,7 @@ int eval_foothold_command(const EvalFootholdOptions& o) {
         }
       }
     }
+    if (shutdown.requested()) return services::kExitFailure;  // stopped: not every arm ran
   } catch (const std::exception& e) {
     std::cerr << "quadnav eval foothold: " << e.what() << "\n";
     return services::kExitFailure;
@@ -598,19 +652,10 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
       return services::kExitUsage;
     }
   }
-  ProgressBar bar;
-  std::string phase;
-  auto progress = [&](const std::string& p, int done, int total) {
-    if (p != phase) {
-      if (!phase.empty()) bar.finish();
-      phase = p;
-      bar.begin(p, total);
-    }
-    bar.update(done);
-  };
+  PhaseBar phases;
+  auto progress = [&](const std::string& p, int done, int total) { phases.update(p, done, total); };
   auto on_row = [&](const perception::NavLogRow& r) {
-    if (!phase.empty()) bar.finish();
-    phase.clear();
+    phases.end();
     std::cerr << fmt::format(
         "{} {}: {} steps, {} episodes, success {:.2f}, return {:.2f}, collisions/step {:.3f}{}, "
         "{:.0f} s\n",
@@ -643,17 +688,21 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
       factory = [&](int index, uint64_t env_seed) { return dds->make_env(c.env, index, env_seed); };
     }
     const services::Shutdown& shutdown = services::Shutdown::install();
-    const std::string path = perception::train_nav(c, o.out, command_line, progress, on_row,
-                                                   factory, [&] { return shutdown.requested(); });
+    const std::string path = perception::train_nav(
+        c, o.out, command_line, progress, on_row, factory, [&] { return shutdown.requested(); },
+        [&](const std::string& notice) {
+          phases.end();
+          std::cerr << "quadnav train nav: " << notice << "\n";
+        });
     plot_nav_curve(o.out);
     std::cout << "navigation policy: " << path << "\n"
               << "learning curve: " << (fs::path(o.out) / "nav_curve.png").string() << "\n"
               << "log: " << (fs::path(o.out) / "nav_log.csv").string() << "\n";
   } catch (const perception::NavTrainingStopped& e) {
-    if (!phase.empty()) bar.finish();
+    phases.end();
     std::cerr << "quadnav train nav: " << e.what() << "; rerun the same command to continue from "
               << (fs::path(o.out) / "nav_latest.pt").string() << "\n";
-    return services::kExitOk;
+    return services::kExitFailure;  // no policy yet: `train nav && ...` must not go on
   } catch (const std::exception& e) {
     std::cerr << "quadnav train nav: " << e.what() << "\n";
     return services::kExitFailure;
@@ -701,19 +750,10 @@ int train_foothold_command(const TrainOptions& o, const std::string& command_lin
   }
   c.threads = o.threads;
   c.seed = o.seed;
-  ProgressBar bar;
-  std::string phase;
-  auto progress = [&](const std::string& p, int done, int total) {
-    if (p != phase) {
-      if (!phase.empty()) bar.finish();
-      phase = p;
-      bar.begin(p, total);
-    }
-    bar.update(done);
-  };
+  PhaseBar phases;
+  auto progress = [&](const std::string& p, int done, int total) { phases.update(p, done, total); };
   auto on_row = [&](const perception::FootholdLogRow& r) {
-    if (!phase.empty()) bar.finish();
-    phase.clear();
+    phases.end();
     if (r.event == "classes" && r.samples == 0) {
       std::cerr << fmt::format("classes (counterfactual labels): {}\n", r.path);
     } else if (r.event == "classes") {
@@ -727,13 +767,18 @@ int train_foothold_command(const TrainOptions& o, const std::string& command_lin
       std::cerr << r.event << "\n";
     }
   };
+  const services::Shutdown& shutdown = services::Shutdown::install();
   try {
-    const std::string path =
-        perception::train_foothold(c, o.out, urdf, command_line, progress, on_row);
+    const std::string path = perception::train_foothold(
+        c, o.out, urdf, command_line, progress, on_row, [&] { return shutdown.requested(); });
     plot_foothold_curve(o.out);
     std::cout << "foothold policy: " << path << "\n"
               << "learning curve: " << (fs::path(o.out) / "foothold_curve.png").string() << "\n"
               << "log: " << (fs::path(o.out) / "foothold_log.csv").string() << "\n";
+  } catch (const perception::FootholdTrainingStopped& e) {
+    phases.end();
+    std::cerr << "quadnav train foothold: " << e.what() << "; rerun the same command to continue\n";
+    return services::kExitFailure;
   } catch (const std::exception& e) {
     std::cerr << "quadnav train foothold: " << e.what() << "\n";
     return services::kExitFailure;
@@ -755,19 +800,10 @@ int train_foothold_rl_command(const TrainOptions& o, const std::string& command_
   if (o.minutes >= 0.0) c.time_budget_s = o.minutes * 60.0;
   c.threads = o.threads;
   c.seed = o.seed;
-  ProgressBar bar;
-  std::string phase;
-  auto progress = [&](const std::string& p, int done, int total) {
-    if (p != phase) {
-      if (!phase.empty()) bar.finish();
-      phase = p;
-      bar.begin(p, total);
-    }
-    bar.update(done);
-  };
+  PhaseBar phases;
+  auto progress = [&](const std::string& p, int done, int total) { phases.update(p, done, total); };
   auto on_row = [&](const perception::FootholdRlLogRow& r) {
-    if (!phase.empty()) bar.finish();
-    phase.clear();
+    phases.end();
     if (r.event == "ppo") {
       std::cerr << fmt::format(
           "ppo {}: {} decisions, {} episodes ended, collision-free {:.3f}, falls/step {:.4f}, "

@@ -108,7 +108,9 @@ void training_set(const std::vector<records::FootholdSample>& buffer, size_t n,
 std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_dir_s,
                            const std::string& robot_urdf, const std::string& command_line,
                            const std::function<void(const std::string&, int, int)>& progress,
-                           const std::function<void(const FootholdLogRow&)>& on_row) {
+                           const std::function<void(const FootholdLogRow&)>& on_row,
+                           const std::function<bool()>& stop) {
+  auto stopped = [&] { return stop && stop(); };
   if (c.warmup_samples < 1 || c.update_every < 1 || c.total_samples < c.warmup_samples) {
     throw std::invalid_argument(
         "foothold training: warm-up, update interval and total samples "
@@ -191,6 +193,7 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
   const int side = c.net.input_size;
   std::unique_ptr<FootholdNet> net;
   std::vector<double> classes;
+  size_t classes_from = static_cast<size_t>(c.warmup_samples);  // the samples they came from
   CheckpointMeta meta;
   meta.profile = c.profile;
   meta.git_commit = build_git_commit();
@@ -207,7 +210,7 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     meta.extra["nominal_margin"] = fmt::format("{}", c.nominal_margin);
     meta.extra["path_objects"] = std::to_string(c.path_objects);
     meta.extra["epochs_per_update"] = std::to_string(c.train.epochs);
-    meta.extra["classes_from_first_samples"] = std::to_string(c.warmup_samples);
+    meta.extra["classes_from_first_samples"] = std::to_string(classes_from);
     n.save(path.string(), meta, with_optimizer);
   };
   auto update = [&](size_t n_samples) {
@@ -217,8 +220,14 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     const UpdateStats st =
         net->train(gray, labels, c.train, c.seed + n_samples, [&](int epoch, double, double) {
           if (progress) progress(fmt::format("update at {}", n_samples), epoch, c.train.epochs);
-          return true;
+          return !stopped();
         });
+    if (stopped()) {
+      // the update under way is not kept: foothold_latest.pt stays the last whole one
+      throw FootholdTrainingStopped(
+          fmt::format("stopped during the update at {} samples; the buffer keeps all {}", n_samples,
+                      buffer.size()));
+    }
     ++meta.updates;
     save(*net, latest, n_samples, true);
     FootholdLogRow row;
@@ -267,23 +276,39 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     }
   }
   if (counterfactual) pick_classes();  // a fixed table, known before the first step
-  if (static_cast<int>(buffer.size()) >= c.warmup_samples) {
-    if (classes.empty()) pick_classes();
-    if (fs::exists(latest)) {
-      net = std::make_unique<FootholdNet>(FootholdNet::load(latest.string()));
-      if (net->meta().profile != c.profile || net->spec().backbone != c.net.backbone ||
-          net->spec().classes != c.net.classes) {
-        throw std::runtime_error(fmt::format(
-            "{}: holds a '{}' {} run with {} classes; this is a '{}' {} run with {} classes "
-            "(--nominal-class): use another --out folder",
-            latest.string(), net->meta().profile, net->spec().backbone, net->spec().classes,
-            c.profile, c.net.backbone, c.net.classes));
-      }
-      meta.updates = net->meta().updates;
-    } else {
-      net = std::make_unique<FootholdNet>(c.net, c.seed);
-      update(buffer.size());
+  if (fs::exists(latest)) {
+    // checked whatever the buffer holds: a rerun whose warm-up is larger (another profile,
+    // another --samples) would otherwise collect on and then replace the net with its own
+    net = std::make_unique<FootholdNet>(FootholdNet::load(latest.string()));
+    if (net->meta().profile != c.profile || net->spec().backbone != c.net.backbone ||
+        net->spec().classes != c.net.classes) {
+      throw std::runtime_error(fmt::format(
+          "{}: holds a '{}' {} run with {} classes; this is a '{}' {} run with {} classes "
+          "(--nominal-class): use another --out folder",
+          latest.string(), net->meta().profile, net->spec().backbone, net->spec().classes,
+          c.profile, c.net.backbone, c.net.classes));
     }
+    // the classes the net's outputs stand for: picked again from this run's warm-up (a rerun
+    // with another --samples) they would pair the net with another table
+    const std::vector<double>& table = net->meta().label_positions;
+    if (table.size() != 6u * static_cast<size_t>(c.net.classes)) {
+      throw std::runtime_error(
+          fmt::format("{}: holds {} label positions, not the 6 of each of its {} classes",
+                      latest.string(), table.size(), c.net.classes));
+    }
+    if (counterfactual && table != classes) {
+      throw std::runtime_error(fmt::format(
+          "{}: its counterfactual class table is not this build's: use another --out folder",
+          latest.string()));
+    }
+    classes = table;
+    const auto from = net->meta().extra.find("classes_from_first_samples");
+    if (from != net->meta().extra.end()) classes_from = std::stoull(from->second);
+    meta.updates = net->meta().updates;
+  } else if (static_cast<int>(buffer.size()) >= c.warmup_samples) {
+    if (classes.empty()) pick_classes();
+    net = std::make_unique<FootholdNet>(c.net, c.seed);
+    update(buffer.size());
   }
 
   // counterfactual labels: the rig walks with a random class (epsilon) or the net's, and every
@@ -354,6 +379,11 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
   // lines 2-17: collect, and update every `update_every` new samples after the warm-up
   size_t since_update = 0;
   while (static_cast<int>(buffer.size()) < c.total_samples) {
+    if (stopped()) {
+      throw FootholdTrainingStopped(fmt::format("stopped at {} of {} samples, all kept in {}",
+                                                buffer.size(), c.total_samples,
+                                                buffer_path.string()));
+    }
     std::optional<records::FootholdSample> sample;
     if (counterfactual) {
       sample = counterfactual_step();
@@ -412,8 +442,14 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     const UpdateStats st = snap.train(
         gray, labels, tc, c.seed + static_cast<uint64_t>(n), [&](int epoch, double, double) {
           if (progress) progress(fmt::format("snapshot n={}", n), epoch, tc.epochs);
-          return true;
+          return !stopped();
         });
+    if (stopped()) {
+      throw FootholdTrainingStopped(fmt::format(
+          "stopped while training the snapshot on the first {} samples; foothold_policy.pt is "
+          "written, a rerun trains the snapshots left",
+          n));
+    }
     save(snap, path, static_cast<size_t>(n), false);
     FootholdLogRow row;
     row.event = "snapshot";

@@ -162,7 +162,7 @@ void append_csv(const fs::path& file, const FootholdRlLogRow& r) {
 FootholdRlEval evaluate_foothold_rl(const FootholdRlTrainConfig& c, const sim::RobotModel& model,
                                     const FootholdRlNet* net, RlEvalArm arm, int steps,
                                     uint64_t seed, const FootholdNet* classifier, int fixed_class,
-                                    const FootholdRule& rule) {
+                                    const FootholdRule& rule, const std::function<bool()>& stop) {
   if (arm == RlEvalArm::kPolicy && net == nullptr) {
     throw std::invalid_argument("evaluate_foothold_rl: the policy arm needs a net");
   }
@@ -194,7 +194,9 @@ FootholdRlEval evaluate_foothold_rl(const FootholdRlTrainConfig& c, const sim::R
   std::vector<float> logits;
   FrontOffsets previous{};
   uint64_t changed = 0;
-  for (int k = 0; k < steps; ++k) {
+  int done = 0;
+  for (int k = 0; k < steps; ++k, ++done) {
+    if (stop && stop()) break;
     const std::vector<uint8_t>& gray = env.observe();
     FrontOffsets offsets{};  // kZero
     if (arm == RlEvalArm::kPolicy) {
@@ -222,13 +224,13 @@ FootholdRlEval evaluate_foothold_rl(const FootholdRlTrainConfig& c, const sim::R
     reward += foothold_rl_reward(step, c.reward);
     speed += step.forward_speed_mps;
   }
-  ev.steps = steps;
-  if (steps > 0) {
-    ev.collision_free = 1.0 - static_cast<double>(collided) / steps;
-    ev.falls_per_step = static_cast<double>(falls) / steps;
-    ev.mean_reward = reward / steps;
-    ev.mean_speed_mps = speed / steps;
-    ev.changed_share = static_cast<double>(changed) / steps;
+  ev.steps = done;
+  if (done > 0) {
+    ev.collision_free = 1.0 - static_cast<double>(collided) / done;
+    ev.falls_per_step = static_cast<double>(falls) / done;
+    ev.mean_reward = reward / done;
+    ev.mean_speed_mps = speed / done;
+    ev.changed_share = static_cast<double>(changed) / done;
   }
   return ev;
 }

@@ -49,6 +49,12 @@ constexpr int64_t kSimStateAheadNs = 1'000'000'000;
 
 // Which episode a perception loop is in, from the goals the sim sends at each episode's start
 // (before any of its frames; a moving target's later goals keep the episode's id).
+// the last frame a loop took: its stamp (the robot's rate limit) and id (a resend on sim time)
+struct LastFrame {
+  double t_s = -1e9;
+  std::optional<uint64_t> id{};
+};
+
 class EpisodeTracker final {
  public:
   /// Takes every goal waiting; true when one began a new episode.
@@ -343,8 +349,15 @@ class PerceptionService final : public ServiceBody {
       joint_t.emplace(p);
       joint_r.emplace(p, *joint_t, &ctx.rejects(), TopicTraits<msg::JointState>::kQos, 64);
     }
-    Topic<msg::EpisodeControl> control_t(p);
-    Reader<msg::EpisodeControl> control_r(p, control_t, &ctx.rejects());
+    // only the heuristic reads episode/control (its scenes); its reader keeps every sample,
+    // which would pile up for the process's life in the modes that never take them
+    const bool heuristic = s_.foothold_enabled && s_.foothold_mode == "heuristic";
+    std::optional<Topic<msg::EpisodeControl>> control_t;
+    std::optional<Reader<msg::EpisodeControl>> control_r;
+    if (heuristic) {
+      control_t.emplace(p);
+      control_r.emplace(p, *control_t, &ctx.rejects());
+    }
     // the foothold threads learn each episode's seed from its goal, which the sim sends before
     // the episode's first frame
     Reader<msg::NavGoal> foot_goal_r(p, goal_t, &ctx.rejects());
@@ -369,12 +382,14 @@ class PerceptionService final : public ServiceBody {
     const bool sim_clock = ctx.clock().kind() == Clock::Kind::kSim;
     // On the robot, frames closer than the policy's period (with slack) to the last one taken
     // are left. On sim time every frame is answered (the sim stands still until it is), at the
-    // camera's rate, and only a frame sent again is left (the same stamp as the last one taken:
-    // its answer is out). Sim frames land on 2 ms ticks, 76 or 78 ms apart at 13 Hz; a frame
-    // left unanswered held the sim for the 500 ms until it was sent again.
-    auto skip_frame = [&](double t, double last_t) {
-      if (sim_clock) return t == last_t;
-      return t - last_t < period_s * 0.9 && t >= last_t;
+    // camera's rate, and only a frame sent again is left (the id of the last one taken: its
+    // answer is out). Sim frames land on 2 ms ticks, 76 or 78 ms apart at 13 Hz; a frame
+    // left unanswered held the sim for the 500 ms until it was sent again. Until 2026-12-24 a
+    // resend was told by its stamp, and every episode's first frame is stamped 0: after an
+    // episode whose only frame was taken, the next one's first frame was left unanswered.
+    auto skip_frame = [&](double t, uint64_t frame_id, const LastFrame& last) {
+      if (sim_clock) return last.id && frame_id == *last.id;
+      return t - last.t_s < period_s * 0.9 && t >= last.t_s;
     };
     const auto wait = std::chrono::milliseconds(100);
     RateLimiter bad_frame_log;
@@ -410,6 +425,12 @@ class PerceptionService final : public ServiceBody {
         answer_stand(frame_id);
       }
     };
+    // A frame the reader refuses on arrival (a NaN pixel, a depth outside the camera's range)
+    // is answered as one the policy refuses: the lockstep sim waits for an answer to every
+    // frame, and would hold still for lockstep_timeout_ms at each one sent again. The reader
+    // calls this on the thread that takes its frames, the one that answers them.
+    depth_r.on_rejected([&](const msg::DepthFrame& f) { answer_stand(f.frame_id); });
+    gray_r.on_rejected([&](const msg::GrayFrame& f) { answer_no_offset(f.frame_id); });
     // On sim time: until `complete()` (the state past the frame's pairing moment is in; see
     // kSimStateWait), taking with `take`; a warning when it never comes. `state_ws` wakes on
     // the readers `take` drains, on the next episode's start and on shutdown: the sim stands
@@ -451,24 +472,26 @@ class PerceptionService final : public ServiceBody {
     auto heuristic_loop = [&] {
       WaitSet ws(p);
       ws.attach(gray_r);
-      ws.attach(control_r);
+      ws.attach(*control_r);
       ws.attach(ctx.shutdown_guard());
       WaitSet state_ws(p);
       state_ws.attach(est_foot_r);
-      state_ws.attach(control_r);
+      state_ws.attach(*control_r);
       state_ws.attach(foot_goal_r);
       state_ws.attach(ctx.shutdown_guard());
       auto frame = std::make_unique<msg::GrayFrame>();
       msg::EpisodeControl control{};
       StampedHistory<msg::StateEstimate> estimates;
       std::unique_ptr<HeightMap> map;
-      double last_s = -1e9;
+      LastFrame last;
+      bool warned_no_map = false;  // once an episode
       // true when a RESET (a new episode) came: its scene's heightmap is loaded
       auto take_control = [&] {
         bool reset = false;
-        while (control_r.take(control)) {
+        while (control_r->take(control)) {
           if (control.command != quadnav_msg_EPISODE_RESET) continue;
           reset = true;
+          warned_no_map = false;
           const std::string path(field_view(control.scene_path));
           try {
             map = std::make_unique<HeightMap>(sim::read_scene(path));
@@ -496,8 +519,8 @@ class PerceptionService final : public ServiceBody {
         if (!take_newest(gray_r, *frame, &info)) continue;
         if (sim_clock && episode.before(info.source_timestamp)) continue;  // the last episode's
         const double t = static_cast<double>(frame->header.stamp_ns) * 1e-9;
-        if (skip_frame(t, last_s)) continue;
-        last_s = t;
+        if (skip_frame(t, frame->frame_id, last)) continue;
+        last = {t, frame->frame_id};
         if (!await_state(
                 state_ws,
                 [&] {
@@ -505,13 +528,22 @@ class PerceptionService final : public ServiceBody {
                                         frame->header.stamp_ns);
                 },
                 take_estimates, new_episode, frame->frame_id)) {
-          last_s = -1e9;  // forgotten (see await_state)
+          last = {};  // forgotten (see await_state)
           continue;
         }
         const msg::StateEstimate* est =
             sim_clock ? estimates.at_or_before(frame->header.stamp_ns - kSimStateLagNs)
                       : estimates.newest();
         if (!map || est == nullptr) {
+          if (!map && !warned_no_map) {
+            // not silent: the run would otherwise score as Base-Nav
+            warned_no_map = true;
+            ctx.log()->error(
+                "heuristic footholds: no scene heightmap for frame {} (no episode/control RESET "
+                "with a readable scene since this episode began: an autostarted sim sends "
+                "none); answering with no offsets until one comes",
+                frame->frame_id);
+          }
           answer_no_offset(frame->frame_id);
           continue;
         }
@@ -566,7 +598,7 @@ class PerceptionService final : public ServiceBody {
       };
       bool fresh_est = false;  // a sample arrived since the last frame
       bool fresh_joints = false;
-      double last_s = -1e9;
+      LastFrame last;
       EpisodeTracker episode;
       auto take_goals = [&] { return episode.take(foot_goal_r); };
       while (!ctx.shutdown().requested()) {
@@ -577,8 +609,8 @@ class PerceptionService final : public ServiceBody {
         if (!take_newest(gray_r, *frame, &info)) continue;
         if (sim_clock && episode.before(info.source_timestamp)) continue;  // the last episode's
         const double t = static_cast<double>(frame->header.stamp_ns) * 1e-9;
-        if (skip_frame(t, last_s)) continue;
-        last_s = t;
+        if (skip_frame(t, frame->frame_id, last)) continue;
+        last = {t, frame->frame_id};
         if (!sim_clock) {
           // the frame may overtake the state written at its tick: give that a moment to arrive
           const auto deadline = std::chrono::steady_clock::now() + kProprioWait;
@@ -596,7 +628,7 @@ class PerceptionService final : public ServiceBody {
                          joint_states.past(at, frame->header.stamp_ns);
                 },
                 [&] { take_proprio(&fresh_est, &fresh_joints); }, take_goals, frame->frame_id)) {
-          last_s = -1e9;  // forgotten (see await_state)
+          last = {};  // forgotten (see await_state)
           continue;
         }
         if (sim_clock &&
@@ -659,13 +691,13 @@ class PerceptionService final : public ServiceBody {
       ws.attach(gray_r);
       ws.attach(ctx.shutdown_guard());
       auto frame = std::make_unique<msg::GrayFrame>();
-      double last_s = -1e9;
+      LastFrame last;
       while (!ctx.shutdown().requested()) {
         ws.wait(wait);
         if (!gray_r.take_latest(*frame)) continue;
         const double t = static_cast<double>(frame->header.stamp_ns) * 1e-9;
-        if (skip_frame(t, last_s)) continue;
-        last_s = t;
+        if (skip_frame(t, frame->frame_id, last)) continue;
+        last = {t, frame->frame_id};
         msg::FootholdOffset o{};
         o.source_frame_id = frame->frame_id;
         for (int i = 0; i < 3; ++i) {
@@ -692,7 +724,7 @@ class PerceptionService final : public ServiceBody {
       uint64_t episode_id = UINT64_MAX;
       dds_time_t episode_began = 0;  // the sim's source time of the episode's goal
       uint64_t nav_seed = 1;         // the episode's, from its goal
-      double last_s = -1e9;
+      LastFrame last;
       // takes the goals that came; true when one began a new episode
       auto take_goals = [&] {
         bool began = false;
@@ -729,8 +761,8 @@ class PerceptionService final : public ServiceBody {
         // and memory must not take it in
         if (info.source_timestamp < episode_began) continue;
         const double t = static_cast<double>(frame->header.stamp_ns) * 1e-9;
-        if (skip_frame(t, last_s)) continue;
-        last_s = t;
+        if (skip_frame(t, frame->frame_id, last)) continue;
+        last = {t, frame->frame_id};
         if (!await_state(
                 state_ws,
                 [&] {
@@ -738,7 +770,7 @@ class PerceptionService final : public ServiceBody {
                                         frame->header.stamp_ns);
                 },
                 take_estimates, take_goals, frame->frame_id)) {
-          last_s = -1e9;  // forgotten (see await_state)
+          last = {};  // forgotten (see await_state)
           continue;
         }
         // on sim time, the state and goal of the frame's moment; on the robot, the newest
@@ -796,15 +828,15 @@ class PerceptionService final : public ServiceBody {
       ws.attach(gray_r);
       ws.attach(ctx.shutdown_guard());
       auto frame = std::make_unique<msg::GrayFrame>();
-      double last_s = -1e9;
+      LastFrame last;
       EpisodeTracker episode;  // the episode's seed, from its goal
       while (!ctx.shutdown().requested()) {
         ws.wait(wait);
         episode.take(foot_goal_r);
         if (!gray_r.take_latest(*frame)) continue;
         const double t = static_cast<double>(frame->header.stamp_ns) * 1e-9;
-        if (skip_frame(t, last_s)) continue;
-        last_s = t;
+        if (skip_frame(t, frame->frame_id, last)) continue;
+        last = {t, frame->frame_id};
         try {
           foothold_->reseed(draw_seed(episode.seed(), frame->header.stamp_ns));
           const FootholdDecision d = foothold_->decide(frame->pixels, frame->width, frame->height);
@@ -848,6 +880,10 @@ class PerceptionService final : public ServiceBody {
         need(foothold, est_foot_r.matched(), "state/estimate");
         need(true, goal_r.matched(), "task/goal");
         need(joint_r.has_value(), joint_r ? joint_r->matched() : 0, "sensor/joint_state");
+        // the heuristic reads each episode's scene from its RESET, which is volatile: sent
+        // before this reader matched, it is gone, and the episode would run with no offsets
+        need(heuristic, control_r ? control_r->matched() : 0,
+             "episode/control (the heuristic's scenes)");
         need(s_.nav_enabled, com_w.matched(), "cmd/com_velocity readers");
         need(foothold, off_w.matched(), "cmd/foothold_offset readers");
         return m;

@@ -8,6 +8,7 @@
 #include <fstream>
 #include <memory>
 #include <random>
+#include <sstream>
 #include <stdexcept>
 
 #include <fmt/format.h>
@@ -161,7 +162,8 @@ uint64_t extra_u64(const CheckpointMeta& m, const std::string& key) {
 NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
                            const NavEnvConfig& env_config, int episodes, uint64_t first_seed,
                            double temperature, bool dynamic,
-                           const std::function<void(const NavEpisodeTrace&)>& on_episode) {
+                           const std::function<void(const NavEpisodeTrace&)>& on_episode,
+                           const std::function<bool()>& stop) {
   if (!(temperature >= 0.0) || !std::isfinite(temperature)) {
     throw std::invalid_argument(
         fmt::format("evaluate_nav: temperature {} is not a finite number >= 0", temperature));
@@ -181,7 +183,9 @@ NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
   std::vector<float> logits;
   uint64_t steps = 0;
   uint64_t collisions = 0;
-  for (int k = 0; k < episodes; ++k) {
+  int done = 0;
+  for (int k = 0; k < episodes; ++k, ++done) {
+    if (stop && stop()) break;
     sim::GeneratorOptions opt;
     opt.seed = first_seed + static_cast<uint64_t>(k);
     opt.dynamic = dynamic;
@@ -241,18 +245,18 @@ NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
       }
     }
   }
-  ev.episodes = episodes;
-  if (episodes > 0) {
-    ev.spl /= episodes;
-    ev.mean_steps = static_cast<double>(steps) / episodes;
+  ev.episodes = done;
+  if (done > 0) {
+    ev.spl /= done;
+    ev.mean_steps = static_cast<double>(steps) / done;
     ev.collisions_per_step = steps ? static_cast<double>(collisions) / steps : 0.0;
     const double wins = ev.success;
-    const double losses = episodes - wins;
+    const double losses = done - wins;
     if (wins > 0) ev.mean_geodesic_success_m /= wins;
     if (losses > 0) ev.mean_geodesic_failure_m /= losses;
-    ev.success /= episodes;
-    ev.timeout_stuck /= episodes;
-    ev.timeout_moving /= episodes;
+    ev.success /= done;
+    ev.timeout_stuck /= done;
+    ev.timeout_moving /= done;
   }
   return ev;
 }
@@ -260,7 +264,8 @@ NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
 std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
                       const std::string& command_line, const TrainProgress& progress,
                       const std::function<void(const NavLogRow&)>& on_row,
-                      const NavEnvFactory& make_env, const std::function<bool()>& stop) {
+                      const NavEnvFactory& make_env, const std::function<bool()>& stop,
+                      const std::function<void(const std::string&)>& notice) {
   auto check_stop = [&](const char* where, int index) {
     if (stop && stop()) {
       throw NavTrainingStopped(fmt::format("stopped in {} {}", where, index));
@@ -286,6 +291,12 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
   int ppo_done = 0;
   uint64_t env_steps = 0;
   double elapsed_before = 0.0;
+  std::string evaluation_due;  // "PHASE ITERATION": a validation the stopped run had not done
+  const std::vector<std::pair<std::string, std::string>> recipe{
+      {"teacher", to_string(c.env.teacher)},
+      {"dynamic_share", fmt::format("{}", c.env.dynamic_share)},
+      {"imitation", fmt::format("{}", c.ppo.imitation_coef)},
+      {"seed", std::to_string(c.seed)}};
   CheckpointMeta init_meta;  // the starting checkpoint's, when a fresh run has init_path
   if (fs::exists(latest)) {
     net = std::make_unique<NavNet>(NavNet::load(latest.string()));
@@ -305,11 +316,41 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
           latest.string(), was_init.empty() ? "DAgger" : was_init,
           c.init_path.empty() ? "DAgger" : c.init_path));
     }
+    // the rest of the recipe (recorded since 2026-12-24): one checkpoint, one recipe
+    for (const auto& [key, value] : recipe) {
+      const auto it = m.extra.find(key);
+      if (it != m.extra.end() && it->second != value) {
+        throw std::runtime_error(fmt::format(
+            "{}: holds a run with {} {}; this one has {}: use another --out folder or the same "
+            "setting",
+            latest.string(), key, it->second, value));
+      }
+    }
     bc_done = static_cast<int>(extra_u64(m, "bc_rounds_done"));
     ppo_done = static_cast<int>(extra_u64(m, "ppo_iterations_done"));
     env_steps = m.trained_samples;
     elapsed_before = static_cast<double>(extra_u64(m, "elapsed_s"));
-  } else if (!c.init_path.empty()) {
+    const auto due = m.extra.find("evaluation_due");
+    if (due != m.extra.end()) evaluation_due = due->second;
+    if (c.init_path.empty() && ppo_done == 0 && bc_done < c.bc_rounds) {
+      // DAgger fits the data of every round so far, and that aggregate lives only in memory:
+      // going on would fit the rounds after the stop alone, so the cloning starts over
+      if (notice) {
+        notice(fmt::format(
+            "{}: stopped with {} of {} DAgger rounds done; the rounds' aggregated data is not "
+            "kept, so the cloning starts over (the log so far is kept as {}.interrupted)",
+            latest.string(), bc_done, c.bc_rounds, log_file.filename().string()));
+      }
+      net.reset();
+      bc_done = ppo_done = 0;
+      env_steps = 0;
+      elapsed_before = 0.0;
+      evaluation_due.clear();
+      std::error_code ec;
+      fs::rename(log_file, log_file.string() + ".interrupted", ec);
+    }
+  }
+  if (!net && !c.init_path.empty()) {
     net = std::make_unique<NavNet>(NavNet::load(c.init_path));
     const NavNetSpec& have = net->spec();
     if (have.depth_size != side || have.task_dims != task_dims || have.actions != spec.actions) {
@@ -321,7 +362,7 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
     }
     init_meta = net->meta();
     bc_done = c.bc_rounds;  // the checkpoint replaces the cloning
-  } else {
+  } else if (!net) {
     net = std::make_unique<NavNet>(spec, c.seed);
   }
   const auto t0 = std::chrono::steady_clock::now();
@@ -352,7 +393,7 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
     meta.extra["bc_rounds_done"] = std::to_string(bc_done);
     meta.extra["ppo_iterations_done"] = std::to_string(ppo_done);
     meta.extra["elapsed_s"] = std::to_string(static_cast<uint64_t>(elapsed()));
-    meta.extra["teacher"] = to_string(c.env.teacher);
+    for (const auto& [key, value] : recipe) meta.extra[key] = value;
     meta.extra["task_observation"] =
         c.env.memory == NavMemoryKind::kPlan
             ? "goal_x_body/5, goal_y_body/5, v_forward/0.3, memory (NavMemory), map (NavLocalMap), "
@@ -402,6 +443,25 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
     }
   };
 
+  // a validation is due once a round or iteration is done: the resume point names it first,
+  // so a run stopped during the validation does it on resuming, before it trains on
+  auto evaluate_due = [&](const std::string& phase, int iteration) {
+    meta.extra["evaluation_due"] = fmt::format("{} {}", phase, iteration);
+    checkpoint(latest);
+    meta.extra.erase("evaluation_due");
+    evaluate(phase, iteration);
+    checkpoint(latest);
+  };
+  if (!evaluation_due.empty()) {
+    std::istringstream due(evaluation_due);
+    std::string phase;
+    int iteration = 0;
+    if (!(due >> phase >> iteration)) {
+      throw std::runtime_error(fmt::format("{}: evaluation_due '{}' is not 'PHASE ITERATION'",
+                                           latest.string(), evaluation_due));
+    }
+    evaluate_due(phase, iteration);
+  }
   if (!c.init_path.empty() && ppo_done == 0 && best_success < 0.0) {
     // the starting policy on this run's validation scenes: PPO must beat it to replace it
     evaluate("eval-init", 0);
@@ -443,7 +503,7 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
   std::vector<float> bc_task;
   std::vector<int64_t> bc_actions;
   std::vector<float> bc_returns;
-  for (; bc_done < c.bc_rounds; ++bc_done) {
+  while (bc_done < c.bc_rounds) {
     const double beta = c.bc_beta0 * std::pow(c.bc_beta_decay, bc_done);
     const int per_env = std::max(1, c.bc_steps / c.envs);
     std::vector<std::vector<float>> rewards(envs.size());
@@ -506,9 +566,10 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
     row.success = row.episodes ? row.success / row.episodes : 0.0;
     row.collisions_per_step = static_cast<double>(collisions) / (per_env * c.envs);
     emit(row);
-    checkpoint(latest);
-    if (bc_done + 1 == c.bc_rounds) {
-      evaluate("eval-bc", bc_done);
+    ++bc_done;  // the resume point comes after this round
+    if (bc_done == c.bc_rounds) {
+      evaluate_due("eval-bc", bc_done - 1);
+    } else {
       checkpoint(latest);
     }
   }
@@ -517,7 +578,7 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
 
   // ---- PPO ----
   std::vector<double> ep_return(envs.size(), 0.0);
-  for (; ppo_done < c.ppo_iterations; ++ppo_done) {
+  while (ppo_done < c.ppo_iterations) {
     if (c.time_budget_s > 0.0 && elapsed() > c.time_budget_s) break;
     const int T = c.rollout_steps;
     PpoBatch b;
@@ -591,8 +652,12 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
     row.success = row.episodes ? row.success / row.episodes : 0.0;
     row.collisions_per_step = static_cast<double>(collisions) / (static_cast<double>(T) * c.envs);
     emit(row);
-    checkpoint(latest);
-    if ((ppo_done + 1) % c.eval_every == 0) evaluate("eval-ppo", ppo_done + 1);
+    ++ppo_done;  // the resume point comes after this iteration
+    if (ppo_done % c.eval_every == 0) {
+      evaluate_due("eval-ppo", ppo_done);
+    } else {
+      checkpoint(latest);
+    }
   }
   if (ppo_done % c.eval_every != 0 || ppo_done == 0) evaluate("eval-ppo", ppo_done);
   checkpoint(latest);

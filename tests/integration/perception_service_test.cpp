@@ -557,6 +557,41 @@ TEST(PerceptionService, OnSimTimeANewEpisodeEndsTheWaitForTheLastOnesState) {
   ASSERT_TRUE(answered(promised, std::chrono::milliseconds(1500)))
       << "a frame whose estimate came with a promise waited for a later one";
 
+  // a frame the reader refuses (a NaN pixel) is answered with a stand all the same: the sim
+  // waits for an answer to every frame it sends
+  at(600);
+  est.complete_to_ns = 0;
+  estimate();
+  at(610);
+  *depth = msg::DepthFrame{};
+  depth->frame_id = ++id;
+  depth->width = depth->height = 128;
+  depth->fov_y_deg = 60;
+  depth->min_range_m = 0.5f;
+  depth->max_range_m = 5.0f;
+  for (int i = 0; i < 128 * 128; ++i) depth->depth_m[i] = 3.0f;
+  depth->depth_m[5] = std::nanf("");
+  depth_w.publish(*depth);
+  ASSERT_TRUE(answered(id, std::chrono::seconds(2))) << "a refused frame got no answer";
+  EXPECT_EQ(c.v_forward_mps, 0.0);
+  EXPECT_EQ(c.yaw_rate_rad_s, 0.0);
+
+  // an episode whose only frame came at its start, then the next one's first frame: both are
+  // stamped 0, and the second is not a resend of the first
+  at(0);
+  goal_of(3);
+  estimate();
+  const uint64_t only = frame();
+  ASSERT_TRUE(answered(only, std::chrono::seconds(5)));
+  at(0);
+  goal_of(4);
+  estimate();
+  const uint64_t after = frame();
+  at(10);
+  estimate();
+  EXPECT_TRUE(answered(after, std::chrono::seconds(1)))
+      << "the next episode's first frame, stamped as the last one taken, was left";
+
   service.signal(SIGTERM);
   int status = 0;
   ASSERT_TRUE(service.wait_exit(std::chrono::seconds(5), &status));

@@ -68,6 +68,48 @@ TEST(TrainFoothold, ResumesAfterAKillAndKeepsEveryIntactSampleOfATornBuffer) {
   EXPECT_TRUE(fs::exists(out / "foothold_n16.pt"));
 }
 
+// Ctrl-C stops before the next sample, keeping every one; the rerun continues. A rerun with
+// another profile is refused by the net it would continue, however few samples the buffer
+// holds (a larger warm-up used to skip that check and collect on).
+TEST(TrainFoothold, CtrlCKeepsEverySampleAndAnotherProfileCannotContinueTheFolder) {
+  testing::TempDir dir;
+  const fs::path out = dir.path() / "foot";
+  const fs::path buffer = out / "foothold_buffer.qnrec";
+  testing::ChildProcess run({QUADNAV_EXE, "train", "foothold", "--profile", "test", "--samples",
+                             "100000", "--out", out.string(), "--threads", "1"},
+                            {}, (dir.path() / "run.log").string());
+  // past the warm-up (24 samples) and its update
+  ASSERT_TRUE(testing::wait_until(
+      [&] { return fs::exists(out / "foothold_latest.pt") && buffer_samples(buffer) > 26; },
+      std::chrono::seconds(90)))
+      << testing::read_text(dir.path() / "run.log");
+  run.signal(SIGINT);
+  int status = 0;
+  ASSERT_TRUE(run.wait_exit(std::chrono::seconds(20), &status))
+      << testing::read_text(dir.path() / "run.log");
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 1) << status;
+  EXPECT_NE(testing::read_text(dir.path() / "run.log").find("rerun the same command to continue"),
+            std::string::npos)
+      << testing::read_text(dir.path() / "run.log");
+  records::ReadResult rr;
+  const size_t kept = buffer_samples(buffer, &rr);
+  EXPECT_TRUE(rr.clean()) << rr.problem;
+  std::string output;
+  ASSERT_EQ(run_command({QUADNAV_EXE, "train", "foothold", "--profile", "test", "--samples",
+                         std::to_string(kept + 4), "--out", out.string(), "--threads", "1"},
+                        &output, {}, std::chrono::seconds(120)),
+            0)
+      << output;
+  EXPECT_EQ(buffer_samples(buffer), kept + 4);
+  EXPECT_EQ(run_command({QUADNAV_EXE, "train", "foothold", "--profile", "quick", "--out",
+                         out.string(), "--threads", "1"},
+                        &output, {}, std::chrono::seconds(60)),
+            1)
+      << output;
+  EXPECT_NE(output.find("holds a 'test'"), std::string::npos) << output;
+  EXPECT_EQ(buffer_samples(buffer), kept + 4) << "the refused run collected";
+}
+
 TEST(TrainFoothold, TheNominalClassIsNoAdaptationBesideTheFrequentPairs) {
   testing::TempDir dir;
   const fs::path out = dir.path() / "foot";
@@ -177,12 +219,12 @@ TEST(TrainFoothold, CounterfactualLabelsAreClassesOfTheirOwnTableAndDoNotMixWith
   EXPECT_NE(testing::read_text(out / "foothold_policy.pt").find("extra.nominal_margin\t1\n"),
             std::string::npos);
   // the same buffer trains by the nearest rule: the folder continues with one more update
-  ASSERT_EQ(run_command({QUADNAV_EXE, "train", "foothold", "--profile", "test", "--out",
-                         out.string(), "--threads", "1", "--labels", "counterfactual",
-                         "--label-rule", "nearest", "--path-objects", "12", "--samples", "56",
-                         "--nominal-margin", "0"},
-                        &output, {}, std::chrono::seconds(180)),
-            0)
+  ASSERT_EQ(
+      run_command({QUADNAV_EXE, "train", "foothold", "--profile", "test", "--out", out.string(),
+                   "--threads", "1", "--labels", "counterfactual", "--label-rule", "nearest",
+                   "--path-objects", "12", "--samples", "56", "--nominal-margin", "0"},
+                  &output, {}, std::chrono::seconds(180)),
+      0)
       << output;
   EXPECT_NE(output.find("update at 56"), std::string::npos) << output;
   const std::string policy = testing::read_text(out / "foothold_policy.pt");
@@ -230,6 +272,87 @@ TEST(TrainNav, ResumesFromItsLatestCheckpointAndRefusesAnotherProfilesFolder) {
   EXPECT_EQ(run_command({QUADNAV_EXE, "train", "nav", "--profile", "huge", "--out", out.string()},
                         &output),
             2);
+}
+
+size_t count_of(const std::string& text, const std::string& what) {
+  size_t n = 0;
+  for (size_t at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
+  return n;
+}
+
+// Stopped inside DAgger, then inside PPO, then run to the end: no round or iteration is
+// trained twice (the resume point used to lag one behind its weights), and a stop inside
+// DAgger starts the cloning over, as its aggregated data is not kept.
+TEST(TrainNav, AStoppedRunResumesWithoutTrainingARoundOrIterationTwice) {
+  testing::TempDir dir;
+  const fs::path out = dir.path() / "nav";
+  const fs::path log_file = out / "nav_log.csv";
+  const std::vector<std::string> args{
+      QUADNAV_EXE, "train", "nav",         "--profile", "test",         "--out", out.string(),
+      "--threads", "1",     "--bc-rounds", "4",         "--iterations", "10"};
+  auto stop_once = [&](const std::string& row, const fs::path& log) {
+    testing::ChildProcess run(args, {}, log.string());
+    EXPECT_TRUE(testing::wait_until(
+        [&] { return testing::read_text(log_file).find(row) != std::string::npos; },
+        std::chrono::seconds(120)))
+        << testing::read_text(log);
+    run.signal(SIGTERM);
+    int status = 0;
+    EXPECT_TRUE(run.wait_exit(std::chrono::seconds(60), &status)) << testing::read_text(log);
+    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 1) << status;
+    EXPECT_NE(testing::read_text(log).find("rerun the same command to continue"), std::string::npos)
+        << testing::read_text(log);
+  };
+  stop_once("\nbc,0,", dir.path() / "first.log");
+  const bool stopped_in_dagger = testing::read_text(log_file).find("\nbc,3,") == std::string::npos;
+  stop_once("\nppo,2,", dir.path() / "second.log");
+  if (stopped_in_dagger) {
+    EXPECT_NE(testing::read_text(dir.path() / "second.log").find("the cloning starts over"),
+              std::string::npos)
+        << testing::read_text(dir.path() / "second.log");
+    EXPECT_TRUE(fs::exists(out / "nav_log.csv.interrupted"));
+  }
+  std::string output;
+  ASSERT_EQ(run_command(args, &output, {}, std::chrono::seconds(180)), 0) << output;
+  const std::string log = testing::read_text(log_file);
+  for (int k = 0; k < 4; ++k) {
+    EXPECT_EQ(count_of(log, fmt::format("\nbc,{},", k)), 1u) << "round " << k << "\n" << log;
+  }
+  for (int k = 0; k < 10; ++k) {
+    EXPECT_EQ(count_of(log, fmt::format("\nppo,{},", k)), 1u) << "iteration " << k << "\n" << log;
+  }
+  EXPECT_TRUE(fs::exists(out / "nav_policy.pt"));
+  // the rest of the recipe is the folder's too
+  EXPECT_EQ(run_command({QUADNAV_EXE, "train", "nav", "--profile", "test", "--out", out.string(),
+                         "--threads", "1", "--teacher", "seen"},
+                        &output, {}, std::chrono::seconds(60)),
+            1);
+  EXPECT_NE(output.find("holds a run with teacher global; this one has seen"), std::string::npos)
+      << output;
+}
+
+// Ctrl-C ends an evaluation between episodes with what they gave; a seed cannot be negative
+// (CLI11 would read -5 as 2^64 - 5)
+TEST(EvalNav, CtrlCEndsItWithTheEpisodesDoneAndASeedCannotBeNegative) {
+  testing::TempDir dir;
+  testing::ChildProcess run(
+      {QUADNAV_EXE, "eval", "nav", "--episodes", "100000", "--first-seed", "960000"}, {},
+      (dir.path() / "eval.log").string());
+  std::this_thread::sleep_for(std::chrono::seconds(3));
+  run.signal(SIGINT);
+  int status = 0;
+  ASSERT_TRUE(run.wait_exit(std::chrono::seconds(30), &status))
+      << testing::read_text(dir.path() / "eval.log");
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 1) << status;
+  const std::string text = testing::read_text(dir.path() / "eval.log");
+  EXPECT_NE(text.find("stopped after"), std::string::npos) << text;
+  EXPECT_NE(text.find("of 100000 episodes"), std::string::npos) << text;
+  std::string output;
+  EXPECT_EQ(run_command({QUADNAV_EXE, "eval", "nav", "--first-seed", "-5"}, &output), 2) << output;
+  EXPECT_EQ(run_command({QUADNAV_EXE, "train", "nav", "--out", dir.path().string(), "--seed", "-1"},
+                        &output),
+            2)
+      << output;
 }
 
 TEST(TrainNav, SaysWhatItTrainsRefusesAnUnknownTeacherAndItsPolicyEvaluates) {
@@ -427,7 +550,7 @@ TEST(TrainNav, CtrlCStopsARunOverDdsAtOnceAndTakesItsSimServicesWithIt) {
   int status = 0;
   ASSERT_TRUE(run.wait_exit(std::chrono::seconds(10), &status))
       << testing::read_text(dir.path() / "run.log");
-  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << status;
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 1) << status;
   EXPECT_NE(testing::read_text(dir.path() / "run.log").find("rerun the same command to continue"),
             std::string::npos)
       << testing::read_text(dir.path() / "run.log");

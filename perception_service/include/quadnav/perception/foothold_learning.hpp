@@ -12,6 +12,7 @@
 #include <memory>
 #include <optional>
 #include <random>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -251,12 +252,22 @@ struct FootholdLogRow {
   std::string path;
 };
 
+/// Thrown by train_foothold when `stop` returned true: every sample collected is in the buffer
+/// and foothold_latest.pt is the last whole update; a rerun on the folder continues.
+struct FootholdTrainingStopped : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
 /// Runs (or resumes) Algorithm 1 into `out_dir`: foothold_buffer.qnrec (the experience buffer,
 /// appended as it grows), foothold_latest.pt after each update, foothold_policy.pt at the end,
 /// foothold_n<N>.pt for each snapshot size, foothold_log.csv. Returns the final policy's path.
+/// A rerun on the folder continues with the net and class table of foothold_latest.pt (its
+/// profile, backbone and class count must be the run's). `stop` is asked before each sample
+/// and each training epoch.
 std::string train_foothold(const FootholdTrainConfig& config, const std::string& out_dir,
                            const std::string& robot_urdf, const std::string& command_line,
                            const std::function<void(const std::string&, int, int)>& progress,
-                           const std::function<void(const FootholdLogRow&)>& on_row);
+                           const std::function<void(const FootholdLogRow&)>& on_row,
+                           const std::function<bool()>& stop = {});
 
 }  // namespace quadnav::perception

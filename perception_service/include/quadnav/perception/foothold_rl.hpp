@@ -87,12 +87,14 @@ struct FootholdRlEval {
 /// `fixed_class`); otherwise either may be null. kClassifier picks its class by `rule`, as
 /// perception_service does (the default: the paper's most likely class). Throws
 /// std::invalid_argument when the arm's net is missing or `fixed_class` is not one of the
-/// classifier's classes.
+/// classifier's classes. `stop` (may be empty) is asked before each decision: once it says
+/// yes the evaluation covers the decisions made (`steps` says how many).
 FootholdRlEval evaluate_foothold_rl(const FootholdRlTrainConfig& config,
                                     const sim::RobotModel& model, const FootholdRlNet* net,
                                     RlEvalArm arm, int steps, uint64_t seed,
                                     const FootholdNet* classifier = nullptr, int fixed_class = -1,
-                                    const FootholdRule& rule = {});
+                                    const FootholdRule& rule = {},
+                                    const std::function<bool()>& stop = {});
 
 /// The scene seed of the trainer's final evaluation for a run seeded `seed`, so that
 /// `quadnav eval foothold` can repeat it.

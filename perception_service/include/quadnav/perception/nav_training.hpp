@@ -88,11 +88,13 @@ struct NavEpisodeTrace {
 /// temperature) (1: the policy's own distribution, as training validates it).
 /// `dynamic`: the scenes' dynamic mode (people walking, small objects relocating as the robot
 /// walks), as the benchmark's dynamic rows. `on_episode` (may be empty) sees each episode as it
-/// ends.
+/// ends. `stop` (may be empty) is asked before each episode: once it says yes the evaluation
+/// covers the episodes done (`episodes` says how many).
 NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions, const NavEnvConfig& env,
                            int episodes, uint64_t first_seed, double temperature = 0.0,
                            bool dynamic = false,
-                           const std::function<void(const NavEpisodeTrace&)>& on_episode = {});
+                           const std::function<void(const NavEpisodeTrace&)>& on_episode = {},
+                           const std::function<bool()>& stop = {});
 
 /// Scene seeds the trainer evaluates on while it runs: disjoint from training draws and from
 /// the held-out test seeds.
@@ -134,6 +136,7 @@ struct NavTrainingStopped : std::runtime_error {
 std::string train_nav(const NavTrainConfig& config, const std::string& out_dir,
                       const std::string& command_line, const TrainProgress& progress,
                       const std::function<void(const NavLogRow&)>& on_row,
-                      const NavEnvFactory& make_env = {}, const std::function<bool()>& stop = {});
+                      const NavEnvFactory& make_env = {}, const std::function<bool()>& stop = {},
+                      const std::function<void(const std::string&)>& notice = {});
 
 }  // namespace quadnav::perception

@@ -184,6 +184,7 @@ class Reader final {
         if (rejects_ != nullptr) {
           rejects_->reject(topic_name_, field_view(scratch_->header.source), *why);
         }
+        if (on_rejected_) on_rejected_(*scratch_);
         continue;
       }
       std::memcpy(&out, scratch_.get(), sizeof(T));
@@ -191,6 +192,11 @@ class Reader final {
       return true;
     }
   }
+
+  /// Called by take(), on its thread, with each sample it refuses (after the RejectLog has it):
+  /// for a reader whose peer waits for an answer to every sample, as a lockstep sim waits for
+  /// each camera frame's. The sample failed validate(): read only what the answer needs.
+  void on_rejected(std::function<void(const T&)> hook) { on_rejected_ = std::move(hook); }
 
   /// Takes everything waiting and keeps the newest valid sample; false when none was valid.
   bool take_latest(T& out) {
@@ -235,6 +241,7 @@ class Reader final {
   std::unique_ptr<std::function<void()>> on_data_;  // outlives reader_, whose listener calls it
   Entity reader_;
   uint64_t rejected_ = 0;
+  std::function<void(const T&)> on_rejected_;
 };
 
 /// A condition a thread sets to wake a waitset: shutdown, a timer, a peer's request.
