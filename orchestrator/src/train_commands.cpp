@@ -334,8 +334,9 @@ TrainCommands::TrainCommands(CLI::App& app) {
                    "stop PPO once the run has taken this much wall time, resumed parts "
                    "included (0: no limit; default: the profile's, 55 for quick, none for paper)")
       ->check(CLI::NonNegativeNumber);
-  nav_->add_option("--envs", nav_opts_.envs, "parallel environments (default: the profile's)")
-      ->check(CLI::Range(1, 64));
+  CLI::Option* envs =
+      nav_->add_option("--envs", nav_opts_.envs, "parallel environments (default: the profile's)")
+          ->check(CLI::Range(1, 64));
   nav_->add_option("--iterations", nav_opts_.iterations, "PPO iterations (default: the profile's)")
       ->check(CLI::NonNegativeNumber);
   nav_->add_option("--bc-rounds", nav_opts_.bc_rounds, "DAgger rounds (default: the profile's)")
@@ -376,18 +377,24 @@ TrainCommands::TrainCommands(CLI::App& app) {
                    "no DAgger, a fresh optimiser, and the checkpoint's validation score is the "
                    "bar to beat; its depth size and task inputs must match --profile and "
                    "--memory");
-  nav_->add_option("--dds-envs", nav_opts_.dds_envs,
-                   "run N environments on N sim_service processes over DDS instead of in-process "
-                   "(the abstract robot in lockstep, one DDS domain each)")
-      ->check(CLI::Range(1, 64));
+  // --dds-envs sets the environment count itself, and the DDS options mean nothing without it:
+  // refused rather than silently ignored
+  CLI::Option* dds_envs =
+      nav_->add_option("--dds-envs", nav_opts_.dds_envs,
+                       "run N environments on N sim_service processes over DDS instead of "
+                       "in-process (the abstract robot in lockstep, one DDS domain each)")
+          ->check(CLI::Range(1, 64))
+          ->excludes(envs);
   nav_->add_option("--domain", nav_opts_.domain,
                    "with --dds-envs: DDS domain of the first environment (the others follow)")
       ->check(CLI::Range(0, 200))
-      ->capture_default_str();
+      ->capture_default_str()
+      ->needs(dds_envs);
   nav_->add_option(
-      "--dds-config", nav_opts_.dds_config,
-      "with --dds-envs: loopback (default), env ($CYCLONEDDS_URI) or a Cyclone XML file "
-      "(deploy/cyclonedds/lan.xml for a LAN)");
+          "--dds-config", nav_opts_.dds_config,
+          "with --dds-envs: loopback (default), env ($CYCLONEDDS_URI) or a Cyclone XML file "
+          "(deploy/cyclonedds/lan.xml for a LAN)")
+      ->needs(dds_envs);
 }
 
 int TrainCommands::run(const std::string& command_line) const {

@@ -355,6 +355,25 @@ TEST(EvalNav, CtrlCEndsItWithTheEpisodesDoneAndASeedCannotBeNegative) {
       << output;
 }
 
+// --dds-envs sets the environment count, and the DDS options mean nothing without it
+TEST(TrainNav, DdsOptionsWithoutDdsEnvsAndTwoEnvironmentCountsAreRefused) {
+  testing::TempDir dir;
+  std::string output;
+  const std::string out = (dir.path() / "nav").string();
+  EXPECT_EQ(
+      run_command({QUADNAV_EXE, "train", "nav", "--out", out, "--envs", "2", "--dds-envs", "1"},
+                  &output),
+      2)
+      << output;
+  EXPECT_NE(output.find("excludes"), std::string::npos) << output;
+  EXPECT_EQ(run_command({QUADNAV_EXE, "train", "nav", "--out", out, "--domain", "5"}, &output), 2)
+      << output;
+  EXPECT_EQ(
+      run_command({QUADNAV_EXE, "train", "nav", "--out", out, "--dds-config", "env"}, &output), 2)
+      << output;
+  EXPECT_FALSE(fs::exists(out)) << "a refused run made its folder";
+}
+
 TEST(TrainNav, SaysWhatItTrainsRefusesAnUnknownTeacherAndItsPolicyEvaluates) {
   testing::TempDir dir;
   const fs::path out = dir.path() / "nav";
