@@ -766,12 +766,13 @@ records::EpisodeRecord run_episode(WorkerSet& w, EpisodeIo& io, const EpisodeJob
           rec.add_commands(static_cast<float>(c.yaw_rate_rad_s));
         }
       }
-      if ((xy - goal).norm() <= kBenchSuccessRadiusM) {
-        outcome = "success";
-        rec.set_reason("reached the goal");
-      } else if (falls > 0) {
+      // a fall in the sample that reaches the goal is a crash: the robot is down
+      if (falls > 0) {
         outcome = "crash";
         rec.set_reason("fell");
+      } else if ((xy - goal).norm() <= kBenchSuccessRadiusM) {
+        outcome = "success";
+        rec.set_reason("reached the goal");
       } else if (!stuck_reason.empty()) {
         outcome = "crash";
         rec.set_reason(stuck_reason);

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <limits>
 #include <stdexcept>
+#include <tuple>
 #include <utility>
 
 namespace quadnav::orchestrator {
@@ -20,7 +21,7 @@ CellMetrics metrics_of(const std::vector<const records::EpisodeRecord*>& cell) {
   int successes = 0;
   int crashes = 0;
   std::vector<double> spls;
-  std::vector<double> collision_ratios;
+  std::vector<std::pair<double, double>> collisions_steps;  // per measured episode
   for (const records::EpisodeRecord* r : cell) {
     if (r->outcome() == kOutcomeFailed) {
       ++out.failed;
@@ -39,23 +40,16 @@ CellMetrics metrics_of(const std::vector<const records::EpisodeRecord*>& cell) {
     }
     out.total_steps += static_cast<int>(r->steps());
     out.total_collisions += static_cast<int>(r->collisions());
-    if (r->steps() > 0)
-      collision_ratios.push_back(static_cast<double>(r->collisions()) /
-                                 static_cast<double>(r->steps()));
+    collisions_steps.emplace_back(static_cast<double>(r->collisions()),
+                                  static_cast<double>(r->steps()));
   }
+  // SPL lies in [0, 1]; the normal approximation's bounds need not
   out.spl = mean_ci95(spls);
+  if (std::isfinite(out.spl.lo)) out.spl.lo = std::max(0.0, out.spl.lo);
+  if (std::isfinite(out.spl.hi)) out.spl.hi = std::min(1.0, out.spl.hi);
   out.success = proportion_ci95(successes, out.episodes);
   out.crash_rate = proportion_ci95(crashes, out.episodes);
-  if (out.total_steps > 0) {
-    // the pooled ratio, with the spread of the per-episode ratios around it
-    const double pooled =
-        static_cast<double>(out.total_collisions) / static_cast<double>(out.total_steps);
-    const Interval per_episode = mean_ci95(collision_ratios);
-    const double half = (per_episode.hi - per_episode.lo) / 2.0;
-    out.collisions_per_step = {pooled, pooled - half, pooled + half};
-  } else {
-    out.collisions_per_step = kNoEstimate;
-  }
+  out.collisions_per_step = ratio_ci95(collisions_steps);
   return out;
 }
 
@@ -85,12 +79,32 @@ Interval mean_ci95(const std::vector<double>& samples) {
   double sum = 0.0;
   for (double x : samples) sum += x;
   const double mean = sum / n;
-  if (samples.size() == 1) return {mean, mean, mean};
+  if (samples.size() == 1) return {mean, kNaN, kNaN};  // one sample says nothing of the spread
   double squares = 0.0;
   for (double x : samples) squares += (x - mean) * (x - mean);
   const double sd = std::sqrt(squares / (n - 1.0));
   const double half = kZ95 * sd / std::sqrt(n);
   return {mean, mean - half, mean + half};
+}
+
+Interval ratio_ci95(const std::vector<std::pair<double, double>>& pairs) {
+  double numerator = 0.0;
+  double denominator = 0.0;
+  for (const auto& [x, y] : pairs) {
+    numerator += x;
+    denominator += y;
+  }
+  if (!(denominator > 0.0)) return kNoEstimate;
+  const double r = numerator / denominator;
+  if (pairs.size() < 2) return {r, kNaN, kNaN};
+  // the ratio estimator's variance (delta method): the spread of x_i - r y_i around 0, over
+  // the squared mean of y
+  const auto n = static_cast<double>(pairs.size());
+  double squares = 0.0;
+  for (const auto& [x, y] : pairs) squares += (x - r * y) * (x - r * y);
+  const double mean_y = denominator / n;
+  const double half = kZ95 * std::sqrt(squares / ((n - 1.0) * n)) / mean_y;
+  return {r, std::max(0.0, r - half), r + half};
 }
 
 Interval proportion_ci95(int successes, int n) {
@@ -143,13 +157,18 @@ double sign_test_p(int k, int n) {
 PairedComparison compare_paired(const std::vector<records::EpisodeRecord>& records,
                                 std::string_view a, std::string_view b,
                                 std::string_view scene_type) {
-  // (scene seed, task) -> success, per policy; later records replace earlier ones
-  std::map<std::pair<uint64_t, uint32_t>, bool> of_a;
-  std::map<std::pair<uint64_t, uint32_t>, bool> of_b;
+  // (episode, scene seed, task) -> success, per policy; later records replace earlier ones.
+  // The episode number tells apart the tasks of scene files used more than once (`--scenes`,
+  // fewer files than episodes), whose seed and task repeat
+  using Task = std::tuple<uint64_t, uint64_t, uint32_t>;
+  std::map<Task, bool> of_a;
+  std::map<Task, bool> of_b;
   for (const records::EpisodeRecord& r : records) {
     if (r.scene_type() != scene_type || r.outcome() == kOutcomeFailed) continue;
     auto* side = r.policy() == a ? &of_a : r.policy() == b ? &of_b : nullptr;
-    if (side != nullptr) (*side)[{r.scene_seed(), r.task()}] = r.outcome() == kOutcomeSuccess;
+    if (side != nullptr) {
+      (*side)[{r.episode(), r.scene_seed(), r.task()}] = r.outcome() == kOutcomeSuccess;
+    }
   }
   PairedComparison out;
   for (const auto& [task, a_won] : of_a) {

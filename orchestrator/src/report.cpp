@@ -86,9 +86,9 @@ std::vector<PaperTable> make_paper_tables() {
       .paper = {{"", "n100", {0.19, 0.66, 0.19, 0.59}},
                 {"", "n300", {0.19, 0.62, 0.26, 0.55}},
                 {"", "n500", {0.50, 0.41, 0.56, 0.29}},
-                {"", "n900", {kNaN, kNaN, kNaN, kNaN}},
+                {"", "n900", {0.79, 0.26, 0.80, 0.18}},
                 {"", "n1500", {0.75, 0.27, 0.79, 0.21}}},
-      .note = "Our copy of the paper does not give the n = 900 row.",
+      .note = {},
   });
 
   tables.push_back({
@@ -159,8 +159,10 @@ std::vector<std::string> scene_order(const PaperTable& table, const Results& res
   return out;
 }
 
-// one measured cell: "0.62 ± 0.08", then " (0.65)" with the paper's value when the table has any
+// one measured cell: "0.62 ± 0.08", then " (0.65)" with the paper's value when the table has any.
+// Collisions per step take three decimals: at two, 0.032 and 0.028 both read 0.03
 std::string cell_text(const CellMetrics* cell, Metric metric, bool with_paper, double paper) {
+  const int digits = metric == Metric::kCollisions ? 3 : 2;
   std::string out = "not run";
   if (cell != nullptr) {
     const Interval& i = metric_of(*cell, metric);
@@ -168,11 +170,13 @@ std::string cell_text(const CellMetrics* cell, Metric metric, bool with_paper, d
     if (!std::isfinite(i.value))
       out = "n/a";
     else if (std::isfinite(half))
-      out = fmt::format("{:.2f} ± {:.2f}", i.value, half);
+      out = fmt::format("{:.{}f} ± {:.{}f}", i.value, digits, half, digits);
     else
-      out = fmt::format("{:.2f}", i.value);
+      out = fmt::format("{:.{}f}", i.value, digits);
   }
-  if (with_paper) out += std::isfinite(paper) ? fmt::format(" ({:.2f})", paper) : " (n/a)";
+  if (with_paper) {
+    out += std::isfinite(paper) ? fmt::format(" ({:.2f})", paper) : " (n/a)";  // as printed
+  }
   return out;
 }
 
@@ -219,8 +223,9 @@ std::string table_markdown(const PaperTable& table, const Results& results) {
              : "\nEach cell: this run's value ± half the 95% confidence interval.\n";
   out +=
       "Success and crash rates are fractions of the episodes run, with Wilson intervals; SPL is "
-      "the mean over episodes (normal approximation); Collisions are collisions per step pooled "
-      "over the cell, the interval from the spread of the per-episode ratios.\n";
+      "the mean over episodes (normal approximation, held inside [0, 1]); Collisions are "
+      "collisions per step pooled over the cell, the interval the ratio estimator's (each "
+      "episode weighed by its steps). A cell of one episode has no interval.\n";
   if (!table.note.empty()) out += "\n" + table.note + "\n";
   return out;
 }

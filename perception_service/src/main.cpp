@@ -412,9 +412,33 @@ class PerceptionService final : public ServiceBody {
     // A frame that gets no decision: refused (bad input), or not decided (not the frame's
     // fault: a net that cannot run, memory). Counted, logged at a limited rate and answered
     // safely (no offset, or a stand), and the service goes on rather than end its thread.
+    // Frames of a kind refused one after another (a checkpoint whose input does not fit the
+    // camera refuses every one, for the whole run) turn health DEGRADED with the reason, so a
+    // bench worker's log or an operator sees more than a rate-limited line; the next frame of
+    // that kind decided clears it.
+    constexpr int kRefusedInARow = 10;
+    std::atomic<int> depth_refused{0};
+    std::atomic<int> gray_refused{0};
+    std::atomic<bool> degraded_by_frames{false};
+    auto refused_of = [&](std::string_view kind) -> std::atomic<int>& {
+      return kind == "gray" ? gray_refused : depth_refused;
+    };
+    auto decided = [&](std::string_view frame_kind) {
+      refused_of(frame_kind) = 0;
+      if (depth_refused < kRefusedInARow && gray_refused < kRefusedInARow &&
+          degraded_by_frames.exchange(false)) {
+        ctx.health().set_state(quadnav_msg_HEALTH_READY, "frames decided again");
+      }
+    };
     auto not_answered = [&](const char* frame_kind, uint64_t frame_id, const char* how,
                             const std::exception& e) {
       ++bad_frames;
+      if (++refused_of(frame_kind) == kRefusedInARow) {
+        degraded_by_frames = true;
+        ctx.health().set_state(
+            quadnav_msg_HEALTH_DEGRADED,
+            fmt::format("{} {} frames in a row {}: {}", kRefusedInARow, frame_kind, how, e.what()));
+      }
       if (uint64_t held = 0; bad_frame_log.allow(&held)) {
         ctx.log()->error("{} frame {} {}: {} ({} bad frames so far, {} not logged)", frame_kind,
                          frame_id, how, e.what(), bad_frames.load(), held);
@@ -669,6 +693,7 @@ class PerceptionService final : public ServiceBody {
           const FootholdDecision d =
               foothold_rl_->decide(frame->pixels, frame->width, frame->height, state);
           foot_latency.add(d.inference_ms);
+          decided("gray");
           msg::FootholdOffset o{};
           o.source_frame_id = frame->frame_id;
           for (int i = 0; i < 3; ++i) {
@@ -809,6 +834,7 @@ class PerceptionService final : public ServiceBody {
           const NavDecision d = nav_->decide(frame->depth_m, frame->width, frame->height,
                                              frame->fov_y_deg, frame->max_range_m, task);
           nav_latency.add(d.inference_ms);
+          decided("depth");
           msg::ComCommand c{};
           c.source_frame_id = frame->frame_id;
           c.v_forward_mps = d.v_forward_mps;
@@ -841,6 +867,7 @@ class PerceptionService final : public ServiceBody {
           foothold_->reseed(draw_seed(episode.seed(), frame->header.stamp_ns));
           const FootholdDecision d = foothold_->decide(frame->pixels, frame->width, frame->height);
           foot_latency.add(d.inference_ms);
+          decided("gray");
           foot_labels.add(d.label);
           msg::FootholdOffset o{};
           o.source_frame_id = frame->frame_id;

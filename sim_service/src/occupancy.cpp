@@ -58,7 +58,7 @@ int cell_count(double extent_m, double resolution_m) {
 
 OccupancyGrid::OccupancyGrid(const Scene& scene) : OccupancyGrid(scene, scene.robot_radius_m) {}
 
-OccupancyGrid::OccupancyGrid(const Scene& scene, double robot_radius_m)
+OccupancyGrid::OccupancyGrid(const Scene& scene, double robot_radius_m, double clearance_m)
     : origin_m_(scene.bounds_min_m),
       resolution_m_(scene.grid_resolution_m),
       robot_radius_m_(robot_radius_m) {
@@ -79,7 +79,8 @@ OccupancyGrid::OccupancyGrid(const Scene& scene, double robot_radius_m)
   blocked_.assign(static_cast<size_t>(cols_) * rows_, 0);
   block_floor_edge(scene.bounds_max_m);
   for (const SceneObject& object : scene.objects) {
-    if (!object.steppable) block_footprint(object);
+    const double underside_m = object.position_m.z() - 0.5 * object.size_m.z();
+    if (!object.steppable && underside_m < clearance_m) block_footprint(object);
   }
 }
 

@@ -145,6 +145,29 @@ TEST(PerceptionService, TurnsFramesIntoCommandsStampedWithTheirFrame) {
   send_depth(501, 128, 2.0f);
   EXPECT_TRUE(command_for(501, std::chrono::seconds(5)));
   EXPECT_TRUE(service.running());
+  // frames refused one after another (a checkpoint that does not fit the camera): health
+  // DEGRADED with the reason, until a frame is decided again
+  auto health_says = [&](int state, const std::string& reason) {
+    return wait_until(
+        [&] {
+          while (health_r.take(h)) {
+            if (field_view(h.name) == "perception_service" && h.state == state &&
+                std::string(field_view(h.message)).find(reason) != std::string::npos) {
+              return true;
+            }
+          }
+          return false;
+        },
+        std::chrono::seconds(5));
+  };
+  for (uint64_t bad = 600; bad < 612; ++bad) {
+    send_depth(bad, 96, 3.0f);
+    std::this_thread::sleep_for(std::chrono::milliseconds(40));
+  }
+  EXPECT_TRUE(health_says(quadnav_msg_HEALTH_DEGRADED, "10 depth frames in a row refused"));
+  send_depth(612, 128, 2.0f);
+  EXPECT_TRUE(command_for(612, std::chrono::seconds(5)));
+  EXPECT_TRUE(health_says(quadnav_msg_HEALTH_READY, "frames decided again"));
 
   auto gray = std::make_unique<msg::GrayFrame>();
   msg::FootholdOffset o{};

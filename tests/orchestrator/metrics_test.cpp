@@ -132,10 +132,11 @@ TEST(MeanCi, NormalApproximation) {
   EXPECT_NEAR(i.hi, 2.5 + half, 1e-12);
   EXPECT_NEAR(half, 1.2652, 1e-4);
 
+  // one sample says nothing of the spread: no bounds, not a zero-width interval
   const Interval one = mean_ci95({0.4});
   EXPECT_EQ(one.value, 0.4);
-  EXPECT_EQ(one.lo, 0.4);
-  EXPECT_EQ(one.hi, 0.4);
+  EXPECT_TRUE(std::isnan(one.lo));
+  EXPECT_TRUE(std::isnan(one.hi));
 
   const Interval none = mean_ci95({});
   EXPECT_TRUE(std::isnan(none.value));
@@ -163,19 +164,26 @@ TEST(CellMetrics, FromHandMadeRecords) {
   EXPECT_NEAR(m.crash_rate.value, 1.0 / 3.0, 1e-12);
 
   // recomputed from the lengths, not the record's spl field (0.99)
+  // the normal approximation's bounds (-0.02, 1.13) held inside [0, 1]
   const Interval spl_expected = mean_ci95({2.0 / 3.0, 1.0, 0.0});
   EXPECT_NEAR(m.spl.value, (2.0 / 3.0 + 1.0) / 3.0, 1e-12);
-  EXPECT_NEAR(m.spl.lo, spl_expected.lo, 1e-12);
-  EXPECT_NEAR(m.spl.hi, spl_expected.hi, 1e-12);
+  EXPECT_LT(spl_expected.lo, 0.0);
+  EXPECT_GT(spl_expected.hi, 1.0);
+  EXPECT_EQ(m.spl.lo, 0.0);
+  EXPECT_EQ(m.spl.hi, 1.0);
 
-  // pooled 20 / 200, the interval's width from the per-episode ratios
+  // pooled 20 / 200, with the ratio estimator's interval: residuals 5 - 10, 0 - 5, 15 - 5
+  // (x - 0.1 y), squares 25 + 25 + 100 = 150, over (n - 1) n = 6 and mean(y)^2 = (200 / 3)^2
   EXPECT_EQ(m.total_steps, 200);
   EXPECT_EQ(m.total_collisions, 20);
-  const Interval ratios = mean_ci95({0.05, 0.0, 0.3});
-  const double half = (ratios.hi - ratios.lo) / 2.0;
+  const double half = 1.96 * std::sqrt(150.0 / 6.0) / (200.0 / 3.0);
+  EXPECT_NEAR(half, 0.147, 1e-3);
   EXPECT_NEAR(m.collisions_per_step.value, 0.1, 1e-12);
-  EXPECT_NEAR(m.collisions_per_step.lo, 0.1 - half, 1e-12);
+  EXPECT_EQ(m.collisions_per_step.lo, 0.0) << "held at 0, not 0.1 - 0.147";
   EXPECT_NEAR(m.collisions_per_step.hi, 0.1 + half, 1e-12);
+  // the SPL interval stays inside [0, 1]
+  EXPECT_GE(m.spl.lo, 0.0);
+  EXPECT_LE(m.spl.hi, 1.0);
 }
 
 TEST(CellMetrics, OnlyFailedEpisodesGiveNaN) {
@@ -188,16 +196,21 @@ TEST(CellMetrics, OnlyFailedEpisodesGiveNaN) {
   EXPECT_TRUE(std::isnan(m.collisions_per_step.value));
 }
 
-TEST(CellMetrics, ZeroStepEpisodesStayOutOfTheRatioSpread) {
+TEST(CellMetrics, ZeroStepEpisodesWeighNothingInTheRatio) {
   const CellMetrics m = cell_metrics({episode("rl", "static", "timeout", 2.0, 0.0, 0, 0),
                                       episode("rl", "static", "success", 2.0, 2.0, 40, 4)});
   EXPECT_EQ(m.episodes, 2);
   EXPECT_NEAR(m.success.value, 0.5, 1e-12);
   EXPECT_EQ(m.crash_rate.value, 0.0);
-  // one ratio left: no spread
+  // residuals 0 and 4 - 0.1 x 40 = 0: the pooled ratio fits both exactly
   EXPECT_NEAR(m.collisions_per_step.value, 0.1, 1e-12);
   EXPECT_NEAR(m.collisions_per_step.lo, 0.1, 1e-12);
   EXPECT_NEAR(m.collisions_per_step.hi, 0.1, 1e-12);
+  // one episode alone: no interval
+  const CellMetrics one = cell_metrics({episode("rl", "static", "success", 2.0, 2.0, 40, 4)});
+  EXPECT_NEAR(one.collisions_per_step.value, 0.1, 1e-12);
+  EXPECT_TRUE(std::isnan(one.collisions_per_step.lo));
+  EXPECT_TRUE(std::isnan(one.spl.hi));
 }
 
 TEST(CellMetrics, NamesTheEpisodeWithoutAGeodesic) {
@@ -269,6 +282,23 @@ TEST(Paired, PairsByTaskAndLeavesOutFailedOtherTypesAndEarlierAttempts) {
   EXPECT_EQ(compare_paired(recs, "a", "c", "static").tasks, 0);
 }
 
+// with scene files used more than once (`--scenes`, fewer files than episodes) a seed and task
+// repeat; the episode number keeps them apart
+TEST(Paired, ASceneFileUsedTwiceGivesTwoTasks) {
+  auto run = [](const std::string& policy, uint64_t number, const std::string& outcome) {
+    records::EpisodeRecord r = episode(policy, "static", outcome, 4.0, 5.0, 60, 0);
+    r.set_episode(number);
+    r.set_scene_seed(7);
+    r.set_task(0);
+    return r;
+  };
+  const PairedComparison p = compare_paired(
+      {run("a", 0, "success"), run("b", 0, "crash"), run("a", 1, "success"), run("b", 1, "crash")},
+      "a", "b", "static");
+  EXPECT_EQ(p.tasks, 2);
+  EXPECT_EQ(p.only_a, 2);
+}
+
 TEST(ResultsJson, HasTheShapeAndWritesNaNAsNull) {
   Results results;
   CellMetrics measured;
@@ -337,7 +367,8 @@ TEST(PaperTables, HoldThePapersNumbers) {
   const PaperTable* t4 = paper_table("table4");
   ASSERT_NE(t4, nullptr);
   EXPECT_EQ(paper_value(*t4, "", "n1500", 2), 0.79);
-  EXPECT_TRUE(std::isnan(paper_value(*t4, "", "n900", 0)));
+  EXPECT_EQ(paper_value(*t4, "", "n900", 0), 0.79);
+  EXPECT_EQ(paper_value(*t4, "", "n900", 3), 0.18);
   const PaperTable* ablation = paper_table("ablation-cameras");
   ASSERT_NE(ablation, nullptr);
   EXPECT_TRUE(ablation->paper.empty());
@@ -376,14 +407,13 @@ sim::Scene small_scene() {
 std::vector<records::EpisodeRecord> benchmark_episodes(const std::vector<std::string>& policies,
                                                        const std::vector<std::string>& scenes) {
   std::vector<records::EpisodeRecord> out;
-  uint64_t id = 0;
   for (uint64_t seed : {7u, 8u})
     for (const std::string& scene : scenes)
       for (size_t p = 0; p < policies.size(); ++p) {
         const bool ok = (seed + p) % 2 == 0;
         records::EpisodeRecord r =
             episode(policies[p], scene, ok ? "success" : "crash", 4.0, 5.0, 60, 3);
-        r.set_episode(id++);
+        r.set_episode(seed - 7);  // numbered within its policy and scene type, as the bench does
         r.set_scene_seed(seed);
         r.set_task(0);
         r.set_start_x(1.0);
@@ -526,7 +556,7 @@ TEST(EpisodesCsv, QuotesTextThatHoldsACommaOrAQuote) {
       HasSubstr(",ours,static,0,0,crash,\"stuck, against \"\"the\"\" sofa\",0.99,4,5,60,3,"));
 }
 
-TEST(WriteReport, Table4RowsPerPolicyAndTheMissingRow) {
+TEST(WriteReport, Table4RowsPerPolicyWithThePapersNumbers) {
   TempDir tmp;
   write_report(report_input("table4", {"n100", "n900"}, {"static", "dynamic"}, tmp.path()));
   const std::string md = read_text(tmp.path() / "report.md");
@@ -537,7 +567,11 @@ TEST(WriteReport, Table4RowsPerPolicyAndTheMissingRow) {
   EXPECT_THAT(n100[1], HasSubstr("(0.19)"));
   EXPECT_THAT(n100[2], HasSubstr("(0.66)"));
   EXPECT_THAT(n100[4], HasSubstr("(0.59)"));
-  EXPECT_THAT(line_starting(md, "| n900 |"), HasSubstr("(n/a)"));
+  const std::vector<std::string> n900 = cells_of(line_starting(md, "| n900 |"));
+  ASSERT_EQ(n900.size(), 5u);
+  EXPECT_THAT(n900[1], HasSubstr("(0.79)"));
+  EXPECT_THAT(n900[4], HasSubstr("(0.18)"));
+  EXPECT_THAT(md, Not(HasSubstr("does not give the n = 900 row")));
   EXPECT_TRUE(is_png(tmp.path() / "metrics.png"));
 }
 

@@ -148,14 +148,20 @@ void expect_valid_scene(const Scene& scene) {
   EXPECT_TRUE(grid.free_at(scene.goal_m));
   EXPECT_GE(scene.geodesic_m, euclidean_m - scene.grid_resolution_m);
 
-  const std::optional<GridPath> path = grid.shortest_path(start, scene.goal_m);
-  ASSERT_TRUE(path.has_value()) << "goal unreachable";
+  // reachable without walking under anything; the stored shortest path is the one the robot
+  // can walk, under desk tops too, and no longer
+  const std::optional<GridPath> around = grid.shortest_path(start, scene.goal_m);
+  ASSERT_TRUE(around.has_value()) << "goal unreachable";
+  const OccupancyGrid walkable(scene, scene.robot_radius_m, kRobotClearanceM);
+  const std::optional<GridPath> path = walkable.shortest_path(start, scene.goal_m);
+  ASSERT_TRUE(path.has_value());
   EXPECT_NEAR(path->length_m, scene.geodesic_m, 1e-3);
+  EXPECT_LE(scene.geodesic_m, around->length_m + 1e-3);
   ASSERT_GE(scene.shortest_path_m.size(), 2u);
   EXPECT_EQ(scene.shortest_path_m.front(), start);
   EXPECT_EQ(scene.shortest_path_m.back(), scene.goal_m);
   for (const Eigen::Vector2d& p : scene.shortest_path_m) {
-    EXPECT_TRUE(grid.free_at(p)) << "waypoint " << p.transpose() << " is blocked";
+    EXPECT_TRUE(walkable.free_at(p)) << "waypoint " << p.transpose() << " is blocked";
   }
 
   int small = 0, steppable = 0;
@@ -462,6 +468,22 @@ TEST(OccupancyGrid, CornersAreRoundedCylindersAreDiscsAndSteppablesPass) {
   EXPECT_FALSE(grid.free_at({2.0, 4.1}));
   EXPECT_FALSE(grid.free_at({0.125, 2.0}));
   EXPECT_TRUE(grid.free_at({0.225, 2.0}));
+}
+
+// a desk top (underside 0.69 m) blocks the grid the generator places by, not the one the robot
+// walks on (kRobotClearanceM); a box standing on the floor blocks both
+TEST(OccupancyGrid, WhatIsAboveTheRobotsClearanceBlocksOnlyWhenAsked) {
+  Scene scene = empty_floor(4.0, 4.0);
+  SceneObject top = box("desk_top", {1.2, 0.6, 0.02}, {1.025, 2.025});
+  top.position_m.z() = 0.70;
+  scene.objects.push_back(top);
+  scene.objects.push_back(box("crate", {0.4, 0.4, 0.4}, {3.025, 2.025}));
+  const OccupancyGrid placing(scene);
+  const OccupancyGrid walking(scene, scene.robot_radius_m, kRobotClearanceM);
+  EXPECT_FALSE(placing.free_at({1.025, 2.025}));
+  EXPECT_TRUE(walking.free_at({1.025, 2.025}));
+  EXPECT_FALSE(placing.free_at({3.025, 2.025}));
+  EXPECT_FALSE(walking.free_at({3.025, 2.025}));
 }
 
 // a 6 x 4 m floor split at x = 3 by a wall with a doorway for y in [2.5, 3.5]

@@ -5,6 +5,7 @@
 #include <Eigen/Core>
 
 #include <cstdint>
+#include <limits>
 #include <optional>
 #include <vector>
 
@@ -44,9 +45,12 @@ class OccupancyGrid final {
  public:
   /// Rasterises `scene` inflated by scene.robot_radius_m.
   explicit OccupancyGrid(const Scene& scene);
-  /// Rasterises `scene` inflated by `robot_radius_m` (>= 0). Throws std::invalid_argument when
-  /// the bounds are empty, the resolution is not positive or the radius is negative.
-  OccupancyGrid(const Scene& scene, double robot_radius_m);
+  /// Rasterises `scene` inflated by `robot_radius_m` (>= 0). Objects whose underside is at or
+  /// above `clearance_m` (a desk top, for a robot lower than it) block nothing; by default every
+  /// object that cannot be stepped over blocks. Throws std::invalid_argument when the bounds are
+  /// empty, the resolution is not positive or the radius is negative.
+  OccupancyGrid(const Scene& scene, double robot_radius_m,
+                double clearance_m = std::numeric_limits<double>::infinity());
 
   OccupancyGrid(const OccupancyGrid&) = default;
   OccupancyGrid& operator=(const OccupancyGrid&) = default;

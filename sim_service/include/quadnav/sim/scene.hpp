@@ -12,6 +12,9 @@ namespace quadnav::sim {
 
 /// Radius of the robot disc that occupancy grids inflate obstacles by (why: occupancy.hpp).
 inline constexpr double kDefaultRobotRadiusM = 0.18;
+/// What the robot walks under: the mini cheetah's trunk tops out at about 0.34 m standing, so
+/// an underside at 0.5 m or more (a desk top) clears it, camera and gait bobbing included.
+inline constexpr double kRobotClearanceM = 0.5;
 
 /// Primitive shapes; every scene object and every robot link is made of these.
 enum class Shape { kBox, kCylinder, kSphere };
