@@ -179,7 +179,20 @@ bool DomainLock::try_take(uint32_t domain, const std::string& holder, DomainLock
     chmod(dir.c_str(), 01777);
   }
   const std::filesystem::path file = dir / fmt::format("domain-{}.lock", domain);
-  const int fd = open(file.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0666);
+  // An existing lock is opened without O_CREAT: with fs.protected_regular (Debian sets 2) an
+  // O_CREAT open of another user's file in a sticky world-writable folder fails with EACCES,
+  // root's too. A new one is made with O_EXCL (another process may make it first: open that).
+  // One this user may not write (made 0644 by an older quadnav) is locked read-only: flock
+  // does not need write access, only the holder's description goes unwritten.
+  int fd = -1;
+  for (int attempt = 0; attempt < 3 && fd < 0; ++attempt) {
+    fd = open(file.c_str(), O_RDWR | O_CLOEXEC);
+    if (fd < 0 && errno == EACCES) fd = open(file.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd < 0 && errno == ENOENT) {
+      fd = open(file.c_str(), O_RDWR | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
+      if (fd < 0 && errno != EEXIST) break;
+    }
+  }
   if (fd < 0) {
     throw std::runtime_error(
         fmt::format("cannot open the DDS domain lock {}: {} (set "

@@ -128,6 +128,26 @@ LaunchSet load_launch_set(const Config& cfg, const std::filesystem::path& base_d
         find_executable(p, "executable", p.require<std::string>("executable"), base_dir, exe_dir);
     spec.args = p.strings("args");
     spec.env = p.string_map("env");
+    // the launcher names each process's domain, name and DDS config, watches that domain and
+    // claims it: a process told otherwise would run where the launcher does not look
+    for (const std::string& arg : spec.args) {
+      for (const char* owned : {"--domain", "--name", "--dds-config"}) {
+        if (arg == owned || arg.rfind(std::string(owned) + "=", 0) == 0) {
+          throw ConfigError(fmt::format(
+              "{}: '{}' is the launcher's to set (the process's `domain`, `name` and the set's "
+              "`dds_config` keys)",
+              p.where("args"), arg));
+        }
+      }
+    }
+    for (const auto& [key, value] : spec.env) {
+      if (key == "QUADNAV_DOMAIN" || key == "QUADNAV_NAME" || key == "CYCLONEDDS_URI") {
+        throw ConfigError(fmt::format(
+            "{}: {} is the launcher's to set (the process's `domain`, `name` and the set's "
+            "`dds_config` keys)",
+            p.where("env"), key));
+      }
+    }
     spec.domain = p.get<uint32_t>("domain", domain, Range<uint32_t>{0, 232});
     spec.required = p.get<bool>("required", true);
     spec.health = p.get<bool>("health", true);

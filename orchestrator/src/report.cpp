@@ -470,8 +470,9 @@ std::string paired_markdown(const ReportInput& input, const PaperTable& table) {
   }
   if (rows.empty()) return "";
   return fmt::format(
-      "\n## Paired by task, against {0}\n\nEvery policy runs the same (scene seed, task) "
-      "list, so successes compare task by task. p: the exact two-sided sign test of the two "
+      "\n## Paired by task, against {0}\n\nEvery policy runs the same episodes (number, "
+      "scene seed and task), so successes compare task by task. p: the exact two-sided sign test "
+      "of the two "
       "'alone' counts (small: the difference is unlikely to be chance).\n\n| Obstacles | Policy "
       "| Tasks | Both succeeded | Policy alone | {0} alone | p "
       "|\n|---|---|---|---|---|---|---|\n{1}",

@@ -20,6 +20,8 @@ namespace {
 using services::Clock;
 
 constexpr auto kPollPeriod = std::chrono::milliseconds(20);
+// how long a restarted process must run for its restart budget (max_restarts) to fill again
+constexpr double kRestartBudgetResetS = 600.0;
 
 std::string describe_status(int status) {
   if (WIFEXITED(status)) return fmt::format("exited with code {}", WEXITSTATUS(status));
@@ -175,11 +177,18 @@ void Supervisor::on_exit(Child& child, int status) {
   const bool clean = WIFEXITED(status) && WEXITSTATUS(status) == 0;
   const bool wants_restart = spec.restart == RestartPolicy::kAlways ||
                              (spec.restart == RestartPolicy::kOnFailure && !clean);
+  // a process that ran for a while since its last start has its whole budget again: four
+  // crashes days apart are not a crash loop, and would otherwise stop the set for good
+  if (ran_s >= kRestartBudgetResetS) child.restarts = 0;
   if (wants_restart && child.restarts < spec.max_restarts) {
     ++child.restarts;
-    child.restart_at_ns = Clock::steady_ns() + std::chrono::nanoseconds(spec.restart_delay).count();
+    // each restart in a row waits twice as long as the one before, up to 30 s
+    const auto delay = std::min<std::chrono::milliseconds>(
+        spec.restart_delay * (int64_t{1} << std::min(child.restarts - 1, 16)),
+        std::max<std::chrono::milliseconds>(spec.restart_delay, std::chrono::seconds(30)));
+    child.restart_at_ns = Clock::steady_ns() + std::chrono::nanoseconds(delay).count();
     log_->warn("{} {} after {:.1f} s; restart {} of {} in {} ms (log: {})", spec.name, how, ran_s,
-               child.restarts, spec.max_restarts, spec.restart_delay.count(),
+               child.restarts, spec.max_restarts, delay.count(),
                (run_dir_ / (spec.name + ".log")).string());
     return;
   }

@@ -251,7 +251,7 @@ class RemoteRig final : public FootholdRig {
     try {
       Message m;
       put_config(m, config, urdf, seed);
-      send(m);
+      send(m, "setting up");
       Reader r(fd_, std::chrono::steady_clock::now() + answer_within_);
       answer(r, "setting up");
     } catch (...) {
@@ -265,7 +265,7 @@ class RemoteRig final : public FootholdRig {
   const std::vector<uint8_t>& observe() override {
     Message m;
     m.put(kObserve);
-    send(m);
+    send(m, "observing");
     Reader r(fd_, std::chrono::steady_clock::now() + answer_within_);
     answer(r, "observing");
     gray_ = r.get_bytes();
@@ -281,7 +281,7 @@ class RemoteRig final : public FootholdRig {
     m.put(static_cast<uint32_t>(classes.size()));
     for (const double v : classes) m.put(v);
     m.put(static_cast<uint64_t>(walk));
-    send(m);
+    send(m, "walking the classes");
     Reader r(fd_, std::chrono::steady_clock::now() + answer_within_);
     answer(r, "walking the classes");
     const auto k = r.get<uint32_t>();
@@ -319,10 +319,12 @@ class RemoteRig final : public FootholdRig {
     throw std::runtime_error(fmt::format("{}: {}: {}", exe_, what, std::strerror(errno)));
   }
 
-  void send(const Message& m) {
+  // a rig that died before the request went out is named as one that died answering it: which
+  // of the two it was is a race, not news
+  void send(const Message& m, const char* doing) {
     if (!write_all(fd_, m.bytes().data(), m.bytes().size(), true)) {
       Reader dead(fd_, std::chrono::steady_clock::now());
-      lost(dead, "sending it a request");
+      lost(dead, doing);
     }
   }
 

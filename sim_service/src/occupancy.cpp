@@ -58,7 +58,8 @@ int cell_count(double extent_m, double resolution_m) {
 
 OccupancyGrid::OccupancyGrid(const Scene& scene) : OccupancyGrid(scene, scene.robot_radius_m) {}
 
-OccupancyGrid::OccupancyGrid(const Scene& scene, double robot_radius_m, double clearance_m)
+OccupancyGrid::OccupancyGrid(const Scene& scene, double robot_radius_m, double clearance_m,
+                             double walk_over_m)
     : origin_m_(scene.bounds_min_m),
       resolution_m_(scene.grid_resolution_m),
       robot_radius_m_(robot_radius_m) {
@@ -80,7 +81,9 @@ OccupancyGrid::OccupancyGrid(const Scene& scene, double robot_radius_m, double c
   block_floor_edge(scene.bounds_max_m);
   for (const SceneObject& object : scene.objects) {
     const double underside_m = object.position_m.z() - 0.5 * object.size_m.z();
-    if (!object.steppable && underside_m < clearance_m) block_footprint(object);
+    const double top_m = object.position_m.z() + 0.5 * object.size_m.z();
+    const bool walked_over = object.movable && top_m <= walk_over_m;
+    if (!object.steppable && !walked_over && underside_m < clearance_m) block_footprint(object);
   }
 }
 

@@ -733,16 +733,17 @@ std::optional<Scene> try_populate(SceneRng& rng, const Furnished& furnished,
     if (path) albedos = std::move(trial_albedos);
   }
   if (!path) return std::nullopt;
-  // SPL's shortest path is the one the robot could walk, under desk tops too: the grid the
-  // generator places by keeps it out from under them, and its path was up to several metres
-  // longer than routes robots took (their SPL then read as 1). Only what is stored changes:
-  // where things stand is decided on the grid above, as before.
+  // SPL's shortest path is the one the robot can walk: under desk tops, and over (or through)
+  // the small objects. The grid the generator places by keeps it off both, and its path was up
+  // to two metres longer than routes robots took, whose SPL then read as 1. Only what is
+  // stored changes: where things stand is decided on the grid above, as before, and the
+  // people still cross the path they were placed by, so dynamic scenes stay the same too.
   const std::optional<GridPath> walkable =
-      OccupancyGrid(scene, scene.robot_radius_m, kRobotClearanceM)
+      OccupancyGrid(scene, scene.robot_radius_m, kRobotClearanceM, kRobotWalkOverM)
           .shortest_path(ends->start_m.head<2>(), ends->goal_m);
-  if (walkable) path = walkable;
-  scene.geodesic_m = stored(path->length_m);
-  scene.shortest_path_m = stored(path->waypoints_m);
+  const GridPath& shortest = walkable ? *walkable : *path;
+  scene.geodesic_m = stored(shortest.length_m);
+  scene.shortest_path_m = stored(shortest.waypoints_m);
 
   if (options.dynamic) {
     scene.dynamic.enabled = true;

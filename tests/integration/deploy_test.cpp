@@ -11,6 +11,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
 
 #include "test_support.hpp"
 
@@ -64,13 +65,29 @@ TEST(Systemd, UnitsInstallAndVerifyWithoutWarnings) {
   ASSERT_EQ(testing::run_command(verify, &out), 0) << out;
   // systemd-analyze only warns about unknown keys: any output is a failure
   EXPECT_EQ(out, "") << out;
-  for (const char* unit : {"quadnav-perception.service", "quadnav-controller.service"}) {
+  // each unit reads what --etcdir installed, which must be there (a missing file had the
+  // services start on loopback DDS, out of reach of the robot's other computer), waits for the
+  // network, and does not retry a config error (exit 2)
+  const std::string etc = (dir.path() / "etc").string();
+  const std::map<std::string, std::string> config_of{{"quadnav-perception.service", "perception"},
+                                                     {"quadnav-controller.service", "controller"},
+                                                     {"quadnav-sim@.service", "sim"}};
+  for (const auto& [unit, service] : config_of) {
     const std::string text = testing::read_text(units / unit);
     EXPECT_NE(text.find("Type=notify"), std::string::npos) << unit;
     EXPECT_NE(text.find("Restart=on-failure"), std::string::npos) << unit;
+    EXPECT_NE(text.find("RestartPreventExitStatus=2"), std::string::npos) << unit;
     EXPECT_NE(text.find("WatchdogSec="), std::string::npos) << unit;
-    EXPECT_NE(text.find("EnvironmentFile=-/etc/quadnav/quadnav.env"), std::string::npos) << unit;
+    EXPECT_NE(text.find("After=network-online.target"), std::string::npos) << unit;
+    EXPECT_NE(text.find("EnvironmentFile=" + etc + "/quadnav.env\n"), std::string::npos) << unit;
+    EXPECT_NE(text.find("--config " + etc + "/" + service + ".yaml"), std::string::npos) << unit;
+    EXPECT_EQ(text.find(" /etc/quadnav/"), std::string::npos) << unit;
+    EXPECT_EQ(text.find("=/etc/quadnav/"), std::string::npos) << unit;
+    EXPECT_EQ(text.find("-/etc/quadnav/"), std::string::npos) << unit;
   }
+  EXPECT_NE(testing::read_text(dir.path() / "etc" / "quadnav.env")
+                .find("CYCLONEDDS_URI=file://" + etc + "/cyclonedds-lan.xml"),
+            std::string::npos);
   // and a missing executable is refused before anything is installed
   EXPECT_EQ(testing::run_command(
                 {std::string(QUADNAV_SOURCE_DIR) + "/deploy/systemd/install", "--bindir",

@@ -97,6 +97,16 @@ TEST(LaunchSet, OtherMistakes) {
   EXPECT_THAT(error_of("name: x\ndds_config: nowhere.xml\nprocesses:\n"
                        "  - {name: a, executable: sim_service}\n"),
               HasSubstr("DDS config file not found"));
+  // what the launcher sets and watches a process by is not the process's to override
+  EXPECT_THAT(error_of("name: x\nprocesses:\n"
+                       "  - {name: a, executable: sim_service, args: [--domain, '7']}\n"),
+              HasSubstr("processes[0].args': '--domain' is the launcher's to set"));
+  EXPECT_THAT(error_of("name: x\nprocesses:\n"
+                       "  - {name: a, executable: sim_service, args: ['--dds-config=lan.xml']}\n"),
+              HasSubstr("is the launcher's to set"));
+  EXPECT_THAT(error_of("name: x\nprocesses:\n"
+                       "  - {name: a, executable: sim_service, env: {CYCLONEDDS_URI: x}}\n"),
+              HasSubstr("processes[0].env': CYCLONEDDS_URI is the launcher's to set"));
 }
 
 TEST(LaunchSet, DdsConfigFileResolvesFromTheLaunchFolder) {

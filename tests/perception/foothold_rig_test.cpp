@@ -15,6 +15,7 @@
 #include "quadnav/perception/foothold_learning.hpp"
 #include "quadnav/perception/foothold_rig.hpp"
 #include "quadnav/sim/robot_model.hpp"
+#include "test_support.hpp"
 
 namespace {
 
@@ -157,6 +158,11 @@ TEST(FootholdRig, ARigProcessThatDiesOrCannotStartIsNamedWithWhy) {
     const std::string where = remote->where();
     const pid_t pid = static_cast<pid_t>(std::stol(where.substr(where.find("pid ") + 4)));
     ASSERT_EQ(::kill(pid, SIGKILL), 0);
+    // dead before the request goes out (a zombie, its socket closed): the request cannot be
+    // sent, and the rig is named as one that died walking the classes all the same (which of
+    // the two it was had been a race, and the message with it)
+    ASSERT_TRUE(quadnav::testing::wait_until([&] { return !quadnav::testing::process_alive(pid); },
+                                             std::chrono::seconds(5)));
     FootholdStep walked;
     try {
       remote->try_classes(counterfactual_classes(), 0, walked);

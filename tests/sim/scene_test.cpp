@@ -117,8 +117,9 @@ TEST(SceneGenerator, ScenesArePinnedAcrossMachines) {
   // change here changes every scene, so update the hashes only for a deliberate change
   const std::string still = scene_to_yaml(generate_scene(options_for(kTrainSeeds[0])));
   const std::string dynamic = scene_to_yaml(generate_scene(options_for(kTrainSeeds[0], true)));
-  EXPECT_EQ(fnv1a(still), 403753730592773449u);
-  EXPECT_EQ(fnv1a(dynamic), 2300009542572200866u);
+  // (2026-12-24: the stored shortest path walks over the small objects and under desk tops)
+  EXPECT_EQ(fnv1a(still), 15048652325153679358u);
+  EXPECT_EQ(fnv1a(dynamic), 95558962439023603u);
 }
 
 TEST(SceneGenerator, DifferentSeedsGiveDifferentScenes) {
@@ -152,11 +153,12 @@ void expect_valid_scene(const Scene& scene) {
   // can walk, under desk tops too, and no longer
   const std::optional<GridPath> around = grid.shortest_path(start, scene.goal_m);
   ASSERT_TRUE(around.has_value()) << "goal unreachable";
-  const OccupancyGrid walkable(scene, scene.robot_radius_m, kRobotClearanceM);
+  const OccupancyGrid walkable(scene, scene.robot_radius_m, kRobotClearanceM, kRobotWalkOverM);
   const std::optional<GridPath> path = walkable.shortest_path(start, scene.goal_m);
   ASSERT_TRUE(path.has_value());
   EXPECT_NEAR(path->length_m, scene.geodesic_m, 1e-3);
-  EXPECT_LE(scene.geodesic_m, around->length_m + 1e-3);
+  // (paths of equal grid cost may differ a little in length between their corners)
+  EXPECT_LE(scene.geodesic_m, around->length_m * 1.005 + 1e-3);
   ASSERT_GE(scene.shortest_path_m.size(), 2u);
   EXPECT_EQ(scene.shortest_path_m.front(), start);
   EXPECT_EQ(scene.shortest_path_m.back(), scene.goal_m);
@@ -376,8 +378,8 @@ TEST(SceneTasks, TaskScenesArePinnedAcrossMachines) {
   // as ScenesArePinnedAcrossMachines, for a task's own stream in the seed's rooms
   const std::string still = scene_to_yaml(generate_scene(task_options(kTrainSeeds[0], 1)));
   const std::string dynamic = scene_to_yaml(generate_scene(task_options(kTrainSeeds[0], 1, true)));
-  EXPECT_EQ(fnv1a(still), 13550406253385362813u);
-  EXPECT_EQ(fnv1a(dynamic), 14327348220265895454u);
+  EXPECT_EQ(fnv1a(still), 14978853925431324992u);
+  EXPECT_EQ(fnv1a(dynamic), 10532478168695925253u);
 }
 
 TEST(SceneTasks, TasksGiveValidEpisodes) {
@@ -470,20 +472,29 @@ TEST(OccupancyGrid, CornersAreRoundedCylindersAreDiscsAndSteppablesPass) {
   EXPECT_TRUE(grid.free_at({0.225, 2.0}));
 }
 
-// a desk top (underside 0.69 m) blocks the grid the generator places by, not the one the robot
-// walks on (kRobotClearanceM); a box standing on the floor blocks both
-TEST(OccupancyGrid, WhatIsAboveTheRobotsClearanceBlocksOnlyWhenAsked) {
+// a desk top (underside 0.69 m) and a small movable box (0.21 m) block the grid the generator
+// places by, not the one the robot walks on (kRobotClearanceM, kRobotWalkOverM); a crate, and
+// a box as low but fixed, block both
+TEST(OccupancyGrid, WhatTheRobotWalksUnderOrOverBlocksOnlyWhenAsked) {
   Scene scene = empty_floor(4.0, 4.0);
-  SceneObject top = box("desk_top", {1.2, 0.6, 0.02}, {1.025, 2.025});
+  SceneObject top = box("desk_top", {1.2, 0.6, 0.02}, {1.025, 1.025});
   top.position_m.z() = 0.70;
   scene.objects.push_back(top);
-  scene.objects.push_back(box("crate", {0.4, 0.4, 0.4}, {3.025, 2.025}));
+  scene.objects.push_back(box("crate", {0.4, 0.4, 0.4}, {3.025, 1.025}));
+  SceneObject cracker = box("cracker_box", {0.06, 0.158, 0.21}, {1.025, 3.025});
+  cracker.movable = true;
+  scene.objects.push_back(cracker);
+  scene.objects.push_back(box("kerb", {0.06, 0.158, 0.21}, {3.025, 3.025}));
   const OccupancyGrid placing(scene);
-  const OccupancyGrid walking(scene, scene.robot_radius_m, kRobotClearanceM);
-  EXPECT_FALSE(placing.free_at({1.025, 2.025}));
-  EXPECT_TRUE(walking.free_at({1.025, 2.025}));
-  EXPECT_FALSE(placing.free_at({3.025, 2.025}));
-  EXPECT_FALSE(walking.free_at({3.025, 2.025}));
+  const OccupancyGrid walking(scene, scene.robot_radius_m, kRobotClearanceM, kRobotWalkOverM);
+  for (const Eigen::Vector2d& p : {Eigen::Vector2d(1.025, 1.025), Eigen::Vector2d(1.025, 3.025)}) {
+    EXPECT_FALSE(placing.free_at(p)) << p.transpose();
+    EXPECT_TRUE(walking.free_at(p)) << p.transpose();
+  }
+  for (const Eigen::Vector2d& p : {Eigen::Vector2d(3.025, 1.025), Eigen::Vector2d(3.025, 3.025)}) {
+    EXPECT_FALSE(placing.free_at(p)) << p.transpose();
+    EXPECT_FALSE(walking.free_at(p)) << p.transpose();
+  }
 }
 
 // a 6 x 4 m floor split at x = 3 by a wall with a doorway for y in [2.5, 3.5]

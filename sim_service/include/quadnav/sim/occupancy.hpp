@@ -46,11 +46,14 @@ class OccupancyGrid final {
   /// Rasterises `scene` inflated by scene.robot_radius_m.
   explicit OccupancyGrid(const Scene& scene);
   /// Rasterises `scene` inflated by `robot_radius_m` (>= 0). Objects whose underside is at or
-  /// above `clearance_m` (a desk top, for a robot lower than it) block nothing; by default every
-  /// object that cannot be stepped over blocks. Throws std::invalid_argument when the bounds are
-  /// empty, the resolution is not positive or the radius is negative.
+  /// above `clearance_m` (a desk top, for a robot lower than it), and movable ones no taller
+  /// than `walk_over_m` (the small objects a legged robot walks over or pushes aside), block
+  /// nothing; by default every object that cannot be stepped on blocks. Throws
+  /// std::invalid_argument when the bounds are empty, the resolution is not positive or the
+  /// radius is negative.
   OccupancyGrid(const Scene& scene, double robot_radius_m,
-                double clearance_m = std::numeric_limits<double>::infinity());
+                double clearance_m = std::numeric_limits<double>::infinity(),
+                double walk_over_m = 0.0);
 
   OccupancyGrid(const OccupancyGrid&) = default;
   OccupancyGrid& operator=(const OccupancyGrid&) = default;

@@ -15,6 +15,10 @@ inline constexpr double kDefaultRobotRadiusM = 0.18;
 /// What the robot walks under: the mini cheetah's trunk tops out at about 0.34 m standing, so
 /// an underside at 0.5 m or more (a desk top) clears it, camera and gait bobbing included.
 inline constexpr double kRobotClearanceM = 0.5;
+/// What it walks over: its trunk's underside stands at about 0.24 m, so the small movable
+/// objects (YCB, 0.21 m at most) pass under it between its legs, or are pushed aside. Keeping
+/// the feet off them is the foothold adaptation's work.
+inline constexpr double kRobotWalkOverM = 0.22;
 
 /// Primitive shapes; every scene object and every robot link is made of these.
 enum class Shape { kBox, kCylinder, kSphere };

@@ -67,7 +67,9 @@ uint64_t task_stream_seed(uint64_t seed, uint32_t task);
 /// legs and a back, desks on four legs, cabinets) never overlaps. Five YCB-sized objects lie
 /// mostly along the start-goal corridor, some low enough to step on (steppable), some upright.
 /// Start and goal are 3-7 m apart (Euclidean), free for the robot (the start for any heading),
-/// and the goal is reachable; geodesic_m and shortest_path_m come from the OccupancyGrid. In
+/// and the goal is reachable around everything but what can be stepped on; geodesic_m and
+/// shortest_path_m are the shortest path on the grid the robot walks on (under desk tops, over
+/// the small objects: kRobotClearanceM, kRobotWalkOverM), which SPL measures against. In
 /// dynamic mode, 1-2 people walk back and forth across the start-goal path.
 ///
 /// The result depends only on `options`, identically across machines and standard libraries
