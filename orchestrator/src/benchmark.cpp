@@ -993,6 +993,35 @@ std::map<std::string, std::vector<std::string>> model_digests(const SuiteSpec& s
   return out;
 }
 
+// The commands that ran on `out`, this one last unless it ran before: a folder that several
+// runs filled (one --policy each) is rerun by all of them, not by the last alone. Kept in
+// OUT/commands.txt, one a line, written aside and renamed.
+std::string folder_commands(const fs::path& out, const std::string& command) {
+  const fs::path file = out / "commands.txt";
+  std::vector<std::string> commands;
+  {
+    std::ifstream in(file);
+    for (std::string line; std::getline(in, line);) {
+      if (!line.empty()) commands.push_back(line);
+    }
+  }
+  std::string flat = command;
+  std::replace(flat.begin(), flat.end(), '\n', ' ');
+  if (std::find(commands.begin(), commands.end(), flat) == commands.end()) {
+    commands.push_back(flat);
+    const fs::path aside = out / "commands.txt.new";
+    {
+      std::ofstream w(aside, std::ios::trunc);
+      for (const std::string& c : commands) w << c << "\n";
+      if (!w) throw std::runtime_error(fmt::format("cannot write {}", aside.string()));
+    }
+    fs::rename(aside, file);
+  }
+  std::string joined;
+  for (const std::string& c : commands) joined += (joined.empty() ? "" : "\n") + c;
+  return joined;
+}
+
 // Checks that `out` may take this run: it holds nothing, or this suite's episodes drawn from the
 // same scenes, and the policies this run runs have their recorded episodes' checkpoints (a
 // folder is one experiment; --episodes may grow or shrink it, and policies may be added).
@@ -1392,7 +1421,7 @@ int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<Ep
   try {
     ReportInput in;
     in.suite = suite.name;
-    in.command = o.command_line;
+    in.command = folder_commands(o.out, o.command_line);
     in.date_utc = fmt::format("{:%Y-%m-%d %H:%M UTC}", fmt::gmtime(std::time(nullptr)));
     in.results = aggregate(all);
     in.episodes = all;

@@ -169,7 +169,11 @@ void Supervisor::start(Child& child) {
 
 void Supervisor::on_exit(Child& child, int status) {
   const ProcessSpec& spec = *child.spec;
-  const std::string how = describe_status(status);
+  const std::string how = child.ready_timed_out
+                              ? fmt::format("did not report healthy within {:.1f} s and was killed",
+                                            set_.ready_timeout.count() / 1000.0)
+                              : describe_status(status);
+  child.ready_timed_out = false;
   const double ran_s = static_cast<double>(Clock::steady_ns() - child.started_ns) * 1e-9;
   event("exited", &child, how);
   child.pid = -1;
@@ -265,13 +269,17 @@ int Supervisor::run(services::Shutdown& shutdown,
       }
       if (!child.ready) {
         all_ready = false;
-        if (now - child.started_ns > std::chrono::nanoseconds(set_.ready_timeout).count()) {
-          failed_ = true;
-          failure_ = fmt::format("{} did not report healthy within {:.1f} s; see {}",
-                                 child.spec->name, set_.ready_timeout.count() / 1000.0,
-                                 (run_dir_ / (child.spec->name + ".log")).string());
-          log_->error("{}", failure_);
+        if (!child.ready_timed_out &&
+            now - child.started_ns > std::chrono::nanoseconds(set_.ready_timeout).count()) {
+          // a failed start: killed, and then restarted, left down or the set's end as its
+          // restart policy and `required` say, as for any other crash (a slow restart of a
+          // process that is not required used to stop the whole set)
+          log_->error("{} did not report healthy within {:.1f} s: killing it (log: {})",
+                      child.spec->name, set_.ready_timeout.count() / 1000.0,
+                      (run_dir_ / (child.spec->name + ".log")).string());
           event("ready_timeout", &child);
+          child.ready_timed_out = true;
+          kill(-child.pid, SIGKILL);
         }
       } else if (child.spec->health && child.last_health_ns != 0 &&
                  now - child.last_health_ns >

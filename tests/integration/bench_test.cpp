@@ -170,6 +170,17 @@ TEST(Bench, AKilledWorkerCostsARetryAndARerunResumes) {
   front_only.insert(front_only.end(), {"--policy", "front-only"});
   ASSERT_EQ(run_command(front_only, &output, {}, std::chrono::seconds(120)), 0) << output;
   EXPECT_NE(output.find("(3 recorded, 0 to run)"), std::string::npos) << output;
+  // the report's "Rerun with" names every command that ran on the folder, each once
+  const std::string commands = testing::read_text(out / "commands.txt");
+  std::set<std::string> seen;
+  std::istringstream lines(commands);
+  for (std::string line; std::getline(lines, line);) {
+    EXPECT_TRUE(seen.insert(line).second) << "twice: " << line;
+  }
+  EXPECT_GE(seen.size(), 3u) << commands;
+  const std::string report = testing::read_text(out / "report.md");
+  EXPECT_NE(report.find("--episodes 1 "), std::string::npos) << report;
+  EXPECT_NE(report.find("--policy front-only"), std::string::npos) << report;
 }
 
 TEST(Bench, BadInputIsRefusedAndKeepsWhatIsRecorded) {

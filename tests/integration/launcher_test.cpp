@@ -143,6 +143,28 @@ TEST(Launcher, ProcessThatNeverBecomesHealthyFailsTheSet) {
   EXPECT_FALSE(testing::process_alive(started->pid)) << "the silent process was left running";
 }
 
+// a process that is not required and misses its ready timeout is killed and left down, as
+// one that crashed would be; the set runs on
+TEST(Launcher, AnOptionalProcessThatNeverBecomesHealthyIsKilledAndTheSetRunsOn) {
+  testing::TempDir dir;
+  const auto set = dir.path() / "set.yaml";
+  std::ofstream(set) << "name: t\nready_timeout_s: 1\nprocesses:\n"
+                     << "  - {name: mute, executable: /bin/sleep, args: ['30'], required: false}\n"
+                     << "  - {name: idle, executable: /bin/sleep, args: ['30'], health: false}\n";
+  std::string out;
+  const int code = testing::run_command(
+      {QUADNAV_EXE, "launch", set.string(), "--run-dir", (dir.path() / "run").string(), "--domain",
+       std::to_string(testing::domains::kLauncherOptional), "--duration", "3"},
+      &out);
+  EXPECT_EQ(code, 0) << out;
+  EXPECT_THAT(out, HasSubstr("mute did not report healthy within 1.0 s: killing it"));
+  EXPECT_THAT(out, HasSubstr("stays down"));
+  const std::vector<Event> events = read_events(dir.path() / "run");
+  const Event* started = last(events, "started", "mute");
+  ASSERT_NE(started, nullptr);
+  EXPECT_FALSE(testing::process_alive(started->pid));
+}
+
 TEST(Launcher, BadLaunchFilesStartNothing) {
   testing::TempDir dir;
   const auto missing_exe = dir.path() / "missing_exe.yaml";

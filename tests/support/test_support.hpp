@@ -75,6 +75,8 @@ inline constexpr uint32_t kSimServiceIdle = 141;
 inline constexpr uint32_t kSimServiceDeadController = 142;
 // integration/controller_service_test: Kalman mode does not start from the last episode's IMU
 inline constexpr uint32_t kControllerKalmanReset = 143;
+// integration/launcher_test: an optional process that never becomes healthy
+inline constexpr uint32_t kLauncherOptional = 144;
 /// `quadnav bench` workers use kBenchFirst + k; each test gets its own block of 4
 /// (0, 4, 8: the bench tests; 12: the hung worker; 16: the held domain; 20, 24: runs that
 /// repeat; 28, 29: attached sets running other policies)

@@ -49,7 +49,8 @@ class Supervisor final {
     int64_t started_ns = 0;
     int64_t restart_at_ns = 0;  // when a pending restart is due; 0: none pending
     int64_t last_health_ns = 0;
-    bool gone = false;  // exited and will not be restarted
+    bool gone = false;             // exited and will not be restarted
+    bool ready_timed_out = false;  // killed for not reporting ready in time; not yet reaped
   };
 
   void start(Child& child);
