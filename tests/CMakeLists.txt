@@ -10,10 +10,13 @@ add_executable(topic_echo support/topic_echo.cpp)
 target_link_libraries(topic_echo PRIVATE quadnav_services quadnav_test_support quadnav_options)
 add_executable(com_source support/com_source.cpp)
 target_link_libraries(com_source PRIVATE quadnav_services quadnav_options)
+add_executable(stall_service support/stall_service.cpp)
+target_link_libraries(stall_service PRIVATE quadnav_services quadnav_options)
 
 set(QUADNAV_TEST_EXES
   TOPIC_ECHO_EXE="$<TARGET_FILE:topic_echo>"
   COM_SOURCE_EXE="$<TARGET_FILE:com_source>"
+  STALL_SERVICE_EXE="$<TARGET_FILE:stall_service>"
   SIM_SERVICE_EXE="$<TARGET_FILE:sim_service>"
   CONTROLLER_SERVICE_EXE="$<TARGET_FILE:controller_service>"
   PERCEPTION_SERVICE_EXE="$<TARGET_FILE:perception_service>"
@@ -60,7 +63,7 @@ quadnav_test(integration_isolation_test SOURCES integration/isolation_test.cpp D
 quadnav_test(integration_service_lifecycle_test SOURCES integration/service_lifecycle_test.cpp
   DEPENDS sim_service controller_service perception_service)
 quadnav_test(integration_launcher_test SOURCES integration/launcher_test.cpp
-  DEPENDS quadnav sim_service controller_service perception_service)
+  DEPENDS quadnav sim_service controller_service perception_service stall_service)
 
 quadnav_test(sim_robot_test SOURCES sim/robot_test.cpp LIBS quadnav_sim)
 target_compile_definitions(sim_robot_test PRIVATE QUADNAV_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/sim/data")
@@ -95,7 +98,7 @@ quadnav_test(integration_dds_nav_env_test SOURCES integration/dds_nav_env_test.c
 quadnav_test(integration_bench_test SOURCES integration/bench_test.cpp TIMEOUT 600 TORCH
   LIBS quadnav_records DEPENDS quadnav sim_service controller_service perception_service quadnav_models)
 quadnav_test(integration_deploy_test SOURCES integration/deploy_test.cpp
-  DEPENDS sim_service controller_service perception_service)
+  DEPENDS sim_service controller_service perception_service stall_service)
 target_compile_definitions(integration_deploy_test PRIVATE QUADNAV_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # DDS Security: certificates from deploy/security/make-certs, commands from security_peer

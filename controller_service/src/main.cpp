@@ -391,6 +391,12 @@ class ControllerService final : public ServiceBody {
         if (const auto e = frame_estimates.take_owed()) est_w.write_raw(*e);
       }
     };
+    // The heartbeat: the loop below beats at each wake, and each answer is a turn too. A step
+    // answers as long as new joint states keep it busy (when answers take longer than the
+    // states' period it holds the lock for good) and is then making progress, not stalled; one
+    // stuck in an answer holds the loop below at its lock, and the beats stop. Made before the
+    // listeners, so it outlives them.
+    HealthReporter::Loop loop(ctx.health(), "control");
     // on any sample that may complete the tick: a joint state, its ground truth, an answer
     std::exception_ptr failure;      // thrown on the receive thread, rethrown here
     GuardCondition left_pending(p);  // a tick waits: this thread is to give up on it in time
@@ -404,6 +410,7 @@ class ControllerService final : public ServiceBody {
         // taken; in lockstep the sim sends the next only once this one is answered
         while (pending && ready(now)) {
           answer();
+          loop.beat();
           accept(now);
         }
         if (pending) left_pending.trigger();
@@ -439,10 +446,11 @@ class ControllerService final : public ServiceBody {
     const auto give_up_after = std::chrono::milliseconds(
         std::min(settings_.ground_truth_max_age_ms, settings_.answer_wait_ms));
     // the next moment something may fall due: a pending tick's first give-up (then every
-    // millisecond until it is answered), the damping; at most a second on, as deadlines move
+    // millisecond until it is answered), the damping; at most 250 ms on, as deadlines move
+    // and each wake beats the loop's heartbeat
     auto next_wake = [&](SteadyClock::time_point now) {
       const auto soon = now + std::chrono::milliseconds(1);
-      SteadyClock::time_point due = now + std::chrono::seconds(1);
+      SteadyClock::time_point due = now + std::chrono::milliseconds(250);
       if (pending) {
         due = std::min(due, std::max(pending_since + give_up_after, soon));
       } else if (!stale && have_state) {
@@ -455,6 +463,7 @@ class ControllerService final : public ServiceBody {
       ws.wait(std::max<SteadyClock::duration>(wake_at - SteadyClock::now(),
                                               SteadyClock::duration::zero()));
       std::lock_guard lock(mutex);
+      loop.beat();
       if (failure) break;
       left_pending.clear();
       const auto now = SteadyClock::now();

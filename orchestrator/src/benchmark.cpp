@@ -110,7 +110,17 @@ std::vector<EpisodeJob> suite_jobs(const SuiteSpec& suite, int episodes,
                                    const std::vector<fs::path>& scene_files) {
   std::vector<sim::Scene> files;
   files.reserve(scene_files.size());
-  for (const auto& f : scene_files) files.push_back(sim::read_scene(f));  // throws naming the file
+  for (const auto& f : scene_files) {
+    files.push_back(sim::read_scene(f));  // throws naming the file
+    // SPL divides by it: without one every success would score about 0, found only at the
+    // report, after the whole run
+    if (!(files.back().geodesic_m > 0.0)) {
+      throw std::invalid_argument(fmt::format(
+          "{}: no geodesic_m (the start-goal shortest path SPL is scored on; it is {}): write "
+          "the scene with `quadnav scenes generate`, or add the path's length",
+          f.string(), files.back().geodesic_m));
+    }
+  }
   std::vector<EpisodeJob> jobs;
   std::map<std::string, sim::Scene> cache;
   for (const auto& type : suite.scene_types) {
@@ -394,6 +404,34 @@ class WorkerSet final {
     return {};
   }
 
+  /// What one of the worker's services reports as its failure (a stalled main loop, which
+  /// runs on and would hold the episode, one slow tick at a time), in the samples `r` holds;
+  /// empty when none does. Attached, any process on the domain is the worker's.
+  std::string reported_failure(services::Reader<msg::Health>& r) const {
+    msg::Health h{};
+    std::string failure;
+    while (r.take(h)) {
+      if (h.state != quadnav_msg_HEALTH_FAILED) continue;
+      const std::string name(services::field_view(h.name));
+      if (attach_) {
+        // the three services, whatever their instance names; not another process on the domain
+        const std::string_view service = services::field_view(h.service);
+        if (service != "sim_service" && service != "controller_service" &&
+            service != "perception_service") {
+          continue;
+        }
+        failure = fmt::format("{} (pid {}) on DDS domain {} reports failure: {}", name, h.pid,
+                              domain_, services::field_view(h.message));
+        continue;
+      }
+      const auto it = pids_.find(name);
+      if (it == pids_.end() || it->second != h.pid) continue;  // an earlier start's last word
+      failure = fmt::format("{} (pid {}) reports failure: {} (log: {})", name, h.pid,
+                            services::field_view(h.message), (dir_ / (name + ".log")).string());
+    }
+    return failure;
+  }
+
   void kill_sim() {
     if (pids_.count("sim_service") && pids_["sim_service"] > 0) kill(pids_["sim_service"], SIGKILL);
   }
@@ -563,7 +601,10 @@ struct EpisodeIo {
         // recorded trajectory and commands must not depend on how promptly this thread runs
         // (a run repeats exactly)
         truth_r(p, truth_t, &rejects, services::QosProfile::kSensorComplete, 1024),
-        com_r(p, com_t, &rejects, services::TopicTraits<msg::ComCommand>::kQos, 256) {}
+        com_r(p, com_t, &rejects, services::TopicTraits<msg::ComCommand>::kQos, 256),
+        health_t(p),
+        // the three services' samples between two looks, not only the newest of one
+        health_r(p, health_t, &rejects, services::TopicTraits<msg::Health>::kQos, 64) {}
   services::Logger log;
   services::RejectLog rejects;
   services::Topic<msg::EpisodeControl> control_t;
@@ -578,6 +619,8 @@ struct EpisodeIo {
   services::Reader<msg::EpisodeEvent> event_r;
   services::Reader<msg::GroundTruth> truth_r;
   services::Reader<msg::ComCommand> com_r;
+  services::Topic<msg::Health> health_t;
+  services::Reader<msg::Health> health_r;
 };
 
 // one episode over DDS on a running worker; throws WorkerFailure when the worker stops answering
@@ -700,8 +743,19 @@ records::EpisodeRecord run_episode(WorkerSet& w, EpisodeIo& io, const EpisodeJob
   const auto wait_ms =
       std::chrono::duration_cast<std::chrono::milliseconds>(kSentBeforeTruthWait).count();
   bool command_missing = false;
+  auto next_health_check = last_truth;
+  {
+    // what the services said before this episode: a failure that lasts is said again
+    msg::Health h{};
+    while (io.health_r.take(h)) {
+    }
+  }
   while (outcome.empty()) {
     if (shutdown.requested()) throw WorkerFailure("interrupted");
+    if (const auto now = Clock::now(); now >= next_health_check) {
+      next_health_check = now + kLivenessCheckPeriod;
+      if (const std::string f = w.reported_failure(io.health_r); !f.empty()) throw WorkerFailure(f);
+    }
     bool any = false;
     take_events();
     take_commands();
@@ -723,6 +777,10 @@ records::EpisodeRecord run_episode(WorkerSet& w, EpisodeIo& io, const EpisodeJob
           const std::string other(services::field_view(e.other));
           rec.add_collision_contacts(other);
           stuck.collision(t, other);
+        } else if (e.kind == quadnav_msg_EVENT_CONTACT_HELD) {
+          // a contact that lasts (pressed against a wall, a person who waits while touched)
+          // starts once but is in the window all along; it counts no collision again
+          stuck.collision(t, std::string(services::field_view(e.other)));
         } else if (e.kind == quadnav_msg_EVENT_FALL) {
           ++falls;
         } else if (e.kind == quadnav_msg_EVENT_TARGET_MOVED) {

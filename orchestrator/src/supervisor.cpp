@@ -12,6 +12,8 @@
 
 #include <fmt/format.h>
 
+#include "quadnav/services/health.hpp"
+
 extern char** environ;
 
 namespace quadnav::orchestrator {
@@ -169,11 +171,9 @@ void Supervisor::start(Child& child) {
 
 void Supervisor::on_exit(Child& child, int status) {
   const ProcessSpec& spec = *child.spec;
-  const std::string how = child.ready_timed_out
-                              ? fmt::format("did not report healthy within {:.1f} s and was killed",
-                                            set_.ready_timeout.count() / 1000.0)
-                              : describe_status(status);
-  child.ready_timed_out = false;
+  const std::string how = child.killed_for.empty() ? describe_status(status) : child.killed_for;
+  child.killed_for.clear();
+  child.failed_since_ns = 0;
   const double ran_s = static_cast<double>(Clock::steady_ns() - child.started_ns) * 1e-9;
   event("exited", &child, how);
   child.pid = -1;
@@ -237,8 +237,20 @@ void Supervisor::poll_health() {
           log_->info("{} is ready after {:.2f} s: {}", child.spec->name, after_s,
                      services::field_view(h.message));
           event("ready", &child, std::string(services::field_view(h.message)));
-        } else if (h.state == quadnav_msg_HEALTH_FAILED) {
-          log_->error("{} reports failure: {}", child.spec->name, services::field_view(h.message));
+        }
+        if (h.state == quadnav_msg_HEALTH_FAILED) {
+          if (child.failed_since_ns == 0) {
+            child.failed_since_ns = child.last_health_ns;
+            child.failure = std::string(services::field_view(h.message));
+            log_->error("{} reports failure: {}", child.spec->name, child.failure);
+            event("failed", &child, child.failure);
+          }
+        } else if (child.failed_since_ns != 0) {
+          // a stalled main loop that turns again, say
+          log_->warn("{} recovered: {} {}", child.spec->name, services::to_string(h.state),
+                     services::field_view(h.message));
+          event("recovered", &child, std::string(services::field_view(h.message)));
+          child.failed_since_ns = 0;
         }
       }
     }
@@ -269,7 +281,7 @@ int Supervisor::run(services::Shutdown& shutdown,
       }
       if (!child.ready) {
         all_ready = false;
-        if (!child.ready_timed_out &&
+        if (child.killed_for.empty() &&
             now - child.started_ns > std::chrono::nanoseconds(set_.ready_timeout).count()) {
           // a failed start: killed, and then restarted, left down or the set's end as its
           // restart policy and `required` say, as for any other crash (a slow restart of a
@@ -278,17 +290,33 @@ int Supervisor::run(services::Shutdown& shutdown,
                       child.spec->name, set_.ready_timeout.count() / 1000.0,
                       (run_dir_ / (child.spec->name + ".log")).string());
           event("ready_timeout", &child);
-          child.ready_timed_out = true;
+          child.killed_for = fmt::format("did not report healthy within {:.1f} s and was killed",
+                                         set_.ready_timeout.count() / 1000.0);
           kill(-child.pid, SIGKILL);
         }
+      } else if (!child.killed_for.empty()) {
+        continue;  // killed: awaiting its reaping
       } else if (child.spec->health && child.last_health_ns != 0 &&
                  now - child.last_health_ns >
                      std::chrono::nanoseconds(set_.health_timeout).count()) {
         log_->error("{} sent no health for {:.1f} s: killing it as hung", child.spec->name,
                     set_.health_timeout.count() / 1000.0);
         event("hung", &child);
+        child.killed_for = fmt::format("sent no health for {:.1f} s and was killed as hung",
+                                       set_.health_timeout.count() / 1000.0);
         kill(-child.pid, SIGKILL);
         child.last_health_ns = 0;
+      } else if (child.spec->health && child.failed_since_ns != 0 &&
+                 now - child.failed_since_ns >
+                     std::chrono::nanoseconds(set_.health_timeout).count()) {
+        // a service that fails exits at once; one that says FAILED and runs on (a stalled main
+        // loop, which its health thread reports) would hold the set as it is
+        log_->error("{} reported failure {:.1f} s ago and still runs: killing it ({})",
+                    child.spec->name, set_.health_timeout.count() / 1000.0, child.failure);
+        event("stuck", &child, child.failure);
+        child.killed_for = fmt::format("was killed {:.1f} s after it reported '{}' and ran on",
+                                       set_.health_timeout.count() / 1000.0, child.failure);
+        kill(-child.pid, SIGKILL);
       }
     }
     if (all_ready && !all_ready_logged) {

@@ -162,9 +162,9 @@ TrainCommands::TrainCommands(CLI::App& app) {
       ->capture_default_str();
   eval_nav_
       ->add_option("--first-seed", eval_opts_.first_seed,
-                   "scene seed of the first episode; the default 900000 starts the validation "
-                   "scenes `train nav` keeps its best checkpoint by: score a policy on others "
-                   "(960000 on, say)")
+                   "scene seed of the first episode; the default 960000 starts scenes no "
+                   "training run sees (900000-900039 are the validation scenes `train nav` "
+                   "keeps its best checkpoint by: a score there flatters the policy)")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   CLI::Option* sample = eval_nav_->add_flag("--sample", eval_opts_.sample,
@@ -461,6 +461,13 @@ int eval_nav_command(const EvalNavOptions& o) {
               {t.goal_m.x(), t.goal_m.y()});
         };
     const services::Shutdown& shutdown = services::Shutdown::install();
+    if (!o.model.empty() && o.first_seed < perception::kNavValidationSeed + 40 &&
+        o.first_seed + static_cast<uint64_t>(o.episodes) > perception::kNavValidationSeed) {
+      std::cerr << fmt::format(
+          "quadnav eval nav: note: scene seeds {}..{} are train nav's validation scenes, which "
+          "picked the checkpoint; its score there is optimistic (unseen scenes: 960000 on)\n",
+          perception::kNavValidationSeed, perception::kNavValidationSeed + 39);
+    }
     const auto ev = perception::evaluate_nav(net.get(), actions, env, o.episodes, o.first_seed,
                                              o.sample ? o.temperature : 0.0, o.dynamic, on_episode,
                                              [&] { return shutdown.requested(); });

@@ -465,14 +465,15 @@ class PerceptionService final : public ServiceBody {
     // caller then forgets the frame: were it the new episode's own, taken a moment before its
     // goal, the sim sends it again after 500 ms.
     RateLimiter state_wait_log;
-    auto await_state = [&](WaitSet& state_ws, const auto& complete, const auto& take,
-                           const auto& new_episode, uint64_t frame_id) {
+    auto await_state = [&](HealthReporter::Loop& loop, WaitSet& state_ws, const auto& complete,
+                           const auto& take, const auto& new_episode, uint64_t frame_id) {
       if (!sim_clock || complete()) return true;
       const auto deadline = std::chrono::steady_clock::now() + kSimStateWait;
       for (;;) {
         const auto left = deadline - std::chrono::steady_clock::now();
         if (left <= std::chrono::steady_clock::duration::zero()) break;
         state_ws.wait(std::min<std::chrono::nanoseconds>(left, std::chrono::milliseconds(10)));
+        loop.beat();
         // goals before states, as in the loops: the new episode's goal went out before any of
         // its states, which would otherwise be taken into the old episode's history
         if (ctx.shutdown().requested() || new_episode()) return false;
@@ -531,8 +532,10 @@ class PerceptionService final : public ServiceBody {
         take_control();
         return episode.take(foot_goal_r);
       };
+      HealthReporter::Loop loop(ctx.health(), "heuristic");
       while (!ctx.shutdown().requested()) {
         ws.wait(wait);
+        loop.beat();
         new_episode();
         msg::StateEstimate sample{};
         auto take_estimates = [&] {
@@ -546,7 +549,7 @@ class PerceptionService final : public ServiceBody {
         if (skip_frame(t, frame->frame_id, last)) continue;
         last = {t, frame->frame_id};
         if (!await_state(
-                state_ws,
+                loop, state_ws,
                 [&] {
                   return estimates.past(frame->header.stamp_ns - kSimStateLagNs,
                                         frame->header.stamp_ns);
@@ -625,8 +628,10 @@ class PerceptionService final : public ServiceBody {
       LastFrame last;
       EpisodeTracker episode;
       auto take_goals = [&] { return episode.take(foot_goal_r); };
+      HealthReporter::Loop loop(ctx.health(), "rl");
       while (!ctx.shutdown().requested()) {
         ws.wait(wait);
+        loop.beat();
         take_goals();
         take_proprio(&fresh_est, &fresh_joints);
         dds_sample_info_t info{};
@@ -646,7 +651,7 @@ class PerceptionService final : public ServiceBody {
         }
         const int64_t at = frame->header.stamp_ns - kSimStateLagNs;
         if (!await_state(
-                state_ws,
+                loop, state_ws,
                 [&] {
                   return estimates.past(at, frame->header.stamp_ns) &&
                          joint_states.past(at, frame->header.stamp_ns);
@@ -717,8 +722,10 @@ class PerceptionService final : public ServiceBody {
       ws.attach(ctx.shutdown_guard());
       auto frame = std::make_unique<msg::GrayFrame>();
       LastFrame last;
+      HealthReporter::Loop loop(ctx.health(), "fixed");
       while (!ctx.shutdown().requested()) {
         ws.wait(wait);
+        loop.beat();
         if (!gray_r.take_latest(*frame)) continue;
         const double t = static_cast<double>(frame->header.stamp_ns) * 1e-9;
         if (skip_frame(t, frame->frame_id, last)) continue;
@@ -770,8 +777,10 @@ class PerceptionService final : public ServiceBody {
         }
         return began;
       };
+      HealthReporter::Loop loop(ctx.health(), "nav");
       while (!ctx.shutdown().requested()) {
         ws.wait(wait);
+        loop.beat();
         take_goals();
         dds_sample_info_t info{};
         msg::StateEstimate sample{};
@@ -789,7 +798,7 @@ class PerceptionService final : public ServiceBody {
         if (skip_frame(t, frame->frame_id, last)) continue;
         last = {t, frame->frame_id};
         if (!await_state(
-                state_ws,
+                loop, state_ws,
                 [&] {
                   return estimates.past(frame->header.stamp_ns - kSimStateLagNs,
                                         frame->header.stamp_ns);
@@ -856,8 +865,10 @@ class PerceptionService final : public ServiceBody {
       auto frame = std::make_unique<msg::GrayFrame>();
       LastFrame last;
       EpisodeTracker episode;  // the episode's seed, from its goal
+      HealthReporter::Loop loop(ctx.health(), "foothold");
       while (!ctx.shutdown().requested()) {
         ws.wait(wait);
+        loop.beat();
         episode.take(foot_goal_r);
         if (!gray_r.take_latest(*frame)) continue;
         const double t = static_cast<double>(frame->header.stamp_ns) * 1e-9;

@@ -6,6 +6,7 @@
 #include <deque>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <memory>
 #include <random>
 #include <sstream>
@@ -79,18 +80,24 @@ NavTrainConfig nav_profile(const std::string& name) {
 
 void compute_gae(const std::vector<float>& rewards, const std::vector<float>& values,
                  const std::vector<uint8_t>& dones, float last_value, double gamma, double lambda,
-                 std::vector<float>* advantages, std::vector<float>* returns) {
+                 std::vector<float>* advantages, std::vector<float>* returns,
+                 const std::vector<float>* cut_values) {
   const size_t n = rewards.size();
-  if (values.size() != n || dones.size() != n) {
-    throw std::invalid_argument("compute_gae: rewards, values and dones differ in length");
+  if (values.size() != n || dones.size() != n || (cut_values && cut_values->size() != n)) {
+    throw std::invalid_argument("compute_gae: rewards, values, dones and cuts differ in length");
   }
   advantages->assign(n, 0.0f);
   returns->assign(n, 0.0f);
   double gae = 0.0;
   for (size_t i = n; i-- > 0;) {
-    const double next_value = i + 1 < n ? values[i + 1] : last_value;
     const double live = dones[i] ? 0.0 : 1.0;
-    const double delta = rewards[i] + gamma * next_value * live - values[i];
+    double next = i + 1 < n ? values[i + 1] : last_value;
+    double carry = live;  // whether the next state is this episode's
+    if (dones[i] && cut_values && std::isfinite((*cut_values)[i])) {
+      next = (*cut_values)[i];
+      carry = 1.0;
+    }
+    const double delta = rewards[i] + gamma * next * carry - values[i];
     gae = delta + gamma * lambda * live * gae;
     (*advantages)[i] = static_cast<float>(gae);
     (*returns)[i] = static_cast<float>(gae + values[i]);
@@ -585,6 +592,7 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
     std::vector<std::vector<float>> rew(envs.size());
     std::vector<std::vector<float>> val(envs.size());
     std::vector<std::vector<uint8_t>> done(envs.size());
+    std::vector<std::vector<float>> cut(envs.size());  // V(s_T) where the step limit cut
     std::vector<std::vector<int64_t>> act(envs.size());
     std::vector<std::vector<float>> logp(envs.size());
     std::vector<std::vector<float>> dep(envs.size());
@@ -611,10 +619,13 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
         logp[e].push_back(lp);
         val[e].push_back(values[e]);
       }
+      std::vector<size_t> ended;
+      std::vector<size_t> timed_out;
       for (size_t e = 0; e < envs.size(); ++e) {
         const NavStep s = envs[e]->receive();
         rew[e].push_back(s.reward);
         done[e].push_back(s.done ? 1 : 0);
+        cut[e].push_back(std::numeric_limits<float>::quiet_NaN());
         collisions += s.collisions;
         ep_return[e] += s.reward;
         ++env_steps;
@@ -623,9 +634,24 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
           row.success += s.success ? 1.0 : 0.0;
           ret_sum += ep_return[e];
           ep_return[e] = 0.0;
-          envs[e]->new_episode();
+          ended.push_back(e);
+          if (s.timeout && !s.success) timed_out.push_back(e);
         }
       }
+      // the states the step limit cut episodes in, valued before their environments reset
+      if (!timed_out.empty()) {
+        Batch last;
+        last.depth.resize(timed_out.size() * px);
+        last.task.resize(timed_out.size() * td);
+        for (size_t k = 0; k < timed_out.size(); ++k) {
+          envs[timed_out[k]]->observe(&last.depth[k * px], &last.task[k * td]);
+        }
+        std::vector<float> cut_values;
+        net->forward(last.depth.data(), last.task.data(), static_cast<int>(timed_out.size()),
+                     nullptr, &cut_values);
+        for (size_t k = 0; k < timed_out.size(); ++k) cut[timed_out[k]].back() = cut_values[k];
+      }
+      for (const size_t e : ended) envs[e]->new_episode();
       if (progress)
         progress(fmt::format("ppo {}/{} rollout", ppo_done + 1, c.ppo_iterations), t + 1, T);
     }
@@ -634,7 +660,7 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
     for (size_t e = 0; e < envs.size(); ++e) {
       std::vector<float> adv;
       std::vector<float> ret;
-      compute_gae(rew[e], val[e], done[e], values[e], c.gamma, c.gae_lambda, &adv, &ret);
+      compute_gae(rew[e], val[e], done[e], values[e], c.gamma, c.gae_lambda, &adv, &ret, &cut[e]);
       b.depth.insert(b.depth.end(), dep[e].begin(), dep[e].end());
       b.task.insert(b.task.end(), tsk[e].begin(), tsk[e].end());
       b.actions.insert(b.actions.end(), act[e].begin(), act[e].end());

@@ -17,7 +17,8 @@ std::string env_or(const char* name, const std::string& fallback) {
 
 ServiceContext::ServiceContext(const ServiceOptions& options, const std::string& service,
                                Clock::Kind clock, Logger logger, const std::string& dds_config,
-                               std::chrono::milliseconds health_period)
+                               std::chrono::milliseconds health_period,
+                               std::chrono::milliseconds stall_timeout)
     : options_(options),
       logger_(std::move(logger)),
       clock_(clock),
@@ -26,7 +27,7 @@ ServiceContext::ServiceContext(const ServiceOptions& options, const std::string&
       rejects_(logger_),
       shutdown_guard_(participant_) {
   health_ = std::make_unique<HealthReporter>(participant_, options_.name, service, rejects_,
-                                             health_period);
+                                             health_period, logger_, stall_timeout);
   shutdown_.on_request([this] { shutdown_guard_.trigger(); });
 }
 
@@ -82,6 +83,7 @@ int run_service(int argc, char** argv, const ServiceInfo& info, ServiceBody& bod
   // configuration: every problem is reported before anything starts
   Clock::Kind clock_kind = Clock::Kind::kWall;
   std::chrono::milliseconds health_period{200};
+  std::chrono::milliseconds stall_timeout{5000};
   std::string dds_config;
   try {
     const Config config = options.config_path.empty() ? Config::empty("<built-in defaults>")
@@ -89,6 +91,14 @@ int run_service(int argc, char** argv, const ServiceInfo& info, ServiceBody& bod
     clock_kind = parse_clock_kind(config.get_choice("clock", "wall", {"sim", "wall"}));
     health_period =
         std::chrono::milliseconds(config.get<int>("health_period_ms", 200, Range<int>{20, 10000}));
+    // 0 turns the heartbeat check off; below 500 ms it would fire between the turns of a loop
+    // that waits its full slice (100 ms in the sim and perception, 250 ms in the controller)
+    stall_timeout =
+        std::chrono::milliseconds(config.get<int>("stall_timeout_ms", 5000, Range<int>{0, 600000}));
+    if (stall_timeout.count() > 0 && stall_timeout.count() < 500) {
+      throw ConfigError(fmt::format("{}: {} ms is below 500 ms (0 turns the check off)",
+                                    config.where("stall_timeout_ms"), stall_timeout.count()));
+    }
     body.configure(config);
     config.finish();
     dds_config = resolve_dds_config(options.dds_config);
@@ -104,7 +114,8 @@ int run_service(int argc, char** argv, const ServiceInfo& info, ServiceBody& bod
 
   Logger logger = make_logger(options.name, parse_log_level(options.log_level));
   try {
-    ServiceContext ctx(options, info.executable, clock_kind, logger, dds_config, health_period);
+    ServiceContext ctx(options, info.executable, clock_kind, logger, dds_config, health_period,
+                       stall_timeout);
     logger->info("{} '{}' on DDS domain {} ({} clock)", info.executable, options.name,
                  options.domain, clock_kind == Clock::Kind::kSim ? "sim" : "wall");
     int code = kExitFailure;
@@ -143,8 +154,8 @@ class FrameOnlyBody final : public ServiceBody {
   void configure(const Config& config) override { (void)config; }
   int run(ServiceContext& ctx) override {
     ctx.health().set_state(quadnav_msg_HEALTH_READY, message_);
-    while (!ctx.shutdown().wait_for(std::chrono::seconds(1))) {
-    }
+    HealthReporter::Loop loop(ctx.health(), "main");
+    while (!ctx.shutdown().wait_for(std::chrono::milliseconds(100))) loop.beat();
     return kExitOk;
   }
 

@@ -26,6 +26,8 @@ using namespace quadnav::sim;
 
 // lockstep: how long the sim waits for a perception answer before it sends the frame again
 constexpr auto kFrameResendPeriod = std::chrono::milliseconds(500);
+// the longest single wait of the step loop, which beats its health Loop after each
+constexpr auto kWaitSlice = std::chrono::milliseconds(100);
 // lockstep: how long an episode's start waits for the peers' readers and writers to match
 constexpr auto kPeerMatchWait = std::chrono::milliseconds(3000);
 
@@ -161,8 +163,15 @@ class SimService final : public ServiceBody {
     ctx.health().set_role(sim_role(cfg_.mode, cfg_.nav_latency_ms, cfg_.foothold_latency_ms));
     ctx.health().set_state(quadnav_msg_HEALTH_READY,
                            cfg_.mode == StepMode::kLockstep ? "lockstep" : "realtime");
+    HealthReporter::Loop loop(ctx.health(), "step");
+    loop_ = &loop;
+    struct Forget {
+      HealthReporter::Loop*& loop;
+      ~Forget() { loop = nullptr; }
+    } forget{loop_};
     auto next_tick = std::chrono::steady_clock::now();
     while (!ctx.shutdown().requested()) {
+      loop.beat();
       handle_control();
       if (!running_) {
         io_->idle.wait(std::chrono::milliseconds(50));
@@ -285,6 +294,7 @@ class SimService final : public ServiceBody {
     while (!m.empty() && std::chrono::steady_clock::now() < deadline &&
            !ctx_->shutdown().requested()) {
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      beat();
       m = missing();
     }
     if (!m.empty()) {
@@ -531,6 +541,7 @@ class SimService final : public ServiceBody {
       // blocks until an answer or a control sample is in: no polling beside the nets it waits on
       io_->answers.wait(std::min<std::chrono::steady_clock::duration>(
           std::min(deadline, next_resend) - now, std::chrono::milliseconds(5)));
+      beat();
       drain_perception();
       // an episode/control (a STOP at the episode's end, a RESET) ends the wait
       handle_control();
@@ -604,7 +615,10 @@ class SimService final : public ServiceBody {
     for (;;) {
       const auto now = std::chrono::steady_clock::now();
       if (now >= deadline) break;
-      io_->commands.wait(deadline - now);
+      // in slices, each a turn of the loop: a controller may take the whole (long) lockstep
+      // timeout, and the sim waiting on it is not stalled
+      io_->commands.wait(std::min<std::chrono::steady_clock::duration>(deadline - now, kWaitSlice));
+      beat();
       drain_commands();
       if (inbox_has(*k) || ctx_->shutdown().requested()) {
         wall_.controller += std::chrono::steady_clock::now() - began;
@@ -728,6 +742,10 @@ class SimService final : public ServiceBody {
   std::optional<Scene> default_scene_;
   ServiceContext* ctx_ = nullptr;
   std::unique_ptr<Io> io_;
+  HealthReporter::Loop* loop_ = nullptr;  ///< the step loop's heartbeat, while run() runs
+  void beat() {
+    if (loop_ != nullptr) loop_->beat();
+  }
   std::unique_ptr<SimWorld> world_;
   bool running_ = false;
   bool world_ready_ = false;

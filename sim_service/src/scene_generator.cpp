@@ -816,9 +816,12 @@ Scene generate_straight_path_scene(const StraightPathOptions& options) {
     const Eigen::Vector3d size_m = to_vector(m.lying_size_m);
     Eigen::Vector2d xy;
     for (int attempt = 0; attempt < 100; ++attempt) {
-      xy = Eigen::Vector2d(
-          stored(rng.uniform(0.8, options.length_m - 0.3)),
-          stored(rng.uniform(-options.corridor_half_width_m, options.corridor_half_width_m)));
+      // one draw a statement: the order of a call's arguments is the compiler's to choose.
+      // y before x, as GCC evaluated them, so the scenes are those recorded before
+      const double y =
+          stored(rng.uniform(-options.corridor_half_width_m, options.corridor_half_width_m));
+      const double x = stored(rng.uniform(0.8, options.length_m - 0.3));
+      xy = Eigen::Vector2d(x, y);
       const bool clear = std::none_of(placed.begin(), placed.end(), [&](const Eigen::Vector2d& p) {
         return (p - xy).norm() < 0.3;
       });
@@ -826,9 +829,10 @@ Scene generate_straight_path_scene(const StraightPathOptions& options) {
     }
     placed.push_back(xy);
     const std::string name = fmt::format("{}_{}", m.name, i);
+    const float albedo = albedos.pick(rng, m.albedo);  // before the yaw, as above
+    const double yaw = stored(rng.uniform(-M_PI, M_PI));
     SceneObject object = make_object(name, name, fmt::format("ycb_{}", m.name), m.shape, size_m,
-                                     {xy.x(), xy.y(), 0.5 * size_m.z()},
-                                     stored(rng.uniform(-M_PI, M_PI)), albedos.pick(rng, m.albedo));
+                                     {xy.x(), xy.y(), 0.5 * size_m.z()}, yaw, albedo);
     object.movable = true;
     object.steppable = true;
     scene.objects.push_back(std::move(object));

@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 #include <yaml-cpp/yaml.h>
 
+#include <cmath>
 #include <fstream>
 #include <map>
 #include <optional>
@@ -288,11 +289,33 @@ Scene scene_from(const Config& c) {
                                     scene.bounds_min_m[axis], scene.bounds_max_m[axis]));
     }
   }
+  // rooms: a typo's 7000 m floor would have a RESET allocate grids of many gigabytes
+  constexpr double kMaxSideM = 200.0;
+  constexpr double kMaxGridCells = 16e6;
+  for (int axis = 0; axis < 2; ++axis) {
+    const double side = scene.bounds_max_m[axis] - scene.bounds_min_m[axis];
+    if (side > kMaxSideM) {
+      const char* name = axis == 0 ? "x" : "y";
+      throw ConfigError(fmt::format("{}: the floor is {} m along {}; at most {} m",
+                                    c.where(fmt::format("bounds_max_m.{}", name)), side, name,
+                                    kMaxSideM));
+    }
+  }
   const Bounds bounds{scene.bounds_min_m, scene.bounds_max_m};
   scene.floor_albedo = static_cast<float>(
       c.get<double>("floor_albedo", scene.floor_albedo, Range<double>{0.0, 1.0}));
   scene.grid_resolution_m =
       get_checked(c, "grid_resolution_m", scene.grid_resolution_m, Sign::kPositive);
+  const Eigen::Vector2d side_m = scene.bounds_max_m - scene.bounds_min_m;
+  const double cells = std::ceil(side_m.x() / scene.grid_resolution_m) *
+                       std::ceil(side_m.y() / scene.grid_resolution_m);
+  if (cells > kMaxGridCells) {
+    throw ConfigError(fmt::format(
+        "{}: {} m cells make {:.3g} of them on the {} x {} m floor; at most {:.3g} (a coarser "
+        "grid or a smaller floor)",
+        c.where("grid_resolution_m"), scene.grid_resolution_m, cells, side_m.x(), side_m.y(),
+        kMaxGridCells));
+  }
   scene.robot_radius_m = get_checked(c, "robot_radius_m", scene.robot_radius_m, Sign::kNonNegative);
 
   const Config start = require_section(c, "start", "a mapping {x_m, y_m, yaw_rad}");

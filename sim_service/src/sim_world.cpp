@@ -185,8 +185,14 @@ StepResult SimWorld::step() {
   ++tick_;
 
   const Eigen::Vector2d xy = ground_truth().world_from_body.translation().head<2>();
-  travelled_m_ += (xy - last_xy_).norm();
-  last_xy_ = xy;
+  // the way walked, as the benchmark measures a path: in moves of 2 cm or more from where the
+  // last one ended, so that the trot's sway and contact jitter at every 2 ms step add nothing
+  // (summed step by step they made "every metre walked" come early, and a standing robot walk)
+  constexpr double kTravelStepM = 0.02;
+  if (const double moved = (xy - last_xy_).norm(); moved >= kTravelStepM) {
+    travelled_m_ += moved;
+    last_xy_ = xy;
+  }
   if (scene_.dynamic.enabled && travelled_m_ >= next_relocation_m_) {
     next_relocation_m_ += scene_.dynamic.relocate_every_m;
     if (scene_.dynamic.relocate_objects) result.objects_moved = relocate_small_objects();

@@ -39,8 +39,10 @@ class StandController final : public ServiceBody {
     }
     ctx.health().set_state(quadnav_msg_HEALTH_READY, "holding the stand pose");
     msg::JointState js{};
+    HealthReporter::Loop loop(ctx.health(), "answer");
     while (!ctx.shutdown().requested()) {
       ws.wait(std::chrono::milliseconds(200));
+      loop.beat();
       while (reader.take(js)) {
         cmd.tick = js.tick;
         writer.publish(cmd);

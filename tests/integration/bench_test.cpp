@@ -269,6 +269,18 @@ TEST(Bench, BadInputIsRefusedAndKeepsWhatIsRecorded) {
                         &output),
             2);
   EXPECT_NE(output.find("reaches DDS domain"), std::string::npos) << output;
+  // a scene without the shortest path SPL is scored on
+  std::string text = testing::read_text(room);
+  const size_t at = text.find("geodesic_m:");
+  ASSERT_NE(at, std::string::npos) << text;
+  text.erase(at, text.find('\n', at) - at + 1);
+  const fs::path pathless = dir.path() / "pathless.yaml";
+  std::ofstream(pathless) << text;
+  EXPECT_EQ(run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--scenes", pathless.string(),
+                         "--scene-type", "static", "--out", (dir.path() / "t2p").string()},
+                        &output),
+            2);
+  EXPECT_NE(output.find("pathless.yaml: no geodesic_m"), std::string::npos) << output;
   // a folder whose records are another suite's, or numbered by an older quadnav bench
   auto folder_with = [&](const std::string& name, const std::string& suite,
                          const std::string& marker) {
@@ -313,7 +325,7 @@ TEST(Bench, BadInputIsRefusedAndKeepsWhatIsRecorded) {
   EXPECT_EQ(testing::read_text(stale / "suite.txt"), before_revision);
   // one run with the sims' actuation delay at 0: a rerun must ask for 0 too
   const std::string serial =
-      "table2\nscenes: seeds 2000 2001 2002 2003 2004\nepisode revision: 3\n"
+      "table2\nscenes: seeds 2000 2001 2002 2003 2004\nepisode revision: 4\n"  // kEpisodeRevision
       "actuation delay ticks: 0\n";
   const fs::path delayed = folder_with("delayed", "table2", serial);
   EXPECT_EQ(

@@ -130,5 +130,55 @@ TEST(Systemd, AServiceNotifiesReadyAndFeedsTheWatchdog) {
   EXPECT_GE(watchdogs, 2) << "the watchdog was not fed";
 }
 
+// a main loop that stalls while the health thread runs: the watchdog is no longer fed, so
+// systemd kills the process (WatchdogSec), and STATUS says why
+TEST(Systemd, AStalledMainLoopStopsFeedingTheWatchdog) {
+  testing::TempDir dir;
+  const fs::path sock_path = dir.path() / "notify.sock";
+  const int sock = socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  ASSERT_GE(sock, 0);
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  std::strncpy(addr.sun_path, sock_path.c_str(), sizeof(addr.sun_path) - 1);
+  ASSERT_EQ(bind(sock, reinterpret_cast<const sockaddr*>(&addr), sizeof addr), 0);
+  timeval tv{0, 100000};
+  setsockopt(sock, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  const auto config = dir.path() / "stall.yaml";
+  std::ofstream(config) << "stall_after_ms: 1000\nstall_timeout_ms: 500\nhealth_period_ms: 50\n";
+  testing::ChildProcess service(
+      {STALL_SERVICE_EXE, "--domain", std::to_string(testing::domains::kSystemdStall),
+       "--dds-config", "loopback", "--config", config.string()},
+      {{"NOTIFY_SOCKET", sock_path.string()}, {"WATCHDOG_USEC", "1000000"}},
+      (dir.path() / "stall.log").string());
+  bool ready = false;
+  int watchdogs_before = 0;
+  int watchdogs_after = 0;
+  std::string status;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  char buf[512];
+  // from READY=1 until the failure is told, then a second more
+  std::optional<std::chrono::steady_clock::time_point> told;
+  while (std::chrono::steady_clock::now() < deadline &&
+         (!told || std::chrono::steady_clock::now() < *told + std::chrono::seconds(1))) {
+    const ssize_t n = recv(sock, buf, sizeof buf - 1, 0);
+    if (n <= 0) continue;
+    buf[n] = '\0';
+    const std::string text(buf);
+    ready |= text.find("READY=1") != std::string::npos;
+    const bool fed = text.find("WATCHDOG=1") != std::string::npos;
+    if (text.find("STATUS=failed") != std::string::npos && !told) {
+      told = std::chrono::steady_clock::now();
+      status = text;
+    }
+    (told ? watchdogs_after : watchdogs_before) += fed ? 1 : 0;
+  }
+  close(sock);
+  EXPECT_TRUE(ready);
+  EXPECT_GE(watchdogs_before, 5) << "the watchdog was not fed while the loop turned";
+  ASSERT_TRUE(told) << "no STATUS=failed after the loop stalled";
+  EXPECT_NE(status.find("main loop 'work' stalled"), std::string::npos) << status;
+  EXPECT_EQ(watchdogs_after, 0) << "the watchdog was fed for a stalled loop";
+}
+
 }  // namespace
 }  // namespace quadnav

@@ -165,6 +165,44 @@ TEST(Launcher, AnOptionalProcessThatNeverBecomesHealthyIsKilledAndTheSetRunsOn) 
   EXPECT_FALSE(testing::process_alive(started->pid));
 }
 
+// a process whose main loop stalls while its health thread runs on: its health says FAILED,
+// the launcher kills it once it has not exited within health_timeout_s, and its restart
+// policy applies as for a crash (here: one restart, which stalls too, then the set fails)
+TEST(Launcher, AProcessWhoseMainLoopStallsIsKilledAndRestarted) {
+  testing::TempDir dir;
+  const auto config = dir.path() / "stall.yaml";
+  std::ofstream(config) << "stall_after_ms: 2000\nstall_timeout_ms: 500\n";
+  const auto set = dir.path() / "set.yaml";
+  std::ofstream(set) << "name: t\nhealth_timeout_s: 1\nprocesses:\n"
+                     << "  - {name: stuck, executable: " << STALL_SERVICE_EXE
+                     << ", args: [--config, " << config.string()
+                     << "], restart: on-failure, max_restarts: 1, restart_delay_ms: 100}\n";
+  std::string out;
+  const int64_t t0 = services::Clock::steady_ns();
+  const int code = testing::run_command(
+      {QUADNAV_EXE, "launch", set.string(), "--run-dir", (dir.path() / "run").string(), "--domain",
+       std::to_string(testing::domains::kLauncherStall), "--duration", "30"},
+      &out);
+  EXPECT_EQ(code, 1) << out;
+  EXPECT_LT(static_cast<double>(services::Clock::steady_ns() - t0) * 1e-9, 25.0);
+  EXPECT_THAT(out, HasSubstr("stuck reports failure: main loop 'work' stalled: no turn for"));
+  EXPECT_THAT(out, HasSubstr("still runs: killing it"));
+  EXPECT_THAT(
+      out,
+      HasSubstr(
+          "required process stuck was killed 1.0 s after it reported 'main loop 'work' stalled"));
+  const std::vector<Event> events = read_events(dir.path() / "run");
+  EXPECT_EQ(count(events, "failed", "stuck"), 2);
+  EXPECT_EQ(count(events, "stuck", "stuck"), 2);
+  EXPECT_EQ(count(events, "restarting", "stuck"), 1);
+  EXPECT_EQ(count(events, "ready", "stuck"), 2);
+  for (const auto& e : events) {
+    if (e.kind == "started") {
+      EXPECT_FALSE(testing::process_alive(e.pid)) << e.pid;
+    }
+  }
+}
+
 TEST(Launcher, BadLaunchFilesStartNothing) {
   testing::TempDir dir;
   const auto missing_exe = dir.path() / "missing_exe.yaml";

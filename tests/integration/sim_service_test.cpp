@@ -245,13 +245,14 @@ TEST(SimService, AStoppedSimSleepsThoughACommandIsWaiting) {
 }
 
 // running in lockstep with no controller, so waiting for the first tick's command, with an
-// episode/control sample in that it handles at the next tick: it sleeps out the wait
+// episode/control sample in that it handles at the next tick: it sleeps out the wait, and
+// its heartbeat goes on through it (a wait of the whole 30 s would read as a stalled loop)
 TEST(SimService, WaitingOnADeadControllerItSleepsThoughAControlSampleIsWaiting) {
   constexpr uint32_t domain = testing::domains::kSimServiceDeadController;
   testing::TempDir dir;
   const auto config = dir.path() / "sim.yaml";
   std::ofstream(config) << "mode: lockstep\nclock: sim\nscene_seed: 1000\n"
-                           "lockstep_timeout_ms: 30000\n";
+                           "lockstep_timeout_ms: 30000\nstall_timeout_ms: 1200\n";
   const std::string dom = std::to_string(domain);
   testing::ChildProcess sim({SIM_SERVICE_EXE, "--domain", dom, "--dds-config", "loopback",
                              "--config", config.string(), "--log-level", "error"},
@@ -263,6 +264,8 @@ TEST(SimService, WaitingOnADeadControllerItSleepsThoughAControlSampleIsWaiting) 
   Topic<msg::EpisodeControl> control_t(p);
   Reader<msg::GroundTruth> truth(p, truth_t, &rejects);
   Writer<msg::EpisodeControl> control(p, control_t, HeaderStamp{"test", nullptr});
+  Topic<msg::Health> health_t(p);
+  Reader<msg::Health> health(p, health_t, &rejects, TopicTraits<msg::Health>::kQos, 64);
   msg::GroundTruth gt{};
   ASSERT_TRUE(wait_until([&] { return truth.take_latest(gt); }, std::chrono::seconds(30)))
       << "the sim did not start stepping";
@@ -271,7 +274,16 @@ TEST(SimService, WaitingOnADeadControllerItSleepsThoughAControlSampleIsWaiting) 
   stop.command = quadnav_msg_EPISODE_STOP;
   control.publish(stop);
   std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  msg::Health h{};
+  while (health.take(h)) {
+  }
   EXPECT_LT(cpu_over_window(sim.pid()), kSleepingCpuS);
+  int ready = 0;
+  while (health.take(h)) {
+    EXPECT_NE(h.state, quadnav_msg_HEALTH_FAILED) << field_view(h.message);
+    ready += h.state == quadnav_msg_HEALTH_READY ? 1 : 0;
+  }
+  EXPECT_GE(ready, 3);
   // still waiting on the first command: no tick went by
   while (truth.take(gt)) {
   }

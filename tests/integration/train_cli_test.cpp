@@ -403,13 +403,23 @@ TEST(TrainNav, SaysWhatItTrainsRefusesAnUnknownTeacherAndItsPolicyEvaluates) {
                         &output, {}, std::chrono::seconds(120)),
             0)
       << output;
-  EXPECT_NE(output.find("2 episodes (scene seeds 900000..900001): success"), std::string::npos)
+  EXPECT_NE(output.find("2 episodes (scene seeds 960000..960001): success"), std::string::npos)
       << output;
   // one row per episode, in seed order
   const std::string rows = testing::read_text(csv);
-  EXPECT_EQ(rows.rfind("seed,outcome,steps,spl,collisions,geodesic_m\n900000,", 0), 0u) << rows;
-  EXPECT_NE(rows.find("\n900001,"), std::string::npos) << rows;
+  EXPECT_EQ(rows.rfind("seed,outcome,steps,spl,collisions,geodesic_m\n960000,", 0), 0u) << rows;
+  EXPECT_NE(rows.find("\n960001,"), std::string::npos) << rows;
   EXPECT_EQ(std::count(rows.begin(), rows.end(), '\n'), 3) << rows;
+  EXPECT_EQ(output.find("validation scenes"), std::string::npos) << output;
+  // by default unseen scenes; on the validation scenes a checkpoint was picked on, a note
+  ASSERT_EQ(run_command({QUADNAV_EXE, "eval", "nav", "--model", model, "--episodes", "1",
+                         "--first-seed", "900000"},
+                        &output, {}, std::chrono::seconds(120)),
+            0)
+      << output;
+  EXPECT_NE(output.find("are train nav's validation scenes, which picked the checkpoint"),
+            std::string::npos)
+      << output;
   EXPECT_NE(
       run_command({QUADNAV_EXE, "eval", "nav", "--model", model, "--temperature", "0.5"}, &output),
       0);

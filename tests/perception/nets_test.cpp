@@ -7,6 +7,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <numeric>
 #include <random>
 #include <thread>
@@ -317,6 +318,32 @@ TEST(Gae, MatchesAHandComputedRollout) {
   EXPECT_NEAR(adv[1], d1, 1e-6);
   EXPECT_NEAR(adv[0], d0 + 0.9 * 0.5 * d1, 1e-6);
   EXPECT_NEAR(ret[0], adv[0] + 0.5, 1e-6);
+}
+
+TEST(Gae, AnEpisodeCutByTheStepLimitBootstrapsFromTheStateItWasCutIn) {
+  // as above, but step 1 is a timeout in a state valued 2.0: its target is r + gamma * 2.0,
+  // and the trace still stops there (step 0 sees step 1's delta, not step 2's)
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const std::vector<float> cuts{nan, 2.0f, nan};
+  std::vector<float> adv;
+  std::vector<float> ret;
+  compute_gae({1, 0, 2}, {0.5f, 0.4f, 0.3f}, {0, 1, 0}, 1.0f, 0.9, 0.5, &adv, &ret, &cuts);
+  const double d2 = 2 + 0.9 * 1.0 - 0.3;
+  const double d1 = 0 + 0.9 * 2.0 - 0.4;  // cut, not ended: the state still had a future
+  const double d0 = 1 + 0.9 * 0.4 - 0.5;
+  EXPECT_NEAR(adv[2], d2, 1e-6);
+  EXPECT_NEAR(adv[1], d1, 1e-6);
+  EXPECT_NEAR(adv[0], d0 + 0.9 * 0.5 * d1, 1e-6);
+  EXPECT_NEAR(ret[1], adv[1] + 0.4, 1e-6);
+  // a NaN cut is an ending: the same as no cuts at all
+  const std::vector<float> none(3, nan);
+  std::vector<float> adv_none;
+  std::vector<float> ret_none;
+  compute_gae({1, 0, 2}, {0.5f, 0.4f, 0.3f}, {0, 1, 0}, 1.0f, 0.9, 0.5, &adv_none, &ret_none,
+              &none);
+  EXPECT_NEAR(adv_none[1], 0 - 0.4, 1e-6);
+  EXPECT_THROW(compute_gae({1, 0}, {0.5f, 0.4f}, {0, 1}, 1.0f, 0.9, 0.5, &adv, &ret, &cuts),
+               std::invalid_argument);
 }
 
 CheckpointMeta nav_meta() {

@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "quadnav/services/dds_config.hpp"
+#include "quadnav/services/health.hpp"
 #include "quadnav/services/logging.hpp"
 #include "test_support.hpp"
 
@@ -109,6 +110,66 @@ TEST_F(DdsTest, WaitSetTimesOutThenWakesOnDataAndOnGuard) {
   EXPECT_GE(ws.wait(std::chrono::seconds(5)), 1);
   EXPECT_TRUE(guard.triggered());
   t.join();
+}
+
+// A loop that stops beating turns a ready service's health FAILED, naming the loop; a beat
+// puts its own state back; a loop that ended is not watched.
+TEST_F(DdsTest, HealthSaysFailedWhileAWatchedLoopStallsAndReadyOnceItTurns) {
+  Participant p(testing::domains::kHealthStall, testing::loopback_config());
+  Topic<msg::Health> topic(p);
+  Reader<msg::Health> reader(p, topic, &rejects_, TopicTraits<msg::Health>::kQos, 64);
+  HealthReporter health(p, "stall-unit", "dds_test", rejects_, std::chrono::milliseconds(50), log_,
+                        std::chrono::milliseconds(500));
+  ASSERT_TRUE(wait_until([&] { return reader.matched() == 1; }, std::chrono::seconds(5)));
+  msg::Health h{};
+  auto next_state = [&](quadnav_msg_HealthState want, std::chrono::milliseconds within) {
+    return wait_until(
+        [&] {
+          while (reader.take(h)) {
+            if (h.state == want) return true;
+          }
+          return false;
+        },
+        within);
+  };
+  auto loop = std::make_unique<HealthReporter::Loop>(health, "work");
+  health.set_state(quadnav_msg_HEALTH_READY, "working");
+  // beating every 50 ms for 1.5 s: never FAILED
+  const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(1500);
+  int ready = 0;
+  int64_t last_beat_ns = 0;
+  while (std::chrono::steady_clock::now() < until) {
+    loop->beat();
+    last_beat_ns = Clock::steady_ns();
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    while (reader.take(h)) {
+      EXPECT_NE(h.state, quadnav_msg_HEALTH_FAILED) << field_view(h.message);
+      ready += h.state == quadnav_msg_HEALTH_READY ? 1 : 0;
+    }
+  }
+  EXPECT_GT(ready, 10);
+  // stalled: FAILED within the timeout and two periods, the loop named
+  ASSERT_TRUE(next_state(quadnav_msg_HEALTH_FAILED, std::chrono::seconds(3)));
+  EXPECT_GE(Clock::steady_ns() - last_beat_ns, 500'000'000);
+  EXPECT_THAT(std::string(field_view(h.message)),
+              ::testing::HasSubstr("main loop 'work' stalled: no turn for"));
+  EXPECT_EQ(health.state(), quadnav_msg_HEALTH_READY);  // the service's own state is kept
+  loop->beat();
+  ASSERT_TRUE(next_state(quadnav_msg_HEALTH_READY, std::chrono::seconds(3)));
+  EXPECT_EQ(field_view(h.message), "working");
+  // a loop that ended is not stalled, however long ago it beat
+  loop.reset();
+  std::this_thread::sleep_for(std::chrono::milliseconds(800));
+  while (reader.take(h)) EXPECT_EQ(h.state, quadnav_msg_HEALTH_READY) << field_view(h.message);
+  // nor is a service that is stopping
+  HealthReporter::Loop quiet(health, "quiet");
+  health.set_state(quadnav_msg_HEALTH_STOPPING, "shutting down");
+  std::this_thread::sleep_for(std::chrono::milliseconds(800));
+  while (reader.take(h)) EXPECT_NE(h.state, quadnav_msg_HEALTH_FAILED) << field_view(h.message);
+  // a loop made before the service was ready is watched from the moment it is, not before
+  health.set_state(quadnav_msg_HEALTH_READY, "again");
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  while (reader.take(h)) EXPECT_NE(h.state, quadnav_msg_HEALTH_FAILED) << field_view(h.message);
 }
 
 TEST_F(DdsTest, ParticipantsOnOneDomainShareItAndOutliveEachOther) {

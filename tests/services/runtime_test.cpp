@@ -177,6 +177,18 @@ TEST(ServiceApp, CheckValidatesTheConfigAndStartsNothing) {
   CountingBody bad_flag;
   EXPECT_EQ(run_with({"check_service", "--domian", "3", "--check"}, bad_flag), kExitUsage);
   EXPECT_EQ(bad_flag.configured, 0);
+
+  // a heartbeat timeout shorter than a loop's slice would fire between its turns; 0 is off
+  const std::string short_stall = (dir.path() / "stall.yaml").string();
+  std::ofstream(short_stall) << "stall_timeout_ms: 200\n";
+  CountingBody stall;
+  EXPECT_EQ(run_with({"check_service", "--config", short_stall, "--check"}, stall, &out),
+            kExitUsage);
+  EXPECT_THAT(out, HasSubstr("key 'stall_timeout_ms'"));
+  EXPECT_THAT(out, HasSubstr("200 ms is below 500 ms (0 turns the check off)"));
+  std::ofstream(short_stall) << "stall_timeout_ms: 0\n";
+  CountingBody off;
+  EXPECT_EQ(run_with({"check_service", "--config", short_stall, "--check"}, off), kExitOk);
 }
 
 }  // namespace

@@ -122,6 +122,15 @@ TEST(SceneGenerator, ScenesArePinnedAcrossMachines) {
   EXPECT_EQ(fnv1a(dynamic), 95558962439023603u);
 }
 
+TEST(SceneGenerator, StraightPathScenesArePinnedAcrossMachines) {
+  // table4's straight paths, as ScenesArePinnedAcrossMachines (until 2026-12-24 two draws sat
+  // in one call's arguments, whose order another compiler may choose otherwise)
+  StraightPathOptions o;
+  o.seed = 2000000;
+  const std::string text = scene_to_yaml(generate_straight_path_scene(o));
+  EXPECT_EQ(fnv1a(text), 553679171922506298u);
+}
+
 TEST(SceneGenerator, DifferentSeedsGiveDifferentScenes) {
   const std::string a = scene_to_yaml(generate_scene(options_for(1)));
   const std::string b = scene_to_yaml(generate_scene(options_for(2)));
@@ -774,6 +783,10 @@ TEST(SceneIo, MalformedSpecsAreRejectedNamingFileAndKey) {
        "out of range [0, 4]"},
       {"empty bounds", "bounds_max_m: {x: 6, y: 4}", "bounds_max_m: {x: 6, y: 0}",
        "'bounds_max_m.y'", "must be greater than bounds_min_m.y"},
+      {"a floor of 7 km", "bounds_max_m: {x: 6, y: 4}", "bounds_max_m: {x: 7000, y: 4}",
+       "'bounds_max_m.x'", "the floor is 7000 m along x; at most 200 m"},
+      {"a grid of a billion cells", "seed: 7\n", "seed: 7\ngrid_resolution_m: 0.0001\n",
+       "'grid_resolution_m'", "make 2.4e+09 of them on the 6 x 4 m floor; at most 1.6e+07"},
       {"other format version", "format: quadnav-scene-1", "format: quadnav-scene-2", "'format'",
        "unsupported scene format 'quadnav-scene-2'; this reader reads 'quadnav-scene-1'"},
       {"not YAML", "seed: 7\n", "seed: [7\n", "bad.yaml", "not valid YAML"},

@@ -77,6 +77,11 @@ inline constexpr uint32_t kSimServiceDeadController = 142;
 inline constexpr uint32_t kControllerKalmanReset = 143;
 // integration/launcher_test: an optional process that never becomes healthy
 inline constexpr uint32_t kLauncherOptional = 144;
+// services/dds_test: a health loop that stops beating; integration/launcher_test and
+// deploy_test: a stalled process under the launcher and under systemd's watchdog
+inline constexpr uint32_t kHealthStall = 145;
+inline constexpr uint32_t kLauncherStall = 146;
+inline constexpr uint32_t kSystemdStall = 147;
 /// `quadnav bench` workers use kBenchFirst + k; each test gets its own block of 4
 /// (0, 4, 8: the bench tests; 12: the hung worker; 16: the held domain; 20, 24: runs that
 /// repeat; 28, 29: attached sets running other policies)

@@ -156,13 +156,15 @@ std::string episode_key(const EpisodeJob& j);
 /// scenes, the controller, the services' timing, the shipped models), so that a rerun on a folder
 /// recorded before it is refused instead of mixing two versions' results. docs/benchmark.md
 /// lists each revision.
-inline constexpr int kEpisodeRevision = 3;
+inline constexpr int kEpisodeRevision = 4;
 
 /// Success: within 2 x 0.4875 m of the goal (Ren et al. 2023, section 5.1.3).
 inline constexpr double kBenchSuccessRadiusM = 2 * 0.4875;
 
 /// Ends an episode whose robot has stopped against something: after the first 20 s, under
-/// 0.15 m travelled in the last 15 s of sim time with a collision in that window. It remembers
+/// 0.15 m travelled in the last 15 s of sim time with a collision in that window (a contact's
+/// start, or a contact held through a front frame: the benchmark calls collision() for both,
+/// since revision 4). It remembers
 /// the body of the latest collision, so the reason names what the robot was stuck against
 /// (a person, a piece of furniture, a wall).
 class StuckDetector {

@@ -49,8 +49,12 @@ class Supervisor final {
     int64_t started_ns = 0;
     int64_t restart_at_ns = 0;  // when a pending restart is due; 0: none pending
     int64_t last_health_ns = 0;
-    bool gone = false;             // exited and will not be restarted
-    bool ready_timed_out = false;  // killed for not reporting ready in time; not yet reaped
+    bool gone = false;  // exited and will not be restarted
+    // why this launcher killed it (no ready in time, no health, a failure it did not exit
+    // on), until it is reaped; empty: not killed by the launcher
+    std::string killed_for;
+    int64_t failed_since_ns = 0;  // the first of the FAILED samples it sends now; 0: none
+    std::string failure;          // what that sample said
   };
 
   void start(Child& child);

@@ -43,7 +43,7 @@ struct TrainOptions {
 struct EvalNavOptions {
   std::string model;  ///< empty: the privileged planner
   int episodes = 20;
-  uint64_t first_seed = 900000;
+  uint64_t first_seed = 960000;  ///< unseen scenes; 900000-900039 are train nav's validation
   bool sample = false;
   double temperature = 1.0;        ///< with sample: softmax(logits / temperature)
   int substeps = 4;                ///< physics steps per action (NavEnvConfig::substeps)

@@ -51,10 +51,16 @@ struct NavTrainConfig {
 NavTrainConfig nav_profile(const std::string& name);
 
 /// Generalised advantage estimates for one environment's rollout. `dones[t]` is true when the
-/// episode ended at step t; `last_value` bootstraps the step after the rollout.
+/// episode ended at step t; `last_value` bootstraps the step after the rollout. An episode cut
+/// off by the step limit did not end where the task did: `cut_values` (when given) holds, at
+/// such a step, the value of the state it was cut in, and NaN elsewhere. That step bootstraps
+/// from it (r + gamma V(s_T)) while the trace still stops there; without it a timeout would
+/// read as a state worth nothing, and the same state worth more steps earlier (the policy sees
+/// no clock), a biased target for the last hundred steps of every timed-out episode.
 void compute_gae(const std::vector<float>& rewards, const std::vector<float>& values,
                  const std::vector<uint8_t>& dones, float last_value, double gamma, double lambda,
-                 std::vector<float>* advantages, std::vector<float>* returns);
+                 std::vector<float>* advantages, std::vector<float>* returns,
+                 const std::vector<float>* cut_values = nullptr);
 
 /// Greedy episodes of a policy (or of the planner when `net` is null) on scenes from seeds
 /// first_seed, first_seed + 1, ...

@@ -42,7 +42,7 @@ class ServiceContext final {
  public:
   ServiceContext(const ServiceOptions& options, const std::string& service, Clock::Kind clock,
                  Logger logger, const std::string& dds_config,
-                 std::chrono::milliseconds health_period);
+                 std::chrono::milliseconds health_period, std::chrono::milliseconds stall_timeout);
   ~ServiceContext();
   ServiceContext(const ServiceContext&) = delete;
   ServiceContext& operator=(const ServiceContext&) = delete;
