@@ -73,6 +73,7 @@ void SimWorld::reset(const Scene& scene, uint64_t seed) {
   travelled_m_ = 0.0;
   next_relocation_m_ = scene.dynamic.relocate_every_m;
   touching_.clear();
+  feet_down_.clear();
   grid_ = std::make_unique<OccupancyGrid>(scene_);
 
   robot_ = nullptr;
@@ -205,10 +206,13 @@ StepResult SimWorld::step() {
 std::vector<Collision> SimWorld::collect_collisions() {
   std::vector<Collision> out;
   std::vector<std::pair<int, std::string>> now;
+  feet_down_.assign(feet_links_.size(), false);
   for (const Contact& c : physics_->contacts()) {
     if (c.robot_link < 0) continue;
-    const bool is_foot =
-        std::find(feet_links_.begin(), feet_links_.end(), c.robot_link) != feet_links_.end();
+    const auto foot = std::find(feet_links_.begin(), feet_links_.end(), c.robot_link);
+    const bool is_foot = foot != feet_links_.end();
+    // a foot down on anything, the floor included: ground truth's contact flags
+    if (is_foot) feet_down_[static_cast<size_t>(foot - feet_links_.begin())] = true;
     if (c.other == Contact::Other::kFloor && is_foot) continue;
     Collision col;
     col.robot_link = model_->links[c.robot_link].name;
@@ -371,12 +375,13 @@ BodyState SimWorld::ground_truth() const {
     s.world_from_body = robot_->base_pose();
     s.v_world_mps = robot_->base_velocity_world();
     s.omega_body_rad_s = s.world_from_body.linear().transpose() * robot_->base_omega_world();
-    for (int link : feet_links_) {
+    for (size_t k = 0; k < feet_links_.size(); ++k) {
+      const int link = feet_links_[k];
       s.feet_world_m.push_back(link >= 0 ? Eigen::Vector3d(robot_->link_pose(link).translation())
                                          : Eigen::Vector3d::Zero());
-      bool contact = false;
-      for (const auto& [touching_link, other] : touching_) contact |= touching_link == link;
-      s.foot_contact.push_back(contact);
+      // until 2026-12-24 taken from the collisions, which leave the floor out: a foot read as
+      // down only when it stood on an object
+      s.foot_contact.push_back(k < feet_down_.size() && feet_down_[k]);
     }
   } else {
     s.world_from_body = abstract_pose();

@@ -144,6 +144,10 @@ TEST(SimWorld, AFootOnAnObjectIsACollisionAndOnTheFloorIsNot) {
     world.set_joint_targets(stand(40, 1));
     EXPECT_TRUE(world.step().collisions.empty()) << "standing on the floor is not a collision";
   }
+  // but the feet are down, as ground truth says
+  const std::vector<bool> down = world.ground_truth().foot_contact;
+  ASSERT_EQ(down.size(), 4u);
+  for (size_t leg = 0; leg < 4; ++leg) EXPECT_TRUE(down[leg]) << "foot " << leg;
   const Eigen::Vector3d foot = world.ground_truth().feet_world_m[0];
   scene.objects.push_back(box("ycb_foam_brick", {0.075, 0.05, 0.05}, {foot.x(), foot.y(), 0.025}));
   world.reset(scene, 1);  // the FR foot now comes down on the brick

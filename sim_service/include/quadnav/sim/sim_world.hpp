@@ -187,6 +187,7 @@ class SimWorld final {
   int ray_abstract_ = -1;
   std::vector<int> feet_links_;                        // FR, FL, HR, HL
   std::vector<std::pair<int, std::string>> touching_;  // pairs in contact last step
+  std::vector<bool> feet_down_;  // per foot (feet_links_): touching anything last step
 };
 
 }  // namespace quadnav::sim
