@@ -962,7 +962,12 @@ std::string StuckDetector::update(double t_s, const Eigen::Vector2d& xy) {
       (recent_.back().second - recent_.front().second).norm() >= 0.15) {
     return {};
   }
-  return fmt::format("stuck against {} for 15 s", last_body_.empty() ? "an obstacle" : last_body_);
+  if (last_body_.empty()) return "stuck against an obstacle for 15 s";
+  // the sim names a contact "link:body"; the reason names the body first
+  const size_t colon = last_body_.rfind(':');
+  if (colon == std::string::npos) return fmt::format("stuck against {} for 15 s", last_body_);
+  return fmt::format("stuck against {} ({}) for 15 s", last_body_.substr(colon + 1),
+                     last_body_.substr(0, colon));
 }
 
 std::string valid_utf8(const std::string& s) {

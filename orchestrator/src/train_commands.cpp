@@ -2,11 +2,13 @@
 
 #include <signal.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <functional>
 #include <iostream>
+#include <limits>
 #include <map>
 #include <sstream>
 
@@ -124,6 +126,11 @@ void plot_foothold_curve(const fs::path& out_dir) {
   std::vector<plot::Series> series;
   series.push_back(
       {"training accuracy", numbers(rows["samples"]), numbers(rows["accuracy"]), plot::palette(0)});
+  // NaN where not logged (the first update, a log begun before the column): not drawn
+  std::vector<double> unseen = numbers(rows["unseen_accuracy"]);
+  unseen.resize(rows["samples"].size(), std::numeric_limits<double>::quiet_NaN());
+  series.push_back({"accuracy on new samples, before training on them", numbers(rows["samples"]),
+                    unseen, plot::palette(3)});
   series.push_back({"collision-free steps", numbers(rows["samples"]),
                     numbers(rows["success_share"]), plot::palette(2)});
   series.push_back({"loss", numbers(rows["samples"]), numbers(rows["loss"]), plot::palette(1)});
@@ -773,10 +780,14 @@ int train_foothold_command(const TrainOptions& o, const std::string& command_lin
     } else if (r.event == "classes") {
       std::cerr << fmt::format("classes from the first {} samples: {}\n", r.samples, r.path);
     } else if (r.event == "update" || r.event == "snapshot") {
+      const std::string unseen =
+          std::isfinite(r.unseen_accuracy)
+              ? fmt::format(", accuracy on the new samples before it {:.2f}", r.unseen_accuracy)
+              : "";
       std::cerr << fmt::format(
-          "{} at {} samples: loss {:.3f}, training accuracy {:.2f}, "
+          "{} at {} samples: loss {:.3f}, training accuracy {:.2f}{}, "
           "collision-free steps {:.2f}, {:.0f} s -> {}\n",
-          r.event, r.samples, r.loss, r.accuracy, r.success_share, r.elapsed_s, r.path);
+          r.event, r.samples, r.loss, r.accuracy, unseen, r.success_share, r.elapsed_s, r.path);
     } else {
       std::cerr << r.event << "\n";
     }

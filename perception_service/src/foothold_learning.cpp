@@ -65,23 +65,55 @@ FootholdStep FootholdCollector::next_step(const FootholdNet* policy,
 
 namespace {
 
+constexpr const char* kLogHeader =
+    "event,samples,steps,success_share,loss,accuracy,elapsed_s,path,unseen_accuracy";
+
 void append_csv(const fs::path& file, const FootholdLogRow& r) {
-  const bool fresh = !fs::exists(file);
+  // a log begun before unseen_accuracy was logged keeps its columns
+  bool with_unseen = true;
+  if (fs::exists(file)) {
+    std::ifstream in(file);
+    std::string header;
+    std::getline(in, header);
+    with_unseen = header.empty() || header == kLogHeader;
+  }
+  const bool fresh = !fs::exists(file) || fs::file_size(file) == 0;
   std::ofstream out(file, std::ios::app);
   if (!out)
     throw std::runtime_error(fmt::format("{}: cannot append to the training log", file.string()));
-  if (fresh) out << "event,samples,steps,success_share,loss,accuracy,elapsed_s,path\n";
-  out << fmt::format("{},{},{},{:.4f},{:.5f},{:.4f},{:.1f},{}\n", r.event, r.samples, r.steps,
+  if (fresh) out << kLogHeader << "\n";
+  out << fmt::format("{},{},{},{:.4f},{:.5f},{:.4f},{:.1f},{}", r.event, r.samples, r.steps,
                      r.success_share, r.loss, r.accuracy, r.elapsed_s, r.path);
+  if (with_unseen) out << fmt::format(",{:.4f}", r.unseen_accuracy);
+  out << "\n";
 }
 
-// images and class labels of the first n samples
-void training_set(const std::vector<records::FootholdSample>& buffer, size_t n,
+// share of the images whose most likely class is their label
+double classifier_accuracy(const FootholdNet& net, const std::vector<uint8_t>& gray,
+                           const std::vector<int64_t>& labels) {
+  if (labels.empty()) return std::numeric_limits<double>::quiet_NaN();
+  const size_t pixels = gray.size() / labels.size();
+  const int classes = net.spec().classes;
+  constexpr size_t kChunk = 256;
+  size_t right = 0;
+  for (size_t at = 0; at < labels.size(); at += kChunk) {
+    const size_t n = std::min(kChunk, labels.size() - at);
+    const std::vector<float> logits = net.logits(gray.data() + at * pixels, static_cast<int>(n));
+    for (size_t i = 0; i < n; ++i) {
+      const auto row = logits.begin() + static_cast<std::ptrdiff_t>(i * classes);
+      right += std::max_element(row, row + classes) - row == labels[at + i] ? 1 : 0;
+    }
+  }
+  return static_cast<double>(right) / static_cast<double>(labels.size());
+}
+
+// images and class labels of samples [first, n)
+void training_set(const std::vector<records::FootholdSample>& buffer, size_t first, size_t n,
                   const std::vector<double>& classes, int side, CounterfactualRule rule,
                   std::vector<uint8_t>* gray, std::vector<int64_t>* labels) {
   gray->clear();
   labels->clear();
-  for (size_t i = 0; i < n && i < buffer.size(); ++i) {
+  for (size_t i = first; i < n && i < buffer.size(); ++i) {
     const auto& s = buffer[i];
     if (static_cast<int>(s.width()) != side || static_cast<int>(s.height()) != side ||
         s.gray().size() != static_cast<size_t>(side) * side || s.offset_m_size() != 6) {
@@ -213,10 +245,22 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     meta.extra["classes_from_first_samples"] = std::to_string(classes_from);
     n.save(path.string(), meta, with_optimizer);
   };
+  // the samples the net was last trained on: those after them are new to it
+  size_t trained_on = 0;
   auto update = [&](size_t n_samples) {
     std::vector<uint8_t> gray;
     std::vector<int64_t> labels;
-    training_set(buffer, n_samples, classes, side, c.counterfactual_rule, &gray, &labels);
+    // before it learns them: the net on the samples collected since its last update
+    double unseen = std::numeric_limits<double>::quiet_NaN();
+    if (meta.updates > 0 && n_samples > trained_on) {
+      training_set(buffer, trained_on, n_samples, classes, side, c.counterfactual_rule, &gray,
+                   &labels);
+      unseen = classifier_accuracy(*net, gray, labels);
+      meta.extra["unseen_accuracy"] =
+          fmt::format("{:.4f} on samples {}-{}, before the update that trained on them", unseen,
+                      trained_on, n_samples - 1);
+    }
+    training_set(buffer, 0, n_samples, classes, side, c.counterfactual_rule, &gray, &labels);
     const UpdateStats st =
         net->train(gray, labels, c.train, c.seed + n_samples, [&](int epoch, double, double) {
           if (progress) progress(fmt::format("update at {}", n_samples), epoch, c.train.epochs);
@@ -229,6 +273,7 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
                       buffer.size()));
     }
     ++meta.updates;
+    trained_on = n_samples;
     save(*net, latest, n_samples, true);
     FootholdLogRow row;
     row.event = "update";
@@ -238,6 +283,7 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
         steps_walked() ? 1.0 - static_cast<double>(steps_collided()) / steps_walked() : 0.0;
     row.loss = st.policy_loss;
     row.accuracy = st.accuracy;
+    row.unseen_accuracy = unseen;
     row.elapsed_s = elapsed();
     row.path = latest.string();
     append_csv(log_file, row);
@@ -305,6 +351,7 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     const auto from = net->meta().extra.find("classes_from_first_samples");
     if (from != net->meta().extra.end()) classes_from = std::stoull(from->second);
     meta.updates = net->meta().updates;
+    trained_on = net->meta().trained_samples;
   } else if (static_cast<int>(buffer.size()) >= c.warmup_samples) {
     if (classes.empty()) pick_classes();
     net = std::make_unique<FootholdNet>(c.net, c.seed);
@@ -434,7 +481,7 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     FootholdNet snap(c.net, c.seed + static_cast<uint64_t>(n));
     std::vector<uint8_t> gray;
     std::vector<int64_t> labels;
-    training_set(buffer, static_cast<size_t>(n), classes, side, c.counterfactual_rule, &gray,
+    training_set(buffer, 0, static_cast<size_t>(n), classes, side, c.counterfactual_rule, &gray,
                  &labels);
     // as many optimiser steps as the main run spent on its updates, at least one pass a round
     ClassifierTrainConfig tc = c.train;

@@ -701,14 +701,15 @@ class SimService final : public ServiceBody {
 
   void publish_events(const StepResult& r) {
     for (const Collision& c : r.collisions) {
-      if (std::find(held_.begin(), held_.end(), c.other) == held_.end()) held_.push_back(c.other);
+      std::string pair = c.robot_link + ":" + c.other;
+      if (std::find(held_.begin(), held_.end(), pair) == held_.end()) held_.push_back(pair);
       if (!c.started) continue;
       msg::EpisodeEvent e{};
       e.episode_id = episode_id_;
       e.kind = quadnav_msg_EVENT_COLLISION;
       e.tick = world_->tick();
       for (int i = 0; i < 3; ++i) e.p_world_m[i] = c.point_world_m[i];
-      set_field(e.other, c.robot_link + ":" + c.other);
+      set_field(e.other, pair);
       e.magnitude = c.impulse_ns;
       publish_event(e);
     }
@@ -755,7 +756,7 @@ class SimService final : public ServiceBody {
   double next_front_s_ = 0, next_foothold_s_ = 0, next_imu_s_ = 0, next_truth_s_ = 0,
          next_clock_s_ = 0;
   uint64_t front_frames_ = 0, foothold_frames_ = 0;
-  std::vector<std::string> held_;  // bodies touched since the last front frame
+  std::vector<std::string> held_;  // "link:body" contacts since the last front frame
   uint64_t front_frame_tick_ = 0, foothold_frame_tick_ = 0;  // the tick each frame was taken at
   uint64_t nav_answered_ = 0, foothold_answered_ = 0;  // newest frame ids answered or given up
   uint64_t nav_received_ = 0, foothold_received_ = 0;  // newest frame ids whose answer came in

@@ -7,6 +7,7 @@
 #include <sys/wait.h>
 
 #include <algorithm>
+#include <cmath>
 #include <csignal>
 #include <filesystem>
 #include <thread>
@@ -127,6 +128,30 @@ TEST(TrainFoothold, TheNominalClassIsNoAdaptationBesideTheFrequentPairs) {
   const std::string line = output.substr(at, output.find('\n', at) - at);
   EXPECT_EQ(std::count(line.begin(), line.end(), '('), 5) << line;
   EXPECT_TRUE(fs::exists(out / "foothold_policy.pt"));
+  // updates at 24, 32 and 40 samples: each after the first also scores the net on the 8
+  // samples it had not trained on, before it trains on them
+  const std::string log_text = testing::read_text(out / "foothold_log.csv");
+  EXPECT_EQ(log_text.substr(0, log_text.find('\n')),
+            "event,samples,steps,success_share,loss,accuracy,elapsed_s,path,unseen_accuracy");
+  std::vector<std::string> unseen;
+  for (size_t p = log_text.find("\nupdate,"); p != std::string::npos;
+       p = log_text.find("\nupdate,", p + 1)) {
+    const size_t end = log_text.find('\n', p + 1);
+    const std::string row = log_text.substr(p + 1, end - p - 1);
+    unseen.push_back(row.substr(row.rfind(',') + 1));
+  }
+  ASSERT_EQ(unseen.size(), 3u) << log_text;
+  EXPECT_EQ(unseen[0], "nan");
+  for (size_t k = 1; k < 3; ++k) {
+    const double a = std::stod(unseen[k]);
+    EXPECT_TRUE(a >= 0.0 && a <= 1.0) << unseen[k];
+    // 8 samples: a multiple of 1/8
+    EXPECT_NEAR(a * 8.0, std::round(a * 8.0), 1e-3) << unseen[k];
+  }
+  EXPECT_NE(output.find("update at 32 samples: loss "), std::string::npos) << output;
+  EXPECT_NE(output.find(", accuracy on the new samples before it "), std::string::npos) << output;
+  EXPECT_NE(testing::read_text(out / "foothold_policy.pt").find("extra.unseen_accuracy\t"),
+            std::string::npos);
   // the folder holds a 5-class run: the paper's 4 classes cannot continue it
   EXPECT_EQ(
       run_command({QUADNAV_EXE, "train", "foothold", "--profile", "test", "--out", out.string(),

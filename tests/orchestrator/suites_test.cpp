@@ -224,10 +224,10 @@ TEST(StuckDetector, EndsAnEpisodeStoppedAgainstABodyAndNamesTheBody) {
     d.collision(c + 0.99, "chair_2");
   }
   // then still, against a person: stuck once under 0.15 m in the 15 s window (t > 44.5)
-  d.collision(31.0, "person_1");
+  d.collision(31.0, "FR_shank:person_1");
   const double at = run_until(31.0, 60.0, walk);
   EXPECT_NEAR(at, 44.5, 0.02);
-  EXPECT_EQ(reason, "stuck against person_1 for 15 s");
+  EXPECT_EQ(reason, "stuck against person_1 (FR_shank) for 15 s");
 
   // still from the start: not before 20 s, and not without a collision in the window
   StuckDetector quiet;
@@ -238,6 +238,8 @@ TEST(StuckDetector, EndsAnEpisodeStoppedAgainstABodyAndNamesTheBody) {
   }
   quiet.collision(40.0, "");  // an unnamed body
   EXPECT_EQ(quiet.update(40.01, Eigen::Vector2d(1.0, 0.0)), "stuck against an obstacle for 15 s");
+  quiet.collision(40.02, "sofa_0");  // a body without its link
+  EXPECT_EQ(quiet.update(40.03, Eigen::Vector2d(1.0, 0.0)), "stuck against sofa_0 for 15 s");
 }
 
 TEST(PickJob, AWorkerKeepsToItsPolicyAndTwoStartOnTwo) {

@@ -9,6 +9,7 @@
 #include <array>
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <random>
@@ -247,7 +248,10 @@ struct FootholdLogRow {
   uint64_t steps = 0;
   double success_share = 0.0;  ///< collision-free steps / steps so far
   double loss = 0.0;
-  double accuracy = 0.0;
+  double accuracy = 0.0;  ///< on the samples trained on (training accuracy)
+  /// update: the net before it, on the samples collected since the previous update, which it
+  /// had not trained on (the generalisation check; NaN at the first update)
+  double unseen_accuracy = std::numeric_limits<double>::quiet_NaN();
   double elapsed_s = 0.0;
   std::string path;
 };
