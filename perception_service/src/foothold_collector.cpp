@@ -360,6 +360,10 @@ bool FootholdCollector::episode_over(const Eigen::Vector3d& p, double now_s) {
 
 const std::vector<uint8_t>& FootholdCollector::observe() {
   if (need_episode_) new_episode();
+  return observe_end();
+}
+
+const std::vector<uint8_t>& FootholdCollector::observe_end() {
   const auto& in = rig_.world().config().foothold.intrinsics;
   gray_.resize(static_cast<size_t>(in.width) * in.height);
   rig_.world().render_foothold(gray_.data());

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <random>
 #include <stdexcept>
 
@@ -304,6 +305,9 @@ std::string train_foothold_rl(const FootholdRlTrainConfig& c, const std::string&
     FootholdRlBatch b;
     std::vector<float> rewards, values;
     std::vector<uint8_t> dones;
+    // a fall ends the task; every other end (the path's end or goal, a timeout, the stuck
+    // window) cuts a walk that could go on: it bootstraps from the state it was cut in
+    std::vector<float> cut_values;
     uint64_t collided = 0, falls = 0, episodes = 0;
     double speed = 0.0;
     std::vector<float> logits, value;
@@ -326,6 +330,13 @@ std::string train_foothold_rl(const FootholdRlTrainConfig& c, const std::string&
       values.push_back(value[0]);
       rewards.push_back(static_cast<float>(foothold_rl_reward(step, c.reward)));
       dones.push_back(step.episode_end ? 1 : 0);
+      cut_values.push_back(std::numeric_limits<float>::quiet_NaN());
+      if (step.episode_end && !step.fell) {
+        const std::vector<uint8_t>& end = env.observe_end();
+        const auto end_proprio = proprio_observation(rig_proprio_state(env.rig()));
+        net->forward(end.data(), end_proprio.data(), 1, nullptr, &value);
+        cut_values.back() = value[0];
+      }
       collided += step.collided ? 1 : 0;
       falls += step.fell ? 1 : 0;
       episodes += step.episode_end ? 1 : 0;
@@ -346,7 +357,7 @@ std::string train_foothold_rl(const FootholdRlTrainConfig& c, const std::string&
       last_value = value[0];
     }
     compute_gae(rewards, values, dones, last_value, c.gamma, c.gae_lambda, &b.advantages,
-                &b.returns);
+                &b.returns, &cut_values);
     const UpdateStats st = net->ppo_update(b, c.ppo, c.seed + meta.updates);
     steps += static_cast<uint64_t>(b.n);
     ++meta.updates;

@@ -177,6 +177,37 @@ TEST(FootholdRlNet, PpoRaisesTheAdvantagedActionAndTheCheckpointRoundTrips) {
   }
 }
 
+// an RL trainer bootstraps a cut episode from the state it ended in: observe_end() shows that
+// lift-off without starting the next episode, which the next observe() still does
+TEST(FootholdRlEnv, AnEndedEpisodeCanBeObservedWhereItEndedBeforeTheNextBegins) {
+  const sim::RobotModel model =
+      sim::load_urdf(std::string(QUADNAV_ROBOTS_DIR) + "/mini_cheetah.urdf");
+  FootholdTrainConfig fc;
+  fc.episode_timeout_s = 2.0;  // a few steps of the straight path
+  fc.path_objects = 0;
+  FootholdCollector env(fc, model, 11);
+  env.observe();
+  const uint64_t first = env.episode();
+  FootholdStep step;
+  for (int k = 0; k < 40 && !step.episode_end; ++k) {
+    env.observe();
+    step = env.act(FrontOffsets{});
+  }
+  ASSERT_TRUE(step.episode_end);
+  ASSERT_FALSE(step.fell);
+  const double x_end = env.rig().pose().x();
+  const std::vector<uint8_t> end = env.observe_end();
+  EXPECT_EQ(env.episode(), first);
+  EXPECT_EQ(env.rig().pose().x(), x_end);
+  const auto& in = env.rig().world().config().foothold.intrinsics;
+  EXPECT_EQ(end.size(), static_cast<size_t>(in.width) * in.height);
+  // the same state renders the same image; the next observe() is a new episode's start
+  EXPECT_EQ(env.observe_end(), end);
+  env.observe();
+  EXPECT_EQ(env.episode(), first + 1);
+  EXPECT_LT(env.rig().pose().x(), x_end - 0.1);
+}
+
 TEST(FootholdRlEnv, TheRigsProprioceptionIsAcceptedAndStepsCarryTheirSpeed) {
   const sim::RobotModel model =
       sim::load_urdf(std::string(QUADNAV_ROBOTS_DIR) + "/mini_cheetah.urdf");

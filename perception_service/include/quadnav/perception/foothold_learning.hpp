@@ -178,6 +178,10 @@ class FootholdCollector final {
   /// next front-foot lift-off. The returned step carries the image of the last observe().
   const std::vector<uint8_t>& observe();
   FootholdStep act(const FrontOffsets& offsets);
+  /// After an act() that ended the episode: the image at the lift-off it ended on, without
+  /// starting the next episode (the next observe() still does). An RL trainer bootstraps an
+  /// episode cut by its path end, goal, timeout or stuck window from this state.
+  const std::vector<uint8_t>& observe_end();
   /// After observe(): walks the step once per class of `classes` (6 values a class), each on
   /// a forked copy of this process, and reports what each did. The rig itself does not move.
   /// Throws std::runtime_error when the process cannot fork; a copy that dies, or that has not
