@@ -140,6 +140,26 @@ void observe_all(std::vector<std::unique_ptr<NavEnvironment>>& envs, int side, i
   for (size_t e = 0; e < envs.size(); ++e) envs[e]->observe(&b->depth[e * px], &b->task[e * td]);
 }
 
+// the value the net gives now to environments `which` (before they reset): an episode the step
+// limit cut bootstraps from it
+void value_cut_states(const NavNet& net, std::vector<std::unique_ptr<NavEnvironment>>& envs,
+                      const std::vector<size_t>& which, int side, int task_dims,
+                      std::vector<std::vector<float>>* cut) {
+  if (which.empty()) return;
+  const size_t px = static_cast<size_t>(side) * side;
+  const auto td = static_cast<size_t>(task_dims);
+  Batch last;
+  last.depth.resize(which.size() * px);
+  last.task.resize(which.size() * td);
+  for (size_t k = 0; k < which.size(); ++k) {
+    envs[which[k]]->observe(&last.depth[k * px], &last.task[k * td]);
+  }
+  std::vector<float> values;
+  net.forward(last.depth.data(), last.task.data(), static_cast<int>(which.size()), nullptr,
+              &values);
+  for (size_t k = 0; k < which.size(); ++k) (*cut)[which[k]].back() = values[k];
+}
+
 std::string csv_header() {
   return "phase,iteration,env_steps,episodes,success,mean_return,collisions_per_step,spl,"
          "policy_loss,value_loss,entropy,approx_kl,clip_fraction,bc_accuracy,elapsed_s\n";
@@ -515,6 +535,7 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
     const int per_env = std::max(1, c.bc_steps / c.envs);
     std::vector<std::vector<float>> rewards(envs.size());
     std::vector<std::vector<uint8_t>> dones(envs.size());
+    std::vector<std::vector<float>> cut(envs.size());  // V(s_T) where the step limit cut
     const size_t first = bc_actions.size();
     NavLogRow row;
     row.phase = "bc";
@@ -535,10 +556,13 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
         bc_actions.push_back(expert);
         envs[e]->send(a, actions);
       }
+      std::vector<size_t> ended;
+      std::vector<size_t> timed_out;
       for (size_t e = 0; e < envs.size(); ++e) {
         const NavStep s = envs[e]->receive();
         rewards[e].push_back(s.reward);
         dones[e].push_back(s.done ? 1 : 0);
+        cut[e].push_back(std::numeric_limits<float>::quiet_NaN());
         collisions += s.collisions;
         ep_return[e] += s.reward;
         ++env_steps;
@@ -547,19 +571,28 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
           row.success += s.success ? 1.0 : 0.0;
           ret_sum += ep_return[e];
           ep_return[e] = 0.0;
-          envs[e]->new_episode();
+          ended.push_back(e);
+          if (s.timeout && !s.success) timed_out.push_back(e);
         }
       }
+      // as in PPO: the value head's targets bootstrap where the step limit cut
+      value_cut_states(*net, envs, timed_out, side, task_dims, &cut);
+      for (const size_t e : ended) envs[e]->new_episode();
       if (progress)
         progress(fmt::format("bc round {}/{}", bc_done + 1, c.bc_rounds), t + 1, per_env);
     }
-    // Monte-Carlo returns of what was executed, for the value head (samples are env-interleaved)
+    // Monte-Carlo returns of what was executed, for the value head (samples are env-interleaved);
+    // an episode cut by the step limit or by the round's end bootstraps from the value the net
+    // gives its last state now
+    observe_all(envs, side, task_dims, &obs);
+    std::vector<float> round_end;
+    net->forward(obs.depth.data(), obs.task.data(), c.envs, nullptr, &round_end);
     bc_returns.resize(bc_actions.size());
     for (size_t e = 0; e < envs.size(); ++e) {
       std::vector<float> adv;
       std::vector<float> ret;
       std::vector<float> zeros(rewards[e].size(), 0.0f);
-      compute_gae(rewards[e], zeros, dones[e], 0.0f, c.gamma, 1.0, &adv, &ret);
+      compute_gae(rewards[e], zeros, dones[e], round_end[e], c.gamma, 1.0, &adv, &ret, &cut[e]);
       for (size_t t = 0; t < ret.size(); ++t) bc_returns[first + t * envs.size() + e] = ret[t];
     }
     for (int epoch = 0; epoch < c.bc_epochs; ++epoch) {
@@ -639,18 +672,7 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
         }
       }
       // the states the step limit cut episodes in, valued before their environments reset
-      if (!timed_out.empty()) {
-        Batch last;
-        last.depth.resize(timed_out.size() * px);
-        last.task.resize(timed_out.size() * td);
-        for (size_t k = 0; k < timed_out.size(); ++k) {
-          envs[timed_out[k]]->observe(&last.depth[k * px], &last.task[k * td]);
-        }
-        std::vector<float> cut_values;
-        net->forward(last.depth.data(), last.task.data(), static_cast<int>(timed_out.size()),
-                     nullptr, &cut_values);
-        for (size_t k = 0; k < timed_out.size(); ++k) cut[timed_out[k]].back() = cut_values[k];
-      }
+      value_cut_states(*net, envs, timed_out, side, task_dims, &cut);
       for (const size_t e : ended) envs[e]->new_episode();
       if (progress)
         progress(fmt::format("ppo {}/{} rollout", ppo_done + 1, c.ppo_iterations), t + 1, T);
