@@ -96,7 +96,8 @@ quadnav_test(integration_train_cli_test SOURCES integration/train_cli_test.cpp
 quadnav_test(integration_dds_nav_env_test SOURCES integration/dds_nav_env_test.cpp
   LIBS quadnav_orchestrator DEPENDS sim_service TORCH)
 quadnav_test(integration_bench_test SOURCES integration/bench_test.cpp TIMEOUT 600 TORCH
-  LIBS quadnav_records DEPENDS quadnav sim_service controller_service perception_service quadnav_models)
+  LIBS quadnav_records DEPENDS quadnav sim_service controller_service perception_service
+  stall_service quadnav_models)
 quadnav_test(integration_deploy_test SOURCES integration/deploy_test.cpp
   DEPENDS sim_service controller_service perception_service stall_service)
 target_compile_definitions(integration_deploy_test PRIVATE QUADNAV_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

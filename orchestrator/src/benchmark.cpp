@@ -647,6 +647,7 @@ records::EpisodeRecord run_episode(WorkerSet& w, EpisodeIo& io, const EpisodeJob
   auto wait_state = [&](quadnav_msg_EpisodeState want, std::string* why) {
     msg::EpisodeStatus s{};
     const auto deadline = Clock::now() + std::chrono::seconds(30);
+    auto next_health_check = Clock::now();
     while (Clock::now() < deadline && !shutdown.requested()) {
       while (status_r.take(s)) {
         if (s.episode_id != episode_id) continue;
@@ -657,6 +658,13 @@ records::EpisodeRecord run_episode(WorkerSet& w, EpisodeIo& io, const EpisodeJob
         }
       }
       if (const std::string d = w.dead(); !d.empty()) throw WorkerFailure(d);
+      // a service that says FAILED (a stalled main loop) ends the wait now, not in 30 s
+      if (const auto now = Clock::now(); now >= next_health_check) {
+        next_health_check = now + kLivenessCheckPeriod;
+        if (const std::string f = w.reported_failure(io.health_r); !f.empty()) {
+          throw WorkerFailure(f);
+        }
+      }
       std::this_thread::sleep_for(std::chrono::milliseconds(2));
     }
     throw WorkerFailure(
@@ -679,6 +687,12 @@ records::EpisodeRecord run_episode(WorkerSet& w, EpisodeIo& io, const EpisodeJob
   rec.set_worker(static_cast<uint32_t>(w.id()));
   for (const std::string& c : job.policy.checkpoints) rec.add_checkpoints(c);
   const auto wall0 = Clock::now();
+  {
+    // what the services said before this episode: a failure that lasts is said again
+    msg::Health h{};
+    while (io.health_r.take(h)) {
+    }
+  }
   std::string why;
   send(quadnav_msg_EPISODE_RESET);
   if (!wait_state(quadnav_msg_EPISODE_READY, &why)) {
@@ -744,12 +758,6 @@ records::EpisodeRecord run_episode(WorkerSet& w, EpisodeIo& io, const EpisodeJob
       std::chrono::duration_cast<std::chrono::milliseconds>(kSentBeforeTruthWait).count();
   bool command_missing = false;
   auto next_health_check = last_truth;
-  {
-    // what the services said before this episode: a failure that lasts is said again
-    msg::Health h{};
-    while (io.health_r.take(h)) {
-    }
-  }
   while (outcome.empty()) {
     if (shutdown.requested()) throw WorkerFailure("interrupted");
     if (const auto now = Clock::now(); now >= next_health_check) {

@@ -415,6 +415,66 @@ TEST(Bench, AWorkerThatHangsAtStartTimesOutWithItsReason) {
   }
 }
 
+// A service whose main loop stalls while its process runs on says FAILED in its health: the
+// bench ends the episode as a worker failure at once (not at the reset's 30 s), restarts the
+// worker, retries once and records the episode as failed with what the service said. Here the
+// perception is the stall_service test peer, under perception's name (the others wait for no
+// topic of its before they are READY): it becomes READY,
+// turns its loop for 6 s, then stops turning it, in the episode (or, on a slow start, while
+// the sim resets).
+TEST(Bench, AServiceWhoseMainLoopStallsFailsTheEpisodeWithWhatItSaid) {
+  testing::TempDir dir;
+  const fs::path bin = dir.path() / "bin";
+  fs::create_directories(bin);
+  const fs::path real = fs::path(QUADNAV_EXE).parent_path();
+  fs::create_symlink(real / "sim_service", bin / "sim_service");
+  fs::create_symlink(real / "controller_service", bin / "controller_service");
+  const fs::path config = dir.path() / "stall.yaml";
+  std::ofstream(config) << "stall_after_ms: 6000\nstall_timeout_ms: 500\n";
+  // the bench's arguments, with the peer's own config in place of perception's
+  const fs::path perception = bin / "perception_service";
+  std::ofstream(perception)
+      << "#!/bin/sh\n"
+      << "n=$#\n"
+      << "while [ $n -gt 0 ]; do\n"
+      << "  a=$1; shift; n=$((n-1))\n"
+      << "  if [ \"$a\" = --config ]; then shift; n=$((n-1)); set -- \"$@\" --config "
+      << config.string() << "\n"
+      << "  else set -- \"$@\" \"$a\"; fi\n"
+      << "done\n"
+      << "exec " << STALL_SERVICE_EXE << " \"$@\" --name perception_service\n";
+  fs::permissions(perception, fs::perms::owner_all);
+  const fs::path out = dir.path() / "out";
+  auto args = bench_args(out, testing::domains::kBenchFirst + 32, 1);
+  args.insert(args.end(),
+              {"--bin-dir", bin.string(), "--policy", "front-only", "--ready-timeout", "20"});
+  std::string output;
+  const auto began = std::chrono::steady_clock::now();
+  EXPECT_EQ(run_command(args, &output, {}, std::chrono::seconds(240)), 1) << output;
+  const auto eps = episodes_in(out);
+  ASSERT_EQ(eps.size(), 1u) << output;  // the retry's record: the first attempt is in the output
+  EXPECT_EQ(eps[0].outcome(), "failed");
+  EXPECT_EQ(eps[0].attempt(), 2u);
+  const std::string said = ") reports failure: main loop 'work' stalled: no turn for";
+  EXPECT_NE(eps[0].reason().find("worker 0 failed (attempt 2): perception_service (pid "),
+            std::string::npos)
+      << eps[0].reason();
+  EXPECT_NE(eps[0].reason().find(said), std::string::npos) << eps[0].reason();
+  const size_t first = output.find("worker 0 failed (attempt 1): perception_service (pid ");
+  ASSERT_NE(first, std::string::npos) << output;
+  EXPECT_NE(output.find(said, first), std::string::npos) << output;
+  EXPECT_NE(output.find("; retrying once"), std::string::npos) << output;
+  EXPECT_NE(output.find("; marked failed"), std::string::npos) << output;
+  EXPECT_NE(output.find("1 episode(s) failed"), std::string::npos) << output;
+  // two attempts well within one reset timeout each
+  EXPECT_LT(std::chrono::steady_clock::now() - began, std::chrono::seconds(60));
+  for (const auto& entry : fs::directory_iterator("/proc")) {
+    const std::string cmdline = testing::read_text(entry.path() / "cmdline");
+    EXPECT_EQ(cmdline.find(config.string()), std::string::npos)
+        << entry.path() << " still runs: " << cmdline;
+  }
+}
+
 // `--configs-only` writes the service configs a policy's workers get, for sets started by
 // compose, systemd or quadnav launch; it runs nothing and needs exactly one policy.
 TEST(Bench, ConfigsOnlyWritesWhatAPolicysWorkersGet) {
