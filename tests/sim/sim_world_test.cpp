@@ -267,5 +267,41 @@ TEST(SimWorld, WithRelocationsOffOnlyTheGoalMoves) {
   EXPECT_EQ(world.scene().objects[0].position_m.head<2>(), Eigen::Vector2d(-3, 3));
 }
 
+// A wall across the room seals off its south side, a free band within reach of the goal: the
+// goal relocates only to places a path joins to where it was (free alone, it had landed there
+// and the episode could only time out)
+TEST(SimWorld, ADynamicTargetMovesOnlyWhereThePathFromTheStartReaches) {
+  SimConfig cfg;
+  cfg.robot = RobotKind::kAbstract;
+  SimWorld world(cfg, std::nullopt);
+  Scene scene = empty_room();
+  scene.goal_m = Eigen::Vector2d(4, -3.0);
+  SceneObject wall = box("wall_0", {10, 0.1, 1.0}, {0, -3.5, 0.5});
+  wall.kind = "wall";
+  scene.objects.push_back(wall);
+  scene.dynamic.enabled = true;
+  scene.dynamic.move_target = true;
+  scene.dynamic.relocate_objects = false;
+  scene.dynamic.relocate_every_m = 0.05;
+  scene.dynamic.relocate_radius_m = 2.0;
+  world.reset(scene, 9);
+  const OccupancyGrid grid(scene);
+  const GeodesicField from_start = grid.geodesic_field(scene.start_m.head<2>());
+  ASSERT_TRUE(std::isfinite(from_start.distance_m(scene.goal_m)));
+  ASSERT_TRUE(grid.free_at(Eigen::Vector2d(4, -4.2))) << "the sealed band is free";
+  ASSERT_FALSE(std::isfinite(from_start.distance_m(Eigen::Vector2d(4, -4.2))));
+  world.set_com_command(0.3, 0.0);
+  int target_moves = 0;
+  for (int k = 0; k < 2500; ++k) {  // 1.5 m of travel: about 30 relocations
+    const StepResult r = world.step();
+    if (!r.target_moved) continue;
+    ++target_moves;
+    EXPECT_TRUE(std::isfinite(from_start.distance_m(world.goal_m())))
+        << "relocation " << target_moves << " put the goal at " << world.goal_m().transpose()
+        << ", which no path from the start reaches";
+  }
+  EXPECT_GE(target_moves, 25);
+}
+
 }  // namespace
 }  // namespace quadnav::sim
