@@ -131,6 +131,10 @@ void plot_foothold_curve(const fs::path& out_dir) {
   unseen.resize(rows["samples"].size(), std::numeric_limits<double>::quiet_NaN());
   series.push_back({"accuracy on new samples, before training on them", numbers(rows["samples"]),
                     unseen, plot::palette(3)});
+  std::vector<double> majority = numbers(rows["unseen_majority"]);
+  majority.resize(rows["samples"].size(), std::numeric_limits<double>::quiet_NaN());
+  series.push_back(
+      {"their most common label's share", numbers(rows["samples"]), majority, plot::palette(4)});
   series.push_back({"collision-free steps", numbers(rows["samples"]),
                     numbers(rows["success_share"]), plot::palette(2)});
   series.push_back({"loss", numbers(rows["samples"]), numbers(rows["loss"]), plot::palette(1)});
@@ -782,7 +786,9 @@ int train_foothold_command(const TrainOptions& o, const std::string& command_lin
     } else if (r.event == "update" || r.event == "snapshot") {
       const std::string unseen =
           std::isfinite(r.unseen_accuracy)
-              ? fmt::format(", accuracy on the new samples before it {:.2f}", r.unseen_accuracy)
+              ? fmt::format(
+                    ", accuracy on the new samples before it {:.2f} (most common label {:.2f})",
+                    r.unseen_accuracy, r.unseen_majority)
               : "";
       std::cerr << fmt::format(
           "{} at {} samples: loss {:.3f}, training accuracy {:.2f}{}, "

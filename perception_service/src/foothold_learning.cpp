@@ -66,7 +66,8 @@ FootholdStep FootholdCollector::next_step(const FootholdNet* policy,
 namespace {
 
 constexpr const char* kLogHeader =
-    "event,samples,steps,success_share,loss,accuracy,elapsed_s,path,unseen_accuracy";
+    "event,samples,steps,success_share,loss,accuracy,elapsed_s,path,unseen_accuracy,"
+    "unseen_majority";
 
 void append_csv(const fs::path& file, const FootholdLogRow& r) {
   // a log begun before unseen_accuracy was logged keeps its columns
@@ -84,7 +85,7 @@ void append_csv(const fs::path& file, const FootholdLogRow& r) {
   if (fresh) out << kLogHeader << "\n";
   out << fmt::format("{},{},{},{:.4f},{:.5f},{:.4f},{:.1f},{}", r.event, r.samples, r.steps,
                      r.success_share, r.loss, r.accuracy, r.elapsed_s, r.path);
-  if (with_unseen) out << fmt::format(",{:.4f}", r.unseen_accuracy);
+  if (with_unseen) out << fmt::format(",{:.4f},{:.4f}", r.unseen_accuracy, r.unseen_majority);
   out << "\n";
 }
 
@@ -252,13 +253,21 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     std::vector<int64_t> labels;
     // before it learns them: the net on the samples collected since its last update
     double unseen = std::numeric_limits<double>::quiet_NaN();
+    double majority = std::numeric_limits<double>::quiet_NaN();
     if (meta.updates > 0 && n_samples > trained_on) {
       training_set(buffer, trained_on, n_samples, classes, side, c.counterfactual_rule, &gray,
                    &labels);
       unseen = classifier_accuracy(*net, gray, labels);
-      meta.extra["unseen_accuracy"] =
-          fmt::format("{:.4f} on samples {}-{}, before the update that trained on them", unseen,
-                      trained_on, n_samples - 1);
+      // what always answering the most common label would score on them
+      std::map<int64_t, size_t> count;
+      for (const int64_t l : labels) ++count[l];
+      size_t most = 0;
+      for (const auto& [label, n] : count) most = std::max(most, n);
+      majority = labels.empty() ? majority : static_cast<double>(most) / labels.size();
+      meta.extra["unseen_accuracy"] = fmt::format(
+          "{:.4f} on samples {}-{}, before the update that trained on them (their most common "
+          "label: {:.4f})",
+          unseen, trained_on, n_samples - 1, majority);
     }
     training_set(buffer, 0, n_samples, classes, side, c.counterfactual_rule, &gray, &labels);
     const UpdateStats st =
@@ -284,6 +293,7 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     row.loss = st.policy_loss;
     row.accuracy = st.accuracy;
     row.unseen_accuracy = unseen;
+    row.unseen_majority = majority;
     row.elapsed_s = elapsed();
     row.path = latest.string();
     append_csv(log_file, row);

@@ -132,21 +132,30 @@ TEST(TrainFoothold, TheNominalClassIsNoAdaptationBesideTheFrequentPairs) {
   // samples it had not trained on, before it trains on them
   const std::string log_text = testing::read_text(out / "foothold_log.csv");
   EXPECT_EQ(log_text.substr(0, log_text.find('\n')),
-            "event,samples,steps,success_share,loss,accuracy,elapsed_s,path,unseen_accuracy");
+            "event,samples,steps,success_share,loss,accuracy,elapsed_s,path,unseen_accuracy,"
+            "unseen_majority");
   std::vector<std::string> unseen;
+  std::vector<std::string> majority;
   for (size_t p = log_text.find("\nupdate,"); p != std::string::npos;
        p = log_text.find("\nupdate,", p + 1)) {
     const size_t end = log_text.find('\n', p + 1);
     const std::string row = log_text.substr(p + 1, end - p - 1);
-    unseen.push_back(row.substr(row.rfind(',') + 1));
+    const std::string without_last = row.substr(0, row.rfind(','));
+    unseen.push_back(without_last.substr(without_last.rfind(',') + 1));
+    majority.push_back(row.substr(row.rfind(',') + 1));
   }
   ASSERT_EQ(unseen.size(), 3u) << log_text;
   EXPECT_EQ(unseen[0], "nan");
+  EXPECT_EQ(majority[0], "nan");
   for (size_t k = 1; k < 3; ++k) {
     const double a = std::stod(unseen[k]);
     EXPECT_TRUE(a >= 0.0 && a <= 1.0) << unseen[k];
     // 8 samples: a multiple of 1/8
     EXPECT_NEAR(a * 8.0, std::round(a * 8.0), 1e-3) << unseen[k];
+    // at least one of the 8 has the most common label
+    const double m = std::stod(majority[k]);
+    EXPECT_TRUE(m >= 0.125 && m <= 1.0) << majority[k];
+    EXPECT_NEAR(m * 8.0, std::round(m * 8.0), 1e-3) << majority[k];
   }
   EXPECT_NE(output.find("update at 32 samples: loss "), std::string::npos) << output;
   EXPECT_NE(output.find(", accuracy on the new samples before it "), std::string::npos) << output;

@@ -256,6 +256,9 @@ struct FootholdLogRow {
   /// update: the net before it, on the samples collected since the previous update, which it
   /// had not trained on (the generalisation check; NaN at the first update)
   double unseen_accuracy = std::numeric_limits<double>::quiet_NaN();
+  /// the share of those samples with their most common label: what a net that always answered
+  /// it would score (the bar unseen_accuracy has to clear to say the image told it something)
+  double unseen_majority = std::numeric_limits<double>::quiet_NaN();
   double elapsed_s = 0.0;
   std::string path;
 };
