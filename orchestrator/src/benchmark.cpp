@@ -971,8 +971,9 @@ std::string StuckDetector::update(double t_s, const Eigen::Vector2d& xy) {
     return {};
   }
   if (last_body_.empty()) return "stuck against an obstacle for 15 s";
-  // the sim names a contact "link:body"; the reason names the body first
-  const size_t colon = last_body_.rfind(':');
+  // the sim names a contact "link:body" (a URDF link has no colon); the reason names the body
+  // first
+  const size_t colon = last_body_.find(':');
   if (colon == std::string::npos) return fmt::format("stuck against {} for 15 s", last_body_);
   return fmt::format("stuck against {} ({}) for 15 s", last_body_.substr(colon + 1),
                      last_body_.substr(0, colon));

@@ -256,7 +256,7 @@ void DdsNavEnv::wait_for_frame(uint64_t after_frame_id) {
   const int64_t stamp = io.frame->header.stamp_ns;
   std::erase_if(io.held, [&](const auto& h) {
     if (h.first > stamp) return false;
-    bodies.insert(h.second.substr(h.second.rfind(':') + 1));  // "link:body": the body
+    bodies.insert(h.second.substr(h.second.find(':') + 1));  // "link:body": the body
     return true;
   });
   io.touched = static_cast<int>(bodies.size());

@@ -65,9 +65,10 @@ FootholdStep FootholdCollector::next_step(const FootholdNet* policy,
 
 namespace {
 
+// the path last: it is the one free-form cell
 constexpr const char* kLogHeader =
-    "event,samples,steps,success_share,loss,accuracy,elapsed_s,path,unseen_accuracy,"
-    "unseen_majority";
+    "event,samples,steps,success_share,loss,accuracy,unseen_accuracy,unseen_majority,elapsed_s,"
+    "path";
 
 void append_csv(const fs::path& file, const FootholdLogRow& r) {
   // a log begun before unseen_accuracy was logged keeps its columns
@@ -83,10 +84,10 @@ void append_csv(const fs::path& file, const FootholdLogRow& r) {
   if (!out)
     throw std::runtime_error(fmt::format("{}: cannot append to the training log", file.string()));
   if (fresh) out << kLogHeader << "\n";
-  out << fmt::format("{},{},{},{:.4f},{:.5f},{:.4f},{:.1f},{}", r.event, r.samples, r.steps,
-                     r.success_share, r.loss, r.accuracy, r.elapsed_s, r.path);
-  if (with_unseen) out << fmt::format(",{:.4f},{:.4f}", r.unseen_accuracy, r.unseen_majority);
-  out << "\n";
+  out << fmt::format("{},{},{},{:.4f},{:.5f},{:.4f},", r.event, r.samples, r.steps, r.success_share,
+                     r.loss, r.accuracy);
+  if (with_unseen) out << fmt::format("{:.4f},{:.4f},", r.unseen_accuracy, r.unseen_majority);
+  out << fmt::format("{:.1f},{}\n", r.elapsed_s, r.path);
 }
 
 // share of the images whose most likely class is their label
@@ -362,6 +363,9 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     if (from != net->meta().extra.end()) classes_from = std::stoull(from->second);
     meta.updates = net->meta().updates;
     trained_on = net->meta().trained_samples;
+    if (const auto u = net->meta().extra.find("unseen_accuracy"); u != net->meta().extra.end()) {
+      meta.extra["unseen_accuracy"] = u->second;
+    }
   } else if (static_cast<int>(buffer.size()) >= c.warmup_samples) {
     if (classes.empty()) pick_classes();
     net = std::make_unique<FootholdNet>(c.net, c.seed);
@@ -434,7 +438,11 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
   };
 
   // lines 2-17: collect, and update every `update_every` new samples after the warm-up
-  size_t since_update = 0;
+  // on a rerun, the samples collected after the last update count towards the next one, so the
+  // updates fall where an uninterrupted run's would (below 0 when a torn tail took samples the
+  // last update had)
+  int64_t since_update =
+      net ? static_cast<int64_t>(buffer.size()) - static_cast<int64_t>(trained_on) : 0;
   while (static_cast<int>(buffer.size()) < c.total_samples) {
     if (stopped()) {
       throw FootholdTrainingStopped(fmt::format("stopped at {} of {} samples, all kept in {}",
@@ -459,7 +467,7 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
       net = std::make_unique<FootholdNet>(c.net, c.seed);
       update(buffer.size());
       since_update = 0;
-    } else if (net && since_update >= static_cast<size_t>(c.update_every)) {
+    } else if (net && since_update >= c.update_every) {
       update(buffer.size());
       since_update = 0;
     }
@@ -479,9 +487,15 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
   if (!net) {
     net = std::make_unique<FootholdNet>(c.net, c.seed);
     update(buffer.size());
+  } else if (trained_on < buffer.size()) {
+    // samples no update has trained on: a total off the update interval, or a rerun on a
+    // buffer collected past the last update
+    update(buffer.size());
   }
   const fs::path final_path = out_dir / "foothold_policy.pt";
   save(*net, final_path, buffer.size(), false);
+  // a snapshot is its own net: the main net's score on unseen samples is not its
+  meta.extra.erase("unseen_accuracy");
 
   // Table 4's n-step study: a policy trained on only the first n successful steps
   for (int n : c.snapshots) {

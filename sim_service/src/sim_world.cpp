@@ -347,13 +347,17 @@ bool SimWorld::relocate_small_objects() {
 bool SimWorld::relocate_target() {
   // a place the robot can get to: connected to where the goal was (free alone, it could be a
   // pocket behind a wall or inside furniture, and the episode a certain timeout). The goal of
-  // a scene is reachable from its start, so every goal after it is too.
-  const GeodesicField from_goal = grid_->geodesic_field(goal_m_);
+  // a generated scene is reachable from its start, so every goal after it is too. The grid is
+  // the reset's: small objects count where they stood then. A goal in a blocked cell (a
+  // hand-written scene) has no field; it moves to any free cell, as before.
+  const bool goal_free = grid_->free_at(goal_m_);
+  const std::optional<GeodesicField> from_goal =
+      goal_free ? std::optional<GeodesicField>(grid_->geodesic_field(goal_m_)) : std::nullopt;
   for (int attempt = 0; attempt < kRelocateTries; ++attempt) {
     const double r = scene_.dynamic.relocate_radius_m * std::sqrt(uniform01(rng_));
     const double a = uniform(rng_, -M_PI, M_PI);
     const Eigen::Vector2d p = goal_m_ + r * Eigen::Vector2d(std::cos(a), std::sin(a));
-    if (std::isfinite(from_goal.distance_m(p))) {
+    if (from_goal ? std::isfinite(from_goal->distance_m(p)) : grid_->free_at(p)) {
       goal_m_ = p;
       return true;
     }

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <csignal>
 #include <filesystem>
+#include <sstream>
 #include <thread>
 
 #include <fmt/format.h>
@@ -67,6 +68,19 @@ TEST(TrainFoothold, ResumesAfterAKillAndKeepsEveryIntactSampleOfATornBuffer) {
   EXPECT_TRUE(fs::exists(out / "foothold_policy.pt"));
   EXPECT_TRUE(fs::exists(out / "foothold_curve.png"));
   EXPECT_TRUE(fs::exists(out / "foothold_n16.pt"));
+  // the rerun keeps the killed run's update schedule (the warm-up of 24, then every 8 new
+  // samples), counting the samples collected after its last update, and ends with one at 60
+  const std::string log_text = testing::read_text(out / "foothold_log.csv");
+  std::vector<int> updates;
+  for (size_t p = log_text.find("\nupdate,"); p != std::string::npos;
+       p = log_text.find("\nupdate,", p + 1)) {
+    updates.push_back(std::stoi(log_text.substr(p + 8)));
+  }
+  ASSERT_FALSE(updates.empty()) << log_text;
+  EXPECT_EQ(updates.back(), 60) << log_text;
+  for (const int n : updates) {
+    EXPECT_TRUE(n == 60 || (n >= 24 && (n - 24) % 8 == 0)) << n << " in\n" << log_text;
+  }
 }
 
 // Ctrl-C stops before the next sample, keeping every one; the rerun continues. A rerun with
@@ -111,6 +125,32 @@ TEST(TrainFoothold, CtrlCKeepsEverySampleAndAnotherProfileCannotContinueTheFolde
   EXPECT_EQ(buffer_samples(buffer), kept + 4) << "the refused run collected";
 }
 
+// The policy written has trained on every sample in the buffer: a total off the update
+// interval ends with one more update, and so does a rerun that collects less than an interval
+// past the last one (its count of new samples starts from that update, not from 0)
+TEST(TrainFoothold, EverySampleCollectedIsTrainedOnBeforeThePolicyIsWritten) {
+  testing::TempDir dir;
+  const fs::path out = dir.path() / "foot";
+  auto run = [&](const char* samples) {
+    std::string output;
+    EXPECT_EQ(run_command({QUADNAV_EXE, "train", "foothold", "--profile", "test", "--samples",
+                           samples, "--out", out.string(), "--threads", "1"},
+                          &output, {}, std::chrono::seconds(120)),
+              0)
+        << output;
+  };
+  run("36");  // the warm-up of 24, an update every 8: 24, 32, then 36 at the end
+  std::string log_text = testing::read_text(out / "foothold_log.csv");
+  EXPECT_NE(log_text.find("\nupdate,32,"), std::string::npos) << log_text;
+  EXPECT_NE(log_text.find("\nupdate,36,"), std::string::npos) << log_text;
+  run("44");  // 8 more: the next update at 44, the interval counted from 36
+  log_text = testing::read_text(out / "foothold_log.csv");
+  EXPECT_NE(log_text.find("\nupdate,44,"), std::string::npos) << log_text;
+  EXPECT_EQ(log_text.find("\nupdate,40,"), std::string::npos) << log_text;
+  EXPECT_NE(testing::read_text(out / "foothold_policy.pt").find("trained_samples\t44\n"),
+            std::string::npos);
+}
+
 TEST(TrainFoothold, TheNominalClassIsNoAdaptationBesideTheFrequentPairs) {
   testing::TempDir dir;
   const fs::path out = dir.path() / "foot";
@@ -132,17 +172,19 @@ TEST(TrainFoothold, TheNominalClassIsNoAdaptationBesideTheFrequentPairs) {
   // samples it had not trained on, before it trains on them
   const std::string log_text = testing::read_text(out / "foothold_log.csv");
   EXPECT_EQ(log_text.substr(0, log_text.find('\n')),
-            "event,samples,steps,success_share,loss,accuracy,elapsed_s,path,unseen_accuracy,"
-            "unseen_majority");
+            "event,samples,steps,success_share,loss,accuracy,unseen_accuracy,unseen_majority,"
+            "elapsed_s,path");
   std::vector<std::string> unseen;
   std::vector<std::string> majority;
   for (size_t p = log_text.find("\nupdate,"); p != std::string::npos;
        p = log_text.find("\nupdate,", p + 1)) {
     const size_t end = log_text.find('\n', p + 1);
-    const std::string row = log_text.substr(p + 1, end - p - 1);
-    const std::string without_last = row.substr(0, row.rfind(','));
-    unseen.push_back(without_last.substr(without_last.rfind(',') + 1));
-    majority.push_back(row.substr(row.rfind(',') + 1));
+    std::stringstream row(log_text.substr(p + 1, end - p - 1));
+    std::vector<std::string> cells;
+    for (std::string cell; std::getline(row, cell, ',');) cells.push_back(cell);
+    ASSERT_EQ(cells.size(), 10u) << row.str();
+    unseen.push_back(cells[6]);
+    majority.push_back(cells[7]);
   }
   ASSERT_EQ(unseen.size(), 3u) << log_text;
   EXPECT_EQ(unseen[0], "nan");
@@ -160,6 +202,9 @@ TEST(TrainFoothold, TheNominalClassIsNoAdaptationBesideTheFrequentPairs) {
   EXPECT_NE(output.find("update at 32 samples: loss "), std::string::npos) << output;
   EXPECT_NE(output.find(", accuracy on the new samples before it "), std::string::npos) << output;
   EXPECT_NE(testing::read_text(out / "foothold_policy.pt").find("extra.unseen_accuracy\t"),
+            std::string::npos);
+  // a snapshot is another net, trained on the first n samples alone: not the main net's score
+  EXPECT_EQ(testing::read_text(out / "foothold_n16.pt").find("extra.unseen_accuracy"),
             std::string::npos);
   // the folder holds a 5-class run: the paper's 4 classes cannot continue it
   EXPECT_EQ(

@@ -84,7 +84,7 @@ inline constexpr uint32_t kLauncherStall = 146;
 inline constexpr uint32_t kSystemdStall = 147;
 /// `quadnav bench` workers use kBenchFirst + k; each test gets its own block of 4
 /// (0, 4, 8: the bench tests; 12: the hung worker; 16: the held domain; 20, 24: runs that
-/// repeat; 28, 29: attached sets running other policies; 32: a sim whose main loop stalls)
+/// repeat; 28, 29: attached sets running other policies; 32: a perception whose main loop stalls)
 inline constexpr uint32_t kBenchFirst = 160;
 }  // namespace domains
 
