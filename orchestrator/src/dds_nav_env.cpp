@@ -36,6 +36,12 @@ uint64_t mix(uint64_t& s) {
 
 }  // namespace
 
+int bodies_touched(const std::vector<std::string>& contacts) {
+  std::set<std::string> bodies;
+  for (const std::string& c : contacts) bodies.insert(c.substr(c.find(':') + 1));
+  return static_cast<int>(bodies.size());
+}
+
 std::string sim_nav_env_config() {
   return "robot: abstract\nmode: lockstep\nclock: sim\nautostart: false\n"
          // the trainer's updates hold the sim: it waits for the next command up to a minute
@@ -252,14 +258,14 @@ void DdsNavEnv::wait_for_frame(uint64_t after_frame_id) {
   // the service sends a frame's contacts just before the frame; any still in flight are taken
   // now, and one that comes later still is charged to the next step rather than lost
   take_contacts();
-  std::set<std::string> bodies;
+  std::vector<std::string> contacts;
   const int64_t stamp = io.frame->header.stamp_ns;
   std::erase_if(io.held, [&](const auto& h) {
     if (h.first > stamp) return false;
-    bodies.insert(h.second.substr(h.second.find(':') + 1));  // "link:body": the body
+    contacts.push_back(h.second);
     return true;
   });
-  io.touched = static_cast<int>(bodies.size());
+  io.touched = bodies_touched(contacts);
   pose_ = {io.truth.p_world_m[0], io.truth.p_world_m[1], yaw_of(io.truth.quat_world_body)};
   v_forward_mps_ =
       std::cos(pose_.z()) * io.truth.v_world_mps[0] + std::sin(pose_.z()) * io.truth.v_world_mps[1];

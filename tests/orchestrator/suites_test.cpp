@@ -17,6 +17,7 @@
 #include <fmt/format.h>
 
 #include "quadnav/orchestrator/benchmark.hpp"
+#include "quadnav/orchestrator/dds_nav_env.hpp"
 #include "quadnav/orchestrator/progress.hpp"
 #include "quadnav/sim/scene_generator.hpp"
 #include "quadnav/sim/scene_io.hpp"
@@ -207,6 +208,15 @@ TEST(ProgressBar, AResumedRunsEtaCountsOnlyItsOwnEpisodes) {
 }
 
 // the benchmark's stuck rule, fed at the ground truth's 100 Hz
+// the concrete robot's held contacts come one per link and body: the DDS training environment
+// charges each body once, as the in-process one counts obstacles
+TEST(DdsNavEnvContacts, ABodyTouchedByTwoLinksCountsOnce) {
+  EXPECT_EQ(bodies_touched({}), 0);
+  EXPECT_EQ(bodies_touched({"FR_foot:mug_2", "FR_shank:mug_2", "trunk:wall_3"}), 2);
+  EXPECT_EQ(bodies_touched({"body:chair_1_leg_0", "chair_1_leg_0"}), 1);  // a body alone too
+  EXPECT_EQ(bodies_touched({"FL_foot:mug_2", "FL_foot:mug_20"}), 2);
+}
+
 TEST(StuckDetector, EndsAnEpisodeStoppedAgainstABodyAndNamesTheBody) {
   StuckDetector d;
   std::string reason;

@@ -84,6 +84,11 @@ class DdsNavEnv final : public perception::NavEnvironment {
   const perception::NavActionGrid* pending_actions_ = nullptr;
 };
 
+/// The obstacles a step touched, from the sim's held contacts ("link:body", one per robot link
+/// and body, or a body alone): each body once however many links touched it, as the
+/// in-process environment counts them.
+int bodies_touched(const std::vector<std::string>& contacts);
+
 /// The sim_service config a DdsNavEnv expects: abstract robot, lockstep, sim clock, no
 /// autostart, ground truth every tick, a one-tick navigation latency.
 std::string sim_nav_env_config();
