@@ -784,12 +784,16 @@ int train_foothold_command(const TrainOptions& o, const std::string& command_lin
     } else if (r.event == "classes") {
       std::cerr << fmt::format("classes from the first {} samples: {}\n", r.samples, r.path);
     } else if (r.event == "update" || r.event == "snapshot") {
-      const std::string unseen =
+      std::string unseen =
           std::isfinite(r.unseen_accuracy)
               ? fmt::format(
                     ", accuracy on the new samples before it {:.2f} (most common label {:.2f})",
                     r.unseen_accuracy, r.unseen_majority)
               : "";
+      if (std::isfinite(r.unseen_free)) {
+        unseen += fmt::format(", its class steps free at {:.2f} of them (no adaptation {:.2f})",
+                              r.unseen_free, r.unseen_nominal_free);
+      }
       std::cerr << fmt::format(
           "{} at {} samples: loss {:.3f}, training accuracy {:.2f}{}, "
           "collision-free steps {:.2f}, {:.0f} s -> {}\n",

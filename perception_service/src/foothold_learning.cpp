@@ -67,8 +67,8 @@ namespace {
 
 // the path last: it is the one free-form cell
 constexpr const char* kLogHeader =
-    "event,samples,steps,success_share,loss,accuracy,unseen_accuracy,unseen_majority,elapsed_s,"
-    "path";
+    "event,samples,steps,success_share,loss,accuracy,unseen_accuracy,unseen_majority,unseen_free,"
+    "unseen_nominal_free,elapsed_s,path";
 
 void append_csv(const fs::path& file, const FootholdLogRow& r) {
   // a log begun before unseen_accuracy was logged keeps its columns
@@ -86,27 +86,30 @@ void append_csv(const fs::path& file, const FootholdLogRow& r) {
   if (fresh) out << kLogHeader << "\n";
   out << fmt::format("{},{},{},{:.4f},{:.5f},{:.4f},", r.event, r.samples, r.steps, r.success_share,
                      r.loss, r.accuracy);
-  if (with_unseen) out << fmt::format("{:.4f},{:.4f},", r.unseen_accuracy, r.unseen_majority);
+  if (with_unseen) {
+    out << fmt::format("{:.4f},{:.4f},{:.4f},{:.4f},", r.unseen_accuracy, r.unseen_majority,
+                       r.unseen_free, r.unseen_nominal_free);
+  }
   out << fmt::format("{:.1f},{}\n", r.elapsed_s, r.path);
 }
 
-// share of the images whose most likely class is their label
-double classifier_accuracy(const FootholdNet& net, const std::vector<uint8_t>& gray,
-                           const std::vector<int64_t>& labels) {
-  if (labels.empty()) return std::numeric_limits<double>::quiet_NaN();
-  const size_t pixels = gray.size() / labels.size();
+// the most likely class of each of the n images
+std::vector<int64_t> most_likely_classes(const FootholdNet& net, const std::vector<uint8_t>& gray,
+                                         size_t n_images) {
+  std::vector<int64_t> out;
+  if (n_images == 0) return out;
+  const size_t pixels = gray.size() / n_images;
   const int classes = net.spec().classes;
   constexpr size_t kChunk = 256;
-  size_t right = 0;
-  for (size_t at = 0; at < labels.size(); at += kChunk) {
-    const size_t n = std::min(kChunk, labels.size() - at);
+  for (size_t at = 0; at < n_images; at += kChunk) {
+    const size_t n = std::min(kChunk, n_images - at);
     const std::vector<float> logits = net.logits(gray.data() + at * pixels, static_cast<int>(n));
     for (size_t i = 0; i < n; ++i) {
       const auto row = logits.begin() + static_cast<std::ptrdiff_t>(i * classes);
-      right += std::max_element(row, row + classes) - row == labels[at + i] ? 1 : 0;
+      out.push_back(std::max_element(row, row + classes) - row);
     }
   }
-  return static_cast<double>(right) / static_cast<double>(labels.size());
+  return out;
 }
 
 // images and class labels of samples [first, n)
@@ -255,16 +258,32 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     // before it learns them: the net on the samples collected since its last update
     double unseen = std::numeric_limits<double>::quiet_NaN();
     double majority = std::numeric_limits<double>::quiet_NaN();
+    double unseen_free = std::numeric_limits<double>::quiet_NaN();
+    double nominal_free = std::numeric_limits<double>::quiet_NaN();
     if (meta.updates > 0 && n_samples > trained_on) {
       training_set(buffer, trained_on, n_samples, classes, side, c.counterfactual_rule, &gray,
                    &labels);
-      unseen = classifier_accuracy(*net, gray, labels);
-      // what always answering the most common label would score on them
-      std::map<int64_t, size_t> count;
-      for (const int64_t l : labels) ++count[l];
+      const std::vector<int64_t> picked = most_likely_classes(*net, gray, labels.size());
+      size_t right = 0;
+      std::map<int64_t, size_t> count;  // what always answering the most common label scores
+      size_t free_picked = 0;           // counterfactual samples: the net's class steps free
+      size_t free_nominal = 0;          // ... and no adaptation (class 0) does
+      for (size_t i = 0; i < labels.size(); ++i) {
+        right += picked[i] == labels[i] ? 1 : 0;
+        ++count[labels[i]];
+        const uint32_t mask = buffer[trained_on + i].free_classes();
+        free_picked += (mask >> picked[i]) & 1u;
+        free_nominal += mask & 1u;
+      }
       size_t most = 0;
       for (const auto& [label, n] : count) most = std::max(most, n);
-      majority = labels.empty() ? majority : static_cast<double>(most) / labels.size();
+      const auto share = [&](size_t k) { return static_cast<double>(k) / labels.size(); };
+      unseen = share(right);
+      majority = share(most);
+      if (counterfactual) {
+        unseen_free = share(free_picked);
+        nominal_free = share(free_nominal);
+      }
       meta.extra["unseen_accuracy"] = fmt::format(
           "{:.4f} on samples {}-{}, before the update that trained on them (their most common "
           "label: {:.4f})",
@@ -295,6 +314,8 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     row.accuracy = st.accuracy;
     row.unseen_accuracy = unseen;
     row.unseen_majority = majority;
+    row.unseen_free = unseen_free;
+    row.unseen_nominal_free = nominal_free;
     row.elapsed_s = elapsed();
     row.path = latest.string();
     append_csv(log_file, row);

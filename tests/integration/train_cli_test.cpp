@@ -173,7 +173,7 @@ TEST(TrainFoothold, TheNominalClassIsNoAdaptationBesideTheFrequentPairs) {
   const std::string log_text = testing::read_text(out / "foothold_log.csv");
   EXPECT_EQ(log_text.substr(0, log_text.find('\n')),
             "event,samples,steps,success_share,loss,accuracy,unseen_accuracy,unseen_majority,"
-            "elapsed_s,path");
+            "unseen_free,unseen_nominal_free,elapsed_s,path");
   std::vector<std::string> unseen;
   std::vector<std::string> majority;
   for (size_t p = log_text.find("\nupdate,"); p != std::string::npos;
@@ -182,9 +182,12 @@ TEST(TrainFoothold, TheNominalClassIsNoAdaptationBesideTheFrequentPairs) {
     std::stringstream row(log_text.substr(p + 1, end - p - 1));
     std::vector<std::string> cells;
     for (std::string cell; std::getline(row, cell, ',');) cells.push_back(cell);
-    ASSERT_EQ(cells.size(), 10u) << row.str();
+    ASSERT_EQ(cells.size(), 12u) << row.str();
     unseen.push_back(cells[6]);
     majority.push_back(cells[7]);
+    // Algorithm 1's samples do not know which classes step free
+    EXPECT_EQ(cells[8], "nan");
+    EXPECT_EQ(cells[9], "nan");
   }
   ASSERT_EQ(unseen.size(), 3u) << log_text;
   EXPECT_EQ(unseen[0], "nan");
@@ -259,6 +262,14 @@ TEST(TrainFoothold, CounterfactualLabelsAreClassesOfTheirOwnTableAndDoNotMixWith
     }
   }
   EXPECT_TRUE(fs::exists(out / "foothold_policy.pt"));
+  // the updates after the first score the net's classes on the lift-offs it has not seen by
+  // whether they step free, beside no adaptation's
+  EXPECT_NE(output.find("update at 32 samples: "), std::string::npos) << output;
+  const size_t at = output.find(", its class steps free at ");
+  ASSERT_NE(at, std::string::npos) << output;
+  const double picked = std::stod(output.substr(at + 25));
+  EXPECT_TRUE(picked >= 0.0 && picked <= 1.0) << output.substr(at, 80);
+  EXPECT_NE(output.find(" of them (no adaptation ", at), std::string::npos) << output;
   // an Algorithm 1 run cannot continue the folder, and the nominal-class switch has no say
   EXPECT_EQ(run_command({QUADNAV_EXE, "train", "foothold", "--profile", "test", "--out",
                          out.string(), "--threads", "1", "--samples", "60"},

@@ -259,6 +259,12 @@ struct FootholdLogRow {
   /// the share of those samples with their most common label: what a net that always answered
   /// it would score (the bar unseen_accuracy has to clear to say the image told it something)
   double unseen_majority = std::numeric_limits<double>::quiet_NaN();
+  /// counterfactual labels (NaN otherwise): of those samples, the share where the class the
+  /// net picks steps free, and where no adaptation (class 0) does. Their difference is what the
+  /// net adds at lift-offs it has never seen (the samples keep class 0's free steps at
+  /// counterfactual_nominal_keep, so the shares are not the rig's rates)
+  double unseen_free = std::numeric_limits<double>::quiet_NaN();
+  double unseen_nominal_free = std::numeric_limits<double>::quiet_NaN();
   double elapsed_s = 0.0;
   std::string path;
 };
