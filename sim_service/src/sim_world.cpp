@@ -15,6 +15,8 @@ constexpr double kHoldKd = 0.5;
 // relocated objects keep this far from the trunk centre, so none appears under the robot
 constexpr double kRelocateClearanceM = 0.4;
 constexpr int kRelocateTries = 64;
+// and this far from the people, footprint to footprint, so none appears inside one
+constexpr double kRelocatePersonClearanceM = 0.1;
 constexpr double kMoverWaitS = 1.0;  // a person stopped by the robot waits this long once clear
 const char* const kFeet[] = {"FR_foot", "FL_foot", "HR_foot", "HL_foot"};
 
@@ -33,6 +35,12 @@ Eigen::Isometry3d planar_pose(double x, double y, double z, double yaw) {
 
 Eigen::Isometry3d object_pose(const SceneObject& o) {
   return planar_pose(o.position_m.x(), o.position_m.y(), o.position_m.z(), o.yaw_rad);
+}
+
+// the radius of the disc a primitive's footprint fits in, whatever its yaw
+double footprint_radius_m(Shape shape, const Eigen::Vector3d& size_m) {
+  return shape == Shape::kBox ? 0.5 * size_m.head<2>().norm()
+                              : 0.5 * std::max(size_m.x(), size_m.y());
 }
 
 }  // namespace
@@ -75,6 +83,13 @@ void SimWorld::reset(const Scene& scene, uint64_t seed) {
   touching_.clear();
   feet_down_.clear();
   grid_ = std::make_unique<OccupancyGrid>(scene_);
+  placement_.reset();
+  walkable_.reset();
+  if (scene_.dynamic.enabled) {
+    placement_ = std::make_unique<OccupancyGrid>(*grid_);
+    walkable_ = std::make_unique<OccupancyGrid>(scene_, scene_.robot_radius_m, kRobotClearanceM,
+                                                kRobotWalkOverM);
+  }
 
   robot_ = nullptr;
   physics_.reset();
@@ -83,6 +98,8 @@ void SimWorld::reset(const Scene& scene, uint64_t seed) {
   for (const SceneObject& o : scene_.objects) physics_->add_object(o);
   mover_s_.assign(scene_.movers.size(), 0.0);
   mover_wait_ticks_.assign(scene_.movers.size(), 0);
+  mover_turning_.assign(scene_.movers.size(), false);
+  mover_touched_.assign(scene_.movers.size(), false);
   for (const MovingObstacle& m : scene_.movers) {
     const Eigen::Vector2d p = m.waypoints_m.front();
     physics_->add_mover(m.shape, m.size_m, planar_pose(p.x(), p.y(), m.size_m.z() / 2, 0.0));
@@ -297,7 +314,21 @@ void SimWorld::move_movers() {
     // 80 rad/s).
     const bool touching = std::any_of(touching_.begin(), touching_.end(),
                                       [&](const auto& t) { return t.second == m.name; });
-    if (touching) mover_wait_ticks_[i] = static_cast<int>(std::lround(kMoverWaitS / dt));
+    const int wait_ticks = static_cast<int>(std::lround(kMoverWaitS / dt));
+    if (config_.robot == RobotKind::kAbstract) {
+      // The abstract box only moves where it touches nothing it cannot step over, so it
+      // cannot back out of a person who walked into it; one waiting while touched kept it
+      // there for good. Here a person who walks into it stops for kMoverWaitS, then turns
+      // round and walks back the way it came (touching it for a step or two more as it goes,
+      // which starts nothing).
+      if (touching && !mover_touched_[i] && mover_wait_ticks_[i] == 0 && !mover_turning_[i]) {
+        mover_wait_ticks_[i] = wait_ticks;
+        mover_turning_[i] = true;
+      }
+      mover_touched_[i] = touching;
+    } else if (touching) {
+      mover_wait_ticks_[i] = wait_ticks;
+    }
     if (mover_wait_ticks_[i] > 0) {
       --mover_wait_ticks_[i];
       continue;
@@ -307,6 +338,10 @@ void SimWorld::move_movers() {
     for (size_t k = 1; k < m.waypoints_m.size(); ++k)
       total += (m.waypoints_m[k] - m.waypoints_m[k - 1]).norm();
     if (total <= 0.0) continue;
+    if (mover_turning_[i]) {
+      mover_turning_[i] = false;
+      mover_s_[i] = 2.0 * total - mover_s_[i];  // the same place, walking the other way
+    }
     mover_s_[i] = std::fmod(mover_s_[i] + m.speed_mps * dt, 2.0 * total);
     double s = mover_s_[i] <= total ? mover_s_[i] : 2.0 * total - mover_s_[i];
     Eigen::Vector2d p = m.waypoints_m.back();
@@ -332,11 +367,29 @@ bool SimWorld::relocate_small_objects() {
       const double r = scene_.dynamic.relocate_radius_m * std::sqrt(uniform01(rng_));
       const double a = uniform(rng_, -M_PI, M_PI);
       const Eigen::Vector2d p = robot_xy + r * Eigen::Vector2d(std::cos(a), std::sin(a));
-      if ((p - robot_xy).norm() < kRelocateClearanceM || !grid_->free_at(p)) continue;
+      if ((p - robot_xy).norm() < kRelocateClearanceM || !placement_->free_at(p) ||
+          near_a_person(p, footprint_radius_m(o.shape, o.size_m))) {
+        continue;
+      }
+      const double yaw = uniform(rng_, -M_PI, M_PI);
+      // nor inside another object: the grid leaves out what can be stepped on
+      SceneObject there = o;
+      there.position_m.head<2>() = p;
+      there.yaw_rad = yaw;
+      const std::vector<Contact> touched =
+          physics_->overlaps(o.shape, o.size_m, object_pose(there));
+      if (std::any_of(touched.begin(), touched.end(), [&](const Contact& c) {
+            return c.other == Contact::Other::kObject && c.other_index != static_cast<int>(i);
+          })) {
+        continue;
+      }
       o.position_m.head<2>() = p;
-      o.yaw_rad = uniform(rng_, -M_PI, M_PI);
+      o.yaw_rad = yaw;
       physics_->set_object_pose(static_cast<int>(i), object_pose(o));
       rays_->set_pose(ray_objects_[i], object_pose(o));
+      // the next object and the goal keep off where this one stands now, and no longer off
+      // where it stood (until 2026-12-24 the reset's grid decided, episode revision 6)
+      *placement_ = OccupancyGrid(scene_);
       moved = true;
       break;
     }
@@ -344,23 +397,36 @@ bool SimWorld::relocate_small_objects() {
   return moved;
 }
 
+bool SimWorld::near_a_person(const Eigen::Vector2d& p, double radius_m) const {
+  for (size_t i = 0; i < scene_.movers.size(); ++i) {
+    const MovingObstacle& m = scene_.movers[i];
+    const Eigen::Vector2d at = physics_->mover_pose(static_cast<int>(i)).translation().head<2>();
+    const double apart_m = footprint_radius_m(m.shape, m.size_m) + radius_m;
+    if ((p - at).norm() < apart_m + kRelocatePersonClearanceM) return true;
+  }
+  return false;
+}
+
 bool SimWorld::relocate_target() {
-  // a place the robot can get to: connected to where the goal was (free alone, it could be a
-  // pocket behind a wall or inside furniture, and the episode a certain timeout). The goal of
-  // a generated scene is reachable from its start, so every goal after it is too. The grid is
-  // the reset's: small objects count where they stood then. A goal in a blocked cell (a
-  // hand-written scene) has no field; it moves to any free cell, as before.
-  const bool goal_free = grid_->free_at(goal_m_);
+  // A place the robot can get to: free where things stand now (off the furniture and off the
+  // small objects where they went, as the generator places a goal), and joined to where the
+  // goal was on the grid of what the robot can walk (free alone, it could be a pocket behind
+  // a wall or inside furniture, and the episode a certain timeout). That grid is the same all
+  // episode and the goal of a generated scene is reachable from its start, so every goal after
+  // it is too. Until 2026-12-24 both were the reset's grid, on which the small objects blocked
+  // where they stood at reset (episode revision 6). A goal the robot cannot walk to (a
+  // hand-written scene's, in a blocked cell) has no field; it moves to any free place.
   const std::optional<GeodesicField> from_goal =
-      goal_free ? std::optional<GeodesicField>(grid_->geodesic_field(goal_m_)) : std::nullopt;
+      walkable_->free_at(goal_m_) ? std::optional<GeodesicField>(walkable_->geodesic_field(goal_m_))
+                                  : std::nullopt;
   for (int attempt = 0; attempt < kRelocateTries; ++attempt) {
     const double r = scene_.dynamic.relocate_radius_m * std::sqrt(uniform01(rng_));
     const double a = uniform(rng_, -M_PI, M_PI);
     const Eigen::Vector2d p = goal_m_ + r * Eigen::Vector2d(std::cos(a), std::sin(a));
-    if (from_goal ? std::isfinite(from_goal->distance_m(p)) : grid_->free_at(p)) {
-      goal_m_ = p;
-      return true;
-    }
+    if (!placement_->free_at(p)) continue;
+    if (from_goal && !std::isfinite(from_goal->distance_m(p))) continue;
+    goal_m_ = p;
+    return true;
   }
   return false;
 }

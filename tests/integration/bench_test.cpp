@@ -325,7 +325,7 @@ TEST(Bench, BadInputIsRefusedAndKeepsWhatIsRecorded) {
   EXPECT_EQ(testing::read_text(stale / "suite.txt"), before_revision);
   // one run with the sims' actuation delay at 0: a rerun must ask for 0 too
   const std::string serial =
-      "table2\nscenes: seeds 2000 2001 2002 2003 2004\nepisode revision: 5\n"  // kEpisodeRevision
+      "table2\nscenes: seeds 2000 2001 2002 2003 2004\nepisode revision: 6\n"  // kEpisodeRevision
       "actuation delay ticks: 0\n";
   const fs::path delayed = folder_with("delayed", "table2", serial);
   EXPECT_EQ(

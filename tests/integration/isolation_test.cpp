@@ -42,7 +42,34 @@ void exercise(DomainRun& run) {
                   std::chrono::seconds(10))) {
     return;
   }
+  // Our endpoints matching says nothing of the echo's: its writer can discover our reader after
+  // it echoed the first sample, which is then lost (volatile). So the first echo to come back
+  // (of a warm-up sample, not counted) opens the run.
   msg::ComCommand c{};
+  c.v_forward_mps = -1.0;
+  const bool warm = wait_until(
+      [&] {
+        writer.publish(c);
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+        msg::ComCommand got{};
+        bool any = false;
+        while (reader.take(got)) {
+          const std::string src(field_view(got.header.source));
+          if (src != "src-" + run.tag) run.foreign_sources.insert(src);
+          any = true;
+        }
+        return any;
+      },
+      std::chrono::seconds(10));
+  if (!warm) return;
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));  // the warm-up's last echoes
+  {
+    msg::ComCommand got{};
+    while (reader.take(got)) {
+      const std::string src(field_view(got.header.source));
+      if (src != "src-" + run.tag) run.foreign_sources.insert(src);
+    }
+  }
   for (int i = 0; i < 50; ++i) {
     c.v_forward_mps = 0.001 * i;
     writer.publish(c);
@@ -53,10 +80,10 @@ void exercise(DomainRun& run) {
           while (reader.take(got)) {
             any = true;
             const std::string src(field_view(got.header.source));
-            if (src == "src-" + run.tag)
-              ++run.echoed;
-            else
+            if (src != "src-" + run.tag)
               run.foreign_sources.insert(src);
+            else if (got.v_forward_mps >= 0.0)  // not a late warm-up echo
+              ++run.echoed;
           }
           return any;
         },

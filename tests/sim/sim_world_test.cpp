@@ -208,6 +208,36 @@ TEST(SimWorld, APersonTouchingTheRobotStopsInsteadOfCrushingItIntoAWall) {
   EXPECT_FALSE(world.fallen());
 }
 
+// The abstract box moves only where it touches nothing it cannot step over: a person who walked
+// into it and waited there while touched (as people wait for the concrete robot) kept it stuck
+// for good. A person turns round instead, once it has stood for a second.
+TEST(SimWorld, APersonWhoWalksIntoTheAbstractBoxTurnsRoundAndLetsItGo) {
+  SimConfig cfg;
+  cfg.robot = RobotKind::kAbstract;
+  SimWorld world(cfg, std::nullopt);
+  Scene scene = empty_room();
+  scene.dynamic.enabled = true;
+  scene.dynamic.relocate_objects = false;
+  MovingObstacle person;
+  person.name = "person_0";
+  person.waypoints_m = {Eigen::Vector2d(1.5, 0), Eigen::Vector2d(-1.5, 0)};
+  person.speed_mps = 0.3;
+  scene.movers.push_back(person);
+  world.reset(scene, 1);
+  int contacts = 0;
+  const auto run = [&](int steps) {
+    for (int k = 0; k < steps; ++k) {
+      for (const Collision& c : world.step().collisions) contacts += c.started ? 1 : 0;
+    }
+  };
+  world.set_com_command(0.0, 0.0);
+  run(3000);  // 6 s: the person walks into the box's front after about 3.5 s
+  ASSERT_EQ(contacts, 1) << "the person never reached the box, or came back";
+  world.set_com_command(0.3, 0.0);  // after it, as it walks back
+  run(1000);
+  EXPECT_GT(world.travelled_m(), 0.25) << "the box stayed stuck with the person";
+}
+
 // the empty room in dynamic mode with one soup can, away from the robot's path
 Scene dynamic_room_with_a_can() {
   Scene scene = empty_room();
@@ -301,6 +331,92 @@ TEST(SimWorld, ADynamicTargetMovesOnlyWhereThePathFromTheStartReaches) {
         << ", which no path from the start reaches";
   }
   EXPECT_GE(target_moves, 25);
+}
+
+// the empty room in dynamic mode with five small objects in a far corner, relocated every 5 cm
+// of travel within 1 m of the robot, and a person standing beside the robot's way. Upright
+// (0.1 m) objects block the occupancy grid; steppable ones (0.05 m, lying) do not.
+Scene crowded_dynamic_room(bool steppable) {
+  Scene scene = empty_room();
+  scene.dynamic.enabled = true;
+  scene.dynamic.relocate_every_m = 0.05;
+  scene.dynamic.relocate_radius_m = 1.0;
+  const double height = steppable ? 0.05 : 0.1;
+  for (int i = 0; i < 5; ++i) {
+    SceneObject b =
+        box("small_" + std::to_string(i), {0.12, 0.12, height}, {-4.0 + 0.3 * i, 4, height / 2});
+    b.kind = "ycb_can";
+    b.shape = Shape::kCylinder;
+    b.movable = true;
+    b.steppable = steppable;
+    scene.objects.push_back(b);
+  }
+  MovingObstacle person;
+  person.name = "person_0";
+  person.waypoints_m = {Eigen::Vector2d(0.8, 0.7), Eigen::Vector2d(0.8, 2.0)};
+  person.speed_mps = 0.0;  // stands where it is
+  scene.movers.push_back(person);
+  return scene;
+}
+
+double footprint_radius(const SceneObject& o) { return 0.5 * std::max(o.size_m.x(), o.size_m.y()); }
+
+// Each relocated object keeps off the people where they are and off the other objects where
+// they went: the grid the places were checked on had no people, and leaves out the objects
+// that can be stepped on (the abstract box walks over them, so it never stops here)
+TEST(SimWorld, RelocatedSmallObjectsKeepOffThePeopleAndOffEachOther) {
+  SimConfig cfg;
+  cfg.robot = RobotKind::kAbstract;
+  SimWorld world(cfg, std::nullopt);
+  world.reset(crowded_dynamic_room(true), 3);
+  world.set_com_command(0.3, 0.0);
+  const Eigen::Vector2d person(0.8, 0.7);
+  const double person_radius = 0.2;  // the default cylinder, d 0.4
+  int relocations = 0;
+  for (int k = 0; k < 2500 && relocations < 25; ++k) {
+    if (!world.step().objects_moved) continue;
+    ++relocations;
+    const std::vector<SceneObject>& o = world.scene().objects;
+    for (size_t i = 0; i < o.size(); ++i) {
+      const Eigen::Vector2d at = o[i].position_m.head<2>();
+      EXPECT_GE((at - person).norm(), person_radius + footprint_radius(o[i]) + 0.1 - 1e-9)
+          << o[i].name << " at " << at.transpose() << " stands in the person, relocation "
+          << relocations;
+      for (size_t j = i + 1; j < o.size(); ++j) {
+        EXPECT_GE((at - o[j].position_m.head<2>()).norm(),
+                  footprint_radius(o[i]) + footprint_radius(o[j]))
+            << o[i].name << " and " << o[j].name << " overlap, relocation " << relocations;
+      }
+    }
+  }
+  EXPECT_EQ(relocations, 25);
+}
+
+// A moving goal keeps off the small objects where they stand now, as the generator's goal
+// keeps off them where they stand at reset. The robot circles near the goal, so the objects
+// land about it; each episode's first moves are checked, before the goal wanders off.
+TEST(SimWorld, ARelocatedGoalKeepsOffTheSmallObjectsWhereTheyStandNow) {
+  SimConfig cfg;
+  cfg.robot = RobotKind::kAbstract;
+  SimWorld world(cfg, std::nullopt);
+  Scene scene = crowded_dynamic_room(false);
+  scene.movers.clear();
+  scene.goal_m = Eigen::Vector2d(0.3, 0.5);
+  scene.dynamic.move_target = true;
+  int target_moves = 0;
+  for (uint64_t seed = 1; seed <= 12; ++seed) {
+    world.reset(scene, seed);
+    world.set_com_command(0.3, 0.6);  // a circle of 0.5 m radius
+    for (int k = 0, moves = 0; k < 2500 && moves < 4; ++k) {
+      if (!world.step().target_moved) continue;
+      ++moves;
+      ++target_moves;
+      EXPECT_TRUE(OccupancyGrid(world.scene()).free_at(world.goal_m()))
+          << "seed " << seed << ", relocation " << moves << " put the goal at "
+          << world.goal_m().transpose() << ", within the robot's radius of a small object";
+    }
+  }
+  EXPECT_EQ(target_moves, 48);
 }
 
 }  // namespace

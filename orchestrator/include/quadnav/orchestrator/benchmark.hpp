@@ -156,7 +156,7 @@ std::string episode_key(const EpisodeJob& j);
 /// scenes, the controller, the services' timing, the shipped models), so that a rerun on a folder
 /// recorded before it is refused instead of mixing two versions' results. docs/benchmark.md
 /// lists each revision.
-inline constexpr int kEpisodeRevision = 5;
+inline constexpr int kEpisodeRevision = 6;
 
 /// Success: within 2 x 0.4875 m of the goal (Ren et al. 2023, section 5.1.3).
 inline constexpr double kBenchSuccessRadiusM = 2 * 0.4875;

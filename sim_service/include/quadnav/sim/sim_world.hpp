@@ -129,7 +129,9 @@ class SimWorld final {
   bool fallen() const { return fallen_; }
   /// Robot travel (trunk xy path length) since reset.
   double travelled_m() const { return travelled_m_; }
-  /// The static occupancy grid of the scene (for relocations and the geodesic).
+  /// The occupancy grid of the scene as it was at reset: the geodesic a training environment
+  /// shapes its reward by. Relocations use grids of their own (where things stand now, and
+  /// what the robot can walk).
   const OccupancyGrid& occupancy() const { return *grid_; }
 
  private:
@@ -138,6 +140,9 @@ class SimWorld final {
   void move_movers();
   bool relocate_small_objects();
   bool relocate_target();
+  // whether a primitive of footprint radius `radius_m` centred at `p` would stand within
+  // kRelocatePersonClearanceM of a person where the people are now
+  bool near_a_person(const Eigen::Vector2d& p, double radius_m) const;
   Eigen::Isometry3d camera_pose(const CameraMount& mount) const;
   Eigen::Isometry3d abstract_pose() const;
   std::vector<Collision> collect_collisions();
@@ -147,7 +152,13 @@ class SimWorld final {
   SimConfig config_;
   std::optional<RobotModel> model_;
   Scene scene_;
-  std::unique_ptr<OccupancyGrid> grid_;
+  std::unique_ptr<OccupancyGrid> grid_;  // the reset's
+  // dynamic mode: the grid of where things stand now (each relocated small object where it
+  // went), which a relocated object or goal must be free on, and the grid of what the robot
+  // can walk (under desk tops, over the small objects), which no relocation changes and on
+  // which a relocated goal must be joined to the last
+  std::unique_ptr<OccupancyGrid> placement_;
+  std::unique_ptr<OccupancyGrid> walkable_;
   std::unique_ptr<PhysicsWorld> physics_;
   Robot* robot_ = nullptr;
   std::unique_ptr<RayScene> rays_;
@@ -174,6 +185,8 @@ class SimWorld final {
   Eigen::Vector2d last_xy_ = Eigen::Vector2d::Zero();
   std::vector<double> mover_s_;        // arc length along each mover's waypoint loop
   std::vector<int> mover_wait_ticks_;  // steps each mover still stands, stopped by the robot
+  std::vector<bool> mover_turning_;    // abstract box: turns round once its wait is over
+  std::vector<bool> mover_touched_;    // abstract box: touched it at the last step
 
   // camera mirror ids
   struct RayLink {
