@@ -17,7 +17,8 @@ constexpr double kRelocateClearanceM = 0.4;
 constexpr int kRelocateTries = 64;
 // and this far from the people, footprint to footprint, so none appears inside one
 constexpr double kRelocatePersonClearanceM = 0.1;
-constexpr double kMoverWaitS = 1.0;  // a person stopped by the robot waits this long once clear
+constexpr double kMoverWaitS = 1.0;      // a person stopped by the robot waits this long once clear
+constexpr double kHeadingProbeM = 0.01;  // how far ahead a person's heading is read
 const char* const kFeet[] = {"FR_foot", "FL_foot", "HR_foot", "HL_foot"};
 
 // platform-independent uniform draws from raw generator bits
@@ -35,6 +36,30 @@ Eigen::Isometry3d planar_pose(double x, double y, double z, double yaw) {
 
 Eigen::Isometry3d object_pose(const SceneObject& o) {
   return planar_pose(o.position_m.x(), o.position_m.y(), o.position_m.z(), o.yaw_rad);
+}
+
+// a person's way there along its waypoints
+double waypoints_length_m(const MovingObstacle& m) {
+  double total = 0.0;
+  for (size_t k = 1; k < m.waypoints_m.size(); ++k)
+    total += (m.waypoints_m[k] - m.waypoints_m[k - 1]).norm();
+  return total;
+}
+
+// where a person walking there and back along its waypoints (`total_m` one way) stands `s_m`
+// into the loop: out for s_m up to total_m, then back
+Eigen::Vector2d along_waypoints(const MovingObstacle& m, double total_m, double s_m) {
+  double s = s_m <= total_m ? s_m : 2.0 * total_m - s_m;
+  Eigen::Vector2d p = m.waypoints_m.back();
+  for (size_t k = 1; k < m.waypoints_m.size(); ++k) {
+    const double len = (m.waypoints_m[k] - m.waypoints_m[k - 1]).norm();
+    if (s <= len && len > 0.0) {
+      p = m.waypoints_m[k - 1] + (m.waypoints_m[k] - m.waypoints_m[k - 1]) * (s / len);
+      break;
+    }
+    s -= len;
+  }
+  return p;
 }
 
 // the radius of the disc a primitive's footprint fits in, whatever its yaw
@@ -84,12 +109,7 @@ void SimWorld::reset(const Scene& scene, uint64_t seed) {
   feet_down_.clear();
   grid_ = std::make_unique<OccupancyGrid>(scene_);
   placement_.reset();
-  walkable_.reset();
-  if (scene_.dynamic.enabled) {
-    placement_ = std::make_unique<OccupancyGrid>(*grid_);
-    walkable_ = std::make_unique<OccupancyGrid>(scene_, scene_.robot_radius_m, kRobotClearanceM,
-                                                kRobotWalkOverM);
-  }
+  if (scene_.dynamic.enabled) placement_ = std::make_unique<OccupancyGrid>(*grid_);
 
   robot_ = nullptr;
   physics_.reset();
@@ -99,7 +119,6 @@ void SimWorld::reset(const Scene& scene, uint64_t seed) {
   mover_s_.assign(scene_.movers.size(), 0.0);
   mover_wait_ticks_.assign(scene_.movers.size(), 0);
   mover_turning_.assign(scene_.movers.size(), false);
-  mover_touched_.assign(scene_.movers.size(), false);
   for (const MovingObstacle& m : scene_.movers) {
     const Eigen::Vector2d p = m.waypoints_m.front();
     physics_->add_mover(m.shape, m.size_m, planar_pose(p.x(), p.y(), m.size_m.z() / 2, 0.0));
@@ -306,6 +325,7 @@ void SimWorld::move_movers() {
   const double dt = config_.physics.step_s;
   for (size_t i = 0; i < scene_.movers.size(); ++i) {
     const MovingObstacle& m = scene_.movers[i];
+    const double total = waypoints_length_m(m);
     // a person touching the robot stops, as people do, and walks on once the robot has been
     // clear of it for kMoverWaitS (stepping on at once would touch the robot again with every
     // stride: a fresh collision each time). A kinematic body walking on has no limit to its
@@ -319,13 +339,18 @@ void SimWorld::move_movers() {
       // The abstract box only moves where it touches nothing it cannot step over, so it
       // cannot back out of a person who walked into it; one waiting while touched kept it
       // there for good. Here a person who walks into it stops for kMoverWaitS, then turns
-      // round and walks back the way it came (touching it for a step or two more as it goes,
-      // which starts nothing).
-      if (touching && !mover_touched_[i] && mover_wait_ticks_[i] == 0 && !mover_turning_[i]) {
-        mover_wait_ticks_[i] = wait_ticks;
-        mover_turning_[i] = true;
+      // round and walks back the way it came. One walking away from it walks on: the box
+      // never moves into a person (the move is refused), but a refused move counts as a
+      // touch, and such a person turning round walked back through the box.
+      if (touching && mover_wait_ticks_[i] == 0 && !mover_turning_[i] && total > 0.0) {
+        const Eigen::Vector2d at = along_waypoints(m, total, mover_s_[i]);
+        const Eigen::Vector2d ahead =
+            along_waypoints(m, total, std::fmod(mover_s_[i] + kHeadingProbeM, 2.0 * total)) - at;
+        if (ahead.dot(abstract_xy_yaw_.head<2>() - at) > 0.0) {
+          mover_wait_ticks_[i] = wait_ticks;
+          mover_turning_[i] = true;
+        }
       }
-      mover_touched_[i] = touching;
     } else if (touching) {
       mover_wait_ticks_[i] = wait_ticks;
     }
@@ -333,26 +358,13 @@ void SimWorld::move_movers() {
       --mover_wait_ticks_[i];
       continue;
     }
-    // there and back along the waypoints
-    double total = 0.0;
-    for (size_t k = 1; k < m.waypoints_m.size(); ++k)
-      total += (m.waypoints_m[k] - m.waypoints_m[k - 1]).norm();
     if (total <= 0.0) continue;
     if (mover_turning_[i]) {
       mover_turning_[i] = false;
       mover_s_[i] = 2.0 * total - mover_s_[i];  // the same place, walking the other way
     }
     mover_s_[i] = std::fmod(mover_s_[i] + m.speed_mps * dt, 2.0 * total);
-    double s = mover_s_[i] <= total ? mover_s_[i] : 2.0 * total - mover_s_[i];
-    Eigen::Vector2d p = m.waypoints_m.back();
-    for (size_t k = 1; k < m.waypoints_m.size(); ++k) {
-      const double len = (m.waypoints_m[k] - m.waypoints_m[k - 1]).norm();
-      if (s <= len && len > 0.0) {
-        p = m.waypoints_m[k - 1] + (m.waypoints_m[k] - m.waypoints_m[k - 1]) * (s / len);
-        break;
-      }
-      s -= len;
-    }
+    const Eigen::Vector2d p = along_waypoints(m, total, mover_s_[i]);
     physics_->set_mover_pose(static_cast<int>(i), planar_pose(p.x(), p.y(), m.size_m.z() / 2, 0.0));
   }
 }
@@ -408,17 +420,19 @@ bool SimWorld::near_a_person(const Eigen::Vector2d& p, double radius_m) const {
 }
 
 bool SimWorld::relocate_target() {
-  // A place the robot can get to: free where things stand now (off the furniture and off the
-  // small objects where they went, as the generator places a goal), and joined to where the
-  // goal was on the grid of what the robot can walk (free alone, it could be a pocket behind
-  // a wall or inside furniture, and the episode a certain timeout). That grid is the same all
-  // episode and the goal of a generated scene is reachable from its start, so every goal after
-  // it is too. Until 2026-12-24 both were the reset's grid, on which the small objects blocked
-  // where they stood at reset (episode revision 6). A goal the robot cannot walk to (a
-  // hand-written scene's, in a blocked cell) has no field; it moves to any free place.
+  // A place the robot can get to: joined to where the goal was on the reset's grid (free alone,
+  // it could be a pocket behind a wall or inside furniture, and the episode a certain
+  // timeout), and free where things stand now (off the small objects where they went, as the
+  // generator places a goal off them where they stand at reset). The goal of a generated scene
+  // is reachable from its start, so every goal after it is too, on the grid the training
+  // environment's reward is shaped on. Where a small object stood at reset stays out of bounds
+  // for the goal: conservative, as the robot walks over small objects. Until 2026-12-24 being
+  // free was decided on the reset's grid too, which did not know where the objects went
+  // (episode revision 6). A goal in a blocked cell (a hand-written scene) has no field; it
+  // moves to any free place.
   const std::optional<GeodesicField> from_goal =
-      walkable_->free_at(goal_m_) ? std::optional<GeodesicField>(walkable_->geodesic_field(goal_m_))
-                                  : std::nullopt;
+      grid_->free_at(goal_m_) ? std::optional<GeodesicField>(grid_->geodesic_field(goal_m_))
+                              : std::nullopt;
   for (int attempt = 0; attempt < kRelocateTries; ++attempt) {
     const double r = scene_.dynamic.relocate_radius_m * std::sqrt(uniform01(rng_));
     const double a = uniform(rng_, -M_PI, M_PI);

@@ -238,6 +238,31 @@ TEST(SimWorld, APersonWhoWalksIntoTheAbstractBoxTurnsRoundAndLetsItGo) {
   EXPECT_GT(world.travelled_m(), 0.25) << "the box stayed stuck with the person";
 }
 
+// A person the box catches up with from behind walks on: the box's refused moves into it count
+// as touches, and a person turning round at them walked back through the box
+TEST(SimWorld, APersonTheAbstractBoxCatchesUpWithWalksOn) {
+  SimConfig cfg;
+  cfg.robot = RobotKind::kAbstract;
+  SimWorld world(cfg, std::nullopt);
+  Scene scene = empty_room();
+  scene.dynamic.enabled = true;
+  scene.dynamic.relocate_objects = false;
+  MovingObstacle person;
+  person.name = "person_0";
+  person.waypoints_m = {Eigen::Vector2d(1.0, 0), Eigen::Vector2d(4.5, 0)};
+  person.speed_mps = 0.3;
+  scene.movers.push_back(person);
+  world.reset(scene, 1);
+  world.set_com_command(0.5, 0.0);  // faster than the person: it catches up after about 2.8 s
+  bool touched = false;
+  for (int k = 0; k < 3000; ++k) {  // 6 s
+    for (const Collision& c : world.step().collisions) touched |= c.other == "person_0";
+  }
+  EXPECT_TRUE(touched) << "the box never caught up";
+  // 1.4 m to catch up, then at the person's pace
+  EXPECT_GT(world.travelled_m(), 2.0) << "the person stood in the box's way";
+}
+
 // the empty room in dynamic mode with one soup can, away from the robot's path
 Scene dynamic_room_with_a_can() {
   Scene scene = empty_room();
@@ -393,8 +418,11 @@ TEST(SimWorld, RelocatedSmallObjectsKeepOffThePeopleAndOffEachOther) {
 }
 
 // A moving goal keeps off the small objects where they stand now, as the generator's goal
-// keeps off them where they stand at reset. The robot circles near the goal, so the objects
-// land about it; each episode's first moves are checked, before the goal wanders off.
+// keeps off them where they stand at reset, and stays joined to the start on the reset's grid,
+// which a training environment shapes its reward on (where an object stood at reset is blocked
+// there: a goal in that spot had no geodesic, and the reward went NaN). The robot circles near
+// the goal, so the objects land about it; each episode's first moves are checked, before the
+// goal wanders off.
 TEST(SimWorld, ARelocatedGoalKeepsOffTheSmallObjectsWhereTheyStandNow) {
   SimConfig cfg;
   cfg.robot = RobotKind::kAbstract;
@@ -402,7 +430,9 @@ TEST(SimWorld, ARelocatedGoalKeepsOffTheSmallObjectsWhereTheyStandNow) {
   Scene scene = crowded_dynamic_room(false);
   scene.movers.clear();
   scene.goal_m = Eigen::Vector2d(0.3, 0.5);
+  scene.objects[0].position_m.head<2>() = Eigen::Vector2d(0.4, 0.9);  // where goals go
   scene.dynamic.move_target = true;
+  const GeodesicField from_start = OccupancyGrid(scene).geodesic_field(scene.start_m.head<2>());
   int target_moves = 0;
   for (uint64_t seed = 1; seed <= 12; ++seed) {
     world.reset(scene, seed);
@@ -414,9 +444,12 @@ TEST(SimWorld, ARelocatedGoalKeepsOffTheSmallObjectsWhereTheyStandNow) {
       EXPECT_TRUE(OccupancyGrid(world.scene()).free_at(world.goal_m()))
           << "seed " << seed << ", relocation " << moves << " put the goal at "
           << world.goal_m().transpose() << ", within the robot's radius of a small object";
+      EXPECT_TRUE(std::isfinite(from_start.distance_m(world.goal_m())))
+          << "seed " << seed << ", relocation " << moves << " put the goal at "
+          << world.goal_m().transpose() << ", off the reset's grid";
     }
   }
-  EXPECT_EQ(target_moves, 48);
+  EXPECT_GE(target_moves, 40);  // the box may run into an object and stop
 }
 
 }  // namespace

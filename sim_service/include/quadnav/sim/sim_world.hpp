@@ -130,8 +130,8 @@ class SimWorld final {
   /// Robot travel (trunk xy path length) since reset.
   double travelled_m() const { return travelled_m_; }
   /// The occupancy grid of the scene as it was at reset: the geodesic a training environment
-  /// shapes its reward by. Relocations use grids of their own (where things stand now, and
-  /// what the robot can walk).
+  /// shapes its reward by, on which every relocated goal stays reachable. Where a relocated
+  /// object or goal may go is decided on a grid of where things stand now.
   const OccupancyGrid& occupancy() const { return *grid_; }
 
  private:
@@ -152,13 +152,11 @@ class SimWorld final {
   SimConfig config_;
   std::optional<RobotModel> model_;
   Scene scene_;
-  std::unique_ptr<OccupancyGrid> grid_;  // the reset's
+  // the reset's: a relocated goal must be joined to the last on it
+  std::unique_ptr<OccupancyGrid> grid_;
   // dynamic mode: the grid of where things stand now (each relocated small object where it
-  // went), which a relocated object or goal must be free on, and the grid of what the robot
-  // can walk (under desk tops, over the small objects), which no relocation changes and on
-  // which a relocated goal must be joined to the last
+  // went), which a relocated object or goal must be free on
   std::unique_ptr<OccupancyGrid> placement_;
-  std::unique_ptr<OccupancyGrid> walkable_;
   std::unique_ptr<PhysicsWorld> physics_;
   Robot* robot_ = nullptr;
   std::unique_ptr<RayScene> rays_;
@@ -186,7 +184,6 @@ class SimWorld final {
   std::vector<double> mover_s_;        // arc length along each mover's waypoint loop
   std::vector<int> mover_wait_ticks_;  // steps each mover still stands, stopped by the robot
   std::vector<bool> mover_turning_;    // abstract box: turns round once its wait is over
-  std::vector<bool> mover_touched_;    // abstract box: touched it at the last step
 
   // camera mirror ids
   struct RayLink {
