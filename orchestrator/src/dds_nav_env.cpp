@@ -195,6 +195,7 @@ void DdsNavEnv::new_episode() {
   c.command = quadnav_msg_EPISODE_START;
   io.control_w.publish(c);
   wait_for_frame(before);
+  v_forward_mps_ = 0.0;  // at rest, as NavEnv begins
   steps_ = 0;
   path_m_ = 0.0;
   memory_.reset();
@@ -267,8 +268,6 @@ void DdsNavEnv::wait_for_frame(uint64_t after_frame_id) {
   });
   io.touched = bodies_touched(contacts);
   pose_ = {io.truth.p_world_m[0], io.truth.p_world_m[1], yaw_of(io.truth.quat_world_body)};
-  v_forward_mps_ =
-      std::cos(pose_.z()) * io.truth.v_world_mps[0] + std::sin(pose_.z()) * io.truth.v_world_mps[1];
 }
 
 void DdsNavEnv::send(int action, const perception::NavActionGrid& actions) {
@@ -291,11 +290,17 @@ perception::NavStep DdsNavEnv::receive() {
   if (pending_actions_ == nullptr) throw std::logic_error("DdsNavEnv::receive without send");
   const double v = pending_actions_->v_mps(pending_action_);
   pending_actions_ = nullptr;
+  const Eigen::Vector3d pose_before = pose_;
   const Eigen::Vector2d before = pose_.head<2>();
+  const int64_t before_ns = io_->truth.header.stamp_ns;
   wait_for_frame(io_->frame->frame_id);
   pending_command_.reset();
   const Eigen::Vector2d after = pose_.head<2>();
   const double moved = (after - before).norm();
+  // over the poses' sim time: a lost frame makes the period between two decisions longer
+  const double dt_s = static_cast<double>(io_->truth.header.stamp_ns - before_ns) * 1e-9;
+  v_forward_mps_ =
+      perception::nav_speed_input(pose_before, pose_, dt_s > 0.0 ? dt_s : config_.action_period_s);
   path_m_ += moved;
   const bool blocked = std::abs(v) > 1e-6 && moved < 0.25 * std::abs(v) * config_.action_period_s;
   ++steps_;

@@ -100,6 +100,16 @@ std::array<float, kNavTaskDims> task_observation(const Eigen::Vector2d& goal_bod
           clip(v_forward_mps / kMaxNavSpeedMps)};
 }
 
+double nav_speed_input(const Eigen::Vector3d& before, const Eigen::Vector3d& after, double dt_s) {
+  if (!(dt_s > 0.0)) {
+    throw std::invalid_argument(fmt::format("nav_speed_input: {} s between decisions", dt_s));
+  }
+  const double turned = std::remainder(after.z() - before.z(), 2.0 * M_PI);
+  const double heading = before.z() + 0.5 * turned;
+  const Eigen::Vector2d moved = after.head<2>() - before.head<2>();
+  return (std::cos(heading) * moved.x() + std::sin(heading) * moved.y()) / dt_s;
+}
+
 namespace {
 // NavMemory's lags, in decisions (13 Hz), and the distance full speed covers in each
 constexpr std::array<int, 3> kMemoryLags = {13, 39, 130};
@@ -761,7 +771,8 @@ NavStep NavEnv::receive() {
   const double v = actions.v_mps(action);
   world_->set_com_command(v, actions.yaw_rad_s(action));
   std::vector<std::string> touched;
-  const Eigen::Vector2d before = pose().head<2>();
+  const Eigen::Vector3d pose_before = pose();
+  const Eigen::Vector2d before = pose_before.head<2>();
   for (int k = 0; k < config_.substeps; ++k) {
     const sim::StepResult r = world_->step();
     for (const auto& c : r.collisions) {
@@ -780,7 +791,7 @@ NavStep NavEnv::receive() {
   const Eigen::Vector2d after = pose().head<2>();
   const double moved = (after - before).norm();
   path_m_ += moved;
-  v_now_mps_ = moved / config_.action_period_s * (v < 0 ? -1.0 : 1.0);
+  v_now_mps_ = nav_speed_input(pose_before, pose(), config_.action_period_s);
   const bool blocked = std::abs(v) > 1e-6 && moved < 0.25 * std::abs(v) * config_.action_period_s;
   ++steps_;
   double d = geodesic_distance(*field_, world_->occupancy(), after);

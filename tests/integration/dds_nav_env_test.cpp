@@ -1,11 +1,13 @@
 // The navigation trainer's DDS environment charges a contact that lasts at every step it lasts
 // through, as the in-process environment does: driven straight into the furniture, each step
-// the box is held against it costs a collision in both.
+// the box is held against it costs a collision in both. It measures the speed input alike, too.
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <vector>
 
 #include <fmt/format.h>
 
@@ -20,19 +22,25 @@ namespace {
 namespace fs = std::filesystem;
 
 struct Drive {
-  int blocked = 0;         ///< steps the box could not move as commanded
-  int blocked_unpaid = 0;  ///< of those, steps charged no collision
-  int collisions = 0;      ///< summed over all steps
+  int blocked = 0;           ///< steps the box could not move as commanded
+  int blocked_unpaid = 0;    ///< of those, steps charged no collision
+  int collisions = 0;        ///< summed over all steps
+  std::vector<float> speed;  ///< the speed input (task observation 2) after each step
 };
 
 // full speed straight ahead for `steps` steps, or until the episode ends
-Drive drive_straight(perception::NavEnvironment& env, int steps) {
+Drive drive_straight(perception::NavEnvironment& env, const perception::NavEnvConfig& cfg,
+                     int steps) {
   const perception::NavActionGrid actions;
   const int ahead = actions.nearest(0.3, 0.0);
   env.new_episode();
   Drive d;
+  std::vector<float> depth(static_cast<size_t>(cfg.depth_size) * cfg.depth_size);
+  std::vector<float> task(static_cast<size_t>(cfg.task_dims()));
   for (int k = 0; k < steps; ++k) {
     const perception::NavStep s = env.step(ahead, actions);
+    env.observe(depth.data(), task.data());
+    d.speed.push_back(task[2]);
     d.collisions += s.collisions;
     if (s.blocked) {
       ++d.blocked;
@@ -51,7 +59,7 @@ TEST(DdsNavEnv, AContactThatLastsCostsACollisionAtEveryStepAsInProcess) {
   Drive local;
   for (uint64_t s = 100000; s < 100040 && scene == 0; ++s) {
     perception::NavEnv env(cfg, 1, s, 1);
-    local = drive_straight(env, 60);
+    local = drive_straight(env, cfg, 60);
     if (local.blocked >= 15) scene = s;
   }
   ASSERT_NE(scene, 0u) << "no scene in 40 stops a straight run";
@@ -79,7 +87,7 @@ TEST(DdsNavEnv, AContactThatLastsCostsACollisionAtEveryStepAsInProcess) {
     opt.work_dir = dir.path();
     opt.dead = [pid] { return orchestrator::exit_reason(pid); };
     orchestrator::DdsNavEnv env(cfg, 1, opt, scene, 1);
-    dds = drive_straight(env, 60);
+    dds = drive_straight(env, cfg, 60);
   }
   // the same scene over DDS: held as long, and paid for every step it was held
   EXPECT_GE(dds.blocked, 15) << testing::read_text(dir.path() / "sim.log");
@@ -88,6 +96,13 @@ TEST(DdsNavEnv, AContactThatLastsCostsACollisionAtEveryStepAsInProcess) {
   EXPECT_NEAR(dds.collisions, local.collisions, 0.25 * local.collisions + 3)
       << fmt::format("in-process {} collisions over {} held steps, over DDS {} over {}",
                      local.collisions, local.blocked, dds.collisions, dds.blocked);
+  // and the speed input is measured alike: full speed on the way, about none while held
+  ASSERT_GE(dds.speed.size(), 5u);
+  for (size_t k = 1; k < 5; ++k) {
+    EXPECT_NEAR(dds.speed[k], local.speed[k], 0.05) << "step " << k;
+    EXPECT_NEAR(dds.speed[k], 1.0f, 0.05) << "step " << k;
+  }
+  EXPECT_LT(std::abs(dds.speed.back()), 0.2f);
 }
 
 }  // namespace

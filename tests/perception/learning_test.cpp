@@ -712,6 +712,32 @@ TEST(Policies, MemoryPoliciesRememberWithinAnEpisodeAndForgetAcrossOrAJump) {
             fresh2.decide(frame.data(), 64, 64, 60.0, 5.0, s).action);
 }
 
+TEST(NavEnv, TheSpeedInputIsTheDisplacementAlongTheHeading) {
+  // the displacement along the mean heading over the period between two decisions
+  EXPECT_NEAR(nav_speed_input({0, 0, 0}, {0.05, 0, 0}, 0.25), 0.2, 1e-12);
+  EXPECT_NEAR(nav_speed_input({1, 1, M_PI / 2}, {1, 0.95, M_PI / 2}, 0.25), -0.2, 1e-12);
+  EXPECT_NEAR(nav_speed_input({0, 0, 0}, {0, 0.05, 0}, 0.25), 0.0, 1e-12);  // sway, not speed
+  // turning through +-pi: the mean heading is pi, not 0
+  EXPECT_NEAR(nav_speed_input({0, 0, M_PI - 0.1}, {-0.05, 0, -M_PI + 0.1}, 0.25), 0.2, 1e-3);
+  EXPECT_THROW(nav_speed_input({0, 0, 0}, {0, 0, 0}, 0.0), std::invalid_argument);
+  // the environment gives it: 0 at rest, then the box's speed
+  NavEnvConfig cfg;
+  cfg.depth_size = 64;
+  NavEnv env(cfg, 1);
+  env.reset(open_room({6, 0}));
+  std::vector<float> depth(64 * 64);
+  std::vector<float> task(cfg.task_dims());
+  env.observe(depth.data(), task.data());
+  EXPECT_FLOAT_EQ(task[2], 0.0f);
+  const NavActionGrid actions;
+  env.step(actions.nearest(0.2, 0.0), actions);
+  env.observe(depth.data(), task.data());
+  EXPECT_NEAR(task[2], 0.2 / kMaxNavSpeedMps, 0.02);
+  env.step(actions.nearest(-0.15, 0.0), actions);
+  env.observe(depth.data(), task.data());
+  EXPECT_NEAR(task[2], -0.15 / kMaxNavSpeedMps, 0.02);
+}
+
 TEST(Policies, SamplingDrawsFromTheDistributionAndIsSeeded) {
   quadnav::testing::TempDir dir;
   const std::string path = save_nav(dir.path(), nav_task_dims(NavMemoryKind::kNone));

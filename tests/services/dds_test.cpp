@@ -10,6 +10,7 @@
 #include <csignal>
 #include <cstdlib>
 #include <memory>
+#include <optional>
 #include <thread>
 
 #include "quadnav/services/dds_config.hpp"
@@ -226,11 +227,14 @@ TEST_F(DdsTest, SharedMemoryNeedsRouDiAndCarriesADepthFrameThroughIt) {
   GTEST_SKIP() << "iceoryx shared memory does not run under AddressSanitizer";
 #endif
   GTEST_FLAG_SET(death_test_style, "threadsafe");  // the exchange runs in a fresh process
-  // a RouDi this test starts (and stops), unless one already serves this host
-  testing::TempDir dir;
+  // a RouDi this test starts (and stops), unless one already serves this host. The death
+  // test's process runs this body again up to EXPECT_EXIT, finds that RouDi, and ends in
+  // std::exit, which runs no destructors: it must not make a folder of its own.
+  std::optional<testing::TempDir> dir;
   std::unique_ptr<testing::ChildProcess> roudi;
   if (!roudi_running()) {
-    const auto log = dir.path() / "roudi.log";
+    dir.emplace();
+    const auto log = dir->path() / "roudi.log";
     roudi =
         std::make_unique<testing::ChildProcess>(std::vector<std::string>{"/usr/bin/iox-roudi"},
                                                 std::map<std::string, std::string>{}, log.string());

@@ -117,6 +117,14 @@ struct NavEnvConfig {
 std::array<float, kNavTaskDims> task_observation(const Eigen::Vector2d& goal_body_m,
                                                  double v_forward_mps);
 
+/// The forward speed a navigation policy is given in training (NavEnv, DdsNavEnv): the robot's
+/// displacement between two decisions along its mean heading over them, over the time between
+/// them (poses x, y in m, yaw in rad; s). Backing up, it is negative. On the abstract box, which
+/// moves along its heading, it is the box's speed, as the state estimate's velocity along the
+/// heading that perception_service gives is (docs/perception.md, "The speed input"). Throws
+/// std::invalid_argument when `dt_s` is not positive.
+double nav_speed_input(const Eigen::Vector3d& before, const Eigen::Vector3d& after, double dt_s);
+
 /// A map of what the front camera has seen this episode, read out as a scan around the robot.
 ///
 /// Each frame marks a world grid (0.1 m cells, 20 m square around the episode's first pose):
