@@ -361,6 +361,10 @@ TrainCommands::TrainCommands(CLI::App& app) {
                    "iterations; the best keeps nav_policy.pt (default: the profile's, 24 for "
                    "quick)")
       ->check(CLI::Range(1, 10000));
+  nav_->add_flag("--keep-validated", nav_opts_.keep_validated,
+                 "also keep every validated policy as nav_<phase>_<iteration>.pt (2 MB each, "
+                 "about 21 for quick), to score them on other scenes; the choice of "
+                 "nav_policy.pt is the same");
   nav_->add_option("--memory", nav_opts_.memory,
                    "map: the task observation carries the last commands, past positions "
                    "(NavMemory) and a scan of the map the camera has drawn (NavLocalMap); plan: "
@@ -652,6 +656,7 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
   if (o.eval_episodes > 0) c.eval_episodes = o.eval_episodes;
   if (!o.memory.empty()) c.env.memory = *perception::parse_nav_memory(o.memory);
   if (o.imitation >= 0.0) c.ppo.imitation_coef = o.imitation;
+  c.keep_validated = o.keep_validated;
   if (!o.teacher.empty()) c.env.teacher = *perception::parse_nav_teacher(o.teacher);
   if (o.dynamic_share >= 0.0) c.env.dynamic_share = o.dynamic_share;
   c.threads = o.threads;

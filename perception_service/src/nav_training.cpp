@@ -460,6 +460,9 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
     emit(row);
     meta.extra["eval_" + phase + "_success"] = fmt::format("{:.3f}", ev.success);
     meta.extra["eval_" + phase + "_spl"] = fmt::format("{:.3f}", ev.spl);
+    if (c.keep_validated) {
+      checkpoint(out_dir / fmt::format("nav_{}_{}.pt", phase, iteration), false);
+    }
     if (ev.success > best_success) {
       best_success = ev.success;
       meta.extra["validation_success"] = fmt::format("{:.4f}", ev.success);

@@ -11,7 +11,9 @@
 #include <csignal>
 #include <filesystem>
 #include <sstream>
+#include <string>
 #include <thread>
+#include <vector>
 
 #include <fmt/format.h>
 
@@ -468,12 +470,21 @@ TEST(TrainNav, SaysWhatItTrainsRefusesAnUnknownTeacherAndItsPolicyEvaluates) {
   testing::TempDir dir;
   const fs::path out = dir.path() / "nav";
   std::string output;
-  ASSERT_EQ(run_command(
-                {QUADNAV_EXE, "train", "nav", "--profile", "test", "--out", out.string(),
-                 "--threads", "1", "--teacher", "seen", "--bc-epochs", "2", "--dynamic-share", "1"},
-                &output, {}, std::chrono::seconds(120)),
+  ASSERT_EQ(run_command({QUADNAV_EXE, "train", "nav", "--profile", "test", "--out", out.string(),
+                         "--threads", "1", "--teacher", "seen", "--bc-epochs", "2",
+                         "--dynamic-share", "1", "--keep-validated"},
+                        &output, {}, std::chrono::seconds(120)),
             0)
       << output;
+  // every validated policy is kept beside the best, named by its phase and iteration: the
+  // clone after its one round and PPO after its one iteration
+  std::vector<std::string> kept;
+  for (const auto& entry : fs::directory_iterator(out)) {
+    const std::string name = entry.path().filename().string();
+    if (name.rfind("nav_eval-", 0) == 0) kept.push_back(name);
+  }
+  std::sort(kept.begin(), kept.end());
+  EXPECT_EQ(kept, (std::vector<std::string>{"nav_eval-bc_0.pt", "nav_eval-ppo_1.pt"}));
   EXPECT_NE(output.find("profile test, 2 environments, 64 px depth, memory plan, teacher seen, "
                         "DAgger 1 rounds x 64 steps (2 passes), PPO up to 1 iterations x 64 "
                         "steps, 100% dynamic scenes"),

@@ -24,6 +24,7 @@
 #include "quadnav/sim/scene_generator.hpp"
 #include "quadnav/sim/scene_io.hpp"
 #include "quadnav/sim/scene_split.hpp"
+#include "test_support.hpp"
 
 namespace quadnav::sim {
 namespace {
@@ -33,9 +34,7 @@ using ::testing::HasSubstr;
 
 constexpr uint64_t kValidatedSeeds = 60;
 
-std::filesystem::path temp_file(const std::string& name) {
-  return std::filesystem::path(::testing::TempDir()) / name;
-}
+using quadnav::testing::TempDir;
 
 std::string file_bytes(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);
@@ -93,9 +92,10 @@ TEST(SceneRng, ConversionsAreFixedAndInRange) {
 }
 
 TEST(SceneGenerator, SameSeedGivesByteIdenticalYaml) {
+  const TempDir dir;
   for (const bool dynamic : {false, true}) {
-    const std::filesystem::path first = temp_file(fmt::format("same_seed_{}_a.yaml", dynamic));
-    const std::filesystem::path second = temp_file(fmt::format("same_seed_{}_b.yaml", dynamic));
+    const std::filesystem::path first = dir.path() / fmt::format("same_seed_{}_a.yaml", dynamic);
+    const std::filesystem::path second = dir.path() / fmt::format("same_seed_{}_b.yaml", dynamic);
     write_scene(generate_scene(options_for(kTrainSeeds[0], dynamic)), first);
     write_scene(generate_scene(options_for(kTrainSeeds[0], dynamic)), second);
     const std::string bytes = file_bytes(first);
@@ -655,10 +655,11 @@ void expect_same_scene(const Scene& a, const Scene& b) {
 }
 
 TEST(SceneIo, WriteThenReadGivesTheSameScene) {
+  const TempDir dir;
   for (uint64_t seed = 0; seed < 10; ++seed) {
     SCOPED_TRACE(fmt::format("seed {}", seed));
     const Scene scene = generate_scene(options_for(seed, seed % 2 == 0));
-    const std::filesystem::path path = temp_file(fmt::format("round_trip_{}.yaml", seed));
+    const std::filesystem::path path = dir.path() / fmt::format("round_trip_{}.yaml", seed);
     write_scene(scene, path);
     const Scene back = read_scene(path);
     expect_same_scene(scene, back);
@@ -813,7 +814,8 @@ TEST(SceneIo, RelocationsOffRoundTripAndTheKeyIsOptional) {
   EXPECT_EQ(scene_to_yaml(scene).find("relocate_objects"), std::string::npos)
       << "on is the default and is not written";
   scene.dynamic.relocate_objects = false;
-  const std::filesystem::path path = temp_file("round_trip_still_objects.yaml");
+  const TempDir dir;
+  const std::filesystem::path path = dir.path() / "round_trip_still_objects.yaml";
   write_scene(scene, path);
   const Scene back = read_scene(path);
   EXPECT_FALSE(back.dynamic.relocate_objects);
@@ -824,7 +826,8 @@ TEST(SceneIo, RelocationsOffRoundTripAndTheKeyIsOptional) {
 TEST(SceneIo, TaskSceneRoundTripsWithItsTask) {
   const Scene scene = generate_scene(task_options(kTrainSeeds[2], 4, true));
   ASSERT_EQ(scene.task, 4u);
-  const std::filesystem::path path = temp_file("round_trip_task.yaml");
+  const TempDir dir;
+  const std::filesystem::path path = dir.path() / "round_trip_task.yaml";
   write_scene(scene, path);
   const Scene back = read_scene(path);
   EXPECT_EQ(back.seed, kTrainSeeds[2]);
@@ -845,7 +848,9 @@ TEST(SceneIo, TaskSceneRoundTripsWithItsTask) {
 }
 
 TEST(SceneIo, MissingFileIsAConfigError) {
-  const std::string message = config_error_of([] { read_scene(temp_file("no_such_scene.yaml")); });
+  const TempDir dir;
+  const std::string message =
+      config_error_of([&] { read_scene(dir.path() / "no_such_scene.yaml"); });
   EXPECT_THAT(message, AllOf(HasSubstr("no_such_scene.yaml"), HasSubstr("not found")));
 }
 

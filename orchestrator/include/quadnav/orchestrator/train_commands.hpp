@@ -18,23 +18,24 @@ struct TrainOptions {
   uint64_t seed = 1;
   int iterations = -1;  ///< nav: PPO iterations; -1: the profile's
   int bc_rounds = -1;
-  int bc_epochs = -1;          ///< nav: passes over DAgger's aggregate per round; -1: the profile's
-  int eval_episodes = -1;      ///< nav: validation episodes per evaluation; -1: the profile's
-  std::string memory;          ///< nav: "on" | "off" | "" (the profile's)
-  std::string teacher;         ///< nav: "global" | "seen" | "" (the profile's)
-  double imitation = -1;       ///< nav: PPO's imitation_coef; < 0: the profile's
-  std::string init;            ///< nav: start PPO from this checkpoint instead of DAgger
-  double dynamic_share = -1;   ///< nav: share of dynamic training scenes; < 0: the profile's
-  std::string backbone;        ///< foothold: override the profile's backbone
-  int samples = 0;             ///< foothold: stop at this many buffer samples (0: the profile's)
-  int epochs = -1;             ///< foothold: epochs per update (-1: the profile's)
-  double indoor_share = -1;    ///< foothold: share of indoor episodes; < 0: the profile's
-  std::string nominal_class;   ///< foothold: "on" | "off" | "" (the profile's)
-  std::string labels;          ///< foothold: "algorithm1" | "counterfactual" | "" (the profile's)
-  std::string label_rule;      ///< foothold, counterfactual labels: "fastest" | "nearest" | ""
-  int path_objects = -1;       ///< foothold: objects per straight path; < 0: the profile's
-  double nominal_margin = -1;  ///< foothold: the margin its checkpoints record; < 0: the default
-  uint64_t steps = 0;          ///< foothold-rl: decisions in all (0: the profile's)
+  int bc_epochs = -1;      ///< nav: passes over DAgger's aggregate per round; -1: the profile's
+  int eval_episodes = -1;  ///< nav: validation episodes per evaluation; -1: the profile's
+  std::string memory;      ///< nav: "on" | "off" | "" (the profile's)
+  std::string teacher;     ///< nav: "global" | "seen" | "" (the profile's)
+  double imitation = -1;   ///< nav: PPO's imitation_coef; < 0: the profile's
+  bool keep_validated = false;  ///< nav: keep every validated policy beside nav_best.pt
+  std::string init;             ///< nav: start PPO from this checkpoint instead of DAgger
+  double dynamic_share = -1;    ///< nav: share of dynamic training scenes; < 0: the profile's
+  std::string backbone;         ///< foothold: override the profile's backbone
+  int samples = 0;              ///< foothold: stop at this many buffer samples (0: the profile's)
+  int epochs = -1;              ///< foothold: epochs per update (-1: the profile's)
+  double indoor_share = -1;     ///< foothold: share of indoor episodes; < 0: the profile's
+  std::string nominal_class;    ///< foothold: "on" | "off" | "" (the profile's)
+  std::string labels;           ///< foothold: "algorithm1" | "counterfactual" | "" (the profile's)
+  std::string label_rule;       ///< foothold, counterfactual labels: "fastest" | "nearest" | ""
+  int path_objects = -1;        ///< foothold: objects per straight path; < 0: the profile's
+  double nominal_margin = -1;   ///< foothold: the margin its checkpoints record; < 0: the default
+  uint64_t steps = 0;           ///< foothold-rl: decisions in all (0: the profile's)
   int dds_envs = 0;       ///< nav: environments on sim_service processes over DDS (0: in-process)
   uint32_t domain = 150;  ///< nav --dds-envs: DDS domain of the first environment
   std::string dds_config = "loopback";  ///< nav --dds-envs

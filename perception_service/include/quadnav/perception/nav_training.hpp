@@ -39,6 +39,8 @@ struct NavTrainConfig {
   double time_budget_s = 0.0;
   int eval_episodes = 16;  ///< episodes on validation scenes after BC and every eval_every
   int eval_every = 20;     ///< PPO iterations between validations; the best policy is kept
+  /// Also keep every validated policy, as nav_<phase>_<iteration>.pt, to study the choice.
+  bool keep_validated = false;
   /// Start PPO from this navigation checkpoint's weights instead of cloning the planner
   /// (empty: clone). DAgger is skipped, the optimiser starts fresh, and the checkpoint's own
   /// validation score on this run's scenes is the bar the kept policy must beat.
