@@ -307,6 +307,12 @@ TrainCommands::TrainCommands(CLI::App& app) {
                    "unless its foothold_nominal_margin says otherwise (default 1)")
       ->check(CLI::Range(0.0, 50.0));
   foothold_
+      ->add_option("--update-every", foothold_opts_.update_every,
+                   "new samples between updates of the net after the warm-up (default: the "
+                   "profile's, 100 for quick); each update trains --epochs over the whole "
+                   "buffer, so a large buffer wants a larger interval")
+      ->check(CLI::Range(1, 1000000));
+  foothold_
       ->add_option("--path-objects", foothold_opts_.path_objects,
                    "YCB objects lying on each straight path (default: the profile's, 5)")
       ->check(CLI::Range(1, 40));
@@ -758,6 +764,7 @@ int train_foothold_command(const TrainOptions& o, const std::string& command_lin
   if (o.epochs > 0) c.train.epochs = o.epochs;
   if (o.indoor_share >= 0.0) c.indoor_share = o.indoor_share;
   if (o.path_objects > 0) c.path_objects = o.path_objects;
+  if (o.update_every > 0) c.update_every = o.update_every;
   if (o.nominal_margin >= 0.0) c.nominal_margin = o.nominal_margin;
   if (!o.nominal_class.empty()) {
     c.nominal_class = o.nominal_class == "on";

@@ -153,6 +153,29 @@ TEST(TrainFoothold, EverySampleCollectedIsTrainedOnBeforeThePolicyIsWritten) {
             std::string::npos);
 }
 
+// --update-every sets the interval: after the warm-up of 24, every 20 samples (24, 44); 0 is
+// refused naming the option
+TEST(TrainFoothold, UpdateEverySetsTheIntervalBetweenUpdates) {
+  testing::TempDir dir;
+  const fs::path out = dir.path() / "foot";
+  std::string output;
+  ASSERT_EQ(run_command({QUADNAV_EXE, "train", "foothold", "--profile", "test", "--samples", "44",
+                         "--update-every", "20", "--out", out.string(), "--threads", "1"},
+                        &output, {}, std::chrono::seconds(120)),
+            0)
+      << output;
+  const std::string log_text = testing::read_text(out / "foothold_log.csv");
+  EXPECT_NE(log_text.find("\nupdate,24,"), std::string::npos) << log_text;
+  EXPECT_NE(log_text.find("\nupdate,44,"), std::string::npos) << log_text;
+  EXPECT_EQ(log_text.find("\nupdate,32,"), std::string::npos) << log_text;
+  EXPECT_EQ(log_text.find("\nupdate,40,"), std::string::npos) << log_text;
+  EXPECT_NE(run_command({QUADNAV_EXE, "train", "foothold", "--profile", "test", "--update-every",
+                         "0", "--out", out.string()},
+                        &output),
+            0);
+  EXPECT_NE(output.find("--update-every"), std::string::npos) << output;
+}
+
 TEST(TrainFoothold, TheNominalClassIsNoAdaptationBesideTheFrequentPairs) {
   testing::TempDir dir;
   const fs::path out = dir.path() / "foot";

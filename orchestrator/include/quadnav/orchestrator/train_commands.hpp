@@ -33,6 +33,7 @@ struct TrainOptions {
   std::string nominal_class;    ///< foothold: "on" | "off" | "" (the profile's)
   std::string labels;           ///< foothold: "algorithm1" | "counterfactual" | "" (the profile's)
   std::string label_rule;       ///< foothold, counterfactual labels: "fastest" | "nearest" | ""
+  int update_every = -1;        ///< foothold: new samples between updates; < 0: the profile's
   int path_objects = -1;        ///< foothold: objects per straight path; < 0: the profile's
   double nominal_margin = -1;   ///< foothold: the margin its checkpoints record; < 0: the default
   uint64_t steps = 0;           ///< foothold-rl: decisions in all (0: the profile's)
