@@ -2,14 +2,17 @@
 
 #include <signal.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <initializer_list>
 #include <iostream>
 #include <limits>
 #include <map>
+#include <optional>
 #include <sstream>
 
 #include <fmt/format.h>
@@ -520,12 +523,25 @@ int eval_nav_command(const EvalNavOptions& o) {
 int eval_foothold_command(const EvalFootholdOptions& o) {
   try {
     perception::set_torch_threads(o.threads);
-    const std::string rl_path =
-        o.rl_model.empty() ? sim::find_data_file("models/foothold_rl.pt") : o.rl_model;
-    const std::string cls_path =
-        o.classifier.empty() ? sim::find_data_file("models/foothold_policy.pt") : o.classifier;
-    const perception::FootholdRlNet rl = perception::FootholdRlNet::load(rl_path);
-    const perception::FootholdNet classifier = perception::FootholdNet::load(cls_path);
+    // each checkpoint is looked for only when an arm asked for walks with it
+    const auto asked = [&](std::initializer_list<const char*> names) {
+      return std::any_of(names.begin(), names.end(), [&](const char* n) {
+        return std::find(o.arms.begin(), o.arms.end(), n) != o.arms.end();
+      });
+    };
+    std::string rl_path;
+    std::optional<perception::FootholdRlNet> rl;
+    if (asked({"rl"})) {
+      rl_path = o.rl_model.empty() ? sim::find_data_file("models/foothold_rl.pt") : o.rl_model;
+      rl.emplace(perception::FootholdRlNet::load(rl_path));
+    }
+    std::string cls_path;
+    std::optional<perception::FootholdNet> classifier;
+    if (asked({"classifier", "oracle", "fixed"})) {
+      cls_path =
+          o.classifier.empty() ? sim::find_data_file("models/foothold_policy.pt") : o.classifier;
+      classifier.emplace(perception::FootholdNet::load(cls_path));
+    }
     const sim::RobotModel model = sim::load_urdf(sim::find_data_file("robots/mini_cheetah.urdf"));
     perception::FootholdRlTrainConfig c = perception::foothold_rl_profile("quick");
     if (o.held_out) {
@@ -535,16 +551,19 @@ int eval_foothold_command(const EvalFootholdOptions& o) {
     }
     const uint64_t seed = perception::foothold_rl_eval_seed(o.seed);
     using Arm = perception::RlEvalArm;
-    const double margin = o.foothold_nominal_margin >= 0.0
-                              ? o.foothold_nominal_margin
-                              : perception::checkpoint_nominal_margin(classifier.meta(), cls_path);
+    // the margin decides between the classifier's classes; the other arms do not use it
+    const double margin = o.foothold_nominal_margin >= 0.0 ? o.foothold_nominal_margin
+                          : classifier
+                              ? perception::checkpoint_nominal_margin(classifier->meta(), cls_path)
+                              : 0.0;
     const services::Shutdown& shutdown = services::Shutdown::install();
     auto walk = [&](Arm arm, int fixed_class, const std::string& name) {
       if (shutdown.requested()) return;
       const perception::FootholdRule rule{o.foothold_rule == "collision_free", margin};
       const auto ev =
-          perception::evaluate_foothold_rl(c, model, &rl, arm, o.decisions, seed, &classifier,
-                                           fixed_class, rule, [&] { return shutdown.requested(); });
+          perception::evaluate_foothold_rl(c, model, rl ? &*rl : nullptr, arm, o.decisions, seed,
+                                           classifier ? &*classifier : nullptr, fixed_class, rule,
+                                           [&] { return shutdown.requested(); });
       if (ev.steps < o.decisions) {
         std::cerr << fmt::format(
             "quadnav eval foothold: stopped after {} of {} decisions; this arm's line covers "
@@ -570,8 +589,8 @@ int eval_foothold_command(const EvalFootholdOptions& o) {
       } else if (a == "oracle") {
         walk(Arm::kOracle, -1, "oracle (counterfactual labels of " + cls_path + "'s classes)");
       } else {
-        const auto& table = classifier.meta().label_positions;
-        for (int k = 0; k < classifier.spec().classes; ++k) {
+        const auto& table = classifier->meta().label_positions;
+        for (int k = 0; k < classifier->spec().classes; ++k) {
           const auto mm = [&](int i) { return 1e3 * table[static_cast<size_t>(k * 6 + i)]; };
           walk(Arm::kFixed, k,
                fmt::format("fixed class {} (FR {:+.0f} {:+.0f}, FL {:+.0f} {:+.0f} mm)", k, mm(0),

@@ -711,6 +711,26 @@ TEST(TrainNav, CtrlCStopsARunOverDdsAtOnceAndTakesItsSimServicesWithIt) {
       testing::wait_until([&] { return sim_services_on(d).empty(); }, std::chrono::seconds(5)));
 }
 
+// a checkpoint is looked for only when an arm asked for walks with it: the no-offset arm runs
+// with both named files missing (it failed on the RL file before 2026-12-24), the classifier
+// arm refuses a missing one naming it
+TEST(EvalFoothold, LooksOnlyForTheCheckpointsItsArmsWalkWith) {
+  testing::TempDir dir;
+  const std::string missing = (dir.path() / "missing.pt").string();
+  std::string output;
+  ASSERT_EQ(run_command({QUADNAV_EXE, "eval", "foothold", "--decisions", "4", "--arms", "zero",
+                         "--rl-model", missing, "--classifier", missing},
+                        &output, {}, std::chrono::seconds(120)),
+            0)
+      << output;
+  EXPECT_NE(output.find("zero: 4 decisions: collision-free"), std::string::npos) << output;
+  EXPECT_NE(run_command({QUADNAV_EXE, "eval", "foothold", "--decisions", "4", "--arms",
+                         "classifier", "--classifier", missing},
+                        &output, {}, std::chrono::seconds(120)),
+            0);
+  EXPECT_NE(output.find(missing), std::string::npos) << output;
+}
+
 TEST(TrainFootholdRl, TrainsResumesAndStopsCleanlyOnSigint) {
   testing::TempDir dir;
   const fs::path out = dir.path() / "rl";
