@@ -18,6 +18,6 @@ add_dependencies(bench_perception perception_service)
 set_source_files_properties(perception/perception_bench.cpp PROPERTIES COMPILE_OPTIONS -Wno-null-dereference)
 
 add_executable(bench_benchmark benchmark/benchmark_bench.cpp)
-target_link_libraries(bench_benchmark PRIVATE quadnav_learning quadnav_records quadnav_options)
+target_link_libraries(bench_benchmark PRIVATE quadnav_learning quadnav_services quadnav_records quadnav_options)
 add_dependencies(bench_benchmark quadnav sim_service controller_service perception_service quadnav_models)
 set_source_files_properties(benchmark/benchmark_bench.cpp PROPERTIES COMPILE_OPTIONS -Wno-null-dereference)

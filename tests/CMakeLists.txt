@@ -71,7 +71,7 @@ quadnav_test(sim_renderer_test SOURCES sim/renderer_test.cpp LIBS quadnav_sim)
 quadnav_test(sim_world_test SOURCES sim/sim_world_test.cpp LIBS quadnav_sim)
 quadnav_test(sim_joint_commands_test SOURCES sim/joint_commands_test.cpp LIBS quadnav_sim)
 quadnav_test(integration_sim_service_test SOURCES integration/sim_service_test.cpp
-  DEPENDS sim_service stand_controller)
+  LIBS quadnav_sim DEPENDS sim_service stand_controller)
 quadnav_test(sim_scene_test SOURCES sim/scene_test.cpp LIBS quadnav_sim)
 quadnav_test(integration_scene_cli_test SOURCES integration/scene_cli_test.cpp DEPENDS quadnav)
 

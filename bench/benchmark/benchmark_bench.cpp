@@ -30,6 +30,7 @@
 
 #include "quadnav/perception/nets.hpp"
 #include "quadnav/services/record_file.hpp"
+#include "quadnav/services/service_app.hpp"
 #include "records.pb.h"
 
 namespace {
@@ -174,6 +175,7 @@ int main(int argc, char** argv) {
                "leave out the third run (one worker with the paper's ResNet34)");
   try {
     app.parse(argc, argv);
+    quadnav::services::check_finite_numbers(app);
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;
   }

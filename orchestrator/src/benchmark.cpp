@@ -110,7 +110,15 @@ std::vector<EpisodeJob> suite_jobs(const SuiteSpec& suite, int episodes,
                                    const std::vector<fs::path>& scene_files) {
   std::vector<sim::Scene> files;
   files.reserve(scene_files.size());
+  std::map<fs::path, fs::path> given;  // the same file twice would be counted as two samples
   for (const auto& f : scene_files) {
+    std::error_code ec;
+    const fs::path same = fs::weakly_canonical(f, ec);
+    if (const auto [at, fresh] = given.emplace(ec ? f : same, f); !fresh) {
+      throw std::invalid_argument(
+          fmt::format("--scenes names {} twice ({} and {}): give each scene file once",
+                      same.string(), at->second.string(), f.string()));
+    }
     files.push_back(sim::read_scene(f));  // throws naming the file
     // SPL divides by it: without one every success would score about 0, found only at the
     // report, after the whole run
@@ -1174,6 +1182,14 @@ std::vector<records::EpisodeRecord> check_run_folder(
                       episodes_file.string(), r.suite(), suite_name));
     }
   }
+  if (!fs::exists(marker) && !done.empty()) {
+    // suite.txt goes in before the first episode is recorded, so someone removed it
+    throw std::runtime_error(fmt::format(
+        "{} holds {} episode{} but no suite.txt, which says the scenes, revision and actuation "
+        "delay they were run with, so this run cannot tell whether its episodes would mix with "
+        "them: put suite.txt back, or use another --out folder",
+        o.out.string(), done.size(), done.size() == 1 ? "" : "s"));
+  }
   for (const auto& r : done) {
     // an episode of a policy this run runs, recorded with other bytes under a checkpoint's name
     const auto now = models.find(r.policy());
@@ -1587,6 +1603,15 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
     for (size_t k = 0; k < jobs.size(); ++k) jobs[k].index = k;
     source = scene_source(seeds, o.scene_files);
     episodes_asked = episodes;
+    // episode i runs on file (or seed) i modulo their count
+    const size_t pool = o.scene_files.empty() ? seeds.size() : o.scene_files.size();
+    if (static_cast<size_t>(episodes) < pool) {
+      std::cout << fmt::format(
+          "quadnav bench: note: {} episode{} per policy and scene type use only the first {} of "
+          "the {} {} given\n",
+          episodes, episodes == 1 ? "" : "s", episodes, pool,
+          o.scene_files.empty() ? "seeds" : "scene files");
+    }
     const uint32_t last_domain = o.first_domain + static_cast<uint32_t>(std::max(o.workers, 1)) - 1;
     if (last_domain > 232) {
       throw std::invalid_argument(fmt::format(

@@ -134,7 +134,7 @@ int main(int argc, char** argv) {
   launch_cmd
       ->add_option("--duration", launch_opts.duration_s,
                    "stop after this many seconds (default: run until Ctrl-C)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(CLI::Range(0.0, 1e9));
   launch_cmd
       ->add_option("--domain", launch_opts.domain,
                    "DDS domain for every process, overriding the file")
@@ -187,7 +187,8 @@ int main(int argc, char** argv) {
   bench_cmd
       ->add_option("--seeds", bench_opts.seeds,
                    "scene seeds (default: the held-out test seeds 2000-2004)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(CLI::NonNegativeNumber)
+      ->excludes("--scenes");
   bench_cmd->add_option("--out", bench_opts.out, "output folder")->required();
   bench_cmd->add_option("--models", models_dir,
                         "folder with nav_policy.pt, foothold_policy.pt, foothold_rl.pt and "
@@ -212,15 +213,23 @@ int main(int argc, char** argv) {
                         "run only this policy of the suite (repeatable; default: all)");
   bench_cmd->add_option("--scene-type", bench_opts.scene_types,
                         "run only this scene type, static or dynamic (repeatable; default: all)");
-  bench_cmd->add_flag("--attach", bench_opts.attach,
-                      "run on worker process sets already up on domains first-domain + k "
-                      "(systemd, quadnav launch, compose, other hosts) instead of starting "
-                      "them; needs one --policy");
-  bench_cmd->add_flag("--configs-only", bench_opts.configs_only,
-                      "write the sim.yaml, controller.yaml and perception.yaml the workers of the "
-                      "one --policy get (model paths under --models) to OUT and run nothing: for "
-                      "process sets started by compose, systemd or quadnav launch and used with "
-                      "--attach");
+  bench_cmd
+      ->add_flag("--attach", bench_opts.attach,
+                 "run on worker process sets already up on domains first-domain + k "
+                 "(systemd, quadnav launch, compose, other hosts) instead of starting "
+                 "them; needs one --policy")
+      ->excludes("--bin-dir")
+      ->excludes("--models")
+      ->excludes("--cpu-affinity");
+  bench_cmd
+      ->add_flag("--configs-only", bench_opts.configs_only,
+                 "write the sim.yaml, controller.yaml and perception.yaml the workers of the "
+                 "one --policy get (model paths under --models) to OUT and run nothing: for "
+                 "process sets started by compose, systemd or quadnav launch and used with "
+                 "--attach")
+      ->excludes("--attach")
+      ->excludes("--scenes")
+      ->excludes("--seeds");
   bench_cmd->add_option("--dds-config", bench_opts.dds_config,
                         "Cyclone DDS XML file, 'loopback' or 'env', for the orchestrator and "
                         "the workers it starts (default: loopback)");
@@ -235,6 +244,7 @@ int main(int argc, char** argv) {
 
   try {
     app.parse(argc, argv);
+    services::check_finite_numbers(app);
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? services::kExitOk : services::kExitUsage;
   }

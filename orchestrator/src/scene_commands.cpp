@@ -1,4 +1,5 @@
 #include "quadnav/orchestrator/scene_commands.hpp"
+#include "quadnav/services/config.hpp"
 
 #include <cmath>
 #include <filesystem>
@@ -79,8 +80,9 @@ SceneCommands::SceneCommands(CLI::App& app) {
                       "the goal moves too (needs --dynamic)");
   generate_
       ->add_option("--mover-speed", generate_opts_.mover_speed_mps,
-                   "people's speed, m/s (paper: 0.3, or 0.5)")
-      ->check(CLI::Range(0.0, 2.0));
+                   "people's speed, m/s (paper: 0.3, or 0.5; needs --dynamic)")
+      ->check(CLI::Range(0.0, 2.0))
+      ->needs("--dynamic");
   generate_->add_option("--out", generate_opts_.out, "scene spec file to write")->required();
   split_ = scenes->add_subcommand("split", "Print the documented training and test seeds");
   frames_ = app.add_subcommand("frames",
@@ -193,6 +195,10 @@ int dump_frames(const FramesOptions& options) {
     }
     std::cout << ")\n";
     return services::kExitOk;
+  } catch (const services::ConfigError& e) {
+    // the scene file: bad input, nothing was rendered
+    std::cerr << "quadnav frames: " << e.what() << "\n";
+    return services::kExitUsage;
   } catch (const std::exception& e) {
     std::cerr << "quadnav frames: " << e.what() << "\n";
     return services::kExitFailure;

@@ -280,6 +280,23 @@ class PerceptionService final : public ServiceBody {
     if (!s_.nav_enabled && !s_.foothold_enabled) {
       throw ConfigError(c.where("nav_enabled") + ": both policies are off: nothing to run");
     }
+    // a key of a net this config does not run would be read and never used: a user would take
+    // that model or setting for the one in use
+    const auto only_with = [&](const char* key, bool used, const std::string& when) {
+      if (!used && c.has(key)) {
+        throw ConfigError(c.where(key) + ": only with " + when +
+                          ", which this config does not run");
+      }
+    };
+    for (const char* key : {"nav_model", "nav_actions", "nav_temperature"}) {
+      only_with(key, s_.nav_enabled, "nav_enabled: true");
+    }
+    const bool classifier = s_.foothold_enabled && s_.foothold_mode == "policy";
+    for (const char* key : {"foothold_model", "foothold_rule", "foothold_nominal_margin"}) {
+      only_with(key, classifier, "foothold_enabled: true and foothold_mode: policy");
+    }
+    only_with("foothold_rl_model", s_.foothold_enabled && s_.foothold_mode == "rl",
+              "foothold_enabled: true and foothold_mode: rl");
     s_.rate_hz = c.get<double>("rate_hz", s_.rate_hz, Range<double>{0.5, 200.0});
     s_.input_noise = c.get<double>("input_noise", 0.0, Range<double>{0.0, 0.5});
     s_.output_noise = c.get<double>("output_noise", 0.0, Range<double>{0.0, 0.5});

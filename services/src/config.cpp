@@ -1,8 +1,10 @@
 #include "quadnav/services/config.hpp"
 
 #include <cmath>
+#include <cstdint>
 #include <fstream>
 #include <limits>
+#include <map>
 #include <sstream>
 #include <type_traits>
 
@@ -10,6 +12,9 @@
 
 namespace quadnav::services {
 namespace {
+
+// far above any config, scene or launch file quadnav writes (a scene is a few kB)
+constexpr std::uintmax_t kMaxFileBytes = std::uintmax_t{16} << 20;
 
 std::string join_path(const std::string& base, const std::string& key) {
   return base.empty() ? key : base + "." + key;
@@ -27,6 +32,30 @@ std::string kind_of(const YAML::Node& node) {
       return "a mapping";
     default:
       return "nothing";
+  }
+}
+
+// A mapping that names one key twice: yaml-cpp keeps both, a lookup finds the first, and
+// the second (a value that was meant, or a block with a typo in it) would go unread.
+void refuse_repeated_keys(const YAML::Node& node, const std::string& origin,
+                          const std::string& path) {
+  if (node.IsSequence()) {
+    for (size_t i = 0; i < node.size(); ++i) {
+      refuse_repeated_keys(node[i], origin, fmt::format("{}[{}]", path, i));
+    }
+    return;
+  }
+  if (!node.IsMap()) return;
+  std::map<std::string, int> first_line;
+  for (const auto& item : node) {
+    if (!item.first.IsScalar()) continue;
+    const std::string& key = item.first.Scalar();
+    const int line = item.first.Mark().line + 1;
+    if (const auto [at, fresh] = first_line.emplace(key, line); !fresh) {
+      throw ConfigError(fmt::format("{}: key '{}' appears twice (lines {} and {}); give it once",
+                                    origin, join_path(path, key), at->second, line));
+    }
+    refuse_repeated_keys(item.second, origin, join_path(path, key));
   }
 }
 
@@ -61,6 +90,13 @@ Config Config::load_file(const std::filesystem::path& path) {
   if (!std::filesystem::exists(path, ec)) throw ConfigError(name + ": config file not found");
   if (std::filesystem::is_directory(path, ec))
     throw ConfigError(name + ": is a directory, not a config file");
+  // a FIFO or a device would block the open or never end: only files are read
+  if (!std::filesystem::is_regular_file(path, ec))
+    throw ConfigError(name + ": not a regular file (a pipe or a device?), not a config file");
+  if (const auto bytes = std::filesystem::file_size(path, ec); !ec && bytes > kMaxFileBytes) {
+    throw ConfigError(
+        fmt::format("{}: {} bytes; a config file has at most {}", name, bytes, kMaxFileBytes));
+  }
   std::ifstream in(path);
   if (!in) throw ConfigError(name + ": cannot open the config file");
   std::stringstream text;
@@ -77,6 +113,7 @@ Config Config::from_string(const std::string& yaml, const std::string& origin) {
                                   e.mark.line + 1, e.mark.column + 1, e.msg));
   }
   if (root.IsNull()) root = YAML::Node(YAML::NodeType::Map);
+  refuse_repeated_keys(root, origin, "");
   if (!root.IsMap()) {
     throw ConfigError(origin + ": the top level must be a mapping of keys to values, got " +
                       kind_of(root));

@@ -343,11 +343,10 @@ RecordWriter RecordWriter::open(const std::string& path, uint32_t kind, WriterOp
   const uint64_t size = file_size(writer.fd_, path);
   check_header(writer.fd_, path, kind, size);
   writer.recovered_ = scan(writer.fd_, path, size, nullptr);
-  // a record cut short at the end is what a crash mid-append leaves; anything else (a CRC
-  // mismatch, a length past the limit) is damage with whole records perhaps behind it, so the
-  // bytes cut off are kept aside first
-  const bool torn_tail = writer.recovered_.problem.find(": truncated ") != std::string::npos;
-  if (writer.recovered_.intact_bytes < size && !torn_tail) {
+  // the bytes cut off are kept aside first, whatever the problem: a record cut short at the end
+  // is what a crash mid-append leaves, but a length field damaged to point past the end looks
+  // just the same, with whole records behind it
+  if (writer.recovered_.intact_bytes < size) {
     const std::string aside = keep_aside(writer.fd_, path, writer.recovered_.intact_bytes, size);
     writer.recovered_.problem += "; the " + std::to_string(size - writer.recovered_.intact_bytes) +
                                  " bytes cut off are kept in " + aside;

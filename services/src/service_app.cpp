@@ -1,5 +1,6 @@
 #include "quadnav/services/service_app.hpp"
 
+#include <cmath>
 #include <cstdlib>
 #include <iostream>
 
@@ -33,6 +34,25 @@ ServiceContext::ServiceContext(const ServiceOptions& options, const std::string&
 
 ServiceContext::~ServiceContext() { shutdown_.clear_wakeups(); }
 
+void check_finite_numbers(const CLI::App& app) {
+  for (const CLI::Option* option : app.get_options()) {
+    if (option->count() == 0 || option->get_type_name().find("FLOAT") == std::string::npos) {
+      continue;
+    }
+    for (const std::string& text : option->results()) {
+      char* end = nullptr;
+      const double value = std::strtod(text.c_str(), &end);
+      if (end != text.c_str() && !std::isfinite(value)) {
+        throw CLI::ValidationError(option->get_name(),
+                                   "must be a finite number, got '" + text + "'");
+      }
+    }
+  }
+  for (const CLI::App* sub : app.get_subcommands([](const CLI::App*) { return true; })) {
+    check_finite_numbers(*sub);
+  }
+}
+
 int run_service(int argc, char** argv, const ServiceInfo& info, ServiceBody& body) {
   Shutdown& shutdown = Shutdown::install();
 
@@ -44,9 +64,12 @@ int run_service(int argc, char** argv, const ServiceInfo& info, ServiceBody& bod
   app.get_formatter()->column_width(32);
   int64_t domain = 0;
   try {
-    domain = std::stoll(domain_env);
+    size_t used = 0;
+    domain = std::stoll(domain_env, &used);
+    if (used != domain_env.size()) throw std::invalid_argument("trailing characters");
   } catch (const std::exception&) {
-    std::cerr << info.executable << ": QUADNAV_DOMAIN='" << domain_env << "' is not a number\n";
+    std::cerr << info.executable << ": QUADNAV_DOMAIN='" << domain_env
+              << "' is not a whole number\n";
     return kExitUsage;
   }
   app.add_option("--config", options.config_path, "YAML config file (default: built-in values)")
@@ -67,6 +90,7 @@ int run_service(int argc, char** argv, const ServiceInfo& info, ServiceBody& bod
   body.add_flags(app);
   try {
     app.parse(argc, argv);
+    check_finite_numbers(app);
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? kExitOk : kExitUsage;
   }

@@ -132,11 +132,28 @@ class SimService final : public ServiceBody {
       } catch (const UrdfError& e) {
         throw ConfigError(config.where("urdf") + ": " + e.what());
       }
+      // joint states and commands carry 3 joints a leg; another robot would have every state
+      // rejected downstream (fewer) or its commands read past their arrays (more)
+      if (model_->actuated.size() != static_cast<size_t>(msg::kNumJoints)) {
+        throw ConfigError(fmt::format(
+            "{}: {} has {} revolute joints; quadnav's joint states and commands carry {} (3 a "
+            "leg)",
+            config.where("urdf"), urdf, model_->actuated.size(), msg::kNumJoints));
+      }
       // checked here, so --check refuses it too (SimWorld would, after DDS is up)
       if (cfg_.world.initial_q_rad.size() != model_->actuated.size()) {
         throw ConfigError(fmt::format("{}: {} joint angles, but the robot has {} joints",
                                       config.where("initial_q_rad"),
                                       cfg_.world.initial_q_rad.size(), model_->actuated.size()));
+      }
+      for (size_t j = 0; j < model_->actuated.size(); ++j) {
+        const LinkSpec& link = model_->links[static_cast<size_t>(model_->actuated[j])];
+        const double q = cfg_.world.initial_q_rad[j];
+        if (link.lower_rad < link.upper_rad && (q < link.lower_rad || q > link.upper_rad)) {
+          throw ConfigError(fmt::format("{}: angle {} ({}) is {} rad, outside its limits [{}, {}]",
+                                        config.where("initial_q_rad"), j, link.joint_name, q,
+                                        link.lower_rad, link.upper_rad));
+        }
       }
     }
     if (!cfg_.scene_path.empty()) default_scene_ = read_scene(cfg_.scene_path);

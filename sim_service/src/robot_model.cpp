@@ -285,6 +285,11 @@ RobotModel parse_urdf(const std::string& xml, const std::string& origin) {
 }
 
 RobotModel load_urdf(const std::filesystem::path& path) {
+  std::error_code ec;
+  if (std::filesystem::exists(path, ec) && !std::filesystem::is_regular_file(path, ec)) {
+    // a FIFO would block the open, a device never end
+    throw UrdfError(path.string() + ": not a regular file (a directory, a pipe or a device?)");
+  }
   std::ifstream in(path);
   if (!in) throw UrdfError(path.string() + ": URDF file not found or unreadable");
   std::stringstream text;

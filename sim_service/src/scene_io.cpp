@@ -2,10 +2,13 @@
 
 #include "quadnav/sim/scene_io.hpp"
 
+#include <unistd.h>
+
 #include <fmt/format.h>
 #include <yaml-cpp/yaml.h>
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <map>
 #include <optional>
@@ -113,6 +116,11 @@ void emit_mover(YAML::Emitter& out, const MovingObstacle& mover) {
 
 enum class Sign { kPositive, kNonNegative };
 
+// the longest floor side, and the longest side of anything on it
+constexpr double kMaxSideM = 200.0;
+// how far from the origin anything may stand: beyond it a footprint's cells overflow an int
+constexpr double kMaxCoordinateM = 1000.0;
+
 double checked(const Config& c, const std::string& key, double value, Sign sign) {
   const bool ok = sign == Sign::kPositive ? value > 0.0 : value >= 0.0;
   if (!ok) {
@@ -170,7 +178,9 @@ Eigen::Vector2d read_xy_in(const Config& c, const std::string& key, const Bounds
 
 Eigen::Vector3d read_xyz(const Config& c, const std::string& key) {
   const Config xyz = require_section(c, key, "a mapping {x, y, z}");
-  return {xyz.require<double>("x"), xyz.require<double>("y"), xyz.require<double>("z")};
+  const Range<double> range{-kMaxCoordinateM, kMaxCoordinateM};
+  return {xyz.require<double>("x", range), xyz.require<double>("y", range),
+          xyz.require<double>("z", range)};
 }
 
 // a size (all positive) when `key` is present; a cylinder's or sphere's extents must agree
@@ -179,6 +189,12 @@ std::optional<Eigen::Vector3d> find_size(const Config& c, const std::string& key
   if (!xyz) return std::nullopt;
   const Eigen::Vector3d size_m(require_positive(*xyz, "x"), require_positive(*xyz, "y"),
                                require_positive(*xyz, "z"));
+  for (int axis = 0; axis < 3; ++axis) {
+    if (size_m[axis] > kMaxSideM) {
+      throw ConfigError(fmt::format("{}: {} m along {}; at most {} m", c.where(key), size_m[axis],
+                                    "xyz"[axis], kMaxSideM));
+    }
+  }
   if (shape == Shape::kCylinder && size_m.x() != size_m.y()) {
     throw ConfigError(
         fmt::format("{}: a cylinder's x and y are its diameter and must be equal, got {} and {}",
@@ -290,7 +306,6 @@ Scene scene_from(const Config& c) {
     }
   }
   // rooms: a typo's 7000 m floor would have a RESET allocate grids of many gigabytes
-  constexpr double kMaxSideM = 200.0;
   constexpr double kMaxGridCells = 16e6;
   for (int axis = 0; axis < 2; ++axis) {
     const double side = scene.bounds_max_m[axis] - scene.bounds_min_m[axis];
@@ -331,6 +346,15 @@ Scene scene_from(const Config& c) {
     scene.dynamic = read_dynamic(*dynamic);
   }
 
+  // write_scene always writes both lists (empty ones too): a file without them was cut short
+  for (const char* list : {"objects", "movers"}) {
+    if (!c.has(list)) {
+      throw ConfigError(fmt::format(
+          "{}: is required (a list, [] for none; a scene file without it may have been cut "
+          "short)",
+          c.where(list)));
+    }
+  }
   NameRegistry names;
   for (const Config& o : c.sections("objects")) scene.objects.push_back(read_object(o, names));
   for (const Config& m : c.sections("movers")) {
@@ -390,10 +414,27 @@ std::string scene_to_yaml(const Scene& scene) {
 
 void write_scene(const Scene& scene, const std::filesystem::path& path) {
   const std::string text = scene_to_yaml(scene);
-  std::ofstream file(path, std::ios::binary | std::ios::trunc);
-  file << text;
-  file.close();
-  if (!file) throw std::runtime_error(fmt::format("write_scene: cannot write '{}'", path.string()));
+  // written beside it and renamed over it, so that a reader never finds half a scene
+  std::filesystem::path partial = path;
+  partial += fmt::format(".partial.{}", ::getpid());
+  {
+    std::ofstream file(partial, std::ios::binary | std::ios::trunc);
+    file << text;
+    file.close();
+    if (!file) {
+      std::error_code ignored;
+      std::filesystem::remove(partial, ignored);
+      throw std::runtime_error(fmt::format("write_scene: cannot write '{}'", path.string()));
+    }
+  }
+  std::error_code ec;
+  std::filesystem::rename(partial, path, ec);
+  if (ec) {
+    std::error_code ignored;
+    std::filesystem::remove(partial, ignored);
+    throw std::runtime_error(
+        fmt::format("write_scene: cannot write '{}': {}", path.string(), ec.message()));
+  }
 }
 
 Scene read_scene(const std::filesystem::path& path) { return scene_from(Config::load_file(path)); }

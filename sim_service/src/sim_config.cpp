@@ -46,6 +46,15 @@ SimServiceConfig read_sim_config(const Config& c) {
                       ? RobotKind::kAbstract
                       : RobotKind::kConcrete;
   s.urdf_path = c.get<std::string>("urdf", "");
+  // the abstract box has no legs: a robot file or joint angles for it would go unread
+  if (s.world.robot == RobotKind::kAbstract) {
+    for (const char* key : {"urdf", "initial_q_rad"}) {
+      if (c.has(key)) {
+        throw services::ConfigError(c.where(key) +
+                                    ": only with robot: concrete (the abstract box has no joints)");
+      }
+    }
+  }
   s.scene_path = c.get<std::string>("scene", "");
   s.scene_seed = c.get<uint64_t>("scene_seed", s.scene_seed);
   s.dynamic = c.get<bool>("dynamic", s.dynamic);
@@ -73,6 +82,11 @@ SimServiceConfig read_sim_config(const Config& c) {
   s.world.initial_height_m =
       c.get<double>("initial_height_m", s.world.initial_height_m, Range<double>{0.05, 2});
   const std::vector<std::string> q = c.strings("initial_q_rad");
+  if (q.empty() && c.has("initial_q_rad")) {
+    throw services::ConfigError(c.where("initial_q_rad") +
+                                ": empty; give one angle per joint, or leave the key out for the "
+                                "standing pose");
+  }
   if (!q.empty()) {
     s.world.initial_q_rad.clear();
     for (const auto& v : q) {

@@ -115,14 +115,15 @@ void read_as(const std::string& path, uint32_t kind, size_t size) {
       records::read_records(path, kind, [](std::string_view, uint64_t) { return false; });
   expect(first.records == (framing.records > 0 ? 1u : 0u), "a stopped pass ends after one record");
 
-  // recovery: a writer keeps the intact records and cuts the rest off, copying damage (anything
-  // but a record cut short at the end) aside first: exactly the bytes it cuts
+  // recovery: a writer keeps the intact records and cuts the rest off, copying it aside first:
+  // exactly the bytes it cuts
   const std::string before = read_file(path);
   const std::string aside = path + ".damaged.1";
   records::RecordWriter writer = records::RecordWriter::open(path, kind, {.sync_every = 0});
   const uint64_t kept = writer.recovered().records;
   const bool kept_aside = writer.recovered().problem.find("kept in " + aside) != std::string::npos;
   writer.close();
+  expect(kept_aside == (framing.intact_bytes < size), "whatever the writer cuts, it keeps aside");
   if (kept_aside) {
     expect(read_file(aside) == before.substr(framing.intact_bytes),
            "the bytes kept aside are those the writer cut off");

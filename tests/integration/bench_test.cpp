@@ -198,6 +198,25 @@ TEST(Bench, BadInputIsRefusedAndKeepsWhatIsRecorded) {
                         &output),
             2);
   EXPECT_NE(output.find("bad.yaml"), std::string::npos) << output;
+  // the same scene file twice would count as two samples; files and seeds are two sources
+  const fs::path good = dir.path() / "good.yaml";
+  ASSERT_EQ(
+      run_command({QUADNAV_EXE, "scenes", "generate", "--seed", "1003", "--out", good.string()},
+                  &output),
+      0)
+      << output;
+  EXPECT_EQ(run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--scenes", good.string(),
+                         (dir.path() / "." / "good.yaml").string(), "--out",
+                         (dir.path() / "twice").string()},
+                        &output),
+            2);
+  EXPECT_NE(output.find("twice"), std::string::npos) << output;
+  EXPECT_EQ(run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--scenes", good.string(),
+                         "--seeds", "7", "--out", (dir.path() / "both").string()},
+                        &output),
+            2);
+  EXPECT_NE(output.find("excludes"), std::string::npos) << output;
+  EXPECT_FALSE(fs::exists(dir.path() / "twice"));
   // a folder that holds another suite's results
   fs::create_directories(dir.path() / "z");
   std::ofstream(dir.path() / "z" / "suite.txt") << "table3\n";
@@ -303,6 +322,14 @@ TEST(Bench, BadInputIsRefusedAndKeepsWhatIsRecorded) {
       2);
   EXPECT_NE(output.find("holds an episode of suite 'table3'"), std::string::npos) << output;
   EXPECT_EQ(episodes_in(foreign).size(), 1u);
+  // this suite's episodes without the suite.txt that says what they were run on
+  const fs::path unmarked = folder_with("unmarked", "table2", "");
+  EXPECT_EQ(
+      run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--out", unmarked.string()}, &output),
+      2);
+  EXPECT_NE(output.find("holds 1 episode but no suite.txt"), std::string::npos) << output;
+  EXPECT_EQ(episodes_in(unmarked).size(), 1u);
+  EXPECT_FALSE(fs::exists(unmarked / "suite.txt"));
   const fs::path older = folder_with("older", "table2", "table2\n");
   EXPECT_EQ(
       run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--out", older.string()}, &output),

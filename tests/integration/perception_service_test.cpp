@@ -238,6 +238,19 @@ TEST(PerceptionService, AMissingOrWrongCheckpointIsAUsageError) {
   EXPECT_EQ(testing::run_command({PERCEPTION_SERVICE_EXE, "--config", cfg.string()}, &out), 2);
   EXPECT_NE(out.find("a 'foothold' checkpoint, but a 'nav' one is needed"), std::string::npos)
       << out;
+  // a model of a net the config does not run: refused, not left unread
+  std::ofstream(cfg) << "nav_enabled: false\nnav_model: /nonexistent.pt\n";
+  EXPECT_EQ(testing::run_command({PERCEPTION_SERVICE_EXE, "--config", cfg.string()}, &out), 2);
+  EXPECT_NE(out.find("'nav_model': only with nav_enabled: true"), std::string::npos) << out;
+  std::ofstream(cfg) << "foothold_mode: rl\nfoothold_model: /nonexistent.pt\n";
+  EXPECT_EQ(testing::run_command({PERCEPTION_SERVICE_EXE, "--config", cfg.string()}, &out), 2);
+  EXPECT_NE(
+      out.find("'foothold_model': only with foothold_enabled: true and foothold_mode: policy"),
+      std::string::npos)
+      << out;
+  std::ofstream(cfg) << "foothold_enabled: false\nfoothold_rl_model: /nonexistent.pt\n";
+  EXPECT_EQ(testing::run_command({PERCEPTION_SERVICE_EXE, "--config", cfg.string()}, &out), 2);
+  EXPECT_NE(out.find("'foothold_rl_model': only with"), std::string::npos) << out;
 }
 
 TEST(PerceptionService, TheRlBaselineAnswersAGrayFrameOnceItHasTheProprioception) {

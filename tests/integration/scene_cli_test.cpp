@@ -51,6 +51,33 @@ TEST(SceneCli, GenerateIsDeterministicPerSeedAndFramesWritesPngs) {
   }
 }
 
+// CLI11's range checks let nan and inf through (every comparison with NaN is false): every
+// floating-point option of every command refuses them by name
+TEST(SceneCli, ANonFiniteNumberIsRefusedByName) {
+  testing::TempDir dir;
+  std::string out;
+  EXPECT_EQ(
+      testing::run_command({QUADNAV_EXE, "scenes", "generate", "--seed", "1", "--dynamic",
+                            "--mover-speed", "nan", "--out", (dir.path() / "s.yaml").string()},
+                           &out),
+      2);
+  EXPECT_THAT(out, HasSubstr("--mover-speed: must be a finite number, got 'nan'"));
+  EXPECT_EQ(testing::run_command({QUADNAV_EXE, "train", "nav", "--profile", "test", "--minutes",
+                                  "NaN", "--out", (dir.path() / "nav").string()},
+                                 &out),
+            2);
+  EXPECT_THAT(out, HasSubstr("--minutes: must be a finite number, got 'NaN'"));
+  // infinity is beyond every range's upper end already
+  EXPECT_EQ(
+      testing::run_command({QUADNAV_EXE, "scenes", "generate", "--seed", "1", "--dynamic",
+                            "--mover-speed", "inf", "--out", (dir.path() / "s.yaml").string()},
+                           &out),
+      2);
+  EXPECT_THAT(out, HasSubstr("--mover-speed"));
+  EXPECT_FALSE(std::filesystem::exists(dir.path() / "s.yaml"));
+  EXPECT_FALSE(std::filesystem::exists(dir.path() / "nav"));
+}
+
 TEST(SceneCli, BadInputIsAClearError) {
   testing::TempDir dir;
   std::string out;
@@ -71,6 +98,30 @@ TEST(SceneCli, BadInputIsAClearError) {
                                  &out),
             2);
   EXPECT_THAT(out, HasSubstr("--move-target needs --dynamic"));
+  // people's speed in a scene without people would be dropped without a word
+  EXPECT_EQ(testing::run_command({QUADNAV_EXE, "scenes", "generate", "--seed", "1", "--mover-speed",
+                                  "0.5", "--out", (dir.path() / "m.yaml").string()},
+                                 &out),
+            2);
+  EXPECT_THAT(out, HasSubstr("--mover-speed requires --dynamic"));
+  EXPECT_FALSE(std::filesystem::exists(dir.path() / "m.yaml"));
+
+  // half a scene file (a copy cut short): the objects left parse, the movers' list is missing
+  const auto whole = dir.path() / "whole.yaml";
+  ASSERT_EQ(testing::run_command({QUADNAV_EXE, "scenes", "generate", "--seed", "7", "--dynamic",
+                                  "--out", whole.string()},
+                                 &out),
+            0)
+      << out;
+  const std::string text = slurp(whole);
+  const auto half = dir.path() / "half.yaml";
+  std::ofstream(half) << text.substr(0, text.find("\nmovers:"));
+  EXPECT_EQ(testing::run_command({QUADNAV_EXE, "frames", "--scene", half.string(), "--out",
+                                  (dir.path() / "f").string()},
+                                 &out),
+            2);
+  EXPECT_THAT(out, HasSubstr("key 'movers': is required"));
+  EXPECT_THAT(out, HasSubstr("cut short"));
   EXPECT_EQ(testing::run_command({QUADNAV_EXE, "scenes", "split"}, &out), 0);
   EXPECT_THAT(out, HasSubstr("test seeds: 2000"));
 }

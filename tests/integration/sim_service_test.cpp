@@ -1,15 +1,19 @@
 // sim_service over DDS with a small controller process in lockstep: the robot stands, time
 // advances, a reset to a missing scene fails cleanly, bad joint commands are refused.
 
+#include <sys/stat.h>
+
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <fstream>
+#include <sstream>
 #include <thread>
 
 #include "quadnav/services/dds.hpp"
 #include "quadnav/services/logging.hpp"
+#include "quadnav/sim/sim_config.hpp"
 #include "test_support.hpp"
 
 namespace quadnav {
@@ -320,4 +324,65 @@ TEST(SimService, CheckRefusesInitialJointAnglesTheRobotCannotTake) {
   EXPECT_EQ(
       check("initial_q_rad: [0, 0.8, -1.6, 0, 0.8, -1.6, 0, 0.8, -1.6, 0, 0.8, -1.6]\n", &out), 0)
       << out;
+  // a knee beyond its URDF limits [-2.7, -0.3]
+  EXPECT_EQ(check("initial_q_rad: [0, 0.8, 100, 0, 0.8, -1.6, 0, 0.8, -1.6, 0, 0.8, -1.6]\n", &out),
+            2)
+      << out;
+  EXPECT_NE(out.find("angle 2 (FR_knee) is 100 rad, outside its limits [-2.7, -0.3]"),
+            std::string::npos)
+      << out;
+  // an empty list is not the default pose
+  EXPECT_EQ(check("initial_q_rad: []\n", &out), 2) << out;
+  EXPECT_NE(out.find("'initial_q_rad': empty"), std::string::npos) << out;
+}
+
+// a robot without the 12 joints the messages carry, a key given twice and a config that is
+// not a file are refused by --check, before DDS is up; none of them blocks it
+TEST(SimService, CheckRefusesARobotOfOtherJointsARepeatedKeyAndAPipe) {
+  quadnav::testing::TempDir dir;
+  std::ifstream in(quadnav::sim::find_data_file("robots/mini_cheetah.urdf"));
+  std::stringstream urdf;
+  urdf << in.rdbuf();
+  std::string text = urdf.str();
+  const std::string knee = "<joint name=\"FR_knee\" type=\"revolute\"";
+  ASSERT_NE(text.find(knee), std::string::npos);
+  text.replace(text.find(knee), knee.size(), "<joint name=\"FR_knee\" type=\"fixed\"");
+  const auto eleven = dir.path() / "eleven.urdf";
+  std::ofstream(eleven) << text;
+  const auto file = dir.path() / "sim.yaml";
+  std::ofstream(file) << "urdf: " << eleven.string()
+                      << "\ninitial_q_rad: [0, 0.8, -1.6, 0, 0.8, 0, 0.8, -1.6, 0, 0.8, -1.6]\n";
+  std::string out;
+  EXPECT_EQ(
+      quadnav::testing::run_command({SIM_SERVICE_EXE, "--config", file.string(), "--check"}, &out),
+      2)
+      << out;
+  EXPECT_NE(out.find("has 11 revolute joints; quadnav's joint states and commands carry 12"),
+            std::string::npos)
+      << out;
+
+  // the abstract box has no joints to take them
+  std::ofstream(file) << "robot: abstract\nurdf: " << eleven.string() << "\n";
+  EXPECT_EQ(
+      quadnav::testing::run_command({SIM_SERVICE_EXE, "--config", file.string(), "--check"}, &out),
+      2)
+      << out;
+  EXPECT_NE(out.find("'urdf': only with robot: concrete"), std::string::npos) << out;
+
+  std::ofstream(file) << "health_period_ms: 100\nhealth_period_ms: 5\n";
+  EXPECT_EQ(
+      quadnav::testing::run_command({SIM_SERVICE_EXE, "--config", file.string(), "--check"}, &out),
+      2)
+      << out;
+  EXPECT_NE(out.find("key 'health_period_ms' appears twice (lines 1 and 2)"), std::string::npos)
+      << out;
+
+  const auto fifo = dir.path() / "fifo.yaml";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  std::ofstream(file) << "scene: " << fifo.string() << "\n";
+  EXPECT_EQ(quadnav::testing::run_command({SIM_SERVICE_EXE, "--config", file.string(), "--check"},
+                                          &out, {}, std::chrono::seconds(20)),
+            2)
+      << out;
+  EXPECT_NE(out.find("not a regular file"), std::string::npos) << out;
 }

@@ -2,6 +2,8 @@
 
 #include "quadnav/services/config.hpp"
 
+#include <sys/stat.h>
+
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
@@ -120,6 +122,31 @@ TEST(Config, FileErrors) {
   const auto list = dir.path() / "list.yaml";
   std::ofstream(list) << "- 1\n- 2\n";
   EXPECT_THAT(error_of([&] { Config::load_file(list); }), HasSubstr("top level must be a mapping"));
+}
+
+// a pipe would block the open and a device never end; neither is read
+TEST(Config, OnlyRegularFilesAreRead) {
+  testing::TempDir dir;
+  const auto fifo = dir.path() / "fifo.yaml";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  EXPECT_THAT(error_of([&] { Config::load_file(fifo); }), HasSubstr("not a regular file"));
+  EXPECT_THAT(error_of([] { Config::load_file("/dev/zero"); }), HasSubstr("not a regular file"));
+}
+
+// yaml-cpp keeps both entries of a repeated key and a lookup finds the first, so the second
+// (or a block with a typo in it) would go unread: refused wherever it is, naming both lines
+TEST(Config, AKeyGivenTwiceIsRefusedNamingBothLines) {
+  EXPECT_THAT(error_of([] { Config::from_string("a: 1\nb: 2\na: 3\n", "top.yaml"); }),
+              HasSubstr("top.yaml: key 'a' appears twice (lines 1 and 3)"));
+  EXPECT_THAT(
+      error_of([] { Config::from_string("cam: {width: 64}\ncam: {widht: 64}\n", "block.yaml"); }),
+      HasSubstr("key 'cam' appears twice"));
+  EXPECT_THAT(
+      error_of([] { Config::from_string("items:\n  - {x: 1}\n  - {x: 2, x: 3}\n", "list.yaml"); }),
+      HasSubstr("key 'items[1].x' appears twice (lines 3 and 3)"));
+  EXPECT_THAT(error_of([] { Config::from_string("outer:\n  x: 1\n  x: 2\n", "nested.yaml"); }),
+              HasSubstr("key 'outer.x' appears twice (lines 2 and 3)"));
+  EXPECT_EQ(error_of([] { Config::from_string("a: {x: 1}\nb: {x: 1}\n", "ok.yaml"); }), "");
 }
 
 TEST(Config, AbsentSectionReadsDefaults) {

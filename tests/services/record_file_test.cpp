@@ -254,6 +254,15 @@ TEST_F(RecordFileTest, CutAtEveryByteOfTheTailKeepsTheIntactPrefix) {
       for (const auto& s : extra) writer.append(s);
       writer.close();
     }
+    // what it cut off, it kept aside first: a length field damaged to run past the end reads
+    // exactly like this torn tail
+    const std::string aside = path + ".damaged.1";
+    if (cut > boundary) {
+      ASSERT_EQ(read_bytes(aside), full.substr(boundary, cut - boundary));
+      ASSERT_EQ(::unlink(aside.c_str()), 0);
+    } else {
+      ASSERT_FALSE(std::filesystem::exists(aside));
+    }
     const auto after = read_all<FootholdSample>(path, kFootholdSamples, &r);
     ASSERT_TRUE(r.clean()) << r.problem;
     ASSERT_EQ(after.size(), intact + extra.size());
@@ -492,6 +501,30 @@ TEST_F(RecordFileTest, MovedAndClosedWritersRefuseAppends) {
     EXPECT_THAT(e.what(), HasSubstr(path + ": cannot append: the writer is closed"));
   }
   EXPECT_EQ(read_all<FootholdSample>(path, kFootholdSamples).size(), 2u);
+}
+
+TEST_F(RecordFileTest, LengthDamagedPastTheEndKeepsTheRecordsBehindItAside) {
+  const std::string path = file("long_length.rec");
+  const auto samples = random_samples(10, 5);
+  const std::vector<uint64_t> ends = write_file(path, samples);
+  std::string bytes = read_bytes(path);
+  // record 4's length now runs past the end of the file: it reads as a tail cut short
+  const uint32_t length = 1u << 20;
+  for (int i = 0; i < 4; ++i) bytes[ends[3] + i] = static_cast<char>((length >> (8 * i)) & 0xFFu);
+  write_bytes(path, bytes);
+  ReadResult r;
+  ASSERT_EQ(read_all<FootholdSample>(path, kFootholdSamples, &r).size(), 4u);
+  EXPECT_THAT(r.problem, HasSubstr("truncated payload"));
+
+  // records 5 to 9 are whole behind it: the writer that cuts them off keeps them
+  {
+    auto writer = RecordWriter::open(path, kFootholdSamples);
+    EXPECT_EQ(writer.recovered().records, 4u);
+    EXPECT_THAT(writer.recovered().problem,
+                HasSubstr("bytes cut off are kept in " + path + ".damaged.1"));
+  }
+  EXPECT_EQ(read_bytes(path + ".damaged.1"), bytes.substr(ends[3]));
+  EXPECT_EQ(size_of(path), ends[3]);
 }
 
 TEST_F(RecordFileTest, WriterKilledMidAppendLeavesOnlyIntactRecords) {

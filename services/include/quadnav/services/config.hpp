@@ -36,7 +36,8 @@ struct Range {
 class Config final {
  public:
   /// Loads a YAML file whose top level is a mapping. Throws ConfigError when the file is
-  /// missing, unreadable or not valid YAML.
+  /// missing, not a regular file, over 16 MiB, unreadable or not valid YAML, or names a key
+  /// twice in one mapping (from_string too).
   static Config load_file(const std::filesystem::path& path);
   /// Parses YAML text; `origin` stands for the file name in messages.
   static Config from_string(const std::string& yaml, const std::string& origin);

@@ -27,6 +27,12 @@ enum ExitCode : int {
   kExitDdsError = 3,  ///< DDS could not be set up
 };
 
+/// Refuses a floating-point option given as nan or inf, which CLI11's range checks let through
+/// (every comparison with NaN is false): throws CLI::ValidationError naming the option. Call it
+/// on the parsed top-level app inside the try that catches CLI::ParseError; it walks every
+/// subcommand.
+void check_finite_numbers(const CLI::App& app);
+
 /// The flags every service takes. Defaults come from the environment a launcher sets
 /// (QUADNAV_NAME, QUADNAV_DOMAIN), then from built-in values.
 struct ServiceOptions {
