@@ -16,6 +16,7 @@
 #include <sstream>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include "quadnav/orchestrator/child_process.hpp"
 #include "quadnav/orchestrator/dds_nav_env.hpp"
@@ -200,7 +201,8 @@ TrainCommands::TrainCommands(CLI::App& app) {
                    "without --model, which planner: global (the scene's exact grid, the "
                    "one DAgger clones by default) or seen (only the map the camera has "
                    "drawn this episode; unseen cells free)")
-      ->check(CLI::IsMember({"global", "seen"}));
+      ->check(CLI::IsMember({"global", "seen"}))
+      ->excludes("--model");
   eval_nav_
       ->add_option("--substeps", eval_opts_.substeps,
                    "physics steps per action: 4 (19 ms, what in-process training steps) by "
@@ -529,6 +531,20 @@ int eval_foothold_command(const EvalFootholdOptions& o) {
         return std::find(o.arms.begin(), o.arms.end(), n) != o.arms.end();
       });
     };
+    // a checkpoint named for an arm that is not walked would be taken for one in use
+    const auto unused = [&](const std::string& path, const char* option, const char* arms) {
+      if (path.empty()) return false;
+      std::cerr << fmt::format(
+          "quadnav eval foothold: {} {}: only an arm that walks with it uses it ({}); --arms "
+          "asks for {}\n",
+          option, path, arms, fmt::join(o.arms, ","));
+      return true;
+    };
+    if ((!asked({"rl"}) && unused(o.rl_model, "--rl-model", "rl")) ||
+        (!asked({"classifier", "oracle", "fixed"}) &&
+         unused(o.classifier, "--classifier", "classifier, oracle, fixed"))) {
+      return services::kExitUsage;
+    }
     std::string rl_path;
     std::optional<perception::FootholdRlNet> rl;
     if (asked({"rl"})) {

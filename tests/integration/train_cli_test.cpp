@@ -712,18 +712,25 @@ TEST(TrainNav, CtrlCStopsARunOverDdsAtOnceAndTakesItsSimServicesWithIt) {
 }
 
 // a checkpoint is looked for only when an arm asked for walks with it: the no-offset arm runs
-// with both named files missing (it failed on the RL file before 2026-12-24), the classifier
-// arm refuses a missing one naming it
+// without either (it failed on the RL file before 2026-12-24); one named for an arm that is
+// not walked is refused (since 2026-12-25: it would be taken for one in use), and the
+// classifier arm refuses a missing one naming it
 TEST(EvalFoothold, LooksOnlyForTheCheckpointsItsArmsWalkWith) {
   testing::TempDir dir;
   const std::string missing = (dir.path() / "missing.pt").string();
   std::string output;
-  ASSERT_EQ(run_command({QUADNAV_EXE, "eval", "foothold", "--decisions", "4", "--arms", "zero",
-                         "--rl-model", missing, "--classifier", missing},
+  ASSERT_EQ(run_command({QUADNAV_EXE, "eval", "foothold", "--decisions", "4", "--arms", "zero"},
                         &output, {}, std::chrono::seconds(120)),
             0)
       << output;
   EXPECT_NE(output.find("zero: 4 decisions: collision-free"), std::string::npos) << output;
+  EXPECT_EQ(run_command({QUADNAV_EXE, "eval", "foothold", "--decisions", "4", "--arms", "zero",
+                         "--rl-model", missing},
+                        &output, {}, std::chrono::seconds(120)),
+            2);
+  EXPECT_NE(output.find("--rl-model " + missing + ": only an arm that walks with it uses it"),
+            std::string::npos)
+      << output;
   EXPECT_NE(run_command({QUADNAV_EXE, "eval", "foothold", "--decisions", "4", "--arms",
                          "classifier", "--classifier", missing},
                         &output, {}, std::chrono::seconds(120)),

@@ -791,6 +791,14 @@ TEST(SceneIo, MalformedSpecsAreRejectedNamingFileAndKey) {
       {"other format version", "format: quadnav-scene-1", "format: quadnav-scene-2", "'format'",
        "unsupported scene format 'quadnav-scene-2'; this reader reads 'quadnav-scene-1'"},
       {"not YAML", "seed: 7\n", "seed: [7\n", "bad.yaml", "not valid YAML"},
+      {"an object of 400 m", "{x: 0.8, y: 0.4, z: 0.4}", "{x: 0.8, y: 400, z: 0.4}",
+       "'objects[0].size_m'", "400 m along y; at most 200 m"},
+      {"an object 3000 km away", "position_m: {x: 3, y: 3", "position_m: {x: 3e6, y: 3",
+       "'objects[0].position_m.x'", "out of range [-1000, 1000]"},
+      {"cut short before the movers", "movers:\n", "", "'movers'",
+       "is required (a list, [] for none; a scene file without it may have been cut short)"},
+      {"a key given twice", "seed: 7\n", "seed: 7\nseed: 8\n", "'seed'",
+       "appears twice (lines 2 and 3)"},
   };
   ASSERT_NO_THROW(parse_scene(kValidSpec, "bad.yaml"));
   for (const BadSpec& c : cases) {
