@@ -17,6 +17,7 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <stdexcept>
 
 #include <spdlog/fmt/fmt.h>
 
@@ -88,6 +89,12 @@ class FrameEstimates final {
   int64_t owed_to_ns_ = std::numeric_limits<int64_t>::min();
 };
 
+// Lockstep: a camera takes at most 500 frames a second and an answer is due at most 1 s after
+// its frame (the sim's limits), so an answer is for a frame at most this far past the one named.
+constexpr uint64_t kMaxFramesAhead = 1024;
+// Answers held for their tick, per topic: at the sim's limits, a second of frames and more.
+constexpr size_t kMaxHeldAnswers = 2 * kMaxFramesAhead;
+
 // The answer (cmd/com_velocity or cmd/foothold_offset) to apply at a tick, from those received
 // (keyed by source frame id), which it takes out. Not `named`: the newest, applied on arrival.
 // Named (lockstep): the answer to `frame`, or the newest one before it (the frame's
@@ -132,6 +139,13 @@ Settings read_settings(const Config& c) {
   k.smoother.accel_mps2 =
       c.get<double>("accel_mps2", k.smoother.accel_mps2, Range<double>{0.05, 10.0});
   k.mpc.horizon = c.get<int>("mpc_horizon", k.mpc.horizon, Range<int>{2, 30});
+  // the control tick; on sim time every joint state is one, so it is the sim's step_s
+  k.dt_s = c.get<double>("tick_s", k.dt_s, Range<double>{0.0005, 0.01});
+  s.estimator.dt_s = k.dt_s;
+  k.mpc_every_ticks = std::max(1, static_cast<int>(std::lround(k.mpc.dt_s / k.dt_s)));
+  if (std::abs(k.mpc_every_ticks * k.dt_s - k.mpc.dt_s) > 1e-9) {
+    k.mpc.dt_s = k.mpc_every_ticks * k.dt_s;  // an MPC step is a whole number of ticks
+  }
   s.ground_truth =
       c.get_choice("estimator", "kalman", {"kalman", "ground_truth"}) == "ground_truth";
   s.stale_state_ms = c.get<int>("stale_state_ms", s.stale_state_ms, Range<int>{5, 60000});
@@ -215,18 +229,37 @@ class ControllerService final : public ServiceBody {
     uint64_t com_frame_applied = 0;  // lockstep: the newest frame whose answer took effect
     uint64_t offset_frame_applied = 0;
     RateLimiter answer_log;
+    // Answers wait here until the tick that names their frame. Applying one drops those of
+    // older frames, so the legitimate ones held are the few taken since; those of frames far
+    // ahead (a foreign publisher) would stay to the episode's end, so the furthest ahead go
+    // beyond kMaxHeldAnswers.
+    auto keep_answer = [&](auto& received, const auto& a, const char* topic) {
+      received[a.source_frame_id] = a;
+      if (received.size() <= kMaxHeldAnswers) return;
+      const auto furthest = std::prev(received.end());
+      ctx.rejects().reject(topic, field_view(furthest->second.header.source),
+                           fmt::format("frame {} is the furthest ahead of {} answers held for "
+                                       "frames not yet due",
+                                       furthest->first, received.size()));
+      received.erase(furthest);
+    };
     auto drain_answers = [&] {
       msg::ComCommand c{};
-      while (com_r.take(c)) coms[c.source_frame_id] = c;
+      while (com_r.take(c)) keep_answer(coms, c, "cmd/com_velocity");
       msg::FootholdOffset o{};
-      while (off_r.take(o)) offsets[o.source_frame_id] = o;
+      while (off_r.take(o)) keep_answer(offsets, o, "cmd/foothold_offset");
     };
-    // a frame the joint state names (the sim holds its answer, so it is on its way) is waited
-    // for up to answer_wait_ms
+    // A frame the joint state names (the sim holds its answer, so it is on its way) is waited
+    // for up to answer_wait_ms. An answer to a newer frame ends the wait too: the named one was
+    // skipped. Not one for a frame further ahead than a camera can take within the longest
+    // latency: from no perception of this sim, it would end every wait.
     auto answer_in = [&](const auto& received, uint64_t named, uint64_t applied, bool* gave_up,
                          SteadyClock::time_point now, const char* topic) {
       if (named == 0 || named <= applied) return true;
-      if (!received.empty() && received.rbegin()->first >= named) return true;
+      const auto at_or_after = received.lower_bound(named);
+      if (at_or_after != received.end() && at_or_after->first - named <= kMaxFramesAhead) {
+        return true;
+      }
       if (now < pending_since + std::chrono::milliseconds(settings_.answer_wait_ms)) return false;
       uint64_t held = 0;
       if (!*gave_up && answer_log.allow(&held)) {
@@ -245,6 +278,8 @@ class ControllerService final : public ServiceBody {
     FrameEstimates frame_estimates;
     bool stale = false;
     uint64_t last_tick = 0;
+    std::optional<int64_t> last_tick_stamp_ns;  // on sim time: the stamp of last_tick
+    const auto tick_ns = static_cast<int64_t>(std::llround(settings_.control.dt_s * 1e9));
     // a joint state came: from then on, none for stale_state_ms means damping (on hardware every
     // tick is 0, so the tick cannot say it)
     bool have_state = false;
@@ -272,11 +307,27 @@ class ControllerService final : public ServiceBody {
         coms.clear();
         offsets.clear();
         com_frame_applied = offset_frame_applied = 0;
+        last_tick_stamp_ns.reset();
         ctx.clock().reset();
         ctx.log()->info("joint-state ticks restarted at {}: a new episode, controller reset",
                         js.tick);
       }
+      // a sim stepping at another rate than this controller's tick would have it walk its gait,
+      // swings and estimate at the wrong speed, however well it kept lockstep
+      if (settings_.sim_clock && last_tick_stamp_ns && js.tick == last_tick + 1) {
+        const int64_t apart_ns = js.header.stamp_ns - *last_tick_stamp_ns;
+        if (std::abs(apart_ns - tick_ns) > tick_ns / 100) {
+          throw std::runtime_error(fmt::format(
+              "sensor/joint_state ticks {} and {} are {} ms of sim time apart, but this "
+              "controller's tick is {} ms (tick_s): give the sim a step_s of {} or the "
+              "controller a tick_s of {}",
+              last_tick, js.tick, static_cast<double>(apart_ns) * 1e-6,
+              static_cast<double>(tick_ns) * 1e-6, settings_.control.dt_s,
+              static_cast<double>(apart_ns) * 1e-9));
+        }
+      }
       last_tick = js.tick;
+      last_tick_stamp_ns = js.header.stamp_ns;
       // with `clock: sim` the joint states carry sim time: what this service's stamps say too
       ctx.clock().advance_to(js.header.stamp_ns);
       if (estimates_for_frames && js.frame_taken) frame_estimates.frame_taken(js.header.stamp_ns);

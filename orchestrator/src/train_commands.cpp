@@ -515,6 +515,9 @@ int eval_nav_command(const EvalNavOptions& o) {
     if (!o.plot_dir.empty()) std::cout << "top views of the episodes: " << o.plot_dir << "\n";
     if (csv.is_open()) std::cout << "one row per episode: " << o.csv << "\n";
     if (ev.episodes < o.episodes) return services::kExitFailure;  // stopped: not what was asked
+  } catch (const perception::CheckpointError& e) {
+    std::cerr << "quadnav eval nav: " << e.what() << "\n";
+    return services::kExitUsage;  // a checkpoint given or found is missing, corrupt or wrong
   } catch (const std::exception& e) {
     std::cerr << "quadnav eval nav: " << e.what() << "\n";
     return services::kExitFailure;
@@ -615,6 +618,9 @@ int eval_foothold_command(const EvalFootholdOptions& o) {
       }
     }
     if (shutdown.requested()) return services::kExitFailure;  // stopped: not every arm ran
+  } catch (const perception::CheckpointError& e) {
+    std::cerr << "quadnav eval foothold: " << e.what() << "\n";
+    return services::kExitUsage;  // a checkpoint given or found is missing, corrupt or wrong
   } catch (const std::exception& e) {
     std::cerr << "quadnav eval foothold: " << e.what() << "\n";
     return services::kExitFailure;
@@ -709,8 +715,10 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
                    "--bc-rounds and --bc-epochs do not apply\n";
       return services::kExitUsage;
     }
-    if (!fs::is_regular_file(o.init)) {
-      std::cerr << fmt::format("quadnav train nav: --init {}: no such checkpoint file\n", o.init);
+    try {
+      perception::require_checkpoint_file(o.init);
+    } catch (const perception::CheckpointError& e) {
+      std::cerr << "quadnav train nav: --init " << e.what() << "\n";
       return services::kExitUsage;
     }
     c.init_path = o.init;
@@ -774,6 +782,9 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
     std::cerr << "quadnav train nav: " << e.what() << "; rerun the same command to continue from "
               << (fs::path(o.out) / "nav_latest.pt").string() << "\n";
     return services::kExitFailure;  // no policy yet: `train nav && ...` must not go on
+  } catch (const perception::CheckpointError& e) {
+    std::cerr << "quadnav train nav: " << e.what() << "\n";
+    return services::kExitUsage;  // a checkpoint given or found is missing, corrupt or wrong
   } catch (const std::exception& e) {
     std::cerr << "quadnav train nav: " << e.what() << "\n";
     return services::kExitFailure;
@@ -861,6 +872,9 @@ int train_foothold_command(const TrainOptions& o, const std::string& command_lin
     phases.end();
     std::cerr << "quadnav train foothold: " << e.what() << "; rerun the same command to continue\n";
     return services::kExitFailure;
+  } catch (const perception::CheckpointError& e) {
+    std::cerr << "quadnav train foothold: " << e.what() << "\n";
+    return services::kExitUsage;  // a checkpoint given or found is missing, corrupt or wrong
   } catch (const std::exception& e) {
     std::cerr << "quadnav train foothold: " << e.what() << "\n";
     return services::kExitFailure;
@@ -908,6 +922,9 @@ int train_foothold_rl_command(const TrainOptions& o, const std::string& command_
         c, o.out, urdf, command_line, progress, on_row, [&] { return shutdown.requested(); });
     std::cout << "RL foothold policy: " << path << "\n"
               << "log: " << (fs::path(o.out) / "foothold_rl_log.csv").string() << "\n";
+  } catch (const perception::CheckpointError& e) {
+    std::cerr << "quadnav train foothold-rl: " << e.what() << "\n";
+    return services::kExitUsage;  // a checkpoint given or found is missing, corrupt or wrong
   } catch (const std::exception& e) {
     std::cerr << "quadnav train foothold-rl: " << e.what() << "\n";
     return services::kExitFailure;

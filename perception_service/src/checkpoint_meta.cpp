@@ -1,6 +1,7 @@
 #include "quadnav/perception/checkpoint_meta.hpp"
 
 #include <cerrno>
+#include <cmath>
 #include <cstdlib>
 #include <ctime>
 #include <sstream>
@@ -58,8 +59,9 @@ double to_double(const std::string& v, const std::string& key, const std::string
   char* end = nullptr;
   errno = 0;
   const double x = std::strtod(v.c_str(), &end);
-  if (v.empty() || *end != '\0' || errno != 0)
-    bad(path, fmt::format("'{}' is not a number: '{}'", key, v));
+  // nan and inf parse, and would reach the controller as a foothold or scale every input
+  if (v.empty() || *end != '\0' || errno != 0 || !std::isfinite(x))
+    bad(path, fmt::format("'{}' is not a finite number: '{}'", key, v));
   return x;
 }
 

@@ -381,7 +381,7 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
     net = std::make_unique<NavNet>(NavNet::load(c.init_path));
     const NavNetSpec& have = net->spec();
     if (have.depth_size != side || have.task_dims != task_dims || have.actions != spec.actions) {
-      throw std::runtime_error(fmt::format(
+      throw CheckpointError(fmt::format(
           "{}: a net for {} px depth, {} task inputs and {} actions; this run needs {} px, {} "
           "and {} (--profile and --memory must match the checkpoint's)",
           c.init_path, have.depth_size, have.task_dims, have.actions, side, task_dims,

@@ -78,21 +78,20 @@ void save_archive(const std::string& path, const nn::Module& module,
   try {
     archive.save_to(tmp);
   } catch (const c10::Error& e) {
-    throw CheckpointError(
+    throw std::runtime_error(
         fmt::format("{}: cannot write the checkpoint: {}", path, e.what_without_backtrace()));
   }
   std::error_code ec;
   std::filesystem::rename(tmp, path, ec);
   if (ec)
-    throw CheckpointError(fmt::format("{}: cannot write the checkpoint: {}", path, ec.message()));
+    throw std::runtime_error(
+        fmt::format("{}: cannot write the checkpoint: {}", path, ec.message()));
 }
 
 // Opens `path` and returns its metadata; `archive` stays open for the weights.
 CheckpointMeta open_archive(const std::string& path, const std::string& model,
                             torch::serialize::InputArchive& archive) {
-  if (!std::filesystem::is_regular_file(path)) {
-    throw CheckpointError(fmt::format("{}: no such checkpoint file", path));
-  }
+  require_checkpoint_file(path);
   try {
     archive.load_from(path);
     c10::IValue text;
@@ -444,6 +443,18 @@ FrozenFeatures freeze_sequential(const nn::Sequential& seq) {
 }
 
 }  // namespace
+
+void require_checkpoint_file(const std::string& path) {
+  std::error_code ec;
+  const auto status = std::filesystem::status(path, ec);
+  if (!std::filesystem::exists(status)) {
+    throw CheckpointError(fmt::format("{}: no such checkpoint file", path));
+  }
+  if (!std::filesystem::is_regular_file(status)) {
+    throw CheckpointError(
+        fmt::format("{}: not a regular file (a folder, pipe or device), so no checkpoint", path));
+  }
+}
 
 void set_torch_threads(int threads) {
   threads = std::max(1, threads);

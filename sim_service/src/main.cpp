@@ -478,10 +478,13 @@ class SimService final : public ServiceBody {
   }
 
   // perception's answers: the newest frame each policy has answered; the abstract box follows
-  // the COM command itself
+  // the COM command itself. An answer naming a frame not taken yet comes from no perception of
+  // this sim (a foreign publisher, or one still answering a sim that ran here before): counted
+  // as answered, it would end every lockstep wait for good.
   void drain_perception() {
     msg::ComCommand c{};
     while (io_->com_r.take(c)) {
+      if (!answers_a_frame_taken(c, "cmd/com_velocity", front_frames_)) continue;
       nav_answered_ = std::max(nav_answered_, c.source_frame_id);
       nav_received_ = std::max(nav_received_, c.source_frame_id);
       if (cfg_.world.robot == RobotKind::kAbstract) {
@@ -490,9 +493,19 @@ class SimService final : public ServiceBody {
     }
     msg::FootholdOffset o{};
     while (io_->offset_r.take(o)) {
+      if (!answers_a_frame_taken(o, "cmd/foothold_offset", foothold_frames_)) continue;
       foothold_answered_ = std::max(foothold_answered_, o.source_frame_id);
       foothold_received_ = std::max(foothold_received_, o.source_frame_id);
     }
+  }
+
+  template <typename Answer>
+  bool answers_a_frame_taken(const Answer& a, const char* topic, uint64_t frames_taken) {
+    if (a.source_frame_id <= frames_taken) return true;
+    ctx_->rejects().reject(
+        topic, field_view(a.header.source),
+        fmt::format("answers frame {}, but only {} were taken", a.source_frame_id, frames_taken));
+    return false;
   }
 
   // Lockstep with a perception latency: the frame whose answer takes effect at this tick, the

@@ -9,6 +9,8 @@
 #include <thread>
 #include <vector>
 
+#include <sys/wait.h>
+
 #include "quadnav/services/clock.hpp"
 #include "quadnav/services/dds.hpp"
 #include "quadnav/services/logging.hpp"
@@ -244,6 +246,143 @@ TEST(ControllerService, OnGroundTruthItIgnoresThePreviousEpisodesLastState) {
     }
   }
   EXPECT_GT(estimates, 0) << testing::read_text((dir.path() / "controller.log").string());
+  EXPECT_TRUE(controller.running());
+}
+
+TEST(ControllerService, AnAnswerToAFrameFarAheadDoesNotEndTheWaitForTheNamedOne) {
+  // In lockstep the joint state names the frame whose COM command takes effect at its tick, and
+  // the controller waits for that answer. A command for a frame no camera has taken yet (from a
+  // foreign publisher) used to count as "a newer frame answered" and end every wait for good.
+  const uint32_t domain = testing::domains::kControllerStrayAnswer;
+  testing::TempDir dir;
+  const auto ctl_cfg = dir.path() / "controller.yaml";
+  std::ofstream(ctl_cfg) << "clock: sim\nestimator: ground_truth\nanswer_wait_ms: 30000\n";
+  testing::ChildProcess controller(
+      {CONTROLLER_SERVICE_EXE, "--domain", std::to_string(domain), "--dds-config", "loopback",
+       "--config", ctl_cfg.string(), "--log-level", "warn"},
+      {}, (dir.path() / "controller.log").string());
+  Logger log = make_logger("controller_service_test", spdlog::level::warn);
+  RejectLog rejects(log);
+  Participant p(domain, testing::loopback_config());
+  Topic<msg::JointState> js_t(p);
+  Topic<msg::GroundTruth> gt_t(p);
+  Topic<msg::ComCommand> com_t(p);
+  Topic<msg::JointCommand> cmd_t(p);
+  Clock sim_clock(Clock::Kind::kSim);
+  const HeaderStamp stamp{"test-sim", &sim_clock};
+  Writer<msg::JointState> js_w(p, js_t, stamp);
+  Writer<msg::GroundTruth> gt_w(p, gt_t, stamp);
+  Writer<msg::ComCommand> com_w(p, com_t, HeaderStamp{"test-perception", &sim_clock});
+  Reader<msg::JointCommand> cmd_r(p, cmd_t, &rejects);
+  ASSERT_TRUE(
+      wait_until([&] { return js_w.matched() > 0 && gt_w.matched() > 0 && com_w.matched() > 0; },
+                 std::chrono::seconds(10)));
+
+  msg::ComCommand stray{};
+  stray.source_frame_id = uint64_t{1} << 60;
+  com_w.publish(stray);
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+
+  constexpr uint64_t kNamed = 7;
+  msg::GroundTruth gt{};
+  gt.quat_world_body[0] = 1.0;
+  gt.p_world_m[2] = 0.29;
+  gt_w.publish(gt);
+  msg::JointState js{};
+  js.joint_count = msg::kNumJoints;
+  js.com_named = true;
+  js.com_frame = kNamed;
+  js_w.publish(js);
+  msg::JointCommand cmd{};
+  EXPECT_FALSE(wait_until([&] { return cmd_r.take(cmd); }, std::chrono::milliseconds(500)))
+      << "the tick was answered before the command of frame " << kNamed << " came";
+
+  msg::ComCommand answer{};
+  answer.source_frame_id = kNamed;
+  com_w.publish(answer);
+  ASSERT_TRUE(wait_until([&] { return cmd_r.take(cmd); }, std::chrono::seconds(10)))
+      << testing::read_text((dir.path() / "controller.log").string());
+  EXPECT_EQ(cmd.tick, 0U);
+  EXPECT_TRUE(controller.running());
+}
+
+TEST(ControllerService, StopsOnJointStatesASimStepOtherThanItsTickApartAndTicksAsTold) {
+  // A sim stepping 1 ms drives a controller ticking 2 ms: it used to walk its gait, swings and
+  // estimate at twice the sim's pace. It now stops, naming both steps; told tick_s: 0.001, it
+  // answers the same joint states.
+  const uint32_t domain = testing::domains::kControllerTick;
+  testing::TempDir dir;
+  Logger log = make_logger("controller_service_test", spdlog::level::warn);
+  RejectLog rejects(log);
+  Participant p(domain, testing::loopback_config());
+  Topic<msg::JointState> js_t(p);
+  Topic<msg::GroundTruth> gt_t(p);
+  Topic<msg::JointCommand> cmd_t(p);
+  Clock sim_clock(Clock::Kind::kSim);
+  const HeaderStamp stamp{"test-sim", &sim_clock};
+  Writer<msg::JointState> js_w(p, js_t, stamp);
+  Writer<msg::GroundTruth> gt_w(p, gt_t, stamp);
+  Reader<msg::JointCommand> cmd_r(p, cmd_t, &rejects);
+  msg::GroundTruth gt{};
+  gt.quat_world_body[0] = 1.0;
+  gt.p_world_m[2] = 0.29;
+  msg::JointState js{};
+  js.joint_count = msg::kNumJoints;
+  msg::JointCommand cmd{};
+  // ticks 1 ms of sim time apart, each sent once the one before is answered
+  auto tick_at_1ms = [&](uint64_t tick,
+                         std::chrono::milliseconds within = std::chrono::seconds(5)) {
+    sim_clock.advance_to(static_cast<int64_t>(tick) * 1'000'000);
+    gt_w.publish(gt);
+    js.tick = tick;
+    js_w.publish(js);
+    return wait_until([&] { return cmd_r.take_latest(cmd) && cmd.tick == tick; }, within);
+  };
+  constexpr auto kRetry = std::chrono::milliseconds(200);
+
+  const auto two_ms = dir.path() / "two_ms.yaml";
+  std::ofstream(two_ms) << "clock: sim\nestimator: ground_truth\n";
+  const auto two_ms_log = dir.path() / "two_ms.log";
+  {
+    testing::ChildProcess controller(
+        {CONTROLLER_SERVICE_EXE, "--domain", std::to_string(domain), "--dds-config", "loopback",
+         "--config", two_ms.string(), "--log-level", "warn"},
+        {}, two_ms_log.string());
+    ASSERT_TRUE(wait_until([&] { return js_w.matched() > 0 && gt_w.matched() > 0; },
+                           std::chrono::seconds(10)));
+    // the first tick answered (a writer matched is not yet a reader that knows it)
+    ASSERT_TRUE(wait_until([&] { return tick_at_1ms(10, kRetry); }, std::chrono::seconds(20)))
+        << testing::read_text(two_ms_log.string());
+    sim_clock.advance_to(11'000'000);
+    gt_w.publish(gt);
+    js.tick = 11;
+    js_w.publish(js);
+    int status = 0;
+    ASSERT_TRUE(controller.wait_exit(std::chrono::seconds(10), &status))
+        << testing::read_text(two_ms_log.string());
+    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 1) << status;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    EXPECT_FALSE(cmd_r.take_latest(cmd) && cmd.tick == 11)
+        << "a tick 1 ms after the last was answered";
+    const std::string text = testing::read_text(two_ms_log.string());
+    EXPECT_NE(text.find("ticks 10 and 11 are 1 ms of sim time apart, but this controller's "
+                        "tick is 2 ms (tick_s)"),
+              std::string::npos)
+        << text;
+  }
+
+  const auto one_ms = dir.path() / "one_ms.yaml";
+  std::ofstream(one_ms) << "clock: sim\nestimator: ground_truth\ntick_s: 0.001\n";
+  testing::ChildProcess controller(
+      {CONTROLLER_SERVICE_EXE, "--domain", std::to_string(domain), "--dds-config", "loopback",
+       "--config", one_ms.string(), "--log-level", "warn"},
+      {}, (dir.path() / "one_ms.log").string());
+  ASSERT_TRUE(wait_until([&] { return tick_at_1ms(20, kRetry); }, std::chrono::seconds(20)))
+      << testing::read_text((dir.path() / "one_ms.log").string());
+  for (uint64_t tick = 21; tick < 40; ++tick) {
+    ASSERT_TRUE(tick_at_1ms(tick)) << "tick " << tick << " not answered\n"
+                                   << testing::read_text((dir.path() / "one_ms.log").string());
+  }
   EXPECT_TRUE(controller.running());
 }
 

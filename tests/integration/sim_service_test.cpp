@@ -164,6 +164,11 @@ TEST(SimService, SendsAnUnansweredFrameAgainAsItWas) {
   }
   // this one stays unanswered: it comes again after 500 ms, as it was
   ASSERT_TRUE(next_frame(std::chrono::seconds(10)));
+  // ... though an answer to a frame not taken yet comes, as a foreign publisher might send: it
+  // used to count as every frame answered, and the sim went on without waiting again (sent
+  // only now: the command topic keeps the last sample, and the stray would have taken the place
+  // of the answer before)
+  answer(uint64_t{1} << 60);
   const uint64_t id = frame->frame_id;
   const int64_t stamp = frame->header.stamp_ns;
   const uint64_t seq = frame->header.seq;

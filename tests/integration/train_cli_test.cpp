@@ -4,12 +4,14 @@
 // and ends with the reason when one dies.
 
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 
 #include <algorithm>
 #include <cmath>
 #include <csignal>
 #include <filesystem>
+#include <fstream>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -607,13 +609,30 @@ TEST(TrainNav, StartsPpoFromACheckpointWithoutDAggerAndRefusesOneThatDoesNotFit)
   EXPECT_EQ(again.find("\neval-init,", log.find("\neval-init,") + 1), std::string::npos) << again;
   // a checkpoint of another shape, a missing one, DAgger options beside it
   tuned = dir.path() / "other";
-  EXPECT_EQ(tune({"--init", start, "--memory", "off"}), 1);
+  EXPECT_EQ(tune({"--init", start, "--memory", "off"}), 2);
   EXPECT_NE(output.find(start + ": a net for 64 px depth, 62 task inputs and 25 actions; this run "
                                 "needs 64 px, 3 and 25"),
             std::string::npos)
       << output;
   EXPECT_EQ(tune({"--init", (dir.path() / "none.pt").string()}), 2);
   EXPECT_NE(output.find("none.pt: no such checkpoint file"), std::string::npos) << output;
+  // not a checkpoint: text, a pipe (it blocked the reader for ever)
+  const fs::path text = dir.path() / "text.pt";
+  std::ofstream(text) << "hello";
+  EXPECT_EQ(tune({"--init", text.string()}), 2);
+  EXPECT_NE(output.find("text.pt: not a readable checkpoint"), std::string::npos) << output;
+  const fs::path pipe = dir.path() / "pipe.pt";
+  ASSERT_EQ(mkfifo(pipe.c_str(), 0600), 0);
+  EXPECT_EQ(tune({"--init", pipe.string()}), 2);
+  EXPECT_NE(output.find("pipe.pt: not a regular file"), std::string::npos) << output;
+  // the same to eval nav, which exited 1 for a bad checkpoint
+  for (const fs::path& bad : {text, pipe}) {
+    EXPECT_EQ(run_command({QUADNAV_EXE, "eval", "nav", "--model", bad.string(), "--episodes", "1"},
+                          &output),
+              2)
+        << output;
+    EXPECT_NE(output.find(bad.filename().string()), std::string::npos) << output;
+  }
   EXPECT_EQ(tune({"--init", start, "--bc-rounds", "2"}), 2);
   EXPECT_NE(output.find("--bc-rounds and --bc-epochs do not apply"), std::string::npos) << output;
 }

@@ -435,6 +435,27 @@ TEST(CheckpointMeta, DecodeRejectsUnknownKeysAndOtherVersions) {
   EXPECT_THROW(decode_meta(text + "surprise\t1\n", "x"), CheckpointError);
   EXPECT_THROW(decode_meta("meta_version\t99\n", "x"), CheckpointError);
   EXPECT_THROW(decode_meta("model\tnav\n", "x"), CheckpointError);
+  // a label position or input scale that is not a finite number (strtod reads nan and inf)
+  for (const std::string bad : {"nan", "inf", "-inf", "1e999"}) {
+    std::string labels = text;
+    const std::string key = "label_positions\t";
+    const size_t at = labels.find(key);
+    ASSERT_NE(at, std::string::npos);
+    labels.insert(at + key.size(), bad + ",");
+    try {
+      decode_meta(labels, "x");
+      ADD_FAILURE() << bad << " was read as a label position";
+    } catch (const CheckpointError& e) {
+      EXPECT_NE(std::string(e.what()).find("'label_positions' is not a finite number: '" + bad),
+                std::string::npos)
+          << e.what();
+    }
+    std::string scale = text;
+    const size_t s_at = scale.find("input_scale\t");
+    ASSERT_NE(s_at, std::string::npos);
+    scale.replace(s_at, scale.find('\n', s_at) - s_at, "input_scale\t" + bad);
+    EXPECT_THROW(decode_meta(scale, "x"), CheckpointError) << bad;
+  }
   CheckpointMeta short_table = m;
   short_table.label_positions.resize(10);
   EXPECT_THROW(require_meta(short_table, "x", "nav"), CheckpointError);

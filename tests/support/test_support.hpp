@@ -82,6 +82,10 @@ inline constexpr uint32_t kLauncherOptional = 144;
 inline constexpr uint32_t kHealthStall = 145;
 inline constexpr uint32_t kLauncherStall = 146;
 inline constexpr uint32_t kSystemdStall = 147;
+// integration/controller_service_test: an answer to a frame far ahead of the one named
+inline constexpr uint32_t kControllerStrayAnswer = 148;
+// integration/controller_service_test: joint states a sim step other than the tick apart
+inline constexpr uint32_t kControllerTick = 149;
 /// `quadnav bench` workers use kBenchFirst + k; each test gets its own block of 4
 /// (0, 4, 8: the bench tests; 12: the hung worker; 16: the held domain; 20, 24: runs that
 /// repeat; 28, 29: attached sets running other policies; 32: a perception whose main loop stalls)

@@ -17,10 +17,15 @@ namespace quadnav::perception {
 
 /// A checkpoint that is missing, corrupt, of the other model, or does not match what the caller
 /// needs. what() names the file and the mismatch.
+/// Commands take it for bad input (exit 2); failing to write one is a std::runtime_error.
 class CheckpointError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
 };
+
+/// Throws CheckpointError unless `path` is a regular file: missing, or a folder, pipe or device
+/// (a pipe would block its reader for ever).
+void require_checkpoint_file(const std::string& path);
 
 /// What a checkpoint says about itself: enough to use it without the command that trained it.
 struct CheckpointMeta {
