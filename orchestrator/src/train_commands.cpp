@@ -208,6 +208,11 @@ TrainCommands::TrainCommands(CLI::App& app) {
                    "physics steps per action: 4 (19 ms, what in-process training steps) by "
                    "default; 38 steps at sim_service's 2 ms, as training over DDS does")
       ->check(CLI::Range(1, 100));
+  eval_nav_
+      ->add_option("--box-margin", eval_opts_.box_margin,
+                   "metres added to each side of the abstract robot's collision box, as "
+                   "`train nav --box-margin` (default: 0)")
+      ->check(CLI::Range(0.0, 0.2));
   eval_nav_->add_flag("--dynamic", eval_opts_.dynamic,
                       "dynamic scenes: people walking, small objects relocating each metre the "
                       "robot walks (as the benchmark's dynamic rows); default static");
@@ -397,6 +402,11 @@ TrainCommands::TrainCommands(CLI::App& app) {
                    "share of the training scenes in dynamic mode: people walking, small objects "
                    "relocating each metre (default: the profile's, 0.3); validation stays static")
       ->check(CLI::Range(0.0, 1.0));
+  nav_->add_option("--box-margin", nav_opts_.box_margin,
+                   "metres added to each side of the abstract robot's 0.485 x 0.275 m collision "
+                   "box in training (not over --dds-envs), for clearance the concrete robot's "
+                   "swinging legs need (default: 0, the paper's box)")
+      ->check(CLI::Range(0.0, 0.2));
   nav_->add_option("--init", nav_opts_.init,
                    "start PPO from this navigation checkpoint (e.g. the shipped "
                    "perception_service/models/nav_policy.pt) instead of cloning the planner: "
@@ -453,6 +463,7 @@ int eval_nav_command(const EvalNavOptions& o) {
       env.teacher = *perception::parse_nav_teacher(o.planner);
     }
     env.substeps = o.substeps;
+    env.box_margin_m = o.box_margin;
     std::ofstream csv;
     if (!o.csv.empty()) {
       if (const fs::path parent = fs::path(o.csv).parent_path(); !parent.empty()) {
@@ -706,6 +717,7 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
   c.keep_validated = o.keep_validated;
   if (!o.teacher.empty()) c.env.teacher = *perception::parse_nav_teacher(o.teacher);
   if (o.dynamic_share >= 0.0) c.env.dynamic_share = o.dynamic_share;
+  c.env.box_margin_m = o.box_margin;
   c.threads = o.threads;
   c.seed = o.seed;
   if (o.minutes >= 0.0) c.time_budget_s = o.minutes * 60.0;
@@ -724,6 +736,11 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
     c.init_path = o.init;
   }
   if (o.dds_envs > 0) {
+    if (o.box_margin > 0.0) {
+      std::cerr << "quadnav train nav: --box-margin applies to the in-process box; the "
+                   "environments of --dds-envs step sim_service's own\n";
+      return services::kExitUsage;
+    }
     try {
       services::refuse_shared_memory(o.dds_config, "quadnav train nav --dds-envs");
     } catch (const std::exception& e) {

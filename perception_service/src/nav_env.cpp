@@ -693,6 +693,12 @@ NavEnv::NavEnv(const NavEnvConfig& config, uint64_t seed, uint64_t first_scene_s
   sc.robot = sim::RobotKind::kAbstract;
   sc.physics.step_s = config.action_period_s / config.substeps;
   sc.front.noise_sigma = config.depth_noise;
+  if (!(config.box_margin_m >= 0.0 && config.box_margin_m <= 0.2)) {
+    throw std::invalid_argument(
+        fmt::format("NavEnvConfig: box_margin_m {} is outside [0, 0.2]", config.box_margin_m));
+  }
+  sc.abstract_size_m.x() += 2.0 * config.box_margin_m;
+  sc.abstract_size_m.y() += 2.0 * config.box_margin_m;
   world_ = std::make_unique<sim::SimWorld>(sc, std::nullopt);
   const auto& in = sc.front.intrinsics;
   if (in.width != in.height || in.width % config.depth_size != 0) {

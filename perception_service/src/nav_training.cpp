@@ -319,11 +319,15 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
   uint64_t env_steps = 0;
   double elapsed_before = 0.0;
   std::string evaluation_due;  // "PHASE ITERATION": a validation the stopped run had not done
-  const std::vector<std::pair<std::string, std::string>> recipe{
+  std::vector<std::pair<std::string, std::string>> recipe{
       {"teacher", to_string(c.env.teacher)},
       {"dynamic_share", fmt::format("{}", c.env.dynamic_share)},
       {"imitation", fmt::format("{}", c.ppo.imitation_coef)},
       {"seed", std::to_string(c.seed)}};
+  // recorded only when set, so the checkpoints of runs without it stay as they were
+  if (c.env.box_margin_m > 0.0) {
+    recipe.emplace_back("box_margin_m", fmt::format("{}", c.env.box_margin_m));
+  }
   CheckpointMeta init_meta;  // the starting checkpoint's, when a fresh run has init_path
   if (fs::exists(latest)) {
     net = std::make_unique<NavNet>(NavNet::load(latest.string()));
@@ -352,6 +356,15 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
             "setting",
             latest.string(), key, it->second, value));
       }
+    }
+    // the box margin is recorded only when set: a folder without it ran the paper's box
+    const auto margin = m.extra.find("box_margin_m");
+    const std::string was_margin = margin == m.extra.end() ? "0" : margin->second;
+    if (was_margin != fmt::format("{}", c.env.box_margin_m)) {
+      throw std::runtime_error(fmt::format(
+          "{}: holds a run with box_margin_m {}; this one has {}: use another --out folder or "
+          "the same setting",
+          latest.string(), was_margin, c.env.box_margin_m));
     }
     bc_done = static_cast<int>(extra_u64(m, "bc_rounds_done"));
     ppo_done = static_cast<int>(extra_u64(m, "ppo_iterations_done"));

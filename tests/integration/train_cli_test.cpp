@@ -633,6 +633,20 @@ TEST(TrainNav, StartsPpoFromACheckpointWithoutDAggerAndRefusesOneThatDoesNotFit)
         << output;
     EXPECT_NE(output.find(bad.filename().string()), std::string::npos) << output;
   }
+  EXPECT_EQ(tune({"--init", start, "--box-margin", "0.05", "--dds-envs", "2"}), 2);
+  EXPECT_NE(output.find("--box-margin applies to the in-process box"), std::string::npos) << output;
+  EXPECT_EQ(tune({"--init", start, "--box-margin", "0.3"}), 2) << output;
+  // a margin is recorded, and a rerun must keep it
+  tuned = dir.path() / "margin";
+  ASSERT_EQ(tune({"--init", start, "--box-margin", "0.03"}), 0) << output;
+  EXPECT_EQ(tune({"--init", start}), 1);
+  EXPECT_NE(output.find("holds a run with box_margin_m 0.03; this one has 0"), std::string::npos)
+      << output;
+  EXPECT_EQ(run_command({QUADNAV_EXE, "eval", "nav", "--model", (tuned / "nav_policy.pt").string(),
+                         "--episodes", "2", "--box-margin", "0.03"},
+                        &output),
+            0)
+      << output;
   EXPECT_EQ(tune({"--init", start, "--bc-rounds", "2"}), 2);
   EXPECT_NE(output.find("--bc-rounds and --bc-epochs do not apply"), std::string::npos) << output;
 }

@@ -270,6 +270,36 @@ TEST(NavEnv, CollisionsArePenalised) {
   EXPECT_LT(s.reward, 0.0f);
 }
 
+TEST(NavEnv, ABoxMarginStopsTheBoxThatMuchEarlierAtAWall) {
+  sim::Scene scene = open_room({6, 0});
+  sim::SceneObject wall;
+  wall.name = "wall";
+  wall.group = "wall";
+  wall.kind = "wall";
+  wall.size_m = Eigen::Vector3d(0.2, 4.0, 1.0);
+  wall.position_m = Eigen::Vector3d(0.8, 0, 0.5);  // its face at x = 0.7
+  scene.objects.push_back(wall);
+  const NavActionGrid actions;
+  auto stop_at = [&](double margin_m) {
+    NavEnvConfig cfg;
+    cfg.depth_size = 64;
+    cfg.box_margin_m = margin_m;
+    NavEnv env(cfg, 1);
+    env.reset(scene);
+    NavStep s;
+    for (int k = 0; k < 60 && !s.blocked; ++k) s = env.step(actions.nearest(0.3, 0), actions);
+    EXPECT_TRUE(s.blocked) << margin_m;
+    return env.pose().x();
+  };
+  // the paper's box is 0.485 m long: it stops with its front (0.2425 m ahead) at the face
+  const double paper = stop_at(0.0);
+  EXPECT_NEAR(paper, 0.7 - 0.2425, 0.03);
+  EXPECT_NEAR(stop_at(0.05), paper - 0.05, 0.01);
+  NavEnvConfig too_wide;
+  too_wide.box_margin_m = 0.25;
+  EXPECT_THROW(NavEnv(too_wide, 1), std::invalid_argument);
+}
+
 TEST(NavEnv, WithMemoryTheTaskObservationCarriesTheLastCommandAndTheWayWalked) {
   NavEnvConfig cfg;
   cfg.depth_size = 64;

@@ -26,6 +26,7 @@ struct TrainOptions {
   bool keep_validated = false;  ///< nav: keep every validated policy beside nav_best.pt
   std::string init;             ///< nav: start PPO from this checkpoint instead of DAgger
   double dynamic_share = -1;    ///< nav: share of dynamic training scenes; < 0: the profile's
+  double box_margin = 0.0;      ///< nav: NavEnvConfig::box_margin_m
   std::string backbone;         ///< foothold: override the profile's backbone
   int samples = 0;              ///< foothold: stop at this many buffer samples (0: the profile's)
   int epochs = -1;              ///< foothold: epochs per update (-1: the profile's)
@@ -50,6 +51,7 @@ struct EvalNavOptions {
   double temperature = 1.0;        ///< with sample: softmax(logits / temperature)
   int substeps = 4;                ///< physics steps per action (NavEnvConfig::substeps)
   bool dynamic = false;            ///< dynamic scenes (people, relocating objects)
+  double box_margin = 0.0;         ///< NavEnvConfig::box_margin_m
   std::string planner = "global";  ///< without a model: the planner's knowledge (global | seen)
   std::string plot_dir;            ///< a top view per episode goes here when set
   std::string csv;                 ///< one row per episode goes here when set

@@ -104,6 +104,9 @@ struct NavEnvConfig {
   double dynamic_share = 0.3;        ///< of the generated scenes, with moving objects and people
   double moving_target_share = 0.0;  ///< of the dynamic ones, with a moving goal
   double depth_noise = 0.0;          ///< the front camera's noise (a fraction of depth)
+  /// Added to each side of the paper's 0.485 x 0.275 m collision box (front, back, left, right):
+  /// the concrete robot's legs swing past the box, and it follows its commands less exactly.
+  double box_margin_m = 0.0;
   /// The planner sweeps the box along each action before it commits to one (see expert()).
   bool expert_lookahead = true;
   /// What the planner that labels DAgger's data (and the imitation term) knows.
