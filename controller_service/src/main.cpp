@@ -312,18 +312,21 @@ class ControllerService final : public ServiceBody {
         ctx.log()->info("joint-state ticks restarted at {}: a new episode, controller reset",
                         js.tick);
       }
-      // a sim stepping at another rate than this controller's tick would have it walk its gait,
-      // swings and estimate at the wrong speed, however well it kept lockstep
-      if (settings_.sim_clock && last_tick_stamp_ns && js.tick == last_tick + 1) {
-        const int64_t apart_ns = js.header.stamp_ns - *last_tick_stamp_ns;
-        if (std::abs(apart_ns - tick_ns) > tick_ns / 100) {
-          throw std::runtime_error(fmt::format(
-              "sensor/joint_state ticks {} and {} are {} ms of sim time apart, but this "
-              "controller's tick is {} ms (tick_s): give the sim a step_s of {} or the "
-              "controller a tick_s of {}",
-              last_tick, js.tick, static_cast<double>(apart_ns) * 1e-6,
-              static_cast<double>(tick_ns) * 1e-6, settings_.control.dt_s,
-              static_cast<double>(apart_ns) * 1e-9));
+      // A sim stepping at another rate than this controller's tick would have it walk its gait,
+      // swings and estimate at the wrong speed, however well it kept lockstep. Checked over
+      // every gap, as a controller that falls behind takes only the newest joint state.
+      if (settings_.sim_clock && last_tick_stamp_ns && js.tick > last_tick) {
+        const uint64_t ticks = js.tick - last_tick;
+        const double apart_ns = static_cast<double>(js.header.stamp_ns - *last_tick_stamp_ns);
+        const double expected_ns = static_cast<double>(ticks) * static_cast<double>(tick_ns);
+        if (std::abs(apart_ns - expected_ns) > 0.01 * expected_ns) {
+          const double step_ms = apart_ns * 1e-6 / static_cast<double>(ticks);
+          throw ConfigError(fmt::format(
+              "sensor/joint_state ticks {} and {} are {} ms of sim time apart, {} ms a tick, but "
+              "this controller's tick is {} ms (tick_s): give the sim a step_s of {} or the "
+              "controller a tick_s of {} (and both clock: sim)",
+              last_tick, js.tick, apart_ns * 1e-6, step_ms, static_cast<double>(tick_ns) * 1e-6,
+              settings_.control.dt_s, step_ms * 1e-3));
         }
       }
       last_tick = js.tick;

@@ -679,6 +679,9 @@ NavStep score_nav_step(const NavRewardConfig& w, double d_m, double* d_prev_m,
   return out;
 }
 
+// scenes drawn at most to find one whose start leaves a box with a margin free
+constexpr int kStartRedraws = 20;
+
 NavEnv::NavEnv(const NavEnvConfig& config, uint64_t seed, uint64_t first_scene_seed,
                uint64_t scene_seed_count)
     : config_(config),
@@ -713,19 +716,34 @@ NavEnv::NavEnv(const NavEnvConfig& config, uint64_t seed, uint64_t first_scene_s
 NavEnv::~NavEnv() = default;
 
 void NavEnv::reset(const std::optional<sim::Scene>& scene) {
-  sim::Scene s;
-  if (scene) {
-    s = *scene;
-    scene_seed_ = s.seed;
-  } else {
+  auto draw = [&] {
     scene_seed_ = draw_training_scene_seed(rng_state_, first_scene_seed_, scene_seed_count_);
     sim::GeneratorOptions opt;
     opt.seed = scene_seed_;
     opt.dynamic = unit(rng_state_) < config_.dynamic_share;
     opt.move_target = opt.dynamic && unit(rng_state_) < config_.moving_target_share;
-    s = sim::generate_scene(opt);
+    // a wider box needs wider ways: the grid the reward's geodesic and the planner use is
+    // inflated by the margin too
+    opt.robot_radius_m += config_.box_margin_m;
+    return sim::generate_scene(opt);
+  };
+  sim::Scene s;
+  if (scene) {
+    s = *scene;
+    scene_seed_ = s.seed;
+  } else {
+    s = draw();
   }
   world_->reset(s, splitmix(rng_state_));
+  // The generator keeps the paper's box free at its start, whatever its heading; a wider one
+  // can start against an obstacle, blocked for good. Such a draw is replaced (a given scene is
+  // used as it is).
+  for (int redraw = 0; !scene && config_.box_margin_m > 0.0 && redraw < kStartRedraws &&
+                       world_->abstract_probe(pose()) != 0;
+       ++redraw) {
+    s = draw();
+    world_->reset(s, splitmix(rng_state_));
+  }
   goal_m_ = world_->goal_m();
   rebuild_field();
   steps_ = 0;

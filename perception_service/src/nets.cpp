@@ -447,6 +447,9 @@ FrozenFeatures freeze_sequential(const nn::Sequential& seq) {
 void require_checkpoint_file(const std::string& path) {
   std::error_code ec;
   const auto status = std::filesystem::status(path, ec);
+  if (ec && ec != std::errc::no_such_file_or_directory) {
+    throw CheckpointError(fmt::format("{}: cannot be read: {}", path, ec.message()));
+  }
   if (!std::filesystem::exists(status)) {
     throw CheckpointError(fmt::format("{}: no such checkpoint file", path));
   }

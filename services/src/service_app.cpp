@@ -151,6 +151,12 @@ int run_service(int argc, char** argv, const ServiceInfo& info, ServiceBody& bod
       logger->error("{}", e.what());
       ctx.health().set_state(quadnav_msg_HEALTH_FAILED, e.what());
       return kExitDdsError;
+    } catch (const ConfigError& e) {
+      // a setting found wrong only once peers speak (a tick that is not the sim's step): a
+      // restart would meet it again, so it exits as bad config does
+      logger->error("stopped by its configuration: {}", e.what());
+      ctx.health().set_state(quadnav_msg_HEALTH_FAILED, e.what());
+      return kExitUsage;
     } catch (const std::exception& e) {
       logger->error("stopped by an error: {}", e.what());
       ctx.health().set_state(quadnav_msg_HEALTH_FAILED, e.what());

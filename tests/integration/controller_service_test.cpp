@@ -278,31 +278,49 @@ TEST(ControllerService, AnAnswerToAFrameFarAheadDoesNotEndTheWaitForTheNamedOne)
       wait_until([&] { return js_w.matched() > 0 && gt_w.matched() > 0 && com_w.matched() > 0; },
                  std::chrono::seconds(10)));
 
+  msg::GroundTruth gt{};
+  gt.quat_world_body[0] = 1.0;
+  gt.p_world_m[2] = 0.29;
+  msg::JointState js{};
+  js.joint_count = msg::kNumJoints;
+  js.com_named = true;
+  msg::JointCommand cmd{};
+  auto answered = [&](uint64_t tick, std::chrono::milliseconds within) {
+    return wait_until([&] { return cmd_r.take(cmd) && cmd.tick == tick; }, within);
+  };
+  // a warm-up tick naming frame 1, answered: once its command comes back, the controller's
+  // readers know this test's writers (a writer matched is not yet a reader that knows it)
+  js.com_frame = 1;
+  ASSERT_TRUE(wait_until(
+      [&] {
+        gt_w.publish(gt);
+        js_w.publish(js);
+        msg::ComCommand first{};
+        first.source_frame_id = 1;
+        com_w.publish(first);
+        return answered(0, std::chrono::milliseconds(200));
+      },
+      std::chrono::seconds(20)))
+      << testing::read_text((dir.path() / "controller.log").string());
+
   msg::ComCommand stray{};
   stray.source_frame_id = uint64_t{1} << 60;
   com_w.publish(stray);
   std::this_thread::sleep_for(std::chrono::milliseconds(100));
-
   constexpr uint64_t kNamed = 7;
-  msg::GroundTruth gt{};
-  gt.quat_world_body[0] = 1.0;
-  gt.p_world_m[2] = 0.29;
+  sim_clock.advance_to(2'000'000);  // the next tick
   gt_w.publish(gt);
-  msg::JointState js{};
-  js.joint_count = msg::kNumJoints;
-  js.com_named = true;
+  js.tick = 1;
   js.com_frame = kNamed;
   js_w.publish(js);
-  msg::JointCommand cmd{};
-  EXPECT_FALSE(wait_until([&] { return cmd_r.take(cmd); }, std::chrono::milliseconds(500)))
+  EXPECT_FALSE(answered(1, std::chrono::milliseconds(500)))
       << "the tick was answered before the command of frame " << kNamed << " came";
 
   msg::ComCommand answer{};
   answer.source_frame_id = kNamed;
   com_w.publish(answer);
-  ASSERT_TRUE(wait_until([&] { return cmd_r.take(cmd); }, std::chrono::seconds(10)))
+  EXPECT_TRUE(answered(1, std::chrono::seconds(10)))
       << testing::read_text((dir.path() / "controller.log").string());
-  EXPECT_EQ(cmd.tick, 0U);
   EXPECT_TRUE(controller.running());
 }
 
@@ -360,13 +378,13 @@ TEST(ControllerService, StopsOnJointStatesASimStepOtherThanItsTickApartAndTicksA
     int status = 0;
     ASSERT_TRUE(controller.wait_exit(std::chrono::seconds(10), &status))
         << testing::read_text(two_ms_log.string());
-    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 1) << status;
+    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 2) << status;
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
     EXPECT_FALSE(cmd_r.take_latest(cmd) && cmd.tick == 11)
         << "a tick 1 ms after the last was answered";
     const std::string text = testing::read_text(two_ms_log.string());
-    EXPECT_NE(text.find("ticks 10 and 11 are 1 ms of sim time apart, but this controller's "
-                        "tick is 2 ms (tick_s)"),
+    EXPECT_NE(text.find("ticks 10 and 11 are 1 ms of sim time apart, 1 ms a tick, but this "
+                        "controller's tick is 2 ms (tick_s)"),
               std::string::npos)
         << text;
   }

@@ -22,8 +22,9 @@ namespace quadnav::services {
 /// Exit codes shared by every quadnav executable.
 enum ExitCode : int {
   kExitOk = 0,
-  kExitFailure = 1,   ///< the service ran and failed
-  kExitUsage = 2,     ///< bad flags, bad config, missing file: nothing was started
+  kExitFailure = 1,  ///< the service ran and failed
+  kExitUsage = 2,    ///< bad flags, bad config, missing file: nothing was started; or a ConfigError
+                     ///< from run(), a setting its peers show wrong (the service stopped)
   kExitDdsError = 3,  ///< DDS could not be set up
 };
 
