@@ -20,7 +20,7 @@ target_link_libraries(quadnav_nets PUBLIC fmt::fmt quadnav_frozen_net PRIVATE to
 # copies are forked from `foothold_rig`, a process small enough that a fork costs half of one
 # of quadnav's (docs/perception.md, "Counterfactual labels").
 add_library(quadnav_foothold_rig STATIC src/foothold_collector.cpp src/foothold_rig.cpp
-  src/nav_env.cpp src/walking_rig.cpp)
+  src/nav_env.cpp src/nav_unstick.cpp src/walking_rig.cpp)
 target_include_directories(quadnav_foothold_rig PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(quadnav_foothold_rig PUBLIC quadnav_sim quadnav_controller
   quadnav_records PRIVATE quadnav_options)

@@ -88,6 +88,8 @@ quadnav_test(perception_nets_test SOURCES perception/nets_test.cpp LIBS quadnav_
 quadnav_test(perception_learning_test SOURCES perception/learning_test.cpp LIBS quadnav_learning TORCH)
 quadnav_test(perception_foothold_rig_test SOURCES perception/foothold_rig_test.cpp
   LIBS quadnav_foothold_rig DEPENDS foothold_rig)
+quadnav_test(perception_nav_unstick_test SOURCES perception/nav_unstick_test.cpp
+  LIBS quadnav_foothold_rig)
 quadnav_test(perception_foothold_rl_test SOURCES perception/foothold_rl_test.cpp LIBS quadnav_learning TORCH)
 quadnav_test(integration_perception_service_test SOURCES integration/perception_service_test.cpp
   LIBS quadnav_learning DEPENDS perception_service TORCH)

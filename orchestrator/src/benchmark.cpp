@@ -230,7 +230,8 @@ int foothold_latency_ms(const PolicySpec& policy) { return policy.foothold ? 8 :
 
 std::map<std::string, std::string> worker_configs(const PolicySpec& policy,
                                                   const fs::path& models_dir,
-                                                  int actuation_delay_ticks) {
+                                                  int actuation_delay_ticks,
+                                                  const std::string& nav_unstick) {
   std::map<std::string, std::string> files;
   files["sim.yaml"] = fmt::format(
       "mode: lockstep\nclock: sim\nautostart: false\nlockstep_timeout_ms: 10000\n"
@@ -246,6 +247,7 @@ std::map<std::string, std::string> worker_configs(const PolicySpec& policy,
   std::string perception = fmt::format(
       "clock: sim\nfoothold_nice: 0\nnav_enabled: {}\nfoothold_enabled: {}\nfoothold_mode: {}\n",
       policy.nav_policy, policy.foothold, policy.foothold_mode);
+  if (policy.nav_policy) perception += fmt::format("nav_unstick: {}\n", nav_unstick);
   if (policy.foothold && policy.foothold_mode == "fixed") {
     const char* keys[] = {"fr_x", "fr_y", "fl_x", "fl_y"};
     for (int k = 0; k < 4; ++k) {
@@ -275,8 +277,10 @@ std::map<std::string, std::string> worker_configs(const PolicySpec& policy,
 }
 
 void write_worker_configs(const PolicySpec& policy, const fs::path& models_dir,
-                          int actuation_delay_ticks, const fs::path& dir) {
-  for (const auto& [name, text] : worker_configs(policy, models_dir, actuation_delay_ticks)) {
+                          int actuation_delay_ticks, const std::string& nav_unstick,
+                          const fs::path& dir) {
+  for (const auto& [name, text] :
+       worker_configs(policy, models_dir, actuation_delay_ticks, nav_unstick)) {
     const fs::path path = dir / name;
     std::ofstream out(path);
     out << text;
@@ -379,7 +383,7 @@ class WorkerSet final {
       running_ = true;
       return;
     }
-    write_worker_configs(policy, o.models_dir, o.actuation_delay_ticks, dir_);
+    write_worker_configs(policy, o.models_dir, o.actuation_delay_ticks, o.nav_unstick, dir_);
     for (const char* name : {"sim_service", "controller_service", "perception_service"}) {
       spawn(name);
     }
@@ -1129,6 +1133,7 @@ std::vector<records::EpisodeRecord> check_run_folder(
   const fs::path marker = o.out / "suite.txt";
   const std::string revision = fmt::format("episode revision: {}", kEpisodeRevision);
   const std::string delay = fmt::format("actuation delay ticks: {}", o.actuation_delay_ticks);
+  const std::string unstick = fmt::format("nav unstick: {}", o.nav_unstick);
   if (fs::exists(marker)) {
     std::ifstream in(marker);
     std::string held_suite;
@@ -1140,6 +1145,9 @@ std::vector<records::EpisodeRecord> check_run_folder(
     std::string held_delay;
     std::getline(in, held_delay);
     if (held_delay.empty()) held_delay = "actuation delay ticks: 1";  // written before the option
+    std::string held_unstick;
+    std::getline(in, held_unstick);
+    if (held_unstick.empty()) held_unstick = "nav unstick: off";  // written before the option
     if (held_suite != suite_name) {
       throw std::runtime_error(
           fmt::format("{} holds results of suite '{}', not '{}': use another --out folder",
@@ -1173,6 +1181,13 @@ std::vector<records::EpisodeRecord> check_run_folder(
           "--actuation-delay-ticks {}",
           o.out.string(), held_delay.substr(held_delay.rfind(' ') + 1), o.actuation_delay_ticks,
           held_delay.substr(held_delay.rfind(' ') + 1)));
+    }
+    if (held_unstick != unstick && !done.empty()) {
+      const std::string held_mode = held_unstick.substr(held_unstick.rfind(' ') + 1);
+      throw std::runtime_error(fmt::format(
+          "{} holds episodes run with perception's nav_unstick {}, and this command asks for {}: "
+          "their episodes play out differently. Use another --out folder, or --nav-unstick {}",
+          o.out.string(), held_mode, o.nav_unstick, held_mode));
     }
   }
   for (const auto& r : done) {
@@ -1212,7 +1227,11 @@ std::vector<records::EpisodeRecord> check_run_folder(
     const fs::path aside = o.out / "suite.txt.new";
     {
       std::ofstream m(aside);
-      m << suite_name << "\n" << source << "\n" << revision << "\n" << delay << "\n";
+      m << suite_name << "\n"
+        << source << "\n"
+        << revision << "\n"
+        << delay << "\n"
+        << unstick << "\n";
       if (!m.flush()) throw std::runtime_error(fmt::format("cannot write {}", aside.string()));
     }
     std::error_code ec;
@@ -1570,7 +1589,7 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
       const auto it = std::find_if(suite.policies.begin(), suite.policies.end(),
                                    [&](const PolicySpec& x) { return x.name == o.policies[0]; });
       fs::create_directories(o.out);
-      write_worker_configs(*it, o.models_dir, o.actuation_delay_ticks, o.out);
+      write_worker_configs(*it, o.models_dir, o.actuation_delay_ticks, o.nav_unstick, o.out);
       std::cout << fmt::format("{} {}: sim.yaml, controller.yaml, perception.yaml in {}\n",
                                suite.name, it->name, o.out.string());
       return services::kExitOk;
@@ -1633,6 +1652,11 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
           "--attach runs on services that are already configured, so it runs one policy: give "
           "--policy NAME (suite {} has: {}) and configure perception_service for it",
           suite.name, names));
+    }
+    if (o.attach && o.nav_unstick != kDefaultBenchNavUnstick) {
+      throw std::invalid_argument(
+          "--nav-unstick sets the perception_service quadnav bench starts; an attached set's "
+          "perception.yaml sets its own (write it with --configs-only --nav-unstick MODE)");
     }
     if (o.attach && o.actuation_delay_ticks != 1) {
       throw std::invalid_argument(

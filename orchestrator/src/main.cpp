@@ -182,6 +182,13 @@ int main(int argc, char** argv) {
                    "keeps two cores partly busy), 0 at once (one set runs serially); a folder "
                    "holds one value (default: 1)")
       ->check(CLI::Range(0, 1));
+  bench_cmd
+      ->add_option("--nav-unstick", bench_opts.nav_unstick,
+                   "perception_service's nav_unstick in the sets started: off (its default: "
+                   "the policy's own commands, as in the paper), hold (once the robot has "
+                   "stalled, each command the policy picks is kept 1 s) or back (it backs "
+                   "straight 1 s); a folder holds one value (default: off)")
+      ->check(CLI::IsMember({"hold", "off", "back"}));
   bench_cmd->add_option("--scenes", bench_scenes, "scene files to use instead of the test seeds")
       ->check(CLI::ExistingFile);
   bench_cmd

@@ -219,6 +219,41 @@ TrainCommands::TrainCommands(CLI::App& app) {
   eval_nav_->add_option("--threads", eval_opts_.threads, "libtorch threads")
       ->check(CLI::Range(1, 64))
       ->capture_default_str();
+  CLI::Option* unstick =
+      eval_nav_
+          ->add_option("--unstick", eval_opts_.unstick,
+                       "what the policy's actions become once the robot has stalled (moved "
+                       "under --unstick-progress over --unstick-window decisions), as "
+                       "perception_service's nav_unstick: off, hold (each action held "
+                       "--unstick-hold decisions) or back (backs straight --unstick-back "
+                       "decisions)")
+          ->check(CLI::IsMember({"off", "hold", "back"}))
+          ->needs("--model")
+          ->capture_default_str();
+  eval_nav_
+      ->add_option("--unstick-window", eval_opts_.unstick_window,
+                   "decisions a stall is judged over (13 a second)")
+      ->check(CLI::Range(2, 10000))
+      ->needs(unstick)
+      ->capture_default_str();
+  eval_nav_
+      ->add_option("--unstick-progress", eval_opts_.unstick_progress_m,
+                   "metres the robot must move over the window not to be stalled")
+      ->check(CLI::Range(0.001, 10.0))
+      ->needs(unstick)
+      ->capture_default_str();
+  eval_nav_
+      ->add_option("--unstick-hold", eval_opts_.unstick_hold,
+                   "with --unstick hold: decisions each action is held")
+      ->check(CLI::Range(1, 1000))
+      ->needs(unstick)
+      ->capture_default_str();
+  eval_nav_
+      ->add_option("--unstick-back", eval_opts_.unstick_back,
+                   "with --unstick back: decisions of backing straight")
+      ->check(CLI::Range(1, 1000))
+      ->needs(unstick)
+      ->capture_default_str();
 
   eval_foothold_ = eval->add_subcommand(
       "foothold",
@@ -505,9 +540,15 @@ int eval_nav_command(const EvalNavOptions& o) {
           "picked the checkpoint; its score there is optimistic (unseen scenes: 960000 on)\n",
           perception::kNavValidationSeed, perception::kNavValidationSeed + 39);
     }
-    const auto ev = perception::evaluate_nav(net.get(), actions, env, o.episodes, o.first_seed,
-                                             o.sample ? o.temperature : 0.0, o.dynamic, on_episode,
-                                             [&] { return shutdown.requested(); });
+    perception::NavUnstickConfig unstick;
+    unstick.mode = perception::nav_unstick_mode(o.unstick);
+    unstick.window = o.unstick_window;
+    unstick.min_progress_m = o.unstick_progress_m;
+    unstick.hold = o.unstick_hold;
+    unstick.back = o.unstick_back;
+    const auto ev = perception::evaluate_nav(
+        net.get(), actions, env, o.episodes, o.first_seed, o.sample ? o.temperature : 0.0,
+        o.dynamic, on_episode, [&] { return shutdown.requested(); }, unstick);
     bar.finish();
     if (ev.episodes < o.episodes) {
       std::cerr << fmt::format(
@@ -523,6 +564,12 @@ int eval_nav_command(const EvalNavOptions& o) {
         o.dynamic ? "dynamic " : "", o.first_seed, o.first_seed + std::max(ev.episodes, 1) - 1,
         ev.success, ev.spl, ev.collisions_per_step, ev.mean_steps, ev.timeout_stuck,
         ev.timeout_moving, ev.mean_geodesic_success_m, ev.mean_geodesic_failure_m);
+    if (o.unstick != "off") {
+      std::cout << fmt::format(
+          "  unstick {}: stalled in {:.3f} of the episodes; {:.3f} of the decisions not the "
+          "policy's own\n",
+          o.unstick, ev.stalled_episodes, ev.overridden_decisions);
+    }
     if (!o.plot_dir.empty()) std::cout << "top views of the episodes: " << o.plot_dir << "\n";
     if (csv.is_open()) std::cout << "one row per episode: " << o.csv << "\n";
     if (ev.episodes < o.episodes) return services::kExitFailure;  // stopped: not what was asked

@@ -34,6 +34,9 @@ using namespace quadnav;
 using namespace quadnav::services;
 using namespace quadnav::perception;
 
+// what a stalled robot's commands become unless nav_unstick says otherwise
+constexpr NavUnstickMode kDefaultNavUnstick = NavUnstickMode::kOff;
+
 // Lockstep (clock: sim): a frame is paired with the newest state estimate stamped at least
 // msg::kFrameStateLagNs (two 2 ms ticks) before it, not with the newest in: which of the newer
 // ones had arrived depended on thread timing, and taking them made runs differ.
@@ -149,6 +152,7 @@ struct Settings {
   /// sample (as validated in training) | most_likely
   std::string nav_actions = "sample";
   double nav_temperature = 1.0;  ///< nav_actions sample: softmax(logits / nav_temperature)
+  NavUnstickConfig nav_unstick{kDefaultNavUnstick};  ///< what a stalled robot's commands become
   double rate_hz = 13.0;
   double input_noise = 0.0;
   double output_noise = 0.0;
@@ -277,6 +281,14 @@ class PerceptionService final : public ServiceBody {
     s_.nav_actions = c.get_choice("nav_actions", "sample", {"sample", "most_likely"});
     s_.nav_temperature =
         c.get<double>("nav_temperature", s_.nav_temperature, Range<double>{0.01, 100.0});
+    NavUnstickConfig& unstick = s_.nav_unstick;
+    unstick.mode = nav_unstick_mode(
+        c.get_choice("nav_unstick", to_string(unstick.mode), {"off", "hold", "back"}));
+    unstick.window = c.get<int>("nav_unstick_window", unstick.window, Range<int>{2, 10000});
+    unstick.min_progress_m =
+        c.get<double>("nav_unstick_progress_m", unstick.min_progress_m, Range<double>{0.001, 10.0});
+    unstick.hold = c.get<int>("nav_unstick_hold", unstick.hold, Range<int>{1, 1000});
+    unstick.back = c.get<int>("nav_unstick_back", unstick.back, Range<int>{1, 1000});
     if (!s_.nav_enabled && !s_.foothold_enabled) {
       throw ConfigError(c.where("nav_enabled") + ": both policies are off: nothing to run");
     }
@@ -288,9 +300,17 @@ class PerceptionService final : public ServiceBody {
                           ", which this config does not run");
       }
     };
-    for (const char* key : {"nav_model", "nav_actions", "nav_temperature"}) {
+    for (const char* key : {"nav_model", "nav_actions", "nav_temperature", "nav_unstick"}) {
       only_with(key, s_.nav_enabled, "nav_enabled: true");
     }
+    for (const char* key : {"nav_unstick_window", "nav_unstick_progress_m"}) {
+      only_with(key, s_.nav_enabled && unstick.mode != NavUnstickMode::kOff,
+                "nav_enabled: true and nav_unstick: hold or back");
+    }
+    only_with("nav_unstick_hold", s_.nav_enabled && unstick.mode == NavUnstickMode::kHold,
+              "nav_enabled: true and nav_unstick: hold");
+    only_with("nav_unstick_back", s_.nav_enabled && unstick.mode == NavUnstickMode::kBack,
+              "nav_enabled: true and nav_unstick: back");
     const bool classifier = s_.foothold_enabled && s_.foothold_mode == "policy";
     for (const char* key : {"foothold_model", "foothold_rule", "foothold_nominal_margin"}) {
       only_with(key, classifier, "foothold_enabled: true and foothold_mode: policy");
@@ -314,7 +334,7 @@ class PerceptionService final : public ServiceBody {
         nav_ = std::make_unique<NavigationPolicy>(
             nav, PolicyNoise{s_.input_noise, s_.output_noise, 1},
             s_.nav_actions == "sample" ? NavActionChoice::kSample : NavActionChoice::kMostLikely,
-            s_.nav_temperature);
+            s_.nav_temperature, s_.nav_unstick);
       } catch (const std::exception& e) {
         throw ConfigError(c.where("nav_model") + ": " + e.what());
       }
@@ -1075,7 +1095,10 @@ int main(int argc, char** argv) {
        "foothold_rule (most_likely | collision_free: the class most likely to step free, the "
        "exploration draw's share divided out), foothold_nominal_margin (how far another class "
        "must beat the no-adaptation class; default the checkpoint's), nav_enabled, nav_actions "
-       "(sample | most_likely), nav_temperature, rate_hz, input_noise, output_noise (the "
+       "(sample | most_likely), nav_temperature, nav_unstick (off | hold | back: what the "
+       "commands of a robot that has stalled become), nav_unstick_window, "
+       "nav_unstick_progress_m, nav_unstick_hold, nav_unstick_back, rate_hz, input_noise, "
+       "output_noise (the "
        "paper's 0.01), threads_per_net, foothold_nice, stats_period_s. See docs/perception.md."},
       body);
 }

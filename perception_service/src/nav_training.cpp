@@ -190,7 +190,7 @@ NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
                            const NavEnvConfig& env_config, int episodes, uint64_t first_seed,
                            double temperature, bool dynamic,
                            const std::function<void(const NavEpisodeTrace&)>& on_episode,
-                           const std::function<bool()>& stop) {
+                           const std::function<bool()>& stop, const NavUnstickConfig& unstick) {
   if (!(temperature >= 0.0) || !std::isfinite(temperature)) {
     throw std::invalid_argument(
         fmt::format("evaluate_nav: temperature {} is not a finite number >= 0", temperature));
@@ -210,6 +210,7 @@ NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
   std::vector<float> logits;
   uint64_t steps = 0;
   uint64_t collisions = 0;
+  NavUnstick guard(unstick);
   int done = 0;
   for (int k = 0; k < episodes; ++k, ++done) {
     if (stop && stop()) break;
@@ -218,6 +219,7 @@ NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
     opt.dynamic = dynamic;
     const sim::Scene scene = sim::generate_scene(opt);
     env.reset(scene);
+    guard.reset();
     std::vector<Eigen::Vector2d> walked{env.pose().head<2>()};
     std::deque<Eigen::Vector2d> recent;  // the last 150 positions
     int episode_collisions = 0;
@@ -232,6 +234,7 @@ NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
         } else {
           a = argmax(logits.data(), actions.size());
         }
+        a = guard.choose(env.pose().head<2>(), a, actions);
       } else {
         // the planner that knows only the camera's map needs this decision's frame in it
         if (env_config.teacher == NavTeacher::kSeen) env.observe(depth.data(), task.data());
@@ -245,6 +248,8 @@ NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
       if (recent.size() > 150) recent.pop_front();
       if (s.done) {
         ev.success += s.success ? 1.0 : 0.0;
+        ev.stalled_episodes += guard.stalls() > 0 ? 1.0 : 0.0;
+        ev.overridden_decisions += guard.overridden();
         bool stuck = false;
         if (s.success) {
           ev.mean_geodesic_success_m += env.geodesic_start_m();
@@ -277,6 +282,8 @@ NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
     ev.spl /= done;
     ev.mean_steps = static_cast<double>(steps) / done;
     ev.collisions_per_step = steps ? static_cast<double>(collisions) / steps : 0.0;
+    ev.stalled_episodes /= done;
+    ev.overridden_decisions = steps ? ev.overridden_decisions / static_cast<double>(steps) : 0.0;
     const double wins = ev.success;
     const double losses = done - wins;
     if (wins > 0) ev.mean_geodesic_success_m /= wins;

@@ -31,12 +31,14 @@ Eigen::Vector2d goal_in_body(const Eigen::Vector2d& goal_world_m, const Eigen::V
 }
 
 NavigationPolicy::NavigationPolicy(const std::string& checkpoint, PolicyNoise noise,
-                                   NavActionChoice choice, double temperature)
+                                   NavActionChoice choice, double temperature,
+                                   NavUnstickConfig unstick)
     : net_(NavNet::load(checkpoint)),
       frozen_(net_.frozen()),
       noise_(noise),
       choice_(choice),
       temperature_(temperature),
+      unstick_(unstick),
       rng_(noise.seed) {
   if (!(temperature > 0.0) || !std::isfinite(temperature)) {
     throw std::invalid_argument(
@@ -92,11 +94,12 @@ NavDecision NavigationPolicy::decide(const float* depth_m, int width, int height
   input_.resize(static_cast<size_t>(side) * side);
   depth_observation(frame_.data(), width, side, input_.data());
   const bool remembers = memory_ != NavMemoryKind::kNone;
-  if (remembers &&
-      (state.episode_id != episode_id_ ||
-       (recall_.decisions() > 0 && (state.pose.head<2>() - last_pose_.head<2>()).norm() > 1.0))) {
+  const bool jumped = (state.pose.head<2>() - last_pose_.head<2>()).norm() > 1.0;
+  if (remembers && (state.episode_id != episode_id_ || (recall_.decisions() > 0 && jumped))) {
     recall_.reset();
   }
+  if (state.episode_id != episode_id_ || (decided_ && jumped)) unstick_.reset();
+  decided_ = true;
   episode_id_ = state.episode_id;
   const Eigen::Vector2d goal_body =
       goal_in_body(state.goal_world_m, state.pose.head<2>(), state.pose.z());
@@ -123,6 +126,7 @@ NavDecision NavigationPolicy::decide(const float* depth_m, int width, int height
   } else {
     d.action = argmax(logits);
   }
+  d.action = unstick_.choose(state.pose.head<2>(), d.action, actions_);
   d.v_forward_mps = actions_.v_mps(d.action);
   d.yaw_rate_rad_s = actions_.yaw_rad_s(d.action);
   // memory holds the command the net chose, before the output noise: as in training

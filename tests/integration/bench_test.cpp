@@ -369,6 +369,27 @@ TEST(Bench, BadInputIsRefusedAndKeepsWhatIsRecorded) {
                         &output),
             2);
   EXPECT_NE(output.find("--actuation-delay-ticks"), std::string::npos) << output;
+  // one run with perception's nav_unstick hold: a rerun must ask for hold too (a folder
+  // written before the option holds off, the policy's own commands)
+  const std::string held =
+      "table2\nscenes: seeds 2000 2001 2002 2003 2004\nepisode revision: 6\n"
+      "actuation delay ticks: 1\nnav unstick: hold\n";
+  const fs::path holding = folder_with("holding", "table2", held);
+  EXPECT_EQ(
+      run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--out", holding.string()}, &output),
+      2);
+  EXPECT_NE(output.find("holds episodes run with perception's nav_unstick hold, and this command "
+                        "asks for off"),
+            std::string::npos)
+      << output;
+  EXPECT_NE(output.find("--nav-unstick hold"), std::string::npos) << output;
+  EXPECT_EQ(episodes_in(holding).size(), 1u);
+  EXPECT_EQ(testing::read_text(holding / "suite.txt"), held);
+  EXPECT_EQ(run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--nav-unstick", "wiggle",
+                         "--out", (dir.path() / "wiggle").string()},
+                        &output),
+            2);
+  EXPECT_NE(output.find("--nav-unstick"), std::string::npos) << output;
   // a folder another bench holds (its record file open for writing)
   const fs::path busy = dir.path() / "busy";
   fs::create_directories(busy);
@@ -551,6 +572,32 @@ TEST(Bench, ConfigsOnlyWritesWhatAPolicysWorkersGet) {
                   &output),
       2);
   EXPECT_NE(output.find("an attached set's sim.yaml sets its own"), std::string::npos) << output;
+  // what a stalled robot's commands become: the policy's own unless told
+  EXPECT_NE(testing::read_text(base / "perception.yaml").find("nav_unstick: off\n"),
+            std::string::npos);
+  const fs::path holding = dir.path() / "holding";
+  ASSERT_EQ(run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--policy", "base-nav",
+                         "--configs-only", "--nav-unstick", "hold", "--out", holding.string()},
+                        &output),
+            0)
+      << output;
+  EXPECT_NE(testing::read_text(holding / "perception.yaml").find("nav_unstick: hold\n"),
+            std::string::npos);
+  EXPECT_EQ(
+      run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--policy", "base-nav", "--attach",
+                   "--nav-unstick", "hold", "--out", (dir.path() / "attached").string()},
+                  &output),
+      2);
+  EXPECT_NE(output.find("an attached set's perception.yaml sets its own"), std::string::npos)
+      << output;
+  // table4 drives the robot itself: no navigation policy, no key for it
+  const fs::path steps = dir.path() / "steps";
+  ASSERT_EQ(run_command({QUADNAV_EXE, "bench", "--suite", "table4", "--policy", "n100",
+                         "--configs-only", "--out", steps.string()},
+                        &output),
+            0)
+      << output;
+  EXPECT_EQ(testing::read_text(steps / "perception.yaml").find("nav_unstick"), std::string::npos);
   EXPECT_NE(testing::read_text(base / "perception.yaml").find("foothold_enabled: false\n"),
             std::string::npos);
 

@@ -375,6 +375,28 @@ TEST(PerceptionService, AFootholdRuleOrMarginOutOfItsSetIsRefusedByItsKey) {
   EXPECT_NE(out.find("foothold_nominal_margin"), std::string::npos) << out;
 }
 
+TEST(PerceptionService, AnUnstickSettingOutOfItsSetOrForAnotherModeIsRefusedByItsKey) {
+  testing::TempDir dir;
+  const auto cfg = dir.path() / "perception.yaml";
+  std::string out;
+  const auto refused = [&](const std::string& text, const std::string& says) {
+    std::ofstream(cfg) << text;
+    EXPECT_EQ(testing::run_command({PERCEPTION_SERVICE_EXE, "--config", cfg.string()}, &out), 2)
+        << text;
+    EXPECT_NE(out.find(says), std::string::npos) << text << out;
+  };
+  refused("nav_unstick: wiggle\n", "nav_unstick");
+  refused("nav_unstick: hold\nnav_unstick_window: 1\n", "nav_unstick_window");
+  refused("nav_unstick: hold\nnav_unstick_progress_m: 0\n", "nav_unstick_progress_m");
+  refused("nav_unstick: hold\nnav_unstick_hold: 0\n", "nav_unstick_hold");
+  // a number of a mode that is not the one configured would be read and never used
+  refused("nav_unstick: hold\nnav_unstick_back: 10\n",
+          "'nav_unstick_back': only with nav_enabled: true and nav_unstick: back");
+  refused("nav_unstick: off\nnav_unstick_window: 20\n",
+          "'nav_unstick_window': only with nav_enabled: true and nav_unstick: hold or back");
+  refused("nav_enabled: false\nnav_unstick: hold\n", "'nav_unstick': only with nav_enabled");
+}
+
 TEST(PerceptionService, TheFixedReferenceAnswersEveryFrameWithItsOffsetsAndNeedsAllFour) {
   testing::TempDir dir;
   const auto cfg = dir.path() / "perception.yaml";

@@ -742,6 +742,46 @@ TEST(Policies, MemoryPoliciesRememberWithinAnEpisodeAndForgetAcrossOrAJump) {
             fresh2.decide(frame.data(), 64, 64, 60.0, 5.0, s).action);
 }
 
+TEST(Policies, TheDeployedPolicyHoldsItsActionsOnceTheRobotStallsAndForgetsOnANewEpisode) {
+  quadnav::testing::TempDir dir;
+  const std::string path = save_nav(dir.path(), nav_task_dims(NavMemoryKind::kMap));
+  NavUnstickConfig hold;
+  hold.mode = NavUnstickMode::kHold;
+  hold.window = 5;
+  hold.hold = 4;
+  NavigationPolicy p(path, {}, NavActionChoice::kSample, 1.0, hold);
+  NavigationPolicy free_policy(path, {}, NavActionChoice::kSample, 1.0);
+  std::vector<float> frame(64 * 64, 2.0f);
+  NavTaskState s;
+  s.goal_world_m = {3, 1};
+  s.episode_id = 7;
+  s.pose = {0.5, 0.5, 0.0};  // standing still
+  std::vector<int> held;
+  std::vector<int> own;
+  for (int k = 0; k < 25; ++k) {
+    p.reseed(k);
+    free_policy.reseed(k);
+    held.push_back(p.decide(frame.data(), 64, 64, 60.0, 5.0, s).action);
+    own.push_back(free_policy.decide(frame.data(), 64, 64, 60.0, 5.0, s).action);
+  }
+  // the first six decisions (the window, then the stall's first) are the policy's own draws;
+  // from the sixth each is kept for four decisions
+  for (int k = 0; k < 6; ++k) EXPECT_EQ(held[k], own[k]) << k;
+  for (int k = 5; k < 25; ++k) EXPECT_EQ(held[k], held[5 + (k - 5) / 4 * 4]) << k;
+  EXPECT_EQ(p.unstick().stalls(), 1);
+  EXPECT_GT(p.unstick().overridden(), 0);  // 25 random draws from 25 actions rarely repeat
+  // a new episode starts with nothing held and no stall
+  s.episode_id = 8;
+  p.reseed(99);
+  free_policy.reseed(99);
+  EXPECT_EQ(p.decide(frame.data(), 64, 64, 60.0, 5.0, s).action,
+            free_policy.decide(frame.data(), 64, 64, 60.0, 5.0, s).action);
+  EXPECT_EQ(p.unstick().stalls(), 0);
+  hold.window = 1;
+  EXPECT_THROW(NavigationPolicy(path, {}, NavActionChoice::kSample, 1.0, hold),
+               std::invalid_argument);
+}
+
 TEST(NavEnv, TheSpeedInputIsTheDisplacementAlongTheHeading) {
   // the displacement along the mean heading over the period between two decisions
   EXPECT_NEAR(nav_speed_input({0, 0, 0}, {0.05, 0, 0}, 0.25), 0.2, 1e-12);

@@ -4,5 +4,6 @@ foothold_nice: 0
 nav_enabled: true
 foothold_enabled: true
 foothold_mode: policy
+nav_unstick: off
 nav_model: /usr/local/share/quadnav/models/nav_policy.pt
 foothold_model: /usr/local/share/quadnav/models/foothold_policy.pt

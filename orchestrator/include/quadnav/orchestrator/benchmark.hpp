@@ -87,6 +87,10 @@ std::vector<EpisodeJob> suite_jobs(const SuiteSpec& suite, int episodes,
 std::deque<const EpisodeJob*>::iterator pick_job(std::deque<const EpisodeJob*>& queue, int worker,
                                                  const std::vector<std::string>& policy_of);
 
+/// The nav_unstick the benchmark's perception_service runs with unless --nav-unstick says
+/// otherwise: perception_service's own default.
+inline constexpr const char* kDefaultBenchNavUnstick = "off";
+
 struct BenchOptions {
   std::string suite;
   int episodes = -1;  ///< per cell; -1: the suite's default
@@ -117,6 +121,10 @@ struct BenchOptions {
   /// controller computes and one set is a two-stage pipeline; 0 applies it at once, and one
   /// set runs serially. Episodes play out differently, so a folder holds one value.
   int actuation_delay_ticks = 1;
+  /// perception_service's nav_unstick in every started set that navigates (and --configs-only's
+  /// perception.yaml): what the commands of a robot that has stalled become (off: the policy's
+  /// own, as in the paper). Episodes play out differently, so a folder holds one value.
+  std::string nav_unstick = kDefaultBenchNavUnstick;
   std::vector<std::string> policies;     ///< run only these policies; empty: all of the suite
   std::vector<std::string> scene_types;  ///< run only these scene types; empty: all
   /// The orchestrator's DDS config (and the started workers'): a file, 'loopback' or 'env'.

@@ -56,6 +56,12 @@ struct EvalNavOptions {
   std::string plot_dir;            ///< a top view per episode goes here when set
   std::string csv;                 ///< one row per episode goes here when set
   int threads = 1;
+  /// perception::NavUnstickConfig, as perception_service's nav_unstick keys
+  std::string unstick = "off";
+  int unstick_window = 39;
+  double unstick_progress_m = 0.10;
+  int unstick_hold = 13;
+  int unstick_back = 13;
 };
 
 struct EvalFootholdOptions {

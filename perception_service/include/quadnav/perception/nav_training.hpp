@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "quadnav/perception/nav_env.hpp"
+#include "quadnav/perception/nav_unstick.hpp"
 #include "quadnav/perception/nets.hpp"
 
 namespace quadnav::perception {
@@ -78,6 +79,10 @@ struct NavEvaluation {
   double timeout_moving = 0.0;
   double mean_geodesic_success_m = 0.0;  ///< start-to-goal geodesic of the successes
   double mean_geodesic_failure_m = 0.0;  ///< and of the failures
+  /// With an unstick mode: the share of episodes in which the robot stalled at least once, and
+  /// of all decisions the share whose action was not the policy's own.
+  double stalled_episodes = 0.0;
+  double overridden_decisions = 0.0;
 };
 /// One evaluated episode, for whoever wants to look at it (`quadnav eval nav --plot`).
 struct NavEpisodeTrace {
@@ -97,12 +102,14 @@ struct NavEpisodeTrace {
 /// `dynamic`: the scenes' dynamic mode (people walking, small objects relocating as the robot
 /// walks), as the benchmark's dynamic rows. `on_episode` (may be empty) sees each episode as it
 /// ends. `stop` (may be empty) is asked before each episode: once it says yes the evaluation
-/// covers the episodes done (`episodes` says how many).
+/// covers the episodes done (`episodes` says how many). `unstick` (a policy only) turns the
+/// policy's actions into what NavUnstick makes of them, as perception_service's nav_unstick.
 NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions, const NavEnvConfig& env,
                            int episodes, uint64_t first_seed, double temperature = 0.0,
                            bool dynamic = false,
                            const std::function<void(const NavEpisodeTrace&)>& on_episode = {},
-                           const std::function<bool()>& stop = {});
+                           const std::function<bool()>& stop = {},
+                           const NavUnstickConfig& unstick = {});
 
 /// Scene seeds the trainer evaluates on while it runs: disjoint from training draws and from
 /// the held-out test seeds.

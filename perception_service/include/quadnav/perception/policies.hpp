@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "quadnav/perception/nav_env.hpp"
+#include "quadnav/perception/nav_unstick.hpp"
 #include "quadnav/perception/nets.hpp"
 
 namespace quadnav::perception {
@@ -65,10 +66,11 @@ class NavigationPolicy final {
  public:
   /// Loads a navigation checkpoint; throws CheckpointError naming the file and the problem.
   /// `temperature` (> 0, kSample only): draws from softmax(logits / temperature); 1 is the
-  /// policy's own distribution.
+  /// policy's own distribution. `unstick`: what its actions become once the robot has stalled
+  /// (NavUnstick; its window counts these decisions; std::invalid_argument when out of range).
   explicit NavigationPolicy(const std::string& checkpoint, PolicyNoise noise = {},
                             NavActionChoice choice = NavActionChoice::kSample,
-                            double temperature = 1.0);
+                            double temperature = 1.0, NavUnstickConfig unstick = {});
   /// One decision from a depth frame (metres along the optical axis, row-major, square, a
   /// multiple of the net's input side; its vertical field of view and the range that reads
   /// "nothing there") and the task state. Throws InputError for a frame or state it cannot take
@@ -82,6 +84,8 @@ class NavigationPolicy final {
   const NavActionGrid& actions() const { return actions_; }
   bool has_memory() const { return memory_ != NavMemoryKind::kNone; }
   NavMemoryKind memory() const { return memory_; }
+  /// This episode's stalls and overridden decisions so far.
+  const NavUnstick& unstick() const { return unstick_; }
 
  private:
   NavNet net_;
@@ -93,6 +97,8 @@ class NavigationPolicy final {
   double temperature_;
   NavMemoryKind memory_ = NavMemoryKind::kNone;
   NavMemory recall_;
+  NavUnstick unstick_;
+  bool decided_ = false;
   uint64_t episode_id_ = 0;
   Eigen::Vector3d last_pose_ = Eigen::Vector3d::Zero();
   std::mt19937_64 rng_;
