@@ -1537,6 +1537,11 @@ int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<Ep
     in.notes["machine"] =
         o.attach ? fmt::format("{} attached worker(s) from domain {}", o.workers, o.first_domain)
                  : fmt::format("{} worker(s) on this machine", o.workers);
+    // what the folder holds one value of, besides the scenes and checkpoints
+    in.notes["settings"] =
+        o.attach ? "the attached services' own (their sim.yaml and perception.yaml)"
+                 : fmt::format("sim actuation_delay_ticks {}, perception nav_unstick {}",
+                               o.actuation_delay_ticks, o.nav_unstick);
     in.scene_of = [&](const records::EpisodeRecord& r) -> std::optional<sim::Scene> {
       const auto it = scene_by_episode.find(fmt::format("{}/{}", r.scene_type(), r.episode()));
       if (it != scene_by_episode.end()) return *it->second;

@@ -181,6 +181,9 @@ TEST(Bench, AKilledWorkerCostsARetryAndARerunResumes) {
   const std::string report = testing::read_text(out / "report.md");
   EXPECT_NE(report.find("--episodes 1 "), std::string::npos) << report;
   EXPECT_NE(report.find("--policy front-only"), std::string::npos) << report;
+  EXPECT_NE(report.find("- settings: sim actuation_delay_ticks 1, perception nav_unstick off"),
+            std::string::npos)
+      << report;
 }
 
 TEST(Bench, BadInputIsRefusedAndKeepsWhatIsRecorded) {

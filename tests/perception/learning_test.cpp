@@ -300,6 +300,23 @@ TEST(NavEnv, ABoxMarginStopsTheBoxThatMuchEarlierAtAWall) {
   EXPECT_THROW(NavEnv(too_wide, 1), std::invalid_argument);
 }
 
+TEST(NavEnv, AWiderBoxStartsEveryTrainingSceneFree) {
+  // the generator keeps the paper's box free at the start; one 0.2 m wider on each side would
+  // start against a wall or a chair now and then, blocked for good: such draws are replaced
+  NavEnvConfig cfg;
+  cfg.depth_size = 64;
+  cfg.box_margin_m = 0.2;
+  NavEnv env(cfg, 5);
+  const NavActionGrid actions;
+  const int stand = actions.nearest(0.0, 0.0);
+  for (int k = 0; k < 80; ++k) {
+    env.reset();
+    const NavStep s = env.step(stand, actions);
+    EXPECT_EQ(s.collisions, 0) << "draw " << k << ", scene seed " << env.scene_seed();
+    EXPECT_FALSE(s.blocked) << "draw " << k << ", scene seed " << env.scene_seed();
+  }
+}
+
 TEST(NavEnv, WithMemoryTheTaskObservationCarriesTheLastCommandAndTheWayWalked) {
   NavEnvConfig cfg;
   cfg.depth_size = 64;
