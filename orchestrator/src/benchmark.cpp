@@ -1200,9 +1200,9 @@ std::vector<records::EpisodeRecord> check_run_folder(
   if (!fs::exists(marker) && !done.empty()) {
     // suite.txt goes in before the first episode is recorded, so someone removed it
     throw std::runtime_error(fmt::format(
-        "{} holds {} episode{} but no suite.txt, which says the scenes, revision and actuation "
-        "delay they were run with, so this run cannot tell whether its episodes would mix with "
-        "them: put suite.txt back, or use another --out folder",
+        "{} holds {} episode{} but no suite.txt, which says the scenes, revision, actuation "
+        "delay and nav_unstick they were run with, so this run cannot tell whether its episodes "
+        "would mix with them: put suite.txt back, or use another --out folder",
         o.out.string(), done.size(), done.size() == 1 ? "" : "s"));
   }
   for (const auto& r : done) {
@@ -1586,6 +1586,19 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
     if (seeds.empty()) seeds.assign(sim::kTestSeeds.begin(), sim::kTestSeeds.end());
     check_filter("--policy", "policy", o.policies, suite.policies,
                  [](const PolicySpec& x) { return x.name; });
+    const bool navigates =
+        std::any_of(suite.policies.begin(), suite.policies.end(), [&](const PolicySpec& x) {
+          return x.nav_policy &&
+                 (o.policies.empty() ||
+                  std::find(o.policies.begin(), o.policies.end(), x.name) != o.policies.end());
+        });
+    if (!navigates && o.nav_unstick != kDefaultBenchNavUnstick) {
+      // recorded, it would refuse a rerun whose episodes play out the same
+      throw std::invalid_argument(fmt::format(
+          "--nav-unstick {}: no policy this run asks for navigates (suite {} drives the robot "
+          "itself), so there is nothing for it to change",
+          o.nav_unstick, suite.name));
+    }
     if (o.configs_only) {
       if (o.policies.size() != 1) {
         throw std::invalid_argument(

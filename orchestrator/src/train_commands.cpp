@@ -472,7 +472,27 @@ int TrainCommands::run(const std::string& command_line) const {
   if (nav_->parsed()) return train_nav_command(nav_opts_, command_line);
   if (foothold_->parsed()) return train_foothold_command(foothold_opts_, command_line);
   if (foothold_rl_->parsed()) return train_foothold_rl_command(foothold_rl_opts_, command_line);
-  if (eval_nav_->parsed()) return eval_nav_command(eval_opts_);
+  if (eval_nav_->parsed()) {
+    // a number of a mode not asked for would be read and never used (perception_service
+    // refuses the same keys)
+    const std::string& mode = eval_opts_.unstick;
+    const std::pair<const char*, bool> used[] = {
+        {"--unstick-window", mode != "off"},
+        {"--unstick-progress", mode != "off"},
+        {"--unstick-hold", mode == "hold"},
+        {"--unstick-back", mode == "back"},
+    };
+    for (const auto& [name, ok] : used) {
+      if (ok || eval_nav_->count(name) == 0) continue;
+      std::cerr << fmt::format("quadnav eval nav: {} does nothing with --unstick {}: give {}\n",
+                               name, mode,
+                               std::string(name) == "--unstick-hold"   ? "--unstick hold"
+                               : std::string(name) == "--unstick-back" ? "--unstick back"
+                                                                       : "--unstick hold or back");
+      return services::kExitUsage;
+    }
+    return eval_nav_command(eval_opts_);
+  }
   if (eval_foothold_->parsed()) return eval_foothold_command(eval_foothold_opts_);
   return -1;
 }

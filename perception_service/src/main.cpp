@@ -975,8 +975,9 @@ class PerceptionService final : public ServiceBody {
     ctx.health().set_state(quadnav_msg_HEALTH_READY, "policies loaded; waiting for task/goal");
     ctx.log()->info(
         "navigation policy {}; foothold policy {}; {} Hz",
-        nav_ ? fmt::format("{} px, {} actions, profile {}, commit {}", nav_->meta().input_width,
-                           nav_->meta().classes, nav_->meta().profile, nav_->meta().git_commit)
+        nav_ ? fmt::format("{} px, {} actions, profile {}, commit {}, unstick {}",
+                           nav_->meta().input_width, nav_->meta().classes, nav_->meta().profile,
+                           nav_->meta().git_commit, to_string(s_.nav_unstick.mode))
              : std::string("off"),
         foothold_
             ? fmt::format("{} {}, nominal margin {} nats ({})", foothold_->meta().backbone,

@@ -129,7 +129,8 @@ NavDecision NavigationPolicy::decide(const float* depth_m, int width, int height
   d.action = unstick_.choose(state.pose.head<2>(), d.action, actions_);
   d.v_forward_mps = actions_.v_mps(d.action);
   d.yaw_rate_rad_s = actions_.yaw_rad_s(d.action);
-  // memory holds the command the net chose, before the output noise: as in training
+  // memory holds the command executed (the net's, or what NavUnstick made of it), before the
+  // output noise: as in training
   if (remembers) recall_.record(state.pose, d.v_forward_mps, d.yaw_rate_rad_s);
   last_pose_ = state.pose;
   if (noise_.output > 0.0) {

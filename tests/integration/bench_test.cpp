@@ -601,6 +601,13 @@ TEST(Bench, ConfigsOnlyWritesWhatAPolicysWorkersGet) {
             0)
       << output;
   EXPECT_EQ(testing::read_text(steps / "perception.yaml").find("nav_unstick"), std::string::npos);
+  // and one to change there is refused: recorded, it would refuse a rerun for nothing
+  EXPECT_EQ(
+      run_command({QUADNAV_EXE, "bench", "--suite", "table4", "--policy", "n100", "--configs-only",
+                   "--nav-unstick", "hold", "--out", (dir.path() / "steps_held").string()},
+                  &output),
+      2);
+  EXPECT_NE(output.find("no policy this run asks for navigates"), std::string::npos) << output;
   EXPECT_NE(testing::read_text(base / "perception.yaml").find("foothold_enabled: false\n"),
             std::string::npos);
 

@@ -555,6 +555,26 @@ TEST(TrainNav, SaysWhatItTrainsRefusesAnUnknownTeacherAndItsPolicyEvaluates) {
                   &output),
       0);
   EXPECT_NE(output.find("--temperature"), std::string::npos) << output;
+  // what a stalled robot's actions become: a number of another mode is refused, not ignored
+  EXPECT_EQ(run_command({QUADNAV_EXE, "eval", "nav", "--model", model, "--unstick", "hold",
+                         "--unstick-back", "5"},
+                        &output),
+            2);
+  EXPECT_NE(output.find("--unstick-back does nothing with --unstick hold: give --unstick back"),
+            std::string::npos)
+      << output;
+  EXPECT_EQ(run_command({QUADNAV_EXE, "eval", "nav", "--model", model, "--unstick", "off",
+                         "--unstick-window", "20"},
+                        &output),
+            2);
+  EXPECT_NE(output.find("--unstick-window does nothing with --unstick off"), std::string::npos)
+      << output;
+  ASSERT_EQ(run_command({QUADNAV_EXE, "eval", "nav", "--model", model, "--episodes", "1",
+                         "--sample", "--unstick", "hold", "--unstick-window", "10"},
+                        &output, {}, std::chrono::seconds(120)),
+            0)
+      << output;
+  EXPECT_NE(output.find("unstick hold: stalled in"), std::string::npos) << output;
   // the physics step can be sim_service's 2 ms, as training over DDS steps it
   EXPECT_EQ(run_command({QUADNAV_EXE, "eval", "nav", "--model", model, "--episodes", "1",
                          "--substeps", "38"},

@@ -787,12 +787,23 @@ TEST(Policies, TheDeployedPolicyHoldsItsActionsOnceTheRobotStallsAndForgetsOnANe
   for (int k = 5; k < 25; ++k) EXPECT_EQ(held[k], held[5 + (k - 5) / 4 * 4]) << k;
   EXPECT_EQ(p.unstick().stalls(), 1);
   EXPECT_GT(p.unstick().overridden(), 0);  // 25 random draws from 25 actions rarely repeat
-  // a new episode starts with nothing held and no stall
+  // a new episode starts with nothing held and an empty window: the window's first five
+  // decisions are the policy's own draws (kept, the window of the last episode would have the
+  // second and later ones held)
   s.episode_id = 8;
-  p.reseed(99);
-  free_policy.reseed(99);
-  EXPECT_EQ(p.decide(frame.data(), 64, 64, 60.0, 5.0, s).action,
-            free_policy.decide(frame.data(), 64, 64, 60.0, 5.0, s).action);
+  for (int k = 0; k < 5; ++k) {
+    p.reseed(99 + k);
+    free_policy.reseed(99 + k);
+    EXPECT_EQ(p.decide(frame.data(), 64, 64, 60.0, 5.0, s).action,
+              free_policy.decide(frame.data(), 64, 64, 60.0, 5.0, s).action)
+        << k;
+  }
+  EXPECT_EQ(p.unstick().stalls(), 0);
+  // so does a jump of more than 1 m within an episode (the robot was put elsewhere)
+  for (int k = 0; k < 6; ++k) p.decide(frame.data(), 64, 64, 60.0, 5.0, s);
+  EXPECT_EQ(p.unstick().stalls(), 1);
+  s.pose = {3.0, 0.5, 0.0};
+  p.decide(frame.data(), 64, 64, 60.0, 5.0, s);
   EXPECT_EQ(p.unstick().stalls(), 0);
   hold.window = 1;
   EXPECT_THROW(NavigationPolicy(path, {}, NavActionChoice::kSample, 1.0, hold),
