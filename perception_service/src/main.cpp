@@ -213,6 +213,41 @@ class LabelLog final {
   std::vector<uint64_t> counts_;
 };
 
+// how often nav_unstick changed the navigation commands, reported every stats period: a
+// robot that stalls often is one to look at
+class UnstickLog final {
+ public:
+  void add(uint64_t stalls, uint64_t held) {
+    std::lock_guard lock(mutex_);
+    ++decisions_;
+    stalls_ += stalls;
+    held_ += held;
+  }
+  void report(const Logger& log, NavUnstickMode mode) {
+    uint64_t decisions = 0;
+    uint64_t stalls = 0;
+    uint64_t held = 0;
+    {
+      std::lock_guard lock(mutex_);
+      std::swap(decisions, decisions_);
+      std::swap(stalls, stalls_);
+      std::swap(held, held_);
+    }
+    if (mode == NavUnstickMode::kOff || decisions == 0) return;
+    log->info(
+        "navigation unstick {} over {} decisions: {} stall{}, {} decisions not the "
+        "policy's own ({:.0f}%)",
+        to_string(mode), decisions, stalls, stalls == 1 ? "" : "s", held,
+        100.0 * static_cast<double>(held) / static_cast<double>(decisions));
+  }
+
+ private:
+  std::mutex mutex_;
+  uint64_t decisions_ = 0;
+  uint64_t stalls_ = 0;
+  uint64_t held_ = 0;
+};
+
 // inference times of one net, reported as percentiles every stats period
 class LatencyLog final {
  public:
@@ -412,6 +447,7 @@ class PerceptionService final : public ServiceBody {
     LatencyLog nav_latency("navigation");
     LatencyLog foot_latency("foothold");
     LabelLog foot_labels;
+    UnstickLog unstick_log;
     std::atomic<uint64_t> bad_frames{0};
     std::atomic<bool> waiting_for_goal{true};
     const double period_s = 1.0 / s_.rate_hz;
@@ -877,9 +913,13 @@ class PerceptionService final : public ServiceBody {
         task.episode_id = goal->episode_id;
         try {
           nav_->reseed(draw_seed(nav_seed, frame->header.stamp_ns));
+          const uint64_t stalls_before = nav_->unstick().stalls_total();
+          const uint64_t held_before = nav_->unstick().overridden_total();
           const NavDecision d = nav_->decide(frame->depth_m, frame->width, frame->height,
                                              frame->fov_y_deg, frame->max_range_m, task);
           nav_latency.add(d.inference_ms);
+          unstick_log.add(nav_->unstick().stalls_total() - stalls_before,
+                          nav_->unstick().overridden_total() - held_before);
           decided("depth");
           msg::ComCommand c{};
           c.source_frame_id = frame->frame_id;
@@ -1019,6 +1059,7 @@ class PerceptionService final : public ServiceBody {
         nav_latency.report(ctx.log());
         foot_latency.report(ctx.log());
         foot_labels.report(ctx.log());
+        unstick_log.report(ctx.log(), s_.nav_unstick.mode);
         next_report += std::chrono::milliseconds(static_cast<int64_t>(s_.stats_period_s * 1000));
       }
     }
@@ -1027,6 +1068,7 @@ class PerceptionService final : public ServiceBody {
     nav_latency.report(ctx.log());
     foot_latency.report(ctx.log());
     foot_labels.report(ctx.log());
+    unstick_log.report(ctx.log(), s_.nav_unstick.mode);
     return kExitOk;
   }
 

@@ -73,8 +73,13 @@ int straight_back(const NavActionGrid& actions) {
 
 int NavUnstick::choose(const Eigen::Vector2d& xy, int policy_action, const NavActionGrid& actions) {
   if (config_.mode == NavUnstickMode::kOff) return policy_action;
+  const int stalls_before = stalls_;
   const int a = pick(xy, policy_action, actions);
-  if (a != policy_action) ++overridden_;
+  if (a != policy_action) {
+    ++overridden_;
+    ++overridden_total_;
+  }
+  stalls_total_ += static_cast<uint64_t>(stalls_ - stalls_before);
   return a;
 }
 

@@ -58,7 +58,8 @@ TEST(PerceptionService, TurnsFramesIntoCommandsStampedWithTheirFrame) {
   const auto cfg = dir.path() / "perception.yaml";
   std::ofstream(cfg) << "nav_model: " << (dir.path() / "nav.pt").string()
                      << "\nfoothold_model: " << (dir.path() / "foot.pt").string()
-                     << "\nrate_hz: 50\nstats_period_s: 1\nfoothold_nice: 7\n";
+                     << "\nrate_hz: 50\nstats_period_s: 1\nfoothold_nice: 7\n"
+                     << "nav_unstick: hold\nnav_unstick_window: 2\n";
   testing::ChildProcess service(
       {PERCEPTION_SERVICE_EXE, "--domain", std::to_string(domain), "--dds-config", "loopback",
        "--config", cfg.string(), "--log-level", "info"},
@@ -168,6 +169,13 @@ TEST(PerceptionService, TurnsFramesIntoCommandsStampedWithTheirFrame) {
   send_depth(612, 128, 2.0f);
   EXPECT_TRUE(command_for(612, std::chrono::seconds(5)));
   EXPECT_TRUE(health_says(quadnav_msg_HEALTH_READY, "frames decided again"));
+  // the robot never moves: after a window of two decisions it has stalled (logged below);
+  // frames closer than 1 / rate_hz are skipped on the wall clock
+  for (uint64_t still = 700; still < 705; ++still) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(60));
+    send_depth(still, 128, 2.0f);
+    EXPECT_TRUE(command_for(still, std::chrono::seconds(5))) << still;
+  }
 
   auto gray = std::make_unique<msg::GrayFrame>();
   msg::FootholdOffset o{};
@@ -224,6 +232,9 @@ TEST(PerceptionService, TurnsFramesIntoCommandsStampedWithTheirFrame) {
   EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << "status " << status << "\n" << text;
   EXPECT_NE(text.find("depth frame 500 refused"), std::string::npos) << text;
   EXPECT_NE(text.find("navigation inference:"), std::string::npos) << text;
+  EXPECT_NE(text.find("unstick hold"), std::string::npos) << text;  // at start
+  EXPECT_NE(text.find("navigation unstick hold over "), std::string::npos) << text;
+  EXPECT_NE(text.find(" decisions: 1 stall, "), std::string::npos) << text;
 }
 
 TEST(PerceptionService, AMissingOrWrongCheckpointIsAUsageError) {

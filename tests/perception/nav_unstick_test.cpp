@@ -93,6 +93,8 @@ TEST(NavUnstick, HoldKeepsEachActionOfAStalledRobotForItsDecisions) {
   u.reset();
   EXPECT_EQ(u.stalls(), 0);
   EXPECT_EQ(u.overridden(), 0);
+  EXPECT_EQ(u.stalls_total(), 2u);  // kept over episodes
+  EXPECT_EQ(u.overridden_total(), 3u);
   // after a reset the window fills again before anything is judged
   for (int k = 0; k < 5; ++k) EXPECT_EQ(u.choose({5.0, 5.0}, forward(k), grid), forward(k));
 }

@@ -9,6 +9,7 @@
 
 #include <Eigen/Core>
 
+#include <cstdint>
 #include <deque>
 #include <string>
 
@@ -52,6 +53,9 @@ class NavUnstick final {
   int overridden() const { return overridden_; }
   /// How many times this episode the robot was found stalled.
   int stalls() const { return stalls_; }
+  /// The same two over every episode since construction (reset() keeps them).
+  uint64_t overridden_total() const { return overridden_total_; }
+  uint64_t stalls_total() const { return stalls_total_; }
   const NavUnstickConfig& config() const { return config_; }
 
  private:
@@ -62,6 +66,8 @@ class NavUnstick final {
   int left_ = 0;  // decisions the held action (kHold) or the back-up (kBack) still runs
   int overridden_ = 0;
   int stalls_ = 0;
+  uint64_t overridden_total_ = 0;
+  uint64_t stalls_total_ = 0;
 };
 
 }  // namespace quadnav::perception
