@@ -96,7 +96,7 @@ quadnav_test(integration_perception_service_test SOURCES integration/perception_
 quadnav_test(integration_train_cli_test SOURCES integration/train_cli_test.cpp
   LIBS quadnav_records DEPENDS quadnav TORCH)
 quadnav_test(integration_dds_nav_env_test SOURCES integration/dds_nav_env_test.cpp
-  LIBS quadnav_orchestrator DEPENDS sim_service TORCH)
+  LIBS quadnav_orchestrator DEPENDS sim_service controller_service TORCH)
 quadnav_test(integration_bench_test SOURCES integration/bench_test.cpp TIMEOUT 600 TORCH
   LIBS quadnav_records DEPENDS quadnav sim_service controller_service perception_service
   stall_service quadnav_models)

@@ -42,7 +42,16 @@ int bodies_touched(const std::vector<std::string>& contacts) {
   return static_cast<int>(bodies.size());
 }
 
-std::string sim_nav_env_config() {
+std::string sim_nav_env_config(sim::RobotKind robot) {
+  if (robot == sim::RobotKind::kConcrete) {
+    return "robot: concrete\nmode: lockstep\nclock: sim\nautostart: false\n"
+           // the trainer's updates hold the sim, and the controller waits on the sim longer
+           // still (its stale_state_ms is at most a minute)
+           "lockstep_timeout_ms: 50000\n"
+           "nav_latency_ms: 12\n"  // the paper's, as the benchmark runs it
+           "clock_rate_hz: 1\n"
+           "foothold_camera:\n  rate_hz: 0.1\n";
+  }
   return "robot: abstract\nmode: lockstep\nclock: sim\nautostart: false\n"
          // the trainer's updates hold the sim: it waits for the next command up to a minute
          "lockstep_timeout_ms: 60000\n"
@@ -50,6 +59,10 @@ std::string sim_nav_env_config() {
          "ground_truth_rate_hz: 500\n"
          "imu_rate_hz: 1\nclock_rate_hz: 1\n"
          "foothold_camera:\n  rate_hz: 0.1\n";
+}
+
+std::string controller_nav_env_config() {
+  return "clock: sim\nestimator: ground_truth\nstale_state_ms: 60000\n";
 }
 
 struct DdsNavEnv::Io {
@@ -119,7 +132,7 @@ DdsNavEnv::DdsNavEnv(const perception::NavEnvConfig& config, uint64_t seed,
       fail(fmt::format("no sim_service answered within {} ms", options_.timeout.count()));
     }
     if (options_.dead) {
-      if (const std::string d = options_.dead(); !d.empty()) fail("sim_service " + d);
+      if (const std::string d = options_.dead(); !d.empty()) fail(d);
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
@@ -130,7 +143,7 @@ DdsNavEnv::~DdsNavEnv() = default;
 void DdsNavEnv::fail(const std::string& what) const {
   std::string why = what;
   if (options_.dead) {
-    if (const std::string d = options_.dead(); !d.empty()) why += ": " + d;
+    if (const std::string d = options_.dead(); !d.empty() && d != what) why += ": " + d;
   }
   throw std::runtime_error(
       fmt::format("DDS training environment on domain {}: {}", options_.domain, why));
@@ -160,7 +173,8 @@ void DdsNavEnv::new_episode() {
   msg::EpisodeControl c{};
   c.episode_id = episode_id_;
   c.command = quadnav_msg_EPISODE_RESET;
-  c.model = quadnav_msg_ROBOT_ABSTRACT;
+  c.model = options_.robot == sim::RobotKind::kConcrete ? quadnav_msg_ROBOT_CONCRETE
+                                                        : quadnav_msg_ROBOT_ABSTRACT;
   services::set_field(c.scene_path, path.string());
   c.seed = mix(rng_state_);
   c.max_duration_s = config_.max_steps * config_.action_period_s + 10.0;
@@ -170,7 +184,7 @@ void DdsNavEnv::new_episode() {
   for (bool ready = false; !ready;) {
     if (Clock::now() > deadline) fail(fmt::format("no reset of episode {}", episode_id_));
     if (options_.dead) {
-      if (const std::string d = options_.dead(); !d.empty()) fail("sim_service " + d);
+      if (const std::string d = options_.dead(); !d.empty()) fail(d);
     }
     io.ws.wait(std::chrono::milliseconds(100));
     while (io.status_r.take(st)) {
@@ -202,14 +216,24 @@ void DdsNavEnv::new_episode() {
   d_prev_m_ = shadow_.geodesic_at(pose_.head<2>());
   d_start_m_ = scene.geodesic_m > 0.0 ? scene.geodesic_m : d_prev_m_;
   io.touched = 0;
+  stuck_ = StuckDetector();
+  ended_.clear();
 }
 
-void DdsNavEnv::take_contacts() {
+void DdsNavEnv::take_events() {
   Io& io = *io_;
   msg::EpisodeEvent ev{};
   while (io.event_r.take(ev)) {
-    if (ev.episode_id == episode_id_ && ev.kind == quadnav_msg_EVENT_CONTACT_HELD) {
-      io.held.emplace_back(ev.header.stamp_ns, std::string(services::field_view(ev.other)));
+    if (ev.episode_id != episode_id_) continue;
+    const std::string other(services::field_view(ev.other));
+    const double t_s = static_cast<double>(ev.header.stamp_ns) * 1e-9;
+    if (ev.kind == quadnav_msg_EVENT_CONTACT_HELD) {
+      io.held.emplace_back(ev.header.stamp_ns, other);
+      stuck_.collision(t_s, other);  // a contact that lasts starts once, as the benchmark sees
+    } else if (ev.kind == quadnav_msg_EVENT_COLLISION) {
+      stuck_.collision(t_s, other);
+    } else if (ev.kind == quadnav_msg_EVENT_FALL && ended_.empty()) {
+      ended_ = fmt::format("fell at {:.2f} s", t_s);
     }
   }
 }
@@ -238,10 +262,10 @@ void DdsNavEnv::wait_for_frame(uint64_t after_frame_id) {
                        options_.timeout.count()));
     }
     if (options_.dead) {
-      if (const std::string d = options_.dead(); !d.empty()) fail("sim_service " + d);
+      if (const std::string d = options_.dead(); !d.empty()) fail(d);
     }
     io.ws.wait(std::chrono::milliseconds(20));
-    take_contacts();
+    take_events();
     while (!have_frame && io.depth_r.take(*io.scratch)) {
       if (io.scratch->frame_id > after_frame_id) {
         std::swap(io.frame, io.scratch);
@@ -258,7 +282,7 @@ void DdsNavEnv::wait_for_frame(uint64_t after_frame_id) {
   }
   // the service sends a frame's contacts just before the frame; any still in flight are taken
   // now, and one that comes later still is charged to the next step rather than lost
-  take_contacts();
+  take_events();
   std::vector<std::string> contacts;
   const int64_t stamp = io.frame->header.stamp_ns;
   std::erase_if(io.held, [&](const auto& h) {
@@ -268,6 +292,9 @@ void DdsNavEnv::wait_for_frame(uint64_t after_frame_id) {
   });
   io.touched = bodies_touched(contacts);
   pose_ = {io.truth.p_world_m[0], io.truth.p_world_m[1], yaw_of(io.truth.quat_world_body)};
+  if (options_.robot == sim::RobotKind::kConcrete && ended_.empty()) {
+    ended_ = stuck_.update(static_cast<double>(stamp) * 1e-9, pose_.head<2>());
+  }
 }
 
 void DdsNavEnv::send(int action, const perception::NavActionGrid& actions) {
@@ -309,6 +336,11 @@ perception::NavStep DdsNavEnv::receive() {
   perception::NavStep s =
       perception::score_nav_step(config_.reward, d, &d_prev_m_, after, goal_m_, io_->touched,
                                  blocked, steps_, config_.max_steps);
+  if (!s.done && !ended_.empty()) {
+    // a fall or 15 s held still: the benchmark's crash, a failure with nothing more to earn
+    s.done = true;
+    s.timeout = false;
+  }
   if (s.done) {
     msg::EpisodeControl stop{};
     stop.episode_id = episode_id_;

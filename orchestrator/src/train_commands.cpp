@@ -466,6 +466,13 @@ TrainCommands::TrainCommands(CLI::App& app) {
           "with --dds-envs: loopback (default), env ($CYCLONEDDS_URI) or a Cyclone XML file "
           "(deploy/cyclonedds/lan.xml for a LAN)")
       ->needs(dds_envs);
+  nav_->add_option("--dds-robot", nav_opts_.dds_robot,
+                   "with --dds-envs: abstract (the paper's box, default) or concrete (the legged "
+                   "robot walked by a controller_service beside each sim_service, as in the "
+                   "benchmark; an episode also ends, failed, at a fall or 15 s stuck)")
+      ->check(CLI::IsMember({"abstract", "concrete"}))
+      ->capture_default_str()
+      ->needs(dds_envs);
 }
 
 int TrainCommands::run(const std::string& command_line) const {
@@ -706,64 +713,96 @@ int eval_foothold_command(const EvalFootholdOptions& o) {
   return services::kExitOk;
 }
 
-// --dds-envs: one sim_service per environment, each on its own domain, stopped with this
+// --dds-envs: one sim_service per environment (and a controller_service beside it for the
+// concrete robot), each on its own domain, stopped with this
 class DdsEnvProcesses final {
  public:
-  DdsEnvProcesses(const TrainOptions& o, fs::path dir) : o_(o), dir_(std::move(dir)) {
+  DdsEnvProcesses(const TrainOptions& o, fs::path dir)
+      : o_(o),
+        dir_(std::move(dir)),
+        robot_(o.dds_robot == "concrete" ? sim::RobotKind::kConcrete : sim::RobotKind::kAbstract) {
     // the environments' domains are this run's alone on this machine (refused when held)
     locks_ = claim_domains(o.domain, o.dds_envs, true, "quadnav train nav --out " + o.out);
     fs::create_directories(dir_);
     std::error_code ec;
     const fs::path bin = fs::read_symlink("/proc/self/exe", ec).parent_path();
-    const fs::path cfg = dir_ / "sim.yaml";
-    std::ofstream(cfg) << sim_nav_env_config();
-    for (int k = 0; k < o.dds_envs; ++k) {
-      ServiceLaunch l;
-      l.exe = bin / "sim_service";
-      l.domain = o.domain + static_cast<uint32_t>(k);
-      l.dds_config = o.dds_config;
-      l.config = cfg;
-      l.log = dir_ / fmt::format("sim-{}.log", l.domain);
-      l.log_level = "warn";
-      logs_.push_back(l.log);
-      pids_.push_back(spawn_service(l));
+    std::ofstream(dir_ / "sim.yaml") << sim_nav_env_config(robot_);
+    std::vector<std::string> services{"sim"};
+    if (robot_ == sim::RobotKind::kConcrete) {
+      std::ofstream(dir_ / "controller.yaml") << controller_nav_env_config();
+      services.emplace_back("controller");
     }
-    std::cerr << fmt::format("quadnav train nav: {} sim_service processes on DDS domains {}..{}\n",
-                             o.dds_envs, o.domain, o.domain + o.dds_envs - 1);
+    for (int k = 0; k < o.dds_envs; ++k) {
+      std::vector<Service> env;
+      for (const std::string& name : services) {
+        ServiceLaunch l;
+        l.exe = bin / (name + "_service");
+        l.domain = o.domain + static_cast<uint32_t>(k);
+        l.dds_config = o.dds_config;
+        l.config = dir_ / (name + ".yaml");
+        l.log = dir_ / fmt::format("{}-{}.log", name, l.domain);
+        l.log_level = "warn";
+        env.push_back({name + "_service", spawn_service(l), l.log, {}});
+      }
+      envs_.push_back(std::move(env));
+    }
+    std::cerr << fmt::format(
+        "quadnav train nav: {} {} on DDS domains {}..{} ({} robot)\n", o.dds_envs,
+        services.size() > 1 ? "sim_service + controller_service sets" : "sim_service processes",
+        o.domain, o.domain + o.dds_envs - 1, o.dds_robot);
   }
   ~DdsEnvProcesses() {
-    for (pid_t pid : pids_) kill(-pid, SIGTERM);
-    for (pid_t pid : pids_) stop_service(pid);
+    for (auto& env : envs_) {
+      for (Service& s : env) {
+        if (s.ended.empty()) kill(-s.pid, SIGTERM);
+      }
+    }
+    for (auto& env : envs_) {
+      for (Service& s : env) {
+        if (s.ended.empty()) stop_service(s.pid);
+      }
+    }
   }
   DdsEnvProcesses(const DdsEnvProcesses&) = delete;
   DdsEnvProcesses& operator=(const DdsEnvProcesses&) = delete;
 
   std::unique_ptr<perception::NavEnvironment> make_env(const perception::NavEnvConfig& env,
                                                        int index, uint64_t seed) {
-    if (index < 0 || index >= static_cast<int>(pids_.size())) {
+    if (index < 0 || index >= static_cast<int>(envs_.size())) {
       throw std::out_of_range(fmt::format("no sim_service for environment {}", index));
     }
     DdsNavEnvOptions opt;
     opt.domain = o_.domain + static_cast<uint32_t>(index);
     opt.dds_config = o_.dds_config;
     opt.work_dir = dir_;
+    opt.robot = robot_;
     const auto i = static_cast<size_t>(index);
+    // names the service: the environment's failure message begins "... domain D: sim_service"
     opt.dead = [this, i]() -> std::string {
-      if (pids_[i] <= 0) return "is gone";
-      const std::string why = exit_reason(pids_[i]);
-      if (why.empty()) return {};
-      pids_[i] = -1;
-      return fmt::format("{}; its log ends:\n{}", why, log_tail(logs_[i]));
+      for (Service& s : envs_[i]) {
+        if (!s.ended.empty()) return s.ended;  // reaped: said once, kept
+        const std::string why = exit_reason(s.pid);
+        if (why.empty()) continue;
+        s.ended = fmt::format("{} {}; its log ends:\n{}", s.name, why, log_tail(s.log));
+        return s.ended;
+      }
+      return {};
     };
     return std::make_unique<DdsNavEnv>(env, seed, std::move(opt));
   }
 
  private:
+  struct Service {
+    std::string name;
+    pid_t pid = -1;
+    fs::path log;
+    std::string ended;  ///< how it ended, once reaped
+  };
   std::vector<DomainLock> locks_;
   TrainOptions o_;
   fs::path dir_;
-  std::vector<pid_t> pids_;
-  std::vector<fs::path> logs_;
+  sim::RobotKind robot_;
+  std::vector<std::vector<Service>> envs_;  ///< per environment: sim, then controller
 };
 
 int train_nav_command(const TrainOptions& o, const std::string& command_line) {
@@ -785,6 +824,7 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
   if (!o.teacher.empty()) c.env.teacher = *perception::parse_nav_teacher(o.teacher);
   if (o.dynamic_share >= 0.0) c.env.dynamic_share = o.dynamic_share;
   c.env.box_margin_m = o.box_margin;
+  c.robot = o.dds_robot;
   c.threads = o.threads;
   c.seed = o.seed;
   if (o.minutes >= 0.0) c.time_budget_s = o.minutes * 60.0;
@@ -830,11 +870,13 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
             : fmt::format(", SPL {:.2f}", r.spl),
         r.elapsed_s);
   };
+  if (o.dds_envs > 0) c.envs = o.dds_envs;  // before the line that says how many
   std::cerr << fmt::format(
       "quadnav train nav: profile {}, {} environments{}, {} px depth, memory {}, teacher {}, "
       "{}, PPO up to {} iterations x {} steps, {:.0f}% dynamic scenes, {}, seed {} -> {}\n",
-      c.profile, c.envs, o.dds_envs > 0 ? " over DDS" : "", c.env.depth_size,
-      perception::to_string(c.env.memory), perception::to_string(c.env.teacher),
+      c.profile, c.envs,
+      o.dds_envs > 0 ? fmt::format(" over DDS ({} robot)", o.dds_robot) : std::string(),
+      c.env.depth_size, perception::to_string(c.env.memory), perception::to_string(c.env.teacher),
       c.init_path.empty() ? fmt::format("DAgger {} rounds x {} steps ({} passes)", c.bc_rounds,
                                         c.bc_steps, c.bc_epochs)
                           : fmt::format("from {} (no DAgger)", c.init_path),
@@ -846,7 +888,6 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
     std::unique_ptr<DdsEnvProcesses> dds;
     perception::NavEnvFactory factory;
     if (o.dds_envs > 0) {
-      c.envs = o.dds_envs;
       dds = std::make_unique<DdsEnvProcesses>(o, fs::path(o.out) / "dds");
       factory = [&](int index, uint64_t env_seed) { return dds->make_env(c.env, index, env_seed); };
     }

@@ -1,6 +1,7 @@
 #include "quadnav/perception/nav_training.hpp"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <deque>
@@ -331,9 +332,12 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
       {"dynamic_share", fmt::format("{}", c.env.dynamic_share)},
       {"imitation", fmt::format("{}", c.ppo.imitation_coef)},
       {"seed", std::to_string(c.seed)}};
-  // recorded only when set, so the checkpoints of runs without it stay as they were
-  if (c.env.box_margin_m > 0.0) {
-    recipe.emplace_back("box_margin_m", fmt::format("{}", c.env.box_margin_m));
+  // recorded only when not the default, so the checkpoints of runs without them stay as they
+  // were; a folder without one ran the default
+  const std::vector<std::array<std::string, 3>> optional_recipe{
+      {"box_margin_m", fmt::format("{}", c.env.box_margin_m), "0"}, {"robot", c.robot, "abstract"}};
+  for (const auto& [key, value, otherwise] : optional_recipe) {
+    if (value != otherwise) recipe.emplace_back(key, value);
   }
   CheckpointMeta init_meta;  // the starting checkpoint's, when a fresh run has init_path
   if (fs::exists(latest)) {
@@ -364,14 +368,15 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
             latest.string(), key, it->second, value));
       }
     }
-    // the box margin is recorded only when set: a folder without it ran the paper's box
-    const auto margin = m.extra.find("box_margin_m");
-    const std::string was_margin = margin == m.extra.end() ? "0" : margin->second;
-    if (was_margin != fmt::format("{}", c.env.box_margin_m)) {
-      throw std::runtime_error(fmt::format(
-          "{}: holds a run with box_margin_m {}; this one has {}: use another --out folder or "
-          "the same setting",
-          latest.string(), was_margin, c.env.box_margin_m));
+    for (const auto& [key, value, otherwise] : optional_recipe) {
+      const auto it = m.extra.find(key);
+      const std::string was = it == m.extra.end() ? otherwise : it->second;
+      if (was != value) {
+        throw std::runtime_error(fmt::format(
+            "{}: holds a run with {} {}; this one has {}: use another --out folder or the same "
+            "setting",
+            latest.string(), key, was, value));
+      }
     }
     bc_done = static_cast<int>(extra_u64(m, "bc_rounds_done"));
     ppo_done = static_cast<int>(extra_u64(m, "ppo_iterations_done"));

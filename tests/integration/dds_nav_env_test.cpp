@@ -85,7 +85,10 @@ TEST(DdsNavEnv, AContactThatLastsCostsACollisionAtEveryStepAsInProcess) {
     orchestrator::DdsNavEnvOptions opt;
     opt.domain = domain;
     opt.work_dir = dir.path();
-    opt.dead = [pid] { return orchestrator::exit_reason(pid); };
+    opt.dead = [pid, ended = std::string()]() mutable {
+      if (ended.empty()) ended = orchestrator::exit_reason(pid);
+      return ended.empty() ? ended : "sim_service " + ended;
+    };
     orchestrator::DdsNavEnv env(cfg, 1, opt, scene, 1);
     dds = drive_straight(env, cfg, 60);
   }
@@ -103,6 +106,80 @@ TEST(DdsNavEnv, AContactThatLastsCostsACollisionAtEveryStepAsInProcess) {
     EXPECT_NEAR(dds.speed[k], 1.0f, 0.05) << "step " << k;
   }
   EXPECT_LT(std::abs(dds.speed.back()), 0.2f);
+}
+
+// The concrete robot over DDS: a controller_service walks the legs beside the sim. Driven at
+// full speed through a scene where the box runs free, it walks on at close to full speed;
+// driven into the furniture, the episode ends once it has been held still for 15 s, failed and
+// with the benchmark's reason, not at its last step.
+TEST(DdsNavEnv, WalksTheConcreteRobotAndEndsAnEpisodeStuckAsTheBenchmarkJudgesIt) {
+  perception::NavEnvConfig cfg;
+  cfg.dynamic_share = 0.0;
+  uint64_t free_scene = 0;
+  uint64_t held_scene = 0;
+  for (uint64_t s = 100000; s < 100040 && (free_scene == 0 || held_scene == 0); ++s) {
+    perception::NavEnv env(cfg, 1, s, 1);
+    const Drive d = drive_straight(env, cfg, 60);
+    if (d.blocked == 0 && d.speed.size() == 60u && free_scene == 0) free_scene = s;
+    if (d.blocked >= 15 && held_scene == 0) held_scene = s;
+  }
+  ASSERT_NE(free_scene, 0u) << "no scene in 40 lets a straight run go for 60 steps";
+  ASSERT_NE(held_scene, 0u) << "no scene in 40 stops a straight run";
+
+  testing::TempDir dir;
+  const uint32_t domain = testing::domains::kDdsNavEnvConcrete;
+  std::ofstream(dir.path() / "sim.yaml")
+      << orchestrator::sim_nav_env_config(sim::RobotKind::kConcrete);
+  std::ofstream(dir.path() / "controller.yaml") << orchestrator::controller_nav_env_config();
+  std::vector<pid_t> pids;
+  struct StopAtExit {
+    std::vector<pid_t>& pids;
+    ~StopAtExit() {
+      for (pid_t p : pids) orchestrator::stop_service(p);
+    }
+  } stop{pids};
+  for (const char* name : {"sim", "controller"}) {
+    orchestrator::ServiceLaunch l;
+    l.exe = std::string(name) == "sim" ? SIM_SERVICE_EXE : CONTROLLER_SERVICE_EXE;
+    l.domain = domain;
+    l.dds_config = "loopback";
+    l.config = dir.path() / (std::string(name) + ".yaml");
+    l.log = dir.path() / (std::string(name) + ".log");
+    l.log_level = "warn";
+    pids.push_back(orchestrator::spawn_service(l));
+  }
+  auto logs = [&] {
+    return testing::read_text(dir.path() / "sim.log") +
+           testing::read_text(dir.path() / "controller.log");
+  };
+  for (const uint64_t scene : {free_scene, held_scene}) {
+    orchestrator::DdsNavEnvOptions opt;
+    opt.domain = domain;
+    opt.work_dir = dir.path();
+    opt.robot = sim::RobotKind::kConcrete;
+    opt.dead = [&]() -> std::string {
+      for (pid_t p : pids) {
+        if (const std::string why = orchestrator::exit_reason(p); !why.empty()) return why;
+      }
+      return {};
+    };
+    orchestrator::DdsNavEnv env(cfg, 1, opt, scene, 1);
+    if (scene == free_scene) {
+      const Drive d = drive_straight(env, cfg, 60);
+      ASSERT_EQ(d.speed.size(), 60u) << env.ended() << logs();
+      // the legs take the speed up within 2 s and hold it near the 0.3 m/s asked
+      for (size_t k = 30; k < 60; ++k) EXPECT_GT(d.speed[k], 0.75f) << "step " << k << logs();
+      EXPECT_GT(env.path_length_m(), 0.3 * 60 / 13.0 * 0.75) << logs();
+      EXPECT_EQ(env.ended(), "");
+    } else {
+      const Drive d = drive_straight(env, cfg, cfg.max_steps);
+      EXPECT_GT(d.collisions, 0);
+      EXPECT_EQ(env.ended().rfind("stuck against ", 0), 0u) << env.ended() << logs();
+      // ended 15 s after it stopped, at least 20 s in: before the episode's 600 steps
+      EXPECT_GT(d.speed.size(), 20u * 13);
+      EXPECT_LT(d.speed.size(), static_cast<size_t>(cfg.max_steps)) << env.ended();
+    }
+  }
 }
 
 }  // namespace

@@ -488,6 +488,16 @@ TEST(TrainNav, DdsOptionsWithoutDdsEnvsAndTwoEnvironmentCountsAreRefused) {
   EXPECT_EQ(
       run_command({QUADNAV_EXE, "train", "nav", "--out", out, "--dds-config", "env"}, &output), 2)
       << output;
+  EXPECT_EQ(
+      run_command({QUADNAV_EXE, "train", "nav", "--out", out, "--dds-robot", "concrete"}, &output),
+      2)
+      << output;
+  EXPECT_NE(output.find("--dds-robot requires --dds-envs"), std::string::npos) << output;
+  EXPECT_EQ(run_command({QUADNAV_EXE, "train", "nav", "--out", out, "--dds-envs", "1",
+                         "--dds-robot", "dog"},
+                        &output),
+            2)
+      << output;
   EXPECT_FALSE(fs::exists(out)) << "a refused run made its folder";
 }
 
@@ -671,15 +681,16 @@ TEST(TrainNav, StartsPpoFromACheckpointWithoutDAggerAndRefusesOneThatDoesNotFit)
   EXPECT_NE(output.find("--bc-rounds and --bc-epochs do not apply"), std::string::npos) << output;
 }
 
-// the pids of the sim_service processes running on `domain` (from /proc; empty when none)
-std::vector<pid_t> sim_services_on(uint32_t domain) {
+// the pids of the `exe_name` processes running on `domain` (from /proc; empty when none)
+std::vector<pid_t> processes_on(const std::string& exe_name, uint32_t domain) {
   std::vector<pid_t> pids;
   for (const auto& entry : fs::directory_iterator("/proc")) {
     const std::string name = entry.path().filename().string();
     if (name.find_first_not_of("0123456789") != std::string::npos) continue;
     const std::string cmdline = testing::read_text(entry.path() / "cmdline");
     const std::string exe = cmdline.substr(0, cmdline.find('\0'));
-    if (exe.size() >= 11 && exe.compare(exe.size() - 11, 11, "sim_service") == 0 &&
+    if (exe.size() >= exe_name.size() &&
+        exe.compare(exe.size() - exe_name.size(), exe_name.size(), exe_name) == 0 &&
         cmdline.find(std::string("--domain") + '\0' + std::to_string(domain) + '\0') !=
             std::string::npos) {
       pids.push_back(static_cast<pid_t>(std::stoi(name)));
@@ -709,8 +720,45 @@ TEST(TrainNav, RunsItsEnvironmentsOnSimServiceProcessesOverDds) {
   for (uint32_t k : {d, d + 1}) {
     EXPECT_TRUE(fs::exists(out / "dds" / fmt::format("domain{}.scene.yaml", k))) << k;
     EXPECT_TRUE(fs::exists(out / "dds" / fmt::format("sim-{}.log", k))) << k;
-    EXPECT_TRUE(sim_services_on(k).empty()) << "a sim_service outlived the run on domain " << k;
+    EXPECT_TRUE(processes_on("sim_service", k).empty())
+        << "a sim_service outlived the run on domain " << k;
   }
+}
+
+// --dds-robot concrete: a controller_service walks the robot beside each sim_service
+TEST(TrainNav, TrainsOnTheConcreteRobotWithAControllerBesideEachSim) {
+  testing::TempDir dir;
+  const fs::path out = dir.path() / "nav";
+  const uint32_t d = testing::domains::kTrainNavDdsConcrete;
+  std::string output;
+  ASSERT_EQ(run_command({QUADNAV_EXE, "train", "nav", "--profile", "test", "--out", out.string(),
+                         "--threads", "1", "--dds-envs", "1", "--domain", std::to_string(d),
+                         "--dds-robot", "concrete", "--bc-rounds", "0"},
+                        &output, {}, std::chrono::seconds(120)),
+            0)
+      << output;
+  EXPECT_NE(
+      output.find(fmt::format(
+          "1 sim_service + controller_service sets on DDS domains {}..{} (concrete robot)", d, d)),
+      std::string::npos)
+      << output;
+  EXPECT_NE(testing::read_text(out / "nav_log.csv").find("\nppo,0,"), std::string::npos);
+  EXPECT_NE(testing::read_text(out / "dds" / "sim.yaml").find("robot: concrete"),
+            std::string::npos);
+  EXPECT_TRUE(fs::exists(out / "dds" / fmt::format("controller-{}.log", d)));
+  EXPECT_TRUE(processes_on("sim_service", d).empty()) << "a sim_service outlived the run";
+  EXPECT_TRUE(processes_on("controller_service", d).empty())
+      << "a controller_service outlived the run";
+  EXPECT_NE(output.find("1 environments over DDS (concrete robot)"), std::string::npos) << output;
+  // the folder holds a run on the concrete robot: a rerun on the box is refused, not mixed in
+  EXPECT_EQ(run_command({QUADNAV_EXE, "train", "nav", "--profile", "test", "--out", out.string(),
+                         "--threads", "1", "--bc-rounds", "0", "--iterations", "2"},
+                        &output, {}, std::chrono::seconds(120)),
+            1)
+      << output;
+  EXPECT_NE(output.find("holds a run with robot concrete; this one has abstract"),
+            std::string::npos)
+      << output;
 }
 
 TEST(TrainNav, ASimServiceKilledMidRunEndsItWithTheReasonNotAHang) {
@@ -726,7 +774,7 @@ TEST(TrainNav, ASimServiceKilledMidRunEndsItWithTheReasonNotAHang) {
       std::chrono::seconds(60)))
       << testing::read_text(dir.path() / "run.log");
   std::this_thread::sleep_for(std::chrono::milliseconds(500));  // into the rollout
-  const std::vector<pid_t> pids = sim_services_on(d);
+  const std::vector<pid_t> pids = processes_on("sim_service", d);
   ASSERT_EQ(pids.size(), 1u);
   ASSERT_EQ(kill(pids[0], SIGKILL), 0);
   int status = 0;
@@ -737,6 +785,35 @@ TEST(TrainNav, ASimServiceKilledMidRunEndsItWithTheReasonNotAHang) {
   EXPECT_NE(why.find(fmt::format("DDS training environment on domain {}", d)), std::string::npos)
       << why;
   EXPECT_NE(why.find("sim_service was killed by signal 9"), std::string::npos) << why;
+}
+
+TEST(TrainNav, AControllerKilledMidRunEndsItWithTheReasonAndTakesTheSimWithIt) {
+  testing::TempDir dir;
+  const fs::path out = dir.path() / "nav";
+  const uint32_t d = testing::domains::kTrainNavDdsConcreteKill;
+  testing::ChildProcess run(
+      {QUADNAV_EXE, "train", "nav", "--profile", "quick", "--out", out.string(), "--threads", "1",
+       "--bc-rounds", "0", "--iterations", "1000", "--dds-envs", "1", "--domain", std::to_string(d),
+       "--dds-robot", "concrete"},
+      {}, (dir.path() / "run.log").string());
+  ASSERT_TRUE(testing::wait_until(
+      [&] { return fs::exists(out / "dds" / fmt::format("domain{}.scene.yaml", d)); },
+      std::chrono::seconds(60)))
+      << testing::read_text(dir.path() / "run.log");
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // into the rollout
+  const std::vector<pid_t> pids = processes_on("controller_service", d);
+  ASSERT_EQ(pids.size(), 1u);
+  ASSERT_EQ(kill(pids[0], SIGKILL), 0);
+  int status = 0;
+  ASSERT_TRUE(run.wait_exit(std::chrono::seconds(30), &status))
+      << testing::read_text(dir.path() / "run.log");
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 1) << status;
+  const std::string why = testing::read_text(dir.path() / "run.log");
+  EXPECT_NE(why.find(fmt::format("DDS training environment on domain {}", d)), std::string::npos)
+      << why;
+  EXPECT_NE(why.find("controller_service was killed by signal 9"), std::string::npos) << why;
+  EXPECT_TRUE(testing::wait_until([&] { return processes_on("sim_service", d).empty(); },
+                                  std::chrono::seconds(5)));
 }
 
 TEST(TrainNav, CtrlCStopsARunOverDdsAtOnceAndTakesItsSimServicesWithIt) {
@@ -751,7 +828,7 @@ TEST(TrainNav, CtrlCStopsARunOverDdsAtOnceAndTakesItsSimServicesWithIt) {
       [&] { return fs::exists(out / "dds" / fmt::format("domain{}.scene.yaml", d)); },
       std::chrono::seconds(60)))
       << testing::read_text(dir.path() / "run.log");
-  ASSERT_EQ(sim_services_on(d).size(), 1u);
+  ASSERT_EQ(processes_on("sim_service", d).size(), 1u);
   run.signal(SIGINT);
   int status = 0;
   ASSERT_TRUE(run.wait_exit(std::chrono::seconds(10), &status))
@@ -760,8 +837,8 @@ TEST(TrainNav, CtrlCStopsARunOverDdsAtOnceAndTakesItsSimServicesWithIt) {
   EXPECT_NE(testing::read_text(dir.path() / "run.log").find("rerun the same command to continue"),
             std::string::npos)
       << testing::read_text(dir.path() / "run.log");
-  EXPECT_TRUE(
-      testing::wait_until([&] { return sim_services_on(d).empty(); }, std::chrono::seconds(5)));
+  EXPECT_TRUE(testing::wait_until([&] { return processes_on("sim_service", d).empty(); },
+                                  std::chrono::seconds(5)));
 }
 
 // a checkpoint is looked for only when an arm asked for walks with it: the no-offset arm runs

@@ -86,6 +86,11 @@ inline constexpr uint32_t kSystemdStall = 147;
 inline constexpr uint32_t kControllerStrayAnswer = 148;
 // integration/controller_service_test: joint states a sim step other than the tick apart
 inline constexpr uint32_t kControllerTick = 149;
+// integration/dds_nav_env_test and train_cli_test: the concrete robot over DDS (past 150 +
+// a few, where `quadnav train nav --dds-envs` starts by default)
+inline constexpr uint32_t kDdsNavEnvConcrete = 155;
+inline constexpr uint32_t kTrainNavDdsConcrete = 156;
+inline constexpr uint32_t kTrainNavDdsConcreteKill = 157;
 /// `quadnav bench` workers use kBenchFirst + k; each test gets its own block of 4
 /// (0, 4, 8: the bench tests; 12: the hung worker; 16: the held domain; 20, 24: runs that
 /// repeat; 28, 29: attached sets running other policies; 32: a perception whose main loop stalls)

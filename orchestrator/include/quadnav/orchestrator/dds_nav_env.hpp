@@ -1,7 +1,8 @@
 #pragma once
 // A navigation training environment that drives a sim_service over DDS: the trainer's PPO
-// (or DAgger) steps run on the real service's abstract robot, frames and events, instead of an
-// in-process SimWorld. `quadnav train nav --dds-envs N` starts one sim_service per environment.
+// (or DAgger) steps run on the real service's robot, frames and events, instead of an
+// in-process SimWorld. `quadnav train nav --dds-envs N` starts one sim_service per environment
+// (and, with `--dds-robot concrete`, one controller_service walking the robot beside it).
 
 #include <chrono>
 #include <cstdint>
@@ -14,8 +15,10 @@
 
 #include <Eigen/Core>
 
+#include "quadnav/orchestrator/benchmark.hpp"
 #include "quadnav/perception/nav_env.hpp"
 #include "quadnav/services/messages.hpp"
+#include "quadnav/sim/sim_world.hpp"
 
 namespace quadnav::orchestrator {
 
@@ -25,13 +28,19 @@ struct DdsNavEnvOptions {
   std::filesystem::path work_dir;       ///< where the episode scene files are written
   /// How long a reset, a start or an answer may take before the environment gives up.
   std::chrono::milliseconds timeout{15000};
-  /// Why the sim_service is gone, or empty while it runs (checked while waiting).
+  /// Why the sim_service (or a controller_service beside it) is gone, naming it ("sim_service
+  /// was killed by signal 9; ..."), or empty while they run (checked while waiting); the same
+  /// text every call once one is gone.
   std::function<std::string()> dead;
+  /// kConcrete: the sim walks the legged robot, a controller_service on the same domain turns
+  /// each command into joint torques (controller_nav_env_config()), and an episode also ends,
+  /// failed, at a fall or when the robot is stuck as the benchmark judges it (StuckDetector).
+  sim::RobotKind robot = sim::RobotKind::kAbstract;
 };
 
-/// sim_service must run the abstract robot in lockstep with a navigation latency of at least
-/// one tick (sim_nav_env_config() writes such a config), so that it holds each frame until the
-/// command answering it arrives. Observations are the service's 128 x 128 depth frames averaged
+/// sim_service must run in lockstep with a navigation latency of at least one tick
+/// (sim_nav_env_config() writes such a config), so that it holds each frame until the command
+/// answering it arrives. Observations are the service's 128 x 128 depth frames averaged
 /// down to the net's size, and the pose in the task observation is its ground truth at the
 /// frame's tick. Rewards are eq. 1-3 on the scene's geodesic, computed here from the scene the
 /// environment generated and sent; a step's collisions are the bodies the service reports
@@ -54,11 +63,14 @@ class DdsNavEnv final : public perception::NavEnvironment {
   int steps() const override { return steps_; }
   double geodesic_start_m() const override { return d_start_m_; }
   double path_length_m() const override { return path_m_; }
+  /// Why the concrete robot's episode ended before its goal or its last step ("fell at 12.30
+  /// s", "stuck against chair_0_leg_1 (FR_thigh) for 15 s"); empty otherwise.
+  const std::string& ended() const { return ended_; }
 
  private:
   struct Io;
   void wait_for_frame(uint64_t after_frame_id);
-  void take_contacts();
+  void take_events();
   [[noreturn]] void fail(const std::string& what) const;
 
   perception::NavEnvConfig config_;
@@ -77,6 +89,8 @@ class DdsNavEnv final : public perception::NavEnvironment {
   double path_m_ = 0.0;
   Eigen::Vector3d pose_ = Eigen::Vector3d::Zero();  ///< x, y, yaw at the current frame
   perception::NavMemory memory_;
+  StuckDetector stuck_;  ///< the concrete robot's: held still against something for 15 s
+  std::string ended_;    ///< why the concrete robot's episode ended early (a fall, stuck)
   double v_forward_mps_ = 0.0;
   Eigen::Vector2d goal_m_ = Eigen::Vector2d::Zero();
   std::optional<msg::ComCommand> pending_command_;  ///< sent, its next frame not yet in
@@ -89,8 +103,14 @@ class DdsNavEnv final : public perception::NavEnvironment {
 /// in-process environment counts them.
 int bodies_touched(const std::vector<std::string>& contacts);
 
-/// The sim_service config a DdsNavEnv expects: abstract robot, lockstep, sim clock, no
-/// autostart, ground truth every tick, a one-tick navigation latency.
-std::string sim_nav_env_config();
+/// The sim_service config a DdsNavEnv expects: lockstep, sim clock, no autostart. The abstract
+/// robot: ground truth every tick, a one-tick navigation latency. The concrete one: the
+/// benchmark's 12 ms navigation latency (the paper's), ground truth at 100 Hz.
+std::string sim_nav_env_config(sim::RobotKind robot = sim::RobotKind::kAbstract);
+
+/// The controller_service config beside a concrete DdsNavEnv's sim: sim clock, the ground
+/// truth as its estimate (as in the benchmark), and a stale-state wait longer than the sim's
+/// lockstep wait, which the trainer's updates fill.
+std::string controller_nav_env_config();
 
 }  // namespace quadnav::orchestrator

@@ -41,6 +41,7 @@ struct TrainOptions {
   int dds_envs = 0;       ///< nav: environments on sim_service processes over DDS (0: in-process)
   uint32_t domain = 150;  ///< nav --dds-envs: DDS domain of the first environment
   std::string dds_config = "loopback";  ///< nav --dds-envs
+  std::string dds_robot = "abstract";   ///< nav --dds-envs: abstract | concrete
 };
 
 struct EvalNavOptions {

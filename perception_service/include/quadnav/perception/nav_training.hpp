@@ -46,6 +46,10 @@ struct NavTrainConfig {
   /// (empty: clone). DAgger is skipped, the optimiser starts fresh, and the checkpoint's own
   /// validation score on this run's scenes is the bar the kept policy must beat.
   std::string init_path;
+  /// The robot the environments walk, as the run's recipe records it: "abstract" (the box,
+  /// in-process or over DDS) or "concrete" (the legged robot over DDS, which the caller's
+  /// environment factory provides). A rerun on the folder must ask for the same.
+  std::string robot = "abstract";
 };
 
 /// Named profiles: `paper` (Table 1: batch 4096, lr 1e-4, gamma 0.99, GAE 0.9, 128 px depth),
