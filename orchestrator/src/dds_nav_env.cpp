@@ -206,6 +206,9 @@ void DdsNavEnv::new_episode() {
   while (io.depth_r.take(*io.scratch)) {
   }
   const uint64_t before = io.frame->frame_id;
+  stuck_ = StuckDetector();
+  ended_.clear();
+  fell_ = false;
   c.command = quadnav_msg_EPISODE_START;
   io.control_w.publish(c);
   wait_for_frame(before);
@@ -216,8 +219,6 @@ void DdsNavEnv::new_episode() {
   d_prev_m_ = shadow_.geodesic_at(pose_.head<2>());
   d_start_m_ = scene.geodesic_m > 0.0 ? scene.geodesic_m : d_prev_m_;
   io.touched = 0;
-  stuck_ = StuckDetector();
-  ended_.clear();
 }
 
 void DdsNavEnv::take_events() {
@@ -232,8 +233,9 @@ void DdsNavEnv::take_events() {
       stuck_.collision(t_s, other);  // a contact that lasts starts once, as the benchmark sees
     } else if (ev.kind == quadnav_msg_EVENT_COLLISION) {
       stuck_.collision(t_s, other);
-    } else if (ev.kind == quadnav_msg_EVENT_FALL && ended_.empty()) {
-      ended_ = fmt::format("fell at {:.2f} s", t_s);
+    } else if (ev.kind == quadnav_msg_EVENT_FALL) {
+      fell_ = true;
+      if (ended_.empty()) ended_ = fmt::format("fell at {:.2f} s", t_s);
     }
   }
 }
@@ -249,7 +251,9 @@ void DdsNavEnv::wait_for_frame(uint64_t after_frame_id) {
   // never saw. After kResend, the command is sent again as the answer to the next frame too.
   constexpr auto kResend = std::chrono::milliseconds(300);
   auto resend_at = Clock::now() + kResend;
-  while (!have_frame || !have_truth) {
+  // a fallen robot's controller sends joint commands the sim refuses (its legs flail), so the
+  // sim waits for one it can take and sends no frame: the fall ends the wait, the episode with it
+  while ((!have_frame || !have_truth) && !fell_) {
     if (!have_frame && pending_command_ && Clock::now() > resend_at) {
       msg::ComCommand again = *pending_command_;
       again.source_frame_id = after_frame_id + 1;

@@ -715,7 +715,7 @@ NavEnv::NavEnv(const NavEnvConfig& config, uint64_t seed, uint64_t first_scene_s
 
 NavEnv::~NavEnv() = default;
 
-void NavEnv::reset(const std::optional<sim::Scene>& scene) {
+void NavEnv::reset(const std::optional<sim::Scene>& scene, std::optional<uint64_t> noise_seed) {
   auto draw = [&] {
     scene_seed_ = draw_training_scene_seed(rng_state_, first_scene_seed_, scene_seed_count_);
     sim::GeneratorOptions opt;
@@ -734,7 +734,7 @@ void NavEnv::reset(const std::optional<sim::Scene>& scene) {
   } else {
     s = draw();
   }
-  world_->reset(s, splitmix(rng_state_));
+  world_->reset(s, noise_seed ? *noise_seed : splitmix(rng_state_));
   // The generator keeps the paper's box free at its start, whatever its heading; a wider one
   // can start against an obstacle, blocked for good. Such a draw is replaced (a given scene is
   // used as it is).

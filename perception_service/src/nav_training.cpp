@@ -196,7 +196,7 @@ NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
     throw std::invalid_argument(
         fmt::format("evaluate_nav: temperature {} is not a finite number >= 0", temperature));
   }
-  std::mt19937_64 rng(first_seed * 31 + 7);
+  std::mt19937_64 rng;
   NavEvaluation ev;
   NavEnv env(env_config, first_seed ^ 0x5eedULL, first_seed, 1);
   const int side = env_config.depth_size;
@@ -219,7 +219,11 @@ NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions,
     opt.seed = first_seed + static_cast<uint64_t>(k);
     opt.dynamic = dynamic;
     const sim::Scene scene = sim::generate_scene(opt);
-    env.reset(scene);
+    // an episode's draws (the world's noise, the sampled actions) come from its scene seed
+    // alone, not from how long the episodes before it ran: a scene plays out the same in any
+    // run that holds it, and two policies or settings differ only where they act differently
+    env.reset(scene, opt.seed * 0x9e3779b97f4a7c15ULL + 0x5eedULL);
+    rng.seed(opt.seed * 31 + 7);
     guard.reset();
     std::vector<Eigen::Vector2d> walked{env.pose().head<2>()};
     std::deque<Eigen::Vector2d> recent;  // the last 150 positions

@@ -162,6 +162,13 @@ class SimService final : public ServiceBody {
   int run(ServiceContext& ctx) override {
     ctx_ = &ctx;
     io_ = std::make_unique<Io>(ctx);
+    // a refused joint command (a NaN, a joint speed past 500 rad/s: a fallen robot's flailing
+    // legs) still answers its tick: lockstep steps on with the last command at once rather than
+    // wait lockstep_timeout_ms for an answer that will not come (taken on this thread)
+    io_->jcmd_r.on_rejected([this](const msg::JointCommand& c) {
+      refused_.push_back(c.tick);
+      if (refused_.size() > kInboxSize) refused_.pop_front();
+    });
     world_ = std::make_unique<SimWorld>(cfg_.world, model_);
     if (cfg_.autostart) {
       if (!default_scene_) {
@@ -248,6 +255,7 @@ class SimService final : public ServiceBody {
     while (io_->jcmd_r.take(stale)) {
     }
     inbox_.clear();
+    refused_.clear();
     held_.clear();
     ctx_->clock().reset();
     publish_goal();
@@ -607,8 +615,10 @@ class SimService final : public ServiceBody {
     return world_->tick() - delay;
   }
 
+  // an answer for `tick` came in: taken, or refused (then the last command steps the tick)
   bool inbox_has(uint64_t tick) const {
-    return std::any_of(inbox_.begin(), inbox_.end(),
+    return std::find(refused_.begin(), refused_.end(), tick) != refused_.end() ||
+           std::any_of(inbox_.begin(), inbox_.end(),
                        [&](const msg::JointCommand& c) { return c.tick == tick; });
   }
 
@@ -794,6 +804,7 @@ class SimService final : public ServiceBody {
   uint64_t episode_front_frame_ = 0, episode_foothold_frame_ = 0;  // the last ids before it
   static constexpr size_t kInboxSize = 8;
   std::deque<msg::JointCommand> inbox_;
+  std::deque<uint64_t> refused_;  ///< ticks whose joint command was refused (the newest few)
   uint64_t last_command_tick_ = UINT64_MAX;
   uint64_t last_command_world_tick_ = 0;  ///< the sim tick at which the last command came in
   bool damping_ = false;                  ///< the motor watchdog holds the joints damped

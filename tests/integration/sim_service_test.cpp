@@ -300,6 +300,56 @@ TEST(SimService, WaitingOnADeadControllerItSleepsThoughAControlSampleIsWaiting) 
   EXPECT_TRUE(sim.running());
 }
 
+// A joint command the sim refuses (here a joint speed past 500 rad/s, as a fallen robot's
+// controller can send) still answers its tick: lockstep steps on with the last command at once.
+// Before 2026-12-25 the sim waited lockstep_timeout_ms (here 30 s) for another answer, and a
+// trainer waiting on its frames gave up first.
+TEST(SimService, ARefusedJointCommandAnswersItsTickInLockstep) {
+  testing::TempDir dir;
+  const auto config = dir.path() / "sim.yaml";
+  std::ofstream(config)
+      << "mode: lockstep\nclock: sim\nscene_seed: 1000\nlockstep_timeout_ms: 30000\n";
+  const uint32_t domain = testing::domains::kSimServiceRefusedCommand;
+  testing::ChildProcess sim({SIM_SERVICE_EXE, "--domain", std::to_string(domain), "--dds-config",
+                             "loopback", "--config", config.string(), "--log-level", "warn"},
+                            {}, (dir.path() / "sim.log").string());
+  Logger log = make_logger("sim_service_test", spdlog::level::warn);
+  RejectLog rejects(log);
+  Participant p(domain, testing::loopback_config());
+  Topic<msg::JointState> state_t(p);
+  Topic<msg::JointCommand> cmd_t(p);
+  Reader<msg::JointState> states(p, state_t, &rejects);
+  Writer<msg::JointCommand> cmds(p, cmd_t, HeaderStamp{"controller", nullptr});
+  constexpr uint64_t kRefusedTick = 40;
+  msg::JointState js{};
+  uint64_t newest = 0;
+  bool refused_sent = false;
+  auto refused_at = std::chrono::steady_clock::now();
+  // answers every state; the one of kRefusedTick with a joint speed the sim refuses
+  const bool went_on = wait_until(
+      [&] {
+        while (states.take(js)) {
+          newest = std::max<uint64_t>(newest, js.tick);
+          msg::JointCommand c{};
+          c.tick = js.tick;
+          c.joint_count = 12;
+          if (js.tick == kRefusedTick) {
+            c.dq_des_rad_s[0] = 1000.0;
+            refused_sent = true;
+            refused_at = std::chrono::steady_clock::now();
+          }
+          cmds.publish(c);
+        }
+        return newest > kRefusedTick + 20;
+      },
+      std::chrono::seconds(20));
+  ASSERT_TRUE(refused_sent) << testing::read_text(dir.path() / "sim.log");
+  ASSERT_TRUE(went_on) << "no joint state past tick " << newest << "\n"
+                       << testing::read_text(dir.path() / "sim.log");
+  EXPECT_LT(std::chrono::steady_clock::now() - refused_at, std::chrono::seconds(5));
+  EXPECT_THAT(testing::read_text(dir.path() / "sim.log"), HasSubstr("dq_des_rad_s[0]"));
+}
+
 }  // namespace
 }  // namespace quadnav
 

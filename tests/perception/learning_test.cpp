@@ -10,6 +10,7 @@
 #include <cerrno>
 #include <cmath>
 #include <filesystem>
+#include <map>
 
 #include <sys/wait.h>
 
@@ -347,6 +348,38 @@ TEST(NavEnv, ThePlannerReachesGoalsInGeneratedScenes) {
   cfg.depth_size = 64;
   const NavEvaluation ev = evaluate_nav(nullptr, NavActionGrid(), cfg, 6, kNavValidationSeed);
   EXPECT_GE(ev.success, 0.5) << "the planner BC clones from fails in most scenes";
+}
+
+// A scene's episode draws from its seed alone: evaluated after two other scenes or first, a
+// sampling policy walks it the same way step by step (before 2026-12-25 one sampler ran across
+// the episodes, so a scene's walk depended on how long the ones before it ran).
+TEST(NavEnv, AnEvaluatedSceneWalksTheSameWhateverRanBeforeIt) {
+  NavEnvConfig cfg;
+  cfg.depth_size = 64;
+  cfg.max_steps = 120;
+  NavNetSpec spec;
+  spec.depth_size = cfg.depth_size;
+  spec.task_dims = cfg.task_dims();
+  const NavActionGrid actions;
+  spec.actions = actions.size();
+  const NavNet net(spec, 3);
+  auto walk = [&](uint64_t first, int episodes) {
+    std::map<uint64_t, std::vector<Eigen::Vector2d>> paths;
+    evaluate_nav(&net, actions, cfg, episodes, first, 1.0, true,
+                 [&](const NavEpisodeTrace& t) { paths[t.scene->seed] = t.path; });
+    return paths;
+  };
+  const auto all = walk(960000, 4);
+  const auto late = walk(960002, 2);
+  ASSERT_EQ(all.size(), 4u);
+  ASSERT_EQ(late.size(), 2u);
+  for (const uint64_t seed : {960002ULL, 960003ULL}) {
+    const auto& a = all.at(seed);
+    const auto& b = late.at(seed);
+    ASSERT_EQ(a.size(), b.size()) << "scene " << seed;
+    for (size_t k = 0; k < a.size(); ++k)
+      ASSERT_EQ(a[k], b[k]) << "scene " << seed << " step " << k;
+  }
 }
 
 TEST(NavEnv, DepthObservationAveragesAndScales) {

@@ -91,6 +91,8 @@ inline constexpr uint32_t kControllerTick = 149;
 inline constexpr uint32_t kDdsNavEnvConcrete = 155;
 inline constexpr uint32_t kTrainNavDdsConcrete = 156;
 inline constexpr uint32_t kTrainNavDdsConcreteKill = 157;
+// integration/sim_service_test: a refused joint command answers its tick
+inline constexpr uint32_t kSimServiceRefusedCommand = 158;
 /// `quadnav bench` workers use kBenchFirst + k; each test gets its own block of 4
 /// (0, 4, 8: the bench tests; 12: the hung worker; 16: the held domain; 20, 24: runs that
 /// repeat; 28, 29: attached sets running other policies; 32: a perception whose main loop stalls)

@@ -91,6 +91,7 @@ class DdsNavEnv final : public perception::NavEnvironment {
   perception::NavMemory memory_;
   StuckDetector stuck_;  ///< the concrete robot's: held still against something for 15 s
   std::string ended_;    ///< why the concrete robot's episode ended early (a fall, stuck)
+  bool fell_ = false;    ///< the sim said the robot fell: no frame is to be waited for
   double v_forward_mps_ = 0.0;
   Eigen::Vector2d goal_m_ = Eigen::Vector2d::Zero();
   std::optional<msg::ComCommand> pending_command_;  ///< sent, its next frame not yet in

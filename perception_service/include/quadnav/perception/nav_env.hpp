@@ -329,8 +329,11 @@ class NavEnv final : public NavEnvironment {
   NavEnv(const NavEnv&) = delete;
   NavEnv& operator=(const NavEnv&) = delete;
 
-  /// Starts an episode in a fresh generated scene (or `scene` when given).
-  void reset(const std::optional<sim::Scene>& scene = std::nullopt);
+  /// Starts an episode in a fresh generated scene (or `scene` when given). The world's noise
+  /// (the people's walks, the camera's noise) is drawn from the environment's own sequence, or
+  /// from `noise_seed` when given, so that an episode can repeat whatever ran before it.
+  void reset(const std::optional<sim::Scene>& scene = std::nullopt,
+             std::optional<uint64_t> noise_seed = std::nullopt);
   void new_episode() override { reset(); }
   /// Applies the action for one period when receive() asks for its outcome.
   void send(int action, const NavActionGrid& actions) override;

@@ -108,6 +108,8 @@ struct NavEpisodeTrace {
 /// ends. `stop` (may be empty) is asked before each episode: once it says yes the evaluation
 /// covers the episodes done (`episodes` says how many). `unstick` (a policy only) turns the
 /// policy's actions into what NavUnstick makes of them, as perception_service's nav_unstick.
+/// Episode k runs scene first_seed + k with draws from that seed alone (since 2026-12-25): it
+/// plays out the same in any evaluation that holds the scene, whatever ran before it.
 NavEvaluation evaluate_nav(const NavNet* net, const NavActionGrid& actions, const NavEnvConfig& env,
                            int episodes, uint64_t first_seed, double temperature = 0.0,
                            bool dynamic = false,
