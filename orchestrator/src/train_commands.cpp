@@ -442,6 +442,10 @@ TrainCommands::TrainCommands(CLI::App& app) {
                    "box in training (not over --dds-envs), for clearance the concrete robot's "
                    "swinging legs need (default: 0, the paper's box)")
       ->check(CLI::Range(0.0, 0.2));
+  nav_->add_option("--collision-weight", nav_opts_.collision_weight,
+                   "reward per obstacle touched in a step (eq. 2's omega_1; default: the "
+                   "paper's -0.1); the run's recipe records another value")
+      ->check(CLI::Range(-10.0, 0.0));
   nav_->add_option("--init", nav_opts_.init,
                    "start PPO from this navigation checkpoint (e.g. the shipped "
                    "perception_service/models/nav_policy.pt) instead of cloning the planner: "
@@ -824,6 +828,7 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
   if (!o.teacher.empty()) c.env.teacher = *perception::parse_nav_teacher(o.teacher);
   if (o.dynamic_share >= 0.0) c.env.dynamic_share = o.dynamic_share;
   c.env.box_margin_m = o.box_margin;
+  if (!std::isnan(o.collision_weight)) c.env.reward.collision_weight = o.collision_weight;
   c.robot = o.dds_robot;
   c.threads = o.threads;
   c.seed = o.seed;
@@ -873,7 +878,8 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
   if (o.dds_envs > 0) c.envs = o.dds_envs;  // before the line that says how many
   std::cerr << fmt::format(
       "quadnav train nav: profile {}, {} environments{}, {} px depth, memory {}, teacher {}, "
-      "{}, PPO up to {} iterations x {} steps, {:.0f}% dynamic scenes, {}, seed {} -> {}\n",
+      "{}, PPO up to {} iterations x {} steps, {:.0f}% dynamic scenes, collision weight {}, {}, "
+      "seed {} -> {}\n",
       c.profile, c.envs,
       o.dds_envs > 0 ? fmt::format(" over DDS ({} robot)", o.dds_robot) : std::string(),
       c.env.depth_size, perception::to_string(c.env.memory), perception::to_string(c.env.teacher),
@@ -881,6 +887,7 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
                                         c.bc_steps, c.bc_epochs)
                           : fmt::format("from {} (no DAgger)", c.init_path),
       c.ppo_iterations, c.rollout_steps * c.envs, 100.0 * c.env.dynamic_share,
+      c.env.reward.collision_weight,
       c.time_budget_s > 0 ? fmt::format("{:.0f} min budget", c.time_budget_s / 60.0)
                           : std::string("no time budget"),
       c.seed, o.out);

@@ -339,7 +339,10 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
   // recorded only when not the default, so the checkpoints of runs without them stay as they
   // were; a folder without one ran the default
   const std::vector<std::array<std::string, 3>> optional_recipe{
-      {"box_margin_m", fmt::format("{}", c.env.box_margin_m), "0"}, {"robot", c.robot, "abstract"}};
+      {"box_margin_m", fmt::format("{}", c.env.box_margin_m), "0"},
+      {"robot", c.robot, "abstract"},
+      {"collision_weight", fmt::format("{}", c.env.reward.collision_weight),
+       fmt::format("{}", NavRewardConfig{}.collision_weight)}};
   for (const auto& [key, value, otherwise] : optional_recipe) {
     if (value != otherwise) recipe.emplace_back(key, value);
   }

@@ -725,6 +725,28 @@ TEST(TrainNav, RunsItsEnvironmentsOnSimServiceProcessesOverDds) {
   }
 }
 
+// --collision-weight sets eq. 2's omega_1: recorded, a rerun must keep it, a positive one is
+// refused
+TEST(TrainNav, ACollisionWeightIsRecordedAndARerunMustKeepIt) {
+  testing::TempDir dir;
+  const std::string out = (dir.path() / "nav").string();
+  std::string output;
+  auto train = [&](std::vector<std::string> extra) {
+    std::vector<std::string> args{QUADNAV_EXE, "train", "nav",       "--profile", "test",
+                                  "--out",     out,     "--threads", "1"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    return run_command(args, &output, {}, std::chrono::seconds(120));
+  };
+  EXPECT_EQ(train({"--collision-weight", "0.5"}), 2) << output;
+  EXPECT_FALSE(fs::exists(out));
+  ASSERT_EQ(train({"--collision-weight", "-0.5"}), 0) << output;
+  EXPECT_NE(output.find("collision weight -0.5"), std::string::npos) << output;
+  EXPECT_EQ(train({"--iterations", "2"}), 1) << output;
+  EXPECT_NE(output.find("holds a run with collision_weight -0.5; this one has -0.1"),
+            std::string::npos)
+      << output;
+}
+
 // --dds-robot concrete: a controller_service walks the robot beside each sim_service
 TEST(TrainNav, TrainsOnTheConcreteRobotWithAControllerBesideEachSim) {
   testing::TempDir dir;

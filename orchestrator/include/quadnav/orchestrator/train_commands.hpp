@@ -5,6 +5,7 @@
 #include <CLI/CLI.hpp>
 
 #include <cstdint>
+#include <limits>
 #include <string>
 
 namespace quadnav::orchestrator {
@@ -27,17 +28,20 @@ struct TrainOptions {
   std::string init;             ///< nav: start PPO from this checkpoint instead of DAgger
   double dynamic_share = -1;    ///< nav: share of dynamic training scenes; < 0: the profile's
   double box_margin = 0.0;      ///< nav: NavEnvConfig::box_margin_m
-  std::string backbone;         ///< foothold: override the profile's backbone
-  int samples = 0;              ///< foothold: stop at this many buffer samples (0: the profile's)
-  int epochs = -1;              ///< foothold: epochs per update (-1: the profile's)
-  double indoor_share = -1;     ///< foothold: share of indoor episodes; < 0: the profile's
-  std::string nominal_class;    ///< foothold: "on" | "off" | "" (the profile's)
-  std::string labels;           ///< foothold: "algorithm1" | "counterfactual" | "" (the profile's)
-  std::string label_rule;       ///< foothold, counterfactual labels: "fastest" | "nearest" | ""
-  int update_every = -1;        ///< foothold: new samples between updates; < 0: the profile's
-  int path_objects = -1;        ///< foothold: objects per straight path; < 0: the profile's
-  double nominal_margin = -1;   ///< foothold: the margin its checkpoints record; < 0: the default
-  uint64_t steps = 0;           ///< foothold-rl: decisions in all (0: the profile's)
+  /// nav: NavRewardConfig::collision_weight (omega_1, per obstacle touched in a step); NaN:
+  /// the paper's -0.1
+  double collision_weight = std::numeric_limits<double>::quiet_NaN();
+  std::string backbone;        ///< foothold: override the profile's backbone
+  int samples = 0;             ///< foothold: stop at this many buffer samples (0: the profile's)
+  int epochs = -1;             ///< foothold: epochs per update (-1: the profile's)
+  double indoor_share = -1;    ///< foothold: share of indoor episodes; < 0: the profile's
+  std::string nominal_class;   ///< foothold: "on" | "off" | "" (the profile's)
+  std::string labels;          ///< foothold: "algorithm1" | "counterfactual" | "" (the profile's)
+  std::string label_rule;      ///< foothold, counterfactual labels: "fastest" | "nearest" | ""
+  int update_every = -1;       ///< foothold: new samples between updates; < 0: the profile's
+  int path_objects = -1;       ///< foothold: objects per straight path; < 0: the profile's
+  double nominal_margin = -1;  ///< foothold: the margin its checkpoints record; < 0: the default
+  uint64_t steps = 0;          ///< foothold-rl: decisions in all (0: the profile's)
   int dds_envs = 0;       ///< nav: environments on sim_service processes over DDS (0: in-process)
   uint32_t domain = 150;  ///< nav --dds-envs: DDS domain of the first environment
   std::string dds_config = "loopback";  ///< nav --dds-envs
