@@ -251,8 +251,9 @@ void DdsNavEnv::wait_for_frame(uint64_t after_frame_id) {
   // never saw. After kResend, the command is sent again as the answer to the next frame too.
   constexpr auto kResend = std::chrono::milliseconds(300);
   auto resend_at = Clock::now() + kResend;
-  // a fallen robot's controller sends joint commands the sim refuses (its legs flail), so the
-  // sim waits for one it can take and sends no frame: the fall ends the wait, the episode with it
+  // a fall ends the episode: no frame after it is waited for (a fallen robot's controller can
+  // send joint commands the sim refuses; the sim steps on with its last command, but a sim
+  // that did not would send no more frames)
   while ((!have_frame || !have_truth) && !fell_) {
     if (!have_frame && pending_command_ && Clock::now() > resend_at) {
       msg::ComCommand again = *pending_command_;
@@ -288,7 +289,10 @@ void DdsNavEnv::wait_for_frame(uint64_t after_frame_id) {
   // now, and one that comes later still is charged to the next step rather than lost
   take_events();
   std::vector<std::string> contacts;
-  const int64_t stamp = io.frame->header.stamp_ns;
+  // a fall that ended the wait charges the contacts up to the newest ground truth, not lost
+  const int64_t stamp = fell_ && !have_frame
+                            ? std::max(io.frame->header.stamp_ns, io.truth.header.stamp_ns)
+                            : io.frame->header.stamp_ns;
   std::erase_if(io.held, [&](const auto& h) {
     if (h.first > stamp) return false;
     contacts.push_back(h.second);
@@ -340,8 +344,9 @@ perception::NavStep DdsNavEnv::receive() {
   perception::NavStep s =
       perception::score_nav_step(config_.reward, d, &d_prev_m_, after, goal_m_, io_->touched,
                                  blocked, steps_, config_.max_steps);
-  if (!s.done && !ended_.empty()) {
+  if (!ended_.empty()) {
     // a fall or 15 s held still: the benchmark's crash, a failure with nothing more to earn
+    // (not a step limit: the state it ended in is not bootstrapped)
     s.done = true;
     s.timeout = false;
   }

@@ -445,7 +445,13 @@ TrainCommands::TrainCommands(CLI::App& app) {
   nav_->add_option("--collision-weight", nav_opts_.collision_weight,
                    "reward per obstacle touched in a step (eq. 2's omega_1; default: the "
                    "paper's -0.1); the run's recipe records another value")
-      ->check(CLI::Range(-10.0, 0.0));
+      ->check(CLI::Range(-10.0, 0.0))
+      ->check(CLI::Validator(
+          [](std::string& text) {
+            return std::isfinite(std::strtod(text.c_str(), nullptr)) ? std::string()
+                                                                     : "not a finite number";
+          },
+          "FINITE"));
   nav_->add_option("--init", nav_opts_.init,
                    "start PPO from this navigation checkpoint (e.g. the shipped "
                    "perception_service/models/nav_policy.pt) instead of cloning the planner: "
@@ -736,26 +742,34 @@ class DdsEnvProcesses final {
       std::ofstream(dir_ / "controller.yaml") << controller_nav_env_config();
       services.emplace_back("controller");
     }
-    for (int k = 0; k < o.dds_envs; ++k) {
-      std::vector<Service> env;
-      for (const std::string& name : services) {
-        ServiceLaunch l;
-        l.exe = bin / (name + "_service");
-        l.domain = o.domain + static_cast<uint32_t>(k);
-        l.dds_config = o.dds_config;
-        l.config = dir_ / (name + ".yaml");
-        l.log = dir_ / fmt::format("{}-{}.log", name, l.domain);
-        l.log_level = "warn";
-        env.push_back({name + "_service", spawn_service(l), l.log, {}});
+    try {
+      for (int k = 0; k < o.dds_envs; ++k) {
+        envs_.emplace_back();
+        for (const std::string& name : services) {
+          ServiceLaunch l;
+          l.exe = bin / (name + "_service");
+          l.domain = o.domain + static_cast<uint32_t>(k);
+          l.dds_config = o.dds_config;
+          l.config = dir_ / (name + ".yaml");
+          l.log = dir_ / fmt::format("{}-{}.log", name, l.domain);
+          l.log_level = "warn";
+          envs_.back().push_back({name + "_service", spawn_service(l), l.log, {}});
+        }
       }
-      envs_.push_back(std::move(env));
+    } catch (...) {
+      stop_all();  // those started before the one that could not be are not left running
+      throw;
     }
     std::cerr << fmt::format(
         "quadnav train nav: {} {} on DDS domains {}..{} ({} robot)\n", o.dds_envs,
         services.size() > 1 ? "sim_service + controller_service sets" : "sim_service processes",
         o.domain, o.domain + o.dds_envs - 1, o.dds_robot);
   }
-  ~DdsEnvProcesses() {
+  ~DdsEnvProcesses() { stop_all(); }
+  DdsEnvProcesses(const DdsEnvProcesses&) = delete;
+  DdsEnvProcesses& operator=(const DdsEnvProcesses&) = delete;
+
+  void stop_all() {
     for (auto& env : envs_) {
       for (Service& s : env) {
         if (s.ended.empty()) kill(-s.pid, SIGTERM);
@@ -764,11 +778,10 @@ class DdsEnvProcesses final {
     for (auto& env : envs_) {
       for (Service& s : env) {
         if (s.ended.empty()) stop_service(s.pid);
+        s.ended = "stopped";
       }
     }
   }
-  DdsEnvProcesses(const DdsEnvProcesses&) = delete;
-  DdsEnvProcesses& operator=(const DdsEnvProcesses&) = delete;
 
   std::unique_ptr<perception::NavEnvironment> make_env(const perception::NavEnvConfig& env,
                                                        int index, uint64_t seed) {
@@ -828,7 +841,8 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
   if (!o.teacher.empty()) c.env.teacher = *perception::parse_nav_teacher(o.teacher);
   if (o.dynamic_share >= 0.0) c.env.dynamic_share = o.dynamic_share;
   c.env.box_margin_m = o.box_margin;
-  if (!std::isnan(o.collision_weight)) c.env.reward.collision_weight = o.collision_weight;
+  // + 0.0 makes -0 the 0 a rerun would record
+  if (!std::isnan(o.collision_weight)) c.env.reward.collision_weight = o.collision_weight + 0.0;
   c.robot = o.dds_robot;
   c.threads = o.threads;
   c.seed = o.seed;

@@ -166,6 +166,9 @@ class SimService final : public ServiceBody {
     // legs) still answers its tick: lockstep steps on with the last command at once rather than
     // wait lockstep_timeout_ms for an answer that will not come (taken on this thread)
     io_->jcmd_r.on_rejected([this](const msg::JointCommand& c) {
+      // one answering a state not sent this episode (a late answer to the last one's higher
+      // ticks) answers nothing here
+      if (world_ && c.tick > world_->tick()) return;
       refused_.push_back(c.tick);
       if (refused_.size() > kInboxSize) refused_.pop_front();
     });

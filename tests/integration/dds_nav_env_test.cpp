@@ -135,7 +135,9 @@ TEST(DdsNavEnv, WalksTheConcreteRobotAndEndsAnEpisodeStuckAsTheBenchmarkJudgesIt
   struct StopAtExit {
     std::vector<pid_t>& pids;
     ~StopAtExit() {
-      for (pid_t p : pids) orchestrator::stop_service(p);
+      for (pid_t p : pids) {
+        if (p > 0) orchestrator::stop_service(p);
+      }
     }
   } stop{pids};
   for (const char* name : {"sim", "controller"}) {
@@ -158,8 +160,11 @@ TEST(DdsNavEnv, WalksTheConcreteRobotAndEndsAnEpisodeStuckAsTheBenchmarkJudgesIt
     opt.work_dir = dir.path();
     opt.robot = sim::RobotKind::kConcrete;
     opt.dead = [&]() -> std::string {
-      for (pid_t p : pids) {
-        if (const std::string why = orchestrator::exit_reason(p); !why.empty()) return why;
+      for (pid_t& p : pids) {
+        if (const std::string why = orchestrator::exit_reason(p); !why.empty()) {
+          p = -1;  // reaped: not to be stopped again
+          return why;
+        }
       }
       return {};
     };

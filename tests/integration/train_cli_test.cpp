@@ -738,6 +738,7 @@ TEST(TrainNav, ACollisionWeightIsRecordedAndARerunMustKeepIt) {
     return run_command(args, &output, {}, std::chrono::seconds(120));
   };
   EXPECT_EQ(train({"--collision-weight", "0.5"}), 2) << output;
+  EXPECT_EQ(train({"--collision-weight", "nan"}), 2) << output;
   EXPECT_FALSE(fs::exists(out));
   ASSERT_EQ(train({"--collision-weight", "-0.5"}), 0) << output;
   EXPECT_NE(output.find("collision weight -0.5"), std::string::npos) << output;

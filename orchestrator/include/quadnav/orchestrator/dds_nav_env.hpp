@@ -42,10 +42,11 @@ struct DdsNavEnvOptions {
 /// (sim_nav_env_config() writes such a config), so that it holds each frame until the command
 /// answering it arrives. Observations are the service's 128 x 128 depth frames averaged
 /// down to the net's size, and the pose in the task observation is its ground truth at the
-/// frame's tick. Rewards are eq. 1-3 on the scene's geodesic, computed here from the scene the
-/// environment generated and sent; a step's collisions are the bodies the service reports
-/// touched (CONTACT_HELD events) in the period ending at the step's frame, as the in-process
-/// NavEnv counts every obstacle touched during a step.
+/// frame's tick (or up to 10 ms after it, the concrete robot's ground truth coming at 100 Hz).
+/// Rewards are eq. 1-3 on the scene's geodesic, computed here from the scene the environment
+/// generated and sent; a step's collisions are the bodies the service reports touched (CONTACT_HELD
+/// events) in the period ending at the step's frame, as the in-process NavEnv counts every obstacle
+/// touched during a step.
 class DdsNavEnv final : public perception::NavEnvironment {
  public:
   DdsNavEnv(const perception::NavEnvConfig& config, uint64_t seed, DdsNavEnvOptions options,
