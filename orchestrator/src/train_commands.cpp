@@ -905,6 +905,12 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
       c.time_budget_s > 0 ? fmt::format("{:.0f} min budget", c.time_budget_s / 60.0)
                           : std::string("no time budget"),
       c.seed, o.out);
+  if (o.dds_robot == "concrete") {
+    std::cerr << "quadnav train nav: note: validation runs on the box, in-process, and "
+                 "nav_policy.pt is the box's best; small objects block the box but not the "
+                 "legs, so pick a concrete run's policy by the benchmark among those "
+                 "--keep-validated keeps\n";
+  }
   try {
     std::unique_ptr<DdsEnvProcesses> dds;
     perception::NavEnvFactory factory;

@@ -773,6 +773,7 @@ TEST(TrainNav, TrainsOnTheConcreteRobotWithAControllerBesideEachSim) {
   EXPECT_TRUE(processes_on("controller_service", d).empty())
       << "a controller_service outlived the run";
   EXPECT_NE(output.find("1 environments over DDS (concrete robot)"), std::string::npos) << output;
+  EXPECT_NE(output.find("note: validation runs on the box"), std::string::npos) << output;
   // the folder holds a run on the concrete robot: a rerun on the box is refused, not mixed in
   EXPECT_EQ(run_command({QUADNAV_EXE, "train", "nav", "--profile", "test", "--out", out.string(),
                          "--threads", "1", "--bc-rounds", "0", "--iterations", "2"},
