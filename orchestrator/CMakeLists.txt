@@ -8,6 +8,7 @@ add_library(quadnav_orchestrator STATIC
   src/dds_nav_env.cpp
   src/launch_set.cpp
   src/metrics.cpp
+  src/output_paths.cpp
   src/plot.cpp
   src/progress.cpp
   src/report.cpp

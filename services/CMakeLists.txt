@@ -10,6 +10,7 @@ add_library(quadnav_services STATIC
   src/config.cpp
   src/dds.cpp
   src/dds_config.cpp
+  src/domain_lock.cpp
   src/health.cpp
   src/logging.cpp
   src/qos.cpp

@@ -22,6 +22,7 @@
 #include "quadnav/controller/locomotion_controller.hpp"
 #include "quadnav/services/dds.hpp"
 #include "quadnav/services/dds_config.hpp"
+#include "quadnav/services/domain_lock.hpp"
 #include "quadnav/services/logging.hpp"
 #include "quadnav/services/shutdown.hpp"
 #include "quadnav/sim/scene_generator.hpp"
@@ -196,6 +197,8 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;
   }
+  const auto claims = services::claim_domains_or_explain("bench_controller", domain, 1);
+  if (!claims) return 2;
   services::Shutdown::install();
   try {
     const sim::RobotModel model = sim::load_urdf(sim::find_data_file("robots/mini_cheetah.urdf"));

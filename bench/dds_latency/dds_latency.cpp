@@ -31,6 +31,7 @@
 
 #include "quadnav/services/dds.hpp"
 #include "quadnav/services/dds_config.hpp"
+#include "quadnav/services/domain_lock.hpp"
 #include "quadnav/services/logging.hpp"
 #include "quadnav/services/service_app.hpp"
 #include "quadnav/services/shutdown.hpp"
@@ -274,6 +275,9 @@ int main(int argc, char** argv) {
     return app.exit(e) == 0 ? 0 : 2;
   }
   if (pong_cmd->parsed()) return run_pong(domain);
+  // the pings' domain and ddsperf's, this machine's alone while the bench runs
+  const auto claims = services::claim_domains_or_explain("bench_dds_latency", domain, 2);
+  if (!claims) return 2;
   Shutdown::install();
 
   // ddsperf reads its configuration from the environment: the same loopback one as ours

@@ -30,6 +30,7 @@
 #include "quadnav/perception/nets.hpp"
 #include "quadnav/services/dds.hpp"
 #include "quadnav/services/dds_config.hpp"
+#include "quadnav/services/domain_lock.hpp"
 #include "quadnav/services/logging.hpp"
 #include "quadnav/services/shutdown.hpp"
 
@@ -318,13 +319,15 @@ int main(int argc, char** argv) {
   app.add_option("--domain", domain, "DDS domain of the service runs")->check(CLI::Range(0, 232));
   app.add_flag("--quick-only", quick_only, "skip the paper's nets (ResNet34 is slow)");
   app.add_option("--dds-config", dds_config,
-                 "DDS configuration of the bench and the service: loopback (default) or a "
-                 "Cyclone XML file");
+                 "DDS configuration of the bench and the service: loopback (default), shm "
+                 "(needs iox-roudi) or a Cyclone XML file");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;
   }
+  const auto claims = services::claim_domains_or_explain("bench_perception", domain, 1);
+  if (!claims) return 2;
   services::Shutdown::install();
   try {
     std::error_code ec;

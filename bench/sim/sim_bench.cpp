@@ -27,6 +27,7 @@
 
 #include "quadnav/services/dds.hpp"
 #include "quadnav/services/dds_config.hpp"
+#include "quadnav/services/domain_lock.hpp"
 #include "quadnav/services/logging.hpp"
 #include "quadnav/services/shutdown.hpp"
 #include "quadnav/sim/scene_generator.hpp"
@@ -239,6 +240,8 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;
   }
+  const auto claims = services::claim_domains_or_explain("bench_sim", domain, 1);
+  if (!claims) return 2;
   services::Shutdown::install();
   try {
     const RobotModel model = load_urdf(find_data_file("robots/mini_cheetah.urdf"));

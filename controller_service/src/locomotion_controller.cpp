@@ -185,6 +185,11 @@ void LocomotionController::finish(ControllerOutput& out) {
       }
     }
     out.tau_ff_nm[k] = std::clamp(out.tau_ff_nm[k], -limit, limit);
+    const double speed = config_.joint_speed_limit_rad_s[k % 3];
+    if (std::abs(out.dq_des_rad_s[k]) > speed) {
+      out.dq_des_rad_s[k] = std::clamp(out.dq_des_rad_s[k], -speed, speed);
+      ++clamped_speeds_;
+    }
   }
 }
 

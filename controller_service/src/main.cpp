@@ -138,6 +138,12 @@ Settings read_settings(const Config& c) {
       c.get<double>("max_yaw_rate_rad_s", k.smoother.max_yaw_rate_rad_s, Range<double>{0.0, 4.0});
   k.smoother.accel_mps2 =
       c.get<double>("accel_mps2", k.smoother.accel_mps2, Range<double>{0.05, 10.0});
+  // the URDF's joint speed limits by default; a robot whose motors allow less says so here
+  const double abad_hip = c.get<double>("max_abad_hip_speed_rad_s", k.joint_speed_limit_rad_s[0],
+                                        Range<double>{1.0, 200.0});
+  k.joint_speed_limit_rad_s = {abad_hip, abad_hip,
+                               c.get<double>("max_knee_speed_rad_s", k.joint_speed_limit_rad_s[2],
+                                             Range<double>{1.0, 200.0})};
   k.mpc.horizon = c.get<int>("mpc_horizon", k.mpc.horizon, Range<int>{2, 30});
   // the control tick; on sim time every joint state is one, so it is the sim's step_s
   k.dt_s = c.get<double>("tick_s", k.dt_s, Range<double>{0.0005, 0.01});
@@ -299,6 +305,10 @@ class ControllerService final : public ServiceBody {
       if (js.tick < last_tick) {
         // the sim started a new episode (its ticks and clock restart): so does the controller,
         // else it would carry a gait phase, a command and an estimate over from the last one
+        if (const uint64_t n = controller->clamped_joint_speeds(); n > 0) {
+          ctx.log()->info("the episode before clamped {} target joint speeds to the joints' limits",
+                          n);
+        }
         controller = std::make_unique<LocomotionController>(settings_.control);
         estimator_started = false;
         have_gt = false;

@@ -129,6 +129,16 @@ std::vector<EpisodeJob> suite_jobs(const SuiteSpec& suite, int episodes,
           f.string(), files.back().geodesic_m));
     }
   }
+  // a seed given twice would make two episodes of every task it draws: counted as two samples
+  for (size_t i = 0; i < seeds.size(); ++i) {
+    for (size_t j = 0; j < i; ++j) {
+      if (seeds[j] == seeds[i]) {
+        throw std::invalid_argument(
+            fmt::format("--seeds gives {} twice (positions {} and {}): give each seed once",
+                        seeds[i], j + 1, i + 1));
+      }
+    }
+  }
   std::vector<EpisodeJob> jobs;
   std::map<std::string, sim::Scene> cache;
   for (const auto& type : suite.scene_types) {

@@ -107,6 +107,37 @@ int launch(const LaunchOptions& opts, services::Shutdown& shutdown) {
   }
 }
 
+// CLI11 answers `quadnav benchmark` or `quadnav eval navv` with "A subcommand is required":
+// this names the word it did not know, and the commands there are
+std::optional<std::string> unknown_command(CLI::App& app, int argc, char** argv) {
+  CLI::App* at = &app;
+  std::string path = "quadnav";
+  for (int i = 1; i < argc; ++i) {
+    const std::string word = argv[i];
+    const auto subs = at->get_subcommands([](CLI::App*) { return true; });
+    if (subs.empty()) return std::nullopt;
+    std::string names;
+    CLI::App* next = nullptr;
+    for (CLI::App* sub : subs) {
+      if (sub->get_name().empty()) continue;
+      names += (names.empty() ? "" : ", ") + sub->get_name();
+      if (sub->get_name() == word) next = sub;
+    }
+    if (next == nullptr) {
+      if (!word.empty() && word[0] == '-') {
+        if (word == "--help" || word == "-h" || word == "--version") return std::nullopt;
+        return fmt::format("{}: '{}' is not an option here; give a command first: {}", path, word,
+                           names);
+      }
+      return fmt::format("{}: unknown command '{}'; the commands are: {} (`{} --help` says more)",
+                         path, word, names, path);
+    }
+    at = next;
+    path += " " + word;
+  }
+  return std::nullopt;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -133,13 +164,15 @@ int main(int argc, char** argv) {
                          "folder for logs and events (default: runs/<time>-<set>-<pid>)");
   launch_cmd
       ->add_option("--duration", launch_opts.duration_s,
-                   "stop after this many seconds (default: run until Ctrl-C)")
+                   "stop after this many seconds (0 or left out: run until Ctrl-C)")
       ->check(CLI::Range(0.0, 1e9));
   launch_cmd
       ->add_option("--domain", launch_opts.domain,
                    "DDS domain for every process, overriding the file")
       ->check(CLI::Range(0, 232));
-  launch_cmd->add_option("--log-level", launch_opts.log_level, "trace|debug|info|warn|error")
+  launch_cmd
+      ->add_option("--log-level", launch_opts.log_level,
+                   "the launcher's own log level (a child's is in its args)")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error"}));
 
   orchestrator::SceneCommands scene_commands(app);
@@ -194,7 +227,7 @@ int main(int argc, char** argv) {
   bench_cmd
       ->add_option("--seeds", bench_opts.seeds,
                    "scene seeds (default: the held-out test seeds 2000-2004)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(services::whole_number())
       ->excludes("--scenes");
   bench_cmd->add_option("--out", bench_opts.out, "output folder")->required();
   bench_cmd->add_option("--models", models_dir,
@@ -243,6 +276,7 @@ int main(int argc, char** argv) {
   bench_cmd->add_flag("--retry-failed", bench_opts.retry_failed,
                       "run again the episodes recorded as failed (their worker died twice)");
   bench_cmd->add_option("--log-level", bench_opts.log_level, "the services' log level")
+      ->capture_default_str()
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error"}));
   bench_cmd
       ->add_option("--kill-worker-after", bench_opts.kill_worker_after,
@@ -253,6 +287,12 @@ int main(int argc, char** argv) {
     app.parse(argc, argv);
     services::check_finite_numbers(app);
   } catch (const CLI::ParseError& e) {
+    if (dynamic_cast<const CLI::RequiredError*>(&e) != nullptr) {
+      if (const auto what = unknown_command(app, argc, argv)) {
+        std::cerr << *what << "\n";
+        return services::kExitUsage;
+      }
+    }
     return app.exit(e) == 0 ? services::kExitOk : services::kExitUsage;
   }
   if (launch_cmd->parsed()) return launch(launch_opts, shutdown);

@@ -1,13 +1,17 @@
 #include "quadnav/orchestrator/scene_commands.hpp"
+#include "quadnav/orchestrator/output_paths.hpp"
 #include "quadnav/services/config.hpp"
 
 #include <cmath>
 #include <filesystem>
 #include <iostream>
+#include <limits>
 #include <vector>
 
 #include <fmt/format.h>
 
+#include "quadnav/perception/foothold_learning.hpp"
+#include "quadnav/perception/nav_env.hpp"
 #include "quadnav/services/service_app.hpp"
 #include "quadnav/sim/image_io.hpp"
 #include "quadnav/sim/scene_generator.hpp"
@@ -68,11 +72,13 @@ SceneCommands::SceneCommands(CLI::App& app) {
       "task.");
   generate_->add_option("--seed", generate_opts_.seed, "scene seed")
       ->required()
-      ->check(CLI::NonNegativeNumber);
-  generate_->add_option("--task", generate_opts_.task,
-                        "PointNav task of the seed (default 0, the seed's own scene): task N > 0 "
-                        "keeps task 0's walls, doorways and furniture and draws another start, "
-                        "goal, small objects and movers");
+      ->check(services::whole_number());
+  generate_
+      ->add_option("--task", generate_opts_.task,
+                   "PointNav task of the seed (default 0, the seed's own scene): task N > 0 "
+                   "keeps task 0's walls, doorways and furniture and draws another start, "
+                   "goal, small objects and movers")
+      ->check(services::whole_number(std::numeric_limits<uint32_t>::max()));
   generate_->add_flag(
       "--dynamic", generate_opts_.dynamic,
       "small objects relocate near the robot every metre it walks; people cross its path");
@@ -96,9 +102,11 @@ SceneCommands::SceneCommands(CLI::App& app) {
       ->check(CLI::ExistingFile);
   frames_->add_option("--out", frames_opts_.out, "folder for the PNG files")->required();
   frames_->add_option("--frames", frames_opts_.frames, "frames to dump, at 13 Hz of sim time")
-      ->check(CLI::Range(1, 10000));
+      ->check(CLI::Range(1, 10000))
+      ->capture_default_str();
   frames_->add_option("--seed", frames_opts_.seed, "episode seed (camera noise, dynamic mode)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(services::whole_number())
+      ->capture_default_str();
 }
 
 int SceneCommands::run() const {
@@ -111,6 +119,9 @@ int SceneCommands::run() const {
 int generate_scene_file(const SceneGenerateOptions& options) {
   if (options.move_target && !options.dynamic) {
     std::cerr << "quadnav scenes generate: --move-target needs --dynamic\n";
+    return services::kExitUsage;
+  }
+  if (!output_file_ready("quadnav scenes generate", options.out, "--out")) {
     return services::kExitUsage;
   }
   try {
@@ -137,16 +148,29 @@ int generate_scene_file(const SceneGenerateOptions& options) {
 }
 
 int print_scene_split() {
-  std::cout << "training seeds:";
-  for (uint64_t s : kTrainSeeds) std::cout << " " << s;
-  std::cout << "\ntest seeds:";
+  std::cout << "test seeds (`quadnav bench`'s scenes unless --seeds or --scenes):";
   for (uint64_t s : kTestSeeds) std::cout << " " << s;
-  std::cout
-      << "\nBenchmarks are judged on seeds outside both lists; tune nothing on the test seeds.\n";
+  std::cout << "\ndevelopment seeds (the tests' scenes; tune on these):";
+  for (uint64_t s : kTrainSeeds) std::cout << " " << s;
+  std::cout << fmt::format(
+      "\nwhat the trainers draw:\n"
+      "  train nav: indoor scenes {}-{}, never {}-{} nor a test seed\n"
+      "  train foothold: straight paths {}-{}, indoor scenes {}-{}\n"
+      "held out of training: {}-{} (train nav's validation scenes from {}; the unseen sets "
+      "docs/benchmarks.md scores navigation on: 950000, 960000-990149)\n"
+      "For a judgement on scenes no policy has met, give `quadnav bench --seeds` seeds outside "
+      "all of these (such as 9000-99999); tune nothing on them or on the test seeds.\n",
+      perception::kNavTrainSeedFirst, perception::kNavTrainSeedEnd - 1,
+      perception::kNavHeldOutSeedFirst, perception::kNavHeldOutSeedEnd - 1,
+      perception::kFootholdTrainSeed, perception::kFootholdTrainSeed + 999999,
+      perception::kFootholdIndoorSeed, perception::kFootholdIndoorSeed + 499999,
+      perception::kNavHeldOutSeedFirst, perception::kNavHeldOutSeedEnd - 1,
+      perception::kNavHeldOutSeedFirst);
   return services::kExitOk;
 }
 
 int dump_frames(const FramesOptions& options) {
+  if (!output_dir_ready("quadnav frames", options.out, "--out")) return services::kExitUsage;
   try {
     const Scene scene = read_scene(options.scene);
     fs::create_directories(options.out);

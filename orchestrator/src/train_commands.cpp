@@ -20,6 +20,7 @@
 
 #include "quadnav/orchestrator/child_process.hpp"
 #include "quadnav/orchestrator/dds_nav_env.hpp"
+#include "quadnav/orchestrator/output_paths.hpp"
 #include "quadnav/orchestrator/plot.hpp"
 #include "quadnav/orchestrator/progress.hpp"
 #include "quadnav/orchestrator/report.hpp"
@@ -180,7 +181,7 @@ TrainCommands::TrainCommands(CLI::App& app) {
                    "scene seed of the first episode; the default 960000 starts scenes no "
                    "training run sees (900000-900039 are the validation scenes `train nav` "
                    "keeps its best checkpoint by: a score there flatters the policy)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(services::whole_number())
       ->capture_default_str();
   CLI::Option* sample = eval_nav_->add_flag("--sample", eval_opts_.sample,
                                             "sample actions instead of the most likely");
@@ -271,7 +272,7 @@ TrainCommands::TrainCommands(CLI::App& app) {
   eval_foothold_
       ->add_option("--seed", eval_foothold_opts_.seed,
                    "the training seed whose final evaluation scenes to use")
-      ->check(CLI::NonNegativeNumber)
+      ->check(services::whole_number())
       ->capture_default_str();
   eval_foothold_->add_flag("--held-out", eval_foothold_opts_.held_out,
                            "walk the straight paths of the held-out test seeds (as table4: "
@@ -374,7 +375,7 @@ TrainCommands::TrainCommands(CLI::App& app) {
   foothold_rl_
       ->add_option("--minutes", foothold_rl_opts_.minutes,
                    "stop PPO after this much wall time (0 or unset: no limit)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(services::zero_or_more());
   foothold_rl_
       ->add_option("--steps", foothold_rl_opts_.steps, "decisions in all (default: the profile's)")
       ->check(CLI::Range(uint64_t{1}, uint64_t{100000000}));
@@ -389,20 +390,20 @@ TrainCommands::TrainCommands(CLI::App& app) {
         ->check(CLI::Range(1, 64))
         ->capture_default_str();
     cmd->add_option("--seed", o->seed, "seed of weights, scenes and sampling")
-        ->check(CLI::NonNegativeNumber)
+        ->check(services::whole_number())
         ->capture_default_str();
   }
   nav_->add_option("--minutes", nav_opts_.minutes,
                    "stop PPO once the run has taken this much wall time, resumed parts "
                    "included (0: no limit; default: the profile's, 55 for quick, none for paper)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(services::zero_or_more());
   CLI::Option* envs =
       nav_->add_option("--envs", nav_opts_.envs, "parallel environments (default: the profile's)")
           ->check(CLI::Range(1, 64));
   nav_->add_option("--iterations", nav_opts_.iterations, "PPO iterations (default: the profile's)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(services::whole_number(std::numeric_limits<int>::max()));
   nav_->add_option("--bc-rounds", nav_opts_.bc_rounds, "DAgger rounds (default: the profile's)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(services::whole_number(std::numeric_limits<int>::max()));
   nav_->add_option("--bc-epochs", nav_opts_.bc_epochs,
                    "passes over DAgger's aggregated data after each round (default: the "
                    "profile's, 4 for quick)")
@@ -515,6 +516,10 @@ int TrainCommands::run(const std::string& command_line) const {
 }
 
 int eval_nav_command(const EvalNavOptions& o) {
+  if ((!o.csv.empty() && !output_file_ready("quadnav eval nav", o.csv, "--csv")) ||
+      (!o.plot_dir.empty() && !output_dir_ready("quadnav eval nav", o.plot_dir, "--plot"))) {
+    return services::kExitUsage;
+  }
   try {
     perception::set_torch_threads(o.threads);
     std::unique_ptr<perception::NavNet> net;
@@ -889,6 +894,7 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
             : fmt::format(", SPL {:.2f}", r.spl),
         r.elapsed_s);
   };
+  if (!output_dir_ready("quadnav train nav", o.out, "--out")) return services::kExitUsage;
   if (o.dds_envs > 0) c.envs = o.dds_envs;  // before the line that says how many
   std::cerr << fmt::format(
       "quadnav train nav: profile {}, {} environments{}, {} px depth, memory {}, teacher {}, "
@@ -1012,6 +1018,7 @@ int train_foothold_command(const TrainOptions& o, const std::string& command_lin
       std::cerr << r.event << "\n";
     }
   };
+  if (!output_dir_ready("quadnav train foothold", o.out, "--out")) return services::kExitUsage;
   const services::Shutdown& shutdown = services::Shutdown::install();
   try {
     const std::string path = perception::train_foothold(
@@ -1068,6 +1075,7 @@ int train_foothold_rl_command(const TrainOptions& o, const std::string& command_
           r.event, r.steps, r.collision_free, r.falls_per_step, r.mean_reward, r.mean_speed_mps);
     }
   };
+  if (!output_dir_ready("quadnav train foothold-rl", o.out, "--out")) return services::kExitUsage;
   const services::Shutdown& shutdown = services::Shutdown::install();
   try {
     const std::string path = perception::train_foothold_rl(

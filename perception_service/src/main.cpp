@@ -286,11 +286,11 @@ constexpr const char* kDefaultFootholdRule = "most_likely";
 class PerceptionService final : public ServiceBody {
  public:
   void configure(const Config& c) override {
-    s_.nav_model = c.get<std::string>("nav_model", "");
-    s_.foothold_model = c.get<std::string>("foothold_model", "");
+    s_.nav_model = c.get_path("nav_model");
+    s_.foothold_model = c.get_path("foothold_model");
     s_.foothold_enabled = c.get<bool>("foothold_enabled", true);
     s_.nav_enabled = c.get<bool>("nav_enabled", true);
-    s_.foothold_rl_model = c.get<std::string>("foothold_rl_model", "");
+    s_.foothold_rl_model = c.get_path("foothold_rl_model");
     s_.foothold_mode =
         c.get_choice("foothold_mode", "policy", {"policy", "heuristic", "rl", "fixed"});
     // the fixed offsets have no defaults: a fixed run says which offsets it holds

@@ -101,7 +101,9 @@ Config Config::load_file(const std::filesystem::path& path) {
   if (!in) throw ConfigError(name + ": cannot open the config file");
   std::stringstream text;
   text << in.rdbuf();
-  return from_string(text.str(), name);
+  Config c = from_string(text.str(), name);
+  c.state_->base_dir = std::filesystem::absolute(path, ec).parent_path();
+  return c;
 }
 
 Config Config::from_string(const std::string& yaml, const std::string& origin) {
@@ -133,17 +135,22 @@ std::string Config::where(const std::string& key) const {
 }
 
 void Config::fail(const std::string& key, const std::string& what) const {
-  const YAML::Node& map = state_->node;
-  const YAML::Node node = map[key];
+  // the key's own line: an empty value's mark is where the next token starts
   std::string line;
-  if (node.IsDefined() && node.Mark().line >= 0)
-    line = fmt::format(" (line {})", node.Mark().line + 1);
+  if (state_->node.IsMap()) {
+    for (const auto& item : state_->node) {
+      if (item.first.IsScalar() && item.first.Scalar() == key && item.first.Mark().line >= 0) {
+        line = fmt::format(" (line {})", item.first.Mark().line + 1);
+        break;
+      }
+    }
+  }
   throw ConfigError(where(key) + line + ": " + what);
 }
 
 bool Config::has(const std::string& key) const {
   const YAML::Node& map = state_->node;
-  return map[key].IsDefined() && !map[key].IsNull();
+  return map[key].IsDefined();  // given, if empty: reading it says so
 }
 
 YAML::Node Config::node_at(const std::string& key) const {
@@ -181,7 +188,13 @@ void Config::check_range(const std::string& key, T value, Range<T> range) const 
 template <class T>
 std::optional<T> Config::find(const std::string& key) const {
   const YAML::Node node = node_at(key);
-  if (!node.IsDefined() || node.IsNull()) return std::nullopt;
+  if (!node.IsDefined()) return std::nullopt;
+  // `key:` with nothing after it (or `~`) is more often a blank left in a template than a wish
+  // for the default, which leaving the key out gives
+  if (node.IsNull()) {
+    fail(key, fmt::format("has no value: give {}, or leave the key out for its default",
+                          type_name<T>()));
+  }
   return convert<T>(key, node);
 }
 
@@ -211,6 +224,13 @@ T Config::require(const std::string& key, Range<T> range) const {
   return value;
 }
 
+std::string Config::get_path(const std::string& key) const {
+  const std::string value = get<std::string>(key, "");
+  if (value.empty() || state_->base_dir.empty()) return value;
+  const std::filesystem::path p(value);
+  return p.is_absolute() ? value : (state_->base_dir / p).lexically_normal().string();
+}
+
 std::string Config::get_choice(const std::string& key, const std::string& fallback,
                                const std::vector<std::string>& choices) const {
   const std::string value = get<std::string>(key, fallback);
@@ -226,6 +246,7 @@ Config Config::section(const std::string& key) const {
   if (!absent && !found.IsMap()) fail(key, "expected a mapping, got " + kind_of(found));
   auto child = make_state(state_->origin, join_path(state_->path, key),
                           absent ? YAML::Node(YAML::NodeType::Map) : found);
+  child->base_dir = state_->base_dir;
   state_->children.push_back(child);
   return Config(child);
 }
@@ -242,6 +263,7 @@ std::vector<Config> Config::sections(const std::string& key) const {
                                     path, kind_of(node[i])));
     }
     auto child = make_state(state_->origin, path, node[i]);
+    child->base_dir = state_->base_dir;
     state_->children.push_back(child);
     out.push_back(Config(child));
   }

@@ -1,8 +1,12 @@
 #include "quadnav/services/service_app.hpp"
 
+#include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdlib>
 #include <iostream>
+
+#include <fmt/format.h>
 
 #include "quadnav/services/dds_config.hpp"
 
@@ -53,6 +57,36 @@ void check_finite_numbers(const CLI::App& app) {
   }
 }
 
+CLI::Validator whole_number(uint64_t max) {
+  return CLI::Validator(
+      [max](std::string& text) -> std::string {
+        const bool digits = !text.empty() && std::all_of(text.begin(), text.end(), [](char c) {
+          return c >= '0' && c <= '9';
+        });
+        errno = 0;
+        const unsigned long long value = digits ? std::strtoull(text.c_str(), nullptr, 10) : 0;
+        if (!digits || errno == ERANGE || value > max) {
+          return fmt::format("must be a whole number from 0 to {}, got '{}'", max, text);
+        }
+        return "";
+      },
+      "UINT");
+}
+
+CLI::Validator zero_or_more() {
+  return CLI::Validator(
+      [](std::string& text) -> std::string {
+        char* end = nullptr;
+        const double value = std::strtod(text.c_str(), &end);
+        if (text.empty() || end == text.c_str() || *end != '\0' || !(value >= 0.0) ||
+            !std::isfinite(value)) {
+          return fmt::format("must be a finite number of 0 or more, got '{}'", text);
+        }
+        return "";
+      },
+      "NUMBER >= 0");
+}
+
 int run_service(int argc, char** argv, const ServiceInfo& info, ServiceBody& body) {
   Shutdown& shutdown = Shutdown::install();
 
@@ -79,8 +113,8 @@ int run_service(int argc, char** argv, const ServiceInfo& info, ServiceBody& bod
   app.add_option("--name", options.name,
                  "instance name in headers and health (default: $QUADNAV_NAME or the executable)");
   app.add_option("--dds-config", options.dds_config,
-                 "Cyclone DDS XML file, 'loopback' or 'env' (default: $CYCLONEDDS_URI, else "
-                 "loopback)");
+                 "Cyclone DDS XML file, 'loopback', 'shm' (shared memory; needs iox-roudi, "
+                 "docs/runtime.md) or 'env' (default: $CYCLONEDDS_URI, else loopback)");
   app.add_option("--log-level", options.log_level, "trace|debug|info|warn|error")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}));
   bool check_only = false;

@@ -156,7 +156,13 @@ class SimService final : public ServiceBody {
         }
       }
     }
-    if (!cfg_.scene_path.empty()) default_scene_ = read_scene(cfg_.scene_path);
+    if (!cfg_.scene_path.empty()) {
+      try {
+        default_scene_ = read_scene(cfg_.scene_path);
+      } catch (const std::exception& e) {
+        throw ConfigError(config.where("scene") + ": " + e.what());
+      }
+    }
   }
 
   int run(ServiceContext& ctx) override {

@@ -45,7 +45,7 @@ SimServiceConfig read_sim_config(const Config& c) {
   s.world.robot = c.get_choice("robot", "concrete", {"concrete", "abstract"}) == "abstract"
                       ? RobotKind::kAbstract
                       : RobotKind::kConcrete;
-  s.urdf_path = c.get<std::string>("urdf", "");
+  s.urdf_path = c.get_path("urdf");
   // the abstract box has no legs: a robot file or joint angles for it would go unread
   if (s.world.robot == RobotKind::kAbstract) {
     for (const char* key : {"urdf", "initial_q_rad"}) {
@@ -55,7 +55,7 @@ SimServiceConfig read_sim_config(const Config& c) {
       }
     }
   }
-  s.scene_path = c.get<std::string>("scene", "");
+  s.scene_path = c.get_path("scene");
   s.scene_seed = c.get<uint64_t>("scene_seed", s.scene_seed);
   s.dynamic = c.get<bool>("dynamic", s.dynamic);
   s.episode_seed = c.get<uint64_t>("episode_seed", s.episode_seed);

@@ -321,10 +321,43 @@ TEST(Walking, OutputsStayFiniteAndWithinLimitsOnBadInput) {
     EXPECT_TRUE(std::isfinite(out.tau_ff_nm[k]));
     EXPECT_LE(std::abs(out.tau_ff_nm[k]), cfg.torque_limit_nm[k % 3]);
     EXPECT_TRUE(std::isfinite(out.q_des_rad[k]));
+    EXPECT_LE(std::abs(out.dq_des_rad_s[k]), cfg.joint_speed_limit_rad_s[k % 3]);
   }
   EXPECT_FALSE(rig.controller().set_com_command({std::nan(""), 0, 0}, 0.0));
   EXPECT_FALSE(rig.controller().set_com_command({5.0, 0, 0}, 0.0));
   EXPECT_EQ(rig.controller().rejected_commands(), 2u);
+}
+
+// A swing leg near full stretch: J^-1 v_des grows without bound, the joint targets do not.
+TEST(Walking, ASwingLegNearFullStretchGetsTargetSpeedsWithinTheJointsLimits) {
+  auto swing_targets = [](const ControllerConfig& cfg, uint64_t* clamped) {
+    Rig rig(cfg);
+    for (int k = 0; k < 100; ++k) {
+      rig.controller().set_com_command({0.3, 0, 0}, rig.world().time_s());
+      rig.tick();
+    }
+    ControllerInput in = rig.input();
+    in.state.v_world_mps.z() = 0.5;  // the trunk rising fast: every foot's target runs down
+    for (int leg = 0; leg < kLegs; ++leg) in.q_rad[leg][2] = -0.004;  // knees all but straight
+    const ControllerOutput out = rig.controller().update(in);
+    *clamped = rig.controller().clamped_joint_speeds();
+    double fastest = 0.0;
+    for (double dq : out.dq_des_rad_s) fastest = std::max(fastest, std::abs(dq));
+    return std::make_pair(out, fastest);
+  };
+  ControllerConfig unlimited;
+  unlimited.joint_speed_limit_rad_s = {1e9, 1e9, 1e9};
+  uint64_t clamped = 0;
+  const double free_fastest = swing_targets(unlimited, &clamped).second;
+  ASSERT_GT(free_fastest, 100.0) << "the case no longer asks for speeds past the limits";
+  EXPECT_EQ(clamped, 0u);
+  const ControllerConfig cfg;
+  const auto [out, fastest] = swing_targets(cfg, &clamped);
+  for (int k = 0; k < 12; ++k) {
+    EXPECT_LE(std::abs(out.dq_des_rad_s[k]), cfg.joint_speed_limit_rad_s[k % 3]) << "joint " << k;
+  }
+  EXPECT_GT(clamped, 0u);
+  EXPECT_GT(fastest, 20.0);  // clamped to the limit, not zeroed
 }
 
 }  // namespace

@@ -220,6 +220,13 @@ TEST(Bench, BadInputIsRefusedAndKeepsWhatIsRecorded) {
             2);
   EXPECT_NE(output.find("excludes"), std::string::npos) << output;
   EXPECT_FALSE(fs::exists(dir.path() / "twice"));
+  // so would a seed given twice
+  EXPECT_EQ(run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--seeds", "7", "8", "7",
+                         "--out", (dir.path() / "seeds").string()},
+                        &output),
+            2);
+  EXPECT_NE(output.find("--seeds gives 7 twice (positions 1 and 3)"), std::string::npos) << output;
+  EXPECT_FALSE(fs::exists(dir.path() / "seeds"));
   // a folder that holds another suite's results
   fs::create_directories(dir.path() / "z");
   std::ofstream(dir.path() / "z" / "suite.txt") << "table3\n";

@@ -66,7 +66,7 @@ TEST(SceneCli, ANonFiniteNumberIsRefusedByName) {
                                   "NaN", "--out", (dir.path() / "nav").string()},
                                  &out),
             2);
-  EXPECT_THAT(out, HasSubstr("--minutes: must be a finite number, got 'NaN'"));
+  EXPECT_THAT(out, HasSubstr("--minutes: must be a finite number of 0 or more, got 'NaN'"));
   // infinity is beyond every range's upper end already
   EXPECT_EQ(
       testing::run_command({QUADNAV_EXE, "scenes", "generate", "--seed", "1", "--dynamic",
@@ -123,7 +123,51 @@ TEST(SceneCli, BadInputIsAClearError) {
   EXPECT_THAT(out, HasSubstr("key 'movers': is required"));
   EXPECT_THAT(out, HasSubstr("cut short"));
   EXPECT_EQ(testing::run_command({QUADNAV_EXE, "scenes", "split"}, &out), 0);
-  EXPECT_THAT(out, HasSubstr("test seeds: 2000"));
+  EXPECT_THAT(out, HasSubstr("scenes unless --seeds or --scenes): 2000 2001"));
+  EXPECT_THAT(out, HasSubstr("train nav: indoor scenes 100000-1099999, never 900000-999999"));
+  EXPECT_THAT(out, HasSubstr("train foothold: straight paths 300000-1299999"));
+}
+
+// a mistyped command, a negative seed, an output that cannot be written: exit 2, naming it
+TEST(SceneCli, MistakesOnTheCommandLineAreNamed) {
+  testing::TempDir dir;
+  std::string out;
+  EXPECT_EQ(testing::run_command({QUADNAV_EXE, "benchmark", "--suite", "table2"}, &out), 2);
+  EXPECT_THAT(out, HasSubstr("quadnav: unknown command 'benchmark'; the commands are: launch"));
+  EXPECT_EQ(testing::run_command({QUADNAV_EXE, "eval", "navv"}, &out), 2);
+  EXPECT_THAT(out, HasSubstr("quadnav eval: unknown command 'navv'; the commands are: nav"));
+  EXPECT_EQ(testing::run_command({QUADNAV_EXE, "--bogus"}, &out), 2);
+  EXPECT_THAT(out, HasSubstr("'--bogus' is not an option here; give a command first"));
+  EXPECT_EQ(testing::run_command({QUADNAV_EXE, "scenes", "generate", "--seed", "-1", "--out",
+                                  (dir.path() / "s.yaml").string()},
+                                 &out),
+            2);
+  EXPECT_THAT(out, HasSubstr("--seed: must be a whole number from 0 to 18446744073709551615, "
+                             "got '-1'"));
+  EXPECT_EQ(testing::run_command({QUADNAV_EXE, "scenes", "generate", "--seed", "1", "--task",
+                                  "4294967296", "--out", (dir.path() / "s.yaml").string()},
+                                 &out),
+            2);
+  EXPECT_THAT(out, HasSubstr("--task: must be a whole number from 0 to 4294967295"));
+  // a file where a folder must go
+  std::ofstream(dir.path() / "file") << "x";
+  EXPECT_EQ(testing::run_command({QUADNAV_EXE, "scenes", "generate", "--seed", "1", "--out",
+                                  (dir.path() / "file" / "s.yaml").string()},
+                                 &out),
+            2);
+  EXPECT_THAT(out, HasSubstr("--out " + (dir.path() / "file" / "s.yaml").string() +
+                             ": cannot create its folder"));
+  EXPECT_EQ(
+      testing::run_command(
+          {QUADNAV_EXE, "eval", "nav", "--episodes", "1", "--csv", dir.path().string()}, &out),
+      2);
+  EXPECT_THAT(out, HasSubstr("--csv " + dir.path().string() + ": is a folder"));
+  EXPECT_EQ(testing::run_command({QUADNAV_EXE, "train", "nav", "--profile", "test", "--out",
+                                  (dir.path() / "file").string()},
+                                 &out),
+            2);
+  EXPECT_THAT(out, HasSubstr("quadnav train nav: --out " + (dir.path() / "file").string() +
+                             ": is a file, not a folder"));
 }
 
 }  // namespace

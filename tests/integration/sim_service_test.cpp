@@ -440,4 +440,17 @@ TEST(SimService, CheckRefusesARobotOfOtherJointsARepeatedKeyAndAPipe) {
             2)
       << out;
   EXPECT_NE(out.find("not a regular file"), std::string::npos) << out;
+
+  // a relative scene is the config file's neighbour, and a missing one is named by its key
+  std::filesystem::create_directories(dir.path() / "etc");
+  std::ofstream(dir.path() / "etc" / "sim.yaml") << "scene: scenes/missing.yaml\n";
+  EXPECT_EQ(quadnav::testing::run_command({SIM_SERVICE_EXE, "--config",
+                                           (dir.path() / "etc" / "sim.yaml").string(), "--check"},
+                                          &out),
+            2)
+      << out;
+  EXPECT_NE(
+      out.find("key 'scene': " + (dir.path() / "etc" / "scenes" / "missing.yaml").string() + ": "),
+      std::string::npos)
+      << out;
 }

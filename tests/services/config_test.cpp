@@ -59,6 +59,19 @@ TEST(Config, RejectsNonFiniteNumbers) {
   EXPECT_THAT(error_of([&] { c.get<double>("y", 0); }), HasSubstr("finite"));
 }
 
+TEST(Config, AKeyWithNoValueIsRefusedNotReadAsItsDefault) {
+  const Config c = Config::from_string("nav_model:\nrate_hz: ~\n", "p.yaml");
+  EXPECT_TRUE(c.has("nav_model"));
+  const std::string msg = error_of([&] { c.get<std::string>("nav_model", "shipped.pt"); });
+  EXPECT_THAT(msg, HasSubstr("p.yaml: key 'nav_model' (line 1): has no value"));
+  EXPECT_THAT(error_of([&] {
+                c.get<int>("rate_hz", 13, Range<int>{1, 100});
+              }),
+              HasSubstr("'rate_hz' (line 2): has no value: give an integer"));
+  EXPECT_THAT(error_of([&] { c.get_choice("rate_hz", "a", {"a", "b"}); }), HasSubstr("no value"));
+  EXPECT_THAT(error_of([&] { c.require<double>("rate_hz"); }), HasSubstr("no value"));
+}
+
 TEST(Config, RangeIsChecked) {
   const Config c = Config::from_string("swing_height_m: 0.5\n", "ctl.yaml");
   const std::string msg = error_of([&] {
@@ -122,6 +135,22 @@ TEST(Config, FileErrors) {
   const auto list = dir.path() / "list.yaml";
   std::ofstream(list) << "- 1\n- 2\n";
   EXPECT_THAT(error_of([&] { Config::load_file(list); }), HasSubstr("top level must be a mapping"));
+}
+
+// a relative path is the config file's neighbour wherever the process runs
+TEST(Config, RelativePathsAreTakenFromTheConfigFilesFolder) {
+  testing::TempDir dir;
+  std::filesystem::create_directories(dir.path() / "etc");
+  const auto file = dir.path() / "etc" / "p.yaml";
+  std::ofstream(file) << "nav_model: models/nav.pt\nurdf: /abs/robot.urdf\ninner:\n  scene: "
+                         "../s.yaml\n";
+  const Config c = Config::load_file(file);
+  EXPECT_EQ(c.get_path("nav_model"), (dir.path() / "etc" / "models" / "nav.pt").string());
+  EXPECT_EQ(c.get_path("urdf"), "/abs/robot.urdf");
+  EXPECT_EQ(c.section("inner").get_path("scene"), (dir.path() / "s.yaml").string());
+  EXPECT_EQ(c.get_path("absent"), "");
+  // text has no folder: as written
+  EXPECT_EQ(Config::from_string("m: a/b.pt\n", "<text>").get_path("m"), "a/b.pt");
 }
 
 // a pipe would block the open and a device never end; neither is read

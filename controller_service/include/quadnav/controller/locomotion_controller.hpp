@@ -41,7 +41,10 @@ struct ControllerConfig {
   SmootherConfig smoother;
   LegGeometry geometry;
   std::array<double, 3> torque_limit_nm{17.0, 17.0, 26.0};  ///< abad, hip, knee
-  double damping_kd_nm_s_rad = 1.0;                         ///< damping mode: joints only damped
+  /// the joints' speed limits (the URDF's 40 / 40 / 26 rad/s): a swing leg's target joint speed
+  /// J^-1 v_des grows without bound as the leg nears full stretch, and is clamped to these
+  std::array<double, 3> joint_speed_limit_rad_s{40.0, 40.0, 26.0};
+  double damping_kd_nm_s_rad = 1.0;  ///< damping mode: joints only damped
 };
 
 /// What the controller reads each tick.
@@ -87,6 +90,8 @@ class LocomotionController final {
   uint64_t rejected_commands() const { return smoother_.rejected(); }
   uint64_t clamped_offsets() const { return clamped_offsets_; }
   uint64_t non_finite_outputs() const { return non_finite_; }
+  /// target joint speeds clamped to joint_speed_limit_rad_s so far
+  uint64_t clamped_joint_speeds() const { return clamped_speeds_; }
   const std::array<Eigen::Vector3d, kLegs>& planned_footholds() const { return footholds_; }
   double last_mpc_us() const { return last_mpc_us_; }
 
@@ -108,6 +113,7 @@ class LocomotionController final {
   uint64_t mpc_failures_ = 0;
   uint64_t clamped_offsets_ = 0;
   uint64_t non_finite_ = 0;
+  uint64_t clamped_speeds_ = 0;
   double last_mpc_us_ = 0.0;
   bool standing_ = false;
 };

@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include "quadnav/services/domain_lock.hpp"
+
 namespace quadnav::orchestrator {
 
 struct ServiceLaunch {
@@ -51,39 +53,9 @@ void stop_service(pid_t pid, std::chrono::milliseconds grace = std::chrono::seco
 /// empty while it runs.
 std::string exit_reason(pid_t pid);
 
-/// This machine's claim on one DDS domain for one process set, so that two process sets (two
-/// benches, a bench and `quadnav launch`) never share a domain and read each other's topics.
-/// It is an flock on `<lock dir>/domain-<N>.lock`, where the lock dir is $QUADNAV_LOCK_DIR or
-/// /tmp/quadnav-locks; the file names the holder (pid and command). The kernel drops the lock
-/// when the holder exits, however it exits, so a killed run leaves no stale claim, and the
-/// services a holder starts die with it (PR_SET_PDEATHSIG). A process set on another host is
-/// not seen: there the domain numbers are the deploy config's to keep apart.
-class DomainLock {
- public:
-  /// Takes the claim on `domain` for `holder` (e.g. the command line). Returns false, with
-  /// *held_by naming the current holder, when another process has it. Throws
-  /// std::runtime_error when the lock file cannot be created (naming it).
-  static bool try_take(uint32_t domain, const std::string& holder, DomainLock* lock,
-                       std::string* held_by);
-  DomainLock() = default;
-  DomainLock(DomainLock&& other) noexcept;
-  DomainLock& operator=(DomainLock&& other) noexcept;
-  DomainLock(const DomainLock&) = delete;
-  DomainLock& operator=(const DomainLock&) = delete;
-  ~DomainLock();
-  uint32_t domain() const { return domain_; }
-
- private:
-  int fd_ = -1;
-  uint32_t domain_ = 0;
-};
-
-/// Claims `count` domains for `holder`. With `exact`, they are first, first + 1, ...: one held
-/// elsewhere throws std::invalid_argument naming it, its holder and a free range. Without, the
-/// first `count` free domains from `first` up (to 232) are taken. Throws std::invalid_argument
-/// when there are not enough.
-std::vector<DomainLock> claim_domains(uint32_t first, int count, bool exact,
-                                      const std::string& holder);
+// DomainLock and claim_domains live in quadnav_services, for the bench programs too
+using services::claim_domains;
+using services::DomainLock;
 
 /// The last `bytes` of a log file, for error messages.
 std::string log_tail(const std::filesystem::path& log, size_t bytes = 600);

@@ -50,7 +50,9 @@ struct DdsNavEnvOptions {
 class DdsNavEnv final : public perception::NavEnvironment {
  public:
   DdsNavEnv(const perception::NavEnvConfig& config, uint64_t seed, DdsNavEnvOptions options,
-            uint64_t first_scene_seed = 100000, uint64_t scene_seed_count = 1000000);
+            uint64_t first_scene_seed = perception::kNavTrainSeedFirst,
+            uint64_t scene_seed_count = perception::kNavTrainSeedEnd -
+                                        perception::kNavTrainSeedFirst);
   ~DdsNavEnv() override;
   DdsNavEnv(const DdsNavEnv&) = delete;
   DdsNavEnv& operator=(const DdsNavEnv&) = delete;

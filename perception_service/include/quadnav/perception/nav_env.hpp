@@ -308,6 +308,9 @@ class NavEnvironment {
 /// checkpoint by (900000 on) and the unseen sets policies are scored on (950000, 960000-990149).
 inline constexpr uint64_t kNavHeldOutSeedFirst = 900000;
 inline constexpr uint64_t kNavHeldOutSeedEnd = 1000000;
+/// The scene seeds NavEnv draws by default: [kNavTrainSeedFirst, kNavTrainSeedEnd), less the above.
+inline constexpr uint64_t kNavTrainSeedFirst = 100000;
+inline constexpr uint64_t kNavTrainSeedEnd = kNavTrainSeedFirst + 1000000;
 
 /// Draws the next training scene seed from `state`: in [first, first + count), never a
 /// held-out test seed nor one in [kNavHeldOutSeedFirst, kNavHeldOutSeedEnd).
@@ -323,8 +326,8 @@ class NavEnv final : public NavEnvironment {
  public:
   /// `seed` fixes the sequence of scenes and noise. Scene seeds are drawn from
   /// [first_scene_seed, first_scene_seed + scene_seed_count).
-  NavEnv(const NavEnvConfig& config, uint64_t seed, uint64_t first_scene_seed = 100000,
-         uint64_t scene_seed_count = 1000000);
+  NavEnv(const NavEnvConfig& config, uint64_t seed, uint64_t first_scene_seed = kNavTrainSeedFirst,
+         uint64_t scene_seed_count = kNavTrainSeedEnd - kNavTrainSeedFirst);
   ~NavEnv();
   NavEnv(const NavEnv&) = delete;
   NavEnv& operator=(const NavEnv&) = delete;

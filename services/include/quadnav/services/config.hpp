@@ -61,6 +61,10 @@ class Config final {
   /// The value at `key` if present.
   template <class T>
   std::optional<T> find(const std::string& key) const;
+  /// A file path at `key` ("" when absent). A relative one is taken from the folder of the
+  /// config file it was written in (as launch files take theirs), not from the process's
+  /// working directory, which a systemd unit or a container sets elsewhere; from text, as is.
+  std::string get_path(const std::string& key) const;
   /// A string that must be one of `choices`.
   std::string get_choice(const std::string& key, const std::string& fallback,
                          const std::vector<std::string>& choices) const;
@@ -98,8 +102,9 @@ class Config final {
 };
 
 struct Config::State {
-  std::string origin;  // file name or "<text>"
-  std::string path;    // key path of this mapping, "" at the top
+  std::string origin;              // file name or "<text>"
+  std::string path;                // key path of this mapping, "" at the top
+  std::filesystem::path base_dir;  // the config file's folder; empty for text
   YAML::Node node;
   mutable std::set<std::string> used;
   mutable std::vector<std::shared_ptr<State>> children;

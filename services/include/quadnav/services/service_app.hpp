@@ -5,6 +5,7 @@
 
 #include <chrono>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -33,6 +34,13 @@ enum ExitCode : int {
 /// on the parsed top-level app inside the try that catches CLI::ParseError; it walks every
 /// subcommand.
 void check_finite_numbers(const CLI::App& app);
+
+/// An option that takes a whole number from 0 to `max` (a seed, a count). CLI11's
+/// NonNegativeNumber answers -1 with a range up to the largest double, 300 digits long, and a
+/// number past the option's type with "Could not convert"; this says what it wants.
+CLI::Validator whole_number(uint64_t max = std::numeric_limits<uint64_t>::max());
+/// An option that takes a number of 0 or more (minutes, metres), said as plainly.
+CLI::Validator zero_or_more();
 
 /// The flags every service takes. Defaults come from the environment a launcher sets
 /// (QUADNAV_NAME, QUADNAV_DOMAIN), then from built-in values.
