@@ -389,7 +389,7 @@ class WorkerSet final {
     stop();
     policy_ = policy;
     if (attach_) {
-      wait_attached(p);
+      wait_attached(p, o);
       running_ = true;
       return;
     }
@@ -530,13 +530,14 @@ class WorkerSet final {
   // one that just died (still held by DDS until its lease ends) does not. A perception that
   // runs other policies than the one asked for is refused: its episodes would be scored under
   // the wrong name.
-  void wait_attached(services::Participant& p) {
-    // what the services must run for this policy, as their Health `role` says it
+  void wait_attached(services::Participant& p, const BenchOptions& o) {
+    // what the services must run for this policy and this folder's settings, as their Health
+    // `role` says it
     const std::map<std::string, std::string> want_role{
-        {"perception_service",
-         perception::perception_role(policy_.nav_policy, policy_.foothold, policy_.foothold_mode)},
+        {"perception_service", perception::perception_role(policy_.nav_policy, policy_.foothold,
+                                                           policy_.foothold_mode, o.nav_unstick)},
         {"sim_service", sim::sim_role(sim::StepMode::kLockstep, nav_latency_ms(policy_),
-                                      foothold_latency_ms(policy_))}};
+                                      foothold_latency_ms(policy_), o.actuation_delay_ticks)}};
     services::Logger log = services::make_logger("bench", spdlog::level::warn);
     services::RejectLog rejects(log);
     services::Topic<msg::Health> t(p);
@@ -571,7 +572,9 @@ class WorkerSet final {
           throw WorkerFailure(fmt::format(
               "worker {}: the {} on DDS domain {} (pid {}) runs {}, but policy {} needs {}: "
               "restart it with the config `quadnav bench --suite S --policy {} --configs-only` "
-              "writes (docs/deploy.md), or pass the --policy it runs",
+              "writes (docs/deploy.md; with this run's --actuation-delay-ticks and "
+              "--nav-unstick), or pass the --policy, --actuation-delay-ticks and --nav-unstick "
+              "it runs",
               id_, service, domain_, h.pid,
               role.empty() ? "an unnamed role (an older build?)" : role, policy_.name, want->second,
               policy_.name));
@@ -1548,10 +1551,9 @@ int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<Ep
         o.attach ? fmt::format("{} attached worker(s) from domain {}", o.workers, o.first_domain)
                  : fmt::format("{} worker(s) on this machine", o.workers);
     // what the folder holds one value of, besides the scenes and checkpoints
-    in.notes["settings"] =
-        o.attach ? "the attached services' own (their sim.yaml and perception.yaml)"
-                 : fmt::format("sim actuation_delay_ticks {}, perception nav_unstick {}",
-                               o.actuation_delay_ticks, o.nav_unstick);
+    // with --attach the services' roles were checked against them
+    in.notes["settings"] = fmt::format("sim actuation_delay_ticks {}, perception nav_unstick {}",
+                                       o.actuation_delay_ticks, o.nav_unstick);
     in.scene_of = [&](const records::EpisodeRecord& r) -> std::optional<sim::Scene> {
       const auto it = scene_by_episode.find(fmt::format("{}/{}", r.scene_type(), r.episode()));
       if (it != scene_by_episode.end()) return *it->second;
@@ -1680,16 +1682,6 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
           "--attach runs on services that are already configured, so it runs one policy: give "
           "--policy NAME (suite {} has: {}) and configure perception_service for it",
           suite.name, names));
-    }
-    if (o.attach && o.nav_unstick != kDefaultBenchNavUnstick) {
-      throw std::invalid_argument(
-          "--nav-unstick sets the perception_service quadnav bench starts; an attached set's "
-          "perception.yaml sets its own (write it with --configs-only --nav-unstick MODE)");
-    }
-    if (o.attach && o.actuation_delay_ticks != 1) {
-      throw std::invalid_argument(
-          "--actuation-delay-ticks sets the sims quadnav bench starts; an attached set's "
-          "sim.yaml sets its own (write it with --configs-only --actuation-delay-ticks N)");
     }
     services::refuse_shared_memory(o.dds_config, "quadnav bench");
     dds_xml = services::resolve_dds_config(o.dds_config);

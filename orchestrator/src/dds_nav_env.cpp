@@ -247,20 +247,16 @@ void DdsNavEnv::wait_for_frame(uint64_t after_frame_id) {
   bool have_frame = false;
   bool have_truth = false;
   msg::GroundTruth gt{};
-  // frames are best effort: when one is lost, the sim holds for an answer to a frame this side
-  // never saw. After kResend, the command is sent again as the answer to the next frame too.
-  constexpr auto kResend = std::chrono::milliseconds(300);
-  auto resend_at = Clock::now() + kResend;
+  // Frames and commands are best effort. The sim sends a frame whose answer it still waits for
+  // again every 500 ms: a frame lost on its way here comes again, and one that comes again
+  // after it was answered says the answer was lost, so it is answered again, naming that frame.
+  // (Until 2026-12-25 this side sent its command after 300 ms as the answer to the next frame
+  // too; on a loaded machine that frame was merely late, and the controller could apply the
+  // old command for the step the policy had chosen a new one for.)
   // a fall ends the episode: no frame after it is waited for (a fallen robot's controller can
   // send joint commands the sim refuses; the sim steps on with its last command, but a sim
   // that did not would send no more frames)
   while ((!have_frame || !have_truth) && !fell_) {
-    if (!have_frame && pending_command_ && Clock::now() > resend_at) {
-      msg::ComCommand again = *pending_command_;
-      again.source_frame_id = after_frame_id + 1;
-      io.com_w.publish(again);
-      resend_at = Clock::now() + kResend;
-    }
     if (Clock::now() > deadline) {
       fail(fmt::format("no {} after frame {} within {} ms",
                        have_frame ? "state/ground_truth" : "sensor/front_depth", after_frame_id,
@@ -275,6 +271,8 @@ void DdsNavEnv::wait_for_frame(uint64_t after_frame_id) {
       if (io.scratch->frame_id > after_frame_id) {
         std::swap(io.frame, io.scratch);
         have_frame = true;
+      } else if (pending_command_ && io.scratch->frame_id == pending_command_->source_frame_id) {
+        io.com_w.publish(*pending_command_);  // the sim sent it again: the answer was lost
       }
     }
     while (io.truth_r.take(gt)) {

@@ -395,7 +395,8 @@ class PerceptionService final : public ServiceBody {
   }
 
   int run(ServiceContext& ctx) override {
-    ctx.health().set_role(perception_role(s_.nav_enabled, s_.foothold_enabled, s_.foothold_mode));
+    ctx.health().set_role(perception_role(s_.nav_enabled, s_.foothold_enabled, s_.foothold_mode,
+                                          to_string(s_.nav_unstick.mode)));
     set_torch_threads(s_.threads_per_net);
     Participant& p = ctx.participant();
     Topic<msg::DepthFrame> depth_t(p);

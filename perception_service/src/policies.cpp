@@ -331,8 +331,9 @@ void RlFootholdPolicy::reseed(uint64_t episode_seed) {
   rng_.seed((episode_seed * 3 + 3) ^ 0x71ULL);
 }
 
-std::string perception_role(bool nav, bool foothold, const std::string& foothold_mode) {
-  return std::string("nav:") + (nav ? "on" : "off") +
+std::string perception_role(bool nav, bool foothold, const std::string& foothold_mode,
+                            const std::string& nav_unstick) {
+  return std::string("nav:") + (nav ? "on unstick:" + nav_unstick : std::string("off")) +
          " foothold:" + (foothold ? foothold_mode : "off");
 }
 

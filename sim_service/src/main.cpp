@@ -193,7 +193,8 @@ class SimService final : public ServiceBody {
       running_ = true;
       publish_status(quadnav_msg_EPISODE_RUNNING, "autostart");
     }
-    ctx.health().set_role(sim_role(cfg_.mode, cfg_.nav_latency_ms, cfg_.foothold_latency_ms));
+    ctx.health().set_role(sim_role(cfg_.mode, cfg_.nav_latency_ms, cfg_.foothold_latency_ms,
+                                   cfg_.actuation_delay_ticks));
     ctx.health().set_state(quadnav_msg_HEALTH_READY,
                            cfg_.mode == StepMode::kLockstep ? "lockstep" : "realtime");
     HealthReporter::Loop loop(ctx.health(), "step");

@@ -118,10 +118,11 @@ SimServiceConfig read_sim_config(const Config& c) {
   return s;
 }
 
-std::string sim_role(StepMode mode, double nav_latency_ms, double foothold_latency_ms) {
-  return fmt::format("{} nav:{}ms foothold:{}ms",
+std::string sim_role(StepMode mode, double nav_latency_ms, double foothold_latency_ms,
+                     int actuation_delay_ticks) {
+  return fmt::format("{} nav:{}ms foothold:{}ms delay:{}",
                      mode == StepMode::kLockstep ? "lockstep" : "realtime", nav_latency_ms,
-                     foothold_latency_ms);
+                     foothold_latency_ms, actuation_delay_ticks);
 }
 
 std::string find_data_file(const std::string& relative) {

@@ -576,12 +576,7 @@ TEST(Bench, ConfigsOnlyWritesWhatAPolicysWorkersGet) {
       << output;
   EXPECT_NE(testing::read_text(serial / "sim.yaml").find("actuation_delay_ticks: 0\n"),
             std::string::npos);
-  EXPECT_EQ(
-      run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--policy", "base-nav", "--attach",
-                   "--actuation-delay-ticks", "0", "--out", (dir.path() / "attached").string()},
-                  &output),
-      2);
-  EXPECT_NE(output.find("an attached set's sim.yaml sets its own"), std::string::npos) << output;
+  // with --attach the option is what the attached sims must run (AnAttachedSetRunning...)
   // what a stalled robot's commands become: the policy's own unless told
   EXPECT_NE(testing::read_text(base / "perception.yaml").find("nav_unstick: off\n"),
             std::string::npos);
@@ -593,13 +588,6 @@ TEST(Bench, ConfigsOnlyWritesWhatAPolicysWorkersGet) {
       << output;
   EXPECT_NE(testing::read_text(holding / "perception.yaml").find("nav_unstick: hold\n"),
             std::string::npos);
-  EXPECT_EQ(
-      run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--policy", "base-nav", "--attach",
-                   "--nav-unstick", "hold", "--out", (dir.path() / "attached").string()},
-                  &output),
-      2);
-  EXPECT_NE(output.find("an attached set's perception.yaml sets its own"), std::string::npos)
-      << output;
   // table4 drives the robot itself: no navigation policy, no key for it
   const fs::path steps = dir.path() / "steps";
   ASSERT_EQ(run_command({QUADNAV_EXE, "bench", "--suite", "table4", "--policy", "n100",
@@ -649,34 +637,41 @@ TEST(Bench, AnAttachedSetRunningOtherPoliciesIsRefused) {
                          std::to_string(domain), "--ready-timeout", "60", "--out", out.string()},
                         &output, {}, std::chrono::seconds(300)),
             1);
-  EXPECT_NE(output.find("runs nav:on foothold:off, but policy ours needs nav:on "
-                        "foothold:policy"),
+  EXPECT_NE(output.find("runs nav:on unstick:off foothold:off, but policy ours needs nav:on "
+                        "unstick:off foothold:policy"),
             std::string::npos)
       << output;
   EXPECT_TRUE(episodes_in(out).empty());
-  // a sim that does not wait for the foothold answers Ours' records depend on, likewise
-  const uint32_t sim_domain = domain + 1;
-  const fs::path sim_config = dir.path() / "sim.yaml";
-  std::ofstream(sim_config) << "mode: lockstep\nclock: sim\nautostart: false\n"
-                               "nav_latency_ms: 12\nfoothold_latency_ms: 0\n";
-  testing::ChildProcess sim({SIM_SERVICE_EXE, "--domain", std::to_string(sim_domain),
-                             "--dds-config", "loopback", "--config", sim_config.string()},
-                            {}, (dir.path() / "sim.log").string());
-  const fs::path out2 = dir.path() / "out2";
-  EXPECT_EQ(
-      run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--attach", "--policy", "ours",
+  // a sim that does not wait for the foothold answers Ours' records depend on, likewise; and
+  // the run's settings bind attached services too: a sim of another actuation delay is refused
+  // (before 2026-12-25 the folder recorded delay 1 whatever the attached sim ran)
+  auto refused_sim = [&](uint32_t sim_domain, const std::string& settings, const char* name,
+                         const std::string& runs) {
+    const fs::path sim_config = dir.path() / (std::string(name) + ".yaml");
+    std::ofstream(sim_config) << "mode: lockstep\nclock: sim\nautostart: false\n" << settings;
+    testing::ChildProcess sim({SIM_SERVICE_EXE, "--domain", std::to_string(sim_domain),
+                               "--dds-config", "loopback", "--config", sim_config.string()},
+                              {}, (dir.path() / (std::string(name) + ".log")).string());
+    const fs::path sim_out = dir.path() / (std::string("out_") + name);
+    EXPECT_EQ(run_command(
+                  {QUADNAV_EXE, "bench", "--suite", "table2", "--attach", "--policy", "ours",
                    "--scene-type", "static", "--episodes", "1", "--first-domain",
-                   std::to_string(sim_domain), "--ready-timeout", "60", "--out", out2.string()},
+                   std::to_string(sim_domain), "--ready-timeout", "60", "--out", sim_out.string()},
                   &output, {}, std::chrono::seconds(300)),
-      1);
-  EXPECT_NE(output.find("the sim_service on DDS domain " + std::to_string(sim_domain)),
-            std::string::npos)
-      << output;
-  EXPECT_NE(output.find("runs lockstep nav:12ms foothold:0ms, but policy ours needs lockstep "
-                        "nav:12ms foothold:8ms"),
-            std::string::npos)
-      << output;
-  EXPECT_TRUE(episodes_in(out2).empty());
+              1);
+    EXPECT_NE(output.find("the sim_service on DDS domain " + std::to_string(sim_domain)),
+              std::string::npos)
+        << output;
+    EXPECT_NE(output.find("runs " + runs +
+                          ", but policy ours needs lockstep nav:12ms foothold:8ms delay:1"),
+              std::string::npos)
+        << output;
+    EXPECT_TRUE(episodes_in(sim_out).empty());
+  };
+  refused_sim(domain + 1, "nav_latency_ms: 12\nfoothold_latency_ms: 0\n", "no_foothold",
+              "lockstep nav:12ms foothold:0ms delay:1");
+  refused_sim(domain + 2, "nav_latency_ms: 12\nfoothold_latency_ms: 8\nactuation_delay_ticks: 0\n",
+              "serial", "lockstep nav:12ms foothold:8ms delay:0");
 }
 
 // A DDS domain held by another process set on this machine (here a `quadnav launch`) is not

@@ -226,6 +226,9 @@ Eigen::Vector2d goal_in_body(const Eigen::Vector2d& goal_world_m, const Eigen::V
 /// "nav:on foothold:off", "nav:off foothold:heuristic", ... (`foothold_mode` is policy,
 /// heuristic, rl or fixed). An orchestrator attached to running services compares it with the
 /// policy it was asked to score.
-std::string perception_role(bool nav, bool foothold, const std::string& foothold_mode);
+/// With navigation on, `nav_unstick` (off, hold, back) follows: "nav:on unstick:off
+/// foothold:policy".
+std::string perception_role(bool nav, bool foothold, const std::string& foothold_mode,
+                            const std::string& nav_unstick);
 
 }  // namespace quadnav::perception

@@ -45,10 +45,11 @@ struct SimServiceConfig {
 /// Reads every sim_service key from `config` (see docs/sim.md for the list).
 SimServiceConfig read_sim_config(const services::Config& config);
 
-/// What a sim_service runs, as its Health `role` says: "lockstep nav:12ms foothold:8ms",
-/// "realtime nav:0ms foothold:0ms", ... An orchestrator attached to running services compares it
-/// with what the policy it scores needs.
-std::string sim_role(StepMode mode, double nav_latency_ms, double foothold_latency_ms);
+/// What a sim_service runs, as its Health `role` says: "lockstep nav:12ms foothold:8ms
+/// delay:1", "realtime nav:0ms foothold:0ms delay:1", ... (delay: actuation_delay_ticks). An
+/// orchestrator attached to running services compares it with what the policy it scores needs.
+std::string sim_role(StepMode mode, double nav_latency_ms, double foothold_latency_ms,
+                     int actuation_delay_ticks);
 
 /// Finds a file shipped with quadnav (robots/, scenes/): $QUADNAV_DATA_DIR, then
 /// <executable dir>/../share/quadnav, then the source tree it was built from. Throws
