@@ -347,6 +347,7 @@ perception::NavStep DdsNavEnv::receive() {
     // (not a step limit: the state it ended in is not bootstrapped)
     s.done = true;
     s.timeout = false;
+    if (!s.success) s.reward += static_cast<float>(config_.reward.crash_reward);
   }
   if (s.done) {
     msg::EpisodeControl stop{};

@@ -453,6 +453,11 @@ TrainCommands::TrainCommands(CLI::App& app) {
                                                                      : "not a finite number";
           },
           "FINITE"));
+  nav_->add_option("--crash-reward", nav_opts_.crash_reward,
+                   "with --dds-robot concrete: reward at an episode's end the benchmark counts "
+                   "as a crash, a fall or the robot held still 15 s against something (default: "
+                   "0, none, as in the paper); the run's recipe records another value")
+      ->check(CLI::Range(-100.0, 0.0));
   nav_->add_option("--init", nav_opts_.init,
                    "start PPO from this navigation checkpoint (e.g. the shipped "
                    "perception_service/models/nav_policy.pt) instead of cloning the planner: "
@@ -848,6 +853,12 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
   c.env.box_margin_m = o.box_margin;
   // + 0.0 makes -0 the 0 a rerun would record
   if (!std::isnan(o.collision_weight)) c.env.reward.collision_weight = o.collision_weight + 0.0;
+  if (o.crash_reward != 0.0 && o.dds_robot != "concrete") {
+    std::cerr << "quadnav train nav: --crash-reward needs --dds-robot concrete: the box's "
+                 "episodes never end in a fall or held against something\n";
+    return services::kExitUsage;
+  }
+  c.env.reward.crash_reward = o.crash_reward + 0.0;
   c.robot = o.dds_robot;
   c.threads = o.threads;
   c.seed = o.seed;
@@ -898,8 +909,8 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
   if (o.dds_envs > 0) c.envs = o.dds_envs;  // before the line that says how many
   std::cerr << fmt::format(
       "quadnav train nav: profile {}, {} environments{}, {} px depth, memory {}, teacher {}, "
-      "{}, PPO up to {} iterations x {} steps, {:.0f}% dynamic scenes, collision weight {}, {}, "
-      "seed {} -> {}\n",
+      "{}, PPO up to {} iterations x {} steps, {:.0f}% dynamic scenes, collision weight {}{}, "
+      "{}, seed {} -> {}\n",
       c.profile, c.envs,
       o.dds_envs > 0 ? fmt::format(" over DDS ({} robot)", o.dds_robot) : std::string(),
       c.env.depth_size, perception::to_string(c.env.memory), perception::to_string(c.env.teacher),
@@ -908,6 +919,8 @@ int train_nav_command(const TrainOptions& o, const std::string& command_line) {
                           : fmt::format("from {} (no DAgger)", c.init_path),
       c.ppo_iterations, c.rollout_steps * c.envs, 100.0 * c.env.dynamic_share,
       c.env.reward.collision_weight,
+      c.env.reward.crash_reward != 0.0 ? fmt::format(", crash reward {}", c.env.reward.crash_reward)
+                                       : std::string(),
       c.time_budget_s > 0 ? fmt::format("{:.0f} min budget", c.time_budget_s / 60.0)
                           : std::string("no time budget"),
       c.seed, o.out);

@@ -342,7 +342,9 @@ std::string train_nav(const NavTrainConfig& c, const std::string& out_dir_s,
       {"box_margin_m", fmt::format("{}", c.env.box_margin_m), "0"},
       {"robot", c.robot, "abstract"},
       {"collision_weight", fmt::format("{}", c.env.reward.collision_weight),
-       fmt::format("{}", NavRewardConfig{}.collision_weight)}};
+       fmt::format("{}", NavRewardConfig{}.collision_weight)},
+      {"crash_reward", fmt::format("{}", c.env.reward.crash_reward),
+       fmt::format("{}", NavRewardConfig{}.crash_reward)}};
   for (const auto& [key, value, otherwise] : optional_recipe) {
     if (value != otherwise) recipe.emplace_back(key, value);
   }

@@ -739,6 +739,10 @@ TEST(TrainNav, ACollisionWeightIsRecordedAndARerunMustKeepIt) {
   };
   EXPECT_EQ(train({"--collision-weight", "0.5"}), 2) << output;
   EXPECT_EQ(train({"--collision-weight", "nan"}), 2) << output;
+  // a crash reward where no episode ends in a crash would change nothing: refused
+  EXPECT_EQ(train({"--crash-reward", "-5"}), 2) << output;
+  EXPECT_NE(output.find("--crash-reward needs --dds-robot concrete"), std::string::npos) << output;
+  EXPECT_EQ(train({"--crash-reward", "5"}), 2) << output;
   EXPECT_FALSE(fs::exists(out));
   ASSERT_EQ(train({"--collision-weight", "-0.5"}), 0) << output;
   EXPECT_NE(output.find("collision weight -0.5"), std::string::npos) << output;
@@ -756,10 +760,11 @@ TEST(TrainNav, TrainsOnTheConcreteRobotWithAControllerBesideEachSim) {
   std::string output;
   ASSERT_EQ(run_command({QUADNAV_EXE, "train", "nav", "--profile", "test", "--out", out.string(),
                          "--threads", "1", "--dds-envs", "1", "--domain", std::to_string(d),
-                         "--dds-robot", "concrete", "--bc-rounds", "0"},
+                         "--dds-robot", "concrete", "--bc-rounds", "0", "--crash-reward", "-5"},
                         &output, {}, std::chrono::seconds(120)),
             0)
       << output;
+  EXPECT_NE(output.find("collision weight -0.1, crash reward -5,"), std::string::npos) << output;
   EXPECT_NE(
       output.find(fmt::format(
           "1 sim_service + controller_service sets on DDS domains {}..{} (concrete robot)", d, d)),
@@ -783,6 +788,16 @@ TEST(TrainNav, TrainsOnTheConcreteRobotWithAControllerBesideEachSim) {
   EXPECT_NE(output.find("holds a run with robot concrete; this one has abstract"),
             std::string::npos)
       << output;
+  // and so is one on the concrete robot without the run's crash reward
+  EXPECT_EQ(run_command({QUADNAV_EXE, "train", "nav", "--profile", "test", "--out", out.string(),
+                         "--threads", "1", "--dds-envs", "1", "--domain", std::to_string(d),
+                         "--dds-robot", "concrete", "--bc-rounds", "0", "--iterations", "2"},
+                        &output, {}, std::chrono::seconds(120)),
+            1)
+      << output;
+  EXPECT_NE(output.find("holds a run with crash_reward -5; this one has 0"), std::string::npos)
+      << output;
+  EXPECT_TRUE(processes_on("sim_service", d).empty()) << "a sim_service outlived the rerun";
 }
 
 TEST(TrainNav, ASimServiceKilledMidRunEndsItWithTheReasonNotAHang) {

@@ -31,6 +31,7 @@ struct TrainOptions {
   /// nav: NavRewardConfig::collision_weight (omega_1, per obstacle touched in a step); NaN:
   /// the paper's -0.1
   double collision_weight = std::numeric_limits<double>::quiet_NaN();
+  double crash_reward = 0.0;   ///< nav, concrete robot: NavRewardConfig::crash_reward
   std::string backbone;        ///< foothold: override the profile's backbone
   int samples = 0;             ///< foothold: stop at this many buffer samples (0: the profile's)
   int epochs = -1;             ///< foothold: epochs per update (-1: the profile's)

@@ -84,6 +84,9 @@ struct NavRewardConfig {
   double collision_weight = -0.1;  ///< omega_1: per obstacle touched in a step
   double success_reward = 10.0;
   double blocked_penalty = 0.0;  ///< extra, when the box could not move as commanded
+  /// at an end the benchmark counts as a crash (a fall, or the walking robot held still 15 s
+  /// against something); only the concrete robot's episodes end so. 0: none, as in eq. 1-3
+  double crash_reward = 0.0;
 };
 
 /// What the planner that teaches the navigation policy knows of the scene. kGlobal: the scene's
