@@ -247,7 +247,8 @@ void DdsNavEnv::wait_for_frame(uint64_t after_frame_id) {
   bool have_frame = false;
   bool have_truth = false;
   msg::GroundTruth gt{};
-  // Frames and commands are best effort. The sim sends a frame whose answer it still waits for
+  // Frames are best effort, and a reliable command can still miss a reader not yet matched
+  // (a sim just restarted). The sim sends a frame whose answer it still waits for
   // again every 500 ms: a frame lost on its way here comes again, and one that comes again
   // after it was answered says the answer was lost, so it is answered again, naming that frame.
   // (Until 2026-12-25 this side sent its command after 300 ms as the answer to the next frame

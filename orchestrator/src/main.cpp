@@ -227,7 +227,7 @@ int main(int argc, char** argv) {
   bench_cmd
       ->add_option("--seeds", bench_opts.seeds,
                    "scene seeds (default: the held-out test seeds 2000-2004)")
-      ->check(services::whole_number())
+      ->transform(services::whole_number())
       ->excludes("--scenes");
   bench_cmd->add_option("--out", bench_opts.out, "output folder")->required();
   bench_cmd->add_option("--models", models_dir,

@@ -72,13 +72,13 @@ SceneCommands::SceneCommands(CLI::App& app) {
       "task.");
   generate_->add_option("--seed", generate_opts_.seed, "scene seed")
       ->required()
-      ->check(services::whole_number());
+      ->transform(services::whole_number());
   generate_
       ->add_option("--task", generate_opts_.task,
                    "PointNav task of the seed (default 0, the seed's own scene): task N > 0 "
                    "keeps task 0's walls, doorways and furniture and draws another start, "
                    "goal, small objects and movers")
-      ->check(services::whole_number(std::numeric_limits<uint32_t>::max()));
+      ->transform(services::whole_number(std::numeric_limits<uint32_t>::max()));
   generate_->add_flag(
       "--dynamic", generate_opts_.dynamic,
       "small objects relocate near the robot every metre it walks; people cross its path");
@@ -105,7 +105,7 @@ SceneCommands::SceneCommands(CLI::App& app) {
       ->check(CLI::Range(1, 10000))
       ->capture_default_str();
   frames_->add_option("--seed", frames_opts_.seed, "episode seed (camera noise, dynamic mode)")
-      ->check(services::whole_number())
+      ->transform(services::whole_number())
       ->capture_default_str();
 }
 

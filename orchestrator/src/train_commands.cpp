@@ -181,7 +181,7 @@ TrainCommands::TrainCommands(CLI::App& app) {
                    "scene seed of the first episode; the default 960000 starts scenes no "
                    "training run sees (900000-900039 are the validation scenes `train nav` "
                    "keeps its best checkpoint by: a score there flatters the policy)")
-      ->check(services::whole_number())
+      ->transform(services::whole_number())
       ->capture_default_str();
   CLI::Option* sample = eval_nav_->add_flag("--sample", eval_opts_.sample,
                                             "sample actions instead of the most likely");
@@ -272,7 +272,7 @@ TrainCommands::TrainCommands(CLI::App& app) {
   eval_foothold_
       ->add_option("--seed", eval_foothold_opts_.seed,
                    "the training seed whose final evaluation scenes to use")
-      ->check(services::whole_number())
+      ->transform(services::whole_number())
       ->capture_default_str();
   eval_foothold_->add_flag("--held-out", eval_foothold_opts_.held_out,
                            "walk the straight paths of the held-out test seeds (as table4: "
@@ -390,7 +390,7 @@ TrainCommands::TrainCommands(CLI::App& app) {
         ->check(CLI::Range(1, 64))
         ->capture_default_str();
     cmd->add_option("--seed", o->seed, "seed of weights, scenes and sampling")
-        ->check(services::whole_number())
+        ->transform(services::whole_number())
         ->capture_default_str();
   }
   nav_->add_option("--minutes", nav_opts_.minutes,
@@ -401,9 +401,9 @@ TrainCommands::TrainCommands(CLI::App& app) {
       nav_->add_option("--envs", nav_opts_.envs, "parallel environments (default: the profile's)")
           ->check(CLI::Range(1, 64));
   nav_->add_option("--iterations", nav_opts_.iterations, "PPO iterations (default: the profile's)")
-      ->check(services::whole_number(std::numeric_limits<int>::max()));
+      ->transform(services::whole_number(std::numeric_limits<int>::max()));
   nav_->add_option("--bc-rounds", nav_opts_.bc_rounds, "DAgger rounds (default: the profile's)")
-      ->check(services::whole_number(std::numeric_limits<int>::max()));
+      ->transform(services::whole_number(std::numeric_limits<int>::max()));
   nav_->add_option("--bc-epochs", nav_opts_.bc_epochs,
                    "passes over DAgger's aggregated data after each round (default: the "
                    "profile's, 4 for quick)")

@@ -242,7 +242,8 @@ std::string Config::get_choice(const std::string& key, const std::string& fallba
 
 Config Config::section(const std::string& key) const {
   const YAML::Node found = node_at(key);
-  const bool absent = !found.IsDefined() || found.IsNull();
+  const bool absent = !found.IsDefined();
+  if (!absent && found.IsNull()) fail(key, "has no value: give a mapping ({} for none)");
   if (!absent && !found.IsMap()) fail(key, "expected a mapping, got " + kind_of(found));
   auto child = make_state(state_->origin, join_path(state_->path, key),
                           absent ? YAML::Node(YAML::NodeType::Map) : found);
@@ -254,7 +255,8 @@ Config Config::section(const std::string& key) const {
 std::vector<Config> Config::sections(const std::string& key) const {
   const YAML::Node node = node_at(key);
   std::vector<Config> out;
-  if (!node.IsDefined() || node.IsNull()) return out;
+  if (!node.IsDefined()) return out;
+  if (node.IsNull()) fail(key, "has no value: give a list of mappings ([] for none)");
   if (!node.IsSequence()) fail(key, "expected a list of mappings, got " + kind_of(node));
   for (size_t i = 0; i < node.size(); ++i) {
     const std::string path = fmt::format("{}[{}]", join_path(state_->path, key), i);
@@ -273,7 +275,8 @@ std::vector<Config> Config::sections(const std::string& key) const {
 std::vector<std::string> Config::strings(const std::string& key) const {
   const YAML::Node node = node_at(key);
   std::vector<std::string> out;
-  if (!node.IsDefined() || node.IsNull()) return out;
+  if (!node.IsDefined()) return out;
+  if (node.IsNull()) fail(key, "has no value: give a list ([] for none)");
   if (!node.IsSequence()) fail(key, "expected a list, got " + kind_of(node));
   for (size_t i = 0; i < node.size(); ++i) {
     if (!node[i].IsScalar()) {
@@ -287,7 +290,8 @@ std::vector<std::string> Config::strings(const std::string& key) const {
 std::map<std::string, std::string> Config::string_map(const std::string& key) const {
   const YAML::Node node = node_at(key);
   std::map<std::string, std::string> out;
-  if (!node.IsDefined() || node.IsNull()) return out;
+  if (!node.IsDefined()) return out;
+  if (node.IsNull()) fail(key, "has no value: give a mapping ({} for none)");
   if (!node.IsMap()) fail(key, "expected a mapping, got " + kind_of(node));
   for (const auto& item : node) {
     if (!item.second.IsScalar()) {

@@ -60,6 +60,9 @@ void check_finite_numbers(const CLI::App& app) {
 CLI::Validator whole_number(uint64_t max) {
   return CLI::Validator(
       [max](std::string& text) -> std::string {
+        // CLI11 reads "010" as octal and "+5" is a number too: the decimal digits alone go on
+        if (!text.empty() && text[0] == '+') text.erase(0, 1);
+        while (text.size() > 1 && text[0] == '0') text.erase(0, 1);
         const bool digits = !text.empty() && std::all_of(text.begin(), text.end(), [](char c) {
           return c >= '0' && c <= '9';
         });

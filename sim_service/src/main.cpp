@@ -497,9 +497,8 @@ class SimService final : public ServiceBody {
 
   // perception's answers: the newest frame each policy has answered; the abstract box follows
   // the COM command itself. An answer naming a frame not taken yet is refused: from a foreign
-  // publisher, a perception still answering a sim that ran here before, or a trainer's resend
-  // ahead of the frame (DdsNavEnv's, when no frame came for 300 ms); counted as answered, it
-  // would end every lockstep wait for good.
+  // publisher, a perception still answering a sim that ran here before, or an answer sent
+  // ahead of its frame; counted as answered, it would end every lockstep wait for good.
   void drain_perception() {
     msg::ComCommand c{};
     while (io_->com_r.take(c)) {

@@ -142,13 +142,10 @@ float get_albedo(const Config& c, float fallback) {
   return static_cast<float>(c.get<double>("albedo", fallback, Range<double>{0.0, 1.0}));
 }
 
-// a mapping that may be absent (or null): nothing then, so that a missing mapping can be told
-// from an empty one
+// a mapping that may be absent: nothing then, so that a missing mapping can be told from an
+// empty one (a key with no value is refused by section())
 std::optional<Config> find_section(const Config& c, const std::string& key) {
-  if (!c.has(key)) {
-    c.find<std::string>(key);  // absent or null: marks an explicit null as read
-    return std::nullopt;
-  }
+  if (!c.has(key)) return std::nullopt;
   return c.section(key);
 }
 

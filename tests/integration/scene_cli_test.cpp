@@ -149,6 +149,13 @@ TEST(SceneCli, MistakesOnTheCommandLineAreNamed) {
                                  &out),
             2);
   EXPECT_THAT(out, HasSubstr("--task: must be a whole number from 0 to 4294967295"));
+  // leading zeros are decimal, not CLI11's octal
+  EXPECT_EQ(testing::run_command({QUADNAV_EXE, "scenes", "generate", "--seed", "010", "--out",
+                                  (dir.path() / "ten.yaml").string()},
+                                 &out),
+            0)
+      << out;
+  EXPECT_THAT(out, HasSubstr("seed 10 task 0"));
   // a file where a folder must go
   std::ofstream(dir.path() / "file") << "x";
   EXPECT_EQ(testing::run_command({QUADNAV_EXE, "scenes", "generate", "--seed", "1", "--out",

@@ -70,6 +70,14 @@ TEST(Config, AKeyWithNoValueIsRefusedNotReadAsItsDefault) {
               HasSubstr("'rate_hz' (line 2): has no value: give an integer"));
   EXPECT_THAT(error_of([&] { c.get_choice("rate_hz", "a", {"a", "b"}); }), HasSubstr("no value"));
   EXPECT_THAT(error_of([&] { c.require<double>("rate_hz"); }), HasSubstr("no value"));
+  // lists and mappings too: `movers:` cut short after its key is not "no movers"
+  const Config lists = Config::from_string("movers:\nnames: ~\nenv:\ngait:\n", "s.yaml");
+  EXPECT_THAT(error_of([&] { lists.sections("movers"); }),
+              HasSubstr("'movers' (line 1): has no value: give a list of mappings ([] for none)"));
+  EXPECT_THAT(error_of([&] { lists.strings("names"); }), HasSubstr("'names' (line 2): has no"));
+  EXPECT_THAT(error_of([&] { lists.string_map("env"); }), HasSubstr("'env' (line 3): has no"));
+  EXPECT_THAT(error_of([&] { lists.section("gait"); }), HasSubstr("'gait' (line 4): has no"));
+  EXPECT_TRUE(Config::from_string("movers: []\n", "s.yaml").sections("movers").empty());
 }
 
 TEST(Config, RangeIsChecked) {

@@ -37,7 +37,9 @@ void check_finite_numbers(const CLI::App& app);
 
 /// An option that takes a whole number from 0 to `max` (a seed, a count). CLI11's
 /// NonNegativeNumber answers -1 with a range up to the largest double, 300 digits long, and a
-/// number past the option's type with "Could not convert"; this says what it wants.
+/// number past the option's type with "Could not convert"; this says what it wants. Use it
+/// with `->transform(...)`: it drops a leading '+' and leading zeros, which CLI11 would read
+/// as octal ("010" is 10).
 CLI::Validator whole_number(uint64_t max = std::numeric_limits<uint64_t>::max());
 /// An option that takes a number of 0 or more (minutes, metres), said as plainly.
 CLI::Validator zero_or_more();
