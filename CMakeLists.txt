@@ -87,3 +87,9 @@ install(TARGETS sim_service controller_service perception_service quadnav footho
   RUNTIME DESTINATION bin)
 install(DIRECTORY perception_service/models/ DESTINATION share/quadnav/models)
 install(DIRECTORY sim_service/robots DESTINATION share/quadnav)
+# what a robot computer needs beside them, without a checkout: the DDS configs, the systemd
+# units with their install script (PREFIX/share/quadnav/systemd/install), and the docs the
+# units name
+install(DIRECTORY deploy/cyclonedds DESTINATION share/quadnav)
+install(DIRECTORY deploy/systemd DESTINATION share/quadnav USE_SOURCE_PERMISSIONS)
+install(DIRECTORY docs/ DESTINATION share/doc/quadnav)

@@ -56,17 +56,37 @@ std::string checked(std::string config, const std::string& what) {
   return config;
 }
 
+// `value` read as Cyclone reads a configuration: XML as it is; otherwise one file, or a
+// comma-separated list of files (each a path or a file:// URI), each checked and read, joined
+// with commas for Cyclone to merge, later files over earlier ones. An XML fragment's text may
+// hold commas, so a value with XML in it is not split.
+std::string read_config_list(const std::string& value, const std::string& what) {
+  if (value.empty() || value.find('<') != std::string::npos) return value;
+  constexpr std::string_view kFile = "file://";
+  std::string out;
+  std::string::size_type from = 0;
+  while (from <= value.size()) {
+    const auto comma = value.find(',', from);
+    const auto to = comma == std::string::npos ? value.size() : comma;
+    std::string part = value.substr(from, to - from);
+    part.erase(0, part.find_first_not_of(" \t"));
+    part.erase(part.find_last_not_of(" \t") + 1);
+    if (part.empty()) {
+      throw std::runtime_error("'" + value + "': an empty entry in the list of DDS config files (" +
+                               what + ")");
+    }
+    if (part.rfind(kFile, 0) == 0) part.erase(0, kFile.size());
+    if (!out.empty()) out += ',';
+    out += read_config_file(part, what);
+    if (comma == std::string::npos) break;
+    from = comma + 1;
+  }
+  return out;
+}
+
 std::string from_environment() {
   const char* uri = std::getenv("CYCLONEDDS_URI");
-  std::string value = uri == nullptr ? "" : uri;
-  constexpr std::string_view kFile = "file://";
-  if (value.rfind(kFile, 0) == 0) {
-    return read_config_file(value.substr(kFile.size()), "from CYCLONEDDS_URI");
-  }
-  if (!value.empty() && value.find('<') == std::string::npos) {
-    return read_config_file(value, "from CYCLONEDDS_URI");
-  }
-  return value;
+  return read_config_list(uri == nullptr ? "" : uri, "from CYCLONEDDS_URI");
 }
 
 }  // namespace
@@ -85,7 +105,7 @@ std::string resolve_dds_config(const std::string& flag_value) {
   }
   if (flag_value == "env") return checked(from_environment(), "CYCLONEDDS_URI");
   if (!flag_value.empty()) {
-    return checked(read_config_file(flag_value, "given with --dds-config"), flag_value);
+    return checked(read_config_list(flag_value, "given with --dds-config"), flag_value);
   }
   const char* uri = std::getenv("CYCLONEDDS_URI");
   if (uri != nullptr && uri[0] != '\0') return checked(from_environment(), "CYCLONEDDS_URI");

@@ -3,6 +3,8 @@
 #include <systemd/sd-daemon.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <chrono>
 #include <cstdint>
 #include <iterator>
 
@@ -161,13 +163,31 @@ void HealthReporter::notify_systemd(quadnav_msg_HealthState state, const std::st
 }
 
 void HealthReporter::loop() {
+  // systemd's watchdog (WatchdogSec 2-10 s in deploy/systemd) is fed at least four times in
+  // its period, whatever health_period_ms says (up to 10 s): between two samples the feed
+  // only checks that no main loop has stalled
+  uint64_t watchdog_usec = 0;
+  std::chrono::milliseconds wake = period_;
+  if (sd_watchdog_enabled(0, &watchdog_usec) > 0) {
+    const auto quarter = std::chrono::milliseconds(watchdog_usec / 4000);
+    wake = std::clamp(quarter, std::chrono::milliseconds(1), period_);
+  }
+  auto next_sample = std::chrono::steady_clock::now() + period_;
   std::unique_lock lock(mutex_);
   while (!stop_) {
-    cv_.wait_for(lock, period_, [this] { return stop_; });
+    cv_.wait_for(lock, wake, [this] { return stop_; });
     if (stop_) break;
-    lock.unlock();
-    publish();
-    lock.lock();
+    if (std::chrono::steady_clock::now() >= next_sample) {
+      next_sample = std::chrono::steady_clock::now() + period_;
+      lock.unlock();
+      publish();
+      lock.lock();
+      continue;
+    }
+    int64_t age_ns = 0;
+    if (serving(state_.load()) && stalled_loop(Clock::steady_ns(), &age_ns) == nullptr) {
+      sd_notify(0, "WATCHDOG=1");
+    }
   }
 }
 

@@ -8,10 +8,12 @@
 #include <sys/un.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <optional>
 
 #include "test_support.hpp"
 
@@ -97,6 +99,46 @@ TEST(Systemd, UnitsInstallAndVerifyWithoutWarnings) {
   EXPECT_NE(out.find("/nonexistent/perception_service is missing"), std::string::npos) << out;
 }
 
+// what a robot computer needs written for it: absolute paths however the folders were given
+// (systemd refuses a relative ExecStart), the interface facing the robot's LAN (Cyclone fails
+// on an eth0 the host does not have), and units that keep retrying while the network comes up
+TEST(Systemd, RelativeFoldersAndTheInterfaceAreWrittenAsTheUnitsNeedThem) {
+  testing::TempDir dir;
+  const fs::path bindir = fs::path(SIM_SERVICE_EXE).parent_path();
+  const fs::path relative_bin = fs::relative(bindir, dir.path());
+  std::string out;
+  ASSERT_EQ(testing::run_command(
+                {"/bin/sh", "-c",
+                 "cd '" + dir.path().string() + "' && '" + std::string(QUADNAV_SOURCE_DIR) +
+                     "/deploy/systemd/install' --bindir '" + relative_bin.string() +
+                     "' --unitdir units --etcdir etc --no-reload --interface lo"},
+                &out),
+            0)
+      << out;
+  const std::string unit = testing::read_text(dir.path() / "units" / "quadnav-controller.service");
+  EXPECT_NE(unit.find("ExecStart=" + fs::weakly_canonical(bindir).string()), std::string::npos)
+      << unit;
+  EXPECT_NE(unit.find("--config " + dir.path().string() + "/etc/controller.yaml"),
+            std::string::npos)
+      << unit;
+  EXPECT_NE(unit.find("StartLimitIntervalSec=0"), std::string::npos) << unit;
+  const fs::path env = dir.path() / "etc" / "quadnav.env";
+  EXPECT_NE(testing::read_text(env).find("\nQUADNAV_DDS_INTERFACE=lo\n"), std::string::npos)
+      << testing::read_text(env);
+  // a rerun keeps quadnav.env but sets the interface it is given, once
+  ASSERT_EQ(testing::run_command(
+                {std::string(QUADNAV_SOURCE_DIR) + "/deploy/systemd/install", "--bindir",
+                 bindir.string(), "--unitdir", (dir.path() / "units").string(), "--etcdir",
+                 (dir.path() / "etc").string(), "--no-reload", "--interface", "eth7"},
+                &out),
+            0)
+      << out;
+  EXPECT_NE(out.find("no network interface 'eth7'"), std::string::npos) << out;
+  const std::string text = testing::read_text(env);
+  EXPECT_NE(text.find("\nQUADNAV_DDS_INTERFACE=eth7\n"), std::string::npos) << text;
+  EXPECT_EQ(text.find("QUADNAV_DDS_INTERFACE=lo"), std::string::npos) << text;
+}
+
 TEST(Systemd, AServiceNotifiesReadyAndFeedsTheWatchdog) {
   testing::TempDir dir;
   const fs::path sock_path = dir.path() / "notify.sock";
@@ -128,6 +170,49 @@ TEST(Systemd, AServiceNotifiesReadyAndFeedsTheWatchdog) {
   close(sock);
   EXPECT_TRUE(ready) << "no READY=1 from controller_service";
   EXPECT_GE(watchdogs, 2) << "the watchdog was not fed";
+}
+
+// health_period_ms may be up to 10 s, the units' WatchdogSec is 2-10 s: the watchdog is fed
+// at a quarter of its period between two health samples (before, only with each sample, and
+// systemd killed a controller whose samples were 5 s apart 2 s after it started)
+TEST(Systemd, TheWatchdogIsFedInItsPeriodWhateverTheHealthPeriod) {
+  testing::TempDir dir;
+  const fs::path sock_path = dir.path() / "notify.sock";
+  const int sock = socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  ASSERT_GE(sock, 0);
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  std::strncpy(addr.sun_path, sock_path.c_str(), sizeof(addr.sun_path) - 1);
+  ASSERT_EQ(bind(sock, reinterpret_cast<const sockaddr*>(&addr), sizeof addr), 0);
+  timeval tv{0, 100000};
+  setsockopt(sock, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  const auto config = dir.path() / "controller.yaml";
+  std::ofstream(config) << "health_period_ms: 5000\n";
+  testing::ChildProcess service(
+      {CONTROLLER_SERVICE_EXE, "--domain", std::to_string(testing::domains::kSystemdSlowHealth),
+       "--dds-config", "loopback", "--config", config.string()},
+      {{"NOTIFY_SOCKET", sock_path.string()}, {"WATCHDOG_USEC", "1000000"}},
+      (dir.path() / "controller.log").string());
+  std::optional<std::chrono::steady_clock::time_point> ready;
+  int watchdogs = 0;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  char buf[512];
+  // the 3 s after READY=1: no health sample falls due in them, and a 1 s watchdog expires
+  // three times over
+  while (std::chrono::steady_clock::now() < deadline &&
+         (!ready || std::chrono::steady_clock::now() < *ready + std::chrono::seconds(3))) {
+    const ssize_t n = recv(sock, buf, sizeof buf - 1, 0);
+    if (n <= 0) continue;
+    buf[n] = '\0';
+    const std::string text(buf);
+    if (!ready && text.find("READY=1") != std::string::npos)
+      ready = std::chrono::steady_clock::now();
+    if (ready) watchdogs += text.find("WATCHDOG=1") != std::string::npos ? 1 : 0;
+  }
+  close(sock);
+  ASSERT_TRUE(ready) << "no READY=1 from controller_service";
+  // 12 feeds at 250 ms; 4 leave room for a loaded machine and still beat every second
+  EXPECT_GE(watchdogs, 4) << "the watchdog was not fed between the health samples";
 }
 
 // a main loop that stalls while the health thread runs: the watchdog is no longer fed, so

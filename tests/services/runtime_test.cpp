@@ -118,6 +118,51 @@ TEST(DdsConfig, ResolutionOrderAndErrors) {
   EXPECT_EQ(resolve_dds_config(""), loopback_dds_config());
 }
 
+// deploy/systemd's quadnav.env documents CYCLONEDDS_URI=file://lan.xml,file://shm.xml: a list
+// Cyclone merges, later files over earlier ones. Each file is read and checked, not the whole
+// list taken for one path.
+TEST(DdsConfig, AListOfFilesIsReadFileByFile) {
+  testing::TempDir dir;
+  const std::string lan = (dir.path() / "lan.xml").string();
+  const std::string extra = (dir.path() / "extra.xml").string();
+  std::ofstream(lan)
+      << "<CycloneDDS><Domain><General><Interfaces/></General></Domain></CycloneDDS>";
+  std::ofstream(extra) << "<CycloneDDS><Domain><Tracing><Verbosity>warning</Verbosity></Tracing>"
+                          "</Domain></CycloneDDS>";
+  const std::string both = "file://" + lan + ",file://" + extra;
+  setenv("CYCLONEDDS_URI", both.c_str(), 1);
+  const std::string merged = resolve_dds_config("");
+  unsetenv("CYCLONEDDS_URI");
+  EXPECT_THAT(merged, HasSubstr("<Interfaces/></General></Domain></CycloneDDS>,<CycloneDDS>"));
+  EXPECT_THAT(merged, HasSubstr("<Verbosity>warning</Verbosity>"));
+  EXPECT_EQ(resolve_dds_config(lan + ", " + extra), merged);  // --dds-config takes a list too
+
+  try {
+    resolve_dds_config(lan + ",/nonexistent/second.xml");
+    FAIL() << "a missing second file must throw";
+  } catch (const std::runtime_error& e) {
+    EXPECT_THAT(e.what(), HasSubstr("/nonexistent/second.xml: DDS config file not found"));
+  }
+  try {
+    resolve_dds_config(lan + ",");
+    FAIL() << "an empty entry must throw";
+  } catch (const std::runtime_error& e) {
+    EXPECT_THAT(e.what(), HasSubstr("an empty entry in the list of DDS config files"));
+  }
+  // shared memory turned on by a later file of the list is seen as in a single file
+  const std::string shm = (dir.path() / "shm.xml").string();
+  std::ofstream(shm) << "<CycloneDDS><Domain><SharedMemory><Enable>true</Enable></SharedMemory>"
+                        "</Domain></CycloneDDS>";
+  if (!roudi_running()) {
+    try {
+      resolve_dds_config(lan + "," + shm);
+      FAIL() << "shared memory without RouDi must throw";
+    } catch (const std::runtime_error& e) {
+      EXPECT_THAT(e.what(), HasSubstr("RouDi"));
+    }
+  }
+}
+
 // a body that reads one key and counts how far the frame got
 class CountingBody final : public ServiceBody {
  public:

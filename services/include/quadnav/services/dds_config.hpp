@@ -6,10 +6,12 @@
 namespace quadnav::services {
 
 /// The Cyclone configuration for a process, in order of precedence:
-///   1. `flag_value` (--dds-config): a file path, "loopback" for the built-in loopback-only
+///   1. `flag_value` (--dds-config): a file path (or a comma-separated list of them, merged
+///      later over earlier, as Cyclone merges lists), "loopback" for the built-in loopback-only
 ///      configuration, "shm" for it with iceoryx shared memory (deploy/cyclonedds/shm.xml), or
 ///      "env" to defer to CYCLONEDDS_URI;
-///   2. the CYCLONEDDS_URI environment variable, when set (file:// paths are checked);
+///   2. the CYCLONEDDS_URI environment variable, when set (XML, or file:// paths and plain
+///      paths, one or a comma-separated list; each file is checked);
 ///   3. the built-in loopback configuration, so nothing leaves this machine by accident.
 /// Returns the XML (or Cyclone URI list) to hand to dds_create_domain. Throws
 /// std::runtime_error naming the file when a configuration file is missing or unreadable, and
