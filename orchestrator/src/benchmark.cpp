@@ -861,9 +861,10 @@ records::EpisodeRecord run_episode(WorkerSet& w, EpisodeIo& io, const EpisodeJob
       if (falls > 0) {
         outcome = "crash";
         rec.set_reason("fell");
-      } else if ((xy - goal).norm() <= kBenchSuccessRadiusM) {
+      } else if (job.scene_type.straight ? walked_the_path(xy, goal)
+                                         : (xy - goal).norm() <= kBenchSuccessRadiusM) {
         outcome = "success";
-        rec.set_reason("reached the goal");
+        rec.set_reason(job.scene_type.straight ? "walked the whole path" : "reached the goal");
       } else if (!stuck_reason.empty()) {
         outcome = "crash";
         rec.set_reason(stuck_reason);

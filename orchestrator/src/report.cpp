@@ -159,18 +159,19 @@ std::vector<std::string> scene_order(const PaperTable& table, const Results& res
   return out;
 }
 
-// one measured cell: "0.62 ± 0.08", then " (0.65)" with the paper's value when the table has any.
+// one measured cell: "0.62 [0.54, 0.69]", then " (0.65)" with the paper's value when the table
+// has any. The interval's ends, not "± half its width": Wilson intervals are not symmetric
+// (9 of 10 is [0.60, 0.98]), and those held inside [0, 1] or above 0 are cut on one side.
 // Collisions per step take three decimals: at two, 0.032 and 0.028 both read 0.03
 std::string cell_text(const CellMetrics* cell, Metric metric, bool with_paper, double paper) {
   const int digits = metric == Metric::kCollisions ? 3 : 2;
   std::string out = "not run";
   if (cell != nullptr) {
     const Interval& i = metric_of(*cell, metric);
-    const double half = (i.hi - i.lo) / 2.0;
     if (!std::isfinite(i.value))
       out = "n/a";
-    else if (std::isfinite(half))
-      out = fmt::format("{:.{}f} ± {:.{}f}", i.value, digits, half, digits);
+    else if (std::isfinite(i.lo) && std::isfinite(i.hi))
+      out = fmt::format("{:.{}f} [{:.{}f}, {:.{}f}]", i.value, digits, i.lo, digits, i.hi, digits);
     else
       out = fmt::format("{:.{}f}", i.value, digits);
   }
@@ -216,11 +217,11 @@ std::string table_markdown(const PaperTable& table, const Results& results) {
   }
 
   out += with_paper
-             ? "\nEach cell: this run's value ± half the 95% confidence interval, the paper's "
+             ? "\nEach cell: this run's value [its 95% confidence interval], the paper's "
                "value in parentheses. The paper counts collision points per step, quadnav the "
                "starts of contact per step (docs/benchmark.md), so only the collisions' trends "
                "compare with the paper's.\n"
-             : "\nEach cell: this run's value ± half the 95% confidence interval.\n";
+             : "\nEach cell: this run's value [its 95% confidence interval].\n";
   out +=
       "Success and crash rates are fractions of the episodes run, with Wilson intervals; SPL is "
       "the mean over episodes (normal approximation, held inside [0, 1]); Collisions are "
@@ -265,7 +266,10 @@ std::string metric_label(Metric metric) {
 // returns the file name written
 std::string write_metrics_plot(const PaperTable& table, const Results& results,
                                const fs::path& dir) {
-  std::vector<Metric> metrics{Metric::kSuccess, Metric::kSpl};
+  // SPL for static targets only, as the paper gives it: a target that moves (table3) leaves
+  // SPL measured against the first target's way, and table4's straight path has no way to choose
+  std::vector<Metric> metrics{Metric::kSuccess};
+  if (table.suite != "table3" && table.suite != "table4") metrics.push_back(Metric::kSpl);
   if (table.suite == "table3") metrics.push_back(Metric::kCrashRate);
   const std::vector<std::string> policies = policy_order(table, results);
   const std::vector<std::string> scenes = scene_order(table, results);

@@ -6,6 +6,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <queue>
 #include <stdexcept>
 #include <string>
@@ -222,6 +223,78 @@ std::optional<GridPath> OccupancyGrid::shortest_path(const Eigen::Vector2d& star
     path.length_m += (path.waypoints_m[i] - path.waypoints_m[i - 1]).norm();
   }
   return path;
+}
+
+bool OccupancyGrid::line_of_sight(const Eigen::Vector2d& a_m, const Eigen::Vector2d& b_m) const {
+  const std::optional<Eigen::Vector2i> from = cell_at(a_m);
+  const std::optional<Eigen::Vector2i> to = cell_at(b_m);
+  if (!from || !to || !free_cell(*from)) return false;
+  // the cells the segment crosses, in order (Amanatides and Woo's traversal), in cell units
+  const Eigen::Vector2d u = (a_m - origin_m_) / resolution_m_;
+  const Eigen::Vector2d d = (b_m - a_m) / resolution_m_;
+  Eigen::Vector2i cell = *from;
+  const Eigen::Vector2i step(d.x() > 0.0 ? 1 : (d.x() < 0.0 ? -1 : 0),
+                             d.y() > 0.0 ? 1 : (d.y() < 0.0 ? -1 : 0));
+  // the segment's parameter t (0 at a, 1 at b) where it crosses the next column / row line
+  const auto first_crossing = [](double at, double delta, int sign) {
+    if (sign == 0) return kInfinity;
+    const double line = sign > 0 ? std::floor(at) + 1.0 : std::floor(at);
+    return (line - at) / delta;
+  };
+  double t_x = first_crossing(u.x(), d.x(), step.x());
+  double t_y = first_crossing(u.y(), d.y(), step.y());
+  const double dt_x = step.x() != 0 ? 1.0 / std::abs(d.x()) : kInfinity;
+  const double dt_y = step.y() != 0 ? 1.0 / std::abs(d.y()) : kInfinity;
+  constexpr double kCornerTolerance = 1e-9;
+  // rounding cannot make the walk run on: it crosses at most this many lines
+  const int most_steps = std::abs(to->x() - from->x()) + std::abs(to->y() - from->y()) + 2;
+  for (int steps = 0; cell != *to; ++steps) {
+    if (steps > most_steps) return false;
+    if (t_x < t_y - kCornerTolerance) {
+      cell.x() += step.x();
+      t_x += dt_x;
+    } else if (t_y < t_x - kCornerTolerance) {
+      cell.y() += step.y();
+      t_y += dt_y;
+    } else {  // through a corner: the cells on both sides of it as well
+      if (!free_cell({cell.x() + step.x(), cell.y()}) ||
+          !free_cell({cell.x(), cell.y() + step.y()})) {
+        return false;
+      }
+      cell += step;
+      t_x += dt_x;
+      t_y += dt_y;
+    }
+    if (!free_cell(cell)) return false;
+  }
+  return true;
+}
+
+GridPath OccupancyGrid::straightened(const GridPath& path) const {
+  if (path.waypoints_m.size() <= 2) return path;
+  // the route a cell at a time: a corner alone as the place to turn would keep a 45 degree
+  // run whole where the shortest way leaves it part way
+  std::vector<Eigen::Vector2d> w{path.waypoints_m.front()};
+  for (size_t i = 1; i < path.waypoints_m.size(); ++i) {
+    const Eigen::Vector2d& a = path.waypoints_m[i - 1];
+    const Eigen::Vector2d& b = path.waypoints_m[i];
+    const int pieces = std::max(1, static_cast<int>(std::ceil((b - a).norm() / resolution_m_)));
+    for (int k = 1; k < pieces; ++k) w.push_back(a + (b - a) * (static_cast<double>(k) / pieces));
+    w.push_back(b);
+  }
+  GridPath out;
+  out.waypoints_m.push_back(w.front());
+  size_t kept = 0;
+  while (kept + 1 < w.size()) {
+    size_t next = kept + 1;
+    while (next + 1 < w.size() && line_of_sight(w[kept], w[next + 1])) ++next;
+    out.waypoints_m.push_back(w[next]);
+    kept = next;
+  }
+  for (size_t i = 1; i < out.waypoints_m.size(); ++i) {
+    out.length_m += (out.waypoints_m[i] - out.waypoints_m[i - 1]).norm();
+  }
+  return out;
 }
 
 GeodesicField OccupancyGrid::geodesic_field(const Eigen::Vector2d& goal_m) const {

@@ -738,10 +738,13 @@ std::optional<Scene> try_populate(SceneRng& rng, const Furnished& furnished,
   // to two metres longer than routes robots took, whose SPL then read as 1. Only what is
   // stored changes: where things stand is decided on the grid above, as before, and the
   // people still cross the path they were placed by, so dynamic scenes stay the same too.
+  // Pulled straight on its grid: the grid's route zigzags at up to 8.2% over what a robot
+  // walks (episode revision 7).
+  const OccupancyGrid walk_grid(scene, scene.robot_radius_m, kRobotClearanceM, kRobotWalkOverM);
   const std::optional<GridPath> walkable =
-      OccupancyGrid(scene, scene.robot_radius_m, kRobotClearanceM, kRobotWalkOverM)
-          .shortest_path(ends->start_m.head<2>(), ends->goal_m);
-  const GridPath& shortest = walkable ? *walkable : *path;
+      walk_grid.shortest_path(ends->start_m.head<2>(), ends->goal_m);
+  const GridPath shortest =
+      walkable ? walk_grid.straightened(*walkable) : OccupancyGrid(scene).straightened(*path);
   scene.geodesic_m = stored(shortest.length_m);
   scene.shortest_path_m = stored(shortest.waypoints_m);
 

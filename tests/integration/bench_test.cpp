@@ -362,7 +362,7 @@ TEST(Bench, BadInputIsRefusedAndKeepsWhatIsRecorded) {
   EXPECT_EQ(testing::read_text(stale / "suite.txt"), before_revision);
   // one run with the sims' actuation delay at 0: a rerun must ask for 0 too
   const std::string serial =
-      "table2\nscenes: seeds 2000 2001 2002 2003 2004\nepisode revision: 6\n"  // kEpisodeRevision
+      "table2\nscenes: seeds 2000 2001 2002 2003 2004\nepisode revision: 7\n"  // kEpisodeRevision
       "actuation delay ticks: 0\n";
   const fs::path delayed = folder_with("delayed", "table2", serial);
   EXPECT_EQ(
@@ -382,7 +382,7 @@ TEST(Bench, BadInputIsRefusedAndKeepsWhatIsRecorded) {
   // one run with perception's nav_unstick hold: a rerun must ask for hold too (a folder
   // written before the option holds off, the policy's own commands)
   const std::string held =
-      "table2\nscenes: seeds 2000 2001 2002 2003 2004\nepisode revision: 6\n"
+      "table2\nscenes: seeds 2000 2001 2002 2003 2004\nepisode revision: 7\n"  // kEpisodeRevision
       "actuation delay ticks: 1\nnav unstick: hold\n";
   const fs::path holding = folder_with("holding", "table2", held);
   EXPECT_EQ(

@@ -26,6 +26,7 @@ namespace fs = std::filesystem;
 using quadnav::testing::read_text;
 using quadnav::testing::TempDir;
 using ::testing::HasSubstr;
+using ::testing::MatchesRegex;
 using ::testing::Not;
 
 records::EpisodeRecord episode(const std::string& policy, const std::string& scene_type,
@@ -533,7 +534,9 @@ TEST(WriteReport, Table2FilesAndPaperNumbers) {
   const std::vector<std::string> cells = cells_of(ours_static);
   ASSERT_EQ(cells.size(), 5u) << ours_static;
   EXPECT_THAT(cells[2], HasSubstr("(0.65)"));  // SPL
-  EXPECT_THAT(cells[2], HasSubstr(" ± "));
+  // the interval's ends, as Wilson intervals are not symmetric
+  EXPECT_THAT(cells[2], MatchesRegex("[0-9][.][0-9]{2} [[][0-9][.][0-9]{2}, [0-9][.][0-9]{2}[]] "
+                                     "[(]0[.]65[)]"));
   EXPECT_THAT(cells[3], HasSubstr("(0.72)"));  // Success
   EXPECT_THAT(cells[4], HasSubstr("(0.35)"));  // Collisions
   EXPECT_THAT(line_starting(md, "| dynamic | base-nav |"), HasSubstr("(0.26)"));

@@ -107,6 +107,21 @@ TEST(Suites, Table4WalksTheStraightPathWithEachSnapshot) {
   }
 }
 
+// table4 succeeds at the end of the path, not at the edge of the success circle a metre
+// before it, where the objects of the last metre would go unmet
+TEST(Suites, Table4SucceedsOnlyPastThePathsEnd) {
+  const SuiteSpec s = suite_named("table4", "/models");
+  const EpisodeJob job = suite_jobs(s, 1, {2000}, {}).front();
+  const Eigen::Vector2d goal = job.scene.goal_m;
+  ASSERT_NEAR(goal.x(), 5.0, 1e-9);
+  double last_object_x = 0.0;
+  for (const auto& o : job.scene.objects) last_object_x = std::max(last_object_x, o.position_m.x());
+  EXPECT_FALSE(walked_the_path({goal.x() - kBenchSuccessRadiusM + 0.01, 0.0}, goal));
+  EXPECT_FALSE(walked_the_path({last_object_x, 0.0}, goal));
+  EXPECT_TRUE(walked_the_path({goal.x() + 0.01, 0.3}, goal));
+  EXPECT_FALSE(walked_the_path({goal.x() + 0.01, 1.2}, goal));  // off the line
+}
+
 // episode i is the same task with the same noise seed for every policy and every run length,
 // so a longer run extends a shorter one and policies compare task by task
 TEST(Suites, EpisodeNumbersAndKeysDoNotDependOnTheRunsLength) {

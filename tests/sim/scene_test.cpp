@@ -117,9 +117,10 @@ TEST(SceneGenerator, ScenesArePinnedAcrossMachines) {
   // change here changes every scene, so update the hashes only for a deliberate change
   const std::string still = scene_to_yaml(generate_scene(options_for(kTrainSeeds[0])));
   const std::string dynamic = scene_to_yaml(generate_scene(options_for(kTrainSeeds[0], true)));
-  // (2026-12-24: the stored shortest path walks over the small objects and under desk tops)
-  EXPECT_EQ(fnv1a(still), 15048652325153679358u);
-  EXPECT_EQ(fnv1a(dynamic), 95558962439023603u);
+  // (2026-12-24: the stored shortest path walks over the small objects and under desk tops;
+  // 2026-12-25: pulled straight)
+  EXPECT_EQ(fnv1a(still), 17219416702868915599u);
+  EXPECT_EQ(fnv1a(dynamic), 8656877215724741472u);
 }
 
 TEST(SceneGenerator, StraightPathScenesArePinnedAcrossMachines) {
@@ -165,8 +166,16 @@ void expect_valid_scene(const Scene& scene) {
   const OccupancyGrid walkable(scene, scene.robot_radius_m, kRobotClearanceM, kRobotWalkOverM);
   const std::optional<GridPath> path = walkable.shortest_path(start, scene.goal_m);
   ASSERT_TRUE(path.has_value());
-  EXPECT_NEAR(path->length_m, scene.geodesic_m, 1e-3);
-  // (paths of equal grid cost may differ a little in length between their corners)
+  // that path pulled straight: never longer than the grid's route, never shorter than the
+  // straight line
+  const GridPath pulled = walkable.straightened(*path);
+  EXPECT_NEAR(pulled.length_m, scene.geodesic_m, 1e-3);
+  for (size_t i = 1; i < pulled.waypoints_m.size(); ++i) {
+    EXPECT_TRUE(walkable.line_of_sight(pulled.waypoints_m[i - 1], pulled.waypoints_m[i]))
+        << "leg " << i << " crosses a blocked cell";
+  }
+  EXPECT_LE(scene.geodesic_m, path->length_m + 1e-3);
+  EXPECT_GE(scene.geodesic_m, euclidean_m - 1e-4);  // stored to 0.1 mm
   EXPECT_LE(scene.geodesic_m, around->length_m * 1.005 + 1e-3);
   ASSERT_GE(scene.shortest_path_m.size(), 2u);
   EXPECT_EQ(scene.shortest_path_m.front(), start);
@@ -387,8 +396,8 @@ TEST(SceneTasks, TaskScenesArePinnedAcrossMachines) {
   // as ScenesArePinnedAcrossMachines, for a task's own stream in the seed's rooms
   const std::string still = scene_to_yaml(generate_scene(task_options(kTrainSeeds[0], 1)));
   const std::string dynamic = scene_to_yaml(generate_scene(task_options(kTrainSeeds[0], 1, true)));
-  EXPECT_EQ(fnv1a(still), 14978853925431324992u);
-  EXPECT_EQ(fnv1a(dynamic), 10532478168695925253u);
+  EXPECT_EQ(fnv1a(still), 3356136714980044063u);
+  EXPECT_EQ(fnv1a(dynamic), 10169112776145573560u);
 }
 
 TEST(SceneTasks, TasksGiveValidEpisodes) {
@@ -543,6 +552,37 @@ TEST(OccupancyGrid, ShortestPathThroughADoorway) {
   const double nearby_m = field.distance_m(start + Eigen::Vector2d(0.01, 0.02));
   EXPECT_NEAR(nearby_m, path->length_m, scene.grid_resolution_m);
   EXPECT_EQ(field.distance_m({3.0, 1.0}), std::numeric_limits<double>::infinity());  // the wall
+}
+
+// SPL's shortest path: the grid's zigzag pulled straight through the doorway
+TEST(OccupancyGrid, APathPulledStraightCutsTheGridsZigzag) {
+  const Scene scene = doorway_scene();
+  const OccupancyGrid grid(scene);
+  const Eigen::Vector2d start(1.025, 1.025), goal(4.975, 1.025);
+  const std::optional<GridPath> path = grid.shortest_path(start, goal);
+  ASSERT_TRUE(path.has_value());
+  const GridPath pulled = grid.straightened(*path);
+  EXPECT_EQ(pulled.waypoints_m.front(), start);
+  EXPECT_EQ(pulled.waypoints_m.back(), goal);
+  EXPECT_LT(pulled.waypoints_m.size(), path->waypoints_m.size());
+  for (size_t i = 1; i < pulled.waypoints_m.size(); ++i) {
+    EXPECT_TRUE(grid.line_of_sight(pulled.waypoints_m[i - 1], pulled.waypoints_m[i])) << i;
+  }
+  // no shorter than the taut string over the inflated wall's end (its top at y = 2.68, x = 3),
+  // and clearly shorter than the octile route (5.36 m)
+  const double taut_m = 2.0 * std::hypot(3.0 - 1.025, 2.68 - 1.025);
+  EXPECT_GE(pulled.length_m, taut_m - 1e-9);
+  EXPECT_LT(pulled.length_m, path->length_m - 0.08);
+  EXPECT_LT(pulled.length_m, taut_m + 0.15);
+  // through the wall there is no line of sight, along the open floor there is
+  EXPECT_FALSE(grid.line_of_sight(start, goal));
+  EXPECT_TRUE(grid.line_of_sight(start, {2.5, 3.5}));
+  EXPECT_FALSE(grid.line_of_sight(start, {-1.0, 1.0}));  // off the grid
+  // a path of its two ends alone is kept as it is
+  GridPath two;
+  two.waypoints_m = {start, {2.0, 1.025}};
+  two.length_m = 0.975;
+  EXPECT_EQ(grid.straightened(two).waypoints_m, two.waypoints_m);
 }
 
 TEST(OccupancyGrid, ClosedDoorwayMeansUnreachable) {

@@ -4,6 +4,7 @@
 // domain), recorded episode by episode so that a rerun resumes and a dead worker loses nothing.
 
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <deque>
 #include <filesystem>
@@ -164,10 +165,17 @@ std::string episode_key(const EpisodeJob& j);
 /// scenes, the controller, the services' timing, the shipped models), so that a rerun on a folder
 /// recorded before it is refused instead of mixing two versions' results. docs/benchmark.md
 /// lists each revision.
-inline constexpr int kEpisodeRevision = 6;
+inline constexpr int kEpisodeRevision = 7;
 
 /// Success: within 2 x 0.4875 m of the goal (Ren et al. 2023, section 5.1.3).
 inline constexpr double kBenchSuccessRadiusM = 2 * 0.4875;
+
+/// Success on Table 4's straight path: the trunk has crossed the path's end (the goal), within
+/// the success radius of the line. The radius alone ended the walk about a metre short, before
+/// the objects on the path's last metre (they lie up to 0.3 m before its end).
+inline bool walked_the_path(const Eigen::Vector2d& xy, const Eigen::Vector2d& goal) {
+  return xy.x() >= goal.x() && std::abs(xy.y() - goal.y()) <= kBenchSuccessRadiusM;
+}
 
 /// Ends an episode whose robot has stopped against something: after the first 20 s, under
 /// 0.15 m travelled in the last 15 s of sim time with a collision in that window (a contact's

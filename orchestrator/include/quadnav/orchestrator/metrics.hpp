@@ -13,8 +13,8 @@
 
 namespace quadnav::orchestrator {
 
-/// EpisodeRecord::outcome values the metrics read. Any other outcome (a timeout, a fall) is an
-/// episode that ran and neither succeeded nor crashed.
+/// EpisodeRecord::outcome values the metrics read. Any other outcome (a timeout) is an episode
+/// that ran and neither succeeded nor crashed; the bench records a fall as a crash.
 inline constexpr std::string_view kOutcomeSuccess = "success";
 inline constexpr std::string_view kOutcomeCrash = "crash";
 /// The orchestrator could not run the episode (a service died, a scene would not load): it says

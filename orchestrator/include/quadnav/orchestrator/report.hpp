@@ -59,7 +59,7 @@ struct PaperTable {
 
 /// The paper's tables (Ren et al. 2023): Table 2 (static targets), Table 3 (dynamic targets),
 /// Table 4 (foothold policy trained on n samples) and the Fig. 7 camera ablation, which has no
-/// numbers. Table 4's n = 900 row is NaN: our copy of the paper does not give it.
+/// numbers.
 const std::vector<PaperTable>& paper_tables();
 
 /// The table of `suite`, or nullptr for a suite the paper has no table for.

@@ -82,6 +82,18 @@ class OccupancyGrid final {
   std::optional<GridPath> shortest_path(const Eigen::Vector2d& start_m,
                                         const Eigen::Vector2d& goal_m) const;
 
+  /// `path` (one of shortest_path's) pulled straight: from each waypoint kept, the farthest
+  /// later waypoint in line of sight is the next one kept. The grid's 8-connected route
+  /// zigzags through the open at up to 8.2% over the Euclidean length; pulled straight, it is
+  /// within a few tenths of a percent of the shortest route through the same gaps, and is
+  /// what SPL's shortest path should be (a robot walks straight, not along grid directions).
+  GridPath straightened(const GridPath& path) const;
+
+  /// True when every cell the segment from `a_m` to `b_m` passes through is free; at a cell
+  /// corner it passes exactly, both cells beside it must be free too (no corner cut, as in the
+  /// searches).
+  bool line_of_sight(const Eigen::Vector2d& a_m, const Eigen::Vector2d& b_m) const;
+
   /// The geodesic distance from every cell to `goal_m`; see GeodesicField.
   GeodesicField geodesic_field(const Eigen::Vector2d& goal_m) const;
 

@@ -69,7 +69,8 @@ uint64_t task_stream_seed(uint64_t seed, uint32_t task);
 /// Start and goal are 3-7 m apart (Euclidean), free for the robot (the start for any heading),
 /// and the goal is reachable around everything but what can be stepped on; geodesic_m and
 /// shortest_path_m are the shortest path on the grid the robot walks on (under desk tops, over
-/// the small objects: kRobotClearanceM, kRobotWalkOverM), which SPL measures against. In
+/// the small objects: kRobotClearanceM, kRobotWalkOverM), pulled straight
+/// (OccupancyGrid::straightened), which SPL measures against. In
 /// dynamic mode, 1-2 people walk back and forth across the start-goal path.
 ///
 /// The result depends only on `options`, identically across machines and standard libraries
