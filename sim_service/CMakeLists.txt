@@ -35,6 +35,10 @@ add_library(quadnav_sim STATIC
   src/sim_config.cpp
   src/sim_world.cpp)
 target_include_directories(quadnav_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+# scenes are the same bytes on every machine only without fused multiply-adds, which GCC
+# contracts by default where the target has them (aarch64, x86-64 with -mfma)
+set_source_files_properties(src/occupancy.cpp src/scene_generator.cpp
+  PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 target_link_libraries(quadnav_sim
   PUBLIC quadnav_sim_io quadnav_services Eigen3::Eigen quadnav_bullet
   PRIVATE embree PNG::PNG quadnav_options)

@@ -36,19 +36,35 @@ std::string read_config_file(const std::string& path, const std::string& what) {
   return text.str();
 }
 
-// a configuration (XML, or a list of files and fragments) that turns shared memory on
-bool enables_shared_memory(const std::string& config) {
-  const auto at = config.find("<SharedMemory>");
-  if (at == std::string::npos) return false;
-  const auto end = config.find("</SharedMemory>", at);
-  const std::string block = config.substr(at, end == std::string::npos ? end : end - at);
-  const auto enable = block.find("<Enable>");
-  return enable != std::string::npos && block.compare(enable + 8, 4, "true") == 0;
+// a configuration (XML, or a list of documents Cyclone merges) that turns shared memory on:
+// the last <Enable> of a <SharedMemory> block outside comments decides, as a later part of a
+// list overrides an earlier one
+bool enables_shared_memory(const std::string& with_comments) {
+  std::string config;
+  for (std::string::size_type from = 0; from < with_comments.size();) {
+    const auto open = with_comments.find("<!--", from);
+    config.append(with_comments, from, open == std::string::npos ? open : open - from);
+    if (open == std::string::npos) break;
+    const auto close = with_comments.find("-->", open + 4);
+    if (close == std::string::npos) break;
+    from = close + 3;
+  }
+  bool enabled = false;
+  for (auto at = config.find("<SharedMemory>"); at != std::string::npos;
+       at = config.find("<SharedMemory>", at + 1)) {
+    const auto end = config.find("</SharedMemory>", at);
+    const std::string block = config.substr(at, end == std::string::npos ? end : end - at);
+    const auto enable = block.find("<Enable>");
+    if (enable == std::string::npos) continue;
+    const auto value = block.find_first_not_of(" \t\r\n", enable + 8);
+    enabled = value != std::string::npos && block.compare(value, 4, "true") == 0;
+  }
+  return enabled;
 }
 
 std::string checked(std::string config, const std::string& what) {
   if (enables_shared_memory(config) && !roudi_running()) {
-    throw std::runtime_error(
+    throw DdsUnavailable(
         what +
         " enables shared memory, but iceoryx's RouDi daemon is not running on this host: "
         "start `iox-roudi` (apt package iceoryx) first, or use --dds-config loopback");

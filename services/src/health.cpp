@@ -165,26 +165,32 @@ void HealthReporter::notify_systemd(quadnav_msg_HealthState state, const std::st
 void HealthReporter::loop() {
   // systemd's watchdog (WatchdogSec 2-10 s in deploy/systemd) is fed at least four times in
   // its period, whatever health_period_ms says (up to 10 s): between two samples the feed
-  // only checks that no main loop has stalled
+  // only checks that no main loop has stalled, and a stall it is first to see is published
+  // at once, so the Health topic and systemd's STATUS say why before the watchdog kills
+  using SteadyClock = std::chrono::steady_clock;
   uint64_t watchdog_usec = 0;
   std::chrono::milliseconds wake = period_;
   if (sd_watchdog_enabled(0, &watchdog_usec) > 0) {
     const auto quarter = std::chrono::milliseconds(watchdog_usec / 4000);
     wake = std::clamp(quarter, std::chrono::milliseconds(1), period_);
   }
-  auto next_sample = std::chrono::steady_clock::now() + period_;
+  auto next_sample = SteadyClock::now() + period_;
   std::unique_lock lock(mutex_);
   while (!stop_) {
-    cv_.wait_for(lock, wake, [this] { return stop_; });
+    cv_.wait_until(lock, std::min(SteadyClock::now() + wake, next_sample),
+                   [this] { return stop_; });
     if (stop_) break;
-    if (std::chrono::steady_clock::now() >= next_sample) {
-      next_sample = std::chrono::steady_clock::now() + period_;
+    int64_t age_ns = 0;
+    const bool due = SteadyClock::now() >= next_sample;
+    const bool newly_stalled = !due && serving(state_.load()) && stalled_.empty() &&
+                               stalled_loop(Clock::steady_ns(), &age_ns) != nullptr;
+    if (due || newly_stalled) {
+      next_sample = SteadyClock::now() + period_;
       lock.unlock();
       publish();
       lock.lock();
       continue;
     }
-    int64_t age_ns = 0;
     if (serving(state_.load()) && stalled_loop(Clock::steady_ns(), &age_ns) == nullptr) {
       sd_notify(0, "WATCHDOG=1");
     }

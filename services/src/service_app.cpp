@@ -163,6 +163,11 @@ int run_service(int argc, char** argv, const ServiceInfo& info, ServiceBody& bod
     body.configure(config);
     config.finish();
     dds_config = resolve_dds_config(options.dds_config);
+  } catch (const DdsUnavailable& e) {
+    // sound, but not yet servable on this host (RouDi starting after this service at boot):
+    // an exit systemd's Restart=on-failure retries, where exit 2 would keep the unit down
+    std::cerr << info.executable << ": " << e.what() << "\n";
+    return kExitDdsError;
   } catch (const std::exception& e) {
     std::cerr << info.executable << ": " << e.what() << "\n";
     return kExitUsage;

@@ -250,6 +250,10 @@ bool OccupancyGrid::line_of_sight(const Eigen::Vector2d& a_m, const Eigen::Vecto
   const int most_steps = std::abs(to->x() - from->x()) + std::abs(to->y() - from->y()) + 2;
   for (int steps = 0; cell != *to; ++steps) {
     if (steps > most_steps) return false;
+    // the segment ends in this cell by the walk's arithmetic though cell_at put its end in
+    // `to`: the end lies on their shared edge or corner, within rounding (a point halfway
+    // along a diagonal run lies on a corner), and it is in sight when `to` is free
+    if (std::min(t_x, t_y) >= 1.0 - kCornerTolerance) return free_cell(*to);
     if (t_x < t_y - kCornerTolerance) {
       cell.x() += step.x();
       t_x += dt_x;

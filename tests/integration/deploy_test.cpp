@@ -265,5 +265,51 @@ TEST(Systemd, AStalledMainLoopStopsFeedingTheWatchdog) {
   EXPECT_EQ(watchdogs_after, 0) << "the watchdog was fed for a stalled loop";
 }
 
+// a stall seen between two health samples 5 s apart is told at once (Health and systemd's
+// STATUS), not at the next sample, by which time the watchdog (1 s here) would have killed
+// the process without a word
+TEST(Systemd, AStallBetweenSlowHealthSamplesIsToldAtOnce) {
+  testing::TempDir dir;
+  const fs::path sock_path = dir.path() / "notify.sock";
+  const int sock = socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  ASSERT_GE(sock, 0);
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  std::strncpy(addr.sun_path, sock_path.c_str(), sizeof(addr.sun_path) - 1);
+  ASSERT_EQ(bind(sock, reinterpret_cast<const sockaddr*>(&addr), sizeof addr), 0);
+  timeval tv{0, 100000};
+  setsockopt(sock, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  const auto config = dir.path() / "stall.yaml";
+  std::ofstream(config) << "stall_after_ms: 500\nstall_timeout_ms: 500\nhealth_period_ms: 5000\n";
+  testing::ChildProcess service(
+      {STALL_SERVICE_EXE, "--domain", std::to_string(testing::domains::kSystemdSlowHealthStall),
+       "--dds-config", "loopback", "--config", config.string()},
+      {{"NOTIFY_SOCKET", sock_path.string()}, {"WATCHDOG_USEC", "1000000"}},
+      (dir.path() / "stall.log").string());
+  std::optional<std::chrono::steady_clock::time_point> ready;
+  std::optional<std::chrono::steady_clock::time_point> told;
+  std::string status;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  char buf[512];
+  while (!told && std::chrono::steady_clock::now() < deadline) {
+    const ssize_t n = recv(sock, buf, sizeof buf - 1, 0);
+    if (n <= 0) continue;
+    buf[n] = '\0';
+    const std::string text(buf);
+    if (!ready && text.find("READY=1") != std::string::npos)
+      ready = std::chrono::steady_clock::now();
+    if (text.find("STATUS=failed") != std::string::npos) {
+      told = std::chrono::steady_clock::now();
+      status = text;
+    }
+  }
+  close(sock);
+  ASSERT_TRUE(ready);
+  ASSERT_TRUE(told) << "no STATUS=failed after the loop stalled";
+  EXPECT_NE(status.find("main loop 'work' stalled"), std::string::npos) << status;
+  // the stall starts 0.5 s after READY and counts after 0.5 s more; the next sample is 5 s off
+  EXPECT_LT(*told - *ready, std::chrono::milliseconds(3000));
+}
+
 }  // namespace
 }  // namespace quadnav

@@ -157,9 +157,20 @@ TEST(DdsConfig, AListOfFilesIsReadFileByFile) {
     try {
       resolve_dds_config(lan + "," + shm);
       FAIL() << "shared memory without RouDi must throw";
-    } catch (const std::runtime_error& e) {
+    } catch (const DdsUnavailable& e) {
       EXPECT_THAT(e.what(), HasSubstr("RouDi"));
     }
+    // a later file turning it off again wins, as in Cyclone's merge; a block in a comment is
+    // not read
+    const std::string off = (dir.path() / "off.xml").string();
+    std::ofstream(off) << "<CycloneDDS><Domain><SharedMemory><Enable> false </Enable>"
+                          "</SharedMemory></Domain></CycloneDDS>";
+    EXPECT_NO_THROW(resolve_dds_config(shm + "," + off));
+    EXPECT_THROW(resolve_dds_config(off + "," + shm), DdsUnavailable);
+    const std::string commented = (dir.path() / "commented.xml").string();
+    std::ofstream(commented) << "<CycloneDDS><!-- <SharedMemory><Enable>true</Enable>"
+                                "</SharedMemory> --><Domain/></CycloneDDS>";
+    EXPECT_NO_THROW(resolve_dds_config(commented));
   }
 }
 
@@ -190,6 +201,22 @@ int run_with(std::vector<std::string> args, CountingBody& body, std::string* out
       ::testing::internal::GetCapturedStdout() + ::testing::internal::GetCapturedStderr();
   if (out != nullptr) *out = text;
   return code;
+}
+
+// shared memory without RouDi is a host not ready yet, not a bad config: exit 3, which
+// systemd's Restart=on-failure retries (a unit started before iox-roudi at boot comes up
+// once it runs), where exit 2 kept the unit down
+TEST(ServiceApp, SharedMemoryWithoutRouDiIsExit3) {
+  if (roudi_running()) GTEST_SKIP() << "iox-roudi runs on this host";
+  testing::TempDir dir;
+  const std::string shm = (dir.path() / "shm.xml").string();
+  std::ofstream(shm) << "<CycloneDDS><Domain><SharedMemory><Enable>true</Enable></SharedMemory>"
+                        "</Domain></CycloneDDS>";
+  CountingBody body;
+  std::string out;
+  EXPECT_EQ(run_with({"check_service", "--dds-config", shm, "--check"}, body, &out), kExitDdsError);
+  EXPECT_THAT(out, HasSubstr("iox-roudi"));
+  EXPECT_EQ(body.ran, 0);
 }
 
 TEST(ServiceApp, CheckValidatesTheConfigAndStartsNothing) {

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -396,8 +397,8 @@ TEST(SceneTasks, TaskScenesArePinnedAcrossMachines) {
   // as ScenesArePinnedAcrossMachines, for a task's own stream in the seed's rooms
   const std::string still = scene_to_yaml(generate_scene(task_options(kTrainSeeds[0], 1)));
   const std::string dynamic = scene_to_yaml(generate_scene(task_options(kTrainSeeds[0], 1, true)));
-  EXPECT_EQ(fnv1a(still), 3356136714980044063u);
-  EXPECT_EQ(fnv1a(dynamic), 10169112776145573560u);
+  EXPECT_EQ(fnv1a(still), 1459714984711802446u);
+  EXPECT_EQ(fnv1a(dynamic), 2519502713138320483u);
 }
 
 TEST(SceneTasks, TasksGiveValidEpisodes) {
@@ -578,6 +579,27 @@ TEST(OccupancyGrid, APathPulledStraightCutsTheGridsZigzag) {
   EXPECT_FALSE(grid.line_of_sight(start, goal));
   EXPECT_TRUE(grid.line_of_sight(start, {2.5, 3.5}));
   EXPECT_FALSE(grid.line_of_sight(start, {-1.0, 1.0}));  // off the grid
+  // a segment ending halfway along a diagonal step between cell centres ends on a cell corner,
+  // and rounding may put that end in a side cell: on open floor it is still in sight (until
+  // the end was caught on a boundary, the walk jumped the corner past it and refused a quarter
+  // of such segments)
+  const OccupancyGrid open_floor(empty_floor(6.0, 4.0));
+  int refused = 0;
+  for (int x = 10; x < 100; ++x) {
+    for (int y = 10; y < 60; y += 7) {
+      const Eigen::Vector2d a = open_floor.cell_centre_m({x, y});
+      const Eigen::Vector2d b = open_floor.cell_centre_m({x + 1, y + 1});
+      const Eigen::Vector2d c = open_floor.cell_centre_m({x + 1, y - 1});
+      const Eigen::Vector2d from = open_floor.cell_centre_m({x - 3, y - 1});
+      const std::array<Eigen::Vector2d, 2> ends{Eigen::Vector2d(a + (b - a) * 0.5),
+                                                Eigen::Vector2d(a + (c - a) * 0.5)};
+      for (const Eigen::Vector2d& end : ends) {
+        refused += open_floor.line_of_sight(from, end) ? 0 : 1;
+        refused += open_floor.line_of_sight(end, from) ? 0 : 1;
+      }
+    }
+  }
+  EXPECT_EQ(refused, 0);
   // a path of its two ends alone is kept as it is
   GridPath two;
   two.waypoints_m = {start, {2.0, 1.025}};

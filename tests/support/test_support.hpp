@@ -95,6 +95,7 @@ inline constexpr uint32_t kTrainNavDdsConcreteKill = 157;
 inline constexpr uint32_t kSimServiceRefusedCommand = 158;
 // integration/deploy_test: health samples rarer than systemd's watchdog period
 inline constexpr uint32_t kSystemdSlowHealth = 159;
+inline constexpr uint32_t kSystemdSlowHealthStall = 105;
 /// `quadnav bench` workers use kBenchFirst + k; each test gets its own block of 4
 /// (0, 4, 8: the bench tests; 12: the hung worker; 16: the held domain; 20, 24: runs that
 /// repeat; 28, 29: attached sets running other policies; 32: a perception whose main loop stalls)

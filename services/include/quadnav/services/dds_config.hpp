@@ -1,9 +1,18 @@
 #pragma once
 // Which Cyclone DDS configuration a process uses, resolved once with clear errors.
 
+#include <stdexcept>
 #include <string>
 
 namespace quadnav::services {
+
+/// The configuration is sound but what it needs on this host is not there yet (iceoryx's RouDi
+/// for shared memory): a service exits kExitDdsError (3), which systemd restarts, not
+/// kExitUsage, which it does not.
+class DdsUnavailable final : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
 
 /// The Cyclone configuration for a process, in order of precedence:
 ///   1. `flag_value` (--dds-config): a file path (or a comma-separated list of them, merged
@@ -15,8 +24,8 @@ namespace quadnav::services {
 ///   3. the built-in loopback configuration, so nothing leaves this machine by accident.
 /// Returns the XML (or Cyclone URI list) to hand to dds_create_domain. Throws
 /// std::runtime_error naming the file when a configuration file is missing or unreadable, and
-/// when the configuration enables shared memory but iceoryx's RouDi daemon is not running
-/// (without it, every participant would wait a minute for RouDi and then abort).
+/// DdsUnavailable when the configuration enables shared memory but iceoryx's RouDi daemon is
+/// not running (without it, every participant would wait a minute for RouDi and then abort).
 std::string resolve_dds_config(const std::string& flag_value);
 
 /// Throws std::invalid_argument when the configuration `flag_value` stands for (as in

@@ -82,8 +82,9 @@ class OccupancyGrid final {
   std::optional<GridPath> shortest_path(const Eigen::Vector2d& start_m,
                                         const Eigen::Vector2d& goal_m) const;
 
-  /// `path` (one of shortest_path's) pulled straight: from each waypoint kept, the farthest
-  /// later waypoint in line of sight is the next one kept. The grid's 8-connected route
+  /// `path` (one of shortest_path's) pulled straight: the route is taken about a cell at a
+  /// time, and from each point kept, the next one kept is the last before the first point out
+  /// of line of sight. The grid's 8-connected route
   /// zigzags through the open at up to 8.2% over the Euclidean length; pulled straight, it is
   /// within a few tenths of a percent of the shortest route through the same gaps, and is
   /// what SPL's shortest path should be (a robot walks straight, not along grid directions).
