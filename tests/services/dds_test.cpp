@@ -9,6 +9,7 @@
 #include <cmath>
 #include <csignal>
 #include <cstdlib>
+#include <fstream>
 #include <memory>
 #include <optional>
 #include <thread>
@@ -270,6 +271,20 @@ TEST_F(DdsTest, LockstepRunnersRefuseSharedMemoryAndSayWhy) {
     EXPECT_THAT(e.what(), ::testing::HasSubstr("--dds-config loopback"));
   }
   EXPECT_NO_THROW(refuse_shared_memory("loopback", "quadnav bench"));
+}
+
+// a list of files, as quadnav.env's CYCLONEDDS_URI may give it, is a configuration Cyclone
+// takes: the merged text makes a participant
+TEST_F(DdsTest, AListOfConfigFilesMakesAParticipant) {
+  testing::TempDir dir;
+  const std::string base = (dir.path() / "loopback.xml").string();
+  const std::string extra = (dir.path() / "tracing.xml").string();
+  std::ofstream(base) << loopback_dds_config();
+  std::ofstream(extra) << "<?xml version=\"1.0\"?>\n<!-- a second part -->\n"
+                          "<CycloneDDS><Domain><Tracing><Verbosity>warning</Verbosity>"
+                          "</Tracing></Domain></CycloneDDS>\n";
+  const std::string merged = resolve_dds_config("file://" + base + ",file://" + extra);
+  EXPECT_NO_THROW(Participant(kDdsUnit, merged));
 }
 
 TEST_F(DdsTest, BadConfigurationIsAnError) {
