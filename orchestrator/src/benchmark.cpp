@@ -19,6 +19,7 @@
 #include <iostream>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <set>
 #include <sstream>
 #include <stdexcept>
@@ -38,6 +39,7 @@
 #include "quadnav/services/logging.hpp"
 #include "quadnav/services/record_file.hpp"
 #include "quadnav/services/service_app.hpp"
+#include "quadnav/sim/occupancy.hpp"
 #include "quadnav/sim/scene_generator.hpp"
 #include "quadnav/sim/scene_io.hpp"
 #include "quadnav/sim/scene_split.hpp"
@@ -105,6 +107,33 @@ SuiteSpec suite_named(const std::string& name, const fs::path& models_dir) {
   return s;
 }
 
+namespace {
+// A scene file written before episode revision 7 stores the occupancy grid's 8-connected
+// route as its shortest path, up to 8.2% longer than the way pulled straight, and SPL is
+// scored on what the file says: said, not refused (a file may give a length of its own).
+void warn_of_a_zigzag_geodesic(const sim::Scene& scene, const fs::path& file) {
+  const sim::OccupancyGrid walk(scene, scene.robot_radius_m, sim::kRobotClearanceM,
+                                sim::kRobotWalkOverM);
+  const std::optional<sim::GridPath> path =
+      walk.shortest_path(scene.start_m.head<2>(), scene.goal_m);
+  if (!path) return;
+  const double straight_m = walk.straightened(*path).length_m;
+  // generated files agree to their 0.1 mm rounding; said once a file, though the bench reads
+  // the files again for each row of the suite
+  static std::mutex said_mutex;
+  static std::set<std::string> said;
+  const std::lock_guard lock(said_mutex);
+  if (scene.geodesic_m > straight_m * 1.01 + 0.01 && said.insert(file.string()).second) {
+    std::cerr << fmt::format(
+        "quadnav bench: warning: {}: geodesic_m {:.2f} m is {:.1f}% longer than the shortest "
+        "way on its grid pulled straight ({:.2f} m), as in files written before episode "
+        "revision 7; SPL is scored on the file's length: write the scene again with `quadnav "
+        "scenes generate`\n",
+        file.string(), scene.geodesic_m, 100.0 * (scene.geodesic_m / straight_m - 1.0), straight_m);
+  }
+}
+}  // namespace
+
 std::vector<EpisodeJob> suite_jobs(const SuiteSpec& suite, int episodes,
                                    const std::vector<uint64_t>& seeds,
                                    const std::vector<fs::path>& scene_files) {
@@ -128,6 +157,7 @@ std::vector<EpisodeJob> suite_jobs(const SuiteSpec& suite, int episodes,
           "the scene with `quadnav scenes generate`, or add the path's length",
           f.string(), files.back().geodesic_m));
     }
+    warn_of_a_zigzag_geodesic(files.back(), f);
   }
   // a seed given twice would make two episodes of every task it draws: counted as two samples
   for (size_t i = 0; i < seeds.size(); ++i) {

@@ -196,6 +196,25 @@ TEST(Suites, SceneFilesTakeTheirRowsSwitches) {
     EXPECT_FALSE(j.scene.dynamic.relocate_objects);
     EXPECT_TRUE(j.scene.movers.empty());
   }
+  // a file whose shortest path is longer than the way pulled straight (as files written
+  // before episode revision 7 store the grid's zigzag) is used, and said
+  quadnav::sim::Scene zigzag = quadnav::sim::generate_scene(o);
+  zigzag.geodesic_m *= 1.05;
+  quadnav::sim::write_scene(zigzag, dir / "zigzag.yaml");
+  SuiteSpec static_only = s;
+  static_only.scene_types.resize(1);
+  ASSERT_EQ(static_only.scene_types[0].name, "static");
+  ::testing::internal::CaptureStderr();
+  EXPECT_EQ(suite_jobs(static_only, 1, {}, {dir / "still.yaml"}).size(), 4u);  // 4 policies
+  EXPECT_EQ(::testing::internal::GetCapturedStderr(), "");
+  ::testing::internal::CaptureStderr();
+  EXPECT_EQ(suite_jobs(static_only, 1, {}, {dir / "zigzag.yaml"}).size(), 4u);
+  const std::string said = ::testing::internal::GetCapturedStderr();
+  EXPECT_NE(said.find("zigzag.yaml: geodesic_m"), std::string::npos) << said;
+  EXPECT_NE(said.find("5.0% longer"), std::string::npos) << said;
+  ::testing::internal::CaptureStderr();  // said once a file
+  EXPECT_EQ(suite_jobs(static_only, 1, {}, {dir / "zigzag.yaml"}).size(), 4u);
+  EXPECT_EQ(::testing::internal::GetCapturedStderr(), "");
   // table4 walks its own straight paths: scene files are refused, naming the suite
   EXPECT_NE(refusal("table4", dir / "still.yaml").find("suite table4 walks its own"),
             std::string::npos);
