@@ -1178,6 +1178,7 @@ std::vector<records::EpisodeRecord> check_run_folder(
   const std::string revision = fmt::format("episode revision: {}", kEpisodeRevision);
   const std::string delay = fmt::format("actuation delay ticks: {}", o.actuation_delay_ticks);
   const std::string unstick = fmt::format("nav unstick: {}", o.nav_unstick);
+  const std::string loose = fmt::format("loose objects: {}", o.loose_objects ? "on" : "off");
   if (fs::exists(marker)) {
     std::ifstream in(marker);
     std::string held_suite;
@@ -1192,6 +1193,9 @@ std::vector<records::EpisodeRecord> check_run_folder(
     std::string held_unstick;
     std::getline(in, held_unstick);
     if (held_unstick.empty()) held_unstick = "nav unstick: off";  // written before the option
+    std::string held_loose;
+    std::getline(in, held_loose);
+    if (held_loose.empty()) held_loose = "loose objects: off";  // written before the option
     if (held_suite != suite_name) {
       throw std::runtime_error(
           fmt::format("{} holds results of suite '{}', not '{}': use another --out folder",
@@ -1233,6 +1237,14 @@ std::vector<records::EpisodeRecord> check_run_folder(
           "their episodes play out differently. Use another --out folder, or --nav-unstick {}",
           o.out.string(), held_mode, o.nav_unstick, held_mode));
     }
+    if (held_loose != loose && !done.empty()) {
+      const bool held_on = held_loose == "loose objects: on";
+      throw std::runtime_error(fmt::format(
+          "{} holds episodes run with the small objects {}, and this command asks for them {}: "
+          "their episodes play out differently. Use another --out folder, or {} --loose-objects",
+          o.out.string(), held_on ? "loose" : "fixed in place", held_on ? "fixed" : "loose",
+          held_on ? "give" : "leave out"));
+    }
   }
   for (const auto& r : done) {
     if (r.suite() != suite_name) {
@@ -1245,7 +1257,8 @@ std::vector<records::EpisodeRecord> check_run_folder(
     // suite.txt goes in before the first episode is recorded, so someone removed it
     throw std::runtime_error(fmt::format(
         "{} holds {} episode{} but no suite.txt, which says the scenes, revision, actuation "
-        "delay and nav_unstick they were run with, so this run cannot tell whether its episodes "
+        "delay, nav_unstick and loose objects they were run with, so this run cannot tell "
+        "whether its episodes "
         "would mix with them: put suite.txt back, or use another --out folder",
         o.out.string(), done.size(), done.size() == 1 ? "" : "s"));
   }
@@ -1275,7 +1288,8 @@ std::vector<records::EpisodeRecord> check_run_folder(
         << source << "\n"
         << revision << "\n"
         << delay << "\n"
-        << unstick << "\n";
+        << unstick << "\n"
+        << loose << "\n";
       if (!m.flush()) throw std::runtime_error(fmt::format("cannot write {}", aside.string()));
     }
     std::error_code ec;
@@ -1583,8 +1597,9 @@ int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<Ep
                  : fmt::format("{} worker(s) on this machine", o.workers);
     // what the folder holds one value of, besides the scenes and checkpoints
     // with --attach the services' roles were checked against them
-    in.notes["settings"] = fmt::format("sim actuation_delay_ticks {}, perception nav_unstick {}",
-                                       o.actuation_delay_ticks, o.nav_unstick);
+    in.notes["settings"] =
+        fmt::format("sim actuation_delay_ticks {}, perception nav_unstick {}, small objects {}",
+                    o.actuation_delay_ticks, o.nav_unstick, o.loose_objects ? "loose" : "fixed");
     in.scene_of = [&](const records::EpisodeRecord& r) -> std::optional<sim::Scene> {
       const auto it = scene_by_episode.find(fmt::format("{}/{}", r.scene_type(), r.episode()));
       if (it != scene_by_episode.end()) return *it->second;
@@ -1666,7 +1681,10 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
       SuiteSpec one = suite;
       one.scene_types = {type};
       try {
-        for (auto& j : suite_jobs(one, episodes, seeds, o.scene_files)) jobs.push_back(j);
+        for (auto& j : suite_jobs(one, episodes, seeds, o.scene_files)) {
+          if (o.loose_objects) sim::loosen_small_objects(j.scene);
+          jobs.push_back(std::move(j));
+        }
       } catch (const std::invalid_argument&) {
         if (selected(o.scene_types, type.name)) throw;
       }

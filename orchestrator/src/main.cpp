@@ -222,6 +222,10 @@ int main(int argc, char** argv) {
                    "stalled, each command the policy picks is kept 1 s) or back (it backs "
                    "straight 1 s); a folder holds one value (default: off)")
       ->check(CLI::IsMember({"hold", "off", "back"}));
+  bench_cmd->add_flag("--loose-objects", bench_opts.loose_objects,
+                      "make the small objects loose rigid bodies of their YCB masses, which a "
+                      "foot can push, tip or slide off, instead of fixed in place; a folder "
+                      "holds one setting (default: fixed)");
   bench_cmd->add_option("--scenes", bench_scenes, "scene files to use instead of the test seeds")
       ->check(CLI::ExistingFile);
   bench_cmd

@@ -89,6 +89,10 @@ SceneCommands::SceneCommands(CLI::App& app) {
                    "people's speed, m/s (paper: 0.3, or 0.5; needs --dynamic)")
       ->check(CLI::Range(0.0, 2.0))
       ->needs("--dynamic");
+  generate_->add_flag("--loose-objects", generate_opts_.loose_objects,
+                      "the small objects are loose rigid bodies of their YCB masses (each gets "
+                      "a mass_kg), which a foot can push, tip or slide off; the scene is "
+                      "otherwise the seed's");
   generate_->add_option("--out", generate_opts_.out, "scene spec file to write")->required();
   split_ = scenes->add_subcommand("split", "Print the documented training and test seeds");
   frames_ = app.add_subcommand("frames",
@@ -131,7 +135,8 @@ int generate_scene_file(const SceneGenerateOptions& options) {
     g.dynamic = options.dynamic;
     g.move_target = options.move_target;
     g.mover_speed_mps = options.mover_speed_mps;
-    const Scene scene = generate_scene(g);
+    Scene scene = generate_scene(g);
+    if (options.loose_objects) loosen_small_objects(scene);
     const fs::path out(options.out);
     if (out.has_parent_path()) fs::create_directories(out.parent_path());
     write_scene(scene, out);

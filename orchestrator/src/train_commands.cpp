@@ -277,6 +277,10 @@ TrainCommands::TrainCommands(CLI::App& app) {
   eval_foothold_->add_flag("--held-out", eval_foothold_opts_.held_out,
                            "walk the straight paths of the held-out test seeds (as table4: "
                            "seed x 1000 + task, tasks 0-3) instead of training-range draws");
+  eval_foothold_->add_flag("--loose-objects", eval_foothold_opts_.loose_objects,
+                           "the small objects are loose rigid bodies of their YCB masses, "
+                           "which a foot can push, tip or slide off (as `quadnav bench "
+                           "--loose-objects`), instead of fixed in place");
   eval_foothold_
       ->add_option("--arms", eval_foothold_opts_.arms,
                    "which to walk, comma-separated: rl, classifier, zero, random, "
@@ -362,6 +366,10 @@ TrainCommands::TrainCommands(CLI::App& app) {
       ->add_option("--path-objects", foothold_opts_.path_objects,
                    "YCB objects lying on each straight path (default: the profile's, 5)")
       ->check(CLI::Range(1, 40));
+  foothold_->add_flag("--loose-objects", foothold_opts_.loose_objects,
+                      "the small objects are loose rigid bodies of their YCB masses, which a "
+                      "foot can push, tip or slide off (as `quadnav bench --loose-objects`), "
+                      "instead of fixed in place; recorded in the checkpoints");
   foothold_rl_ = train->add_subcommand(
       "foothold-rl",
       "The RL foothold baseline: the same walking rig as `train foothold` (5 m straight paths "
@@ -673,6 +681,7 @@ int eval_foothold_command(const EvalFootholdOptions& o) {
         for (uint64_t s : sim::kTestSeeds) c.scene_seeds.push_back(s * 1000 + task);
       }
     }
+    c.loose_objects = o.loose_objects;
     const uint64_t seed = perception::foothold_rl_eval_seed(o.seed);
     using Arm = perception::RlEvalArm;
     // the margin decides between the classifier's classes; the other arms do not use it
@@ -981,6 +990,7 @@ int train_foothold_command(const TrainOptions& o, const std::string& command_lin
   if (o.epochs > 0) c.train.epochs = o.epochs;
   if (o.indoor_share >= 0.0) c.indoor_share = o.indoor_share;
   if (o.path_objects > 0) c.path_objects = o.path_objects;
+  if (o.loose_objects) c.loose_objects = true;
   if (o.update_every > 0) c.update_every = o.update_every;
   if (o.nominal_margin >= 0.0) c.nominal_margin = o.nominal_margin;
   if (!o.nominal_class.empty()) {

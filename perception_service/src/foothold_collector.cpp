@@ -281,6 +281,7 @@ bool FootholdCollector::start_indoor_episode() {
   } catch (const std::runtime_error&) {
     return false;  // no valid layout for this draw: the caller draws again
   }
+  if (config_.loose_objects) sim::loosen_small_objects(scene);
   grid_ = std::make_unique<sim::OccupancyGrid>(scene);
   field_ = std::make_unique<sim::GeodesicField>(*grid_, scene.goal_m);
   goal_m_ = scene.goal_m;
@@ -308,7 +309,9 @@ void FootholdCollector::new_episode() {
     opt.objects = config_.path_objects;
     opt.dynamic = std::uniform_real_distribution<double>(0, 1)(rng_) < config_.dynamic_share;
     scene_seed_ = opt.seed;
-    rig_.reset(sim::generate_straight_path_scene(opt), rng_());
+    sim::Scene scene = sim::generate_straight_path_scene(opt);
+    if (config_.loose_objects) sim::loosen_small_objects(scene);
+    rig_.reset(scene, rng_());
   }
   episode_start_s_ = rig_.world().time_s();
   progress_from_m_ = rig_.pose().head<2>();

@@ -246,6 +246,7 @@ std::string train_foothold(const FootholdTrainConfig& c, const std::string& out_
     if (counterfactual) meta.extra["label_rule"] = to_string(c.counterfactual_rule);
     meta.extra["nominal_margin"] = fmt::format("{}", c.nominal_margin);
     meta.extra["path_objects"] = std::to_string(c.path_objects);
+    meta.extra["loose_objects"] = c.loose_objects ? "true" : "false";
     meta.extra["epochs_per_update"] = std::to_string(c.train.epochs);
     meta.extra["classes_from_first_samples"] = std::to_string(classes_from);
     n.save(path.string(), meta, with_optimizer);

@@ -173,6 +173,7 @@ void put_config(Message& m, const FootholdTrainConfig& c, const std::string& urd
   m.put(static_cast<int32_t>(c.net.input_size));
   m.put(c.copy_timeout_s);
   m.put(c.dynamic_share);
+  m.put(static_cast<uint8_t>(c.loose_objects ? 1 : 0));
   m.put(c.episode_timeout_s);
   m.put(c.indoor_share);
   m.put(c.indoor_timeout_s);
@@ -439,6 +440,7 @@ int serve_foothold_rig(int in, int out) {
   c.net.input_size = r.get<int32_t>();
   c.copy_timeout_s = r.get<double>();
   c.dynamic_share = r.get<double>();
+  c.loose_objects = r.get<uint8_t>() != 0;
   c.episode_timeout_s = r.get<double>();
   c.indoor_share = r.get<double>();
   c.indoor_timeout_s = r.get<double>();

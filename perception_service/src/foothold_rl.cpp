@@ -110,6 +110,7 @@ FootholdTrainConfig collector_config(const FootholdRlTrainConfig& c) {
   f.speed_mps = c.reward.target_speed_mps;
   f.path_length_m = c.path_length_m;
   f.dynamic_share = c.dynamic_share;
+  f.loose_objects = c.loose_objects;
   f.episode_timeout_s = c.episode_timeout_s;
   f.scene_seeds = c.scene_seeds;
   return f;

@@ -305,22 +305,54 @@ void PhysicsWorld::add_floor() {
 }
 
 int PhysicsWorld::add_object(const SceneObject& object) {
+  if (!(object.mass_kg >= 0.0) || !std::isfinite(object.mass_kg)) {
+    throw std::invalid_argument("scene object '" + object.name + "': mass_kg must be >= 0");
+  }
   shapes_.push_back(make_shape(object.shape, object.size_m));
-  auto obj = std::make_unique<btCollisionObject>();
-  obj->setCollisionShape(shapes_.back().get());
+  btCollisionShape* shape = shapes_.back().get();
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
   pose.linear() = Eigen::AngleAxisd(object.yaw_rad, Eigen::Vector3d::UnitZ()).toRotationMatrix();
   pose.translation() = object.position_m;
-  obj->setWorldTransform(bt(pose));
-  obj->setFriction(config_.link_friction);
-  obj->setUserIndex(kKindObject);
   const int index = static_cast<int>(scene_objects_.size());
-  obj->setUserIndex2(index);
-  world_->addCollisionObject(obj.get(), btBroadphaseProxy::StaticFilter,
-                             btBroadphaseProxy::AllFilter ^ btBroadphaseProxy::StaticFilter);
+  std::unique_ptr<btCollisionObject> obj;
+  if (object.mass_kg > 0.0) {
+    // a loose object: a rigid body about its centre (the primitives are uniform), never put to
+    // sleep (Bullet's deactivation would freeze a slow slide where it stands), and out of the
+    // people's way: a kinematic body has no limit to its force and would fling it
+    btVector3 inertia(0, 0, 0);
+    shape->calculateLocalInertia(object.mass_kg, inertia);
+    btRigidBody::btRigidBodyConstructionInfo info(object.mass_kg, nullptr, shape, inertia);
+    info.m_startWorldTransform = bt(pose);
+    info.m_friction = config_.link_friction;
+    info.m_restitution = 0.0;
+    auto body = std::make_unique<btRigidBody>(info);
+    body->setActivationState(DISABLE_DEACTIVATION);
+    body->setUserIndex(kKindObject);
+    body->setUserIndex2(index);
+    world_->addRigidBody(body.get(), btBroadphaseProxy::DefaultFilter,
+                         btBroadphaseProxy::AllFilter ^ btBroadphaseProxy::KinematicFilter);
+    obj = std::move(body);
+  } else {
+    obj = std::make_unique<btCollisionObject>();
+    obj->setCollisionShape(shape);
+    obj->setWorldTransform(bt(pose));
+    obj->setFriction(config_.link_friction);
+    obj->setUserIndex(kKindObject);
+    obj->setUserIndex2(index);
+    world_->addCollisionObject(obj.get(), btBroadphaseProxy::StaticFilter,
+                               btBroadphaseProxy::AllFilter ^ btBroadphaseProxy::StaticFilter);
+  }
   scene_objects_.push_back(obj.get());
   objects_.push_back(std::move(obj));
   return index;
+}
+
+bool PhysicsWorld::object_is_loose(int object) const {
+  return btRigidBody::upcast(scene_objects_.at(object)) != nullptr;
+}
+
+Eigen::Isometry3d PhysicsWorld::object_pose(int object) const {
+  return eig(scene_objects_.at(object)->getWorldTransform());
 }
 
 int PhysicsWorld::add_mover(Shape shape, const Eigen::Vector3d& size_m,
@@ -351,7 +383,15 @@ Eigen::Isometry3d PhysicsWorld::mover_pose(int mover) const {
 
 void PhysicsWorld::set_object_pose(int object, const Eigen::Isometry3d& pose) {
   btCollisionObject* obj = scene_objects_.at(object);
-  obj->setWorldTransform(bt(pose));
+  if (btRigidBody* body = btRigidBody::upcast(obj)) {
+    // put down at rest where it is set, as a fixed object is
+    body->setCenterOfMassTransform(bt(pose));
+    body->setLinearVelocity(btVector3(0, 0, 0));
+    body->setAngularVelocity(btVector3(0, 0, 0));
+    body->clearForces();
+  } else {
+    obj->setWorldTransform(bt(pose));
+  }
   world_->updateSingleAabb(obj);
 }
 

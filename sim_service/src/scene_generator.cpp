@@ -105,17 +105,18 @@ struct SmallObjectModel {
   std::array<double, 3> standing_size_m;
   std::array<double, 3> lying_size_m;  // resting on its thinnest side
   double albedo;
+  double mass_kg;  // as a loose object (loosen_small_objects)
 };
 
-// sizes from the YCB object set; boxes are (depth, width, height) standing
+// sizes and masses from the YCB object set; boxes are (depth, width, height) standing
 constexpr std::array<SmallObjectModel, 7> kSmallObjectModels = {{
-    {"cracker_box", Shape::kBox, {0.060, 0.158, 0.210}, {0.210, 0.158, 0.060}, 0.62},
-    {"sugar_box", Shape::kBox, {0.038, 0.089, 0.175}, {0.175, 0.089, 0.038}, 0.85},
-    {"soup_can", Shape::kCylinder, {0.066, 0.066, 0.101}, {}, 0.58},
-    {"mustard_bottle", Shape::kBox, {0.050, 0.085, 0.175}, {0.175, 0.085, 0.050}, 0.74},
-    {"banana", Shape::kBox, {}, {0.190, 0.036, 0.036}, 0.68},
-    {"mug", Shape::kCylinder, {0.080, 0.080, 0.082}, {}, 0.18},
-    {"foam_brick", Shape::kBox, {0.050, 0.050, 0.075}, {0.050, 0.075, 0.050}, 0.10},
+    {"cracker_box", Shape::kBox, {0.060, 0.158, 0.210}, {0.210, 0.158, 0.060}, 0.62, 0.411},
+    {"sugar_box", Shape::kBox, {0.038, 0.089, 0.175}, {0.175, 0.089, 0.038}, 0.85, 0.514},
+    {"soup_can", Shape::kCylinder, {0.066, 0.066, 0.101}, {}, 0.58, 0.349},
+    {"mustard_bottle", Shape::kBox, {0.050, 0.085, 0.175}, {0.175, 0.085, 0.050}, 0.74, 0.603},
+    {"banana", Shape::kBox, {}, {0.190, 0.036, 0.036}, 0.68, 0.066},
+    {"mug", Shape::kCylinder, {0.080, 0.080, 0.082}, {}, 0.18, 0.118},
+    {"foam_brick", Shape::kBox, {0.050, 0.050, 0.075}, {0.050, 0.075, 0.050}, 0.10, 0.028},
 }};
 
 double stored(double value) {
@@ -848,6 +849,25 @@ Scene generate_straight_path_scene(const StraightPathOptions& options) {
     scene.dynamic.relocate_radius_m = 1.0;
   }
   return scene;
+}
+
+void loosen_small_objects(Scene& scene) {
+  for (SceneObject& object : scene.objects) {
+    if (!object.movable || object.mass_kg > 0.0) continue;
+    const auto model = std::find_if(
+        kSmallObjectModels.begin(), kSmallObjectModels.end(),
+        [&](const SmallObjectModel& m) { return object.kind == fmt::format("ycb_{}", m.name); });
+    if (model == kSmallObjectModels.end()) {
+      std::string known;
+      for (const SmallObjectModel& m : kSmallObjectModels)
+        known += fmt::format("{}ycb_{}", known.empty() ? "" : ", ", m.name);
+      throw std::invalid_argument(fmt::format(
+          "loose objects: the small object '{}' is of kind '{}', whose mass quadnav does not "
+          "know ({}): give it a mass_kg in the scene file",
+          object.name, object.kind, known));
+    }
+    object.mass_kg = model->mass_kg;
+  }
 }
 
 double SceneRng::uniform(double lo, double hi) {

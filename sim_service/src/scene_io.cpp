@@ -98,6 +98,8 @@ void emit_object(YAML::Emitter& out, const SceneObject& object) {
   out << YAML::Key << "albedo" << YAML::Value << number(object.albedo);
   out << YAML::Key << "movable" << YAML::Value << object.movable;
   out << YAML::Key << "steppable" << YAML::Value << object.steppable;
+  // written only for a loose object, so that a scene of fixed objects reads as it always has
+  if (object.mass_kg > 0.0) emit_number(out, "mass_kg", object.mass_kg);
   out << YAML::EndMap;
 }
 
@@ -120,6 +122,8 @@ enum class Sign { kPositive, kNonNegative };
 constexpr double kMaxSideM = 200.0;
 // how far from the origin anything may stand: beyond it a footprint's cells overflow an int
 constexpr double kMaxCoordinateM = 1000.0;
+// the heaviest loose object: far more than anything a 9 kg robot's foot could push
+constexpr double kMaxObjectMassKg = 1000.0;
 
 double checked(const Config& c, const std::string& key, double value, Sign sign) {
   const bool ok = sign == Sign::kPositive ? value > 0.0 : value >= 0.0;
@@ -246,6 +250,7 @@ SceneObject read_object(const Config& c, NameRegistry& names) {
   object.albedo = get_albedo(c, object.albedo);
   object.movable = c.get<bool>("movable", object.movable);
   object.steppable = c.get<bool>("steppable", object.steppable);
+  object.mass_kg = c.get<double>("mass_kg", object.mass_kg, Range<double>{0.0, kMaxObjectMassKg});
   return object;
 }
 

@@ -115,7 +115,11 @@ void SimWorld::reset(const Scene& scene, uint64_t seed) {
   physics_.reset();
   physics_ = std::make_unique<PhysicsWorld>(config_.physics);
   physics_->add_floor();
-  for (const SceneObject& o : scene_.objects) physics_->add_object(o);
+  loose_objects_.clear();
+  for (const SceneObject& o : scene_.objects) {
+    const int index = physics_->add_object(o);
+    if (physics_->object_is_loose(index)) loose_objects_.push_back(index);
+  }
   mover_s_.assign(scene_.movers.size(), 0.0);
   mover_wait_ticks_.assign(scene_.movers.size(), 0);
   mover_turning_.assign(scene_.movers.size(), false);
@@ -185,6 +189,7 @@ StepResult SimWorld::step() {
   if (config_.robot == RobotKind::kConcrete) {
     robot_->apply(targets_, &applied_tau_);
     physics_->step();
+    follow_loose_objects();
     const Eigen::Vector3d v = robot_->base_velocity_world();
     accel_world_ = (v - last_v_world_) / dt;
     last_v_world_ = v;
@@ -196,6 +201,7 @@ StepResult SimWorld::step() {
     abstract_xy_yaw_.x() += command_v_mps_ * dt * std::cos(abstract_xy_yaw_.z());
     abstract_xy_yaw_.y() += command_v_mps_ * dt * std::sin(abstract_xy_yaw_.z());
     physics_->step();
+    follow_loose_objects();
     Eigen::Isometry3d box = abstract_pose();
     box.translation().z() = config_.abstract_size_m.z() / 2 + 0.005;  // clear of the floor
     const std::vector<Contact> hits = physics_->overlaps(Shape::kBox, config_.abstract_size_m, box);
@@ -237,6 +243,17 @@ StepResult SimWorld::step() {
   }
   check_fall(result);
   return result;
+}
+
+void SimWorld::follow_loose_objects() {
+  // the scene keeps where each loose object went: the relocations, the goal's placement and
+  // scene() read it (a tipped object's roll and pitch are the renderer's alone)
+  for (const int i : loose_objects_) {
+    const Eigen::Isometry3d pose = physics_->object_pose(i);
+    SceneObject& o = scene_.objects[static_cast<size_t>(i)];
+    o.position_m = pose.translation();
+    o.yaw_rad = std::atan2(pose.linear()(1, 0), pose.linear()(0, 0));
+  }
 }
 
 std::vector<Collision> SimWorld::collect_collisions() {
@@ -532,6 +549,8 @@ void SimWorld::update_ray_poses() {
   for (size_t i = 0; i < ray_movers_.size(); ++i) {
     rays_->set_pose(ray_movers_[i], physics_->mover_pose(static_cast<int>(i)));
   }
+  for (const int i : loose_objects_)
+    rays_->set_pose(ray_objects_[static_cast<size_t>(i)], physics_->object_pose(i));
   rays_->commit();
 }
 

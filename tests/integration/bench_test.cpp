@@ -400,6 +400,35 @@ TEST(Bench, BadInputIsRefusedAndKeepsWhatIsRecorded) {
                         &output),
             2);
   EXPECT_NE(output.find("--nav-unstick"), std::string::npos) << output;
+  // one run with loose small objects: a rerun must ask for them too, and a folder written
+  // before the option holds fixed ones
+  const std::string loose =
+      "table2\nscenes: seeds 2000 2001 2002 2003 2004\nepisode revision: 7\n"  // kEpisodeRevision
+      "actuation delay ticks: 1\nnav unstick: off\nloose objects: on\n";
+  const fs::path loosened = folder_with("loosened", "table2", loose);
+  EXPECT_EQ(
+      run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--out", loosened.string()}, &output),
+      2);
+  EXPECT_NE(output.find("holds episodes run with the small objects loose, and this command asks "
+                        "for them fixed"),
+            std::string::npos)
+      << output;
+  EXPECT_NE(output.find("give --loose-objects"), std::string::npos) << output;
+  EXPECT_EQ(episodes_in(loosened).size(), 1u);
+  EXPECT_EQ(testing::read_text(loosened / "suite.txt"), loose);
+  const std::string fixed =
+      "table2\nscenes: seeds 2000 2001 2002 2003 2004\nepisode revision: 7\n"  // kEpisodeRevision
+      "actuation delay ticks: 1\nnav unstick: off\n";
+  const fs::path still = folder_with("still", "table2", fixed);
+  EXPECT_EQ(run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--loose-objects", "--out",
+                         still.string()},
+                        &output),
+            2);
+  EXPECT_NE(output.find("holds episodes run with the small objects fixed in place, and this "
+                        "command asks for them loose"),
+            std::string::npos)
+      << output;
+  EXPECT_EQ(episodes_in(still).size(), 1u);
   // a folder another bench holds (its record file open for writing)
   const fs::path busy = dir.path() / "busy";
   fs::create_directories(busy);

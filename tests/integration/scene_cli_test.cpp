@@ -36,6 +36,26 @@ TEST(SceneCli, GenerateIsDeterministicPerSeedAndFramesWritesPngs) {
   EXPECT_EQ(slurp(a), slurp(b));
   EXPECT_NE(slurp(a), slurp(c));
   EXPECT_THAT(slurp(c), HasSubstr("movers"));
+  // loose objects: the same scene, with a mass on each of the five small objects
+  const auto loose = dir.path() / "loose.yaml";
+  ASSERT_EQ(testing::run_command({QUADNAV_EXE, "scenes", "generate", "--seed", "77",
+                                  "--loose-objects", "--out", loose.string()},
+                                 &out),
+            0)
+      << out;
+  const std::string loose_text = slurp(loose);
+  size_t masses = 0;
+  for (size_t at = loose_text.find("mass_kg:"); at != std::string::npos;
+       at = loose_text.find("mass_kg:", at + 1)) {
+    ++masses;
+  }
+  EXPECT_EQ(masses, 5u);
+  std::istringstream lines(loose_text);
+  std::string without_masses;
+  for (std::string line; std::getline(lines, line);) {
+    if (line.find("mass_kg:") == std::string::npos) without_masses += line + "\n";
+  }
+  EXPECT_EQ(without_masses, slurp(a)) << "nothing but the masses changes";
 
   const auto frames = dir.path() / "frames";
   ASSERT_EQ(testing::run_command({QUADNAV_EXE, "frames", "--scene", a.string(), "--out",

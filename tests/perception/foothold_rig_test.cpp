@@ -111,6 +111,7 @@ TEST(FootholdRig, AFootholdRigProcessWalksWhatTheRigInThisProcessWalks) {
   FootholdTrainConfig cfg = foothold_profile("test");
   cfg.path_objects = 12;
   cfg.dynamic_share = 0.5;
+  cfg.loose_objects = true;  // the rig process gets it too: the walks would part otherwise
   const std::string exe = find_foothold_rig();
   ASSERT_FALSE(exe.empty()) << "foothold_rig is built beside the tests";
   const auto local = local_foothold_rig(cfg, model, 11);

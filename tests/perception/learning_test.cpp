@@ -1072,6 +1072,27 @@ TEST(TrainFoothold, CopiesLostAtEveryLiftOffEndTheRunWithTheReasonInsteadOfColle
   }
 }
 
+TEST(FootholdCollector, LooseObjectsAreLooseOnStraightPathsAndIndoors) {
+  const sim::RobotModel model =
+      sim::load_urdf(std::string(QUADNAV_ROBOTS_DIR) + "/mini_cheetah.urdf");
+  for (const double indoor : {0.0, 1.0}) {
+    for (const bool loose : {false, true}) {
+      FootholdTrainConfig cfg = foothold_profile("test");
+      cfg.indoor_share = indoor;
+      cfg.loose_objects = loose;
+      FootholdCollector collector(cfg, model, 5);
+      collector.observe();
+      int small = 0;
+      for (const sim::SceneObject& o : collector.rig().world().scene().objects) {
+        if (!o.movable) continue;
+        ++small;
+        EXPECT_EQ(o.mass_kg > 0.0, loose) << o.name << (indoor > 0 ? " indoors" : " on a path");
+      }
+      EXPECT_GT(small, 0);
+    }
+  }
+}
+
 TEST(FootholdCollector, IndoorEpisodesWalkGeneratedScenesTowardsTheirGoals) {
   const sim::RobotModel model =
       sim::load_urdf(std::string(QUADNAV_ROBOTS_DIR) + "/mini_cheetah.urdf");

@@ -231,5 +231,86 @@ TEST(Physics, TorquesAreClampedToTheEffortLimit) {
   EXPECT_EQ(applied[5], 0.0);
 }
 
+SceneObject brick(const std::string& name, const Eigen::Vector3d& centre, double mass_kg) {
+  SceneObject o;
+  o.name = name;
+  o.kind = "ycb_foam_brick";
+  o.shape = Shape::kBox;
+  o.size_m = Eigen::Vector3d(0.05, 0.075, 0.05);
+  o.position_m = centre;
+  o.movable = true;
+  o.mass_kg = mass_kg;
+  return o;
+}
+
+TEST(Physics, ALooseObjectFallsAndRestsAndAFixedOneStaysWhereItIs) {
+  PhysicsWorld world(PhysicsConfig{});
+  world.add_floor();
+  const int loose = world.add_object(brick("loose", {0, 0, 0.1}, 0.028));
+  const int fixed = world.add_object(brick("fixed", {1, 0, 0.1}, 0.0));
+  EXPECT_TRUE(world.object_is_loose(loose));
+  EXPECT_FALSE(world.object_is_loose(fixed));
+  for (int k = 0; k < 1000; ++k) world.step();
+  const Eigen::Vector3d rest = world.object_pose(loose).translation();
+  EXPECT_NEAR(rest.z(), 0.025, 0.002) << "on the floor, on its 5 cm side";
+  EXPECT_NEAR(rest.head<2>().norm(), 0.0, 1e-3) << "straight down";
+  EXPECT_EQ(world.object_pose(fixed).translation(), Eigen::Vector3d(1, 0, 0.1));
+}
+
+TEST(Physics, ALooseObjectOnAnEdgeTipsOffIt) {
+  // a foot on the edge of a lying box turns it over; here the box itself, dropped with its
+  // centre past the edge of a fixed step
+  PhysicsWorld world(PhysicsConfig{});
+  world.add_floor();
+  SceneObject step = brick("step", {0, 0, 0.05}, 0.0);
+  step.size_m = Eigen::Vector3d(0.2, 0.2, 0.1);
+  world.add_object(step);
+  const int loose = world.add_object(brick("loose", {0.12, 0, 0.13}, 0.411));
+  for (int k = 0; k < 1500; ++k) world.step();
+  const Eigen::Isometry3d pose = world.object_pose(loose);
+  EXPECT_LT(pose.translation().z(), 0.09) << "off the 0.1 m step";
+  EXPECT_GT(pose.translation().x(), 0.1) << "on the side its centre was";
+  EXPECT_GT(tilt_rad(pose), 0.1) << "tipped as it went";
+}
+
+TEST(Physics, PeopleWalkThroughLooseObjects) {
+  PhysicsWorld world(PhysicsConfig{});
+  world.add_floor();
+  const int loose = world.add_object(brick("loose", {0, 0, 0.025}, 0.028));
+  Eigen::Isometry3d person = Eigen::Isometry3d::Identity();
+  person.translation() = Eigen::Vector3d(-0.5, 0, 0.85);
+  const int mover = world.add_mover(Shape::kCylinder, {0.4, 0.4, 1.7}, person);
+  for (int k = 0; k < 1000; ++k) {
+    person.translation().x() = -0.5 + 0.001 * k;  // 0.5 m/s, through the brick
+    world.set_mover_pose(mover, person);
+    world.step();
+  }
+  EXPECT_NEAR(world.object_pose(loose).translation().x(), 0.0, 1e-3);
+  EXPECT_NEAR(world.object_pose(loose).translation().z(), 0.025, 2e-3);
+}
+
+TEST(Physics, ALooseObjectMovedIsPutDownAtRest) {
+  PhysicsWorld world(PhysicsConfig{});
+  world.add_floor();
+  const int loose = world.add_object(brick("loose", {0, 0, 0.5}, 0.028));
+  for (int k = 0; k < 100; ++k) world.step();  // falling at about 2 m/s
+  Eigen::Isometry3d there = Eigen::Isometry3d::Identity();
+  there.translation() = Eigen::Vector3d(2, 0, 0.025);
+  world.set_object_pose(loose, there);
+  for (int k = 0; k < 50; ++k) world.step();
+  EXPECT_NEAR((world.object_pose(loose).translation() - there.translation()).norm(), 0.0, 1e-3);
+}
+
+TEST(Physics, ANegativeMassIsRefusedNamingTheObject) {
+  PhysicsWorld world(PhysicsConfig{});
+  try {
+    world.add_object(brick("brick_3", {0, 0, 0.025}, -1.0));
+    FAIL() << "a negative mass was taken";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_THAT(e.what(), HasSubstr("brick_3"));
+    EXPECT_THAT(e.what(), HasSubstr("mass_kg"));
+  }
+}
+
 }  // namespace
 }  // namespace quadnav::sim

@@ -701,6 +701,7 @@ void expect_same_scene(const Scene& a, const Scene& b) {
     EXPECT_EQ(x.albedo, y.albedo);
     EXPECT_EQ(x.movable, y.movable);
     EXPECT_EQ(x.steppable, y.steppable);
+    EXPECT_EQ(x.mass_kg, y.mass_kg);
   }
   ASSERT_EQ(a.movers.size(), b.movers.size());
   for (size_t i = 0; i < a.movers.size(); ++i) {
@@ -826,6 +827,10 @@ TEST(SceneIo, MalformedSpecsAreRejectedNamingFileAndKey) {
        "out of range [0, 1]"},
       {"albedo below 0", "albedo: 0.6", "albedo: -0.1", "'objects[0].albedo'",
        "out of range [0, 1]"},
+      {"negative mass", "    albedo: 0.6\n", "    albedo: 0.6\n    mass_kg: -0.2\n",
+       "'objects[0].mass_kg'", "out of range [0, 1000]"},
+      {"mass not a number", "    albedo: 0.6\n", "    albedo: 0.6\n    mass_kg: heavy\n",
+       "'objects[0].mass_kg'", "expected a number"},
       {"unknown shape", "shape: box", "shape: cone", "'objects[0].shape'",
        "'cone' is not one of: box, cylinder, sphere"},
       {"cylinder of two diameters", "{x: 0.066, y: 0.066", "{x: 0.066, y: 0.07",
@@ -915,6 +920,69 @@ TEST(SceneIo, TaskSceneRoundTripsWithItsTask) {
   EXPECT_THAT(config_error_of([&] { parse_scene(spec, "bad.yaml"); }),
               AllOf(HasSubstr("bad.yaml"), HasSubstr("'task'"),
                     HasSubstr("expected a non-negative integer")));
+}
+
+TEST(SceneIo, LooseObjectsRoundTripWithTheirMassesAndNothingElseChanges) {
+  const auto yaml_of = [](const SceneObject& o) {
+    Scene one;
+    one.objects = {o};
+    return scene_to_yaml(one);
+  };
+  const Scene fixed = generate_scene(options_for(kTrainSeeds[0]));
+  EXPECT_EQ(scene_to_yaml(fixed).find("mass_kg"), std::string::npos)
+      << "a fixed object writes no mass: scene files read as they always have";
+  Scene loose = fixed;
+  loosen_small_objects(loose);
+  int loosened = 0;
+  for (size_t i = 0; i < loose.objects.size(); ++i) {
+    const SceneObject& o = loose.objects[i];
+    SCOPED_TRACE(o.name);
+    EXPECT_EQ(o.mass_kg > 0.0, o.movable) << "the small objects, and only they";
+    if (o.kind == "ycb_foam_brick") {
+      EXPECT_DOUBLE_EQ(o.mass_kg, 0.028);
+    }
+    if (o.kind == "ycb_cracker_box") {
+      EXPECT_DOUBLE_EQ(o.mass_kg, 0.411);
+    }
+    loosened += o.mass_kg > 0.0;
+    SceneObject same = o;
+    same.mass_kg = 0.0;
+    EXPECT_EQ(yaml_of(same), yaml_of(fixed.objects[i]));
+  }
+  EXPECT_EQ(loosened, kSmallObjectsPerScene);
+  const TempDir dir;
+  const std::filesystem::path path = dir.path() / "loose.yaml";
+  write_scene(loose, path);
+  const Scene back = read_scene(path);
+  expect_same_scene(loose, back);
+  EXPECT_EQ(scene_to_yaml(back), file_bytes(path));
+
+  // a mass given in the file is kept; a small object of a kind without a known mass is named
+  Scene own = back;
+  for (SceneObject& o : own.objects) {
+    if (o.movable) o.mass_kg = 1.5;
+  }
+  loosen_small_objects(own);
+  for (const SceneObject& o : own.objects) {
+    if (o.movable) {
+      EXPECT_EQ(o.mass_kg, 1.5) << o.name;
+    }
+  }
+  Scene odd = fixed;
+  for (SceneObject& o : odd.objects) {
+    if (o.movable) {
+      o.kind = "ycb_teapot";
+      o.name = "teapot_9";
+      break;
+    }
+  }
+  try {
+    loosen_small_objects(odd);
+    FAIL() << "a teapot got a mass from nowhere";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_THAT(e.what(), AllOf(HasSubstr("teapot_9"), HasSubstr("ycb_teapot"),
+                                HasSubstr("ycb_foam_brick"), HasSubstr("mass_kg")));
+  }
 }
 
 TEST(SceneIo, MissingFileIsAConfigError) {

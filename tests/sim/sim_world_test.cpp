@@ -159,6 +159,76 @@ TEST(SimWorld, AFootOnAnObjectIsACollisionAndOnTheFloorIsNot) {
   EXPECT_TRUE(hit);
 }
 
+// the FR foot comes down on the edge of a lying brick: fixed, it stays; loose, it is pushed
+// or tipped, and the scene and the cameras follow it
+TEST(SimWorld, AFootOnTheEdgeOfALooseObjectMovesItAndTheSceneFollows) {
+  SimWorld world(concrete_config(), load_urdf(kCheetah));
+  Scene scene = empty_room();
+  world.reset(scene, 1);
+  for (int k = 0; k < 500; ++k) {
+    world.set_joint_targets(stand(40, 1));
+    world.step();
+  }
+  const Eigen::Vector3d foot = world.ground_truth().feet_world_m[0];
+  SceneObject brick =
+      box("ycb_foam_brick", {0.075, 0.05, 0.05}, {foot.x() + 0.03, foot.y(), 0.025});
+  brick.kind = "ycb_foam_brick";
+  brick.movable = true;
+  const auto moved_m = [&](double mass_kg) {
+    Scene with = scene;
+    with.objects.push_back(brick);
+    with.objects.back().mass_kg = mass_kg;
+    world.reset(with, 1);
+    for (int k = 0; k < 500; ++k) {
+      world.set_joint_targets(stand(40, 1));
+      world.step();
+    }
+    const SceneObject& now = world.scene().objects.back();
+    return (now.position_m - brick.position_m).norm() + std::abs(now.yaw_rad);
+  };
+  EXPECT_EQ(moved_m(0.0), 0.0);
+  EXPECT_GT(moved_m(0.028), 0.01) << "a 28 g brick under a 9 kg robot's foot";
+}
+
+TEST(SimWorld, TheCamerasSeeALooseObjectWhereItWent) {
+  SimConfig cfg;
+  cfg.robot = RobotKind::kAbstract;
+  SimWorld world(cfg, std::nullopt);
+  Scene scene = empty_room();
+  // a loose panel held up in front of the camera's centre ray at first, then fallen below it
+  SceneObject panel = box("panel", {0.4, 2.0, 0.2}, {2.5, 0.0, 0.32});
+  panel.mass_kg = 2.0;
+  scene.objects.push_back(panel);
+  world.reset(scene, 3);
+  std::vector<float> depth(128 * 128);
+  world.render_front(depth.data());
+  EXPECT_NEAR(depth[64 * 128 + 64], 2.3 - 0.23, 0.02);
+  world.set_com_command(0.0, 0.0);
+  for (int k = 0; k < 500; ++k) world.step();
+  EXPECT_NEAR(world.scene().objects[0].position_m.z(), 0.1, 0.002);
+  world.render_front(depth.data());
+  EXPECT_GT(depth[64 * 128 + 64], 2.5f) << "the centre ray passes over the panel on the floor";
+}
+
+TEST(SimWorld, RunsWithALooseObjectAreBitIdentical) {
+  const auto run = [] {
+    SimWorld world(concrete_config(), load_urdf(kCheetah));
+    Scene scene = empty_room();
+    SceneObject brick = box("ycb_foam_brick", {0.075, 0.05, 0.05}, {0.22, -0.1, 0.025});
+    brick.mass_kg = 0.028;
+    scene.objects.push_back(brick);
+    world.reset(scene, 3);
+    for (int k = 0; k < 800; ++k) {
+      world.set_joint_targets(stand(40, 1, 0.2 * std::sin(0.02 * k)));
+      world.step();
+    }
+    const SceneObject& o = world.scene().objects.back();
+    return std::vector<double>{o.position_m.x(), o.position_m.y(), o.position_m.z(), o.yaw_rad,
+                               world.ground_truth().world_from_body.translation().x()};
+  };
+  EXPECT_EQ(run(), run());
+}
+
 TEST(SimWorld, ALimpRobotFallsAndIsDetected) {
   SimWorld world(concrete_config(), load_urdf(kCheetah));
   world.reset(empty_room(), 1);

@@ -126,6 +126,10 @@ struct BenchOptions {
   /// perception.yaml): what the commands of a robot that has stalled become (off: the policy's
   /// own, as in the paper). Episodes play out differently, so a folder holds one value.
   std::string nav_unstick = kDefaultBenchNavUnstick;
+  /// The small objects are loose rigid bodies of their YCB masses (sim::loosen_small_objects)
+  /// that a foot can push, tip or slide off, instead of fixed in place. Episodes play out
+  /// differently, so a folder holds one value. A scene file's own mass_kg is used either way.
+  bool loose_objects = false;
   std::vector<std::string> policies;     ///< run only these policies; empty: all of the suite
   std::vector<std::string> scene_types;  ///< run only these scene types; empty: all
   /// The orchestrator's DDS config (and the started workers'): a file, 'loopback' or 'env'.

@@ -14,6 +14,7 @@ struct SceneGenerateOptions {
   bool dynamic = false;
   bool move_target = false;
   double mover_speed_mps = 0.3;
+  bool loose_objects = false;  ///< the small objects get their YCB masses (mass_kg)
   std::string out;
 };
 

@@ -41,6 +41,7 @@ struct TrainOptions {
   std::string label_rule;      ///< foothold, counterfactual labels: "fastest" | "nearest" | ""
   int update_every = -1;       ///< foothold: new samples between updates; < 0: the profile's
   int path_objects = -1;       ///< foothold: objects per straight path; < 0: the profile's
+  bool loose_objects = false;  ///< foothold: the small objects are loose rigid bodies
   double nominal_margin = -1;  ///< foothold: the margin its checkpoints record; < 0: the default
   uint64_t steps = 0;          ///< foothold-rl: decisions in all (0: the profile's)
   int dds_envs = 0;       ///< nav: environments on sim_service processes over DDS (0: in-process)
@@ -76,6 +77,7 @@ struct EvalFootholdOptions {
   int decisions = 600;
   uint64_t seed = 1;      ///< the training run's seed: the same scene draws as its final evaluation
   bool held_out = false;  ///< the held-out test seeds' straight paths instead (as table4's)
+  bool loose_objects = false;  ///< the small objects are loose rigid bodies
   /// rl, classifier, zero, random, fixed (one arm per classifier class, held whatever it sees)
   std::vector<std::string> arms{"rl", "classifier", "zero", "random"};
   int threads = 1;

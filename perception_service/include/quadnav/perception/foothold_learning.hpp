@@ -143,6 +143,9 @@ struct FootholdTrainConfig {
   double path_length_m = 5.0;
   int path_objects = sim::kSmallObjectsPerScene;  ///< objects lying on each straight path
   double dynamic_share = 0.5;  ///< of the scenes, with objects relocating as the robot walks
+  /// The small objects are loose rigid bodies of their YCB masses (sim::loosen_small_objects),
+  /// as in `quadnav bench --loose-objects`, instead of fixed in place.
+  bool loose_objects = false;
   double episode_timeout_s = 30.0;
   /// Of the episodes, those that walk a generated indoor scene (rooms, furniture, YCB objects,
   /// the benchmark's kind) from its start to its goal along the privileged planner's heading,

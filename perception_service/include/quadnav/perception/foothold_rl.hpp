@@ -50,6 +50,7 @@ struct FootholdRlTrainConfig {
   FootholdRlReward reward;
   double path_length_m = 5.0;
   double dynamic_share = 0.5;
+  bool loose_objects = false;  ///< as FootholdTrainConfig::loose_objects
   double episode_timeout_s = 30.0;
   std::vector<uint64_t> scene_seeds;  ///< as FootholdTrainConfig::scene_seeds
   int eval_steps = 600;               ///< per arm of the final comparison (policy, zero, random)

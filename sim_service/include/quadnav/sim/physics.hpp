@@ -1,6 +1,6 @@
 #pragma once
 // The Bullet side of the simulator: a multibody robot built from a RobotModel, the floor, the
-// scene's static primitives and kinematic movers, stepped at a fixed rate.
+// scene's fixed and loose primitives and kinematic movers, stepped at a fixed rate.
 
 #include <Eigen/Geometry>
 
@@ -99,13 +99,18 @@ class PhysicsWorld final {
   PhysicsWorld& operator=(const PhysicsWorld&) = delete;
 
   void add_floor();
-  /// A static scene primitive; returns its index.
+  /// A scene primitive, fixed or (mass_kg > 0) a loose rigid body; returns its index. Throws
+  /// std::invalid_argument for a negative or non-finite mass.
   int add_object(const SceneObject& object);
+  bool object_is_loose(int object) const;
+  /// Where an object stands now (a loose one where the last step left it).
+  Eigen::Isometry3d object_pose(int object) const;
   /// A kinematic primitive moved by set_mover_pose(); returns its index.
   int add_mover(Shape shape, const Eigen::Vector3d& size_m, const Eigen::Isometry3d& pose);
   void set_mover_pose(int mover, const Eigen::Isometry3d& pose);
   Eigen::Isometry3d mover_pose(int mover) const;
-  /// Moves a static object (dynamic mode relocates small objects between steps).
+  /// Moves an object (dynamic mode relocates small objects between steps); a loose one is put
+  /// down at rest.
   void set_object_pose(int object, const Eigen::Isometry3d& pose);
   Robot& add_robot(const RobotModel& model, const Eigen::Isometry3d& world_from_base,
                    const std::vector<double>& q0);

@@ -38,6 +38,11 @@ struct SceneObject {
   float albedo = 0.5f;     ///< gray reflectance in [0, 1] for the foothold camera
   bool movable = false;    ///< a small object that dynamic mode relocates
   bool steppable = false;  ///< low enough to step over with an adapted foothold
+  /// 0: fixed in place, whatever touches it (the default, and every object before loose
+  /// objects existed). Above 0: a loose rigid body of this mass that a foot can push, tip
+  /// or slide off, as the paper's robot met the YCB objects; the robot and other objects
+  /// move it, the people walk through it (a kinematic body would fling it).
+  double mass_kg = 0.0;
 };
 
 /// A walking person (or another mover): a primitive going back and forth along waypoints.

@@ -95,4 +95,11 @@ struct StraightPathOptions {
 /// Throws std::invalid_argument for a path under 1 m or a negative corridor.
 Scene generate_straight_path_scene(const StraightPathOptions& options);
 
+/// Makes the scene's small objects (`movable`) loose rigid bodies: each fixed one gets its YCB
+/// model's mass (SceneObject::mass_kg, read from its kind `ycb_<model>`); one already loose
+/// keeps its mass. Nothing else changes, so a loose scene is the same scene, the same for a
+/// seed, with objects a foot can push. Throws std::invalid_argument naming an object of a
+/// kind without a known mass.
+void loosen_small_objects(Scene& scene);
+
 }  // namespace quadnav::sim

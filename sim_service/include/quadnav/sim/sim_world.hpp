@@ -146,6 +146,8 @@ class SimWorld final {
   Eigen::Isometry3d camera_pose(const CameraMount& mount) const;
   Eigen::Isometry3d abstract_pose() const;
   std::vector<Collision> collect_collisions();
+  // copies where the last step left each loose object into scene_
+  void follow_loose_objects();
   std::string check_runaway();
   void check_fall(StepResult& result);
 
@@ -193,6 +195,7 @@ class SimWorld final {
   };
   std::vector<RayLink> ray_links_;
   std::vector<int> ray_objects_;
+  std::vector<int> loose_objects_;  // scene object indices of the loose ones
   std::vector<int> ray_movers_;
   int ray_abstract_ = -1;
   std::vector<int> feet_links_;                        // FR, FL, HR, HL
