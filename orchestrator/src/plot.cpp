@@ -820,7 +820,7 @@ Chart render_top_view(const std::string& title, double xmin, double ymin, double
                       const std::vector<TopViewBox>& obstacles, const std::vector<Path2>& paths,
                       std::optional<std::pair<double, double>> start,
                       std::optional<std::pair<double, double>> goal, double goal_radius_m,
-                      int pixels_per_m) {
+                      int pixels_per_m, GoalMark goal_mark) {
   if (!(std::isfinite(xmin) && std::isfinite(xmax) && std::isfinite(ymin) && std::isfinite(ymax) &&
         xmin < xmax && ymin < ymax))
     throw std::invalid_argument(
@@ -852,7 +852,11 @@ Chart render_top_view(const std::string& title, double xmin, double ymin, double
   for (const Path2& p : paths)
     if (!p.label.empty()) legend.push_back({p.label, p.color, Swatch::kLine});
   if (start.has_value()) legend.push_back({"start", kStartColor, Swatch::kDot});
-  if (goal.has_value()) legend.push_back({"goal", kGoalColor, Swatch::kRing});
+  if (goal.has_value()) {
+    legend.push_back(goal_mark == GoalMark::kFinishLine
+                         ? LegendEntry{"finish line", kGoalColor, Swatch::kLine}
+                         : LegendEntry{"goal", kGoalColor, Swatch::kRing});
+  }
 
   // the scale bar: the longest nice length that fits scale_bar_max_px
   const int scale_bar_max_px = 100 * style.scale;
@@ -913,8 +917,25 @@ Chart render_top_view(const std::string& title, double xmin, double ymin, double
   if (goal.has_value()) {
     const Pixel g = area.to_pixel(goal->first, goal->second);
     const double r_m = std::isfinite(goal_radius_m) ? std::max(goal_radius_m, 0.0) : 0.0;
-    canvas.circle(g, std::max(style.dot_radius, round_px(r_m * pixels_per_m)), kGoalColor,
+    if (goal_mark == GoalMark::kFinishLine) {
+      // across the way from the start (along y without one)
+      double ux = 0.0;
+      double uy = 1.0;
+      if (start.has_value()) {
+        const double dx = goal->first - start->first;
+        const double dy = goal->second - start->second;
+        if (const double n = std::hypot(dx, dy); n > 0.0) {
+          ux = -dy / n;
+          uy = dx / n;
+        }
+      }
+      canvas.line(area.to_pixel(goal->first + ux * r_m, goal->second + uy * r_m),
+                  area.to_pixel(goal->first - ux * r_m, goal->second - uy * r_m), kGoalColor,
                   style.line_width);
+    } else {
+      canvas.circle(g, std::max(style.dot_radius, round_px(r_m * pixels_per_m)), kGoalColor,
+                    style.line_width);
+    }
     const int arm = 2 * style.dot_radius;
     canvas.line({g.x - arm, g.y}, {g.x + arm, g.y}, kGoalColor);
     canvas.line({g.x, g.y - arm}, {g.x, g.y + arm}, kGoalColor);
@@ -955,10 +976,10 @@ Chart render_top_view(const std::string& title, double xmin, double ymin, double
 void top_view(const std::string& path, const std::string& title, double xmin, double ymin,
               double xmax, double ymax, const std::vector<TopViewBox>& obstacles,
               const std::vector<Path2>& paths, std::optional<std::pair<double, double>> start,
-              std::optional<std::pair<double, double>> goal, double goal_radius_m,
-              int pixels_per_m) {
+              std::optional<std::pair<double, double>> goal, double goal_radius_m, int pixels_per_m,
+              GoalMark goal_mark) {
   render_top_view(title, xmin, ymin, xmax, ymax, obstacles, paths, start, goal, goal_radius_m,
-                  pixels_per_m)
+                  pixels_per_m, goal_mark)
       .canvas.save_png(path);
 }
 

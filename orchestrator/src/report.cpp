@@ -384,7 +384,7 @@ std::optional<CommonRuns> common_runs(const std::vector<records::EpisodeRecord>&
 
 void write_scene_top_view(const fs::path& path, const std::string& title, const sim::Scene& scene,
                           const std::vector<plot::Path2>& paths, std::pair<double, double> start,
-                          std::pair<double, double> goal) {
+                          std::pair<double, double> goal, plot::GoalMark goal_mark) {
   Extent2 extent;
   extent.add(scene.bounds_min_m.x(), scene.bounds_min_m.y());
   extent.add(scene.bounds_max_m.x(), scene.bounds_max_m.y());
@@ -421,7 +421,8 @@ void write_scene_top_view(const fs::path& path, const std::string& title, const 
   const int pixels_per_m = std::clamp(static_cast<int>(kTopViewSidePx / side_m), 10, 100);
   draw_plot(path, [&] {
     plot::top_view(path.string(), title, extent.xmin, extent.ymin, extent.xmax, extent.ymax,
-                   obstacles, drawn, start, goal, perception::kSuccessRadiusM, pixels_per_m);
+                   obstacles, drawn, start, goal, perception::kSuccessRadiusM, pixels_per_m,
+                   goal_mark);
   });
 }
 
@@ -450,8 +451,11 @@ std::string write_trajectory_plot(const ReportInput& input, const std::string& s
   const std::string name = fmt::format("trajectories_{}.png", file_safe(scene_type));
   const std::string title =
       fmt::format("{} obstacles: scene seed {}, task {}", scene_type, runs->scene_seed, runs->task);
-  write_scene_top_view(dir / name, title, *scene, paths, {first.start_x(), first.start_y()},
-                       {first.goal_x(), first.goal_y()});
+  // table4 walks its straight paths past their end (walked_the_path): a finish line
+  write_scene_top_view(
+      dir / name, title, *scene, paths, {first.start_x(), first.start_y()},
+      {first.goal_x(), first.goal_y()},
+      input.suite == "table4" ? plot::GoalMark::kFinishLine : plot::GoalMark::kCircle);
   return name;
 }
 

@@ -483,6 +483,36 @@ TEST_F(PlotFiles, ASceneTopViewShowsItsPeopleAndTheLinesTheyWalk) {
   EXPECT_EQ(person_pixels(dir_ / "nobody.png"), 0);
 }
 
+TEST(TopView, AStraightPathsGoalIsAFinishLineAcrossIt) {
+  // table4: start (0, 0), goal (5, 0), success past x = 5 within 0.975 m of the line
+  const auto chart = [](GoalMark mark) {
+    return render_top_view("", -1.0, -1.5, 7.0, 1.5, {}, {}, std::pair{0.0, 0.0},
+                           std::pair{5.0, 0.0}, 0.975, 40, mark);
+  };
+  const Chart line = chart(GoalMark::kFinishLine);
+  const Chart ring = chart(GoalMark::kCircle);
+  const auto at = [](const Chart& c, double x, double y) {
+    const Pixel p = c.area.to_pixel(x, y);
+    return c.canvas.pixel(p.x, p.y);
+  };
+  // goal-coloured pixels in a window of the world
+  const auto red = [](const Chart& c, double x0, double y0, double x1, double y1) {
+    const Pixel a = c.area.to_pixel(x0, y1);
+    const Pixel b = c.area.to_pixel(x1, y0);
+    int n = 0;
+    for (int y = a.y; y <= b.y; ++y) {
+      for (int x = a.x; x <= b.x; ++x) n += c.canvas.pixel(x, y) == kGoalColor ? 1 : 0;
+    }
+    return n;
+  };
+  for (const double y : {-0.9, -0.5, 0.5, 0.9}) EXPECT_EQ(at(line, 5.0, y), kGoalColor) << y;
+  EXPECT_EQ(red(line, 4.8, 1.0, 5.2, 1.5), 0) << "no further than the success radius";
+  EXPECT_EQ(red(line, 5.3, 0.2, 6.2, 0.9), 0) << "no circle ahead";
+  EXPECT_EQ(red(line, 3.8, 0.2, 4.7, 0.9), 0) << "nor behind";
+  EXPECT_GT(red(ring, 5.3, 0.2, 6.2, 0.9), 10) << "where the circle runs";
+  EXPECT_EQ(red(ring, 4.95, 0.2, 5.05, 0.9), 0) << "inside the circle";
+}
+
 TEST(TopView, ClipsObstaclesToTheWindow) {
   const Chart chart = render_top_view("", 0.0, 0.0, 2.0, 2.0, {{0.0, 1.0, 3.0, 0.5, 0.0, kRed}}, {},
                                       std::nullopt, std::nullopt, 0.0, 40);

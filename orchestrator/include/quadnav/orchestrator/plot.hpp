@@ -211,22 +211,27 @@ inline constexpr Rgb kGoalColor{200, 20, 20};
 /// The colour of people (a dynamic scene's movers) and the lines they walk in a scene's top view.
 inline constexpr Rgb kPersonColor{150, 80, 200};
 
+/// How a top view marks the goal: the circle of the success radius round it (a PointNav
+/// episode), or a finish line across the start-goal line, the success radius to either side
+/// (a straight-path walk, which succeeds past its end).
+enum class GoalMark { kCircle, kFinishLine };
+
 /// The world window [xmin, xmax] x [ymin, ymax] drawn at `pixels_per_m` on both axes (so the
 /// canvas size follows from the window), obstacles under paths, the start as a dot, the goal
-/// as a circle of `goal_radius_m`, a legend and a metre scale bar to the right. Throws
-/// std::invalid_argument for an empty window, a non-positive scale or a canvas over
-/// Canvas::kMaxSide.
+/// as a cross in a circle of `goal_radius_m` (or across a finish line that long either side),
+/// a legend and a metre scale bar to the right. Throws std::invalid_argument for an empty
+/// window, a non-positive scale or a canvas over Canvas::kMaxSide.
 Chart render_top_view(const std::string& title, double xmin, double ymin, double xmax, double ymax,
                       const std::vector<TopViewBox>& obstacles, const std::vector<Path2>& paths,
                       std::optional<std::pair<double, double>> start,
                       std::optional<std::pair<double, double>> goal, double goal_radius_m,
-                      int pixels_per_m = 60);
+                      int pixels_per_m = 60, GoalMark goal_mark = GoalMark::kCircle);
 
 /// render_top_view() written to `path`; throws std::runtime_error naming it on failure.
 void top_view(const std::string& path, const std::string& title, double xmin, double ymin,
               double xmax, double ymax, const std::vector<TopViewBox>& obstacles,
               const std::vector<Path2>& paths, std::optional<std::pair<double, double>> start,
               std::optional<std::pair<double, double>> goal, double goal_radius_m,
-              int pixels_per_m = 60);
+              int pixels_per_m = 60, GoalMark goal_mark = GoalMark::kCircle);
 
 }  // namespace quadnav::orchestrator::plot

@@ -134,10 +134,12 @@ std::string worker_summary(const std::vector<records::EpisodeRecord>& records,
 void write_report(const ReportInput& input);
 
 /// A PNG top view of `scene` (walls, furniture, small objects at their start positions) with
-/// `paths` over it, the start as a dot and the goal as a circle of the success radius; the
-/// window fits the scene and the paths. Throws std::runtime_error naming `path` on failure.
+/// `paths` over it, the start as a dot and the goal marked as `goal_mark` says, at the success
+/// radius; the window fits the scene and the paths. Throws std::runtime_error naming `path` on
+/// failure.
 void write_scene_top_view(const std::filesystem::path& path, const std::string& title,
                           const sim::Scene& scene, const std::vector<plot::Path2>& paths,
-                          std::pair<double, double> start, std::pair<double, double> goal);
+                          std::pair<double, double> start, std::pair<double, double> goal,
+                          plot::GoalMark goal_mark = plot::GoalMark::kCircle);
 
 }  // namespace quadnav::orchestrator
