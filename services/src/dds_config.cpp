@@ -11,6 +11,8 @@
 #include <sstream>
 #include <stdexcept>
 #include <string_view>
+#include <utility>
+#include <vector>
 
 namespace quadnav::embedded {
 extern const std::string_view loopback_xml;
@@ -76,7 +78,9 @@ std::string checked(std::string config, const std::string& what) {
 // comma-separated list of files (each a path or a file:// URI), each checked and read, joined
 // with commas for Cyclone to merge, later files over earlier ones. An XML fragment's text may
 // hold commas, so a value with XML in it is not split.
-std::string read_config_list(const std::string& value, const std::string& what) {
+// `sources`, when given, gets each file's path and where its text starts in the result
+std::string read_config_list(const std::string& value, const std::string& what,
+                             std::vector<std::pair<size_t, std::string>>* sources = nullptr) {
   if (value.empty() || value.find('<') != std::string::npos) return value;
   constexpr std::string_view kFile = "file://";
   std::string out;
@@ -93,6 +97,7 @@ std::string read_config_list(const std::string& value, const std::string& what) 
     }
     if (part.rfind(kFile, 0) == 0) part.erase(0, kFile.size());
     if (!out.empty()) out += ',';
+    if (sources != nullptr) sources->emplace_back(out.size(), part);
     out += read_config_file(part, what);
     if (comma == std::string::npos) break;
     from = comma + 1;
@@ -100,9 +105,22 @@ std::string read_config_list(const std::string& value, const std::string& what) 
   return out;
 }
 
-std::string from_environment() {
+std::string from_environment(std::vector<std::pair<size_t, std::string>>* sources = nullptr) {
   const char* uri = std::getenv("CYCLONEDDS_URI");
-  return read_config_list(uri == nullptr ? "" : uri, "from CYCLONEDDS_URI");
+  return read_config_list(uri == nullptr ? "" : uri, "from CYCLONEDDS_URI", sources);
+}
+
+// a list's files as Cyclone's messages number them: "CYCLONEDDS_URI+N line L" is line L of the
+// document that starts at character N of what it was handed
+std::string describe_files(const std::vector<std::pair<size_t, std::string>>& sources,
+                           const std::string& what) {
+  if (sources.empty()) return what + " (XML given in place)";
+  std::string files;
+  for (const auto& [offset, path] : sources) {
+    files += (files.empty() ? "" : ", ") + path + " at +" + std::to_string(offset);
+  }
+  return what + ": " + files +
+         " (Cyclone names a place as 'CYCLONEDDS_URI+N line L': line L of the file at +N)";
 }
 
 }  // namespace
@@ -126,6 +144,30 @@ std::string resolve_dds_config(const std::string& flag_value) {
   const char* uri = std::getenv("CYCLONEDDS_URI");
   if (uri != nullptr && uri[0] != '\0') return checked(from_environment(), "CYCLONEDDS_URI");
   return loopback_dds_config();
+}
+
+std::string describe_dds_config(const std::string& flag_value) {
+  if (flag_value == "loopback") return "the built-in loopback configuration";
+  if (flag_value == "shm") return "the built-in loopback and shared-memory configurations";
+  std::vector<std::pair<size_t, std::string>> sources;
+  try {
+    if (flag_value == "env") {
+      from_environment(&sources);
+      return describe_files(sources, "CYCLONEDDS_URI");
+    }
+    if (!flag_value.empty()) {
+      read_config_list(flag_value, "given with --dds-config", &sources);
+      return describe_files(sources, "--dds-config");
+    }
+    const char* uri = std::getenv("CYCLONEDDS_URI");
+    if (uri != nullptr && uri[0] != '\0') {
+      from_environment(&sources);
+      return describe_files(sources, "CYCLONEDDS_URI");
+    }
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "the built-in loopback configuration";
 }
 
 void refuse_shared_memory(const std::string& flag_value, const std::string& who) {

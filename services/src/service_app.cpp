@@ -210,7 +210,9 @@ int run_service(int argc, char** argv, const ServiceInfo& info, ServiceBody& bod
     }
     return code;
   } catch (const DdsError& e) {
-    logger->error("{}", e.what());
+    // the domain or participant: Cyclone's own message, above, names a place in the text it was
+    // handed, which this says the files of
+    logger->error("{}; the configuration: {}", e.what(), describe_dds_config(options.dds_config));
     return kExitDdsError;
   }
 }

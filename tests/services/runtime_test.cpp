@@ -219,6 +219,32 @@ TEST(ServiceApp, SharedMemoryWithoutRouDiIsExit3) {
   EXPECT_EQ(body.ran, 0);
 }
 
+// Cyclone is handed the files' text, not their names, so its own message names a place as
+// "CYCLONEDDS_URI+N line L": the service's error says which file starts at +N
+TEST(ServiceApp, AConfigCycloneRejectsIsNamedFileByFile) {
+  testing::TempDir dir;
+  const std::string lan = (dir.path() / "lan.xml").string();
+  const std::string bad = (dir.path() / "typo.xml").string();
+  const std::string lan_text =
+      "<CycloneDDS><Domain><General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces>"
+      "</General></Domain></CycloneDDS>";
+  std::ofstream(lan) << lan_text;
+  std::ofstream(bad) << "<CycloneDDS><Domain>\n<General><Frobnicate>3</Frobnicate></General>"
+                        "</Domain></CycloneDDS>";
+  CountingBody body;
+  std::string out;
+  // the config is refused before anything reaches the network; the domain is this test's own
+  EXPECT_EQ(
+      run_with({"check_service", "--dds-config", lan + "," + bad, "--domain", "162"}, body, &out),
+      kExitDdsError);
+  const std::string at = "+" + std::to_string(lan_text.size() + 1);
+  EXPECT_THAT(out, HasSubstr("Frobnicate"));
+  EXPECT_THAT(out, HasSubstr("CYCLONEDDS_URI" + at)) << "Cyclone's own message";
+  EXPECT_THAT(out, HasSubstr(lan + " at +0, " + bad + " at " + at));
+  EXPECT_EQ(body.ran, 0);
+  EXPECT_EQ(describe_dds_config("loopback"), "the built-in loopback configuration");
+}
+
 TEST(ServiceApp, CheckValidatesTheConfigAndStartsNothing) {
   testing::TempDir dir;
   const std::string good = (dir.path() / "good.yaml").string();

@@ -28,6 +28,11 @@ class DdsUnavailable final : public std::runtime_error {
 /// not running (without it, every participant would wait a minute for RouDi and then abort).
 std::string resolve_dds_config(const std::string& flag_value);
 
+/// What resolve_dds_config(flag_value) is made of, for an error about it: "the built-in
+/// loopback configuration", or where it came from and each file with the offset its text
+/// starts at in what Cyclone was handed, which its messages name ("CYCLONEDDS_URI+N line L").
+std::string describe_dds_config(const std::string& flag_value);
+
 /// Throws std::invalid_argument when the configuration `flag_value` stands for (as in
 /// resolve_dds_config) enables shared memory, naming `who`. For the lockstep runners (quadnav
 /// bench, quadnav train nav
