@@ -24,6 +24,8 @@
 
 #include "quadnav/services/shutdown.hpp"
 
+extern char** environ;
+
 namespace quadnav::orchestrator {
 
 pid_t spawn_service(const ServiceLaunch& l) {
@@ -47,6 +49,21 @@ pid_t spawn_service(const ServiceLaunch& l) {
         fmt::format("cannot open {}'s log {}: {}", exe, log, std::strerror(errno)));
   }
   const std::string exec_failed = "cannot run " + exe + "\n";
+  // this environment, and this process as the holder of the domain the service joins
+  // (services::DomainLock::try_share)
+  const std::string claimed_by = fmt::format("{}={}", services::kClaimedByVariable, getpid());
+  std::vector<std::string> env;
+  for (char** e = environ; *e != nullptr; ++e) {
+    if (std::strncmp(*e, claimed_by.c_str(), std::strlen(services::kClaimedByVariable) + 1) != 0)
+      env.emplace_back(*e);
+  }
+  env.push_back(claimed_by);
+  std::vector<char*> envp;
+  for (std::string& e : env) envp.push_back(e.data());
+  envp.push_back(nullptr);
+  const char* const argv[] = {exe.c_str(),          "--domain", domain.c_str(), "--dds-config",
+                              l.dds_config.c_str(), "--config", config.c_str(), "--log-level",
+                              l.log_level.c_str(),  nullptr};
   const pid_t parent = getpid();
   const pid_t pid = fork();
   if (pid < 0) {
@@ -68,9 +85,7 @@ pid_t spawn_service(const ServiceLaunch& l) {
     if (!l.cpus.empty()) sched_setaffinity(0, sizeof cpus, &cpus);
     dup2(out, STDOUT_FILENO);
     dup2(out, STDERR_FILENO);
-    execl(exe.c_str(), exe.c_str(), "--domain", domain.c_str(), "--dds-config",
-          l.dds_config.c_str(), "--config", config.c_str(), "--log-level", l.log_level.c_str(),
-          static_cast<char*>(nullptr));
+    execve(exe.c_str(), const_cast<char* const*>(argv), envp.data());
     [[maybe_unused]] const ssize_t n = write(STDERR_FILENO, exec_failed.data(), exec_failed.size());
     _exit(127);
   }

@@ -12,6 +12,7 @@
 
 #include <fmt/format.h>
 
+#include "quadnav/services/domain_lock.hpp"
 #include "quadnav/services/health.hpp"
 
 extern char** environ;
@@ -59,6 +60,9 @@ std::vector<std::string> child_environment(const ProcessSpec& spec, const std::s
   vars["CYCLONEDDS_URI"] = dds_uri;
   vars["QUADNAV_NAME"] = spec.name;
   vars["QUADNAV_DOMAIN"] = std::to_string(spec.domain);
+  // quadnav launch holds the set's domains: a service started through a wrapper knows the
+  // claim is its set's (services::DomainLock::try_share)
+  vars[services::kClaimedByVariable] = std::to_string(getpid());
   for (const auto& [key, value] : spec.env) vars[key] = value;
   std::vector<std::string> out;
   for (const auto& [key, value] : vars) out.push_back(key + "=" + value);

@@ -36,6 +36,16 @@ std::string read_holder(int fd) {
 
 bool DomainLock::try_take(uint32_t domain, const std::string& holder, DomainLock* lock,
                           std::string* held_by) {
+  return try_lock(domain, holder, lock, held_by, LOCK_EX);
+}
+
+bool DomainLock::try_share(uint32_t domain, const std::string& holder, DomainLock* lock,
+                           std::string* held_by) {
+  return try_lock(domain, holder, lock, held_by, LOCK_SH);
+}
+
+bool DomainLock::try_lock(uint32_t domain, const std::string& holder, DomainLock* lock,
+                          std::string* held_by, int operation) {
   const std::filesystem::path dir = lock_dir();
   std::error_code ec;
   if (std::filesystem::create_directories(dir, ec)) {
@@ -65,7 +75,7 @@ bool DomainLock::try_take(uint32_t domain, const std::string& holder, DomainLock
   }
   // every user takes the same locks: not the umask's 0644 (the owner alone may change it)
   (void)fchmod(fd, 0666);
-  if (flock(fd, LOCK_EX | LOCK_NB) != 0) {
+  if (flock(fd, operation | LOCK_NB) != 0) {
     const int err = errno;
     if (err == EWOULDBLOCK) *held_by = read_holder(fd);
     close(fd);
@@ -97,6 +107,12 @@ DomainLock& DomainLock::operator=(DomainLock&& other) noexcept {
     other.fd_ = -1;
   }
   return *this;
+}
+
+pid_t holder_pid(const std::string& held_by) {
+  if (held_by.rfind("pid ", 0) != 0) return -1;
+  const long pid = std::strtol(held_by.c_str() + 4, nullptr, 10);
+  return pid > 0 ? static_cast<pid_t>(pid) : -1;
 }
 
 DomainLock::~DomainLock() {

@@ -6,9 +6,12 @@
 #include <cstdlib>
 #include <iostream>
 
+#include <unistd.h>
+
 #include <fmt/format.h>
 
 #include "quadnav/services/dds_config.hpp"
+#include "quadnav/services/domain_lock.hpp"
 
 namespace quadnav::services {
 namespace {
@@ -179,6 +182,35 @@ int run_service(int argc, char** argv, const ServiceInfo& info, ServiceBody& bod
   }
 
   Logger logger = make_logger(options.name, parse_log_level(options.log_level));
+  // This service's share of its domain on this host: a bench or a launch on the same domain
+  // would mix its topics with this set's, and is refused while any service holds a share. The
+  // whole claim held by this process's parent is the parent's set's (a bench's worker, a
+  // launch); held by anyone else, this service would join another set.
+  DomainLock share;
+  try {
+    std::string held_by;
+    const std::string me =
+        fmt::format("{} '{}' on domain {}", info.executable, options.name, options.domain);
+    // the whole claim is this set's when its holder started this service: the parent, or
+    // (through a wrapper script) the process named in QUADNAV_CLAIMED_BY
+    const pid_t holder =
+        DomainLock::try_share(options.domain, me, &share, &held_by) ? -1 : holder_pid(held_by);
+    const char* claimed_by = std::getenv(kClaimedByVariable);
+    const bool ours =
+        holder == getppid() || (holder > 0 && claimed_by != nullptr &&
+                                std::strtol(claimed_by, nullptr, 10) == static_cast<long>(holder));
+    if (!held_by.empty() && !ours) {
+      const std::string why = fmt::format(
+          "DDS domain {} is claimed on this host by {}, another process set: this service "
+          "would read and write its topics. Stop that one, or give this set another --domain",
+          options.domain, held_by);
+      logger->error("{}", why);
+      return kExitDdsError;
+    }
+  } catch (const std::exception& e) {
+    // the claim guards against a mistake; without a lock folder the service still runs
+    logger->warn("{} (this service runs without its claim on domain {})", e.what(), options.domain);
+  }
   try {
     ServiceContext ctx(options, info.executable, clock_kind, logger, dds_config, health_period,
                        stall_timeout);

@@ -738,9 +738,36 @@ TEST(Bench, ADomainAnotherProcessSetHoldsIsRefusedNamingIt) {
   EXPECT_NE(output.find("DDS domain " + d + " is in use on this machine by " + holder),
             std::string::npos)
       << output;
+  // a service started by hand there (not by the launch) would join the launch's set: exit 3,
+  // which systemd retries until the domain is free
+  EXPECT_EQ(run_command({SIM_SERVICE_EXE, "--domain", d, "--dds-config", "loopback"}, &output,
+                        env),
+            3);
+  EXPECT_NE(output.find("DDS domain " + d + " is claimed on this host by " + holder),
+            std::string::npos)
+      << output;
 
   launcher.signal(SIGINT);
   ASSERT_TRUE(launcher.wait_exit(std::chrono::seconds(10)));
+  {
+    // services started on their own (systemd, compose, by hand) hold shares of their domain:
+    // two of one set run side by side, and a bench or a launch there is refused, naming one
+    testing::ChildProcess sim({SIM_SERVICE_EXE, "--domain", d, "--dds-config", "loopback"}, env,
+                              (dir.path() / "sim.log").string());
+    ASSERT_TRUE(testing::wait_until(
+        [&] { return testing::read_text(lock).find("sim_service") != std::string::npos; },
+        std::chrono::seconds(10)));
+    testing::ChildProcess controller(
+        {CONTROLLER_SERVICE_EXE, "--domain", d, "--dds-config", "loopback"}, env,
+        (dir.path() / "controller.log").string());
+    EXPECT_EQ(run_command(bench_args(dir.path() / "out2", domain, 1), &output, env), 2);
+    EXPECT_NE(output.find("DDS domain " + d + " is in use on this machine by pid "),
+              std::string::npos)
+        << output;
+    EXPECT_NE(output.find("_service '"), std::string::npos) << output;
+    EXPECT_TRUE(controller.running()) << testing::read_text(dir.path() / "controller.log");
+    EXPECT_TRUE(sim.running()) << testing::read_text(dir.path() / "sim.log");
+  }
   EXPECT_EQ(run_command({QUADNAV_EXE, "launch", set.string(), "--run-dir",
                          (dir.path() / "run3").string(), "--domain", d, "--duration", "0.5"},
                         &output, env),

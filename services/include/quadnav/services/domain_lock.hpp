@@ -1,6 +1,8 @@
 #pragma once
 // Claims on DDS domains, so that two process sets on one machine never share one.
 
+#include <sys/types.h>
+
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -22,6 +24,12 @@ class DomainLock {
   /// std::runtime_error when the lock file cannot be created (naming it).
   static bool try_take(uint32_t domain, const std::string& holder, DomainLock* lock,
                        std::string* held_by);
+  /// A share of the claim, for one service of a set: any number of services hold shares of
+  /// one domain at once (a set's sim, controller and perception), and while one does, nobody
+  /// takes the whole claim (a bench or a launch refuses the domain, naming it). Returns false,
+  /// with *held_by naming the holder, when another process has the whole claim.
+  static bool try_share(uint32_t domain, const std::string& holder, DomainLock* lock,
+                        std::string* held_by);
   DomainLock() = default;
   DomainLock(DomainLock&& other) noexcept;
   DomainLock& operator=(DomainLock&& other) noexcept;
@@ -31,9 +39,19 @@ class DomainLock {
   uint32_t domain() const { return domain_; }
 
  private:
+  static bool try_lock(uint32_t domain, const std::string& holder, DomainLock* lock,
+                       std::string* held_by, int operation);
   int fd_ = -1;
   uint32_t domain_ = 0;
 };
+
+/// The environment variable a claim's holder gives the services it starts, holding its pid, so
+/// that a service started through a wrapper (whose parent is not the holder) knows the claim
+/// is its own set's.
+inline constexpr const char* kClaimedByVariable = "QUADNAV_CLAIMED_BY";
+
+/// The pid in a holder's description ("pid 123: quadnav bench ..."), or -1.
+pid_t holder_pid(const std::string& held_by);
 
 /// Claims `count` domains for `holder`. With `exact`, they are first, first + 1, ...: one held
 /// elsewhere throws std::invalid_argument naming it, its holder and a free range. Without, the
