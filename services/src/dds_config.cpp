@@ -97,8 +97,10 @@ std::string read_config_list(const std::string& value, const std::string& what,
     }
     if (part.rfind(kFile, 0) == 0) part.erase(0, kFile.size());
     if (!out.empty()) out += ',';
-    if (sources != nullptr) sources->emplace_back(out.size(), part);
-    out += read_config_file(part, what);
+    const std::string text = read_config_file(part, what);
+    // Cyclone skips what comes before the document's first '<' and counts from there
+    if (sources != nullptr) sources->emplace_back(out.size() + text.find('<'), part);
+    out += text;
     if (comma == std::string::npos) break;
     from = comma + 1;
   }
@@ -114,7 +116,12 @@ std::string from_environment(std::vector<std::pair<size_t, std::string>>* source
 // document that starts at character N of what it was handed
 std::string describe_files(const std::vector<std::pair<size_t, std::string>>& sources,
                            const std::string& what) {
-  if (sources.empty()) return what + " (XML given in place)";
+  if (sources.empty()) {
+    const char* uri = std::getenv("CYCLONEDDS_URI");
+    return what == "CYCLONEDDS_URI" && (uri == nullptr || uri[0] == '\0')
+               ? "CYCLONEDDS_URI, which is not set (Cyclone's own defaults)"
+               : what + " (XML given in place)";
+  }
   std::string files;
   for (const auto& [offset, path] : sources) {
     files += (files.empty() ? "" : ", ") + path + " at +" + std::to_string(offset);

@@ -36,16 +36,22 @@ std::string read_holder(int fd) {
 
 bool DomainLock::try_take(uint32_t domain, const std::string& holder, DomainLock* lock,
                           std::string* held_by) {
-  return try_lock(domain, holder, lock, held_by, LOCK_EX);
+  return try_lock(domain, holder, lock, held_by, LOCK_EX, true);
 }
 
 bool DomainLock::try_share(uint32_t domain, const std::string& holder, DomainLock* lock,
                            std::string* held_by) {
-  return try_lock(domain, holder, lock, held_by, LOCK_SH);
+  return try_lock(domain, holder, lock, held_by, LOCK_SH, true);
+}
+
+bool DomainLock::is_free(uint32_t domain) {
+  DomainLock probe;
+  std::string ignored;
+  return try_lock(domain, "", &probe, &ignored, LOCK_EX, false);
 }
 
 bool DomainLock::try_lock(uint32_t domain, const std::string& holder, DomainLock* lock,
-                          std::string* held_by, int operation) {
+                          std::string* held_by, int operation, bool describe) {
   const std::filesystem::path dir = lock_dir();
   std::error_code ec;
   if (std::filesystem::create_directories(dir, ec)) {
@@ -86,7 +92,7 @@ bool DomainLock::try_lock(uint32_t domain, const std::string& holder, DomainLock
     return false;
   }
   const std::string text = fmt::format("pid {}: {}\n", getpid(), holder);
-  if (ftruncate(fd, 0) != 0 || pwrite(fd, text.data(), text.size(), 0) < 0) {
+  if (describe && (ftruncate(fd, 0) != 0 || pwrite(fd, text.data(), text.size(), 0) < 0)) {
     // the claim holds without its description; a refused run then says "another process"
   }
   *lock = DomainLock();
@@ -140,9 +146,7 @@ std::vector<DomainLock> claim_domains(uint32_t first, int count, bool exact,
       uint32_t free_from = d + 1;
       for (uint32_t e = d + 1; e <= kLastDomain && e - free_from < static_cast<uint32_t>(count);
            ++e) {
-        DomainLock probe;
-        std::string ignored;
-        if (!DomainLock::try_take(e, holder, &probe, &ignored)) free_from = e + 1;
+        if (!DomainLock::is_free(e)) free_from = e + 1;
       }
       throw std::invalid_argument(fmt::format(
           "DDS domain {} is in use on this machine by {}; two process sets on one domain would "

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <iostream>
+#include <thread>
 
 #include <unistd.h>
 
@@ -192,13 +193,21 @@ int run_service(int argc, char** argv, const ServiceInfo& info, ServiceBody& bod
     const std::string me =
         fmt::format("{} '{}' on domain {}", info.executable, options.name, options.domain);
     // the whole claim is this set's when its holder started this service: the parent, or
-    // (through a wrapper script) the process named in QUADNAV_CLAIMED_BY
-    const pid_t holder =
-        DomainLock::try_share(options.domain, me, &share, &held_by) ? -1 : holder_pid(held_by);
+    // (through a wrapper script) the process named in QUADNAV_CLAIMED_BY, which only a
+    // holder sets (a holder that could not write its description, in a lock file another
+    // user made read-only, is taken at its word). A claim about to go (a bench ending, a
+    // probe for a free domain) is waited for a second.
     const char* claimed_by = std::getenv(kClaimedByVariable);
-    const bool ours =
-        holder == getppid() || (holder > 0 && claimed_by != nullptr &&
-                                std::strtol(claimed_by, nullptr, 10) == static_cast<long>(holder));
+    const long named = claimed_by != nullptr ? std::strtol(claimed_by, nullptr, 10) : 0;
+    bool ours = false;
+    for (int attempt = 0; attempt < 10; ++attempt) {
+      held_by.clear();
+      if (DomainLock::try_share(options.domain, me, &share, &held_by)) break;
+      const pid_t holder = holder_pid(held_by);
+      ours = holder == getppid() || (named > 0 && (holder == named || holder < 0));
+      if (ours) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
     if (!held_by.empty() && !ours) {
       const std::string why = fmt::format(
           "DDS domain {} is claimed on this host by {}, another process set: this service "

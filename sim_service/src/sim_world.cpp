@@ -414,6 +414,8 @@ bool SimWorld::relocate_small_objects() {
       }
       o.position_m.head<2>() = p;
       o.yaw_rad = yaw;
+      // a loose one may lie tipped over where it was: it is put down upright, on the floor
+      if (physics_->object_is_loose(static_cast<int>(i))) o.position_m.z() = 0.5 * o.size_m.z();
       physics_->set_object_pose(static_cast<int>(i), object_pose(o));
       rays_->set_pose(ray_objects_[i], object_pose(o));
       // the next object and the goal keep off where this one stands now, and no longer off

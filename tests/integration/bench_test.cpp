@@ -740,12 +740,21 @@ TEST(Bench, ADomainAnotherProcessSetHoldsIsRefusedNamingIt) {
       << output;
   // a service started by hand there (not by the launch) would join the launch's set: exit 3,
   // which systemd retries until the domain is free
-  EXPECT_EQ(run_command({SIM_SERVICE_EXE, "--domain", d, "--dds-config", "loopback"}, &output,
-                        env),
+  EXPECT_EQ(run_command({SIM_SERVICE_EXE, "--domain", d, "--dds-config", "loopback"}, &output, env),
             3);
   EXPECT_NE(output.find("DDS domain " + d + " is claimed on this host by " + holder),
             std::string::npos)
       << output;
+  {
+    // one the launch started through a wrapper script (its parent is the script) knows the
+    // claim is its set's by QUADNAV_CLAIMED_BY
+    auto wrapped = env;
+    wrapped["QUADNAV_CLAIMED_BY"] = std::to_string(launcher.pid());
+    testing::ChildProcess joined({SIM_SERVICE_EXE, "--domain", d, "--dds-config", "loopback"},
+                                 wrapped, (dir.path() / "joined.log").string());
+    std::this_thread::sleep_for(std::chrono::seconds(2));
+    EXPECT_TRUE(joined.running()) << testing::read_text(dir.path() / "joined.log");
+  }
 
   launcher.signal(SIGINT);
   ASSERT_TRUE(launcher.wait_exit(std::chrono::seconds(10)));

@@ -229,7 +229,8 @@ TEST(ServiceApp, AConfigCycloneRejectsIsNamedFileByFile) {
       "<CycloneDDS><Domain><General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces>"
       "</General></Domain></CycloneDDS>";
   std::ofstream(lan) << lan_text;
-  std::ofstream(bad) << "<CycloneDDS><Domain>\n<General><Frobnicate>3</Frobnicate></General>"
+  // Cyclone counts from the document's first '<', past the blank lines before it
+  std::ofstream(bad) << "\n  <CycloneDDS><Domain>\n<General><Frobnicate>3</Frobnicate></General>"
                         "</Domain></CycloneDDS>";
   CountingBody body;
   std::string out;
@@ -237,7 +238,7 @@ TEST(ServiceApp, AConfigCycloneRejectsIsNamedFileByFile) {
   EXPECT_EQ(
       run_with({"check_service", "--dds-config", lan + "," + bad, "--domain", "162"}, body, &out),
       kExitDdsError);
-  const std::string at = "+" + std::to_string(lan_text.size() + 1);
+  const std::string at = "+" + std::to_string(lan_text.size() + 1 + 3);
   EXPECT_THAT(out, HasSubstr("Frobnicate"));
   EXPECT_THAT(out, HasSubstr("CYCLONEDDS_URI" + at)) << "Cyclone's own message";
   EXPECT_THAT(out, HasSubstr(lan + " at +0, " + bad + " at " + at));

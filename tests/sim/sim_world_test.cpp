@@ -370,6 +370,35 @@ TEST(SimWorld, DynamicModeRelocatesSmallObjectsEveryMetreAndMoversWalk) {
   EXPECT_EQ(relocations, 1);
 }
 
+// a loose object that fell over is put down upright, on the floor, where it is relocated: at
+// the height it lay at it would stand half in the floor
+TEST(SimWorld, ALooseObjectThatFellOverIsRelocatedUprightOnTheFloor) {
+  SimConfig cfg;
+  cfg.robot = RobotKind::kAbstract;
+  SimWorld world(cfg, std::nullopt);
+  Scene scene = empty_room();
+  scene.dynamic.enabled = true;
+  scene.objects.push_back(box("step", {0.2, 0.2, 0.1}, {-3, 3, 0.05}));
+  // a tall box standing half over the step's edge: it topples off at once
+  SceneObject tall = box("ycb_tall", {0.05, 0.05, 0.3}, {-2.88, 3, 0.25});
+  tall.movable = true;
+  tall.mass_kg = 0.3;
+  scene.objects.push_back(tall);
+  world.reset(scene, 9);
+  world.set_com_command(0.3, 0.0);
+  bool moved = false;
+  for (int k = 0; k < 2500 && !moved; ++k) {
+    if (k == 1500) {
+      ASSERT_LT(world.scene().objects[1].position_m.z(), 0.06) << "lying on the floor";
+    }
+    moved = world.step().objects_moved;
+  }
+  ASSERT_TRUE(moved);
+  EXPECT_DOUBLE_EQ(world.scene().objects[1].position_m.z(), 0.15);
+  for (int k = 0; k < 100; ++k) world.step();
+  EXPECT_NEAR(world.scene().objects[1].position_m.z(), 0.15, 0.002) << "standing, at rest";
+}
+
 TEST(SimWorld, WithRelocationsOffOnlyTheGoalMoves) {
   SimConfig cfg;
   cfg.robot = RobotKind::kAbstract;

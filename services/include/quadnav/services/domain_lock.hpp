@@ -30,6 +30,9 @@ class DomainLock {
   /// with *held_by naming the holder, when another process has the whole claim.
   static bool try_share(uint32_t domain, const std::string& holder, DomainLock* lock,
                         std::string* held_by);
+  /// Whether nobody holds `domain` now, found by an instant's whole claim that leaves the
+  /// file's description as it was (a service starting in that instant retries its share).
+  static bool is_free(uint32_t domain);
   DomainLock() = default;
   DomainLock(DomainLock&& other) noexcept;
   DomainLock& operator=(DomainLock&& other) noexcept;
@@ -40,7 +43,7 @@ class DomainLock {
 
  private:
   static bool try_lock(uint32_t domain, const std::string& holder, DomainLock* lock,
-                       std::string* held_by, int operation);
+                       std::string* held_by, int operation, bool describe);
   int fd_ = -1;
   uint32_t domain_ = 0;
 };
