@@ -8,6 +8,8 @@
 // Writes bench-results/benchmark.json.
 
 #include <sched.h>
+#include <signal.h>
+#include <sys/prctl.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -105,6 +107,8 @@ Run bench(const fs::path& quadnav, const fs::path& out, int workers, int episode
   const auto t0 = std::chrono::steady_clock::now();
   const pid_t pid = fork();
   if (pid == 0) {
+    // dies with this program, which holds the domain claim the service relies on
+    prctl(PR_SET_PDEATHSIG, SIGKILL);
     const std::string log = (out.parent_path() / (out.filename().string() + ".log")).string();
     std::FILE* f = std::fopen(log.c_str(), "w");
     if (f != nullptr) {

@@ -4,6 +4,7 @@
 // as the same-run reference, the physics-only step rate of the same model.
 
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -113,6 +114,8 @@ pid_t spawn(const std::vector<std::string>& args, const std::string& log) {
   argv.push_back(nullptr);
   const pid_t pid = fork();
   if (pid == 0) {
+    // dies with this program, which holds the domain claim the service relies on
+    prctl(PR_SET_PDEATHSIG, SIGKILL);
     services::Shutdown::restore_signal_mask();
     std::FILE* out = std::fopen(log.c_str(), "w");
     if (out != nullptr) {

@@ -11,6 +11,8 @@
 // reliable, keep-last-1, woken by a waitset. Statistics are taken per 1 s window (as ddsperf
 // prints them) and the median over windows is reported, the first window skipped as warm-up.
 
+#include <signal.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -176,6 +178,8 @@ pid_t spawn(const std::vector<std::string>& args, bool quiet) {
   argv.push_back(nullptr);
   const pid_t pid = fork();
   if (pid == 0) {
+    // dies with this program, which holds the domain claim the service relies on
+    prctl(PR_SET_PDEATHSIG, SIGKILL);
     Shutdown::restore_signal_mask();
     if (quiet) {
       std::FILE* null = std::fopen("/dev/null", "w");

@@ -8,6 +8,7 @@
 // does not depend on training.
 
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -184,6 +185,8 @@ Service through_service(const fs::path& bin, const fs::path& dir, const std::str
   const std::string log = (dir / fmt::format("perception-{}.log", threads)).string();
   const pid_t pid = fork();
   if (pid == 0) {
+    // dies with this program, which holds the domain claim the service relies on
+    prctl(PR_SET_PDEATHSIG, SIGKILL);
     services::Shutdown::restore_signal_mask();
     std::FILE* out = std::fopen(log.c_str(), "w");
     if (out != nullptr) {

@@ -8,6 +8,7 @@
 //                   actuation delay; lockstep_rtf_no_delay without it)
 
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -155,6 +156,8 @@ pid_t spawn(const std::vector<std::string>& args, const std::string& log) {
   argv.push_back(nullptr);
   const pid_t pid = fork();
   if (pid == 0) {
+    // dies with this program, which holds the domain claim the service relies on
+    prctl(PR_SET_PDEATHSIG, SIGKILL);
     services::Shutdown::restore_signal_mask();
     std::FILE* out = std::fopen(log.c_str(), "w");
     if (out != nullptr) {
