@@ -312,6 +312,7 @@ std::string SimWorld::check_runaway() {
   runaway_ = true;
   std::string touching;
   for (const Contact& c : physics_->contacts()) {
+    if (c.robot_link < 0) continue;  // a loose object on the floor or on another
     std::string other = "floor";
     if (c.other == Contact::Other::kObject) other = scene_.objects[c.other_index].name;
     if (c.other == Contact::Other::kMover) other = scene_.movers[c.other_index].name;
