@@ -136,7 +136,7 @@ void warn_of_a_zigzag_geodesic(const sim::Scene& scene, const fs::path& file) {
 
 std::vector<EpisodeJob> suite_jobs(const SuiteSpec& suite, int episodes,
                                    const std::vector<uint64_t>& seeds,
-                                   const std::vector<fs::path>& scene_files) {
+                                   const std::vector<fs::path>& scene_files, int path_objects) {
   std::vector<sim::Scene> files;
   files.reserve(scene_files.size());
   std::map<fs::path, fs::path> given;  // the same file twice would be counted as two samples
@@ -216,6 +216,7 @@ std::vector<EpisodeJob> suite_jobs(const SuiteSpec& suite, int episodes,
             sim::StraightPathOptions o;
             o.seed = seed * 1000 + task;
             o.dynamic = type.dynamic;
+            o.objects = path_objects;
             cache[key] = sim::generate_straight_path_scene(o);
           } else {
             sim::GeneratorOptions o;
@@ -1598,8 +1599,9 @@ int run_jobs(const BenchOptions& o, const SuiteSpec& suite, const std::vector<Ep
     // what the folder holds one value of, besides the scenes and checkpoints
     // with --attach the services' roles were checked against them
     in.notes["settings"] =
-        fmt::format("sim actuation_delay_ticks {}, perception nav_unstick {}, small objects {}",
-                    o.actuation_delay_ticks, o.nav_unstick, o.loose_objects ? "loose" : "fixed");
+        fmt::format("sim actuation_delay_ticks {}, perception nav_unstick {}, small objects {}{}",
+                    o.actuation_delay_ticks, o.nav_unstick, o.loose_objects ? "loose" : "fixed",
+                    o.path_objects > 0 ? fmt::format(", {} a straight path", o.path_objects) : "");
     in.scene_of = [&](const records::EpisodeRecord& r) -> std::optional<sim::Scene> {
       const auto it = scene_by_episode.find(fmt::format("{}/{}", r.scene_type(), r.episode()));
       if (it != scene_by_episode.end()) return *it->second;
@@ -1640,6 +1642,7 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
   try {
     suite = suite_named(o.suite, o.models_dir);
     const int episodes = o.episodes > 0 ? o.episodes : suite.default_episodes;
+    const int path_objects = o.path_objects > 0 ? o.path_objects : sim::kSmallObjectsPerScene;
     std::vector<uint64_t> seeds = o.seeds;
     if (seeds.empty()) seeds.assign(sim::kTestSeeds.begin(), sim::kTestSeeds.end());
     check_filter("--policy", "policy", o.policies, suite.policies,
@@ -1672,6 +1675,14 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
     }
     check_filter("--scene-type", "scene type", o.scene_types, suite.scene_types,
                  [](const SceneType& x) { return x.name; });
+    const bool straight = std::any_of(suite.scene_types.begin(), suite.scene_types.end(),
+                                      [](const SceneType& x) { return x.straight; });
+    if (o.path_objects > 0 && !straight) {
+      throw std::invalid_argument(fmt::format(
+          "--path-objects {}: suite {} has no straight paths (its scenes come with their own "
+          "small objects); it is for table4",
+          o.path_objects, suite.name));
+    }
     const auto selected = [&](const std::vector<std::string>& only, const std::string& name) {
       return only.empty() || std::find(only.begin(), only.end(), name) != only.end();
     };
@@ -1681,7 +1692,7 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
       SuiteSpec one = suite;
       one.scene_types = {type};
       try {
-        for (auto& j : suite_jobs(one, episodes, seeds, o.scene_files)) {
+        for (auto& j : suite_jobs(one, episodes, seeds, o.scene_files, path_objects)) {
           if (o.loose_objects) sim::loosen_small_objects(j.scene);
           jobs.push_back(std::move(j));
         }
@@ -1700,6 +1711,9 @@ int run_benchmark(const BenchOptions& o, services::Shutdown& shutdown) {
     });
     for (size_t k = 0; k < jobs.size(); ++k) jobs[k].index = k;
     source = scene_source(seeds, o.scene_files);
+    if (path_objects != sim::kSmallObjectsPerScene) {
+      source += fmt::format(", {} objects a path", path_objects);
+    }
     episodes_asked = episodes;
     // episode i runs on file (or seed) i modulo their count
     const size_t pool = o.scene_files.empty() ? seeds.size() : o.scene_files.size();

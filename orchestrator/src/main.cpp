@@ -222,6 +222,12 @@ int main(int argc, char** argv) {
                    "stalled, each command the policy picks is kept 1 s) or back (it backs "
                    "straight 1 s); a folder holds one value (default: off)")
       ->check(CLI::IsMember({"hold", "off", "back"}));
+  bench_cmd
+      ->add_option("--path-objects", bench_opts.path_objects,
+                   "small objects on each of table4's 5 m straight paths (default: 5, the "
+                   "paper's; at most 20, which keep 0.3 m apart on the path); other counts "
+                   "are other scenes, and a folder holds one")
+      ->check(CLI::Range(1, 20));
   bench_cmd->add_flag("--loose-objects", bench_opts.loose_objects,
                       "make the small objects loose rigid bodies of their YCB masses, which a "
                       "foot can push, tip or slide off, instead of fixed in place; a folder "

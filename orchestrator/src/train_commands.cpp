@@ -282,6 +282,11 @@ TrainCommands::TrainCommands(CLI::App& app) {
                            "which a foot can push, tip or slide off (as `quadnav bench "
                            "--loose-objects`), instead of fixed in place");
   eval_foothold_
+      ->add_option("--path-objects", eval_foothold_opts_.path_objects,
+                   "YCB objects lying on each straight path (default: 5, as table4 and "
+                   "training)")
+      ->check(CLI::Range(1, 40));
+  eval_foothold_
       ->add_option("--arms", eval_foothold_opts_.arms,
                    "which to walk, comma-separated: rl, classifier, zero, random, "
                    "fixed (one arm per classifier class, held whatever the camera "
@@ -682,6 +687,7 @@ int eval_foothold_command(const EvalFootholdOptions& o) {
       }
     }
     c.loose_objects = o.loose_objects;
+    if (o.path_objects > 0) c.path_objects = o.path_objects;
     const uint64_t seed = perception::foothold_rl_eval_seed(o.seed);
     using Arm = perception::RlEvalArm;
     // the margin decides between the classifier's classes; the other arms do not use it

@@ -109,6 +109,7 @@ FootholdTrainConfig collector_config(const FootholdRlTrainConfig& c) {
   f.net.input_size = c.net.input_size;
   f.speed_mps = c.reward.target_speed_mps;
   f.path_length_m = c.path_length_m;
+  f.path_objects = c.path_objects;
   f.dynamic_share = c.dynamic_share;
   f.loose_objects = c.loose_objects;
   f.episode_timeout_s = c.episode_timeout_s;

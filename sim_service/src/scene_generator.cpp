@@ -171,16 +171,23 @@ Eigen::Vector2d uniform_in(SceneRng& rng, const Rect& r) {
 /// Picks distinct albedos for the groups of one scene.
 class AlbedoPicker final {
  public:
-  explicit AlbedoPicker(float floor_albedo) : floor_(floor_albedo) {}
+  /// `reuse`: once every value near a base is taken, values are given again (a straight path
+  /// with more objects than distinct values; a room's counts never get there).
+  explicit AlbedoPicker(float floor_albedo, bool reuse = false)
+      : floor_(floor_albedo), reuse_(reuse) {}
 
   float pick(SceneRng& rng, double base) {
     std::vector<int> candidates;
     const int lo = static_cast<int>(std::lround((base - kAlbedoSpread) * kAlbedoSteps));
     const int hi = static_cast<int>(std::lround((base + kAlbedoSpread) * kAlbedoSteps));
-    for (int step = std::max(lo, 0); step <= std::min(hi, static_cast<int>(kAlbedoSteps)); ++step) {
-      const double albedo = step / kAlbedoSteps;
-      if (used_.count(step) == 0 && std::abs(albedo - floor_) >= kMinFloorContrast) {
-        candidates.push_back(step);
+    for (int pass = 0; pass < (reuse_ ? 2 : 1) && candidates.empty(); ++pass) {
+      for (int step = std::max(lo, 0); step <= std::min(hi, static_cast<int>(kAlbedoSteps));
+           ++step) {
+        const double albedo = step / kAlbedoSteps;
+        if ((pass == 1 || used_.count(step) == 0) &&
+            std::abs(albedo - floor_) >= kMinFloorContrast) {
+          candidates.push_back(step);
+        }
       }
     }
     // the counts of walls and pieces keep every kind well below the values in its range
@@ -194,6 +201,7 @@ class AlbedoPicker final {
 
  private:
   double floor_;
+  bool reuse_;
   std::set<int> used_;
 };
 
@@ -805,7 +813,7 @@ Scene generate_straight_path_scene(const StraightPathOptions& options) {
   scene.bounds_max_m = Eigen::Vector2d(options.length_m + 2.0, 1.5);
   scene.start_m = Eigen::Vector3d(0.0, 0.0, 0.0);
   scene.goal_m = Eigen::Vector2d(options.length_m, 0.0);
-  AlbedoPicker albedos(scene.floor_albedo);
+  AlbedoPicker albedos(scene.floor_albedo, /*reuse=*/true);
   // the five models that can lie flat: every object is low enough to step over
   std::vector<size_t> models;
   for (size_t i = 0; i < kSmallObjectModels.size(); ++i) {

@@ -429,6 +429,14 @@ TEST(Bench, BadInputIsRefusedAndKeepsWhatIsRecorded) {
             std::string::npos)
       << output;
   EXPECT_EQ(episodes_in(still).size(), 1u);
+  // objects a straight path are table4's alone
+  EXPECT_EQ(run_command({QUADNAV_EXE, "bench", "--suite", "table2", "--path-objects", "12", "--out",
+                         (dir.path() / "dense").string()},
+                        &output),
+            2);
+  EXPECT_NE(output.find("--path-objects 12: suite table2 has no straight paths"), std::string::npos)
+      << output;
+  EXPECT_FALSE(fs::exists(dir.path() / "dense" / "suite.txt"));
   // a folder another bench holds (its record file open for writing)
   const fs::path busy = dir.path() / "busy";
   fs::create_directories(busy);

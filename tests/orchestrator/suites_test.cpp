@@ -104,6 +104,11 @@ TEST(Suites, Table4WalksTheStraightPathWithEachSnapshot) {
   for (const EpisodeJob& j : suite_jobs(s, 1, {2000}, {})) {
     EXPECT_NEAR(j.scene.geodesic_m, 5.0, 0.5) << j.scene_type.name;
     EXPECT_EQ(j.scene.dynamic.enabled, j.scene_type.name == "dynamic");
+    EXPECT_EQ(j.scene.objects.size(), 5u);
+  }
+  // --path-objects: denser paths, the same seeds
+  for (const EpisodeJob& j : suite_jobs(s, 1, {2000}, {}, 30)) {
+    EXPECT_EQ(j.scene.objects.size(), 30u) << j.scene_type.name;
   }
 }
 

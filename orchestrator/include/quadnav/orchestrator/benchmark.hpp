@@ -16,6 +16,7 @@
 
 #include "quadnav/services/shutdown.hpp"
 #include "quadnav/sim/scene.hpp"
+#include "quadnav/sim/scene_generator.hpp"
 #include "records.pb.h"
 
 namespace quadnav::orchestrator {
@@ -78,7 +79,8 @@ struct EpisodeJob {
 /// straight paths), or a file that does not parse (naming it).
 std::vector<EpisodeJob> suite_jobs(const SuiteSpec& suite, int episodes,
                                    const std::vector<uint64_t>& seeds,
-                                   const std::vector<std::filesystem::path>& scene_files);
+                                   const std::vector<std::filesystem::path>& scene_files,
+                                   int path_objects = sim::kSmallObjectsPerScene);
 
 /// The episode worker `worker` takes next from a non-empty `queue`, given each worker's
 /// policy (`policy_of`, "" before its first): the first of its own policy; else the first of
@@ -130,6 +132,9 @@ struct BenchOptions {
   /// that a foot can push, tip or slide off, instead of fixed in place. Episodes play out
   /// differently, so a folder holds one value. A scene file's own mass_kg is used either way.
   bool loose_objects = false;
+  /// Small objects on each of table4's straight paths; 0: the paper's 5. Other counts are other
+  /// scenes (recorded with the seeds in suite.txt). Refused for a suite without straight paths.
+  int path_objects = 0;
   std::vector<std::string> policies;     ///< run only these policies; empty: all of the suite
   std::vector<std::string> scene_types;  ///< run only these scene types; empty: all
   /// The orchestrator's DDS config (and the started workers'): a file, 'loopback' or 'env'.

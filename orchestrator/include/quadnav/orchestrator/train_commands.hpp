@@ -78,6 +78,7 @@ struct EvalFootholdOptions {
   uint64_t seed = 1;      ///< the training run's seed: the same scene draws as its final evaluation
   bool held_out = false;  ///< the held-out test seeds' straight paths instead (as table4's)
   bool loose_objects = false;  ///< the small objects are loose rigid bodies
+  int path_objects = -1;       ///< objects per straight path; < 0: the rig's 5
   /// rl, classifier, zero, random, fixed (one arm per classifier class, held whatever it sees)
   std::vector<std::string> arms{"rl", "classifier", "zero", "random"};
   int threads = 1;

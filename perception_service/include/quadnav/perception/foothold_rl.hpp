@@ -49,6 +49,7 @@ struct FootholdRlTrainConfig {
   double gae_lambda = 0.9;
   FootholdRlReward reward;
   double path_length_m = 5.0;
+  int path_objects = sim::kSmallObjectsPerScene;  ///< as FootholdTrainConfig::path_objects
   double dynamic_share = 0.5;
   bool loose_objects = false;  ///< as FootholdTrainConfig::loose_objects
   double episode_timeout_s = 30.0;
